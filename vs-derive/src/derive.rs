@@ -1,0 +1,238 @@
+//! The paper's algebra on the expanded polynomials (§III, §IV.B–C, DESIGN §2–3).
+//!
+//! From the rows `y_i = p_i / z_i` of a [`Model`]:
+//! - θ: the distinct monomials of λ of degree ≥ 1 in all `p_i`, `z_i`, in
+//!   **graded lexicographic order**: by total degree, then by the exponent
+//!   vector over λ (parameters in declaration order, components in order)
+//!   compared lexicographically, larger exponent first. So for a point `x`:
+//!   `x.x, x.y, x.z`; degree two starts `x1.x^2, x1.x*x1.y, ...`.
+//! - `p_i = ξ_i θ + ς_i`, `z_i = η_i θ + γ_i` (eq. 18–19).
+//! - Derivatives along the camera twist by the motion rules `Ṙ = R[ω]×`,
+//!   `ċ = v + c × ω` (DESIGN §1); measured signals, K and y are constant.
+//! - `A_c[i,:] = ∂p_i/∂ξ − y_i ∂z_i/∂ξ` (m × 6, affine in θ), `∂ẑ_i/∂ξ`,
+//!   `Y_c` (6 × dim θ, eq. 16), `W`, `ζ` (eq. 20–21).
+use crate::model::Model;
+use crate::poly::{Mono, Poly, Rat};
+use crate::symbols::{Sym, Symbols};
+
+/// Everything derived symbolically for one feature.
+#[derive(Clone, Debug)]
+pub struct Derived {
+    /// θ's monomials, as monomials in the λ variables.
+    pub theta: Vec<Mono>,
+    /// `ξ[i][k]`: coefficient of θ_k in p_i.
+    pub xi: Vec<Vec<Poly>>,
+    /// `ς[i]`: θ-free part of p_i.
+    pub varsigma: Vec<Poly>,
+    /// `η[i][k]`: coefficient of θ_k in z_i.
+    pub eta: Vec<Vec<Poly>>,
+    /// `γ[i]`: θ-free part of z_i.
+    pub gamma: Vec<Poly>,
+    /// `ẑ_i = η_i θ + γ_i`, over θ variables.
+    pub z_hat: Vec<Poly>,
+    /// `A_c[i][j]`, over θ and y variables.
+    pub a_c: Vec<Vec<Poly>>,
+    /// `∂ẑ_i/∂ξ_j`, over θ variables.
+    pub dz: Vec<Vec<Poly>>,
+    /// `Y_c[j][k]`, over y, Δy and b variables.
+    pub y_c: Vec<Vec<Poly>>,
+    /// `W[i][k] = y_i η_ik − ξ_ik`.
+    pub w: Vec<Vec<Poly>>,
+    /// `ζ_i = y_i γ_i − ς_i`.
+    pub zeta: Vec<Poly>,
+    /// θ as polynomials in λ (the monomial map).
+    pub theta_of: Vec<Poly>,
+}
+
+/// Time derivative of a polynomial in the known quantities, split by twist
+/// component: returns `∂P/∂ξ_j` for j = 0..6 (linear v first, then ω).
+pub fn twist_partials(syms: &Symbols, p: &Poly) -> [Poly; 6] {
+    let mut out: [Poly; 6] = Default::default();
+    for v in p.vars() {
+        let dp = match syms.sym(v) {
+            Sym::R(..) | Sym::C(_) => p.diff(v),
+            _ => continue,
+        };
+        for (j, o) in out.iter_mut().enumerate() {
+            let rate = rate_of(syms, syms.sym(v), j);
+            if !rate.is_zero() {
+                o.add_assign(&dp.mul(&rate));
+            }
+        }
+    }
+    out
+}
+
+/// Coefficient of twist component `j` in the time derivative of a known quantity.
+fn rate_of(syms: &Symbols, s: Sym, j: usize) -> Poly {
+    let r = |i: usize, k: usize| Poly::var(syms.var(Sym::R(i, k)));
+    let c = |i: usize| Poly::var(syms.var(Sym::C(i)));
+    match s {
+        // Ṙ = R [ω]×, [ω]× = Σ_k ω_k [e_k]×; ([e_k]×)_{ml} = ε_{m k l}... written out:
+        Sym::R(i, l) if j >= 3 => {
+            let k = j - 3;
+            // (R [e_k]×)_{il} = Σ_m R_im ([e_k]×)_{ml}, ([e_k]×)_{ml} = −ε_{kml}
+            let mut acc = Poly::zero();
+            for m in 0..3 {
+                let e = -levi(k, m, l);
+                if e != 0 {
+                    acc.add_assign(&r(i, m).scale(Rat::int(e)));
+                }
+            }
+            acc
+        }
+        // ċ = v + c × ω: (c × e_k)_i = ε_{i a k} c_a
+        Sym::C(i) => {
+            if j < 3 {
+                if i == j {
+                    Poly::constant(Rat::ONE)
+                } else {
+                    Poly::zero()
+                }
+            } else {
+                let k = j - 3;
+                let mut acc = Poly::zero();
+                for a in 0..3 {
+                    let e = levi(i, a, k);
+                    if e != 0 {
+                        acc.add_assign(&c(a).scale(Rat::int(e)));
+                    }
+                }
+                acc
+            }
+        }
+        _ => Poly::zero(),
+    }
+}
+
+/// Levi-Civita symbol ε_ijk.
+fn levi(i: usize, j: usize, k: usize) -> i128 {
+    match (i, j, k) {
+        (0, 1, 2) | (1, 2, 0) | (2, 0, 1) => 1,
+        (0, 2, 1) | (2, 1, 0) | (1, 0, 2) => -1,
+        _ => 0,
+    }
+}
+
+/// Compare two λ-monomials in θ's canonical order (see the module docs).
+fn theta_order(nl: usize, a: &Mono, b: &Mono) -> std::cmp::Ordering {
+    a.degree().cmp(&b.degree()).then_with(|| {
+        for v in 0..nl as u32 {
+            let (ea, eb) = (a.exp(v), b.exp(v));
+            if ea != eb {
+                return eb.cmp(&ea);
+            }
+        }
+        std::cmp::Ordering::Equal
+    })
+}
+
+/// Run the whole derivation.
+pub fn derive(model: &Model) -> Derived {
+    let syms = model.syms;
+    let m = model.rows.len();
+    let is_l = |v| syms.is_lambda(v);
+    let p_groups: Vec<_> = model.rows.iter().map(|r| r.p.collect_by(is_l)).collect();
+    let z_groups: Vec<_> = model.rows.iter().map(|r| r.z.collect_by(is_l)).collect();
+    let mut theta: Vec<Mono> = p_groups
+        .iter()
+        .chain(&z_groups)
+        .flat_map(|g| g.keys().filter(|k| k.degree() > 0).cloned())
+        .collect();
+    theta.sort_by(|a, b| theta_order(syms.nl, a, b));
+    theta.dedup();
+    let pdim = theta.len();
+    let coef = |g: &std::collections::BTreeMap<Mono, Poly>, k: &Mono| g.get(k).cloned().unwrap_or_default();
+    let xi: Vec<Vec<Poly>> = p_groups.iter().map(|g| theta.iter().map(|t| coef(g, t)).collect()).collect();
+    let eta: Vec<Vec<Poly>> = z_groups.iter().map(|g| theta.iter().map(|t| coef(g, t)).collect()).collect();
+    let varsigma: Vec<Poly> = p_groups.iter().map(|g| coef(g, &Mono::one())).collect();
+    let gamma: Vec<Poly> = z_groups.iter().map(|g| coef(g, &Mono::one())).collect();
+
+    let th = |k: usize| Poly::var(syms.var(Sym::Theta(k)));
+    let y = |i: usize| Poly::var(syms.var(Sym::Y(i)));
+    let dy = |i: usize| Poly::var(syms.var(Sym::Dy(i)));
+    let b = |i: usize| Poly::var(syms.var(Sym::B(i)));
+    let affine = |c: &[Poly], c0: &Poly| {
+        let mut acc = c0.clone();
+        for (k, ck) in c.iter().enumerate() {
+            if !ck.is_zero() {
+                acc.add_assign(&ck.mul(&th(k)));
+            }
+        }
+        acc
+    };
+
+    // twist partials of every coefficient
+    let dxi: Vec<Vec<[Poly; 6]>> = xi.iter().map(|r| r.iter().map(|p| twist_partials(&syms, p)).collect()).collect();
+    let deta: Vec<Vec<[Poly; 6]>> = eta.iter().map(|r| r.iter().map(|p| twist_partials(&syms, p)).collect()).collect();
+    let dvs: Vec<[Poly; 6]> = varsigma.iter().map(|p| twist_partials(&syms, p)).collect();
+    let dgam: Vec<[Poly; 6]> = gamma.iter().map(|p| twist_partials(&syms, p)).collect();
+
+    let mut a_c = Vec::with_capacity(m);
+    let mut dz = Vec::with_capacity(m);
+    // A_c^{(k)}[i][j] = ∂ξ_ik/∂ξ_j − y_i ∂η_ik/∂ξ_j
+    let ack = |i: usize, k: usize, j: usize| &dxi[i][k][j] - &deta[i][k][j].mul(&y(i));
+    for i in 0..m {
+        let mut arow = Vec::with_capacity(6);
+        let mut drow = Vec::with_capacity(6);
+        for j in 0..6 {
+            let cs: Vec<Poly> = (0..pdim).map(|k| ack(i, k, j)).collect();
+            let c0 = &dvs[i][j] - &dgam[i][j].mul(&y(i));
+            arow.push(affine(&cs, &c0));
+            let ds: Vec<Poly> = (0..pdim).map(|k| deta[i][k][j].clone()).collect();
+            drow.push(affine(&ds, &dgam[i][j]));
+        }
+        a_c.push(arow);
+        dz.push(drow);
+    }
+    // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
+    let half = Rat::new(1, 2);
+    let y_c: Vec<Vec<Poly>> = (0..6)
+        .map(|j| {
+            (0..pdim)
+                .map(|k| {
+                    let mut acc = Poly::zero();
+                    for i in 0..m {
+                        let bdy = b(i).mul(&dy(i));
+                        acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
+                        acc.add_assign(&deta[i][k][j].mul(&bdy).mul(&dy(i)).scale(half).neg());
+                    }
+                    acc
+                })
+                .collect()
+        })
+        .collect();
+    let w: Vec<Vec<Poly>> = (0..m)
+        .map(|i| (0..pdim).map(|k| &eta[i][k].mul(&y(i)) - &xi[i][k]).collect())
+        .collect();
+    let zeta: Vec<Poly> = (0..m).map(|i| &gamma[i].mul(&y(i)) - &varsigma[i]).collect();
+    let z_hat: Vec<Poly> = (0..m).map(|i| affine(&eta[i], &gamma[i])).collect();
+    let theta_of = theta.iter().map(|t| Poly::term(t.clone(), Rat::ONE)).collect();
+    Derived { theta, xi, varsigma, eta, gamma, z_hat, a_c, dz, y_c, w, zeta, theta_of }
+}
+
+/// Readable name of a λ-monomial, e.g. `x1.x*x2.y`, `u1.z^2`.
+pub fn monomial_name(model: &Model, mono: &Mono) -> String {
+    let names = lambda_names(model);
+    mono.0
+        .iter()
+        .map(|&(v, e)| {
+            let n = &names[v as usize];
+            if e == 1 {
+                n.clone()
+            } else {
+                format!("{n}^{e}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("*")
+}
+
+/// Names of the λ components, e.g. `x1.x`, `l.mz`.
+pub fn lambda_names(model: &Model) -> Vec<String> {
+    model
+        .params
+        .iter()
+        .flat_map(|p| p.kind.component_names().iter().map(move |c| format!("{}.{c}", p.name)))
+        .collect()
+}

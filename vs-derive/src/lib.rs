@@ -1,0 +1,39 @@
+//! Symbolic generator for adaptive visual-servoing features.
+//!
+//! Pipeline: DSL → [`poly`] → derivatives → [`simplify`] → [`codegen`].
+#![forbid(unsafe_code)]
+
+pub mod codegen;
+pub mod expr;
+pub mod poly;
+pub mod simplify;
+pub mod dsl;
+pub mod error;
+pub mod model;
+pub mod symbols;
+pub mod derive;
+
+use std::path::Path;
+
+/// A feature parsed, evaluated and derived: everything before simplification.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    /// The evaluated feature (rows, observe expressions, declarations).
+    pub model: model::Model,
+    /// θ and the derived regressors.
+    pub derived: derive::Derived,
+}
+
+/// Parse and derive a feature from source text. `file` is used in error messages.
+pub fn analyze_str(src: &str, file: Option<&Path>) -> error::Result<Analysis> {
+    let wrap = |e: error::Error| e.in_source(file.map(Path::to_path_buf), src);
+    let def = dsl::parse_str(src).map_err(wrap)?;
+    analyze_def(&def).map_err(wrap)
+}
+
+/// Derive a parsed feature.
+pub fn analyze_def(def: &dsl::FeatureDef) -> error::Result<Analysis> {
+    let model = model::build(def)?;
+    let derived = derive::derive(&model);
+    Ok(Analysis { model, derived })
+}

@@ -1,0 +1,463 @@
+//! Sparse multivariate polynomials with exact rational coefficients.
+//!
+//! This is the representation in which the generator does all of the
+//! paper's algebra: expansion of `p_i` and `z_i`, collection of the monomials
+//! of λ into θ, and differentiation along the camera twist. Variables are
+//! plain indices into a [`crate::symbols::Symbols`] table; a [`Mono`] is a
+//! sorted list of `(variable, exponent)` pairs, so equal monomials compare
+//! equal and iteration order is deterministic (everything is a `BTreeMap`).
+//!
+//! ```
+//! use vs_derive::poly::{Poly, Rat};
+//! let x = Poly::var(0);
+//! let y = Poly::var(1);
+//! let p = (&x + &y).mul(&(&x - &y)); // x² − y²
+//! assert_eq!(p.len(), 2);
+//! assert_eq!(p.diff(0), Poly::var(0).scale(Rat::int(2)));
+//! ```
+use std::collections::BTreeMap;
+use std::fmt;
+
+/// Index of a variable in the generator's symbol table.
+pub type Var = u32;
+
+/// An exact rational number `num / den`, `den > 0`, in lowest terms.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+pub struct Rat {
+    num: i128,
+    den: i128,
+}
+
+fn gcd(mut a: i128, mut b: i128) -> i128 {
+    a = a.abs();
+    b = b.abs();
+    while b != 0 {
+        let t = a % b;
+        a = b;
+        b = t;
+    }
+    a
+}
+
+impl Rat {
+    /// Zero.
+    pub const ZERO: Rat = Rat { num: 0, den: 1 };
+    /// One.
+    pub const ONE: Rat = Rat { num: 1, den: 1 };
+
+    /// `num / den` in lowest terms. `den` must not be zero.
+    pub fn new(num: i128, den: i128) -> Rat {
+        assert!(den != 0, "zero denominator");
+        let g = gcd(num, den).max(1);
+        let s = if den < 0 { -1 } else { 1 };
+        Rat {
+            num: s * num / g,
+            den: s * den / g,
+        }
+    }
+    /// An integer.
+    pub fn int(n: i128) -> Rat {
+        Rat { num: n, den: 1 }
+    }
+    /// Numerator (sign carried here).
+    pub fn num(self) -> i128 {
+        self.num
+    }
+    /// Denominator (always positive).
+    pub fn den(self) -> i128 {
+        self.den
+    }
+    /// Is this zero?
+    pub fn is_zero(self) -> bool {
+        self.num == 0
+    }
+    /// Is this one?
+    pub fn is_one(self) -> bool {
+        self.num == 1 && self.den == 1
+    }
+    /// Value as `f64`.
+    pub fn to_f64(self) -> f64 {
+        self.num as f64 / self.den as f64
+    }
+    /// Sum.
+    pub fn add(self, o: Rat) -> Rat {
+        Rat::new(self.num * o.den + o.num * self.den, self.den * o.den)
+    }
+    /// Product.
+    pub fn mul(self, o: Rat) -> Rat {
+        Rat::new(self.num * o.num, self.den * o.den)
+    }
+    /// Negation.
+    pub fn neg(self) -> Rat {
+        Rat {
+            num: -self.num,
+            den: self.den,
+        }
+    }
+    /// Reciprocal (`self` must not be zero).
+    pub fn recip(self) -> Rat {
+        Rat::new(self.den, self.num)
+    }
+    /// Absolute value.
+    pub fn abs(self) -> Rat {
+        Rat {
+            num: self.num.abs(),
+            den: self.den,
+        }
+    }
+}
+
+impl fmt::Display for Rat {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.den == 1 {
+            write!(f, "{}", self.num)
+        } else {
+            write!(f, "{}/{}", self.num, self.den)
+        }
+    }
+}
+
+/// A monomial: sorted `(variable, exponent)` pairs, exponents ≥ 1.
+#[derive(Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug, Default)]
+pub struct Mono(pub Vec<(Var, u32)>);
+
+impl Mono {
+    /// The monomial 1.
+    pub fn one() -> Mono {
+        Mono(Vec::new())
+    }
+    /// A single variable.
+    pub fn var(v: Var) -> Mono {
+        Mono(vec![(v, 1)])
+    }
+    /// Total degree.
+    pub fn degree(&self) -> u32 {
+        self.0.iter().map(|&(_, e)| e).sum()
+    }
+    /// Exponent of `v`.
+    pub fn exp(&self, v: Var) -> u32 {
+        self.0
+            .iter()
+            .find(|&&(w, _)| w == v)
+            .map(|&(_, e)| e)
+            .unwrap_or(0)
+    }
+    /// Product of two monomials.
+    pub fn mul(&self, o: &Mono) -> Mono {
+        let (a, b) = (&self.0, &o.0);
+        let mut out = Vec::with_capacity(a.len() + b.len());
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() && j < b.len() {
+            match a[i].0.cmp(&b[j].0) {
+                std::cmp::Ordering::Less => {
+                    out.push(a[i]);
+                    i += 1;
+                }
+                std::cmp::Ordering::Greater => {
+                    out.push(b[j]);
+                    j += 1;
+                }
+                std::cmp::Ordering::Equal => {
+                    out.push((a[i].0, a[i].1 + b[j].1));
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        out.extend_from_slice(&a[i..]);
+        out.extend_from_slice(&b[j..]);
+        Mono(out)
+    }
+    /// Split into the part whose variables satisfy `pred` and the rest.
+    pub fn split(&self, pred: impl Fn(Var) -> bool) -> (Mono, Mono) {
+        let (a, b): (Vec<_>, Vec<_>) = self.0.iter().partition(|&&(v, _)| pred(v));
+        (Mono(a), Mono(b))
+    }
+    /// Divide by `v^1`; `None` if `v` does not occur.
+    pub fn div_var(&self, v: Var) -> Option<Mono> {
+        let mut out = self.0.clone();
+        let pos = out.iter().position(|&(w, _)| w == v)?;
+        if out[pos].1 == 1 {
+            out.remove(pos);
+        } else {
+            out[pos].1 -= 1;
+        }
+        Some(Mono(out))
+    }
+    /// Greatest common divisor of two monomials.
+    pub fn gcd(&self, o: &Mono) -> Mono {
+        Mono(
+            self.0
+                .iter()
+                .filter_map(|&(v, e)| {
+                    let f = o.exp(v);
+                    (f > 0).then_some((v, e.min(f)))
+                })
+                .collect(),
+        )
+    }
+    /// Quotient by a divisor monomial (caller guarantees divisibility).
+    pub fn div(&self, d: &Mono) -> Mono {
+        Mono(
+            self.0
+                .iter()
+                .filter_map(|&(v, e)| {
+                    let f = d.exp(v);
+                    (e > f).then_some((v, e - f))
+                })
+                .collect(),
+        )
+    }
+}
+
+/// A sparse polynomial `Σ c_m m` with rational coefficients.
+#[derive(Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug, Default)]
+pub struct Poly {
+    terms: BTreeMap<Mono, Rat>,
+}
+
+impl Poly {
+    /// The zero polynomial.
+    pub fn zero() -> Poly {
+        Poly::default()
+    }
+    /// A constant.
+    pub fn constant(c: Rat) -> Poly {
+        let mut p = Poly::zero();
+        p.add_term(Mono::one(), c);
+        p
+    }
+    /// A single variable.
+    pub fn var(v: Var) -> Poly {
+        Poly::term(Mono::var(v), Rat::ONE)
+    }
+    /// `c · m`.
+    pub fn term(m: Mono, c: Rat) -> Poly {
+        let mut p = Poly::zero();
+        p.add_term(m, c);
+        p
+    }
+    /// Number of terms.
+    pub fn len(&self) -> usize {
+        self.terms.len()
+    }
+    /// Is this the zero polynomial?
+    pub fn is_zero(&self) -> bool {
+        self.terms.is_empty()
+    }
+    /// The constant value, if the polynomial is constant.
+    pub fn as_constant(&self) -> Option<Rat> {
+        match self.terms.len() {
+            0 => Some(Rat::ZERO),
+            1 => {
+                let (m, c) = self.terms.iter().next()?;
+                m.0.is_empty().then_some(*c)
+            }
+            _ => None,
+        }
+    }
+    /// Terms in canonical (sorted) order.
+    pub fn terms(&self) -> impl Iterator<Item = (&Mono, &Rat)> {
+        self.terms.iter()
+    }
+    /// Add `c · m` in place.
+    pub fn add_term(&mut self, m: Mono, c: Rat) {
+        if c.is_zero() {
+            return;
+        }
+        use std::collections::btree_map::Entry;
+        match self.terms.entry(m) {
+            Entry::Vacant(v) => {
+                v.insert(c);
+            }
+            Entry::Occupied(mut o) => {
+                let n = o.get().add(c);
+                if n.is_zero() {
+                    o.remove();
+                } else {
+                    *o.get_mut() = n;
+                }
+            }
+        }
+    }
+    /// Add another polynomial in place.
+    pub fn add_assign(&mut self, o: &Poly) {
+        for (m, c) in &o.terms {
+            self.add_term(m.clone(), *c);
+        }
+    }
+    /// Product.
+    pub fn mul(&self, o: &Poly) -> Poly {
+        let mut out = Poly::zero();
+        for (m1, c1) in &self.terms {
+            for (m2, c2) in &o.terms {
+                out.add_term(m1.mul(m2), c1.mul(*c2));
+            }
+        }
+        out
+    }
+    /// Multiply by a rational constant.
+    pub fn scale(&self, c: Rat) -> Poly {
+        if c.is_zero() {
+            return Poly::zero();
+        }
+        Poly {
+            terms: self.terms.iter().map(|(m, k)| (m.clone(), k.mul(c))).collect(),
+        }
+    }
+    /// Negation.
+    pub fn neg(&self) -> Poly {
+        self.scale(Rat::int(-1))
+    }
+    /// Integer power.
+    pub fn pow(&self, e: u32) -> Poly {
+        let mut out = Poly::constant(Rat::ONE);
+        for _ in 0..e {
+            out = out.mul(self);
+        }
+        out
+    }
+    /// Partial derivative with respect to `v`.
+    pub fn diff(&self, v: Var) -> Poly {
+        let mut out = Poly::zero();
+        for (m, c) in &self.terms {
+            let e = m.exp(v);
+            if e > 0 {
+                let dm = m.div_var(v).expect("exponent checked");
+                out.add_term(dm, c.mul(Rat::int(e as i128)));
+            }
+        }
+        out
+    }
+    /// Variables that occur, sorted.
+    pub fn vars(&self) -> Vec<Var> {
+        let mut vs: Vec<Var> = self
+            .terms
+            .keys()
+            .flat_map(|m| m.0.iter().map(|&(v, _)| v))
+            .collect();
+        vs.sort_unstable();
+        vs.dedup();
+        vs
+    }
+    /// Does any term contain a variable satisfying `pred`?
+    pub fn depends_on(&self, pred: impl Fn(Var) -> bool) -> bool {
+        self.terms.keys().any(|m| m.0.iter().any(|&(v, _)| pred(v)))
+    }
+    /// Group the terms by the part of their monomial made of variables
+    /// satisfying `pred`: `self = Σ_k key_k · coef_k`, returned sorted by key.
+    pub fn collect_by(&self, pred: impl Fn(Var) -> bool) -> BTreeMap<Mono, Poly> {
+        let mut out: BTreeMap<Mono, Poly> = BTreeMap::new();
+        for (m, c) in &self.terms {
+            let (key, rest) = m.split(&pred);
+            out.entry(key).or_default().add_term(rest, *c);
+        }
+        out
+    }
+    /// Coefficient of `v¹` in a polynomial that is at most linear in `v`
+    /// (terms of higher degree in `v` are a caller bug and are reported as `None`).
+    pub fn linear_coeff(&self, v: Var) -> Option<Poly> {
+        let mut out = Poly::zero();
+        for (m, c) in &self.terms {
+            match m.exp(v) {
+                0 => {}
+                1 => out.add_term(m.div_var(v).expect("checked"), *c),
+                _ => return None,
+            }
+        }
+        Some(out)
+    }
+    /// Substitute polynomials for some variables (`map(v)` returns `Some(p)` to replace `v`).
+    pub fn substitute(&self, map: &dyn Fn(Var) -> Option<Poly>) -> Poly {
+        let mut out = Poly::zero();
+        for (m, c) in &self.terms {
+            let mut acc = Poly::constant(*c);
+            let mut keep = Mono::one();
+            for &(v, e) in &m.0 {
+                match map(v) {
+                    Some(p) => acc = acc.mul(&p.pow(e)),
+                    None => keep = keep.mul(&Mono(vec![(v, e)])),
+                }
+            }
+            out.add_assign(&acc.mul(&Poly::term(keep, Rat::ONE)));
+        }
+        out
+    }
+    /// Evaluate with `val(v)` giving each variable's value.
+    pub fn eval(&self, val: &dyn Fn(Var) -> f64) -> f64 {
+        self.terms
+            .iter()
+            .map(|(m, c)| {
+                m.0.iter()
+                    .fold(c.to_f64(), |acc, &(v, e)| acc * val(v).powi(e as i32))
+            })
+            .sum()
+    }
+}
+
+impl std::ops::Add for &Poly {
+    type Output = Poly;
+    fn add(self, o: &Poly) -> Poly {
+        let mut out = self.clone();
+        out.add_assign(o);
+        out
+    }
+}
+
+impl std::ops::Sub for &Poly {
+    type Output = Poly;
+    fn sub(self, o: &Poly) -> Poly {
+        let mut out = self.clone();
+        out.add_assign(&o.neg());
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rational_arithmetic_is_exact() {
+        let a = Rat::new(1, 3);
+        let b = Rat::new(1, 6);
+        assert_eq!(a.add(b), Rat::new(1, 2));
+        assert_eq!(a.mul(b), Rat::new(1, 18));
+        assert_eq!(Rat::new(2, -4), Rat::new(-1, 2));
+    }
+
+    #[test]
+    fn expansion_cancels() {
+        let x = Poly::var(0);
+        let y = Poly::var(1);
+        let s = &x + &y;
+        let d = &x - &y;
+        let p = s.mul(&d);
+        let q = &x.pow(2) - &y.pow(2);
+        assert_eq!(p, q);
+        assert!((&p - &q).is_zero());
+    }
+
+    #[test]
+    fn derivative_matches_finite_difference() {
+        let x = Poly::var(0);
+        let y = Poly::var(1);
+        let p = &x.pow(3).mul(&y) + &y.pow(2).scale(Rat::new(1, 2));
+        let dp = p.diff(0);
+        let at = |v: f64| move |i: Var| if i == 0 { v } else { 0.7 };
+        let h = 1e-6;
+        let fd = (p.eval(&at(1.3 + h)) - p.eval(&at(1.3 - h))) / (2.0 * h);
+        assert!((fd - dp.eval(&at(1.3))).abs() < 1e-8);
+    }
+
+    #[test]
+    fn collect_by_groups_unknowns() {
+        // p = 2 a x + b x + 3 y, unknowns x (0), y (1); knowns a (5), b (6)
+        let (x, y, a, b) = (Poly::var(0), Poly::var(1), Poly::var(5), Poly::var(6));
+        let p = &(&a.mul(&x).scale(Rat::int(2)) + &b.mul(&x)) + &y.scale(Rat::int(3));
+        let g = p.collect_by(|v| v < 5);
+        assert_eq!(g.len(), 2);
+        assert_eq!(g[&Mono::var(0)], &a.scale(Rat::int(2)) + &b);
+        assert_eq!(g[&Mono::var(1)], Poly::constant(Rat::int(3)));
+    }
+}

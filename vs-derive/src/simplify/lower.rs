@@ -1,0 +1,341 @@
+//! Polynomials to DAG nodes: content and monomial extraction, greedy
+//! multivariate Horner, and a per-polynomial choice between strategies by
+//! marginal cost.
+//!
+//! Every polynomial is first *normalized*: `p = ± c · m · q` with `c > 0`
+//! rational (the content), `m` the monomial GCD of the terms, and `q` with
+//! coprime integer coefficients whose first term (in monomial order) is
+//! positive. Only `q` is lowered by a strategy; the node for `q` depends on
+//! `q` alone, so `p`, `−p`, `3p` and `x·p` all share it, and `a − b` and
+//! `b − a` share their sum through a `Neg`.
+//!
+//! Greedy Horner on `q`: take the variable that occurs in the most terms
+//! (ties: the smallest index), write `q = v · Q + R`, normalize and recurse on
+//! `Q` and `R`. Powers come out as repeated products (`v^4 = v²·v²`, `v²`
+//! shared).
+use super::build::Builder;
+use super::Strategy;
+use crate::expr::NodeId;
+use crate::poly::{Mono, Poly, Rat, Var};
+use std::collections::HashMap;
+
+/// Terms of a polynomial: distinct monomials, non-zero coefficients, sorted.
+pub(crate) type Terms = Vec<(Mono, Rat)>;
+
+/// `p = (−1)^neg · content · gcd · q`.
+struct Normal {
+    neg: bool,
+    content: Rat,
+    gcd: Mono,
+    q: Terms,
+}
+
+fn igcd(mut a: i128, mut b: i128) -> i128 {
+    a = a.abs();
+    b = b.abs();
+    while b != 0 {
+        let t = a % b;
+        a = b;
+        b = t;
+    }
+    a
+}
+
+/// Normalize a non-empty, sorted list of terms.
+fn normalize(mut t: Terms) -> Normal {
+    debug_assert!(!t.is_empty());
+    // monomial gcd
+    let mut g = t[0].0.clone();
+    for (m, _) in &t[1..] {
+        if g.0.is_empty() {
+            break;
+        }
+        g = g.gcd(m);
+    }
+    // rational content: gcd of numerators over lcm of denominators
+    let mut num = 0i128;
+    let mut den = 1i128;
+    for (_, c) in &t {
+        num = igcd(num, c.num());
+        den = den / igcd(den, c.den()) * c.den();
+    }
+    let neg = t[0].1.num() < 0;
+    let content = Rat::new(num, den);
+    let scale = content.recip();
+    let trivial_scale = scale.is_one();
+    if !g.0.is_empty() {
+        for (m, _) in t.iter_mut() {
+            *m = m.div(&g);
+        }
+        t.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+    }
+    if !trivial_scale || neg {
+        let s = if neg { scale.neg() } else { scale };
+        for (_, c) in t.iter_mut() {
+            *c = c.mul(s);
+        }
+    }
+    Normal {
+        neg,
+        content,
+        gcd: g,
+        q: t,
+    }
+}
+
+/// Memo entry: the node for a normalized `q`, valid while that node lives.
+#[derive(Clone, Copy)]
+struct Memo {
+    id: NodeId,
+    serial: u64,
+}
+
+/// Lowers polynomials into a [`Builder`].
+pub(crate) struct Lowerer<'b> {
+    pub(crate) b: &'b mut Builder,
+    memo: HashMap<Terms, Memo>,
+}
+
+impl<'b> Lowerer<'b> {
+    pub(crate) fn new(b: &'b mut Builder) -> Lowerer<'b> {
+        Lowerer {
+            b,
+            memo: HashMap::new(),
+        }
+    }
+
+    /// `±c · m · core`.
+    fn scale_mono(&mut self, neg: bool, c: Rat, m: &Mono, core: NodeId) -> NodeId {
+        let mut f = Vec::with_capacity(m.0.len() + 2);
+        if !c.is_one() {
+            f.push(self.b.constant(c));
+        }
+        for &(v, e) in &m.0 {
+            f.push(self.b.pow(v, e));
+        }
+        f.push(core);
+        let p = self.b.mul(f);
+        self.b.signed(neg, p)
+    }
+
+    /// Lower any list of terms (sorted, possibly empty) with greedy Horner.
+    fn terms(&mut self, t: Terms) -> NodeId {
+        self.terms_times(t, None)
+    }
+
+    /// `v · t` (or just `t`), lowered with greedy Horner.
+    fn terms_times(&mut self, t: Terms, v: Option<Var>) -> NodeId {
+        if t.is_empty() {
+            return self.b.constant(Rat::ZERO);
+        }
+        let n = normalize(t);
+        let core = self.greedy(n.q);
+        let g = match v {
+            Some(v) => n.gcd.mul(&Mono::var(v)),
+            None => n.gcd,
+        };
+        self.scale_mono(n.neg, n.content, &g, core)
+    }
+
+    /// Greedy Horner on a normalized `q` (memoized).
+    fn greedy(&mut self, q: Terms) -> NodeId {
+        if q.len() == 1 {
+            // normalized single term: the constant 1
+            debug_assert!(q[0].0 .0.is_empty() && q[0].1.is_one());
+            return self.b.constant(Rat::ONE);
+        }
+        if let Some(m) = self.memo.get(&q) {
+            if m.id < self.b.len() && self.b.serial(m.id) == m.serial {
+                return m.id;
+            }
+        }
+        let id = self.greedy_uncached(&q);
+        let serial = self.b.serial(id);
+        self.memo.insert(q, Memo { id, serial });
+        id
+    }
+
+    fn greedy_uncached(&mut self, q: &Terms) -> NodeId {
+        let (v, count) = most_frequent(q);
+        if count <= 1 {
+            return self.sum_of_products(q);
+        }
+        let mut qv = Vec::with_capacity(count);
+        let mut r = Vec::with_capacity(q.len() - count);
+        for (m, c) in q {
+            match m.div_var(v) {
+                Some(m2) => qv.push((m2, *c)),
+                None => r.push((m.clone(), *c)),
+            }
+        }
+        qv.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+        let a = self.terms_times(qv, Some(v));
+        let b = self.terms(r);
+        self.b.add(vec![a, b])
+    }
+
+    /// Plain sum of products (each monomial a flat product of powers).
+    fn sum_of_products(&mut self, q: &Terms) -> NodeId {
+        let one = self.b.constant(Rat::ONE);
+        let ops: Vec<NodeId> = q
+            .iter()
+            .map(|(m, c)| self.scale_mono(c.num() < 0, c.abs(), m, one))
+            .collect();
+        self.b.add(ops)
+    }
+
+    /// Collect by a block of variables that are linear and never multiply
+    /// each other (as θ is in `p = ξ θ + ς`): `q = Σ_s s · C_s + R`, each
+    /// `C_s` and `R` by greedy Horner. `None` if no such block of two or more
+    /// variables covers at least two terms.
+    fn linear_block(&mut self, q: &Terms) -> Option<NodeId> {
+        let block = linear_block(q)?;
+        let mut groups: Vec<Terms> = vec![Vec::new(); block.len()];
+        let mut rest = Vec::new();
+        'terms: for (m, c) in q {
+            for &(v, _) in &m.0 {
+                if let Ok(k) = block.binary_search(&v) {
+                    groups[k].push((m.div_var(v).expect("occurs"), *c));
+                    continue 'terms;
+                }
+            }
+            rest.push((m.clone(), *c));
+        }
+        let mut ops = Vec::with_capacity(block.len() + 1);
+        for (k, mut g) in groups.into_iter().enumerate() {
+            if g.is_empty() {
+                continue;
+            }
+            g.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+            ops.push(self.terms_times(g, Some(block[k])));
+        }
+        if !rest.is_empty() {
+            ops.push(self.terms(rest));
+        }
+        Some(self.b.add(ops))
+    }
+
+    /// Lower `p` and return its node.
+    pub(crate) fn lower(&mut self, p: &Poly, strategy: Strategy) -> NodeId {
+        let t: Terms = p.terms().map(|(m, c)| (m.clone(), *c)).collect();
+        if t.is_empty() {
+            return self.b.constant(Rat::ZERO);
+        }
+        let n = normalize(t);
+        let core = self.core(n.q, strategy);
+        self.scale_mono(n.neg, n.content, &n.gcd, core)
+    }
+
+    fn core(&mut self, q: Terms, strategy: Strategy) -> NodeId {
+        match strategy {
+            Strategy::Greedy => return self.greedy(q),
+            Strategy::SumOfProducts => {
+                if q.len() == 1 {
+                    return self.greedy(q);
+                }
+                return self.sum_of_products(&q);
+            }
+            Strategy::Best => {}
+        }
+        if q.len() <= 2 {
+            return self.greedy(q);
+        }
+        // Try the alternatives first, greedy Horner last, so that the usual
+        // winner need not be built twice. Ties go to greedy, then to the
+        // earlier alternative.
+        let start = self.b.len();
+        let mut best: Option<(usize, u8)> = None;
+        for alt in [1u8, 2] {
+            let r = if alt == 1 {
+                self.linear_block(&q)
+            } else {
+                Some(self.sum_of_products(&q))
+            };
+            if let Some(r) = r {
+                let c = self.b.marginal_ops(r, start);
+                if !matches!(best, Some((bc, _)) if bc <= c) {
+                    best = Some((c, alt));
+                }
+            }
+            self.b.rollback(start);
+        }
+        let g = self.greedy(q.clone());
+        let gc = self.b.marginal_ops(g, start);
+        match best {
+            Some((c, alt)) if c < gc => {
+                self.b.rollback(start);
+                if alt == 1 {
+                    self.linear_block(&q).expect("found before")
+                } else {
+                    self.sum_of_products(&q)
+                }
+            }
+            _ => g,
+        }
+    }
+}
+
+/// The variable occurring in the most terms (ties: smallest index) and its count.
+fn most_frequent(q: &Terms) -> (Var, usize) {
+    let mut all: Vec<Var> = q.iter().flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v)).collect();
+    all.sort_unstable();
+    let mut best = (Var::MAX, 0usize);
+    let mut i = 0;
+    while i < all.len() {
+        let mut j = i;
+        while j < all.len() && all[j] == all[i] {
+            j += 1;
+        }
+        if j - i > best.1 {
+            best = (all[i], j - i);
+        }
+        i = j;
+    }
+    best
+}
+
+/// A set of variables, each of exponent 1 wherever it occurs, no two in one
+/// term, chosen greedily by number of terms (ties: smallest index). Sorted.
+fn linear_block(q: &Terms) -> Option<Vec<Var>> {
+    // (var, exponent, term index), grouped by variable
+    let mut occ: Vec<(Var, u32, usize)> = q
+        .iter()
+        .enumerate()
+        .flat_map(|(k, (m, _))| m.0.iter().map(move |&(v, e)| (v, e, k)))
+        .collect();
+    occ.sort_unstable();
+    // (count, var, range in occ) of the variables linear everywhere
+    let mut cands: Vec<(usize, Var, usize, usize)> = Vec::new();
+    let mut i = 0;
+    while i < occ.len() {
+        let v = occ[i].0;
+        let mut j = i;
+        let mut linear = true;
+        while j < occ.len() && occ[j].0 == v {
+            linear &= occ[j].1 == 1;
+            j += 1;
+        }
+        if linear {
+            cands.push((j - i, v, i, j));
+        }
+        i = j;
+    }
+    cands.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut covered = vec![false; q.len()];
+    let mut block = Vec::new();
+    let mut total = 0usize;
+    for (n, v, lo, hi) in cands {
+        if occ[lo..hi].iter().all(|&(_, _, k)| !covered[k]) {
+            for &(_, _, k) in &occ[lo..hi] {
+                covered[k] = true;
+            }
+            total += n;
+            block.push(v);
+        }
+    }
+    if block.len() < 2 || total < 2 {
+        return None;
+    }
+    block.sort_unstable();
+    Some(block)
+}

@@ -1,0 +1,1 @@
+//! Simplification: polynomials to a small shared DAG.

@@ -1,0 +1,182 @@
+//! Errors of robot-model construction.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// Why a [`Robot`](super::Robot) could not be built from a URDF.
+///
+/// Every message says what is wrong and what to do about it. Errors from
+/// [`Robot::from_urdf_file`](super::Robot::from_urdf_file) are wrapped in
+/// [`RobotError::InFile`] (or are [`RobotError::Io`]) so that they name the file;
+/// [`RobotError::cause`] gives the inner error.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum RobotError {
+    /// The URDF file could not be read.
+    Io {
+        /// The file that was asked for.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// An error (any other variant) in the URDF read from `path`.
+    InFile {
+        /// The URDF file.
+        path: PathBuf,
+        /// What is wrong with its content.
+        source: Box<RobotError>,
+    },
+    /// The text is not a URDF that `urdf-rs` can read (malformed XML, missing
+    /// required element or attribute, bad number, ...).
+    Parse {
+        /// The parser's message.
+        message: String,
+    },
+    /// The URDF is well-formed but is not a valid kinematic tree, or holds a
+    /// value the model cannot use (duplicate names, a joint naming a missing
+    /// link, several roots, a cycle, a zero joint axis, a negative mass,
+    /// non-finite numbers).
+    InvalidModel {
+        /// What is wrong.
+        message: String,
+    },
+    /// No link of the URDF has the requested camera frame name.
+    CameraFrameNotFound {
+        /// The requested name.
+        frame: String,
+        /// All link names of the URDF, in file order.
+        available: Vec<String>,
+    },
+    /// A moving joint that is not on the base-to-camera chain hangs off a link
+    /// that moves with the chain and carries mass: the model is a tree, which a
+    /// serial-chain `Robot` cannot represent.
+    BranchingTree {
+        /// The chain link the branch hangs off.
+        link: String,
+        /// The moving joint that starts the branch.
+        joint: String,
+        /// The moving joint of the chain that continues from `link` (`None`
+        /// when `link` is past the last moving joint of the chain).
+        chain_joint: Option<String>,
+    },
+    /// A joint on the chain has a type (or feature) this model does not support.
+    UnsupportedJoint {
+        /// The joint's name.
+        joint: String,
+        /// Its URDF type (`floating`, `planar`, `spherical`, or `mimic` for a
+        /// mimic joint).
+        joint_type: String,
+    },
+    /// The chain from the root to the camera frame has `found` moving joints,
+    /// but `Robot<N>` was asked for with `N = expected`.
+    DofMismatch {
+        /// `N` of the requested `Robot<N>`.
+        expected: usize,
+        /// Number of moving (revolute, continuous, prismatic) joints on the chain.
+        found: usize,
+        /// Their names, from the base.
+        joints: Vec<String>,
+        /// The camera frame that ends the chain.
+        camera_frame: String,
+    },
+}
+
+impl RobotError {
+    /// The error without its file wrapper ([`RobotError::InFile`] → its source).
+    pub fn cause(&self) -> &RobotError {
+        match self {
+            RobotError::InFile { source, .. } => source.cause(),
+            other => other,
+        }
+    }
+}
+
+impl fmt::Display for RobotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RobotError::Io { path, source } => write!(
+                f,
+                "cannot read URDF file '{}': {source}; check the path (relative paths are resolved \
+                 against the current directory)",
+                path.display()
+            ),
+            RobotError::InFile { path, source } => {
+                write!(f, "in URDF file '{}': {source}", path.display())
+            }
+            RobotError::Parse { message } => write!(
+                f,
+                "cannot parse the URDF: {message}; fix the XML (xacro files must be expanded to \
+                 plain URDF first)"
+            ),
+            RobotError::InvalidModel { message } => write!(f, "invalid URDF model: {message}"),
+            RobotError::CameraFrameNotFound { frame, available } => write!(
+                f,
+                "camera frame '{frame}' is not a link of the URDF; available links: [{}]; pass one \
+                 of these names (add a fixed joint and a link for the camera if it has none)",
+                available.join(", ")
+            ),
+            RobotError::BranchingTree {
+                link,
+                joint,
+                chain_joint,
+            } => {
+                write!(
+                    f,
+                    "the URDF is a tree, not a serial chain: link '{link}', which moves with the \
+                     chain to the camera frame, has the moving child joint '{joint}'"
+                )?;
+                if let Some(c) = chain_joint {
+                    write!(f, " besides the chain joint '{c}'")?;
+                } else {
+                    write!(f, " past the last moving joint of the chain")?;
+                }
+                write!(
+                    f,
+                    ", and the branch carries mass; a serial-chain Robot cannot model it: make \
+                     '{joint}' fixed, remove the branch (or its mass), or pick a camera frame on that \
+                     branch"
+                )
+            }
+            RobotError::UnsupportedJoint { joint, joint_type } => {
+                if joint_type == "mimic" {
+                    write!(
+                        f,
+                        "joint '{joint}' on the chain to the camera frame is a mimic joint, which is \
+                         not supported; remove the <mimic> element (the joint becomes independent) \
+                         or make it fixed"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "joint '{joint}' on the chain to the camera frame has type '{joint_type}', \
+                         which is not supported; only revolute, continuous, prismatic and fixed \
+                         joints are (model a {joint_type} joint as a series of revolute/prismatic \
+                         joints with massless links)"
+                    )
+                }
+            }
+            RobotError::DofMismatch {
+                expected,
+                found,
+                joints,
+                camera_frame,
+            } => write!(
+                f,
+                "the chain from the root to camera frame '{camera_frame}' has {found} moving \
+                 joint(s) [{}] but Robot<{expected}> was requested; use Robot<{found}> or another \
+                 camera frame",
+                joints.join(", ")
+            ),
+        }
+    }
+}
+
+impl std::error::Error for RobotError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            RobotError::Io { source, .. } => Some(source),
+            RobotError::InFile { source, .. } => Some(source.as_ref()),
+            _ => None,
+        }
+    }
+}
