@@ -37,3 +37,24 @@ pub fn analyze_def(def: &dsl::FeatureDef) -> error::Result<Analysis> {
     let derived = derive::derive(&model);
     Ok(Analysis { model, derived })
 }
+
+pub mod builder;
+pub mod compile;
+pub mod report;
+pub use builder::{Builder, Generated};
+pub use error::Error;
+
+/// Parse, derive and simplify a feature from source text.
+pub fn compile_str(src: &str, file: Option<&Path>) -> error::Result<compile::Compiled> {
+    Ok(compile::compile(analyze_str(src, file)?))
+}
+
+/// Generate the formatted Rust module of one feature from source text.
+pub fn generate_str(src: &str, file: Option<&Path>, runtime: Option<&str>) -> error::Result<String> {
+    let c = compile_str(src, file)?;
+    let rt = runtime
+        .map(syn::parse_str::<syn::Path>)
+        .transpose()
+        .map_err(|e| Error::plain(format!("bad runtime path: {e}")))?;
+    Ok(codegen::module::format_file(codegen::module::module_tokens(&c, rt.as_ref())))
+}

@@ -3,4 +3,12 @@
 //! Modules: [`robot`] (URDF, kinematics, camera Jacobian, dynamics).
 #![forbid(unsafe_code)]
 
+pub mod camera;
+pub mod controller;
+pub mod feature;
+pub mod history;
+pub mod log;
+pub mod plot;
+pub mod scenario;
+pub mod sim;
 pub mod robot;

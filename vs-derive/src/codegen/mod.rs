@@ -1,1 +1,4 @@
 //! Code generation.
+pub mod module;
+
+pub mod body;

@@ -16,6 +16,46 @@
 use crate::expr::{Dag, Node, NodeId};
 use crate::poly::{Rat, Var};
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// The Fx hash (as in rustc): fast, and deterministic (no random seed). Used
+/// only for lookups, never iterated.
+#[derive(Default, Clone, Copy)]
+pub(crate) struct FxHasher(u64);
+
+impl Hasher for FxHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        let mut chunks = bytes.chunks_exact(8);
+        for c in &mut chunks {
+            self.write_u64(u64::from_le_bytes(c.try_into().expect("8 bytes")));
+        }
+        for &b in chunks.remainder() {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u8(&mut self, i: u8) {
+        self.write_u64(i as u64)
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.write_u64(i as u64)
+    }
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_u128(&mut self, i: u128) {
+        self.write_u64(i as u64);
+        self.write_u64((i >> 64) as u64);
+    }
+    fn write_usize(&mut self, i: usize) {
+        self.write_u64(i as u64)
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// A `HashMap` with [`FxHasher`].
+pub(crate) type FxMap<K, V> = HashMap<K, V, BuildHasherDefault<FxHasher>>;
 
 /// Hash-consed node store (see the module docs).
 #[derive(Clone, Debug, Default)]
@@ -25,7 +65,19 @@ pub(crate) struct Builder {
     /// an id that was rolled back and reused) can be recognized.
     serial: Vec<u64>,
     next_serial: u64,
-    index: HashMap<Node, NodeId>,
+    /// hash of a node → the newest node with that hash; older ones with the
+    /// same hash are chained through `chain` (so nodes are stored once)
+    index: FxMap<u64, NodeId>,
+    chain: Vec<NodeId>,
+}
+
+const NONE: NodeId = NodeId::MAX;
+
+fn hash_node(n: &Node) -> u64 {
+    use std::hash::Hash;
+    let mut h = FxHasher::default();
+    n.hash(&mut h);
+    h.finish()
 }
 
 /// Operation cost of one node, with the rules of [`crate::expr::Ops`].
@@ -69,11 +121,6 @@ impl Builder {
         &self.nodes[id]
     }
 
-    /// All nodes, in evaluation order.
-    pub(crate) fn nodes(&self) -> &[Node] {
-        &self.nodes
-    }
-
     /// Creation serial of node `id`.
     pub(crate) fn serial(&self, id: NodeId) -> u64 {
         self.serial[id]
@@ -81,23 +128,38 @@ impl Builder {
 
     /// Insert `n` as it is (no canonicalization) or find it.
     pub(crate) fn intern(&mut self, n: Node) -> NodeId {
-        if let Some(&id) = self.index.get(&n) {
-            return id;
+        let h = hash_node(&n);
+        let head = self.index.get(&h).copied().unwrap_or(NONE);
+        let mut at = head;
+        while at != NONE {
+            if self.nodes[at] == n {
+                return at;
+            }
+            at = self.chain[at];
         }
         let id = self.nodes.len();
-        self.nodes.push(n.clone());
+        self.nodes.push(n);
+        self.chain.push(head);
         self.serial.push(self.next_serial);
         self.next_serial += 1;
-        self.index.insert(n, id);
+        self.index.insert(h, id);
         id
     }
 
     /// Drop every node with id `>= len`.
     pub(crate) fn rollback(&mut self, len: usize) {
+        // nodes go in the reverse order of insertion, so each is the head
+        // of its hash chain when it goes
         while self.nodes.len() > len {
             let n = self.nodes.pop().expect("non-empty");
             self.serial.pop();
-            self.index.remove(&n);
+            let prev = self.chain.pop().expect("same length");
+            let h = hash_node(&n);
+            if prev == NONE {
+                self.index.remove(&h);
+            } else {
+                self.index.insert(h, prev);
+            }
         }
     }
 
@@ -264,14 +326,6 @@ impl Builder {
         reachable(&self.nodes, roots)
     }
 
-    /// Total operations needed by `roots` (shared nodes once).
-    pub(crate) fn ops(&self, roots: &[NodeId]) -> usize {
-        self.reachable(roots)
-            .into_iter()
-            .map(|id| node_cost(&self.nodes, &self.nodes[id]))
-            .sum()
-    }
-
     /// A compact [`Dag`] with only the nodes `roots` need, in the same
     /// relative order, and the roots' new ids.
     pub(crate) fn to_dag(&self, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
@@ -344,9 +398,9 @@ pub(crate) fn use_counts(nodes: &[Node], roots: &[NodeId]) -> Vec<usize> {
 
 /// Rewrite every `Add` that has negated operands into a `Sub` (or a negated
 /// sum), so that negations are folded into the adjacent addition:
-/// `a + b + (−c) + (−d)` becomes `(a + b) − (c + d)`. Operation counts are
-/// unchanged (a subtraction counts as an addition); the point is that the
-/// DAG then says what the emitted code does.
+/// `a + b + (−c) + (−d)` becomes `(a + b) − (c + d)`. A subtraction counts
+/// as an addition, so the count never grows, and it drops when `c + d`
+/// exists already.
 pub(crate) fn fold_neg(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
     let nodes = dag.nodes();
     let mut b = Builder::new();

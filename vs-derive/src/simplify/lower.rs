@@ -3,21 +3,20 @@
 //! marginal cost.
 //!
 //! Every polynomial is first *normalized*: `p = ± c · m · q` with `c > 0`
-//! rational (the content), `m` the monomial GCD of the terms, and `q` with
-//! coprime integer coefficients whose first term (in monomial order) is
-//! positive. Only `q` is lowered by a strategy; the node for `q` depends on
+//! rational (the most frequent absolute coefficient, so that as many of
+//! `q`'s coefficients as possible are ±1), `m` the monomial GCD of the terms,
+//! and `q`'s first term (in monomial order) positive. Only `q` is lowered by a strategy; the node for `q` depends on
 //! `q` alone, so `p`, `−p`, `3p` and `x·p` all share it, and `a − b` and
 //! `b − a` share their sum through a `Neg`.
 //!
 //! Greedy Horner on `q`: take the variable that occurs in the most terms
 //! (ties: the smallest index), write `q = v · Q + R`, normalize and recurse on
-//! `Q` and `R`. Powers come out as repeated products (`v^4 = v²·v²`, `v²`
+//! `Q` and `R` (the chain of remainders `R` is unrolled into a loop). Powers come out as repeated products (`v^4 = v²·v²`, `v²`
 //! shared).
-use super::build::Builder;
+use super::build::{Builder, FxMap};
 use super::Strategy;
 use crate::expr::NodeId;
 use crate::poly::{Mono, Poly, Rat, Var};
-use std::collections::HashMap;
 
 /// Terms of a polynomial: distinct monomials, non-zero coefficients, sorted.
 pub(crate) type Terms = Vec<(Mono, Rat)>;
@@ -28,17 +27,6 @@ struct Normal {
     content: Rat,
     gcd: Mono,
     q: Terms,
-}
-
-fn igcd(mut a: i128, mut b: i128) -> i128 {
-    a = a.abs();
-    b = b.abs();
-    while b != 0 {
-        let t = a % b;
-        a = b;
-        b = t;
-    }
-    a
 }
 
 /// Normalize a non-empty, sorted list of terms.
@@ -52,15 +40,26 @@ fn normalize(mut t: Terms) -> Normal {
         }
         g = g.gcd(m);
     }
-    // rational content: gcd of numerators over lcm of denominators
-    let mut num = 0i128;
-    let mut den = 1i128;
-    for (_, c) in &t {
-        num = igcd(num, c.num());
-        den = den / igcd(den, c.den()) * c.den();
+    // scale: the most frequent absolute coefficient (ties: the smallest), so
+    // that as many coefficients of q as possible are ±1; this choice is
+    // invariant under scaling p, so p and k·p share q
+    let mut abs: Vec<Rat> = t.iter().map(|(_, c)| c.abs()).collect();
+    abs.sort_unstable();
+    let mut content = abs[0];
+    let mut best = 0usize;
+    let mut i = 0;
+    while i < abs.len() {
+        let mut j = i;
+        while j < abs.len() && abs[j] == abs[i] {
+            j += 1;
+        }
+        if j - i > best {
+            best = j - i;
+            content = abs[i];
+        }
+        i = j;
     }
     let neg = t[0].1.num() < 0;
-    let content = Rat::new(num, den);
     let scale = content.recip();
     let trivial_scale = scale.is_one();
     if !g.0.is_empty() {
@@ -93,14 +92,14 @@ struct Memo {
 /// Lowers polynomials into a [`Builder`].
 pub(crate) struct Lowerer<'b> {
     pub(crate) b: &'b mut Builder,
-    memo: HashMap<Terms, Memo>,
+    memo: FxMap<Terms, Memo>,
 }
 
 impl<'b> Lowerer<'b> {
     pub(crate) fn new(b: &'b mut Builder) -> Lowerer<'b> {
         Lowerer {
             b,
-            memo: HashMap::new(),
+            memo: FxMap::default(),
         }
     }
 
@@ -137,41 +136,75 @@ impl<'b> Lowerer<'b> {
         self.scale_mono(n.neg, n.content, &g, core)
     }
 
-    /// Greedy Horner on a normalized `q` (memoized).
+    /// Greedy Horner on a normalized `q` (memoized when small).
     fn greedy(&mut self, q: Terms) -> NodeId {
         if q.len() == 1 {
             // normalized single term: the constant 1
             debug_assert!(q[0].0 .0.is_empty() && q[0].1.is_one());
             return self.b.constant(Rat::ONE);
         }
+        if q.len() > MEMO_MAX {
+            // big sub-polynomials rarely repeat, and hashing them is costly;
+            // when they do repeat, hash-consing still shares the result
+            return self.greedy_uncached(q);
+        }
         if let Some(m) = self.memo.get(&q) {
             if m.id < self.b.len() && self.b.serial(m.id) == m.serial {
                 return m.id;
             }
         }
-        let id = self.greedy_uncached(&q);
+        let id = self.greedy_uncached(q.clone());
         let serial = self.b.serial(id);
         self.memo.insert(q, Memo { id, serial });
         id
     }
 
-    fn greedy_uncached(&mut self, q: &Terms) -> NodeId {
-        let (v, count) = most_frequent(q);
-        if count <= 1 {
-            return self.sum_of_products(q);
-        }
-        let mut qv = Vec::with_capacity(count);
-        let mut r = Vec::with_capacity(q.len() - count);
-        for (m, c) in q {
-            match m.div_var(v) {
-                Some(m2) => qv.push((m2, *c)),
-                None => r.push((m.clone(), *c)),
+    /// `q = v₀·Q₀ + (v₁·Q₁ + (… + S))`: each `vₖ` the variable in most of
+    /// the remaining terms, each `Qₖ` lowered recursively, `S` (no variable
+    /// left in two terms) a sum of products. This is the recursion
+    /// `q = v·Q + R` with the chain of remainders `R` unrolled, and the
+    /// variable counts updated as terms leave instead of recounted.
+    fn greedy_uncached(&mut self, q: Terms) -> NodeId {
+        let mut counts = Counts::new(&q);
+        let mut rest = q;
+        let mut parts: Vec<NodeId> = Vec::new();
+        while !rest.is_empty() {
+            let (v, c) = counts.max();
+            if c <= 1 {
+                parts.push(self.sop_terms(rest));
+                break;
             }
+            let mut qv = Vec::with_capacity(c);
+            let mut r = Vec::with_capacity(rest.len() - c);
+            for (m, k) in rest {
+                match m.div_var(v) {
+                    Some(m2) => {
+                        counts.remove(&m);
+                        qv.push((m2, k));
+                    }
+                    None => r.push((m, k)),
+                }
+            }
+            qv.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+            parts.push(self.terms_times(qv, Some(v)));
+            rest = r;
         }
-        qv.sort_unstable_by(|a, b| a.0.cmp(&b.0));
-        let a = self.terms_times(qv, Some(v));
-        let b = self.terms(r);
-        self.b.add(vec![a, b])
+        let mut acc = parts.pop().expect("q has terms");
+        while let Some(p) = parts.pop() {
+            acc = self.b.add(vec![p, acc]);
+        }
+        acc
+    }
+
+    /// A list of terms (non-empty) as a normalized sum of products.
+    fn sop_terms(&mut self, t: Terms) -> NodeId {
+        let n = normalize(t);
+        let core = if n.q.len() == 1 {
+            self.b.constant(Rat::ONE)
+        } else {
+            self.sum_of_products(&n.q)
+        };
+        self.scale_mono(n.neg, n.content, &n.gcd, core)
     }
 
     /// Plain sum of products (each monomial a flat product of powers).
@@ -221,6 +254,10 @@ impl<'b> Lowerer<'b> {
         if t.is_empty() {
             return self.b.constant(Rat::ZERO);
         }
+        if strategy == Strategy::SumOfProducts {
+            // the baseline: terms as they are, nothing factored out
+            return self.sum_of_products(&t);
+        }
         let n = normalize(t);
         let core = self.core(n.q, strategy);
         self.scale_mono(n.neg, n.content, &n.gcd, core)
@@ -229,40 +266,45 @@ impl<'b> Lowerer<'b> {
     fn core(&mut self, q: Terms, strategy: Strategy) -> NodeId {
         match strategy {
             Strategy::Greedy => return self.greedy(q),
-            Strategy::SumOfProducts => {
-                if q.len() == 1 {
-                    return self.greedy(q);
-                }
-                return self.sum_of_products(&q);
-            }
-            Strategy::Best => {}
+            Strategy::SumOfProducts | Strategy::Best => {}
         }
         if q.len() <= 2 {
             return self.greedy(q);
         }
-        // Try the alternatives first, greedy Horner last, so that the usual
-        // winner need not be built twice. Ties go to greedy, then to the
+        // Greedy first (the usual winner, kept without a rebuild), then the
+        // alternatives, each only if it could win: the sum of products needs
+        // at least `len − 1` additions. Ties go to greedy, then to the
         // earlier alternative.
         let start = self.b.len();
+        let g = self.greedy(q.clone());
+        let gc = self.b.marginal_ops(g, start);
+        let end = self.b.len();
         let mut best: Option<(usize, u8)> = None;
         for alt in [1u8, 2] {
+            let bound = best.map_or(gc, |(c, _)| c);
+            if alt == 2 && q.len() > bound {
+                continue;
+            }
+            let here = self.b.len();
             let r = if alt == 1 {
                 self.linear_block(&q)
             } else {
                 Some(self.sum_of_products(&q))
             };
             if let Some(r) = r {
+                // marginal cost from `start`, counting greedy's nodes only
+                // where this alternative uses them
                 let c = self.b.marginal_ops(r, start);
-                if !matches!(best, Some((bc, _)) if bc <= c) {
+                if c < bound {
                     best = Some((c, alt));
                 }
             }
-            self.b.rollback(start);
+            self.b.rollback(here);
         }
-        let g = self.greedy(q.clone());
-        let gc = self.b.marginal_ops(g, start);
+        debug_assert_eq!(self.b.len(), end);
         match best {
-            Some((c, alt)) if c < gc => {
+            None => g,
+            Some((_, alt)) => {
                 self.b.rollback(start);
                 if alt == 1 {
                     self.linear_block(&q).expect("found before")
@@ -270,28 +312,52 @@ impl<'b> Lowerer<'b> {
                     self.sum_of_products(&q)
                 }
             }
-            _ => g,
         }
     }
 }
 
-/// The variable occurring in the most terms (ties: smallest index) and its count.
-fn most_frequent(q: &Terms) -> (Var, usize) {
-    let mut all: Vec<Var> = q.iter().flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v)).collect();
-    all.sort_unstable();
-    let mut best = (Var::MAX, 0usize);
-    let mut i = 0;
-    while i < all.len() {
-        let mut j = i;
-        while j < all.len() && all[j] == all[i] {
-            j += 1;
+/// Sub-polynomials up to this many terms are memoized.
+const MEMO_MAX: usize = 64;
+
+/// Number of terms each variable occurs in.
+struct Counts {
+    vars: Vec<Var>,
+    counts: Vec<usize>,
+}
+
+impl Counts {
+    fn new(q: &Terms) -> Counts {
+        let mut all: Vec<Var> = q.iter().flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v)).collect();
+        all.sort_unstable();
+        let mut vars = Vec::new();
+        let mut counts = Vec::new();
+        for v in all {
+            if vars.last() == Some(&v) {
+                *counts.last_mut().expect("same length") += 1;
+            } else {
+                vars.push(v);
+                counts.push(1);
+            }
         }
-        if j - i > best.1 {
-            best = (all[i], j - i);
-        }
-        i = j;
+        Counts { vars, counts }
     }
-    best
+    /// A term left: decrement its variables.
+    fn remove(&mut self, m: &Mono) {
+        for &(v, _) in &m.0 {
+            let k = self.vars.binary_search(&v).expect("counted");
+            self.counts[k] -= 1;
+        }
+    }
+    /// The variable in the most terms (ties: smallest index) and its count.
+    fn max(&self) -> (Var, usize) {
+        let mut best = (Var::MAX, 0usize);
+        for (k, &c) in self.counts.iter().enumerate() {
+            if c > best.1 {
+                best = (self.vars[k], c);
+            }
+        }
+        best
+    }
 }
 
 /// A set of variables, each of exponent 1 wherever it occurs, no two in one

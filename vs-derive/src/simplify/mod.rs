@@ -1,1 +1,270 @@
 //! Simplification: polynomials to a small shared DAG.
+//!
+//! The pipeline ([`simplify`]) has three steps, each measurable on its own:
+//!
+//! 1. [`lower_all`]: every polynomial is normalized (`p = ± c · m · q`:
+//!    rational content, monomial GCD, sign so that `q`'s first term is
+//!    positive) and `q` is lowered by greedy multivariate Horner (the variable
+//!    occurring in most terms first, ties by index). For each top-level
+//!    polynomial two alternatives are also tried (collecting by a block of
+//!    mutually exclusive linear variables, as θ is in `ξ θ + ς`; a plain sum
+//!    of products) and the one with the fewest *marginal* operations, given
+//!    what the DAG already holds, is kept. All outputs go into one
+//!    hash-consed DAG with canonical operand order, so equal subexpressions
+//!    are computed once.
+//! 2. [`rewrite`]: bounded equality saturation with egg on small single-use
+//!    regions (see [`EggConfig`]); a result is kept only if it is strictly
+//!    cheaper.
+//! 3. [`fold_neg`]: negated summands become subtractions (also run before
+//!    egg: `a − b − c` as `a − (b + c)` can share `b + c`).
+//!
+//! All steps are deterministic: no hash-map iteration order reaches the
+//! output, and egg is limited by node and iteration counts, never by time.
+//!
+//! ```
+//! use vs_derive::poly::Poly;
+//! use vs_derive::simplify::simplify;
+//! let (x, y, z) = (Poly::var(0), Poly::var(1), Poly::var(2));
+//! // x·y + x·z + y·z·x·x  ->  x·(y + z + x·y·z) or similar
+//! let p = &(&x.mul(&y) + &x.mul(&z)) + &x.pow(2).mul(&y).mul(&z);
+//! let (dag, roots) = simplify(std::slice::from_ref(&p));
+//! assert!(dag.ops(&roots).total() < 7);
+//! let at = |v: u32| [1.5, -2.0, 0.25][v as usize];
+//! assert!((dag.eval(&roots, &at)[0] - p.eval(&at)).abs() < 1e-12);
+//! ```
+mod build;
+mod lower;
+mod saturate;
+#[cfg(test)]
+mod testdata;
+#[cfg(test)]
+mod tests;
+
+pub use saturate::EggStats;
+
+use crate::expr::{Dag, NodeId, Ops};
+use crate::poly::Poly;
+use build::Builder;
+use std::fmt::Write as _;
+
+/// How [`lower_all_with`] lowers each polynomial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Strategy {
+    /// Greedy multivariate Horner only.
+    Greedy,
+    /// Plain sum of products (monomials still shared through the DAG): the
+    /// baseline that Horner is measured against.
+    SumOfProducts,
+    /// Greedy Horner, linear-block collection or sum of products, whichever
+    /// adds the fewest operations to the DAG (ties: greedy).
+    Best,
+}
+
+/// Limits of the egg pass. Only sizes and iteration counts, so that the
+/// result never depends on the machine's speed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct EggConfig {
+    /// Largest region handed to egg, in binary operations (negations count).
+    pub max_region: usize,
+    /// E-graph node limit (checked by egg after each rule's application).
+    pub node_limit: usize,
+    /// Iteration limit.
+    pub iter_limit: usize,
+}
+
+impl Default for EggConfig {
+    fn default() -> Self {
+        EggConfig {
+            max_region: 12,
+            node_limit: 4_000,
+            iter_limit: 8,
+        }
+    }
+}
+
+/// Configuration of [`simplify_with`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Config {
+    /// Lowering strategy.
+    pub strategy: Strategy,
+    /// The egg pass, or `None` to skip it.
+    pub egg: Option<EggConfig>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            strategy: Strategy::Best,
+            egg: Some(EggConfig::default()),
+        }
+    }
+}
+
+/// Operation counts along the pipeline (all with sharing, as [`Dag::ops`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Report {
+    /// Each polynomial as a plain sum of products, nothing shared
+    /// ([`naive_ops`]).
+    pub naive: Ops,
+    /// After lowering (step 1).
+    pub lowered: Ops,
+    /// After the first [`fold_neg`] (which can only lower the count, by
+    /// sharing the negated part of a sum).
+    pub folded: Ops,
+    /// After egg (step 2); equal to `folded` when egg is off.
+    pub rewritten: Ops,
+    /// After the final [`fold_neg`]: what the DAG costs.
+    pub final_: Ops,
+    /// What the egg pass did.
+    pub egg: EggStats,
+}
+
+/// Lower one polynomial into `dag` (greedy Horner or an alternative, by
+/// marginal cost as in [`Strategy::Best`]) and return its node.
+///
+/// Copies `dag` into a scratch builder, so the cost is linear in the DAG's
+/// size: to lower many polynomials use [`lower_all`].
+pub fn lower(dag: &mut Dag, p: &Poly) -> NodeId {
+    let mut b = Builder::from_dag(dag);
+    let old = b.len();
+    let root = lower::Lowerer::new(&mut b).lower(p, Strategy::Best);
+    // append the new nodes; ids are the same because `dag` has the same nodes
+    for id in old..b.len() {
+        let got = dag.add(b.node(id).clone());
+        debug_assert_eq!(got, id);
+    }
+    root
+}
+
+/// Lower all polynomials into one shared DAG ([`Strategy::Best`]).
+pub fn lower_all(polys: &[Poly]) -> (Dag, Vec<NodeId>) {
+    lower_all_with(polys, Strategy::Best)
+}
+
+/// [`lower_all`] with an explicit strategy.
+pub fn lower_all_with(polys: &[Poly], strategy: Strategy) -> (Dag, Vec<NodeId>) {
+    let mut b = Builder::new();
+    let mut l = lower::Lowerer::new(&mut b);
+    let roots: Vec<NodeId> = polys.iter().map(|p| l.lower(p, strategy)).collect();
+    b.to_dag(&roots)
+}
+
+/// Bounded egg pass on small regions of `dag`; returns the rewritten DAG,
+/// its roots and what was done. Never increases `dag.ops(roots)`.
+pub fn rewrite(dag: &Dag, roots: &[NodeId], cfg: &EggConfig) -> (Dag, Vec<NodeId>, EggStats) {
+    saturate::rewrite(dag, roots, cfg)
+}
+
+/// Turn `a + (−b)` into `a − b` throughout. Never increases the operation
+/// count; it can lower it, since the negated part becomes a sum of its own
+/// that may already exist (`a − b − c` as `a − (b + c)`).
+pub fn fold_neg(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
+    build::fold_neg(dag, roots)
+}
+
+/// The full pipeline with the default [`Config`].
+pub fn simplify(polys: &[Poly]) -> (Dag, Vec<NodeId>) {
+    let (d, r, _) = simplify_with(polys, &Config::default());
+    (d, r)
+}
+
+/// The full pipeline: [`lower_all_with`], [`fold_neg`], [`rewrite`],
+/// [`fold_neg`]. (Folding before egg matters: splitting `a − b − c` into
+/// `a − (b + c)` lets `b + c` be shared with other outputs.)
+pub fn simplify_with(polys: &[Poly], cfg: &Config) -> (Dag, Vec<NodeId>, Report) {
+    let (d, r) = lower_all_with(polys, cfg.strategy);
+    let lowered = d.ops(&r);
+    let (d, r) = fold_neg(&d, &r);
+    let folded = d.ops(&r);
+    let (d, r, egg) = match &cfg.egg {
+        Some(e) => rewrite(&d, &r, e),
+        None => (d, r, EggStats::default()),
+    };
+    let rewritten = d.ops(&r);
+    let (d, r) = fold_neg(&d, &r);
+    let report = Report {
+        naive: naive_ops(polys),
+        lowered,
+        folded,
+        rewritten,
+        final_: d.ops(&r),
+        egg,
+    };
+    (d, r, report)
+}
+
+/// Operations of the polynomials written as plain sums of products with
+/// nothing shared: `len − 1` additions per polynomial and, per term,
+/// `degree − 1` multiplications plus one for a coefficient other than ±1.
+pub fn naive_ops(polys: &[Poly]) -> Ops {
+    let mut ops = Ops::default();
+    for p in polys {
+        ops.add += p.len().saturating_sub(1);
+        for (m, c) in p.terms() {
+            let d = m.degree() as usize;
+            let coef = usize::from(!c.abs().is_one());
+            ops.mul += (d + coef).saturating_sub(1);
+        }
+    }
+    ops
+}
+
+/// The polynomials as JSON: a list of outputs, each a list of terms
+/// `[coef_num, coef_den, [[var, exp], ...]]` (the input format of
+/// `bench/sympy_compare.py`). Numbers are written as integers, which may
+/// exceed 64 bits.
+pub fn to_json(polys: &[Poly]) -> String {
+    let mut s = String::from("[");
+    for (i, p) in polys.iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        s.push('[');
+        for (j, (m, c)) in p.terms().enumerate() {
+            if j > 0 {
+                s.push(',');
+            }
+            let _ = write!(s, "[{},{},[", c.num(), c.den());
+            for (k, &(v, e)) in m.0.iter().enumerate() {
+                if k > 0 {
+                    s.push(',');
+                }
+                let _ = write!(s, "[{v},{e}]");
+            }
+            s.push_str("]]");
+        }
+        s.push(']');
+    }
+    s.push(']');
+    s
+}
+
+/// One entry of the list that `bench/sympy_compare.py` reads:
+/// `{"name": ..., "ops": <our total>, "outputs": to_json(polys)}`.
+pub fn function_json(name: &str, polys: &[Poly], ops: Option<Ops>) -> String {
+    let mut s = String::from("{\"name\":\"");
+    for ch in name.chars() {
+        match ch {
+            '"' => s.push_str("\\\""),
+            '\\' => s.push_str("\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(s, "\\u{:04x}", c as u32);
+            }
+            c => s.push(c),
+        }
+    }
+    s.push('"');
+    if let Some(o) = ops {
+        let _ = write!(
+            s,
+            ",\"ops\":{},\"ops_detail\":{{\"add\":{},\"mul\":{},\"div\":{},\"sqrt\":{}}}",
+            o.total(),
+            o.add,
+            o.mul,
+            o.div,
+            o.sqrt
+        );
+    }
+    let _ = write!(s, ",\"outputs\":{}}}", to_json(polys));
+    s
+}

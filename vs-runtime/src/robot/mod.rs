@@ -42,11 +42,15 @@
 //! candidate crate, `dynibo` (0.5, Pinocchio-checked, allocation-free after
 //! construction), works on runtime-size buffers (every call would copy
 //! `SVector` ↔ slices and the DOF would not be part of the type), exposes `C q̇`
-//! but not the Coriolis *matrix* that the Lyapunov function of the controller
-//! needs, and is young (five minor, API-changing releases within months). For a
-//! fixed-base serial chain the algorithms are a few hundred lines, exact to
-//! rounding against Pinocchio, and cost well under a microsecond for the UR5; the
-//! price is that trees and floating bases are not modelled.
+//! but not the Coriolis *matrix* that the Lyapunov analysis uses (DESIGN §3), and
+//! is young, with API changes between its 0.x releases (0.3's workspace argument
+//! is gone in 0.5). For a
+//! fixed-base serial chain the algorithms are a few hundred lines, agree with
+//! Pinocchio to rounding (≤ 5e-15 on the golden data) and are fast; the price is
+//! that trees and floating bases are not modelled. UR5, release build, shared
+//! 2-core machine (`cargo bench -p vs-runtime --bench robot`): RNEA ≈ 0.5–0.6 µs,
+//! CRBA ≈ 0.5 µs, `g(q)` ≈ 0.3 µs, pose + Jacobian ≈ 0.3 µs, forward dynamics
+//! ≈ 1 µs, Coriolis matrix ≈ 1.5–2 µs.
 //!
 //! Everything that does not depend on the state (joint placements and axes, body
 //! inertias, camera mount) is precomputed at construction; the hot functions work
@@ -63,6 +67,7 @@ use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 pub use error::RobotError;
 use spatial::{ang, axis_angle, crf, crf_bar, crm, cross_force, cross_motion, join, lin};
+use spatial::{mul3, mulv3};
 use spatial::{Inertia, Pose};
 use urdf::JointKind;
 
@@ -74,7 +79,60 @@ struct Joint {
     placement: Pose,
     /// Unit axis in the joint frame.
     axis: Vector3<f64>,
+    /// The axis is ±x (0), ±y (1), ±z (2) of the joint frame (sign in `axis_sign`),
+    /// or general (3): fast path for the joint rotation.
+    axis_index: u8,
+    axis_sign: f64,
+    /// `placement.r` is exactly the identity: skip that product.
+    placement_rot_identity: bool,
     limits: (f64, f64),
+}
+
+impl Joint {
+    fn new(kind: JointKind, placement: Pose, axis: Vector3<f64>, limits: (f64, f64)) -> Self {
+        let mut axis_index = 3;
+        let mut axis_sign = 1.0;
+        for i in 0..3 {
+            let others_zero = (0..3).all(|k| k == i || axis[k] == 0.0);
+            if axis[i].abs() == 1.0 && others_zero {
+                axis_index = i as u8;
+                axis_sign = axis[i];
+            }
+        }
+        Joint {
+            kind,
+            placement,
+            axis,
+            axis_index,
+            axis_sign,
+            placement_rot_identity: placement.r == Matrix3::identity(),
+            limits,
+        }
+    }
+
+    /// `r0 · Rot(axis, angle)`.
+    #[inline(always)]
+    fn rotate(&self, r0: &Matrix3<f64>, angle: f64) -> Matrix3<f64> {
+        // Rotation about coordinate axis i mixes columns a = i+1, b = i+2 of r0:
+        // col_a' = c col_a + s col_b, col_b' = c col_b − s col_a.
+        #[inline(always)]
+        fn mix(r0: &Matrix3<f64>, a: usize, b: usize, s: f64, c: f64) -> Matrix3<f64> {
+            let mut r = *r0;
+            for row in 0..3 {
+                let (x, y) = (r0[(row, a)], r0[(row, b)]);
+                r[(row, a)] = c * x + s * y;
+                r[(row, b)] = c * y - s * x;
+            }
+            r
+        }
+        let (s, c) = (self.axis_sign * angle).sin_cos();
+        match self.axis_index {
+            0 => mix(r0, 1, 2, s, c),
+            1 => mix(r0, 2, 0, s, c),
+            2 => mix(r0, 0, 1, s, c),
+            _ => mul3(r0, &axis_angle(&self.axis, angle)),
+        }
+    }
 }
 
 /// Poses and motion subspaces of all bodies at one configuration, in the base frame.
@@ -124,12 +182,7 @@ impl<const N: usize> Robot<N> {
         let chain = urdf::build_chain(&model, camera_frame, N)?;
         let joints = std::array::from_fn(|k| {
             let j = &chain.joints[k];
-            Joint {
-                kind: j.kind,
-                placement: j.placement,
-                axis: j.axis,
-                limits: j.limits,
-            }
+            Joint::new(j.kind, j.placement, j.axis, j.limits)
         });
         let bodies = std::array::from_fn(|k| chain.bodies[k]);
         Ok(Robot {
@@ -151,10 +204,7 @@ impl<const N: usize> Robot<N> {
     /// # Errors
     /// [`RobotError::Io`] if the file cannot be read, otherwise the errors of
     /// [`Robot::from_urdf_str`] wrapped in [`RobotError::InFile`]; both name the path.
-    pub fn from_urdf_file(
-        path: impl AsRef<Path>,
-        camera_frame: &str,
-    ) -> Result<Self, RobotError> {
+    pub fn from_urdf_file(path: impl AsRef<Path>, camera_frame: &str) -> Result<Self, RobotError> {
         let path = path.as_ref();
         let xml = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
             path: path.to_path_buf(),
@@ -252,14 +302,18 @@ impl<const N: usize> Robot<N> {
     /// Generalized gravity `g(q) = rnea(q, 0, 0)` (N·m / N): the torques that hold the
     /// robot still.
     pub fn gravity_torque(&self, q: &SVector<f64, N>) -> SVector<f64, N> {
+        // The composite inertia applied to the base acceleration −g needs only the mass
+        // and first moment: Ic · [−g; 0] = [−m g; −h × g].
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
-        let a0 = join(&(-self.gravity), &Vector3::zeros());
-        let mut ic = Inertia::zero();
+        let mut m = 0.0;
+        let mut h = Vector3::zeros();
         let mut tau = SVector::zeros();
         for k in (0..N).rev() {
-            ic = ic.add(&inert[k]);
-            tau[k] = fr.s[k].dot(&ic.mul(&a0));
+            let b = &self.bodies[k];
+            m += b.m;
+            h += mulv3(&fr.r[k], &b.h) + fr.p[k] * b.m;
+            let f = join(&(self.gravity * -m), &(-h.cross(&self.gravity)));
+            tau[k] = fr.s[k].dot(&f);
         }
         tau
     }
@@ -272,11 +326,7 @@ impl<const N: usize> Robot<N> {
     /// `Ṡ_j = v_j ×ₘ S_j`: `C[i][j] = S_iᵀ (Ic_m Ṡ_j + Bc_m S_j)`, `m = max(i, j)`, where
     /// `Ic_m`, `Bc_m` are the sums over bodies `k ≥ m` of `I_k` and
     /// `B_k = ½ (v_k×* I_k − I_k v_k×ₘ + (I_k v_k)×̄*)`.
-    pub fn coriolis_matrix(
-        &self,
-        q: &SVector<f64, N>,
-        qd: &SVector<f64, N>,
-    ) -> SMatrix<f64, N, N> {
+    pub fn coriolis_matrix(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SMatrix<f64, N, N> {
         let fr = self.frames(q);
         let inert = self.world_inertias(&fr);
         let mut v = [Vector6::zeros(); N];
@@ -311,11 +361,7 @@ impl<const N: usize> Robot<N> {
     }
 
     /// Nonlinear effects `C(q, q̇) q̇ + g(q) = rnea(q, q̇, 0)` (N·m / N).
-    pub fn nonlinear_effects(
-        &self,
-        q: &SVector<f64, N>,
-        qd: &SVector<f64, N>,
-    ) -> SVector<f64, N> {
+    pub fn nonlinear_effects(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N> {
         let fr = self.frames(q);
         let inert = self.world_inertias(&fr);
         self.rnea(&fr, &inert, qd, &SVector::zeros())
@@ -383,13 +429,17 @@ impl<const N: usize> Robot<N> {
         let mut p_prev = Vector3::zeros();
         for k in 0..N {
             let j = &self.joints[k];
-            let r0 = r_prev * j.placement.r;
-            let p0 = r_prev * j.placement.p + p_prev;
-            let a = r0 * j.axis;
+            let r0 = if j.placement_rot_identity {
+                r_prev
+            } else {
+                mul3(&r_prev, &j.placement.r)
+            };
+            let p0 = mulv3(&r_prev, &j.placement.p) + p_prev;
+            let a = mulv3(&r0, &j.axis);
             let (r, p) = match j.kind {
                 JointKind::Revolute => {
                     fr.s[k] = join(&p0.cross(&a), &a);
-                    (r0 * axis_angle(&j.axis, q[k]), p0)
+                    (j.rotate(&r0, q[k]), p0)
                 }
                 JointKind::Prismatic => {
                     fr.s[k] = join(&a, &Vector3::zeros());

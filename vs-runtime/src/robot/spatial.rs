@@ -6,7 +6,9 @@
 //! in that frame's axes; all algorithms of [`super::Robot`] work in the base
 //! frame (origin and axes of the URDF root link).
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6,
+};
 
 /// Rigid transform `x_parent = r · x_child + p` (rotation matrix, translation in m).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,8 +46,8 @@ impl Pose {
     #[inline]
     pub fn compose(&self, other: &Pose) -> Pose {
         Pose {
-            r: self.r * other.r,
-            p: self.r * other.p + self.p,
+            r: mul3(&self.r, &other.r),
+            p: mulv3(&self.r, &other.p) + self.p,
         }
     }
 
@@ -61,6 +63,28 @@ impl Pose {
         let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.r));
         Isometry3::from_parts(Translation3::from(self.p), rot)
     }
+}
+
+/// `a · b` for 3×3 matrices, unrolled (nalgebra's generic product is not inlined).
+#[inline(always)]
+pub(crate) fn mul3(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+}
+
+/// `a · bᵀ` for 3×3 matrices, unrolled.
+#[inline(always)]
+pub(crate) fn mul3_t(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
+}
+
+/// `a · v`, unrolled.
+#[inline(always)]
+pub(crate) fn mulv3(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        a[(0, 0)] * v.x + a[(0, 1)] * v.y + a[(0, 2)] * v.z,
+        a[(1, 0)] * v.x + a[(1, 1)] * v.y + a[(1, 2)] * v.z,
+        a[(2, 0)] * v.x + a[(2, 1)] * v.y + a[(2, 2)] * v.z,
+    )
 }
 
 /// Rotation matrix of angle `angle` (rad) about the unit axis `a` (Rodrigues).
@@ -175,15 +199,19 @@ impl Inertia {
     /// The same inertia expressed in the parent frame, `pose` being the child frame in the parent.
     #[inline]
     pub fn transformed(&self, pose: &Pose) -> Inertia {
-        let hr = pose.r * self.h;
-        let ir = pose.r * self.i * pose.r.transpose();
+        let hr = mulv3(&pose.r, &self.h);
+        let ir = mul3_t(&mul3(&pose.r, &self.i), &pose.r);
         let p = &pose.p;
-        let i = ir + Matrix3::identity() * (2.0 * p.dot(&hr) + self.m * p.norm_squared())
-            - (hr * p.transpose() + p * hr.transpose())
-            - p * p.transpose() * self.m;
+        let m = self.m;
+        // Ī' = R Ī Rᵀ + 2(p·h')I − (h' pᵀ + p h'ᵀ) + m(|p|² I − p pᵀ), h' = R h.
+        let d = 2.0 * p.dot(&hr) + m * p.norm_squared();
+        let i = Matrix3::from_fn(|a, b| {
+            let diag = if a == b { d } else { 0.0 };
+            ir[(a, b)] + diag - (hr[a] * p[b] + p[a] * hr[b]) - m * p[a] * p[b]
+        });
         Inertia {
-            m: self.m,
-            h: hr + p * self.m,
+            m,
+            h: hr + p * m,
             i,
         }
     }
@@ -201,14 +229,18 @@ impl Inertia {
     #[inline]
     pub fn mul(&self, v: &Vector6<f64>) -> Vector6<f64> {
         let (vl, va) = (lin(v), ang(v));
-        join(&(vl * self.m - self.h.cross(&va)), &(self.h.cross(&vl) + self.i * va))
+        join(
+            &(vl * self.m - self.h.cross(&va)),
+            &(self.h.cross(&vl) + mulv3(&self.i, &va)),
+        )
     }
 
     /// The 6×6 matrix (rows/columns `[linear; angular]`).
     pub fn matrix(&self) -> Matrix6<f64> {
         let sh = skew(&self.h);
         let mut out = Matrix6::zeros();
-        out.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.m));
+        out.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * self.m));
         out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-sh));
         out.fixed_view_mut::<3, 3>(3, 0).copy_from(&sh);
         out.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.i);
@@ -249,7 +281,8 @@ mod tests {
         // X* I X⁻¹ with the motion transform X (child → parent) = [[R, [p]×R], [0, R]].
         let mut x = Matrix6::zeros();
         x.fixed_view_mut::<3, 3>(0, 0).copy_from(&pose.r);
-        x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(pose.p.cross_matrix() * pose.r));
+        x.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(pose.p.cross_matrix() * pose.r));
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&pose.r);
         let xinv = x.try_inverse().unwrap();
         let expected = xinv.transpose() * body.matrix() * xinv;

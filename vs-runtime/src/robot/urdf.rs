@@ -79,7 +79,10 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, RobotError> {
             link.name
         )));
     }
-    let frame = origin_pose(&inr.origin, &format!("the <inertial> of link '{}'", link.name))?;
+    let frame = origin_pose(
+        &inr.origin,
+        &format!("the <inertial> of link '{}'", link.name),
+    )?;
     #[rustfmt::skip]
     let i_frame = Matrix3::new(
         t.ixx, t.ixy, t.ixz,
@@ -260,7 +263,11 @@ pub(crate) fn build_chain(
     let mut bodies = Vec::with_capacity(dof);
     let mut tip = None;
     for b in 0..=dof {
-        let start = if b == 0 { root } else { joint_child[moving[b - 1]] };
+        let start = if b == 0 {
+            root
+        } else {
+            joint_child[moving[b - 1]]
+        };
         let next = moving.get(b).copied();
         let ground = b == 0;
         let mut inertia = Inertia::zero();
@@ -279,7 +286,10 @@ pub(crate) fn build_chain(
                 if Some(j) == next {
                     placement = Some(pose.compose(&origin_pose(&jt.origin, &what)?));
                 } else if !is_moving(&jt.joint_type) {
-                    stack.push((joint_child[j], pose.compose(&origin_pose(&jt.origin, &what)?)));
+                    stack.push((
+                        joint_child[j],
+                        pose.compose(&origin_pose(&jt.origin, &what)?),
+                    ));
                 } else if !ground && subtree_has_mass(joint_child[j]) {
                     // A moving branch off a moving body couples into the chain's dynamics.
                     return Err(RobotError::BranchingTree {
@@ -298,7 +308,10 @@ pub(crate) fn build_chain(
         if let Some(n) = next {
             let jt = &joints[n];
             let placement = placement.ok_or_else(|| {
-                invalid(format!("internal: joint '{}' not reached from its body", jt.name))
+                invalid(format!(
+                    "internal: joint '{}' not reached from its body",
+                    jt.name
+                ))
             })?;
             let a = Vector3::from(jt.axis.xyz.0);
             let norm = a.norm();
@@ -330,7 +343,8 @@ pub(crate) fn build_chain(
             });
         }
     }
-    let tip = tip.ok_or_else(|| invalid(format!("internal: camera link '{camera}' not reached")))?;
+    let tip =
+        tip.ok_or_else(|| invalid(format!("internal: camera link '{camera}' not reached")))?;
     Ok(Chain {
         root: links[root].name.clone(),
         joints: chain_joints,

@@ -1,0 +1,97 @@
+//! Finding a feature by built-in name or file path, and evaluating its
+//! generated functions through the generator's own interpreter (so that a
+//! user's feature file works without compiling anything).
+use vs_derive::compile::Compiled;
+use vs_derive::symbols::Sym;
+
+/// The built-in feature sources, embedded at compile time.
+pub const BUILTINS: [(&str, &str); 9] = [
+    ("point", include_str!("../../features/point.vs")),
+    ("line", include_str!("../../features/line.vs")),
+    ("distance", include_str!("../../features/distance.vs")),
+    ("angle", include_str!("../../features/angle.vs")),
+    ("angle_persp", include_str!("../../features/angle_persp.vs")),
+    ("centroid", include_str!("../../features/centroid.vs")),
+    ("area_paper", include_str!("../../features/area_paper.vs")),
+    ("area_det", include_str!("../../features/area_det.vs")),
+    ("points3", include_str!("../../features/points3.vs")),
+];
+
+/// Load and compile a built-in (by name) or a feature file (by path).
+pub fn load(name_or_path: &str) -> Result<Compiled, String> {
+    if let Some((name, src)) = BUILTINS.iter().find(|(n, _)| *n == name_or_path) {
+        let file = std::path::PathBuf::from(format!("features/{name}.vs"));
+        return vs_derive::compile_str(src, Some(&file)).map_err(|e| e.to_string());
+    }
+    let path = std::path::Path::new(name_or_path);
+    if !path.exists() {
+        let names: Vec<&str> = BUILTINS.iter().map(|(n, _)| *n).collect();
+        return Err(format!(
+            "error: `{name_or_path}` is neither a built-in feature nor an existing file\n  = help: built-ins: {}; or pass the path of a .vs feature file",
+            names.join(", ")
+        ));
+    }
+    let src = std::fs::read_to_string(path).map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
+    vs_derive::compile_str(&src, Some(path)).map_err(|e| e.to_string())
+}
+
+/// Numeric values of every generator variable for one evaluation.
+#[derive(Clone, Debug, Default)]
+pub struct Values {
+    /// Geometry λ.
+    pub lambda: Vec<f64>,
+    /// Camera rotation, rows.
+    pub r: [[f64; 3]; 3],
+    /// Camera origin (base frame).
+    pub t: [f64; 3],
+    /// Intrinsics.
+    pub k: [[f64; 3]; 3],
+    /// Measured signals.
+    pub s: Vec<f64>,
+    /// Feature value.
+    pub y: Vec<f64>,
+    /// Image error.
+    pub dy: Vec<f64>,
+    /// Gain diagonal.
+    pub b: Vec<f64>,
+    /// θ.
+    pub theta: Vec<f64>,
+}
+
+impl Values {
+    fn c(&self) -> [f64; 3] {
+        let mut c = [0.0; 3];
+        for (i, ci) in c.iter_mut().enumerate() {
+            *ci = (0..3).map(|j| self.r[j][i] * self.t[j]).sum();
+        }
+        c
+    }
+    fn kinv(&self) -> [[f64; 3]; 3] {
+        let k = &self.k;
+        let a = 1.0 / k[0][0];
+        let d = 1.0 / k[1][1];
+        let b = -k[0][1] * a * d;
+        [[a, b, -(k[0][2] * a + k[1][2] * b)], [0.0, d, -k[1][2] * d], [0.0, 0.0, 1.0]]
+    }
+    /// Evaluate function `name` of `c` at these values.
+    pub fn eval(&self, c: &Compiled, name: &str) -> Vec<f64> {
+        let syms = c.analysis.model.syms;
+        let cc = self.c();
+        let ki = self.kinv();
+        let f = c.function(name).expect("every compiled feature has all functions");
+        f.eval(&|v| match syms.sym(v) {
+            Sym::Lambda(i) => self.lambda[i],
+            Sym::R(i, j) => self.r[i][j],
+            Sym::C(i) => cc[i],
+            Sym::T(i) => self.t[i],
+            Sym::K(i, j) => self.k[i][j],
+            Sym::Kinv(i, j) => ki[i][j],
+            Sym::S(i) => self.s[i],
+            Sym::Y(i) => self.y[i],
+            Sym::Dy(i) => self.dy[i],
+            Sym::B(i) => self.b[i],
+            Sym::Theta(i) => self.theta[i],
+            Sym::Xi(_) => f64::NAN,
+        })
+    }
+}

@@ -1,0 +1,106 @@
+//! The `vs` command line: inspect and evaluate features, generate code,
+//! simulate and tune visual-servoing scenarios.
+#![forbid(unsafe_code)]
+
+mod eval;
+mod features;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "vs", version, about = "Adaptive visual servoing with unknown feature geometry")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Show a feature's sizes, θ's monomials, measured signals and the operation counts of its generated functions.
+    Inspect {
+        /// A built-in feature name (point, line, distance, angle, angle_persp, centroid, area_paper, area_det, points3) or a .vs file.
+        feature: String,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
+    Eval,
+    /// Print the generated Rust module of a feature.
+    Gen {
+        /// A built-in feature name or a .vs file.
+        feature: String,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.cmd {
+        Cmd::Inspect { feature, json } => inspect(&feature, json),
+        Cmd::Eval => eval::run(),
+        Cmd::Gen { feature } => features::load(&feature).map(|c| {
+            let rt = syn_path("::vs_runtime");
+            print!(
+                "{}",
+                vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(&c, Some(&rt)))
+            );
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{}", e.trim_end());
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn syn_path(p: &str) -> vs_derive::codegen::module::Path {
+    vs_derive::codegen::module::parse_path(p).expect("valid path")
+}
+
+fn inspect(feature: &str, json: bool) -> Result<(), String> {
+    let c = features::load(feature)?;
+    let model = &c.analysis.model;
+    let d = &c.analysis.derived;
+    let theta: Vec<String> = d.theta.iter().map(|t| vs_derive::derive::monomial_name(model, t)).collect();
+    if json {
+        let ops: serde_json::Map<String, serde_json::Value> = c
+            .functions
+            .iter()
+            .map(|f| {
+                (
+                    f.name.to_string(),
+                    serde_json::json!({"add": f.ops.add, "mul": f.ops.mul, "div": f.ops.div, "sqrt": f.ops.sqrt}),
+                )
+            })
+            .collect();
+        let v = serde_json::json!({
+            "name": model.name,
+            "m": model.rows.len(),
+            "theta_dim": theta.len(),
+            "theta": theta,
+            "lambda_dim": model.syms.nl,
+            "params": model.params.iter().map(|p| serde_json::json!({"name": p.name, "kind": p.kind.name(), "len": p.kind.len()})).collect::<Vec<_>>(),
+            "measured": model.measured.iter().map(|m| serde_json::json!({"name": m.name, "len": m.len})).collect::<Vec<_>>(),
+            "outputs": model.rows.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
+            "ops": ops,
+        });
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+        return Ok(());
+    }
+    println!("feature {}: {}", model.name, model.doc.lines().next().unwrap_or(""));
+    println!("  m = {}, dim θ = {}, dim λ = {}", model.rows.len(), theta.len(), model.syms.nl);
+    let params: Vec<String> = model.params.iter().map(|p| format!("{}: {}", p.name, p.kind.name())).collect();
+    println!("  params:   {}", params.join(", "));
+    let meas: Vec<String> = model.measured.iter().map(|m| format!("{} ({})", m.name, m.len)).collect();
+    println!("  measured: {}", if meas.is_empty() { "none".to_string() } else { meas.join(", ") });
+    println!("  θ = [{}]", theta.join(", "));
+    println!("  generated functions (operation counts):");
+    println!("    {:<10} {:>7} {:>7} {:>5} {:>5}", "function", "add", "mul", "div", "sqrt");
+    for f in &c.functions {
+        println!("    {:<10} {:>7} {:>7} {:>5} {:>5}", f.name, f.ops.add, f.ops.mul, f.ops.div, f.ops.sqrt);
+    }
+    Ok(())
+}

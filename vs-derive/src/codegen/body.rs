@@ -1,0 +1,438 @@
+//! Straight-line Rust for a simplified [`Dag`]: `let` temporaries for the
+//! shared nodes, one expression per root.
+//!
+//! Rules:
+//! * a node used more than once (by other nodes or as several roots) gets a
+//!   `let tK = …;`, `K` counting in evaluation order; so does a node whose
+//!   inlined expression would nest too deeply ([`MAX_DEPTH`]); everything
+//!   else is inlined into its single user;
+//! * sums are flattened through inlined sums and negations and written with
+//!   `+`/`-` (`Neg` is folded into the adjacent addition); up to four terms
+//!   as a left-to-right chain, more as a balanced tree (a long chain is
+//!   latency bound and the compiler may not reassociate it); products alike;
+//! * constants are single `f64` literals, `Rat::to_f64` printed with `{:?}`
+//!   (shortest round-trip form), e.g. `0.3333333333333333`;
+//! * inputs come from the caller's `input` callback, which must return an
+//!   expression that binds at least as tightly as a method call (a path, a
+//!   field, an index such as `r[0][1]`), or wrap it in parentheses.
+//!
+//! Output depends only on the DAG, so it is deterministic.
+use crate::expr::{Dag, Node, NodeId};
+use crate::poly::{Rat, Var};
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+/// Deepest nesting of inlined operations before a temporary is introduced.
+pub const MAX_DEPTH: usize = 12;
+
+/// Sums and products with more operands than this are written as balanced trees.
+pub const MAX_CHAIN: usize = 4;
+
+/// Precedence levels of an emitted expression.
+const SUM: u8 = 0;
+const PROD: u8 = 1;
+const UNARY: u8 = 2;
+const ATOM: u8 = 3;
+
+/// An emitted expression and how tightly it binds.
+struct E {
+    prec: u8,
+    ts: TokenStream,
+}
+
+impl E {
+    fn atom(ts: TokenStream) -> E {
+        E { prec: ATOM, ts }
+    }
+    /// The tokens, parenthesized unless they bind at least as tightly as `min`.
+    fn at(&self, min: u8) -> TokenStream {
+        let ts = &self.ts;
+        if self.prec < min {
+            quote! { (#ts) }
+        } else {
+            ts.clone()
+        }
+    }
+}
+
+/// Emit `let` statements and one expression per root (see the module docs).
+pub fn emit(
+    dag: &Dag,
+    roots: &[NodeId],
+    input: &dyn Fn(Var) -> TokenStream,
+) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let nodes = dag.nodes();
+    let live = dag.reachable(roots);
+    let mut uses = vec![0usize; nodes.len()];
+    for &id in &live {
+        for o in dag.operands(id) {
+            uses[o] += 1;
+        }
+    }
+    for &r in roots {
+        uses[r] += 1;
+    }
+    let leafish = |id: NodeId| match &nodes[id] {
+        Node::Input(_) | Node::Const(_) => true,
+        Node::Neg(a) => matches!(nodes[*a], Node::Input(_) | Node::Const(_)),
+        _ => false,
+    };
+    // which nodes get a temporary; depth of the inlined expression
+    let mut named = vec![false; nodes.len()];
+    let mut depth = vec![0usize; nodes.len()];
+    for &id in &live {
+        if leafish(id) {
+            continue;
+        }
+        let d = 1 + dag
+            .operands(id)
+            .into_iter()
+            .map(|o| if named[o] { 0 } else { depth[o] })
+            .max()
+            .unwrap_or(0);
+        if uses[id] >= 2 || d > MAX_DEPTH {
+            named[id] = true;
+        } else {
+            depth[id] = d;
+        }
+    }
+    let mut em = Emitter {
+        nodes,
+        idents: vec![None; nodes.len()],
+        input,
+    };
+    let mut lets = Vec::new();
+    let mut k = 0usize;
+    for &id in &live {
+        if !named[id] {
+            continue;
+        }
+        let e = em.render(id);
+        let t = format_ident!("t{}", k);
+        k += 1;
+        let ts = e.ts;
+        lets.push(quote! { let #t = #ts; });
+        em.idents[id] = Some(quote! { #t });
+    }
+    let exprs = roots.iter().map(|&r| em.operand(r).ts).collect();
+    (lets, exprs)
+}
+
+struct Emitter<'a> {
+    nodes: &'a [Node],
+    idents: Vec<Option<TokenStream>>,
+    input: &'a dyn Fn(Var) -> TokenStream,
+}
+
+/// A constant as an `f64` literal (non-negative).
+fn literal(c: Rat) -> TokenStream {
+    let x = c.abs().to_f64();
+    let s = format!("{x:?}");
+    let lit: Literal = s.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(x));
+    let ts = quote! { #lit };
+    if c.num() < 0 {
+        quote! { -#ts }
+    } else {
+        ts
+    }
+}
+
+impl Emitter<'_> {
+    /// Is `id` written in place (not a temporary)?
+    fn inline(&self, id: NodeId) -> bool {
+        self.idents[id].is_none()
+    }
+
+    /// `id` as an operand: its temporary, or its inlined expression.
+    fn operand(&self, id: NodeId) -> E {
+        if let Some(t) = &self.idents[id] {
+            return E::atom(t.clone());
+        }
+        self.render(id)
+    }
+
+    /// The expression of node `id` itself (operands by [`Self::operand`]).
+    fn render(&self, id: NodeId) -> E {
+        match &self.nodes[id] {
+            Node::Input(v) => E::atom((self.input)(*v)),
+            Node::Const(c) => E {
+                prec: if c.num() < 0 { UNARY } else { ATOM },
+                ts: literal(*c),
+            },
+            Node::Add(_) | Node::Sub(..) => self.sum(id, false),
+            Node::Neg(a) => {
+                if self.inline(*a) && matches!(self.nodes[*a], Node::Add(_) | Node::Sub(..)) {
+                    self.sum(*a, true)
+                } else {
+                    negate(self.operand(*a))
+                }
+            }
+            Node::Mul(_) => self.product(id),
+            Node::Div(a, b) => {
+                let (a, b) = (self.operand(*a), self.operand(*b));
+                let (a, b) = (a.at(PROD), b.at(UNARY));
+                E {
+                    prec: PROD,
+                    ts: quote! { #a / #b },
+                }
+            }
+            Node::Sqrt(a) => {
+                let a = self.operand(*a).ts;
+                E::atom(quote! { f64::sqrt(#a) })
+            }
+        }
+    }
+
+    /// Signed terms of the inlined sum below `id`.
+    fn sum_terms(&self, id: NodeId, neg: bool, out: &mut Vec<(bool, NodeId)>) {
+        match &self.nodes[id] {
+            Node::Add(v) => v.iter().for_each(|&o| self.sum_term(o, neg, out)),
+            Node::Sub(a, b) => {
+                self.sum_term(*a, neg, out);
+                self.sum_term(*b, !neg, out);
+            }
+            _ => out.push((neg, id)),
+        }
+    }
+
+    fn sum_term(&self, o: NodeId, neg: bool, out: &mut Vec<(bool, NodeId)>) {
+        if self.inline(o) {
+            match &self.nodes[o] {
+                Node::Add(_) | Node::Sub(..) => return self.sum_terms(o, neg, out),
+                Node::Neg(a) => return self.sum_term(*a, !neg, out),
+                _ => {}
+            }
+        }
+        out.push((neg, o))
+    }
+
+    fn sum(&self, id: NodeId, neg: bool) -> E {
+        let mut terms = Vec::new();
+        self.sum_terms(id, neg, &mut terms);
+        let terms: Vec<(bool, E)> = terms
+            .into_iter()
+            .map(|(n, o)| {
+                // a negative constant term is a positive one subtracted
+                match &self.nodes[o] {
+                    Node::Const(c) if c.num() < 0 && self.idents[o].is_none() => (
+                        !n,
+                        E::atom(literal(c.abs())),
+                    ),
+                    _ => (n, self.operand(o)),
+                }
+            })
+            .collect();
+        let (n, e) = if terms.len() <= MAX_CHAIN {
+            chain(terms)
+        } else {
+            balanced(terms)
+        };
+        if n {
+            negate(e)
+        } else {
+            e
+        }
+    }
+
+    fn product(&self, id: NodeId) -> E {
+        let mut factors = Vec::new();
+        let mut neg = false;
+        self.factors(id, &mut factors, &mut neg);
+        // constants first, then inputs, otherwise in operand order
+        factors.sort_by_key(|&o| match self.nodes[o] {
+            Node::Const(_) => 0,
+            Node::Input(_) => 1,
+            _ => 2,
+        });
+        let fs: Vec<E> = factors.into_iter().map(|o| self.operand(o)).collect();
+        let e = if fs.len() <= MAX_CHAIN {
+            let mut it = fs.into_iter();
+            let first = it.next().expect("a product has operands");
+            it.fold(first, |acc, f| mul(&acc, &f))
+        } else {
+            balanced_product(fs)
+        };
+        if neg {
+            negate(e)
+        } else {
+            e
+        }
+    }
+
+    fn factors(&self, id: NodeId, out: &mut Vec<NodeId>, neg: &mut bool) {
+        let Node::Mul(v) = &self.nodes[id] else {
+            unreachable!()
+        };
+        for &o in v {
+            if self.inline(o) {
+                match &self.nodes[o] {
+                    Node::Mul(_) => {
+                        self.factors(o, out, neg);
+                        continue;
+                    }
+                    Node::Neg(a) => {
+                        *neg = !*neg;
+                        if self.inline(*a) && matches!(self.nodes[*a], Node::Mul(_)) {
+                            self.factors(*a, out, neg);
+                        } else {
+                            out.push(*a);
+                        }
+                        continue;
+                    }
+                    _ => {}
+                }
+            }
+            out.push(o);
+        }
+    }
+}
+
+fn negate(e: E) -> E {
+    let ts = e.at(UNARY);
+    E {
+        prec: UNARY,
+        ts: quote! { -#ts },
+    }
+}
+
+fn mul(a: &E, b: &E) -> E {
+    let (a, b) = (a.at(PROD), b.at(UNARY));
+    E {
+        prec: PROD,
+        ts: quote! { #a * #b },
+    }
+}
+
+/// `a ± b` with `a` on the left.
+fn add(a: &E, b: &E, minus: bool) -> E {
+    let (a, b) = (a.at(SUM), b.at(PROD));
+    E {
+        prec: SUM,
+        ts: if minus {
+            quote! { #a - #b }
+        } else {
+            quote! { #a + #b }
+        },
+    }
+}
+
+/// Left-to-right chain starting with the first positive term; the sign
+/// returned applies to the whole (all terms negative).
+fn chain(terms: Vec<(bool, E)>) -> (bool, E) {
+    let all_neg = terms.iter().all(|(n, _)| *n);
+    let start = terms.iter().position(|(n, _)| !*n).unwrap_or(0);
+    let mut terms: Vec<Option<(bool, E)>> = terms.into_iter().map(Some).collect();
+    let (_, mut acc) = terms[start].take().expect("present");
+    for (n, e) in terms.into_iter().flatten() {
+        acc = add(&acc, &e, n != all_neg);
+    }
+    (all_neg, acc)
+}
+
+/// Balanced sum of signed terms: `(sign, magnitude)`.
+fn balanced(mut terms: Vec<(bool, E)>) -> (bool, E) {
+    if terms.len() == 1 {
+        return terms.pop().expect("one term");
+    }
+    let right = terms.split_off(terms.len().div_ceil(2));
+    let (ln, l) = balanced(terms);
+    let (rn, r) = balanced(right);
+    match (ln, rn) {
+        (false, false) => (false, add(&l, &r, false)),
+        (false, true) => (false, add(&l, &r, true)),
+        (true, false) => (false, add(&r, &l, true)),
+        (true, true) => (true, add(&l, &r, false)),
+    }
+}
+
+fn balanced_product(mut fs: Vec<E>) -> E {
+    if fs.len() == 1 {
+        return fs.pop().expect("one factor");
+    }
+    let right = fs.split_off(fs.len().div_ceil(2));
+    mul(&balanced_product(fs), &balanced_product(right))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::poly::Poly;
+    use crate::simplify::simplify;
+
+    fn render(polys: &[Poly]) -> (Vec<String>, Vec<String>) {
+        let (d, r) = simplify(polys);
+        let names = ["a", "b", "c", "d", "e", "f", "g", "h", "k", "l"];
+        let input = |v: Var| -> TokenStream {
+            let id = format_ident!("{}", names[v as usize]);
+            quote! { x.#id }
+        };
+        let (lets, exprs) = emit(&d, &r, &input);
+        (
+            lets.iter().map(|t| t.to_string()).collect(),
+            exprs.iter().map(|t| t.to_string()).collect(),
+        )
+    }
+
+    fn norm(s: &str) -> String {
+        s.parse::<TokenStream>().expect("valid tokens").to_string()
+    }
+
+    #[test]
+    fn tiny_example_has_the_expected_shape() {
+        let v = Poly::var;
+        // p0 = a·b + a·c − 1/3 c,  p1 = b + c − a,  p2 = −a·b − a·c
+        let bc = &v(1) + &v(2);
+        let p0 = &v(0).mul(&bc) - &v(2).scale(Rat::new(1, 3));
+        let p1 = &bc - &v(0);
+        let p2 = v(0).mul(&bc).neg();
+        let (lets, exprs) = render(&[p0, p1, p2]);
+        assert_eq!(
+            lets,
+            vec![norm("let t0 = x.b + x.c;"), norm("let t1 = x.a * t0;")]
+        );
+        assert_eq!(
+            exprs,
+            vec![
+                norm("t1 - 0.3333333333333333 * x.c"),
+                norm("t0 - x.a"),
+                norm("-t1"),
+            ]
+        );
+    }
+
+    #[test]
+    fn long_sums_are_balanced_and_powers_are_products() {
+        let v = Poly::var;
+        // a + b + c + d + e − f: six terms, no common factor
+        let mut p = Poly::zero();
+        for k in 0..5 {
+            p.add_assign(&v(k));
+        }
+        p.add_assign(&v(5).neg());
+        let q = v(6).pow(3).scale(Rat::int(2));
+        let (lets, exprs) = render(&[p, q]);
+        assert!(lets.is_empty(), "{lets:?}");
+        assert_eq!(exprs[0], norm("x.a + x.b + x.c + (x.d + x.e - x.f)"));
+        assert_eq!(exprs[1], norm("2.0 * x.g * x.g * x.g"));
+    }
+
+    #[test]
+    fn emission_is_deterministic_and_parses() {
+        let v = Poly::var;
+        let mut polys = Vec::new();
+        for k in 0..6u32 {
+            let p = &(&v(k % 4).mul(&v((k + 1) % 5)).pow(2) + &v(7).scale(Rat::new(k as i128 - 2, 7)))
+                - &v(8).mul(&v(9)).mul(&v(k % 3));
+            polys.push(p);
+        }
+        let a = render(&polys);
+        let b = render(&polys);
+        assert_eq!(a, b);
+        for s in a.0.iter() {
+            syn::parse_str::<syn::Stmt>(s).expect("a statement");
+        }
+        for s in a.1.iter() {
+            syn::parse_str::<syn::Expr>(s).expect("an expression");
+        }
+    }
+}

@@ -1,0 +1,59 @@
+//! Arbitrary input never panics the parser or the generator.
+use proptest::prelude::*;
+
+const TOKENS: &[&str] = &[
+    "feature", "f", "{", "}", "param", "x", "u", "l", ":", "point", "direction", "line", ";", "measured", "let",
+    "output", "y", "=", "cam", "(", ")", "proj", "image", "image_line", "image_dir", "normalize", "norm", "dot",
+    "cross", "cross2", "det3", "det", "K", "Kinv", "transpose", "moment", "dir", "xy", "sum", "prod", "vec", "[",
+    "]", "..", ",", ".", "x", "z", "0", "1", "2", "0.5", "+", "-", "*", "/", "sqrt", "///", "\"", "#", "c",
+];
+
+fn assemble(ix: &[usize]) -> String {
+    ix.iter().map(|&i| TOKENS[i % TOKENS.len()]).collect::<Vec<_>>().join(" ")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, .. ProptestConfig::default() })]
+
+    #[test]
+    fn random_token_soup_never_panics(ix in proptest::collection::vec(0usize..1000, 0..60)) {
+        let src = assemble(&ix);
+        let _ = vs_derive::analyze_str(&src, None);
+    }
+
+    #[test]
+    fn random_bytes_never_panic(s in "\\PC{0,200}") {
+        let _ = vs_derive::analyze_str(&s, None);
+    }
+
+    #[test]
+    fn mutated_builtins_never_panic(pos in 0usize..400, len in 0usize..8, ins in 0usize..1000) {
+        let src = include_str!("../../features/distance.vs");
+        let mut b: Vec<char> = src.chars().collect();
+        let p = pos.min(b.len());
+        let e = (p + len).min(b.len());
+        b.splice(p..e, TOKENS[ins % TOKENS.len()].chars());
+        let s: String = b.into_iter().collect();
+        if let Ok(a) = vs_derive::analyze_str(&s, None) {
+            // if it still parses, the whole pipeline must run too
+            let _ = vs_derive::compile::compile(a);
+        }
+    }
+}
+
+/// A feature with prefix prod of prefix structure: the generator handles N vertices.
+#[test]
+fn centroid_of_four_vertices() {
+    let src = "feature centroid4 {
+        param x1: point; param x2: point; param x3: point; param x4: point;
+        let c1 = cam(x1); let c2 = cam(x2); let c3 = cam(x3); let c4 = cam(x4);
+        let p = sum(proj(c1) * c2.z * c3.z * c4.z, proj(c2) * c1.z * c3.z * c4.z,
+                    proj(c3) * c1.z * c2.z * c4.z, proj(c4) * c1.z * c2.z * c3.z);
+        output y = (p / 4) / prod(c1.z, c2.z, c3.z, c4.z);
+    }";
+    let a = vs_derive::analyze_str(src, None).unwrap();
+    assert_eq!(a.model.rows.len(), 2);
+    // monomials: products of one coordinate of each of the four points (3^4 = 81)
+    // plus those with one vertex absent (4 · 27 = 108) ... the generator counts them
+    assert!(a.derived.theta.len() > 63, "{}", a.derived.theta.len());
+}

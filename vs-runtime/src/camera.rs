@@ -1,0 +1,298 @@
+//! Camera model for simulation: intrinsics, image size, field-of-view check,
+//! optional seeded measurement noise and the frame rate.
+//!
+//! # Conventions
+//!
+//! * Camera frame C: x right, y down, z along the optical axis (DESIGN §1).
+//! * Intrinsics `K = [[fu, s, u0], [0, fv, v0], [0, 0, 1]]` in pixels; a camera-frame
+//!   point `x_c` projects to `w = (K x_c)[0..2] / x_c.z` (pixels, origin at the top-left
+//!   corner of the image, u to the right, v down).
+//! * The image covers `0 ≤ u ≤ width`, `0 ≤ v ≤ height` (pixels).
+//! * The frame rate is independent of the controller period and of the integration
+//!   step: the simulator captures a [`Frame`] every [`Camera::period`] seconds and the
+//!   controller uses the latest one (sample and hold, no latency).
+//!
+//! # Noise
+//!
+//! The runtime sees a feature only through the generated [`Feature`] interface, which
+//! gives the feature value `y`, not the individual pixels it was computed from. The noise
+//! model is therefore additive white Gaussian noise on `y`, with standard deviation
+//! [`Camera::noise_std`] **in the feature's units** (pixels for point-like features, the
+//! cosine for angles, pixels² for areas), drawn from a seeded SplitMix64 generator (Box–
+//! Muller transform), so a run is reproducible. The measured signals `s` (unit
+//! directions) are left noise-free. The noisy `y` is what the controller and the image
+//! history see; the Lyapunov function and the error statistics use the true `y`.
+
+use crate::feature::{c_of, Feature, Mat3, Observation, Vec3};
+
+/// Pinhole intrinsics (pixels).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    /// Focal length along u (pixels).
+    pub fu: f64,
+    /// Focal length along v (pixels).
+    pub fv: f64,
+    /// Principal point u (pixels).
+    pub u0: f64,
+    /// Principal point v (pixels).
+    pub v0: f64,
+    /// Skew (pixels), usually 0.
+    pub skew: f64,
+}
+
+impl Intrinsics {
+    /// `K` by rows.
+    pub fn matrix(&self) -> Mat3 {
+        [[self.fu, self.skew, self.u0], [0.0, self.fv, self.v0], [0.0, 0.0, 1.0]]
+    }
+}
+
+/// Why a camera frame could not be used: the feature is not (fully) visible.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ViewCondition {
+    /// A point of the feature projects outside the image. `bbox` is the pixel bounding
+    /// box `[u_min, v_min, u_max, v_max]` of the feature's points.
+    OutOfView {
+        /// Pixel bounding box of the feature's points.
+        bbox: [f64; 4],
+    },
+    /// A point of the feature is closer to the camera plane than
+    /// [`Camera::min_depth`] (or behind the camera). `min_depth` is its depth (m).
+    TooClose {
+        /// Smallest camera depth of the feature's points (m).
+        min_depth: f64,
+    },
+    /// The observation is not finite (degenerate geometry, e.g. a line through the
+    /// optical centre).
+    NonFinite,
+}
+
+impl std::fmt::Display for ViewCondition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ViewCondition::OutOfView { bbox } => write!(
+                f,
+                "the feature left the field of view (pixel bounding box u ∈ [{:.1}, {:.1}], v ∈ [{:.1}, {:.1}])",
+                bbox[0], bbox[2], bbox[1], bbox[3]
+            ),
+            ViewCondition::TooClose { min_depth } => {
+                write!(f, "a feature point is too close to or behind the camera (depth {min_depth:.4} m)")
+            }
+            ViewCondition::NonFinite => write!(f, "the observation is not finite (degenerate view)"),
+        }
+    }
+}
+
+/// One camera image: the (possibly noisy) feature value, the measured signals and the
+/// camera pose at capture time (known from the joint encoders).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame<const M: usize, const S: usize> {
+    /// Capture time (s).
+    pub t: f64,
+    /// Measured feature value y (feature units, noise included).
+    pub y: [f64; M],
+    /// Measured signals s (noise-free, see the module docs).
+    pub s: [f64; S],
+    /// Camera rotation in the base frame at capture (columns are the camera axes).
+    pub r: Mat3,
+    /// `c = rᵀ t` at capture (m), t the camera origin in the base frame.
+    pub c: Vec3,
+}
+
+/// A seeded SplitMix64 generator with a Box–Muller normal sampler (allocation-free,
+/// reproducible across platforms).
+#[derive(Clone, Debug)]
+pub struct NoiseRng {
+    state: u64,
+    spare: Option<f64>,
+}
+
+impl NoiseRng {
+    /// A generator from a seed.
+    pub fn new(seed: u64) -> Self {
+        Self { state: seed ^ 0x9E37_79B9_7F4A_7C15, spare: None }
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in (0, 1].
+    pub fn uniform(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Standard normal sample.
+    pub fn normal(&mut self) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s;
+        }
+        let u1 = self.uniform();
+        let u2 = self.uniform();
+        let rad = (-2.0 * u1.ln()).sqrt();
+        let (sn, cs) = (std::f64::consts::TAU * u2).sin_cos();
+        self.spare = Some(rad * sn);
+        rad * cs
+    }
+}
+
+/// A calibrated pinhole camera with a finite image, a frame rate and optional noise.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// Intrinsics (pixels).
+    pub intrinsics: Intrinsics,
+    /// Image width (pixels).
+    pub width: f64,
+    /// Image height (pixels).
+    pub height: f64,
+    /// Time between frames (s), e.g. 0.01 for 100 fps.
+    pub period: f64,
+    /// Smallest admissible depth of a feature point (m).
+    pub min_depth: f64,
+    /// Standard deviation of the additive noise on y, in the feature's units (0: none).
+    pub noise_std: f64,
+    rng: NoiseRng,
+    k: Mat3,
+}
+
+impl Camera {
+    /// A camera; `rate` in frames per second, `seed` for the noise.
+    pub fn new(intrinsics: Intrinsics, width: f64, height: f64, rate: f64, min_depth: f64, noise_std: f64, seed: u64) -> Self {
+        Self {
+            intrinsics,
+            width,
+            height,
+            period: 1.0 / rate,
+            min_depth,
+            noise_std,
+            rng: NoiseRng::new(seed),
+            k: intrinsics.matrix(),
+        }
+    }
+
+    /// `K` by rows (pixels).
+    pub fn k(&self) -> &Mat3 {
+        &self.k
+    }
+
+    /// Field-of-view and depth check of an observation.
+    ///
+    /// # Errors
+    /// The [`ViewCondition`] that makes the observation unusable.
+    pub fn check<const M: usize, const S: usize>(&self, o: &Observation<M, S>) -> Result<(), ViewCondition> {
+        if o.y.iter().chain(o.s.iter()).chain(o.z.iter()).any(|v| !v.is_finite()) {
+            return Err(ViewCondition::NonFinite);
+        }
+        // A feature without points has min_depth = +∞ and an empty box: always visible.
+        if o.min_depth.is_finite() || o.min_depth.is_nan() {
+            if !(o.min_depth >= self.min_depth) {
+                return Err(ViewCondition::TooClose { min_depth: o.min_depth });
+            }
+            let b = o.bbox;
+            if !(b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= self.width && b[3] <= self.height) {
+                return Err(ViewCondition::OutOfView { bbox: b });
+            }
+        }
+        Ok(())
+    }
+
+    /// What the camera at pose `(r, t)` (rotation in the base frame, origin in m) sees of
+    /// the true geometry `lambda`, noise-free, with the field-of-view check.
+    ///
+    /// # Errors
+    /// The [`ViewCondition`] when the feature is not fully visible.
+    pub fn observe<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+        &self,
+        r: &Mat3,
+        t: &Vec3,
+        lambda: &[f64; L],
+    ) -> Result<Observation<M, S>, ViewCondition>
+    where
+        F: Feature<M, P, L, S>,
+    {
+        let o = F::observe(r, t, &self.k, lambda);
+        self.check(&o)?;
+        Ok(o)
+    }
+
+    /// Captures a frame at time `t_now` (s): observes, checks the field of view and adds
+    /// the noise to y. Allocation-free.
+    ///
+    /// # Errors
+    /// The [`ViewCondition`] when the feature is not fully visible.
+    pub fn capture<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+        &mut self,
+        t_now: f64,
+        r: &Mat3,
+        t: &Vec3,
+        lambda: &[f64; L],
+    ) -> Result<Frame<M, S>, ViewCondition>
+    where
+        F: Feature<M, P, L, S>,
+    {
+        let o = self.observe::<F, M, P, L, S>(r, t, lambda)?;
+        let mut y = o.y;
+        if self.noise_std > 0.0 {
+            for yi in &mut y {
+                *yi += self.noise_std * self.rng.normal();
+            }
+        }
+        Ok(Frame { t: t_now, y, s: o.s, r: *r, c: c_of(r, t) })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_samples_have_unit_variance() {
+        let mut rng = NoiseRng::new(7);
+        let n = 20_000;
+        let (mut s1, mut s2) = (0.0, 0.0);
+        for _ in 0..n {
+            let x = rng.normal();
+            s1 += x;
+            s2 += x * x;
+        }
+        let mean = s1 / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        assert!(mean.abs() < 0.03, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.05, "var {var}");
+    }
+
+    #[test]
+    fn fov_check() {
+        let cam = Camera::new(
+            Intrinsics { fu: 800.0, fv: 800.0, u0: 320.0, v0: 240.0, skew: 0.0 },
+            640.0,
+            480.0,
+            100.0,
+            0.05,
+            0.0,
+            1,
+        );
+        let mut o = Observation::<1, 0> { y: [0.0], s: [], z: [1.0], min_depth: 1.0, bbox: [10.0, 10.0, 600.0, 400.0] };
+        assert_eq!(cam.check(&o), Ok(()));
+        o.bbox[2] = 641.0;
+        assert!(matches!(cam.check(&o), Err(ViewCondition::OutOfView { .. })));
+        o.min_depth = -0.5;
+        assert_eq!(cam.check(&o), Err(ViewCondition::TooClose { min_depth: -0.5 }));
+        let o2 = Observation::<1, 0> {
+            y: [0.3],
+            s: [],
+            z: [1.0],
+            min_depth: f64::INFINITY,
+            bbox: [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+        };
+        assert_eq!(cam.check(&o2), Ok(()));
+        let o3 = Observation::<1, 0> { y: [f64::NAN], ..o2 };
+        assert_eq!(cam.check(&o3), Err(ViewCondition::NonFinite));
+        assert!((cam.period - 0.01).abs() < 1e-15);
+    }
+}

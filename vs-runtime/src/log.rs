@@ -1,0 +1,418 @@
+//! Simulation log (one row per logged sample), CSV output and the run summary.
+//!
+//! Columns, in order (SI units, feature units for y):
+//!
+//! | column | meaning |
+//! |---|---|
+//! | `t` | time (s) |
+//! | `q.<joint>` | joint positions (rad or m) |
+//! | `qd.<joint>` | joint velocities (rad/s or m/s) |
+//! | `tau.<joint>` | torques held over the next step (N·m or N) |
+//! | `y<i>` | true feature value (noise-free) |
+//! | `dy<i>` | true image error `y − y_d` |
+//! | `theta.<name>` | estimate θ̂ |
+//! | `theta_err` | `‖θ̂ − θ‖` (θ the true monomials) |
+//! | `V`, `V_kin`, `V_img`, `V_par` | Lyapunov function of eq. 24 and its three terms: `½ q̇ᵀ H q̇`, `½ Δyᵀ Z B Δy`, `½ Δθᵀ Γ Δθ` |
+//! | `max_abs_dy` | `max_i |Δy_i|` |
+//! | `images` | number of stored images |
+
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
+
+use serde::Serialize;
+
+/// The simulation log; rows are stored flat, with capacity reserved up front so that
+/// logging during the run does not allocate.
+#[derive(Clone, Debug)]
+pub struct SimLog {
+    /// Joint names (`q.<name>` columns).
+    pub joint_names: Vec<String>,
+    /// θ's monomial names (`theta.<name>` columns).
+    pub theta_names: Vec<String>,
+    /// Number of joints.
+    pub n: usize,
+    /// Number of feature rows.
+    pub m: usize,
+    /// dim θ.
+    pub p: usize,
+    width: usize,
+    data: Vec<f64>,
+}
+
+/// Column offsets of the named scalar columns after θ̂ (relative to the θ̂ block end).
+const TAIL: [&str; 7] = ["theta_err", "V", "V_kin", "V_img", "V_par", "max_abs_dy", "images"];
+
+impl SimLog {
+    /// An empty log with room for `rows` rows.
+    pub fn new(joint_names: Vec<String>, theta_names: Vec<String>, m: usize, rows: usize) -> Self {
+        let n = joint_names.len();
+        let p = theta_names.len();
+        let width = 1 + 3 * n + 2 * m + p + TAIL.len();
+        Self { joint_names, theta_names, n, m, p, width, data: Vec::with_capacity(rows * width) }
+    }
+
+    /// Column names, in order.
+    pub fn header(&self) -> Vec<String> {
+        let mut h = vec!["t".to_string()];
+        for pre in ["q", "qd", "tau"] {
+            h.extend(self.joint_names.iter().map(|j| format!("{pre}.{j}")));
+        }
+        h.extend((0..self.m).map(|i| format!("y{i}")));
+        h.extend((0..self.m).map(|i| format!("dy{i}")));
+        h.extend(self.theta_names.iter().map(|t| format!("theta.{t}")));
+        h.extend(TAIL.iter().map(|s| s.to_string()));
+        h
+    }
+
+    /// Appends a row (allocation-free while within the reserved capacity).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        tau: &[f64],
+        y: &[f64],
+        dy: &[f64],
+        theta: &[f64],
+        theta_err: f64,
+        v: [f64; 4],
+        images: usize,
+    ) {
+        let max_abs_dy = dy.iter().fold(0.0_f64, |a, d| a.max(d.abs()));
+        self.data.push(t);
+        self.data.extend_from_slice(q);
+        self.data.extend_from_slice(qd);
+        self.data.extend_from_slice(tau);
+        self.data.extend_from_slice(y);
+        self.data.extend_from_slice(dy);
+        self.data.extend_from_slice(theta);
+        self.data.push(theta_err);
+        self.data.extend_from_slice(&v);
+        self.data.push(max_abs_dy);
+        self.data.push(images as f64);
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.data.len() / self.width
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+
+    /// Row `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.data[i * self.width..(i + 1) * self.width]
+    }
+
+    /// Time of row `i` (s).
+    pub fn t(&self, i: usize) -> f64 {
+        self.row(i)[0]
+    }
+
+    /// Joint positions of row `i`.
+    pub fn q(&self, i: usize) -> &[f64] {
+        &self.row(i)[1..1 + self.n]
+    }
+
+    /// Joint velocities of row `i`.
+    pub fn qd(&self, i: usize) -> &[f64] {
+        &self.row(i)[1 + self.n..1 + 2 * self.n]
+    }
+
+    /// Torques of row `i`.
+    pub fn tau(&self, i: usize) -> &[f64] {
+        &self.row(i)[1 + 2 * self.n..1 + 3 * self.n]
+    }
+
+    /// True y of row `i`.
+    pub fn y(&self, i: usize) -> &[f64] {
+        let o = 1 + 3 * self.n;
+        &self.row(i)[o..o + self.m]
+    }
+
+    /// Image error of row `i`.
+    pub fn dy(&self, i: usize) -> &[f64] {
+        let o = 1 + 3 * self.n + self.m;
+        &self.row(i)[o..o + self.m]
+    }
+
+    /// θ̂ of row `i`.
+    pub fn theta(&self, i: usize) -> &[f64] {
+        let o = 1 + 3 * self.n + 2 * self.m;
+        &self.row(i)[o..o + self.p]
+    }
+
+    fn tail(&self, i: usize, k: usize) -> f64 {
+        self.row(i)[1 + 3 * self.n + 2 * self.m + self.p + k]
+    }
+
+    /// `‖θ̂ − θ‖` of row `i`.
+    pub fn theta_err(&self, i: usize) -> f64 {
+        self.tail(i, 0)
+    }
+
+    /// V of row `i` and its terms `[V, V_kin, V_img, V_par]`.
+    pub fn v(&self, i: usize) -> [f64; 4] {
+        [self.tail(i, 1), self.tail(i, 2), self.tail(i, 3), self.tail(i, 4)]
+    }
+
+    /// `max |Δy_i|` of row `i`.
+    pub fn max_abs_dy(&self, i: usize) -> f64 {
+        self.tail(i, 5)
+    }
+
+    /// Stored images at row `i`.
+    pub fn images(&self, i: usize) -> usize {
+        self.tail(i, 6) as usize
+    }
+
+    /// Writes the log as CSV (header line, then one line per row; shortest round-trip
+    /// float formatting).
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
+        writeln!(w, "{}", self.header().join(","))?;
+        let mut line = String::new();
+        for i in 0..self.len() {
+            line.clear();
+            for (k, v) in self.row(i).iter().enumerate() {
+                if k > 0 {
+                    line.push(',');
+                }
+                let _ = write!(line, "{v}");
+            }
+            line.push('\n');
+            w.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    }
+
+    /// Writes the CSV to a file.
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn write_csv_file(&self, path: &Path) -> std::io::Result<()> {
+        let f = std::fs::File::create(path)?;
+        let mut w = std::io::BufWriter::new(f);
+        self.write_csv(&mut w)?;
+        w.flush()
+    }
+}
+
+/// The outcome of a run, as written to `summary.json`.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Feature name.
+    pub feature: String,
+    /// Robot DOF.
+    pub dof: usize,
+    /// dim θ.
+    pub theta_dim: usize,
+    /// The image error fell below 1 % of its initial value and stayed there to the end,
+    /// and the run was not stopped by a failure.
+    pub converged: bool,
+    /// First logged time (s) after which `max_i |Δy_i| ≤ 1 %` of its initial value until
+    /// the end; `null` if never.
+    pub time_to_1pct: Option<f64>,
+    /// `max_i |Δy_i|` at the end (feature units).
+    pub final_abs_error: f64,
+    /// `max_i |Δy_i|` at t = 0 (feature units).
+    pub initial_abs_error: f64,
+    /// Largest rise of V between consecutive logged samples (0 if V never rises).
+    pub max_v_increase: f64,
+    /// `max_v_increase / V(0)`.
+    pub max_v_increase_rel: f64,
+    /// V at t = 0.
+    pub v_initial: f64,
+    /// V at the end.
+    pub v_final: f64,
+    /// `‖θ̂ − θ‖` at t = 0.
+    pub theta_error_initial: f64,
+    /// `‖θ̂ − θ‖` at the end.
+    pub theta_error_final: f64,
+    /// `max_k |θ̂_k|` over the run (boundedness).
+    pub theta_hat_max_abs: f64,
+    /// Number of stored images at the end.
+    pub images_stored: usize,
+    /// `T λ_max(Γ^{-½} P Γ^{-½})` at the end: the explicit Euler update of θ̂ is stable
+    /// for the history term when < 2.
+    pub adaptation_stiffness: f64,
+    /// Number of controller ticks with some ẑ_i ≤ 0.
+    pub depth_warnings: usize,
+    /// Time of the first such tick (s).
+    pub first_depth_warning: Option<f64>,
+    /// Why the run stopped early, if it did.
+    pub failure: Option<String>,
+    /// When it stopped (s).
+    pub failure_time: Option<f64>,
+    /// Simulated time (s).
+    pub sim_seconds: f64,
+    /// Wall-clock time of the simulation loop (s).
+    pub wall_seconds: f64,
+    /// `sim_seconds / wall_seconds`.
+    pub sim_seconds_per_wall_second: f64,
+}
+
+/// Run facts that the log does not hold.
+#[derive(Clone, Debug, Default)]
+pub struct RunFacts {
+    /// Scenario name.
+    pub scenario: String,
+    /// Feature name.
+    pub feature: String,
+    /// See [`Summary::adaptation_stiffness`].
+    pub adaptation_stiffness: f64,
+    /// See [`Summary::depth_warnings`].
+    pub depth_warnings: usize,
+    /// See [`Summary::first_depth_warning`].
+    pub first_depth_warning: Option<f64>,
+    /// See [`Summary::failure`].
+    pub failure: Option<String>,
+    /// See [`Summary::failure_time`].
+    pub failure_time: Option<f64>,
+    /// Simulated time (s).
+    pub sim_seconds: f64,
+    /// Wall time (s).
+    pub wall_seconds: f64,
+}
+
+impl Summary {
+    /// Computes the summary of a log.
+    pub fn from_log(log: &SimLog, facts: RunFacts) -> Self {
+        let rows = log.len();
+        let (initial, fin) = if rows > 0 { (log.max_abs_dy(0), log.max_abs_dy(rows - 1)) } else { (0.0, 0.0) };
+        let thr = 0.01 * initial;
+        let mut time_to = None;
+        for i in (0..rows).rev() {
+            if log.max_abs_dy(i) <= thr {
+                time_to = Some(log.t(i));
+            } else {
+                break;
+            }
+        }
+        let mut max_inc = 0.0_f64;
+        let mut theta_max = 0.0_f64;
+        for i in 0..rows {
+            if i > 0 {
+                max_inc = max_inc.max(log.v(i)[0] - log.v(i - 1)[0]);
+            }
+            theta_max = log.theta(i).iter().fold(theta_max, |a, t| a.max(t.abs()));
+        }
+        let v0 = if rows > 0 { log.v(0)[0] } else { 0.0 };
+        let converged = facts.failure.is_none() && time_to.is_some() && rows > 0;
+        Summary {
+            scenario: facts.scenario,
+            feature: facts.feature,
+            dof: log.n,
+            theta_dim: log.p,
+            converged,
+            time_to_1pct: time_to,
+            final_abs_error: fin,
+            initial_abs_error: initial,
+            max_v_increase: max_inc,
+            max_v_increase_rel: if v0 > 0.0 { max_inc / v0 } else { 0.0 },
+            v_initial: v0,
+            v_final: if rows > 0 { log.v(rows - 1)[0] } else { 0.0 },
+            theta_error_initial: if rows > 0 { log.theta_err(0) } else { 0.0 },
+            theta_error_final: if rows > 0 { log.theta_err(rows - 1) } else { 0.0 },
+            theta_hat_max_abs: theta_max,
+            images_stored: if rows > 0 { log.images(rows - 1) } else { 0 },
+            adaptation_stiffness: facts.adaptation_stiffness,
+            depth_warnings: facts.depth_warnings,
+            first_depth_warning: facts.first_depth_warning,
+            failure: facts.failure,
+            failure_time: facts.failure_time,
+            sim_seconds: facts.sim_seconds,
+            wall_seconds: facts.wall_seconds,
+            sim_seconds_per_wall_second: if facts.wall_seconds > 0.0 {
+                facts.sim_seconds / facts.wall_seconds
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "scenario {} — feature {} (dim θ = {}) on a {}-DOF robot",
+            self.scenario, self.feature, self.theta_dim, self.dof
+        )?;
+        match (self.converged, self.time_to_1pct) {
+            (true, Some(t)) => writeln!(f, "  converged: image error below 1 % of its initial value from t = {t:.3} s")?,
+            _ => writeln!(f, "  NOT converged (image error did not stay below 1 % of its initial value)")?,
+        }
+        writeln!(
+            f,
+            "  max |Δy|: {:.4e} at t = 0 → {:.4e} at the end",
+            self.initial_abs_error, self.final_abs_error
+        )?;
+        writeln!(
+            f,
+            "  V: {:.4e} → {:.4e}, largest rise between samples {:.3e} ({:.2e} of V(0))",
+            self.v_initial, self.v_final, self.max_v_increase, self.max_v_increase_rel
+        )?;
+        writeln!(
+            f,
+            "  ‖θ̂ − θ‖: {:.4e} → {:.4e}; max |θ̂_k| {:.3e}; {} stored images; T·λmax(Γ⁻¹P) = {:.3}",
+            self.theta_error_initial,
+            self.theta_error_final,
+            self.theta_hat_max_abs,
+            self.images_stored,
+            self.adaptation_stiffness
+        )?;
+        if self.depth_warnings > 0 {
+            writeln!(
+                f,
+                "  warning: ẑ ≤ 0 at {} ticks (first at t = {:.3} s)",
+                self.depth_warnings,
+                self.first_depth_warning.unwrap_or(f64::NAN)
+            )?;
+        }
+        if let Some(fail) = &self.failure {
+            writeln!(f, "  FAILURE at t = {:.3} s: {fail}", self.failure_time.unwrap_or(f64::NAN))?;
+        }
+        write!(
+            f,
+            "  simulated {:.2} s in {:.3} s wall ({:.0} sim s / wall s)",
+            self.sim_seconds, self.wall_seconds, self.sim_seconds_per_wall_second
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn summary_statistics() {
+        let mut log = SimLog::new(vec!["j".into()], vec!["a".into()], 1, 10);
+        let dys = [1.0, 0.5, 0.005, 0.02, 0.009, 0.001];
+        let vs = [4.0, 3.0, 3.5, 2.0, 1.0, 1.2];
+        for (i, (dy, v)) in dys.iter().zip(&vs).enumerate() {
+            log.push(i as f64 * 0.1, &[0.0], &[0.0], &[0.0], &[*dy], &[*dy], &[-3.0], 0.1, [*v, 0.0, 0.0, 0.0], i);
+        }
+        let s = Summary::from_log(&log, RunFacts { wall_seconds: 1.0, sim_seconds: 0.5, ..Default::default() });
+        assert!(s.converged);
+        assert_eq!(s.time_to_1pct, Some(0.4));
+        assert_eq!(s.final_abs_error, 0.001);
+        assert!((s.max_v_increase - 0.5).abs() < 1e-12);
+        assert_eq!(s.theta_hat_max_abs, 3.0);
+        assert_eq!(s.images_stored, 5);
+        let mut csv = Vec::new();
+        log.write_csv(&mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert!(text.starts_with("t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images\n"));
+        assert_eq!(text.lines().count(), 7);
+    }
+}

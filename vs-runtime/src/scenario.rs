@@ -1,0 +1,821 @@
+//! Scenarios: a simulation described in a TOML file, and the generic runner.
+//!
+//! A scenario names the robot (URDF, camera frame and mount, initial state), the camera
+//! (intrinsics, image size, rate, noise), the feature (its true geometry and the initial
+//! estimate λ̂(0)), the desired image (given directly or as the image seen at a joint
+//! configuration), the gains, the image-history policy and the timings. Every table
+//! rejects unknown fields; errors name the file, the field and (for syntax and type
+//! errors) the line and column. Paths are relative to the scenario file.
+//!
+//! ```toml
+//! name = "example"                 # optional, default: the file stem
+//! description = "free text"        # optional
+//!
+//! [robot]
+//! urdf = "../reference/robots/arm3.urdf"
+//! camera_frame = "camera"          # default "camera"
+//! camera_offset = { xyz = [0.0, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }  # optional extra mount (m, rad)
+//! q0 = [0.1, 0.5, 0.9]             # rad, one per joint
+//! qd0 = [0.0, 0.0, 0.0]            # optional, rad/s
+//!
+//! [camera]
+//! fu = 800.0                       # pixels
+//! fv = 800.0
+//! u0 = 320.0
+//! v0 = 240.0
+//! skew = 0.0                       # optional
+//! width = 640                      # pixels
+//! height = 480
+//! rate = 100.0                     # frames per second
+//! min_depth = 0.05                 # optional, m (default 0.01)
+//! noise_std = 0.0                  # optional, std of the noise on y, in feature units
+//! seed = 1                         # optional
+//!
+//! [feature]
+//! name = "angle"                   # a built-in feature
+//! truth = { u1 = [1.0, 0.0, 0.0], u2 = [0.0, 0.0, 1.0] }     # true λ, by parameter
+//! initial = { u1 = [0.6, 0.6, 0.6], u2 = [0.8, 0.6, 0.1] }   # λ̂(0)
+//! # a line parameter is 6 Plücker numbers [u; m] or { point = [..], direction = [..] }
+//!
+//! [desired]
+//! q = [0.0, 0.6, 1.1]              # the image seen at this configuration ...
+//! # y = [0.5]                      # ... or the feature value itself
+//!
+//! [gains]                          # each a number (all rows) or a list
+//! k1 = 20.0                        # N·m·s/rad, one per joint
+//! b = 10.0                         # one per feature row
+//! k3 = 1.0                         # one per feature row
+//! gamma = 5.0                      # one per θ component
+//!
+//! [adaptation]                     # optional
+//! policy = "novelty"               # "novelty" (default), "first_distinct" or "none"
+//! capacity = 30                    # stored images at most
+//! min_gain = 1.5                   # novelty: smallest information gain (nats)
+//! regularization = 1e-3            # novelty: relative ε
+//! min_translation = 0.01           # first_distinct: m
+//! min_rotation = 0.02              # first_distinct: rad
+//! min_dy = 1e300                   # first_distinct: feature units
+//!
+//! [timing]
+//! dt = 0.001                       # integration step (s)
+//! controller_period = 0.027        # s, multiple of dt
+//! duration = 10.0                  # s
+//! log_period = 0.01                # optional, s, multiple of dt (default ≈ 10 ms)
+//! ```
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, SVector, Translation3, UnitQuaternion};
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde::Deserialize;
+
+use crate::camera::{Camera, Intrinsics};
+use crate::controller::{camera_rt, Controller, Gains};
+use crate::feature::Feature;
+use crate::history::SelectionPolicy;
+use crate::log::{SimLog, Summary};
+use crate::robot::{Robot, RobotError};
+use crate::sim::{SimConfig, Simulation};
+
+/// The whole scenario file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Name (default: the file stem).
+    pub name: Option<String>,
+    /// Free text.
+    pub description: Option<String>,
+    /// `[robot]`.
+    pub robot: RobotSpec,
+    /// `[camera]`.
+    pub camera: CameraSpec,
+    /// `[feature]`.
+    pub feature: FeatureSpec,
+    /// `[desired]`.
+    pub desired: DesiredSpec,
+    /// `[gains]`.
+    pub gains: GainsSpec,
+    /// `[adaptation]`.
+    #[serde(default)]
+    pub adaptation: AdaptationSpec,
+    /// `[timing]`.
+    pub timing: TimingSpec,
+}
+
+/// `[robot]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// URDF path, relative to the scenario file.
+    pub urdf: PathBuf,
+    /// Camera link name.
+    #[serde(default = "default_camera_frame")]
+    pub camera_frame: String,
+    /// Extra fixed camera mount after the camera link.
+    pub camera_offset: Option<OffsetSpec>,
+    /// Initial joint positions (rad / m).
+    pub q0: Vec<f64>,
+    /// Initial joint velocities (rad/s / m/s), default zero.
+    pub qd0: Option<Vec<f64>>,
+    /// Gravity in the base frame (m/s²), default `[0, 0, -9.81]`.
+    pub gravity: Option<[f64; 3]>,
+}
+
+fn default_camera_frame() -> String {
+    "camera".to_string()
+}
+
+/// A fixed transform: translation (m) and URDF roll-pitch-yaw (rad).
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OffsetSpec {
+    /// Translation (m).
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw (rad), `R = Rz(yaw) Ry(pitch) Rx(roll)`.
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+/// `[camera]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    /// Focal length u (pixels).
+    pub fu: f64,
+    /// Focal length v (pixels).
+    pub fv: f64,
+    /// Principal point u (pixels).
+    pub u0: f64,
+    /// Principal point v (pixels).
+    pub v0: f64,
+    /// Skew (pixels).
+    #[serde(default)]
+    pub skew: f64,
+    /// Image width (pixels).
+    pub width: f64,
+    /// Image height (pixels).
+    pub height: f64,
+    /// Frames per second.
+    pub rate: f64,
+    /// Smallest admissible point depth (m).
+    #[serde(default = "default_min_depth")]
+    pub min_depth: f64,
+    /// Noise std on y (feature units).
+    #[serde(default)]
+    pub noise_std: f64,
+    /// Noise seed.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn default_min_depth() -> f64 {
+    0.01
+}
+
+/// `[feature]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureSpec {
+    /// Built-in feature name.
+    pub name: String,
+    /// True λ by parameter name.
+    pub truth: BTreeMap<String, ParamValue>,
+    /// Initial estimate λ̂(0) by parameter name.
+    pub initial: BTreeMap<String, ParamValue>,
+}
+
+/// `[desired]`: exactly one of `y`, `q`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesiredSpec {
+    /// Desired feature value.
+    pub y: Option<Vec<f64>>,
+    /// Joint configuration whose image is the desired one.
+    pub q: Option<Vec<f64>>,
+}
+
+/// `[gains]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsSpec {
+    /// K1, one per joint (N·m·s/rad).
+    pub k1: Scalars,
+    /// B, one per feature row.
+    pub b: Scalars,
+    /// K3, one per feature row.
+    pub k3: Scalars,
+    /// Γ, one per θ component.
+    pub gamma: Scalars,
+}
+
+/// Image-history selection.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyName {
+    /// [`SelectionPolicy::Novelty`].
+    Novelty,
+    /// [`SelectionPolicy::FirstDistinct`].
+    FirstDistinct,
+    /// [`SelectionPolicy::None`].
+    None,
+}
+
+/// `[adaptation]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptationSpec {
+    /// Policy.
+    #[serde(default = "default_policy")]
+    pub policy: PolicyName,
+    /// Largest number of stored images.
+    #[serde(default = "default_capacity")]
+    pub capacity: usize,
+    /// Novelty: smallest information gain (nats).
+    #[serde(default = "default_min_gain")]
+    pub min_gain: f64,
+    /// Novelty: relative regularization.
+    #[serde(default = "default_regularization")]
+    pub regularization: f64,
+    /// FirstDistinct: m.
+    #[serde(default = "default_min_translation")]
+    pub min_translation: f64,
+    /// FirstDistinct: rad.
+    #[serde(default = "default_min_rotation")]
+    pub min_rotation: f64,
+    /// FirstDistinct: feature units.
+    #[serde(default = "default_min_dy")]
+    pub min_dy: f64,
+}
+
+fn default_policy() -> PolicyName {
+    PolicyName::Novelty
+}
+fn default_capacity() -> usize {
+    30
+}
+fn default_min_gain() -> f64 {
+    1.5
+}
+fn default_regularization() -> f64 {
+    1e-3
+}
+fn default_min_translation() -> f64 {
+    0.01
+}
+fn default_min_rotation() -> f64 {
+    0.02
+}
+fn default_min_dy() -> f64 {
+    f64::INFINITY
+}
+
+impl Default for AdaptationSpec {
+    fn default() -> Self {
+        Self {
+            policy: default_policy(),
+            capacity: default_capacity(),
+            min_gain: default_min_gain(),
+            regularization: default_regularization(),
+            min_translation: default_min_translation(),
+            min_rotation: default_min_rotation(),
+            min_dy: default_min_dy(),
+        }
+    }
+}
+
+/// `[timing]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimingSpec {
+    /// Integration step (s).
+    pub dt: f64,
+    /// Controller period (s).
+    pub controller_period: f64,
+    /// Duration (s).
+    pub duration: f64,
+    /// Log period (s).
+    pub log_period: Option<f64>,
+}
+
+/// A number or a list of numbers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scalars(pub Vec<f64>);
+
+impl Scalars {
+    /// Expands to `n` values: a single number is repeated.
+    fn expand(&self, n: usize, field: &str, what: &str) -> Result<Vec<f64>, String> {
+        match self.0.len() {
+            1 => Ok(vec![self.0[0]; n]),
+            k if k == n => Ok(self.0.clone()),
+            k => Err(format!("{field}: expected one number or {n} numbers ({what}), got {k}")),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Scalars {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Scalars;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or a list of numbers")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Scalars, E> {
+                Ok(Scalars(vec![v]))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Scalars, E> {
+                Ok(Scalars(vec![v as f64]))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Scalars, E> {
+                Ok(Scalars(vec![v as f64]))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Scalars, A::Error> {
+                let mut out = Vec::new();
+                while let Some(x) = seq.next_element::<f64>()? {
+                    out.push(x);
+                }
+                Ok(Scalars(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A parameter value: its λ components, or for a line a point and a direction.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamValue {
+    /// The components in λ's order (3 for a point or direction, 6 Plücker `[u; m]` for a line).
+    Components(Vec<f64>),
+    /// A line through `point` (m) along `direction` (normalized): `[u; p × u]`.
+    Line {
+        /// A point of the line (m, base frame).
+        point: [f64; 3],
+        /// Its direction (normalized on use).
+        direction: [f64; 3],
+    },
+}
+
+impl<'de> Deserialize<'de> for ParamValue {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = ParamValue;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a list of numbers, or a table { point = [x, y, z], direction = [x, y, z] } for a line")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<ParamValue, A::Error> {
+                let mut out = Vec::new();
+                while let Some(x) = seq.next_element::<f64>()? {
+                    out.push(x);
+                }
+                Ok(ParamValue::Components(out))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ParamValue, A::Error> {
+                let (mut point, mut direction) = (None, None);
+                while let Some(k) = map.next_key::<String>()? {
+                    match k.as_str() {
+                        "point" => point = Some(map.next_value::<[f64; 3]>()?),
+                        "direction" => direction = Some(map.next_value::<[f64; 3]>()?),
+                        other => return Err(de::Error::unknown_field(other, &["point", "direction"])),
+                    }
+                }
+                Ok(ParamValue::Line {
+                    point: point.ok_or_else(|| de::Error::missing_field("point"))?,
+                    direction: direction.ok_or_else(|| de::Error::missing_field("direction"))?,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// An error in a scenario: the file and what is wrong (naming the field).
+#[derive(Debug)]
+pub struct ScenarioError {
+    /// The scenario file.
+    pub path: PathBuf,
+    /// The message (TOML errors keep their line and column).
+    pub message: String,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.message)
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+/// A loaded scenario: the parsed file, its path and the resolved URDF path.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Scenario name.
+    pub name: String,
+    /// The scenario file.
+    pub path: PathBuf,
+    /// The parsed file (public so that sweeps can override gains).
+    pub file: ScenarioFile,
+}
+
+impl Scenario {
+    /// Reads and parses a scenario file.
+    ///
+    /// # Errors
+    /// I/O and TOML errors (with line and column), prefixed by the path.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref().to_path_buf();
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| ScenarioError { path: path.clone(), message: format!("cannot read the scenario: {e}") })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses scenario text; `path` names it in errors and anchors relative paths.
+    ///
+    /// # Errors
+    /// TOML errors (with line and column), prefixed by the path.
+    pub fn from_str(text: &str, path: PathBuf) -> Result<Self, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text)
+            .map_err(|e| ScenarioError { path: path.clone(), message: e.to_string().trim_end().to_string() })?;
+        let name = file
+            .name
+            .clone()
+            .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+        Ok(Self { name, path, file })
+    }
+
+    fn err(&self, message: impl Into<String>) -> ScenarioError {
+        ScenarioError { path: self.path.clone(), message: message.into() }
+    }
+
+    /// The URDF path, resolved against the scenario file's directory.
+    pub fn urdf_path(&self) -> PathBuf {
+        let base = self.path.parent().unwrap_or(Path::new("."));
+        base.join(&self.file.robot.urdf)
+    }
+
+    /// The built-in feature name.
+    pub fn feature_name(&self) -> &str {
+        &self.file.feature.name
+    }
+
+    /// Number of moving joints on the chain to the camera frame.
+    ///
+    /// # Errors
+    /// The URDF cannot be read or has no such chain (message names `robot.urdf`).
+    pub fn robot_dof(&self) -> Result<usize, ScenarioError> {
+        match Robot::<0>::from_urdf_file(self.urdf_path(), &self.file.robot.camera_frame) {
+            Ok(_) => Ok(0),
+            Err(e) => match e.cause() {
+                RobotError::DofMismatch { found, .. } => Ok(*found),
+                _ => Err(self.err(format!("robot.urdf: {e}"))),
+            },
+        }
+    }
+
+    fn robot<const N: usize>(&self) -> Result<Robot<N>, ScenarioError> {
+        let spec = &self.file.robot;
+        let mut robot = Robot::<N>::from_urdf_file(self.urdf_path(), &spec.camera_frame)
+            .map_err(|e| self.err(format!("robot.urdf: {e}")))?;
+        if let Some(off) = spec.camera_offset {
+            let [r, p, y] = off.rpy;
+            let iso = Isometry3::from_parts(
+                Translation3::new(off.xyz[0], off.xyz[1], off.xyz[2]),
+                UnitQuaternion::from_euler_angles(r, p, y),
+            );
+            robot.set_camera_offset(iso);
+        }
+        if let Some(g) = spec.gravity {
+            robot.set_gravity(g.into());
+        }
+        Ok(robot)
+    }
+
+    fn joint_vec<const N: usize>(&self, field: &str, v: &[f64], names: &[String]) -> Result<SVector<f64, N>, ScenarioError> {
+        if v.len() != N {
+            return Err(self.err(format!(
+                "{field}: expected {N} values (one per joint: {}), got {}",
+                names.join(", "),
+                v.len()
+            )));
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(self.err(format!("{field}[{i}]: not a finite number")));
+        }
+        Ok(SVector::from_column_slice(v))
+    }
+
+    /// λ from a `truth` / `initial` table, using the feature's λ names (`param.component`).
+    fn lambda<const L: usize>(&self, field: &str, table: &BTreeMap<String, ParamValue>, names: &[&str; L]) -> Result<[f64; L], ScenarioError> {
+        // Parameters in λ order, with their component names.
+        let mut params: Vec<(&str, Vec<&str>)> = Vec::new();
+        for n in names {
+            let (p, c) = n.split_once('.').unwrap_or((n, ""));
+            match params.last_mut() {
+                Some((last, comps)) if *last == p => comps.push(c),
+                _ => params.push((p, vec![c])),
+            }
+        }
+        let listing = params
+            .iter()
+            .map(|(p, c)| format!("{p} ({} numbers: {})", c.len(), c.join(", ")))
+            .collect::<Vec<_>>()
+            .join("; ");
+        for key in table.keys() {
+            if !params.iter().any(|(p, _)| p == key) {
+                return Err(self.err(format!(
+                    "{field}.{key}: `{}` has no parameter `{key}`; its parameters are {listing}",
+                    self.feature_name()
+                )));
+            }
+        }
+        let mut out = [0.0; L];
+        let mut off = 0;
+        for (p, comps) in &params {
+            let Some(v) = table.get(*p) else {
+                return Err(self.err(format!("{field}: missing parameter `{p}` ({listing})")));
+            };
+            let vals: Vec<f64> = match v {
+                ParamValue::Components(c) => c.clone(),
+                ParamValue::Line { point, direction } => {
+                    if comps.len() != 6 {
+                        return Err(self.err(format!(
+                            "{field}.{p}: a {{ point, direction }} table is only for line parameters; give {} numbers ({})",
+                            comps.len(),
+                            comps.join(", ")
+                        )));
+                    }
+                    let n = (direction[0].powi(2) + direction[1].powi(2) + direction[2].powi(2)).sqrt();
+                    if !(n > 0.0) {
+                        return Err(self.err(format!("{field}.{p}.direction: must be a non-zero vector")));
+                    }
+                    let u = direction.map(|d| d / n);
+                    let m = [
+                        point[1] * u[2] - point[2] * u[1],
+                        point[2] * u[0] - point[0] * u[2],
+                        point[0] * u[1] - point[1] * u[0],
+                    ];
+                    vec![u[0], u[1], u[2], m[0], m[1], m[2]]
+                }
+            };
+            if vals.len() != comps.len() {
+                return Err(self.err(format!(
+                    "{field}.{p}: expected {} numbers ({}), got {}",
+                    comps.len(),
+                    comps.join(", "),
+                    vals.len()
+                )));
+            }
+            if let Some(i) = vals.iter().position(|x| !x.is_finite()) {
+                return Err(self.err(format!("{field}.{p}[{i}]: not a finite number")));
+            }
+            out[off..off + vals.len()].copy_from_slice(&vals);
+            off += vals.len();
+        }
+        Ok(out)
+    }
+
+    /// Builds the simulation for feature `F` on a robot with `N` joints (the caller
+    /// dispatches on [`Scenario::feature_name`] and [`Scenario::robot_dof`]).
+    ///
+    /// # Errors
+    /// Any inconsistency, naming the field.
+    pub fn build<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+        &self,
+    ) -> Result<Simulation<F, N, M, P, L, S>, ScenarioError>
+    where
+        F: Feature<M, P, L, S>,
+    {
+        let f = &self.file;
+        if F::NAME != f.feature.name {
+            return Err(self.err(format!("feature.name: `{}` dispatched to `{}`", f.feature.name, F::NAME)));
+        }
+        if M > N {
+            return Err(self.err(format!(
+                "feature.name: `{}` has m = {M} image rows but the robot has only {N} joints; the \
+                 controller needs m ≤ n (Theorem 1): use a robot with more joints or a smaller feature",
+                F::NAME
+            )));
+        }
+        let robot = self.robot::<N>()?;
+        let names = robot.joint_names().to_vec();
+        let q0 = self.joint_vec::<N>("robot.q0", &f.robot.q0, &names)?;
+        let qd0 = match &f.robot.qd0 {
+            Some(v) => self.joint_vec::<N>("robot.qd0", v, &names)?,
+            None => SVector::zeros(),
+        };
+
+        // Camera.
+        let c = &f.camera;
+        for (name, v) in [("camera.fu", c.fu), ("camera.fv", c.fv), ("camera.width", c.width), ("camera.height", c.height), ("camera.rate", c.rate)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(self.err(format!("{name}: must be a positive number, got {v}")));
+            }
+        }
+        if !(c.noise_std >= 0.0 && c.noise_std.is_finite()) {
+            return Err(self.err(format!("camera.noise_std: must be ≥ 0, got {}", c.noise_std)));
+        }
+        if !(c.min_depth.is_finite()) {
+            return Err(self.err("camera.min_depth: must be a finite number of metres"));
+        }
+        let intr = Intrinsics { fu: c.fu, fv: c.fv, u0: c.u0, v0: c.v0, skew: c.skew };
+        let camera = Camera::new(intr, c.width, c.height, c.rate, c.min_depth, c.noise_std, c.seed);
+
+        // Feature geometry.
+        let lambda = self.lambda::<L>("feature.truth", &f.feature.truth, &F::LAMBDA_NAMES)?;
+        let lambda_hat = self.lambda::<L>("feature.initial", &f.feature.initial, &F::LAMBDA_NAMES)?;
+
+        // Desired image.
+        let y_d: [f64; M] = match (&f.desired.y, &f.desired.q) {
+            (Some(_), Some(_)) => return Err(self.err("desired: give either `y` or `q`, not both")),
+            (None, None) => return Err(self.err("desired: missing `y` (the desired feature value) or `q` (a joint configuration whose image is the desired one)")),
+            (Some(y), None) => {
+                if y.len() != M {
+                    return Err(self.err(format!("desired.y: expected {M} values (feature `{}` has m = {M}), got {}", F::NAME, y.len())));
+                }
+                let mut a = [0.0; M];
+                a.copy_from_slice(y);
+                a
+            }
+            (None, Some(q)) => {
+                let qd = self.joint_vec::<N>("desired.q", q, &names)?;
+                let (r, t) = camera_rt(&robot, &qd);
+                camera
+                    .observe::<F, M, P, L, S>(&r, &t, &lambda)
+                    .map_err(|v| self.err(format!("desired.q: at this configuration {v}")))?
+                    .y
+            }
+        };
+        {
+            let (r, t) = camera_rt(&robot, &q0);
+            camera
+                .observe::<F, M, P, L, S>(&r, &t, &lambda)
+                .map_err(|v| self.err(format!("robot.q0: at the initial configuration {v}")))?;
+        }
+
+        // Gains.
+        let g = &f.gains;
+        let k1 = g.k1.expand(N, "gains.k1", "one per joint").map_err(|e| self.err(e))?;
+        let b = g.b.expand(M, "gains.b", "one per feature row").map_err(|e| self.err(e))?;
+        let k3 = g.k3.expand(M, "gains.k3", "one per feature row").map_err(|e| self.err(e))?;
+        let gamma = g.gamma.expand(P, "gains.gamma", "one per θ component").map_err(|e| self.err(e))?;
+        let check = |name: &str, v: &[f64], strict: bool| -> Result<(), ScenarioError> {
+            match v.iter().position(|x| !(x.is_finite() && (if strict { *x > 0.0 } else { *x >= 0.0 }))) {
+                Some(i) => Err(self.err(format!("{name}[{i}]: must be {} and finite, got {}", if strict { "> 0" } else { "≥ 0" }, v[i]))),
+                None => Ok(()),
+            }
+        };
+        check("gains.k1", &k1, false)?;
+        check("gains.b", &b, true)?;
+        check("gains.k3", &k3, false)?;
+        check("gains.gamma", &gamma, true)?;
+        let gains = Gains::<N, M, P> {
+            k1: to_array(&k1),
+            b: to_array(&b),
+            gamma: to_array(&gamma),
+            k3: to_array(&k3),
+        };
+
+        // History.
+        let a = &f.adaptation;
+        let policy = match a.policy {
+            PolicyName::None => SelectionPolicy::None,
+            PolicyName::FirstDistinct => SelectionPolicy::FirstDistinct {
+                min_translation: a.min_translation,
+                min_rotation: a.min_rotation,
+                min_dy: a.min_dy,
+            },
+            PolicyName::Novelty => {
+                if !(a.regularization > 0.0 && a.regularization.is_finite()) {
+                    return Err(self.err("adaptation.regularization: must be > 0"));
+                }
+                SelectionPolicy::Novelty { min_gain: a.min_gain, regularization: a.regularization }
+            }
+        };
+
+        // Timing.
+        let t = &f.timing;
+        let log_period = t.log_period.unwrap_or_else(|| (0.01 / t.dt).ceil().max(1.0) * t.dt);
+        let config = SimConfig::from_periods(t.dt, t.controller_period, 1.0 / c.rate, log_period, t.duration)
+            .map_err(|(field, msg)| {
+                let field = if field == "camera rate" { "camera.rate (its period 1/rate)".to_string() } else { format!("timing.{field}") };
+                self.err(format!("{field}: {msg}"))
+            })?;
+
+        let k = *camera.k();
+        let controller = Controller::<F, N, M, P, L, S>::new(
+            robot.clone(),
+            k,
+            y_d,
+            F::theta_of(&lambda_hat),
+            t.controller_period,
+            gains,
+            policy,
+            a.capacity,
+        );
+        Ok(Simulation::new(robot, camera, lambda, controller, config, q0, qd0))
+    }
+
+    /// Builds and runs the scenario; `progress(step, steps)` is called during the run.
+    ///
+    /// # Errors
+    /// As [`Scenario::build`].
+    pub fn run<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+        &self,
+        progress: impl FnMut(usize, usize),
+    ) -> Result<(Summary, SimLog), ScenarioError>
+    where
+        F: Feature<M, P, L, S>,
+    {
+        let mut sim = self.build::<F, N, M, P, L, S>()?;
+        let summary = sim.run(&self.name, progress);
+        Ok((summary, sim.into_log()))
+    }
+}
+
+fn to_array<const K: usize>(v: &[f64]) -> [f64; K] {
+    let mut a = [0.0; K];
+    a.copy_from_slice(v);
+    a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[robot]
+urdf = "robots/arm3.urdf"
+q0 = [0.0, 0.5, 1.0]
+
+[camera]
+fu = 800
+fv = 800.0
+u0 = 320.0
+v0 = 240.0
+width = 640
+height = 480
+rate = 100.0
+
+[feature]
+name = "angle"
+truth = { u1 = [1.0, 0.0, 0.0], u2 = [0.0, 0.0, 1.0] }
+initial = { u1 = [0.6, 0.6, 0.6], u2 = [0.8, 0.6, 0.1] }
+
+[desired]
+y = [0.5]
+
+[gains]
+k1 = 20
+b = [1.5e-5]
+k3 = 0.001
+gamma = 2e8
+
+[timing]
+dt = 0.001
+controller_period = 0.027
+duration = 1.0
+"#;
+
+    #[test]
+    fn parses_a_good_file() {
+        let s = Scenario::from_str(GOOD, PathBuf::from("/x/scenarios/paper.toml")).unwrap();
+        assert_eq!(s.name, "paper");
+        assert_eq!(s.file.gains.k1, Scalars(vec![20.0]));
+        assert_eq!(s.file.adaptation.policy, PolicyName::Novelty);
+        assert_eq!(s.urdf_path(), PathBuf::from("/x/scenarios/robots/arm3.urdf"));
+    }
+
+    #[test]
+    fn unknown_field_is_named_with_line_and_path() {
+        let bad = GOOD.replace("rate = 100.0", "fps = 100.0");
+        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
+        assert!(e.starts_with("scen.toml: "), "{e}");
+        assert!(e.contains("fps"), "{e}");
+        assert!(e.contains("line 13"), "{e}");
+    }
+
+    #[test]
+    fn missing_field_is_named() {
+        let bad = GOOD.replace("duration = 1.0\n", "");
+        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
+        assert!(e.contains("missing field `duration`"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_reported() {
+        let bad = GOOD.replace("k1 = 20", "k1 = \"twenty\"");
+        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
+        assert!(e.contains("a number or a list of numbers"), "{e}");
+        assert!(e.contains("line 26"), "{e}");
+    }
+
+    #[test]
+    fn line_table_value() {
+        let v: BTreeMap<String, ParamValue> =
+            toml::from_str("l = { point = [1.0, 0.0, 0.0], direction = [0.0, 2.0, 0.0] }").unwrap();
+        assert_eq!(v["l"], ParamValue::Line { point: [1.0, 0.0, 0.0], direction: [0.0, 2.0, 0.0] });
+    }
+}

@@ -1,0 +1,351 @@
+//! Closed-loop simulator: rigid-body robot, camera, adaptive controller.
+//!
+//! # Integration
+//!
+//! The plant `H(q) q̈ + C(q, q̇) q̇ + g(q) = τ` is integrated with the classical
+//! fourth-order Runge–Kutta method on the state `(q, q̇)`, fixed step `dt`, with `q̈`
+//! from [`Robot::forward_dynamics`] and τ held constant over each step (zero-order hold).
+//!
+//! # Schedule
+//!
+//! Time is counted in integration steps `t_n = n dt`; every period is an integer
+//! multiple of `dt` ([`SimConfig::from_periods`] checks it), so the schedule is exact and
+//! deterministic. At the start of step n, in this order:
+//!
+//! 1. every `camera_every` steps the camera captures a [`Frame`] at the current pose
+//!    (field-of-view check, noise) and offers it to the controller's image history;
+//! 2. every `controller_every` steps the controller ticks with the current `q`, `q̇` and
+//!    the latest frame: the new τ is held until its next tick, θ̂ advances by one Euler
+//!    step of the controller period;
+//! 3. every `log_every` steps (and at the last step) a log row is written: state, the τ
+//!    held over this step, the true (noise-free) y and Δy, θ̂(t_n) (before this tick's
+//!    update) and the Lyapunov function V of eq. 24 with the true θ and depths;
+//! 4. one RK4 step.
+//!
+//! A feature leaving the view, or a non-finite controller input or output, stops the run
+//! with the [`Condition`] recorded; ticks with ẑ ≤ 0 are counted.
+//!
+//! Nothing allocates inside the loop (the log's capacity is reserved up front).
+
+use std::time::Instant;
+
+use nalgebra::SVector;
+
+use crate::camera::{Camera, Frame};
+use crate::controller::{camera_rt, Condition, Controller};
+use crate::feature::Feature;
+use crate::log::{RunFacts, SimLog, Summary};
+use crate::robot::Robot;
+
+/// Step counts of the schedule (see the [module docs](self)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Integration step (s).
+    pub dt: f64,
+    /// Controller tick every this many steps.
+    pub controller_every: usize,
+    /// Camera frame every this many steps.
+    pub camera_every: usize,
+    /// Log row every this many steps.
+    pub log_every: usize,
+    /// Number of integration steps (duration / dt).
+    pub steps: usize,
+}
+
+impl SimConfig {
+    /// The schedule from periods in seconds. Each period must be a positive integer
+    /// multiple of `dt` (within 1e-9 relative); the duration is rounded to whole steps.
+    ///
+    /// # Errors
+    /// `(field, message)` naming the offending quantity.
+    pub fn from_periods(
+        dt: f64,
+        controller_period: f64,
+        camera_period: f64,
+        log_period: f64,
+        duration: f64,
+    ) -> Result<Self, (&'static str, String)> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(("dt", format!("must be a positive number of seconds, got {dt}")));
+        }
+        let mult = |name: &'static str, p: f64| -> Result<usize, (&'static str, String)> {
+            let k = (p / dt).round();
+            if !(p > 0.0 && p.is_finite()) || k < 1.0 || ((k * dt - p).abs() > 1e-9 * p) {
+                return Err((name, format!("must be a positive integer multiple of dt = {dt} s, got {p} s")));
+            }
+            Ok(k as usize)
+        };
+        let controller_every = mult("controller_period", controller_period)?;
+        let camera_every = mult("camera rate", camera_period)?;
+        let log_every = mult("log_period", log_period)?;
+        if !(duration > 0.0 && duration.is_finite()) {
+            return Err(("duration", format!("must be a positive number of seconds, got {duration}")));
+        }
+        let steps = (duration / dt).round().max(1.0) as usize;
+        Ok(Self { dt, controller_every, camera_every, log_every, steps })
+    }
+
+    /// Number of log rows a full run writes.
+    pub fn log_rows(&self) -> usize {
+        self.steps / self.log_every + 2
+    }
+}
+
+/// A closed-loop simulation of feature `F` on a robot with `N` joints.
+pub struct Simulation<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> {
+    plant: Robot<N>,
+    camera: Camera,
+    lambda: [f64; L],
+    theta_true: [f64; P],
+    controller: Controller<F, N, M, P, L, S>,
+    config: SimConfig,
+    q: SVector<f64, N>,
+    qd: SVector<f64, N>,
+    tau: SVector<f64, N>,
+    step: usize,
+    frame: Option<Frame<M, S>>,
+    log: SimLog,
+    depth_warnings: usize,
+    first_depth_warning: Option<f64>,
+    failure: Option<(f64, Condition)>,
+}
+
+impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> Simulation<F, N, M, P, L, S>
+where
+    F: Feature<M, P, L, S>,
+{
+    /// A simulation of `plant` (the true robot) seen by `camera`, the true geometry
+    /// `lambda`, under `controller`, from `(q0, qd0)`. Reserves the whole log.
+    pub fn new(
+        plant: Robot<N>,
+        camera: Camera,
+        lambda: [f64; L],
+        controller: Controller<F, N, M, P, L, S>,
+        config: SimConfig,
+        q0: SVector<f64, N>,
+        qd0: SVector<f64, N>,
+    ) -> Self {
+        let log = SimLog::new(
+            plant.joint_names().to_vec(),
+            F::THETA_NAMES.iter().map(|s| s.to_string()).collect(),
+            M,
+            config.log_rows(),
+        );
+        Self {
+            theta_true: F::theta_of(&lambda),
+            plant,
+            camera,
+            lambda,
+            controller,
+            config,
+            q: q0,
+            qd: qd0,
+            tau: SVector::zeros(),
+            step: 0,
+            frame: None,
+            log,
+            depth_warnings: 0,
+            first_depth_warning: None,
+            failure: None,
+        }
+    }
+
+    /// Current time (s).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.config.dt
+    }
+
+    /// Current `(q, q̇)`.
+    pub fn state(&self) -> (&SVector<f64, N>, &SVector<f64, N>) {
+        (&self.q, &self.qd)
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller<F, N, M, P, L, S> {
+        &self.controller
+    }
+
+    /// The true θ.
+    pub fn theta_true(&self) -> &[f64; P] {
+        &self.theta_true
+    }
+
+    /// The log so far.
+    pub fn log(&self) -> &SimLog {
+        &self.log
+    }
+
+    /// Why the run stopped early, with the time (s).
+    pub fn failure(&self) -> Option<(f64, Condition)> {
+        self.failure
+    }
+
+    /// The schedule.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The Lyapunov function of eq. 24 at the current state, `[V, ½q̇ᵀHq̇, ½ΔyᵀZBΔy,
+    /// ½ΔθᵀΓΔθ]`, with the true y, depths and θ, and the true `Δy`.
+    pub fn lyapunov(&self) -> ([f64; 4], [f64; M], [f64; M]) {
+        let (r, t) = camera_rt(&self.plant, &self.q);
+        let o = F::observe(&r, &t, self.camera.k(), &self.lambda);
+        let b = self.controller.b();
+        let yd = self.controller.desired();
+        let mut dy = [0.0; M];
+        let mut v_img = 0.0;
+        for i in 0..M {
+            dy[i] = o.y[i] - yd[i];
+            v_img += 0.5 * o.z[i] * b[i] * dy[i] * dy[i];
+        }
+        let th = self.controller.theta_hat();
+        let g = self.controller.gamma();
+        let mut v_par = 0.0;
+        for k in 0..P {
+            let d = th[k] - self.theta_true[k];
+            v_par += 0.5 * g[k] * d * d;
+        }
+        let v_kin = self.plant.kinetic_energy(&self.q, &self.qd);
+        ([v_kin + v_img + v_par, v_kin, v_img, v_par], o.y, dy)
+    }
+
+    fn log_row(&mut self, t: f64, theta: &[f64; P]) {
+        let (r, tt) = camera_rt(&self.plant, &self.q);
+        let o = F::observe(&r, &tt, self.camera.k(), &self.lambda);
+        let b = self.controller.b();
+        let yd = self.controller.desired();
+        let mut dy = [0.0; M];
+        let mut v_img = 0.0;
+        for i in 0..M {
+            dy[i] = o.y[i] - yd[i];
+            v_img += 0.5 * o.z[i] * b[i] * dy[i] * dy[i];
+        }
+        let g = self.controller.gamma();
+        let (mut v_par, mut err2) = (0.0, 0.0);
+        for k in 0..P {
+            let d = theta[k] - self.theta_true[k];
+            v_par += 0.5 * g[k] * d * d;
+            err2 += d * d;
+        }
+        let v_kin = self.plant.kinetic_energy(&self.q, &self.qd);
+        let images = self.controller.history().len();
+        self.log.push(
+            t,
+            self.q.as_slice(),
+            self.qd.as_slice(),
+            self.tau.as_slice(),
+            &o.y,
+            &dy,
+            theta,
+            err2.sqrt(),
+            [v_kin + v_img + v_par, v_kin, v_img, v_par],
+            images,
+        );
+    }
+
+    /// Runs the events of the current step and integrates it. Returns `false` when the
+    /// run is over (duration reached or failure). Allocation-free.
+    pub fn advance(&mut self) -> bool {
+        let n = self.step;
+        let cfg = self.config;
+        let t = self.time();
+        if n > cfg.steps || self.failure.is_some() {
+            return false;
+        }
+        if n % cfg.camera_every == 0 || self.frame.is_none() {
+            let (r, tt) = camera_rt(&self.plant, &self.q);
+            match self.camera.capture::<F, M, P, L, S>(t, &r, &tt, &self.lambda) {
+                Ok(fr) => {
+                    self.controller.offer_frame(&fr);
+                    self.frame = Some(fr);
+                }
+                Err(v) => {
+                    self.failure = Some((t, Condition::View(v)));
+                    return false;
+                }
+            }
+        }
+        let logging = n % cfg.log_every == 0 || n == cfg.steps;
+        let theta_before = if logging { *self.controller.theta_hat() } else { [0.0; P] };
+        if n % cfg.controller_every == 0 {
+            let Some(frame) = self.frame else { return false };
+            match self.controller.tick(&self.q, &self.qd, &frame) {
+                Ok(cmd) => {
+                    self.tau = cmd.tau;
+                    if cmd.warning.is_some() {
+                        self.depth_warnings += 1;
+                        self.first_depth_warning.get_or_insert(t);
+                    }
+                }
+                Err(c) => {
+                    self.failure = Some((t, c));
+                    return false;
+                }
+            }
+        }
+        if logging {
+            self.log_row(t, &theta_before);
+        }
+        if n == cfg.steps {
+            self.step += 1;
+            return false;
+        }
+        self.rk4(cfg.dt);
+        self.step += 1;
+        true
+    }
+
+    /// One classical RK4 step of `(q, q̇)` with the held τ.
+    fn rk4(&mut self, h: f64) {
+        let (q, qd, tau) = (self.q, self.qd, self.tau);
+        let fd = |q: &SVector<f64, N>, qd: &SVector<f64, N>| self.plant.forward_dynamics(q, qd, &tau);
+        let a1 = fd(&q, &qd);
+        let v1 = qd;
+        let v2 = qd + a1 * (0.5 * h);
+        let a2 = fd(&(q + v1 * (0.5 * h)), &v2);
+        let v3 = qd + a2 * (0.5 * h);
+        let a3 = fd(&(q + v2 * (0.5 * h)), &v3);
+        let v4 = qd + a3 * h;
+        let a4 = fd(&(q + v3 * h), &v4);
+        self.q = q + (v1 + (v2 + v3) * 2.0 + v4) * (h / 6.0);
+        self.qd = qd + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0);
+    }
+
+    /// Runs to the end (or the first failure); `progress(step, steps)` is called every
+    /// 1024 steps and at the end. Returns the summary.
+    pub fn run(&mut self, scenario: &str, mut progress: impl FnMut(usize, usize)) -> Summary {
+        let start = Instant::now();
+        let t0 = self.time();
+        while self.advance() {
+            if self.step % 1024 == 0 {
+                progress(self.step, self.config.steps);
+            }
+        }
+        let wall = start.elapsed().as_secs_f64();
+        progress(self.config.steps, self.config.steps);
+        self.summary(scenario, wall, self.time().min(self.config.steps as f64 * self.config.dt) - t0)
+    }
+
+    /// The summary of the run so far.
+    pub fn summary(&self, scenario: &str, wall_seconds: f64, sim_seconds: f64) -> Summary {
+        Summary::from_log(
+            &self.log,
+            RunFacts {
+                scenario: scenario.to_string(),
+                feature: F::NAME.to_string(),
+                adaptation_stiffness: self.controller.adaptation_stiffness(),
+                depth_warnings: self.depth_warnings,
+                first_depth_warning: self.first_depth_warning,
+                failure: self.failure.map(|(_, c)| c.to_string()),
+                failure_time: self.failure.map(|(t, _)| t),
+                sim_seconds,
+                wall_seconds,
+            },
+        )
+    }
+
+    /// Consumes the simulation, returning its log.
+    pub fn into_log(self) -> SimLog {
+        self.log
+    }
+}
