@@ -809,7 +809,7 @@ duration = 1.0
         let bad = GOOD.replace("k1 = 20", "k1 = \"twenty\"");
         let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
         assert!(e.contains("a number or a list of numbers"), "{e}");
-        assert!(e.contains("line 26"), "{e}");
+        assert!(e.contains("line 24") && e.contains("k1 = "), "{e}");
     }
 
     #[test]

@@ -177,12 +177,12 @@ impl<'b> Lowerer<'b> {
             let mut qv = Vec::with_capacity(c);
             let mut r = Vec::with_capacity(rest.len() - c);
             for (m, k) in rest {
-                match m.div_var(v) {
-                    Some(m2) => {
-                        counts.remove(&m);
-                        qv.push((m2, k));
-                    }
-                    None => r.push((m, k)),
+                // (`Mono::div_var` clones before it looks, so look first)
+                if m.0.binary_search_by_key(&v, |&(w, _)| w).is_ok() {
+                    counts.remove(&m);
+                    qv.push((m.div_var(v).expect("occurs"), k));
+                } else {
+                    r.push((m, k));
                 }
             }
             qv.sort_unstable_by(|a, b| a.0.cmp(&b.0));
@@ -220,7 +220,7 @@ impl<'b> Lowerer<'b> {
     /// Collect by a block of variables that are linear and never multiply
     /// each other (as θ is in `p = ξ θ + ς`): `q = Σ_s s · C_s + R`, each
     /// `C_s` and `R` by greedy Horner. `None` if no such block of two or more
-    /// variables covers at least two terms.
+    /// variables covers at least half of the terms.
     fn linear_block(&mut self, q: &Terms) -> Option<NodeId> {
         let block = linear_block(q)?;
         let mut groups: Vec<Terms> = vec![Vec::new(); block.len()];
@@ -272,9 +272,7 @@ impl<'b> Lowerer<'b> {
             return self.greedy(q);
         }
         // Greedy first (the usual winner, kept without a rebuild), then the
-        // alternatives, each only if it could win: the sum of products needs
-        // at least `len − 1` additions. Ties go to greedy, then to the
-        // earlier alternative.
+        // alternatives. Ties go to greedy, then to the earlier alternative.
         let start = self.b.len();
         let g = self.greedy(q.clone());
         let gc = self.b.marginal_ops(g, start);
@@ -282,15 +280,13 @@ impl<'b> Lowerer<'b> {
         let mut best: Option<(usize, u8)> = None;
         for alt in [1u8, 2] {
             let bound = best.map_or(gc, |(c, _)| c);
-            if alt == 2 && q.len() > bound {
+            // (a sum of products beats Horner only on small polynomials
+            // whose monomials exist already; it needs `len − 1` additions)
+            if alt == 2 && (q.len() > bound || q.len() > SOP_TRIAL_MAX) {
                 continue;
             }
             let here = self.b.len();
-            let r = if alt == 1 {
-                self.linear_block(&q)
-            } else {
-                Some(self.sum_of_products(&q))
-            };
+            let r = self.alternative(alt, &q);
             if let Some(r) = r {
                 // marginal cost from `start`, counting greedy's nodes only
                 // where this alternative uses them
@@ -306,15 +302,23 @@ impl<'b> Lowerer<'b> {
             None => g,
             Some((_, alt)) => {
                 self.b.rollback(start);
-                if alt == 1 {
-                    self.linear_block(&q).expect("found before")
-                } else {
-                    self.sum_of_products(&q)
-                }
+                self.alternative(alt, &q).expect("found before")
             }
         }
     }
+
+    /// Alternative lowerings of a normalized `q`: 1 linear block, 2 sum of
+    /// products.
+    fn alternative(&mut self, alt: u8, q: &Terms) -> Option<NodeId> {
+        match alt {
+            1 => self.linear_block(q),
+            _ => Some(self.sum_of_products(q)),
+        }
+    }
 }
+
+/// Sums of products are tried only on polynomials up to this many terms.
+const SOP_TRIAL_MAX: usize = 64;
 
 /// Sub-polynomials up to this many terms are memoized.
 const MEMO_MAX: usize = 64;
@@ -399,7 +403,9 @@ fn linear_block(q: &Terms) -> Option<Vec<Var>> {
             block.push(v);
         }
     }
-    if block.len() < 2 || total < 2 {
+    // worth a try only if the block structures most of q (θ-linear
+    // polynomials: all terms but the θ-free part)
+    if block.len() < 2 || total < 2 || 2 * total < q.len() {
         return None;
     }
     block.sort_unstable();

@@ -191,6 +191,21 @@ fn features(v: &mut Vars) -> Vec<Feature> {
             z: vec![z],
         });
     }
+    // area_paper: cross2(β, α), β = cz1 K̄x_c2 − cz2 K̄x_c1, α = cz1 K̄x_c3 − cz3 K̄x_c1
+    {
+        let xs = [v.point(), v.point(), v.point()];
+        let c: Vec<[Poly; 3]> = xs.iter().map(|x| v.cam(x)).collect();
+        let k: Vec<[Poly; 2]> = c.iter().map(|x| v.kbar(x)).collect();
+        let beta: Vec<Poly> = (0..2).map(|r| &c[0][2].mul(&k[1][r]) - &c[1][2].mul(&k[0][r])).collect();
+        let alpha: Vec<Poly> = (0..2).map(|r| &c[0][2].mul(&k[2][r]) - &c[2][2].mul(&k[0][r])).collect();
+        let p = &beta[0].mul(&alpha[1]) - &beta[1].mul(&alpha[0]);
+        let z = c[0][2].pow(2).mul(&c[1][2]).mul(&c[2][2]).scale(Rat::int(2));
+        out.push(Feature {
+            name: "area_paper",
+            p: vec![p],
+            z: vec![z],
+        });
+    }
     out
 }
 

@@ -348,3 +348,33 @@ fn time_strategies() {
     let (d, r) = lower_all_with(&big, S::Greedy);
     println!("big only greedy: {} ops in {:.3}s", d.ops(&r).total(), t.elapsed().as_secs_f64());
 }
+
+#[test]
+#[ignore]
+fn tune_egg() {
+    use std::time::Instant;
+    let work = testdata::workload();
+    let lowered: Vec<(Dag, Vec<NodeId>)> = work
+        .iter()
+        .map(|(_, p)| {
+            let (d, r) = lower_all(p);
+            fold_neg(&d, &r)
+        })
+        .collect();
+    let base: usize = lowered.iter().map(|(d, r)| d.ops(r).total()).sum();
+    println!("base {base}");
+    for (mr, nl, il) in [(8, 2000, 6), (12, 4000, 8), (16, 4000, 8), (16, 10000, 10), (20, 10000, 10), (24, 20000, 12)] {
+        let cfg = EggConfig { max_region: mr, node_limit: nl, iter_limit: il };
+        let t = Instant::now();
+        let mut tot = 0;
+        let mut st = EggStats::default();
+        for (d, r) in &lowered {
+            let (d2, r2, s) = rewrite(d, r, &cfg);
+            tot += d2.ops(&r2).total();
+            st.runs += s.runs;
+            st.candidates += s.candidates;
+            st.improved += s.improved;
+        }
+        println!("{cfg:?}: {tot} ({} saved) in {:.3}s, {st:?}", base - tot, t.elapsed().as_secs_f64());
+    }
+}

@@ -1,0 +1,73 @@
+//! The generated hot functions never touch the heap: a counting global
+//! allocator sees zero allocations while every function of every built-in
+//! feature runs.
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use vs_runtime::feature::Feature;
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn run_all<F, const M: usize, const P: usize, const L: usize, const S: usize>() -> f64
+where
+    F: Feature<M, P, L, S>,
+{
+    let r = [[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]];
+    let t = [0.1, 0.0, 0.3];
+    let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
+    let mut lambda = [0.0; L];
+    for (i, l) in lambda.iter_mut().enumerate() {
+        *l = 1.0 + 0.1 * i as f64;
+    }
+    let c = vs_runtime::feature::c_of(&r, &t);
+    let o = F::observe(&r, &t, &k, &lambda);
+    let th = F::theta_of(&lambda);
+    let z = F::z_hat(&r, &c, &k, &o.s, &th);
+    let a = F::a_c(&r, &c, &k, &o.s, &o.y, &th);
+    let d = F::dz_dxi(&r, &c, &k, &o.s, &th);
+    let y = F::y_c(&r, &c, &k, &o.s, &o.y, &o.y, &[1.0; M]);
+    let (w, zeta) = F::w_zeta(&r, &c, &k, &o.s, &o.y);
+    // use the results so nothing is optimized away
+    z[0] + a[0][0] + d[0][0] + y[0][0] + w[0][0] + zeta[0]
+}
+
+#[test]
+fn generated_functions_do_not_allocate() {
+    macro_rules! run {
+        ($($f:ident),*) => {{
+            let mut acc = 0.0;
+            $( {
+                use vs_generated::$f as f;
+                acc += run_all::<f::Feature, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>();
+            } )*
+            acc
+        }};
+    }
+    // warm up (lazy statics of the test harness, if any)
+    let _ = run!(point);
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let acc = run!(point, line, distance, angle, angle_persp, centroid, area_paper, area_det, points3);
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert!(acc.is_finite() || acc.is_nan());
+    assert_eq!(after - before, 0, "generated code allocated {} times", after - before);
+    // and the counter does count: a Vec allocates
+    let v: Vec<u8> = Vec::with_capacity(16);
+    assert!(ALLOCS.load(Ordering::SeqCst) > after, "{}", v.capacity());
+}

@@ -1,0 +1,143 @@
+//! The `vs` binary end to end: inspect, eval (interpreter against the
+//! compiled generated code), and clear errors with a non-zero exit.
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+fn vs(args: &[&str], stdin: &str) -> (bool, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vs"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn inspect_json_has_the_documented_fields() {
+    let (ok, out, err) = vs(&["inspect", "angle", "--json"], "");
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["name"], "angle");
+    assert_eq!(v["m"], 1);
+    assert_eq!(v["theta_dim"], 9);
+    assert_eq!(v["theta"].as_array().unwrap().len(), 9);
+    assert_eq!(v["measured"].as_array().unwrap().len(), 2);
+    for f in ["observe", "theta_of", "z_hat", "a_c", "dz_dxi", "y_c", "w_zeta"] {
+        assert!(v["ops"][f]["mul"].is_u64(), "{f} missing in {out}");
+    }
+    let (ok, out, _) = vs(&["inspect", "area_paper"], "");
+    assert!(ok);
+    assert!(out.contains("dim θ = 159"), "{out}");
+}
+
+const R: [[f64; 3]; 3] = [[0.0, -0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, -0.6]];
+const T: [f64; 3] = [0.2, 0.1, 0.9];
+const K: [[f64; 3]; 3] = [[820.0, 0.3, 320.0], [0.0, 810.0, 240.0], [0.0, 0.0, 1.0]];
+
+fn case(feature: &str, params: &str, params_hat: &str, m: usize) -> String {
+    let y_d = vec![0.1; m];
+    let b = vec![2.0; m];
+    format!(
+        r#"{{"feature": "{feature}", "R": {R:?}, "t": {T:?}, "K": {K:?}, "params": {params}, "params_hat": {params_hat},
+           "y_d": {y_d:?}, "twist": [0.1, -0.2, 0.05, 0.3, 0.1, -0.2], "B": {b:?}}}"#
+    )
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn eval_matches_the_compiled_generated_code() {
+    use vs_generated::angle as f;
+    let u1 = [0.3, 0.9, 0.2];
+    let u2 = [-0.7, 0.1, 0.6];
+    let h1 = [0.6, 0.6, 0.6];
+    let h2 = [0.8, 0.6, 0.1];
+    let input = case(
+        "angle",
+        &format!(r#"{{"u1": {u1:?}, "u2": {u2:?}}}"#),
+        &format!(r#"{{"u1": {h1:?}, "u2": {h2:?}}}"#),
+        1,
+    );
+    let (ok, out, err) = vs(&["eval"], &input);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let lam = [u1[0], u1[1], u1[2], u2[0], u2[1], u2[2]];
+    let lam_hat = [h1[0], h1[1], h1[2], h2[0], h2[1], h2[2]];
+    let o = f::observe(&R, &T, &K, &lam);
+    let c = vs_runtime::feature::c_of(&R, &T);
+    let th = f::theta_of(&lam);
+    let thh = f::theta_of(&lam_hat);
+    assert!(close(v["y"][0].as_f64().unwrap(), o.y[0]));
+    assert!(close(v["z"][0].as_f64().unwrap(), o.z[0]));
+    assert!(close(v["z_hat"][0].as_f64().unwrap(), f::z_hat(&R, &c, &K, &o.s, &thh)[0]));
+    let ac = f::a_c(&R, &c, &K, &o.s, &o.y, &th);
+    let ach = f::a_c(&R, &c, &K, &o.s, &o.y, &thh);
+    let dzh = f::dz_dxi(&R, &c, &K, &o.s, &thh);
+    for j in 0..6 {
+        assert!(close(v["A_c"][0][j].as_f64().unwrap(), ac[0][j]), "A_c {j}");
+        assert!(close(v["A_c_hat"][0][j].as_f64().unwrap(), ach[0][j]), "A_c_hat {j}");
+        assert!(close(v["dz_hat"][0][j].as_f64().unwrap(), dzh[0][j]), "dz_hat {j}");
+    }
+    let dy = [o.y[0] - 0.1];
+    let yc = f::y_c(&R, &c, &K, &o.s, &o.y, &dy, &[2.0]);
+    for j in 0..6 {
+        let want: f64 = (0..9).map(|k| yc[j][k] * (thh[k] - th[k])).sum();
+        assert!(close(v["Yc_dtheta"][j].as_f64().unwrap(), want), "Yc_dtheta {j}");
+    }
+    let (w, z) = f::w_zeta(&R, &c, &K, &o.s, &o.y);
+    let e: f64 = (0..9).map(|k| w[0][k] * thh[k]).sum::<f64>() + z[0];
+    assert!(close(v["e"][0].as_f64().unwrap(), e));
+    assert_eq!(v["theta_dim"], 9);
+}
+
+#[test]
+fn eval_works_for_a_user_feature_file() {
+    let input = case(
+        "examples/user_feature/features/midpoint.vs",
+        r#"{"a": [0.5, 0.2, 0.3], "b": [0.1, 0.4, 0.2]}"#,
+        r#"{"a": [0.5, 0.2, 0.3], "b": [0.1, 0.4, 0.2]}"#,
+        2,
+    );
+    let (ok, out, err) = vs(&["eval"], &input);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["theta_dim"], 15);
+    // θ̂ = θ: e = 0 and Y_c (θ̂ − θ) = 0
+    for i in 0..2 {
+        assert!(v["e"][i].as_f64().unwrap().abs() < 1e-9, "{out}");
+    }
+    assert!(v["Yc_dtheta"].as_array().unwrap().iter().all(|x| x.as_f64().unwrap().abs() < 1e-9));
+}
+
+#[test]
+fn bad_input_gets_a_clear_error_and_nonzero_exit() {
+    let (ok, _, err) = vs(&["eval"], "{not json");
+    assert!(!ok);
+    assert!(err.contains("bad eval case") && err.contains("line 1"), "{err}");
+    let (ok, _, err) = vs(&["eval"], &case("angle", r#"{"u1": [1,0,0], "w": [0,1,0]}"#, r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, 1));
+    assert!(!ok);
+    assert!(err.contains("no parameter `w`") && err.contains("u1, u2"), "{err}");
+    let (ok, _, err) = vs(&["eval"], &case("angle", r#"{"u1": [1,0], "u2": [0,1,0]}"#, r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, 1));
+    assert!(!ok);
+    assert!(err.contains("needs 3"), "{err}");
+    let (ok, _, err) = vs(&["eval"], &case("nosuch", "{}", "{}", 1));
+    assert!(!ok);
+    assert!(err.contains("neither a built-in"), "{err}");
+    let (ok, _, err) = vs(&["eval"], &case("angle", r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, 2));
+    assert!(!ok);
+    assert!(err.contains("m = 1"), "{err}");
+    let (ok, _, err) = vs(&["inspect", "vs-derive/Cargo.toml"], "");
+    assert!(!ok);
+    assert!(err.contains("Cargo.toml:"), "{err}");
+}
