@@ -4,6 +4,7 @@
 
 mod eval;
 mod features;
+mod identify;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,6 +25,9 @@ enum Cmd {
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
+        /// Also measure identifiability: the rank of the stacked W over this many random views.
+        #[arg(long, value_name = "IMAGES")]
+        rank: Option<usize>,
     },
     /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
     Eval,
@@ -37,7 +41,7 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
-        Cmd::Inspect { feature, json } => inspect(&feature, json),
+        Cmd::Inspect { feature, json, rank } => inspect(&feature, json, rank),
         Cmd::Eval => eval::run(),
         Cmd::Gen { feature } => features::load(&feature).map(|c| {
             let rt = syn_path("::vs_runtime");
@@ -60,8 +64,9 @@ fn syn_path(p: &str) -> vs_derive::codegen::module::Path {
     vs_derive::codegen::module::parse_path(p).expect("valid path")
 }
 
-fn inspect(feature: &str, json: bool) -> Result<(), String> {
+fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String> {
     let c = features::load(feature)?;
+    let rk = rank.map(|n| identify::rank(&c, n, 7));
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
     let theta: Vec<String> = d.theta.iter().map(|t| vs_derive::derive::monomial_name(model, t)).collect();
@@ -76,7 +81,7 @@ fn inspect(feature: &str, json: bool) -> Result<(), String> {
                 )
             })
             .collect();
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "name": model.name,
             "m": model.rows.len(),
             "theta_dim": theta.len(),
@@ -87,6 +92,11 @@ fn inspect(feature: &str, json: bool) -> Result<(), String> {
             "outputs": model.rows.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
             "ops": ops,
         });
+        if let Some(r) = &rk {
+            v["identifiable_rank"] = serde_json::json!(r.rank);
+            v["rank_images"] = serde_json::json!(r.images);
+            v["singular_values"] = serde_json::json!(r.singular);
+        }
         println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
         return Ok(());
     }
@@ -97,6 +107,15 @@ fn inspect(feature: &str, json: bool) -> Result<(), String> {
     let meas: Vec<String> = model.measured.iter().map(|m| format!("{} ({})", m.name, m.len)).collect();
     println!("  measured: {}", if meas.is_empty() { "none".to_string() } else { meas.join(", ") });
     println!("  θ = [{}]", theta.join(", "));
+    if let Some(r) = &rk {
+        println!(
+            "  identifiability: rank of the stacked W over {} random views = {} of dim θ = {} (null space {})",
+            r.images,
+            r.rank,
+            r.dim,
+            r.dim - r.rank
+        );
+    }
     println!("  generated functions (operation counts):");
     println!("    {:<10} {:>7} {:>7} {:>5} {:>5}", "function", "add", "mul", "div", "sqrt");
     for f in &c.functions {

@@ -141,3 +141,17 @@ fn bad_input_gets_a_clear_error_and_nonzero_exit() {
     assert!(!ok);
     assert!(err.contains("Cargo.toml:"), "{err}");
 }
+
+/// Condition iii) of §IV.C measured: the rank of the stacked W (DESIGN §4:
+/// full for point and distance, the scale ambiguity for line and angle,
+/// large null spaces for centroid and both area forms).
+#[test]
+fn identifiability_rank_of_the_stacked_w() {
+    for (f, want_rank, dim) in [("point", 3, 3), ("distance", 15, 15), ("line", 5, 6), ("angle", 8, 9), ("centroid", 19, 63)] {
+        let (ok, out, err) = vs(&["inspect", f, "--json", "--rank", "120"], "");
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["theta_dim"], dim, "{f}");
+        assert_eq!(v["identifiable_rank"], want_rank, "{f}: {out}");
+    }
+}

@@ -105,3 +105,21 @@ fn the_display_shows_the_source_line_and_a_caret() {
     assert!(text.contains("3 |     output y = cam(q).x / cam(x).z;"), "{text}");
     assert!(text.contains("|                    ^"), "{text}");
 }
+
+#[test]
+fn builder_reports_the_file_line_and_column() {
+    let dir = std::env::temp_dir().join(format!("vs-derive-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("good.vs"), include_str!("../../features/point.vs")).unwrap();
+    std::fs::write(dir.join("zbad.vs"), "feature bad {\n    param x: point;\n    output y = cam(x).x / nope;\n}\n").unwrap();
+    let e = vs_derive::Builder::new().quiet().feature_dir(&dir).generate().unwrap_err();
+    let text = e.to_string();
+    assert!(text.contains("zbad.vs:3:27: error: unknown name `nope`"), "{text}");
+    // duplicate feature names across files are refused
+    std::fs::write(dir.join("zbad.vs"), include_str!("../../features/point.vs")).unwrap();
+    let e = vs_derive::Builder::new().quiet().feature_dir(&dir).generate().unwrap_err();
+    assert!(e.to_string().contains("two feature files define `point`"), "{e}");
+    let e = vs_derive::Builder::new().quiet().feature_dir(dir.join("missing")).generate().unwrap_err();
+    assert!(e.to_string().contains("cannot read the feature directory"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -93,6 +93,9 @@ struct Memo {
 pub(crate) struct Lowerer<'b> {
     pub(crate) b: &'b mut Builder,
     memo: FxMap<Terms, Memo>,
+    /// Number of polynomials for which [`Strategy::Best`] kept an
+    /// alternative to greedy Horner.
+    pub(crate) alternatives: usize,
 }
 
 impl<'b> Lowerer<'b> {
@@ -100,6 +103,7 @@ impl<'b> Lowerer<'b> {
         Lowerer {
             b,
             memo: FxMap::default(),
+            alternatives: 0,
         }
     }
 
@@ -301,6 +305,7 @@ impl<'b> Lowerer<'b> {
         match best {
             None => g,
             Some((_, alt)) => {
+                self.alternatives += 1;
                 self.b.rollback(start);
                 self.alternative(alt, &q).expect("found before")
             }

@@ -1,6 +1,6 @@
 //! Simplification: polynomials to a small shared DAG.
 //!
-//! The pipeline ([`simplify`]) has three steps, each measurable on its own:
+//! The pipeline ([`simplify`]) has four steps, each measurable on its own:
 //!
 //! 1. [`lower_all`]: every polynomial is normalized (`p = ± c · m · q`:
 //!    rational content, monomial GCD, sign so that `q`'s first term is
@@ -12,10 +12,12 @@
 //!    what the DAG already holds, is kept. All outputs go into one
 //!    hash-consed DAG with canonical operand order, so equal subexpressions
 //!    are computed once.
-//! 2. [`rewrite`]: bounded equality saturation with egg on small single-use
+//! 2. [`factor`]: the same greedy Horner once more, on the DAG, with shared
+//!    nodes in the role of variables (`x·s + y·s → (x + y)·s`).
+//! 3. [`rewrite`]: bounded equality saturation with egg on small single-use
 //!    regions (see [`EggConfig`]); a result is kept only if it is strictly
 //!    cheaper.
-//! 3. [`fold_neg`]: negated summands become subtractions (also run before
+//! 4. [`fold_neg`]: negated summands become subtractions (also run before
 //!    egg: `a − b − c` as `a − (b + c)` can share `b + c`).
 //!
 //! All steps are deterministic: no hash-map iteration order reaches the
@@ -33,6 +35,7 @@
 //! assert!((dag.eval(&roots, &at)[0] - p.eval(&at)).abs() < 1e-12);
 //! ```
 mod build;
+mod factor;
 mod lower;
 mod saturate;
 #[cfg(test)]
@@ -55,8 +58,10 @@ pub enum Strategy {
     /// Plain sum of products (monomials still shared through the DAG): the
     /// baseline that Horner is measured against.
     SumOfProducts,
-    /// Greedy Horner, linear-block collection or sum of products, whichever
-    /// adds the fewest operations to the DAG (ties: greedy).
+    /// Per polynomial, greedy Horner, linear-block collection or (for up to
+    /// 64 terms) a sum of products, whichever adds the fewest operations to
+    /// the DAG built so far (ties: greedy); then the whole set against
+    /// all-greedy, and the cheaper of the two.
     Best,
 }
 
@@ -70,6 +75,9 @@ pub struct EggConfig {
     pub node_limit: usize,
     /// Iteration limit.
     pub iter_limit: usize,
+    /// Also distribute (`a·(b + c) → a·b + a·c`), so that egg can undo and
+    /// redo Horner's choices inside a region, not only factor further.
+    pub expand: bool,
 }
 
 impl Default for EggConfig {
@@ -78,6 +86,7 @@ impl Default for EggConfig {
             max_region: 12,
             node_limit: 4_000,
             iter_limit: 8,
+            expand: false,
         }
     }
 }
@@ -87,6 +96,8 @@ impl Default for EggConfig {
 pub struct Config {
     /// Lowering strategy.
     pub strategy: Strategy,
+    /// Run [`factor`] (Horner over shared DAG nodes).
+    pub factor: bool,
     /// The egg pass, or `None` to skip it.
     pub egg: Option<EggConfig>,
 }
@@ -95,6 +106,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             strategy: Strategy::Best,
+            factor: true,
             egg: Some(EggConfig::default()),
         }
     }
@@ -108,6 +120,8 @@ pub struct Report {
     pub naive: Ops,
     /// After lowering (step 1).
     pub lowered: Ops,
+    /// After [`factor`] (equal to `lowered` when it is off).
+    pub factored: Ops,
     /// After the first [`fold_neg`] (which can only lower the count, by
     /// sharing the negated part of a sum).
     pub folded: Ops,
@@ -146,6 +160,19 @@ pub fn lower_all_with(polys: &[Poly], strategy: Strategy) -> (Dag, Vec<NodeId>) 
     let mut b = Builder::new();
     let mut l = lower::Lowerer::new(&mut b);
     let roots: Vec<NodeId> = polys.iter().map(|p| l.lower(p, strategy)).collect();
+    let alternatives = l.alternatives;
+    if strategy == Strategy::Best && alternatives > 0 {
+        // The choice per polynomial is greedy: an alternative that is
+        // cheaper for one output can cost more later, when other outputs no
+        // longer find greedy Horner's nodes to share. Keep all-greedy if that
+        // is cheaper overall.
+        let mut g = Builder::new();
+        let mut lg = lower::Lowerer::new(&mut g);
+        let groots: Vec<NodeId> = polys.iter().map(|p| lg.lower(p, Strategy::Greedy)).collect();
+        if g.marginal_ops_of(&groots, 0) < b.marginal_ops_of(&roots, 0) {
+            return g.to_dag(&groots);
+        }
+    }
     b.to_dag(&roots)
 }
 
@@ -153,6 +180,14 @@ pub fn lower_all_with(polys: &[Poly], strategy: Strategy) -> (Dag, Vec<NodeId>) 
 /// its roots and what was done. Never increases `dag.ops(roots)`.
 pub fn rewrite(dag: &Dag, roots: &[NodeId], cfg: &EggConfig) -> (Dag, Vec<NodeId>, EggStats) {
     saturate::rewrite(dag, roots, cfg)
+}
+
+/// Horner over DAG nodes: factor nodes that are common to several terms of
+/// a sum out of it (`x·s + y·s → (x + y)·s` for a shared `s`), for sums of
+/// any size; a sum is replaced only if that is strictly cheaper.
+pub fn factor(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
+    let (d, r, _) = factor::factor_sums(dag, roots);
+    (d, r)
 }
 
 /// Turn `a + (−b)` into `a − b` throughout. Never increases the operation
@@ -168,12 +203,14 @@ pub fn simplify(polys: &[Poly]) -> (Dag, Vec<NodeId>) {
     (d, r)
 }
 
-/// The full pipeline: [`lower_all_with`], [`fold_neg`], [`rewrite`],
-/// [`fold_neg`]. (Folding before egg matters: splitting `a − b − c` into
-/// `a − (b + c)` lets `b + c` be shared with other outputs.)
+/// The full pipeline: [`lower_all_with`], [`factor`], [`fold_neg`],
+/// [`rewrite`], [`fold_neg`]. (Folding before egg matters: splitting
+/// `a − b − c` into `a − (b + c)` lets `b + c` be shared with other outputs.)
 pub fn simplify_with(polys: &[Poly], cfg: &Config) -> (Dag, Vec<NodeId>, Report) {
     let (d, r) = lower_all_with(polys, cfg.strategy);
     let lowered = d.ops(&r);
+    let (d, r) = if cfg.factor { factor(&d, &r) } else { (d, r) };
+    let factored = d.ops(&r);
     let (d, r) = fold_neg(&d, &r);
     let folded = d.ops(&r);
     let (d, r, egg) = match &cfg.egg {
@@ -185,6 +222,7 @@ pub fn simplify_with(polys: &[Poly], cfg: &Config) -> (Dag, Vec<NodeId>, Report)
     let report = Report {
         naive: naive_ops(polys),
         lowered,
+        factored,
         folded,
         rewritten,
         final_: d.ops(&r),

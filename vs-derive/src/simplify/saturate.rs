@@ -81,7 +81,7 @@ define_language! {
 }
 
 /// The rule set (see the module docs).
-fn rules() -> Vec<Rewrite<Lang, ()>> {
+fn rules(expand: bool) -> Vec<Rewrite<Lang, ()>> {
     let mut r: Vec<Rewrite<Lang, ()>> = vec![
         rewrite!("comm-add"; "(+ ?a ?b)" => "(+ ?b ?a)"),
         rewrite!("comm-mul"; "(* ?a ?b)" => "(* ?b ?a)"),
@@ -95,6 +95,9 @@ fn rules() -> Vec<Rewrite<Lang, ()>> {
         rewrite!("add-zero"; "(+ ?a 0)" => "?a"),
     ];
     r.extend(rewrite!("neg-mul"; "(* ?a (neg ?b))" <=> "(neg (* ?a ?b))"));
+    if expand {
+        r.push(rewrite!("expand"; "(* ?a (+ ?b ?c))" => "(+ (* ?a ?b) (* ?a ?c))"));
+    }
     r
 }
 
@@ -194,7 +197,7 @@ pub(crate) fn rewrite(dag: &Dag, roots: &[NodeId], cfg: &EggConfig) -> (Dag, Vec
     let mut pass = Pass {
         nodes,
         cfg,
-        rules: rules(),
+        rules: rules(cfg.expand),
         cache: HashMap::new(),
         stats: EggStats::default(),
     };
@@ -242,7 +245,7 @@ impl Pass<'_> {
         self.stats.regions += 1;
         let start = b.len();
         let orig = self.copy(b, map, id, inner);
-        if !self.has_shared_factor(id, inner) {
+        if !self.has_shared_factor(id, inner) && !(self.cfg.expand && self.has_sum_in_product(id, inner, false)) {
             return orig;
         }
         self.stats.candidates += 1;
@@ -320,6 +323,27 @@ impl Pass<'_> {
         for_each_operand(n, |o| {
             if !found && inner(o) {
                 found = self.has_shared_factor(o, inner);
+            }
+        });
+        found
+    }
+
+    /// Is there a product with a sum operand below a sum (something that
+    /// distributing and re-factoring could restructure)?
+    fn has_sum_in_product(&self, id: NodeId, inner: &dyn Fn(NodeId) -> bool, below_sum: bool) -> bool {
+        let n = &self.nodes[id];
+        let is_sum = matches!(n, Node::Add(_) | Node::Sub(..));
+        if below_sum {
+            if let Node::Mul(v) = n {
+                if v.iter().any(|&o| inner(o) && matches!(self.nodes[o], Node::Add(_) | Node::Sub(..))) {
+                    return true;
+                }
+            }
+        }
+        let mut found = false;
+        for_each_operand(n, |o| {
+            if !found && inner(o) {
+                found = self.has_sum_in_product(o, inner, below_sum || is_sum);
             }
         });
         found

@@ -127,7 +127,7 @@ fn workload_evaluates_correctly_and_egg_does_not_hurt() {
         assert!(rep.rewritten.total() <= rep.lowered.total(), "{name}");
         assert_eq!(d.ops(&r), rep.final_, "{name}");
         assert!(rep.final_.total() <= rep.rewritten.total() && rep.rewritten.total() <= rep.folded.total());
-        assert!(rep.folded.total() <= rep.lowered.total());
+        assert!(rep.folded.total() <= rep.factored.total() && rep.factored.total() <= rep.lowered.total());
     }
 }
 
@@ -231,14 +231,15 @@ fn json_format() {
 fn measure() {
     use std::time::Instant;
     let work = testdata::workload();
-    let mut tot = [0usize; 8];
+    let mut tot = [0usize; 9];
     println!(
-        "{:<22} {:>5} {:>7} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
-        "function", "outs", "terms", "naive", "sop+sh", "horner", "horn+sh", "best", "egg", "final"
+        "{:<22} {:>5} {:>7} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "function", "outs", "terms", "naive", "sop+sh", "horner", "horn+sh", "best", "factor", "egg", "final"
     );
     let t_all = Instant::now();
     let mut t_lower = 0.0;
     let mut t_egg = 0.0;
+    let mut t_factor = 0.0;
     let mut stats = EggStats::default();
     for (name, polys) in &work {
         let terms: usize = polys.iter().map(|p| p.len()).sum();
@@ -260,6 +261,11 @@ fn measure() {
         t_lower += t.elapsed().as_secs_f64();
         let best = d.ops(&r).total();
         let t = Instant::now();
+        let (d, r) = factor(&d, &r);
+        let (d, r) = fold_neg(&d, &r);
+        t_factor += t.elapsed().as_secs_f64();
+        let fac = d.ops(&r).total();
+        let t = Instant::now();
         let (d, r, st) = rewrite(&d, &r, &EggConfig::default());
         t_egg += t.elapsed().as_secs_f64();
         let egg = d.ops(&r).total();
@@ -270,11 +276,11 @@ fn measure() {
         stats.runs += st.runs;
         stats.improved += st.improved;
         stats.saved += st.saved;
-        for (k, x) in [polys.len(), terms, naive, sop, horner, hs, best, egg].into_iter().enumerate() {
+        for (k, x) in [polys.len(), terms, naive, sop, horner, hs, best, fac, egg].into_iter().enumerate() {
             tot[k] += x;
         }
         println!(
-            "{:<22} {:>5} {:>7} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+            "{:<22} {:>5} {:>7} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
             name,
             polys.len(),
             terms,
@@ -283,16 +289,20 @@ fn measure() {
             horner,
             hs,
             best,
+            fac,
             egg,
             fin
         );
     }
     println!(
-        "{:<22} {:>5} {:>7} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
-        "TOTAL", tot[0], tot[1], tot[2], tot[3], tot[4], tot[5], tot[6], tot[7]
+        "{:<22} {:>5} {:>7} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "TOTAL", tot[0], tot[1], tot[2], tot[3], tot[4], tot[5], tot[6], tot[7], tot[8]
     );
     println!("egg: {stats:?}");
-    println!("lower (Best) {t_lower:.3}s, egg {t_egg:.3}s, whole measurement {:.3}s", t_all.elapsed().as_secs_f64());
+    println!(
+        "lower (Best) {t_lower:.3}s, factor+fold {t_factor:.3}s, egg {t_egg:.3}s, whole measurement {:.3}s",
+        t_all.elapsed().as_secs_f64()
+    );
     // a big random input for timing: 300 polynomials, up to 10^4 terms
     let mut rng = Rng(5);
     let polys: Vec<Poly> = (0..300)
@@ -303,52 +313,23 @@ fn measure() {
     let (d, r) = lower_all(&polys);
     let tl = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let (d2, r2, st) = rewrite(&d, &r, &EggConfig::default());
+    let (d1, r1) = factor(&d, &r);
+    let tf = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let (d2, r2, st) = rewrite(&d1, &r1, &EggConfig::default());
     let te = t.elapsed().as_secs_f64();
     println!(
-        "random: {} polys, {terms} terms: naive {}, lowered {} in {tl:.3}s, egg {} in {te:.3}s ({st:?})",
+        "random: {} polys, {terms} terms: naive {}, lowered {} in {tl:.3}s, factor {} in {tf:.3}s, egg {} in {te:.3}s ({st:?})",
         polys.len(),
         naive_ops(&polys).total(),
         d.ops(&r).total(),
+        d1.ops(&r1).total(),
         d2.ops(&r2).total()
     );
 }
 
-#[test]
-fn debug_fold() {
-    let v = Poly::var;
-    let bc = &v(1) + &v(2);
-    let p0 = &v(0).mul(&bc) - &v(2).scale(Rat::new(1, 3));
-    let p1 = &bc - &v(0);
-    let p2 = v(0).mul(&bc).neg();
-    let polys = [p0, p1, p2];
-    let (d, r) = lower_all(&polys);
-    println!("{:?} {:?}", d.nodes(), r);
-    let (d, r, _) = rewrite(&d, &r, &EggConfig::default());
-    println!("{:?} {:?}", d.nodes(), r);
-    let (d, r) = fold_neg(&d, &r);
-    println!("{:?} {:?}", d.nodes(), r);
-}
-
-#[test]
-#[ignore]
-fn time_strategies() {
-    use std::time::Instant;
-    let mut rng = Rng(5);
-    let polys: Vec<Poly> = (0..300)
-        .map(|k| random_poly(&mut rng, if k % 30 == 0 { 10_000 } else { 300 }, 150, 8))
-        .collect();
-    for s in [S::SumOfProducts, S::Greedy, S::Best] {
-        let t = Instant::now();
-        let (d, r) = lower_all_with(&polys, s);
-        println!("{s:?}: {} ops in {:.3}s", d.ops(&r).total(), t.elapsed().as_secs_f64());
-    }
-    let big: Vec<Poly> = polys.iter().filter(|p| p.len() > 5000).cloned().collect();
-    let t = Instant::now();
-    let (d, r) = lower_all_with(&big, S::Greedy);
-    println!("big only greedy: {} ops in {:.3}s", d.ops(&r).total(), t.elapsed().as_secs_f64());
-}
-
+/// Egg's limits against the savings, after lowering and [`factor`].
+/// `cargo test --release -p vs-derive tune_egg -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn tune_egg() {
@@ -358,13 +339,22 @@ fn tune_egg() {
         .iter()
         .map(|(_, p)| {
             let (d, r) = lower_all(p);
+            let (d, r) = factor(&d, &r);
             fold_neg(&d, &r)
         })
         .collect();
     let base: usize = lowered.iter().map(|(d, r)| d.ops(r).total()).sum();
     println!("base {base}");
-    for (mr, nl, il) in [(8, 2000, 6), (12, 4000, 8), (16, 4000, 8), (16, 10000, 10), (20, 10000, 10), (24, 20000, 12)] {
-        let cfg = EggConfig { max_region: mr, node_limit: nl, iter_limit: il };
+    for (mr, nl, il, ex) in [
+        (12, 4000, 8, false),
+        (6, 2000, 6, true),
+        (8, 2000, 6, true),
+        (8, 4000, 8, true),
+        (12, 4000, 8, true),
+        (12, 10000, 10, true),
+        (16, 10000, 10, true),
+    ] {
+        let cfg = EggConfig { max_region: mr, node_limit: nl, iter_limit: il, expand: ex };
         let t = Instant::now();
         let mut tot = 0;
         let mut st = EggStats::default();

@@ -1,0 +1,289 @@
+//! `vs sweep SCENARIO --b ... --gamma ... --k1 ... [--k3 ...]`: run a scenario over a
+//! grid of gains in parallel and plot the settling time, to tune a feature.
+//!
+//! Every combination of the listed values replaces the scenario's scalar gains (a value
+//! applies to all rows / joints / θ components); an omitted gain keeps the scenario's.
+//! A list is comma-separated numbers, and `a:b:n` expands to n log-spaced values from
+//! a to b (`--b 1e-2:1e2:9`). Each run's summary (settling time `time_to_1pct`, final
+//! error, largest rise of V, failure) goes to `sweep.csv` and `sweep.json`; the plots
+//! `settling_time_k1_<K1>` and `final_error_k1_<K1>` (PNG and SVG) show them against
+//! log10 B, one line per Γ (and per K3 when several are given).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use serde::Serialize;
+use vs_runtime::plot::{LinePlot, Series};
+use vs_runtime::scenario::{Scalars, Scenario};
+
+use crate::sim::{progress_bar, run_scenario};
+
+/// Command-line arguments of `vs sweep` (flatten into the clap subcommand).
+#[derive(clap::Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// The scenario file to tune.
+    pub scenario: PathBuf,
+    /// Values of B (image gain): comma-separated, or a:b:n for n log-spaced values.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub b: Vec<String>,
+    /// Values of Γ (adaptation gain), same syntax.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub gamma: Vec<String>,
+    /// Values of K1 (velocity feedback, N·m·s/rad), same syntax.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub k1: Vec<String>,
+    /// Values of K3 (image-history gain), same syntax.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub k3: Vec<String>,
+    /// Override the scenario's duration (s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Parallel runs (default: the number of CPUs).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output directory (default `out/<scenario name>_sweep`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// One run of the sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepPoint {
+    /// B.
+    pub b: f64,
+    /// Γ.
+    pub gamma: f64,
+    /// K1.
+    pub k1: f64,
+    /// K3.
+    pub k3: f64,
+    /// Converged (see `summary.json`).
+    pub converged: bool,
+    /// Settling time to 1 % (s).
+    pub time_to_1pct: Option<f64>,
+    /// Final max |Δy|.
+    pub final_abs_error: f64,
+    /// Largest rise of V between samples relative to V(0).
+    pub max_v_increase_rel: f64,
+    /// Failure, if any.
+    pub failure: Option<String>,
+    /// Simulated seconds per wall second of this run.
+    pub sim_seconds_per_wall_second: f64,
+}
+
+/// Parses `1e-3,2e-3` items or `a:b:n` log-spaced ranges.
+pub fn parse_values(flag: &str, items: &[String]) -> Result<Vec<f64>, String> {
+    let mut out = Vec::new();
+    for it in items {
+        let it = it.trim();
+        if it.is_empty() {
+            continue;
+        }
+        if let Some((a, rest)) = it.split_once(':') {
+            let (b, n) = rest
+                .split_once(':')
+                .ok_or_else(|| format!("--{flag}: `{it}`: a range is a:b:n (n log-spaced values from a to b)"))?;
+            let a: f64 = a.parse().map_err(|_| format!("--{flag}: `{it}`: `{a}` is not a number"))?;
+            let b: f64 = b.parse().map_err(|_| format!("--{flag}: `{it}`: `{b}` is not a number"))?;
+            let n: usize = n.parse().map_err(|_| format!("--{flag}: `{it}`: `{n}` is not a count"))?;
+            if !(a > 0.0 && b > 0.0) || n == 0 {
+                return Err(format!("--{flag}: `{it}`: a log range needs a, b > 0 and n ≥ 1"));
+            }
+            for k in 0..n {
+                let f = if n == 1 { 0.0 } else { k as f64 / (n - 1) as f64 };
+                out.push(10f64.powf(a.log10() + f * (b.log10() - a.log10())));
+            }
+        } else {
+            out.push(it.parse().map_err(|_| format!("--{flag}: `{it}` is not a number"))?);
+        }
+    }
+    Ok(out)
+}
+
+fn scenario_scalar(s: &Scalars, flag: &str) -> Result<f64, String> {
+    match s.0.as_slice() {
+        [v] => Ok(*v),
+        _ => Err(format!(
+            "--{flag} not given and the scenario's gains.{flag} is a list; give --{flag} explicitly (the sweep uses one value for all rows)"
+        )),
+    }
+}
+
+/// `vs sweep`: runs the grid in parallel with a progress bar, writes `sweep.csv`,
+/// `sweep.json` and the settling-time plots into the output directory, prints a table
+/// and the best combination.
+///
+/// # Errors
+/// Bad values, scenario errors (of the base scenario), I/O and plotting errors.
+pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
+    let base = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
+    let g = &base.file.gains;
+    let or_base = |vals: Vec<f64>, s: &Scalars, flag: &str| -> Result<Vec<f64>, String> {
+        if vals.is_empty() {
+            Ok(vec![scenario_scalar(s, flag)?])
+        } else {
+            Ok(vals)
+        }
+    };
+    let bs = or_base(parse_values("b", &args.b)?, &g.b, "b")?;
+    let gammas = or_base(parse_values("gamma", &args.gamma)?, &g.gamma, "gamma")?;
+    let k1s = or_base(parse_values("k1", &args.k1)?, &g.k1, "k1")?;
+    let k3s = or_base(parse_values("k3", &args.k3)?, &g.k3, "k3")?;
+    let mut grid = Vec::new();
+    for &k1 in &k1s {
+        for &k3 in &k3s {
+            for &gamma in &gammas {
+                for &b in &bs {
+                    grid.push((b, gamma, k1, k3));
+                }
+            }
+        }
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        .clamp(1, grid.len().max(1));
+    let dir = args.out.clone().unwrap_or_else(|| Path::new("out").join(format!("{}_sweep", base.name)));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+
+    let pb = progress_bar(grid.len() as u64, "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}");
+    pb.set_message(format!("sweeping {} on {jobs} threads", base.name));
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<SweepPoint, String>>>> = Mutex::new(vec![None; grid.len()]);
+    std::thread::scope(|sc| {
+        for _ in 0..jobs {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= grid.len() {
+                    break;
+                }
+                let (b, gamma, k1, k3) = grid[i];
+                let mut scn = base.clone();
+                scn.file.gains.b = Scalars(vec![b]);
+                scn.file.gains.gamma = Scalars(vec![gamma]);
+                scn.file.gains.k1 = Scalars(vec![k1]);
+                scn.file.gains.k3 = Scalars(vec![k3]);
+                if let Some(d) = args.duration {
+                    scn.file.timing.duration = d;
+                }
+                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _)| SweepPoint {
+                    b,
+                    gamma,
+                    k1,
+                    k3,
+                    converged: s.converged,
+                    time_to_1pct: s.time_to_1pct,
+                    final_abs_error: s.final_abs_error,
+                    max_v_increase_rel: s.max_v_increase_rel,
+                    failure: s.failure,
+                    sim_seconds_per_wall_second: s.sim_seconds_per_wall_second,
+                });
+                if let Ok(mut res) = results.lock() {
+                    res[i] = Some(r);
+                }
+                pb.inc(1);
+            });
+        }
+    });
+    pb.finish_and_clear();
+    let results = results.into_inner().map_err(|_| "a sweep worker panicked".to_string())?;
+    let mut points = Vec::with_capacity(results.len());
+    for r in results {
+        match r {
+            Some(Ok(p)) => points.push(p),
+            Some(Err(e)) => return Err(e),
+            None => return Err("a sweep run did not finish".into()),
+        }
+    }
+
+    // Outputs.
+    let mut csv = String::from("b,gamma,k1,k3,converged,time_to_1pct,final_abs_error,max_v_increase_rel,failure,sim_seconds_per_wall_second\n");
+    for p in &points {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            p.b,
+            p.gamma,
+            p.k1,
+            p.k3,
+            p.converged,
+            p.time_to_1pct.map(|t| t.to_string()).unwrap_or_default(),
+            p.final_abs_error,
+            p.max_v_increase_rel,
+            p.failure.as_deref().unwrap_or("").replace(',', ";"),
+            p.sim_seconds_per_wall_second
+        ));
+    }
+    let path = dir.join("sweep.csv");
+    std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+    let path = dir.join("sweep.json");
+    let js = serde_json::to_string_pretty(&points).map_err(|e| e.to_string())?;
+    std::fs::write(&path, js + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+    for &k1 in &k1s {
+        let mut settle = Vec::new();
+        let mut fin = Vec::new();
+        for &k3 in &k3s {
+            for &gamma in &gammas {
+                let name = if k3s.len() > 1 { format!("Γ = {gamma:.3e}, K3 = {k3:.3e}") } else { format!("Γ = {gamma:.3e}") };
+                let sel: Vec<&SweepPoint> =
+                    points.iter().filter(|p| p.k1 == k1 && p.k3 == k3 && p.gamma == gamma).collect();
+                settle.push(Series {
+                    name: name.clone(),
+                    points: sel.iter().filter_map(|p| p.time_to_1pct.map(|t| (p.b.log10(), t))).collect(),
+                });
+                fin.push(Series { name, points: sel.iter().map(|p| (p.b.log10(), p.final_abs_error)).collect() });
+            }
+        }
+        let tag = format!("{k1}").replace('.', "p");
+        LinePlot {
+            title: &format!("{}: settling time to 1 % (K1 = {k1}; missing = not settled)", base.name),
+            x_label: "log10 B",
+            y_label: "time to 1 % (s)",
+            log_y: false,
+            series: settle,
+        }
+        .write(&dir.join(format!("settling_time_k1_{tag}")))
+        .map_err(|e| e.to_string())?;
+        LinePlot {
+            title: &format!("{}: final image error (K1 = {k1})", base.name),
+            x_label: "log10 B",
+            y_label: "max |Δy| at the end",
+            log_y: true,
+            series: fin,
+        }
+        .write(&dir.join(format!("final_error_k1_{tag}")))
+        .map_err(|e| e.to_string())?;
+    }
+
+    println!("{:>11} {:>11} {:>9} {:>9} {:>10} {:>12} {:>10}  failure", "B", "Γ", "K1", "K3", "t_1% (s)", "final |Δy|", "ΔV+/V0");
+    for p in &points {
+        println!(
+            "{:>11.3e} {:>11.3e} {:>9.3} {:>9.3e} {:>10} {:>12.3e} {:>10.2e}  {}",
+            p.b,
+            p.gamma,
+            p.k1,
+            p.k3,
+            p.time_to_1pct.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into()),
+            p.final_abs_error,
+            p.max_v_increase_rel,
+            p.failure.as_deref().unwrap_or("")
+        );
+    }
+    let best = points
+        .iter()
+        .filter(|p| p.converged)
+        .min_by(|a, b| a.time_to_1pct.unwrap_or(f64::INFINITY).total_cmp(&b.time_to_1pct.unwrap_or(f64::INFINITY)));
+    match best {
+        Some(p) => println!(
+            "fastest: settles to 1 % in {:.3} s with\n  [gains]\n  k1 = {}\n  b = {:e}\n  k3 = {:e}\n  gamma = {:e}",
+            p.time_to_1pct.unwrap_or(f64::NAN),
+            p.k1,
+            p.b,
+            p.k3,
+            p.gamma
+        ),
+        None => println!("no combination converged (error below 1 % of its initial value) within the duration"),
+    }
+    println!("{} of {} runs converged; wrote {} (sweep.csv, sweep.json, settling_time_k1_*.png/svg)", points.iter().filter(|p| p.converged).count(), points.len(), dir.display());
+    Ok(())
+}

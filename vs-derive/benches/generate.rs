@@ -1,0 +1,35 @@
+//! Generation speed: parse + expand + derive + simplify + emit, per built-in
+//! feature and for all of them (`cargo bench -p vs-derive`).
+use std::path::PathBuf;
+
+fn sources() -> Vec<(String, String)> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../features");
+    let mut v: Vec<(String, String)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "vs"))
+        .map(|p| (p.file_stem().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+fn main() {
+    divan::main();
+}
+
+#[divan::bench(sample_count = 10)]
+fn all_builtins(b: divan::Bencher) {
+    let srcs = sources();
+    b.bench(|| {
+        for (_, s) in &srcs {
+            divan::black_box(vs_derive::generate_str(s, None, Some("::vs_runtime")).unwrap());
+        }
+    });
+}
+
+#[divan::bench(args = ["point", "line", "distance", "angle", "angle_persp", "centroid", "area_paper", "area_det", "points3"], sample_count = 10)]
+fn feature(b: divan::Bencher, name: &str) {
+    let src = sources().into_iter().find(|(n, _)| n == name).unwrap().1;
+    b.bench(|| divan::black_box(vs_derive::generate_str(&src, None, Some("::vs_runtime")).unwrap()));
+}
