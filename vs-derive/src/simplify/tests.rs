@@ -368,3 +368,88 @@ fn tune_egg() {
         println!("{cfg:?}: {tot} ({} saved) in {:.3}s, {st:?}", base - tot, t.elapsed().as_secs_f64());
     }
 }
+
+/// Op counts per stage on the built-in feature files (`features/*.vs`).
+/// `cargo test --release -p vs-derive measure_builtins -- --ignored --nocapture`
+/// Set `VS_DUMP_JSON=path` to also write the input of `bench/sympy_compare.py`.
+#[test]
+#[ignore]
+fn measure_builtins() {
+    use std::time::Instant;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("features/")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    files.sort();
+    let mut json = Vec::new();
+    let mut tot = [0usize; 8];
+    let mut time = [0f64; 2];
+    println!(
+        "{:<24} {:>5} {:>6} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "function", "outs", "terms", "naive", "sop+sh", "horner", "horn+sh", "best", "factor", "egg"
+    );
+    for f in files {
+        let src = std::fs::read_to_string(&f).expect("read");
+        let Ok(c) = crate::compile_str(&src, Some(&f)) else { continue };
+        for func in &c.functions {
+            let Some(polys) = &func.polys else { continue };
+            let name = format!("{}::{}", c.analysis.model.name, func.name);
+            let terms: usize = polys.iter().map(|p| p.len()).sum();
+            let naive = naive_ops(polys).total();
+            let (d, r) = lower_all_with(polys, S::SumOfProducts);
+            let sop = d.ops(&r).total();
+            let horner: usize = polys
+                .iter()
+                .map(|p| {
+                    let (d, r) = lower_all_with(std::slice::from_ref(p), S::Greedy);
+                    d.ops(&r).total()
+                })
+                .sum();
+            let (d, r) = lower_all_with(polys, S::Greedy);
+            let hs = d.ops(&r).total();
+            let t = Instant::now();
+            let (_, _, rep) = simplify_with(polys, &Config { egg: None, ..Config::default() });
+            time[0] += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let (_, _, full) = simplify_with(polys, &Config::default());
+            time[1] += t.elapsed().as_secs_f64();
+            let row = [
+                polys.len(),
+                terms,
+                naive,
+                sop,
+                horner,
+                hs,
+                rep.lowered.total(),
+                rep.final_.total(),
+            ];
+            for (k, x) in row.into_iter().enumerate() {
+                tot[k] += x;
+            }
+            println!(
+                "{:<24} {:>5} {:>6} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+                name,
+                row[0],
+                row[1],
+                row[2],
+                row[3],
+                row[4],
+                row[5],
+                row[6],
+                row[7],
+                full.final_.total()
+            );
+            json.push(function_json(&name, polys, Some(full.final_)));
+        }
+    }
+    println!(
+        "{:<24} {:>5} {:>6} | {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "TOTAL", tot[0], tot[1], tot[2], tot[3], tot[4], tot[5], tot[6], tot[7]
+    );
+    println!("simplify without egg {:.3}s, with egg {:.3}s (all functions)", time[0], time[1]);
+    if let Ok(path) = std::env::var("VS_DUMP_JSON") {
+        std::fs::write(&path, format!("[{}]\n", json.join(",\n"))).expect("write json");
+        println!("wrote {path}");
+    }
+}
