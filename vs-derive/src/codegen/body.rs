@@ -214,10 +214,9 @@ impl Emitter<'_> {
             .map(|(n, o)| {
                 // a negative constant term is a positive one subtracted
                 match &self.nodes[o] {
-                    Node::Const(c) if c.num() < 0 && self.idents[o].is_none() => (
-                        !n,
-                        E::atom(literal(c.abs())),
-                    ),
+                    Node::Const(c) if c.num() < 0 && self.idents[o].is_none() => {
+                        (!n, E::atom(literal(c.abs())))
+                    }
                     _ => (n, self.operand(o)),
                 }
             })
@@ -416,12 +415,88 @@ mod tests {
         assert_eq!(exprs[1], norm("2.0 * x.g * x.g * x.g"));
     }
 
+    /// Evaluate an emitted expression: literals, `x[i]`, temporaries,
+    /// `+ - *`, unary `-`, parentheses.
+    fn eval_expr(e: &syn::Expr, x: &[f64], temps: &std::collections::HashMap<String, f64>) -> f64 {
+        use syn::{BinOp, Expr, Lit, UnOp};
+        match e {
+            Expr::Lit(l) => match &l.lit {
+                Lit::Float(f) => f.base10_parse().expect("float"),
+                Lit::Int(i) => i.base10_parse::<i64>().expect("int") as f64,
+                _ => panic!("literal"),
+            },
+            Expr::Paren(p) => eval_expr(&p.expr, x, temps),
+            Expr::Unary(u) if matches!(u.op, UnOp::Neg(_)) => -eval_expr(&u.expr, x, temps),
+            Expr::Binary(b) => {
+                let (l, r) = (eval_expr(&b.left, x, temps), eval_expr(&b.right, x, temps));
+                match b.op {
+                    BinOp::Add(_) => l + r,
+                    BinOp::Sub(_) => l - r,
+                    BinOp::Mul(_) => l * r,
+                    BinOp::Div(_) => l / r,
+                    _ => panic!("operator"),
+                }
+            }
+            Expr::Index(i) => {
+                let Expr::Lit(syn::ExprLit {
+                    lit: Lit::Int(k), ..
+                }) = &*i.index
+                else {
+                    panic!("index")
+                };
+                x[k.base10_parse::<usize>().expect("index")]
+            }
+            Expr::Path(p) => temps[&p.path.get_ident().expect("ident").to_string()],
+            other => panic!("unexpected {}", quote! { #other }),
+        }
+    }
+
+    #[test]
+    fn workload_emits_valid_rust_that_computes_the_polynomials() {
+        for (name, polys) in crate::simplify::testdata::workload() {
+            let (d, r) = simplify(&polys);
+            let input = |v: Var| -> TokenStream {
+                let i = v as usize;
+                quote! { x[#i] }
+            };
+            let (lets, exprs) = emit(&d, &r, &input);
+            let x: Vec<f64> = (0..2500)
+                .map(|i| 0.5 + ((i * 7919) % 1000) as f64 / 1000.0)
+                .collect();
+            let mut temps = std::collections::HashMap::new();
+            for (k, s) in lets.iter().enumerate() {
+                let st: syn::Stmt =
+                    syn::parse2(s.clone()).unwrap_or_else(|e| panic!("{name}: {e}: {s}"));
+                let syn::Stmt::Local(l) = st else {
+                    panic!("a let")
+                };
+                let syn::Pat::Ident(id) = &l.pat else {
+                    panic!("a name")
+                };
+                // every temporary is defined once, in order
+                assert_eq!(id.ident.to_string(), format!("t{k}"));
+                let v = eval_expr(&l.init.expect("init").expr, &x, &temps);
+                temps.insert(id.ident.to_string(), v);
+            }
+            for (e, p) in exprs.iter().zip(&polys) {
+                let e: syn::Expr = syn::parse2(e.clone()).expect("an expression");
+                let got = eval_expr(&e, &x, &temps);
+                let want = p.eval(&|v| x[v as usize]);
+                assert!(
+                    (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                    "{name}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn emission_is_deterministic_and_parses() {
         let v = Poly::var;
         let mut polys = Vec::new();
         for k in 0..6u32 {
-            let p = &(&v(k % 4).mul(&v((k + 1) % 5)).pow(2) + &v(7).scale(Rat::new(k as i128 - 2, 7)))
+            let p = &(&v(k % 4).mul(&v((k + 1) % 5)).pow(2)
+                + &v(7).scale(Rat::new(k as i128 - 2, 7)))
                 - &v(8).mul(&v(9)).mul(&v(k % 3));
             polys.push(p);
         }

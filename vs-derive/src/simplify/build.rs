@@ -11,9 +11,10 @@
 //! * it can be rolled back to an earlier length ([`Builder::rollback`]), which
 //!   lets a pass try an alternative, measure its *marginal* cost (the
 //!   operations of the nodes it really added) and undo it;
-//! * it converts to a compact `Dag` holding only what the roots need
-//!   ([`Builder::to_dag`]).
-use crate::expr::{Dag, Node, NodeId};
+//! * it compacts to the nodes that the roots need ([`Builder::compact`]);
+//!   passes hand such node lists to each other, and only the end of the
+//!   pipeline builds a `Dag` ([`to_dag`]).
+use crate::expr::{Dag, Node, NodeId, Ops};
 use crate::poly::{Rat, Var};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -326,19 +327,47 @@ impl Builder {
         reachable(&self.nodes, roots)
     }
 
-    /// A compact [`Dag`] with only the nodes `roots` need, in the same
-    /// relative order, and the roots' new ids.
-    pub(crate) fn to_dag(&self, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
+    /// The nodes `roots` need, in the same relative order, and the roots'
+    /// new ids (no hashing: the nodes are distinct already).
+    pub(crate) fn compact(&self, roots: &[NodeId]) -> Nodes {
         let live = self.reachable(roots);
         let mut map = vec![usize::MAX; self.nodes.len()];
-        let mut dag = Dag::new();
+        let mut nodes = Vec::with_capacity(live.len());
         for id in live {
-            let n = remap(&self.nodes[id], &map);
-            map[id] = dag.add(n);
+            map[id] = nodes.len();
+            nodes.push(remap(&self.nodes[id], &map));
         }
         let r = roots.iter().map(|&r| map[r]).collect();
-        (dag, r)
+        (nodes, r)
     }
+}
+
+/// A node list (operands before users, no duplicates) and root ids: the
+/// form in which the passes hand their results to each other.
+pub(crate) type Nodes = (Vec<Node>, Vec<NodeId>);
+
+/// A [`Dag`] holding `nodes` (same ids).
+pub(crate) fn to_dag((nodes, roots): Nodes) -> (Dag, Vec<NodeId>) {
+    let mut dag = Dag::new();
+    for n in nodes {
+        dag.add(n);
+    }
+    (dag, roots)
+}
+
+/// [`crate::expr::Dag::ops`] on a node list.
+pub(crate) fn ops_of(nodes: &[Node], roots: &[NodeId]) -> Ops {
+    let mut ops = Ops::default();
+    for id in reachable(nodes, roots) {
+        let c = node_cost(nodes, &nodes[id]);
+        match &nodes[id] {
+            Node::Mul(_) => ops.mul += c,
+            Node::Div(..) => ops.div += c,
+            Node::Sqrt(_) => ops.sqrt += c,
+            _ => ops.add += c,
+        }
+    }
+    ops
 }
 
 /// Call `f` on every operand of `n`.
@@ -401,8 +430,7 @@ pub(crate) fn use_counts(nodes: &[Node], roots: &[NodeId]) -> Vec<usize> {
 /// `a + b + (−c) + (−d)` becomes `(a + b) − (c + d)`. A subtraction counts
 /// as an addition, so the count never grows, and it drops when `c + d`
 /// exists already.
-pub(crate) fn fold_neg(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
-    let nodes = dag.nodes();
+pub(crate) fn fold_neg(nodes: &[Node], roots: &[NodeId]) -> Nodes {
     let mut b = Builder::new();
     let mut map = vec![usize::MAX; nodes.len()];
     for id in reachable(nodes, roots) {
@@ -431,5 +459,5 @@ pub(crate) fn fold_neg(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
         };
     }
     let r: Vec<NodeId> = roots.iter().map(|&r| map[r]).collect();
-    b.to_dag(&r)
+    b.compact(&r)
 }

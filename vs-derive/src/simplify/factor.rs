@@ -10,13 +10,12 @@
 //! result replaces the sum only if its marginal operation count is strictly
 //! lower. Egg does the same on small regions with more freedom; this pass
 //! handles sums of any size, in time linear in their size.
-use super::build::{for_each_operand, reachable, remap, use_counts, Builder};
-use crate::expr::{Dag, Node, NodeId};
+use super::build::{for_each_operand, reachable, remap, use_counts, Builder, Nodes};
+use crate::expr::{Node, NodeId};
 
 /// Factor shared nodes out of sums; returns the new DAG, its roots and the
 /// number of operations saved.
-pub(crate) fn factor_sums(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>, usize) {
-    let nodes = dag.nodes();
+pub(crate) fn factor_sums(nodes: &[Node], roots: &[NodeId]) -> (Nodes, usize) {
     let live = reachable(nodes, roots);
     let uses = use_counts(nodes, roots);
     let mut is_root = vec![false; nodes.len()];
@@ -97,8 +96,7 @@ pub(crate) fn factor_sums(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>, usi
         };
     }
     let r: Vec<NodeId> = roots.iter().map(|&r| map[r]).collect();
-    let (d, r) = b.to_dag(&r);
-    (d, r, saved)
+    (b.compact(&r), saved)
 }
 
 fn mark_term(nodes: &[Node], single: &dyn Fn(NodeId) -> bool, covered: &mut [bool], o: NodeId) {

@@ -38,7 +38,11 @@ fn normalize(mut t: Terms) -> Normal {
         if g.0.is_empty() {
             break;
         }
-        g = g.gcd(m);
+        g.0.retain_mut(|(v, e)| {
+            let f = m.exp(*v);
+            *e = (*e).min(f);
+            f > 0
+        });
     }
     // scale: the most frequent absolute coefficient (ties: the smallest), so
     // that as many coefficients of q as possible are ±1; this choice is
@@ -64,7 +68,11 @@ fn normalize(mut t: Terms) -> Normal {
     let trivial_scale = scale.is_one();
     if !g.0.is_empty() {
         for (m, _) in t.iter_mut() {
-            *m = m.div(&g);
+            // divide by g in place
+            m.0.retain_mut(|(v, e)| {
+                *e -= g.exp(*v);
+                *e > 0
+            });
         }
         t.sort_unstable_by(|a, b| a.0.cmp(&b.0));
     }
@@ -93,9 +101,6 @@ struct Memo {
 pub(crate) struct Lowerer<'b> {
     pub(crate) b: &'b mut Builder,
     memo: FxMap<Terms, Memo>,
-    /// Number of polynomials for which [`Strategy::Best`] kept an
-    /// alternative to greedy Horner.
-    pub(crate) alternatives: usize,
 }
 
 impl<'b> Lowerer<'b> {
@@ -103,7 +108,6 @@ impl<'b> Lowerer<'b> {
         Lowerer {
             b,
             memo: FxMap::default(),
-            alternatives: 0,
         }
     }
 
@@ -113,12 +117,24 @@ impl<'b> Lowerer<'b> {
         if !c.is_one() {
             f.push(self.b.constant(c));
         }
-        for &(v, e) in &m.0 {
-            f.push(self.b.pow(v, e));
+        if !m.0.is_empty() {
+            f.push(self.monomial(m));
         }
         f.push(core);
         let p = self.b.mul(f);
         self.b.signed(neg, p)
+    }
+
+    /// A monomial as a chain of products over its prefixes in variable
+    /// order, `((x·y)·z)·w`: the same count as one flat product, and
+    /// monomials with a common prefix share it (`x·y·z`, `x·y·w`).
+    fn monomial(&mut self, m: &Mono) -> NodeId {
+        let mut acc = self.b.pow(m.0[0].0, m.0[0].1);
+        for &(v, e) in &m.0[1..] {
+            let p = self.b.pow(v, e);
+            acc = self.b.mul(vec![acc, p]);
+        }
+        acc
     }
 
     /// Lower any list of terms (sorted, possibly empty) with greedy Horner.
@@ -180,13 +196,19 @@ impl<'b> Lowerer<'b> {
             }
             let mut qv = Vec::with_capacity(c);
             let mut r = Vec::with_capacity(rest.len() - c);
-            for (m, k) in rest {
-                // (`Mono::div_var` clones before it looks, so look first)
-                if m.0.binary_search_by_key(&v, |&(w, _)| w).is_ok() {
-                    counts.remove(&m);
-                    qv.push((m.div_var(v).expect("occurs"), k));
-                } else {
-                    r.push((m, k));
+            for (mut m, k) in rest {
+                match m.0.binary_search_by_key(&v, |&(w, _)| w) {
+                    Ok(pos) => {
+                        counts.remove(&m);
+                        // divide by v in place
+                        if m.0[pos].1 == 1 {
+                            m.0.remove(pos);
+                        } else {
+                            m.0[pos].1 -= 1;
+                        }
+                        qv.push((m, k));
+                    }
+                    Err(_) => r.push((m, k)),
                 }
             }
             qv.sort_unstable_by(|a, b| a.0.cmp(&b.0));
@@ -295,7 +317,7 @@ impl<'b> Lowerer<'b> {
                 // marginal cost from `start`, counting greedy's nodes only
                 // where this alternative uses them
                 let c = self.b.marginal_ops(r, start);
-                if c < bound {
+                if c + ALT_MARGIN < bound {
                     best = Some((c, alt));
                 }
             }
@@ -305,7 +327,6 @@ impl<'b> Lowerer<'b> {
         match best {
             None => g,
             Some((_, alt)) => {
-                self.alternatives += 1;
                 self.b.rollback(start);
                 self.alternative(alt, &q).expect("found before")
             }
@@ -322,6 +343,13 @@ impl<'b> Lowerer<'b> {
     }
 }
 
+/// An alternative replaces greedy Horner only if it saves more than this
+/// many operations: the choice is made per output, and a small local gain
+/// often costs more later, when other outputs find fewer of greedy's nodes
+/// to share (measured on the built-in features: margin 0 → 16447 ops in
+/// total, 1 → 16444, 2 → 16396, 4 → 16380, 8 → 16462).
+const ALT_MARGIN: usize = 4;
+
 /// Sums of products are tried only on polynomials up to this many terms.
 const SOP_TRIAL_MAX: usize = 64;
 
@@ -336,7 +364,10 @@ struct Counts {
 
 impl Counts {
     fn new(q: &Terms) -> Counts {
-        let mut all: Vec<Var> = q.iter().flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v)).collect();
+        let mut all: Vec<Var> = q
+            .iter()
+            .flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v))
+            .collect();
         all.sort_unstable();
         let mut vars = Vec::new();
         let mut counts = Vec::new();

@@ -3,15 +3,16 @@
 //! The pipeline ([`simplify`]) has four steps, each measurable on its own:
 //!
 //! 1. [`lower_all`]: every polynomial is normalized (`p = ± c · m · q`:
-//!    rational content, monomial GCD, sign so that `q`'s first term is
-//!    positive) and `q` is lowered by greedy multivariate Horner (the variable
-//!    occurring in most terms first, ties by index). For each top-level
-//!    polynomial two alternatives are also tried (collecting by a block of
-//!    mutually exclusive linear variables, as θ is in `ξ θ + ς`; a plain sum
-//!    of products) and the one with the fewest *marginal* operations, given
-//!    what the DAG already holds, is kept. All outputs go into one
-//!    hash-consed DAG with canonical operand order, so equal subexpressions
-//!    are computed once.
+//!    `c` the most frequent absolute coefficient, `m` the monomial GCD, sign
+//!    so that `q`'s first term is positive) and `q` is lowered by greedy
+//!    multivariate Horner (the variable occurring in most terms first, ties
+//!    by index); monomials are chains of products over their prefixes, so
+//!    `x·y·z` and `x·y·w` share `x·y`. For each top-level polynomial two
+//!    alternatives are also tried (collecting by a block of mutually
+//!    exclusive linear variables, as θ is in `ξ θ + ς`; a plain sum of
+//!    products) and one is kept if it adds clearly fewer operations to what
+//!    the DAG already holds. All outputs go into one hash-consed DAG with
+//!    canonical operand order, so equal subexpressions are computed once.
 //! 2. [`factor`]: the same greedy Horner once more, on the DAG, with shared
 //!    nodes in the role of variables (`x·s + y·s → (x + y)·s`).
 //! 3. [`rewrite`]: bounded equality saturation with egg on small single-use
@@ -22,6 +23,13 @@
 //!
 //! All steps are deterministic: no hash-map iteration order reaches the
 //! output, and egg is limited by node and iteration counts, never by time.
+//! (Compare results by `dag.nodes()`: `Dag`'s own `Debug` also prints its
+//! index map, whose order is random.)
+//!
+//! Measured on the built-in features (54 functions, 40 263 terms; see
+//! `bench/README.md`): naive sums of products 293 664 operations, greedy
+//! Horner per output 62 061, with sharing 17 657, with the alternatives
+//! 16 720, after `factor` 16 380, after egg 16 373 (`sympy.cse`: 93 299).
 //!
 //! ```
 //! use vs_derive::poly::Poly;
@@ -39,7 +47,7 @@ mod factor;
 mod lower;
 mod saturate;
 #[cfg(test)]
-mod testdata;
+pub(crate) mod testdata;
 #[cfg(test)]
 mod tests;
 
@@ -47,7 +55,7 @@ pub use saturate::EggStats;
 
 use crate::expr::{Dag, NodeId, Ops};
 use crate::poly::Poly;
-use build::Builder;
+use build::{Builder, Nodes};
 use std::fmt::Write as _;
 
 /// How [`lower_all_with`] lowers each polynomial.
@@ -60,8 +68,9 @@ pub enum Strategy {
     SumOfProducts,
     /// Per polynomial, greedy Horner, linear-block collection or (for up to
     /// 64 terms) a sum of products, whichever adds the fewest operations to
-    /// the DAG built so far (ties: greedy); then the whole set against
-    /// all-greedy, and the cheaper of the two.
+    /// the DAG built so far; an alternative must save more than 4 operations
+    /// to replace greedy, since the choice is myopic (what one output gains
+    /// can leave later outputs less to share).
     Best,
 }
 
@@ -157,44 +166,36 @@ pub fn lower_all(polys: &[Poly]) -> (Dag, Vec<NodeId>) {
 
 /// [`lower_all`] with an explicit strategy.
 pub fn lower_all_with(polys: &[Poly], strategy: Strategy) -> (Dag, Vec<NodeId>) {
+    build::to_dag(lower_nodes(polys, strategy))
+}
+
+fn lower_nodes(polys: &[Poly], strategy: Strategy) -> Nodes {
     let mut b = Builder::new();
     let mut l = lower::Lowerer::new(&mut b);
     let roots: Vec<NodeId> = polys.iter().map(|p| l.lower(p, strategy)).collect();
-    let alternatives = l.alternatives;
-    if strategy == Strategy::Best && alternatives > 0 {
-        // The choice per polynomial is greedy: an alternative that is
-        // cheaper for one output can cost more later, when other outputs no
-        // longer find greedy Horner's nodes to share. Keep all-greedy if that
-        // is cheaper overall.
-        let mut g = Builder::new();
-        let mut lg = lower::Lowerer::new(&mut g);
-        let groots: Vec<NodeId> = polys.iter().map(|p| lg.lower(p, Strategy::Greedy)).collect();
-        if g.marginal_ops_of(&groots, 0) < b.marginal_ops_of(&roots, 0) {
-            return g.to_dag(&groots);
-        }
-    }
-    b.to_dag(&roots)
+    b.compact(&roots)
 }
 
 /// Bounded egg pass on small regions of `dag`; returns the rewritten DAG,
 /// its roots and what was done. Never increases `dag.ops(roots)`.
 pub fn rewrite(dag: &Dag, roots: &[NodeId], cfg: &EggConfig) -> (Dag, Vec<NodeId>, EggStats) {
-    saturate::rewrite(dag, roots, cfg)
+    let (n, st) = saturate::rewrite(dag.nodes(), roots, cfg);
+    let (d, r) = build::to_dag(n);
+    (d, r, st)
 }
 
 /// Horner over DAG nodes: factor nodes that are common to several terms of
 /// a sum out of it (`x·s + y·s → (x + y)·s` for a shared `s`), for sums of
 /// any size; a sum is replaced only if that is strictly cheaper.
 pub fn factor(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
-    let (d, r, _) = factor::factor_sums(dag, roots);
-    (d, r)
+    build::to_dag(factor::factor_sums(dag.nodes(), roots).0)
 }
 
 /// Turn `a + (−b)` into `a − b` throughout. Never increases the operation
 /// count; it can lower it, since the negated part becomes a sum of its own
 /// that may already exist (`a − b − c` as `a − (b + c)`).
 pub fn fold_neg(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
-    build::fold_neg(dag, roots)
+    build::to_dag(build::fold_neg(dag.nodes(), roots))
 }
 
 /// The full pipeline with the default [`Config`].
@@ -207,25 +208,32 @@ pub fn simplify(polys: &[Poly]) -> (Dag, Vec<NodeId>) {
 /// [`rewrite`], [`fold_neg`]. (Folding before egg matters: splitting
 /// `a − b − c` into `a − (b + c)` lets `b + c` be shared with other outputs.)
 pub fn simplify_with(polys: &[Poly], cfg: &Config) -> (Dag, Vec<NodeId>, Report) {
-    let (d, r) = lower_all_with(polys, cfg.strategy);
-    let lowered = d.ops(&r);
-    let (d, r) = if cfg.factor { factor(&d, &r) } else { (d, r) };
-    let factored = d.ops(&r);
-    let (d, r) = fold_neg(&d, &r);
-    let folded = d.ops(&r);
-    let (d, r, egg) = match &cfg.egg {
-        Some(e) => rewrite(&d, &r, e),
-        None => (d, r, EggStats::default()),
+    let ops = |n: &Nodes| build::ops_of(&n.0, &n.1);
+    let n = lower_nodes(polys, cfg.strategy);
+    let lowered = ops(&n);
+    let n = if cfg.factor {
+        factor::factor_sums(&n.0, &n.1).0
+    } else {
+        n
     };
-    let rewritten = d.ops(&r);
-    let (d, r) = fold_neg(&d, &r);
+    let factored = ops(&n);
+    let n = build::fold_neg(&n.0, &n.1);
+    let folded = ops(&n);
+    let (n, egg) = match &cfg.egg {
+        Some(e) => saturate::rewrite(&n.0, &n.1, e),
+        None => (n, EggStats::default()),
+    };
+    let rewritten = ops(&n);
+    let n = build::fold_neg(&n.0, &n.1);
+    let final_ = ops(&n);
+    let (d, r) = build::to_dag(n);
     let report = Report {
         naive: naive_ops(polys),
         lowered,
         factored,
         folded,
         rewritten,
-        final_: d.ops(&r),
+        final_,
         egg,
     };
     (d, r, report)

@@ -14,11 +14,13 @@
 //! `a + (−b) → a − b` is not an egg rule here: it is cost-neutral under
 //! [`crate::expr::Ops`] and is applied to the whole DAG afterwards by
 //! [`super::fold_neg`].
-use super::build::{for_each_operand, reachable, remap, use_counts, Builder};
+use super::build::{for_each_operand, reachable, remap, use_counts, Builder, Nodes};
 use super::EggConfig;
-use crate::expr::{Dag, Node, NodeId};
+use crate::expr::{Node, NodeId};
 use crate::poly::Rat;
-use egg::{define_language, rewrite, CostFunction, Extractor, Id, Language, RecExpr, Rewrite, Runner};
+use egg::{
+    define_language, rewrite, CostFunction, Extractor, Id, Language, RecExpr, Rewrite, Runner,
+};
 use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
@@ -158,12 +160,14 @@ fn size(n: &Node) -> usize {
 }
 
 fn is_region_op(n: &Node) -> bool {
-    matches!(n, Node::Add(_) | Node::Mul(_) | Node::Neg(_) | Node::Sub(..))
+    matches!(
+        n,
+        Node::Add(_) | Node::Mul(_) | Node::Neg(_) | Node::Sub(..)
+    )
 }
 
 /// Run the bounded egg pass over `dag` (see the module docs).
-pub(crate) fn rewrite(dag: &Dag, roots: &[NodeId], cfg: &EggConfig) -> (Dag, Vec<NodeId>, EggStats) {
-    let nodes = dag.nodes();
+pub(crate) fn rewrite(nodes: &[Node], roots: &[NodeId], cfg: &EggConfig) -> (Nodes, EggStats) {
     let live = reachable(nodes, roots);
     let uses = use_counts(nodes, roots);
     let mut is_root = vec![false; nodes.len()];
@@ -217,8 +221,7 @@ pub(crate) fn rewrite(dag: &Dag, roots: &[NodeId], cfg: &EggConfig) -> (Dag, Vec
         }
     }
     let r: Vec<NodeId> = roots.iter().map(|&r| map[r]).collect();
-    let (d, r) = b.to_dag(&r);
-    (d, r, pass.stats)
+    (b.compact(&r), pass.stats)
 }
 
 /// Insert a node with already translated operands, canonicalizing it.
@@ -245,7 +248,9 @@ impl Pass<'_> {
         self.stats.regions += 1;
         let start = b.len();
         let orig = self.copy(b, map, id, inner);
-        if !self.has_shared_factor(id, inner) && !(self.cfg.expand && self.has_sum_in_product(id, inner, false)) {
+        let candidate = self.has_shared_factor(id, inner)
+            || (self.cfg.expand && self.has_sum_in_product(id, inner, false));
+        if !candidate {
             return orig;
         }
         self.stats.candidates += 1;
@@ -279,9 +284,21 @@ impl Pass<'_> {
     }
 
     /// Insert the region as it is.
-    fn copy(&self, b: &mut Builder, map: &[NodeId], id: NodeId, inner: &dyn Fn(NodeId) -> bool) -> NodeId {
+    fn copy(
+        &self,
+        b: &mut Builder,
+        map: &[NodeId],
+        id: NodeId,
+        inner: &dyn Fn(NodeId) -> bool,
+    ) -> NodeId {
         let n = &self.nodes[id];
-        let mut local = |o: NodeId| if inner(o) { self.copy(b, map, o, inner) } else { map[o] };
+        let mut local = |o: NodeId| {
+            if inner(o) {
+                self.copy(b, map, o, inner)
+            } else {
+                map[o]
+            }
+        };
         let m = match n {
             Node::Add(v) => Node::Add(v.iter().map(|&o| local(o)).collect()),
             Node::Mul(v) => Node::Mul(v.iter().map(|&o| local(o)).collect()),
@@ -330,12 +347,19 @@ impl Pass<'_> {
 
     /// Is there a product with a sum operand below a sum (something that
     /// distributing and re-factoring could restructure)?
-    fn has_sum_in_product(&self, id: NodeId, inner: &dyn Fn(NodeId) -> bool, below_sum: bool) -> bool {
+    fn has_sum_in_product(
+        &self,
+        id: NodeId,
+        inner: &dyn Fn(NodeId) -> bool,
+        below_sum: bool,
+    ) -> bool {
         let n = &self.nodes[id];
         let is_sum = matches!(n, Node::Add(_) | Node::Sub(..));
         if below_sum {
             if let Node::Mul(v) = n {
-                if v.iter().any(|&o| inner(o) && matches!(self.nodes[o], Node::Add(_) | Node::Sub(..))) {
+                if v.iter()
+                    .any(|&o| inner(o) && matches!(self.nodes[o], Node::Add(_) | Node::Sub(..)))
+                {
                     return true;
                 }
             }
@@ -421,7 +445,11 @@ impl Pass<'_> {
                 let mut acc = child(v[0], expr, leaves);
                 for &o in &v[1..] {
                     let c = child(o, expr, leaves);
-                    acc = expr.add(if is_add { Lang::Add([acc, c]) } else { Lang::Mul([acc, c]) });
+                    acc = expr.add(if is_add {
+                        Lang::Add([acc, c])
+                    } else {
+                        Lang::Mul([acc, c])
+                    });
                 }
                 acc
             }

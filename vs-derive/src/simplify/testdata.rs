@@ -196,10 +196,18 @@ fn features(v: &mut Vars) -> Vec<Feature> {
         let xs = [v.point(), v.point(), v.point()];
         let c: Vec<[Poly; 3]> = xs.iter().map(|x| v.cam(x)).collect();
         let k: Vec<[Poly; 2]> = c.iter().map(|x| v.kbar(x)).collect();
-        let beta: Vec<Poly> = (0..2).map(|r| &c[0][2].mul(&k[1][r]) - &c[1][2].mul(&k[0][r])).collect();
-        let alpha: Vec<Poly> = (0..2).map(|r| &c[0][2].mul(&k[2][r]) - &c[2][2].mul(&k[0][r])).collect();
+        let beta: Vec<Poly> = (0..2)
+            .map(|r| &c[0][2].mul(&k[1][r]) - &c[1][2].mul(&k[0][r]))
+            .collect();
+        let alpha: Vec<Poly> = (0..2)
+            .map(|r| &c[0][2].mul(&k[2][r]) - &c[2][2].mul(&k[0][r]))
+            .collect();
         let p = &beta[0].mul(&alpha[1]) - &beta[1].mul(&alpha[0]);
-        let z = c[0][2].pow(2).mul(&c[1][2]).mul(&c[2][2]).scale(Rat::int(2));
+        let z = c[0][2]
+            .pow(2)
+            .mul(&c[1][2])
+            .mul(&c[2][2])
+            .scale(Rat::int(2));
         out.push(Feature {
             name: "area_paper",
             p: vec![p],
@@ -256,9 +264,18 @@ pub(crate) fn workload() -> Vec<(String, Vec<Poly>)> {
                     .collect()
             })
             .collect();
-        out.push((format!("{}_a_c", f.name), ac.iter().flatten().cloned().collect()));
-        let dzt: Vec<Vec<Poly>> = dz.iter().map(|r| r.iter().map(&to_theta).collect()).collect();
-        out.push((format!("{}_dz_dxi", f.name), dzt.iter().flatten().cloned().collect()));
+        out.push((
+            format!("{}_a_c", f.name),
+            ac.iter().flatten().cloned().collect(),
+        ));
+        let dzt: Vec<Vec<Poly>> = dz
+            .iter()
+            .map(|r| r.iter().map(&to_theta).collect())
+            .collect();
+        out.push((
+            format!("{}_dz_dxi", f.name),
+            dzt.iter().flatten().cloned().collect(),
+        ));
         // Y_c[j][k] = −Σ_i A_c^(k)[i][j] bdy_i − ½ Σ_i dy_i bdy_i dη_ik/dxi_j
         let half = Rat::new(-1, 2);
         let mut yc = Vec::new();
@@ -277,14 +294,18 @@ pub(crate) fn workload() -> Vec<(String, Vec<Poly>)> {
         out.push((format!("{}_y_c", f.name), yc));
         // W[i][k] = y_i η_ik − ξ_ik, ζ_i = y_i γ_i − ς_i
         let mut w = Vec::new();
-        for i in 0..m {
-            let p = to_theta(&f.p[i]);
-            let z = to_theta(&f.z[i]);
-            let e = &ys[i].mul(&z) - &p;
+        for ((p, z), y) in f.p.iter().zip(&f.z).zip(&ys) {
+            let p = to_theta(p);
+            let z = to_theta(z);
+            let e = &y.mul(&z) - &p;
             for t in keys.values() {
                 w.push(e.linear_coeff(*t).expect("linear in θ"));
             }
-            w.push(e.collect_by(|x| x >= THETA0).remove(&Mono::one()).unwrap_or_default());
+            w.push(
+                e.collect_by(|x| x >= THETA0)
+                    .remove(&Mono::one())
+                    .unwrap_or_default(),
+            );
         }
         out.push((format!("{}_w", f.name), w));
         let _ = dim;
