@@ -63,10 +63,25 @@ fn generated_functions_do_not_allocate() {
     // warm up (lazy statics of the test harness, if any)
     let _ = run!(point);
     let before = ALLOCS.load(Ordering::SeqCst);
-    let acc = run!(point, line, distance, angle, angle_persp, centroid, area_paper, area_det, points3);
+    let acc = run!(
+        point,
+        line,
+        distance,
+        angle,
+        angle_persp,
+        centroid,
+        area_paper,
+        area_det,
+        points3
+    );
     let after = ALLOCS.load(Ordering::SeqCst);
     assert!(acc.is_finite() || acc.is_nan());
-    assert_eq!(after - before, 0, "generated code allocated {} times", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "generated code allocated {} times",
+        after - before
+    );
     // and the counter does count: a Vec allocates
     let v: Vec<u8> = Vec::with_capacity(16);
     assert!(ALLOCS.load(Ordering::SeqCst) > after, "{}", v.capacity());

@@ -7,7 +7,7 @@
 //! - the Y_c identity `−(Â_c − A_c)ᵀ BΔy − ½ Σ Δy_i (BΔy)_i (∂ẑ_i − ∂z_i)/∂ξ = Y_c (θ̂ − θ)`;
 //! - `e = W θ̂ + ζ = W (θ̂ − θ)`, and `e(θ) = 0`.
 use vs_runtime::feature::Feature;
-use vs_tests::{assert_close, random_config, random_twist, intrinsics, Rng};
+use vs_tests::{assert_close, intrinsics, random_config, random_twist, Rng};
 
 const CONFIGS: usize = 60;
 
@@ -22,7 +22,11 @@ fn check<F, const M: usize, const P: usize, const L: usize, const S: usize>(
     let mut attempts = 0;
     while checked < CONFIGS {
         attempts += 1;
-        assert!(attempts < 20 * CONFIGS, "{}: too few usable configurations", F::NAME);
+        assert!(
+            attempts < 20 * CONFIGS,
+            "{}: too few usable configurations",
+            F::NAME
+        );
         let k = intrinsics(&mut rng);
         let (pose, lam) = random_config(&mut rng, params, L);
         let lambda: [f64; L] = lam.try_into().unwrap();
@@ -37,7 +41,13 @@ fn check<F, const M: usize, const P: usize, const L: usize, const S: usize>(
         let theta = F::theta_of(&lambda);
         let zh = F::z_hat(&r, &c, &k, &obs.s, &theta);
         for i in 0..M {
-            assert_close(&format!("{} z_hat(θ)[{i}] = z", F::NAME), zh[i], obs.z[i], 1e-10, 0.0);
+            assert_close(
+                &format!("{} z_hat(θ)[{i}] = z", F::NAME),
+                zh[i],
+                obs.z[i],
+                1e-10,
+                0.0,
+            );
         }
         // finite difference along a random twist
         let xi = random_twist(&mut rng);
@@ -54,15 +64,28 @@ fn check<F, const M: usize, const P: usize, const L: usize, const S: usize>(
             let rhs: f64 = (0..6).map(|j| ac[i][j] * xi[j]).sum();
             // scale: the size of the individual terms of A_c ξ
             let scale: f64 = (0..6).map(|j| (ac[i][j] * xi[j]).abs()).sum();
-            assert_close(&format!("{} Z ẏ = A_c ξ, row {i}", F::NAME), lhs, rhs, 2e-5, scale);
+            assert_close(
+                &format!("{} Z ẏ = A_c ξ, row {i}", F::NAME),
+                lhs,
+                rhs,
+                2e-5,
+                scale,
+            );
             let rhs_z: f64 = (0..6).map(|j| dz[i][j] * xi[j]).sum();
             let scale_z: f64 = (0..6).map(|j| (dz[i][j] * xi[j]).abs()).sum();
-            assert_close(&format!("{} ż = ∂z/∂ξ ξ, row {i}", F::NAME), zdot, rhs_z, 2e-5, scale_z);
+            assert_close(
+                &format!("{} ż = ∂z/∂ξ ξ, row {i}", F::NAME),
+                zdot,
+                rhs_z,
+                2e-5,
+                scale_z,
+            );
         }
         // Y_c identity at a random θ̂ (any vector: the identity is linear in θ̂ − θ)
         let mut th_hat = [0.0; P];
         for (k, v) in th_hat.iter_mut().enumerate() {
-            *v = theta[k] * rng.uniform(0.5, 1.5) + rng.uniform(-0.2, 0.2) * theta[k].abs().max(0.1);
+            *v =
+                theta[k] * rng.uniform(0.5, 1.5) + rng.uniform(-0.2, 0.2) * theta[k].abs().max(0.1);
         }
         let mut dy = [0.0; M];
         let mut b = [0.0; M];
@@ -84,7 +107,13 @@ fn check<F, const M: usize, const P: usize, const L: usize, const S: usize>(
                 scale += (ac_hat[i][j] * u).abs() + (0.5 * dy[i] * u * dz_hat[i][j]).abs();
             }
             let rhs: f64 = (0..P).map(|k| yc[j][k] * (th_hat[k] - theta[k])).sum();
-            assert_close(&format!("{} Y_c identity, twist {j}", F::NAME), lhs, rhs, 1e-9, scale);
+            assert_close(
+                &format!("{} Y_c identity, twist {j}", F::NAME),
+                lhs,
+                rhs,
+                1e-9,
+                scale,
+            );
         }
         // e = W θ̂ + ζ = W (θ̂ − θ), e(θ) = 0
         let (w, zeta) = F::w_zeta(&r, &c, &k, &obs.s, &obs.y);
@@ -92,9 +121,22 @@ fn check<F, const M: usize, const P: usize, const L: usize, const S: usize>(
             let e_hat: f64 = (0..P).map(|k| w[i][k] * th_hat[k]).sum::<f64>() + zeta[i];
             let e_true: f64 = (0..P).map(|k| w[i][k] * theta[k]).sum::<f64>() + zeta[i];
             let w_d: f64 = (0..P).map(|k| w[i][k] * (th_hat[k] - theta[k])).sum();
-            let scale: f64 = (0..P).map(|k| (w[i][k] * theta[k]).abs()).sum::<f64>() + zeta[i].abs();
-            assert_close(&format!("{} e(θ) = 0, row {i}", F::NAME), e_true, 0.0, 1e-9, scale);
-            assert_close(&format!("{} e = W(θ̂ − θ), row {i}", F::NAME), e_hat, w_d, 1e-9, scale);
+            let scale: f64 =
+                (0..P).map(|k| (w[i][k] * theta[k]).abs()).sum::<f64>() + zeta[i].abs();
+            assert_close(
+                &format!("{} e(θ) = 0, row {i}", F::NAME),
+                e_true,
+                0.0,
+                1e-9,
+                scale,
+            );
+            assert_close(
+                &format!("{} e = W(θ̂ − θ), row {i}", F::NAME),
+                e_hat,
+                w_d,
+                1e-9,
+                scale,
+            );
         }
     }
 }
@@ -104,7 +146,10 @@ macro_rules! feature_test {
         #[test]
         fn $name() {
             use vs_generated::$name as f;
-            check::<f::Feature, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(&f::PARAMS, $seed);
+            check::<f::Feature, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
+                &f::PARAMS,
+                $seed,
+            );
         }
     };
 }
@@ -128,7 +173,14 @@ fn a_wrong_sign_is_caught() {
     let (pose, lam) = random_config(&mut rng, &f::PARAMS, f::LAMBDA_DIM);
     let lambda: [f64; 3] = lam.try_into().unwrap();
     let obs = f::observe(&pose.r_arr(), &pose.t_arr(), &k, &lambda);
-    let ac = f::a_c(&pose.r_arr(), &pose.c_arr(), &k, &obs.s, &obs.y, &f::theta_of(&lambda));
+    let ac = f::a_c(
+        &pose.r_arr(),
+        &pose.c_arr(),
+        &k,
+        &obs.s,
+        &obs.y,
+        &f::theta_of(&lambda),
+    );
     let xi = [0.0, 0.0, 0.0, 0.2, -0.1, 0.3];
     let h = 1e-6;
     let (p1, p0) = (pose.moved(&xi, h), pose.moved(&xi, -h));
@@ -136,7 +188,15 @@ fn a_wrong_sign_is_caught() {
     let y0 = f::observe(&p0.r_arr(), &p0.t_arr(), &k, &lambda).y;
     let lhs = obs.z[0] * (y1[0] - y0[0]) / (2.0 * h);
     // flip the sign of the angular part: the identity must break
-    let wrong: f64 = (0..6).map(|j| if j >= 3 { -ac[0][j] * xi[j] } else { ac[0][j] * xi[j] }).sum();
+    let wrong: f64 = (0..6)
+        .map(|j| {
+            if j >= 3 {
+                -ac[0][j] * xi[j]
+            } else {
+                ac[0][j] * xi[j]
+            }
+        })
+        .sum();
     let right: f64 = (0..6).map(|j| ac[0][j] * xi[j]).sum();
     assert!((lhs - right).abs() < 1e-5 * right.abs().max(1.0));
     assert!((lhs - wrong).abs() > 1e-2 * right.abs().max(1.0));

@@ -18,12 +18,18 @@ fn features() -> Vec<(String, PathBuf)> {
 #[test]
 fn generated_code_and_summaries() {
     let fs = features();
-    assert!(fs.len() >= 9, "expected the built-in features, found {}", fs.len());
+    assert!(
+        fs.len() >= 9,
+        "expected the built-in features, found {}",
+        fs.len()
+    );
     for (name, path) in fs {
         let src = std::fs::read_to_string(&path).unwrap();
         let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
         let rt = vs_derive::codegen::module::parse_path("::vs_runtime");
-        let code = vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(&c, rt.as_ref()));
+        let code = vs_derive::codegen::module::format_file(
+            vs_derive::codegen::module::module_tokens(&c, rt.as_ref()),
+        );
         insta::assert_snapshot!(format!("{name}_code"), code);
         insta::assert_snapshot!(format!("{name}_summary"), vs_derive::report::summary(&c));
     }

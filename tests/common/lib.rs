@@ -93,7 +93,11 @@ impl Pose {
 /// Typical intrinsics (pixels) with a small skew, so that skew terms are tested.
 pub fn intrinsics(rng: &mut Rng) -> Mat3 {
     [
-        [rng.uniform(600.0, 900.0), rng.uniform(-2.0, 2.0), rng.uniform(300.0, 340.0)],
+        [
+            rng.uniform(600.0, 900.0),
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(300.0, 340.0),
+        ],
         [0.0, rng.uniform(600.0, 900.0), rng.uniform(220.0, 260.0)],
         [0.0, 0.0, 1.0],
     ]
@@ -101,14 +105,22 @@ pub fn intrinsics(rng: &mut Rng) -> Mat3 {
 
 /// A random camera pose and geometry `lambda` for a feature with the given
 /// parameter kinds, placed in front of the camera (depths 1–3 m).
-pub fn random_config(rng: &mut Rng, kinds: &[(&str, &str, usize, usize)], nl: usize) -> (Pose, Vec<f64>) {
+pub fn random_config(
+    rng: &mut Rng,
+    kinds: &[(&str, &str, usize, usize)],
+    nl: usize,
+) -> (Pose, Vec<f64>) {
     let pose = Pose {
         r: *rng.rotation().matrix(),
         t: rng.vec3(-1.0, 1.0),
     };
     let mut lambda = vec![0.0; nl];
     for &(_, kind, off, _) in kinds {
-        let p = pose.to_base(Vector3::new(rng.uniform(-0.6, 0.6), rng.uniform(-0.5, 0.5), rng.uniform(1.0, 3.0)));
+        let p = pose.to_base(Vector3::new(
+            rng.uniform(-0.6, 0.6),
+            rng.uniform(-0.5, 0.5),
+            rng.uniform(1.0, 3.0),
+        ));
         let u = rng.vec3(-1.0, 1.0).normalize();
         match kind {
             "point" => lambda[off..off + 3].copy_from_slice(p.as_slice()),
@@ -128,7 +140,11 @@ pub fn random_config(rng: &mut Rng, kinds: &[(&str, &str, usize, usize)], nl: us
 pub fn random_twist(rng: &mut Rng) -> [f64; 6] {
     let mut xi = [0.0; 6];
     for (i, x) in xi.iter_mut().enumerate() {
-        *x = if i < 3 { rng.uniform(-0.3, 0.3) } else { rng.uniform(-0.5, 0.5) };
+        *x = if i < 3 {
+            rng.uniform(-0.3, 0.3)
+        } else {
+            rng.uniform(-0.5, 0.5)
+        };
     }
     xi
 }

@@ -26,7 +26,11 @@ struct Case {
     b: Vec<f64>,
 }
 
-fn lambda_of(c: &vs_derive::compile::Compiled, given: &BTreeMap<String, Vec<f64>>, field: &str) -> Result<Vec<f64>, String> {
+fn lambda_of(
+    c: &vs_derive::compile::Compiled,
+    given: &BTreeMap<String, Vec<f64>>,
+    field: &str,
+) -> Result<Vec<f64>, String> {
     let model = &c.analysis.model;
     let mut lambda = vec![0.0; model.syms.nl];
     for name in given.keys() {
@@ -67,15 +71,25 @@ fn check_len(field: &str, v: &[f64], m: usize) -> Result<(), String> {
     if v.len() == m {
         Ok(())
     } else {
-        Err(format!("error: `{field}` has {} numbers, but the feature has m = {m} rows", v.len()))
+        Err(format!(
+            "error: `{field}` has {} numbers, but the feature has m = {m} rows",
+            v.len()
+        ))
     }
 }
 
 /// Evaluate one case (the whole command, minus I/O).
 pub fn eval_json(input: &str) -> Result<serde_json::Value, String> {
     let case: Case = serde_json::from_str(input).map_err(|e| format!("error: bad eval case: {e}\n  = help: expected {{\"feature\", \"R\", \"t\", \"K\", \"params\", \"params_hat\", \"y_d\", \"twist\", \"B\"}}"))?;
-    let all = [case.r.as_flattened(), &case.t, case.k.as_flattened(), &case.twist, &case.y_d, &case.b]
-        .concat();
+    let all = [
+        case.r.as_flattened(),
+        &case.t,
+        case.k.as_flattened(),
+        &case.twist,
+        &case.y_d,
+        &case.b,
+    ]
+    .concat();
     if all.iter().any(|x| !x.is_finite()) {
         return Err("error: the case holds a non-finite number".into());
     }
@@ -84,12 +98,26 @@ pub fn eval_json(input: &str) -> Result<serde_json::Value, String> {
     let p = c.analysis.derived.theta.len();
     check_len("y_d", &case.y_d, m)?;
     check_len("B", &case.b, m)?;
-    if case.k[1][0] != 0.0 || case.k[2] != [0.0, 0.0, 1.0] || case.k[0][0] == 0.0 || case.k[1][1] == 0.0 {
-        return Err("error: `K` must be upper triangular with K[2] = [0, 0, 1] and nonzero focal lengths".into());
+    if case.k[1][0] != 0.0
+        || case.k[2] != [0.0, 0.0, 1.0]
+        || case.k[0][0] == 0.0
+        || case.k[1][1] == 0.0
+    {
+        return Err(
+            "error: `K` must be upper triangular with K[2] = [0, 0, 1] and nonzero focal lengths"
+                .into(),
+        );
     }
     let lambda = lambda_of(&c, &case.params, "params")?;
     let lambda_hat = lambda_of(&c, &case.params_hat, "params_hat")?;
-    let mut v = Values { lambda, r: case.r, t: case.t, k: case.k, b: case.b.clone(), ..Values::default() };
+    let mut v = Values {
+        lambda,
+        r: case.r,
+        t: case.t,
+        k: case.k,
+        b: case.b.clone(),
+        ..Values::default()
+    };
     let obs = v.eval(&c, "observe");
     let ns = c.analysis.model.syms.ns;
     let y = obs[..m].to_vec();
@@ -111,9 +139,15 @@ pub fn eval_json(input: &str) -> Result<serde_json::Value, String> {
     let wz = v.eval(&c, "w_zeta");
     let rows6 = |x: &[f64]| x.chunks(6).map(<[f64]>::to_vec).collect::<Vec<_>>();
     let dtheta: Vec<f64> = theta_hat.iter().zip(&theta).map(|(a, b)| a - b).collect();
-    let yc_dtheta: Vec<f64> = (0..6).map(|j| (0..p).map(|k| y_c[j * p + k] * dtheta[k]).sum()).collect();
-    let e: Vec<f64> = (0..m).map(|i| (0..p).map(|k| wz[i * p + k] * theta_hat[k]).sum::<f64>() + wz[m * p + i]).collect();
-    let a_c_xi: Vec<f64> = (0..m).map(|i| (0..6).map(|j| a_c[i * 6 + j] * case.twist[j]).sum()).collect();
+    let yc_dtheta: Vec<f64> = (0..6)
+        .map(|j| (0..p).map(|k| y_c[j * p + k] * dtheta[k]).sum())
+        .collect();
+    let e: Vec<f64> = (0..m)
+        .map(|i| (0..p).map(|k| wz[i * p + k] * theta_hat[k]).sum::<f64>() + wz[m * p + i])
+        .collect();
+    let a_c_xi: Vec<f64> = (0..m)
+        .map(|i| (0..6).map(|j| a_c[i * 6 + j] * case.twist[j]).sum())
+        .collect();
     Ok(serde_json::json!({
         "feature": c.analysis.model.name,
         "theta_dim": p,
@@ -132,8 +166,13 @@ pub fn eval_json(input: &str) -> Result<serde_json::Value, String> {
 /// Read stdin, evaluate, print.
 pub fn run() -> Result<(), String> {
     let mut input = String::new();
-    std::io::stdin().read_to_string(&mut input).map_err(|e| format!("error: cannot read stdin: {e}"))?;
+    std::io::stdin()
+        .read_to_string(&mut input)
+        .map_err(|e| format!("error: cannot read stdin: {e}"))?;
     let out = eval_json(&input)?;
-    println!("{}", serde_json::to_string(&out).map_err(|e| e.to_string())?);
+    println!(
+        "{}",
+        serde_json::to_string(&out).map_err(|e| e.to_string())?
+    );
     Ok(())
 }

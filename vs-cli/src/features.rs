@@ -31,7 +31,8 @@ pub fn load(name_or_path: &str) -> Result<Compiled, String> {
             names.join(", ")
         ));
     }
-    let src = std::fs::read_to_string(path).map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
+    let src = std::fs::read_to_string(path)
+        .map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
     vs_derive::compile_str(&src, Some(path)).map_err(|e| e.to_string())
 }
 
@@ -71,14 +72,20 @@ impl Values {
         let a = 1.0 / k[0][0];
         let d = 1.0 / k[1][1];
         let b = -k[0][1] * a * d;
-        [[a, b, -(k[0][2] * a + k[1][2] * b)], [0.0, d, -k[1][2] * d], [0.0, 0.0, 1.0]]
+        [
+            [a, b, -(k[0][2] * a + k[1][2] * b)],
+            [0.0, d, -k[1][2] * d],
+            [0.0, 0.0, 1.0],
+        ]
     }
     /// Evaluate function `name` of `c` at these values.
     pub fn eval(&self, c: &Compiled, name: &str) -> Vec<f64> {
         let syms = c.analysis.model.syms;
         let cc = self.c();
         let ki = self.kinv();
-        let f = c.function(name).expect("every compiled feature has all functions");
+        let f = c
+            .function(name)
+            .expect("every compiled feature has all functions");
         f.eval(&|v| match syms.sym(v) {
             Sym::Lambda(i) => self.lambda[i],
             Sym::R(i, j) => self.r[i][j],

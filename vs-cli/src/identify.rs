@@ -50,7 +50,9 @@ pub fn rank(c: &Compiled, images: usize, seed: u64) -> Rank {
         let vals: Vec<f64> = match q.kind {
             vs_derive::dsl::ParamKind::Point => pt.iter().copied().collect(),
             vs_derive::dsl::ParamKind::Direction => u.iter().copied().collect(),
-            vs_derive::dsl::ParamKind::Line => u.iter().chain(pt.cross(&u).iter()).copied().collect(),
+            vs_derive::dsl::ParamKind::Line => {
+                u.iter().chain(pt.cross(&u).iter()).copied().collect()
+            }
         };
         lambda[q.offset..q.offset + vals.len()].copy_from_slice(&vals);
     }
@@ -70,14 +72,20 @@ pub fn rank(c: &Compiled, images: usize, seed: u64) -> Rank {
         let r = rot.matrix();
         let mut v = Values {
             lambda: lambda.clone(),
-            r: [[r[(0, 0)], r[(0, 1)], r[(0, 2)]], [r[(1, 0)], r[(1, 1)], r[(1, 2)]], [r[(2, 0)], r[(2, 1)], r[(2, 2)]]],
+            r: [
+                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+                [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+            ],
             t: [t.x, t.y, t.z],
             k,
             ..Values::default()
         };
         let obs = v.eval(c, "observe");
         let ns = model.syms.ns;
-        if obs.iter().any(|x| !x.is_finite()) || obs[m + ns..2 * m + ns].iter().any(|z| z.abs() < 1e-6) {
+        if obs.iter().any(|x| !x.is_finite())
+            || obs[m + ns..2 * m + ns].iter().any(|z| z.abs() < 1e-6)
+        {
             continue;
         }
         v.y = obs[..m].to_vec();
@@ -105,5 +113,10 @@ pub fn rank(c: &Compiled, images: usize, seed: u64) -> Rank {
     let top = s.first().copied().unwrap_or(0.0).max(1e-300);
     let singular: Vec<f64> = s.iter().map(|x| x / top).collect();
     let rank = singular.iter().filter(|&&x| x > 1e-9).count();
-    Rank { rank, dim: p, images: n, singular }
+    Rank {
+        rank,
+        dim: p,
+        images: n,
+        singular,
+    }
 }

@@ -10,7 +10,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "vs", version, about = "Adaptive visual servoing with unknown feature geometry")]
+#[command(
+    name = "vs",
+    version,
+    about = "Adaptive visual servoing with unknown feature geometry"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -41,13 +45,20 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
-        Cmd::Inspect { feature, json, rank } => inspect(&feature, json, rank),
+        Cmd::Inspect {
+            feature,
+            json,
+            rank,
+        } => inspect(&feature, json, rank),
         Cmd::Eval => eval::run(),
         Cmd::Gen { feature } => features::load(&feature).map(|c| {
             let rt = syn_path("::vs_runtime");
             print!(
                 "{}",
-                vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(&c, Some(&rt)))
+                vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(
+                    &c,
+                    Some(&rt)
+                ))
             );
         }),
     };
@@ -69,7 +80,11 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
     let rk = rank.map(|n| identify::rank(&c, n, 7));
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
-    let theta: Vec<String> = d.theta.iter().map(|t| vs_derive::derive::monomial_name(model, t)).collect();
+    let theta: Vec<String> = d
+        .theta
+        .iter()
+        .map(|t| vs_derive::derive::monomial_name(model, t))
+        .collect();
     if json {
         let ops: serde_json::Map<String, serde_json::Value> = c
             .functions
@@ -97,15 +112,42 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
             v["rank_images"] = serde_json::json!(r.images);
             v["singular_values"] = serde_json::json!(r.singular);
         }
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        );
         return Ok(());
     }
-    println!("feature {}: {}", model.name, model.doc.lines().next().unwrap_or(""));
-    println!("  m = {}, dim θ = {}, dim λ = {}", model.rows.len(), theta.len(), model.syms.nl);
-    let params: Vec<String> = model.params.iter().map(|p| format!("{}: {}", p.name, p.kind.name())).collect();
+    println!(
+        "feature {}: {}",
+        model.name,
+        model.doc.lines().next().unwrap_or("")
+    );
+    println!(
+        "  m = {}, dim θ = {}, dim λ = {}",
+        model.rows.len(),
+        theta.len(),
+        model.syms.nl
+    );
+    let params: Vec<String> = model
+        .params
+        .iter()
+        .map(|p| format!("{}: {}", p.name, p.kind.name()))
+        .collect();
     println!("  params:   {}", params.join(", "));
-    let meas: Vec<String> = model.measured.iter().map(|m| format!("{} ({})", m.name, m.len)).collect();
-    println!("  measured: {}", if meas.is_empty() { "none".to_string() } else { meas.join(", ") });
+    let meas: Vec<String> = model
+        .measured
+        .iter()
+        .map(|m| format!("{} ({})", m.name, m.len))
+        .collect();
+    println!(
+        "  measured: {}",
+        if meas.is_empty() {
+            "none".to_string()
+        } else {
+            meas.join(", ")
+        }
+    );
     println!("  θ = [{}]", theta.join(", "));
     if let Some(r) = &rk {
         println!(
@@ -117,9 +159,15 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
         );
     }
     println!("  generated functions (operation counts):");
-    println!("    {:<10} {:>7} {:>7} {:>5} {:>5}", "function", "add", "mul", "div", "sqrt");
+    println!(
+        "    {:<10} {:>7} {:>7} {:>5} {:>5}",
+        "function", "add", "mul", "div", "sqrt"
+    );
     for f in &c.functions {
-        println!("    {:<10} {:>7} {:>7} {:>5} {:>5}", f.name, f.ops.add, f.ops.mul, f.ops.div, f.ops.sqrt);
+        println!(
+            "    {:<10} {:>7} {:>7} {:>5} {:>5}",
+            f.name, f.ops.add, f.ops.mul, f.ops.div, f.ops.sqrt
+        );
     }
     Ok(())
 }

@@ -12,7 +12,12 @@ fn vs(args: &[&str], stdin: &str) -> (bool, String, String) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(stdin.as_bytes())
+        .unwrap();
     let out = child.wait_with_output().unwrap();
     (
         out.status.success(),
@@ -31,7 +36,9 @@ fn inspect_json_has_the_documented_fields() {
     assert_eq!(v["theta_dim"], 9);
     assert_eq!(v["theta"].as_array().unwrap().len(), 9);
     assert_eq!(v["measured"].as_array().unwrap().len(), 2);
-    for f in ["observe", "theta_of", "z_hat", "a_c", "dz_dxi", "y_c", "w_zeta"] {
+    for f in [
+        "observe", "theta_of", "z_hat", "a_c", "dz_dxi", "y_c", "w_zeta",
+    ] {
         assert!(v["ops"][f]["mul"].is_u64(), "{f} missing in {out}");
     }
     let (ok, out, _) = vs(&["inspect", "area_paper"], "");
@@ -80,20 +87,32 @@ fn eval_matches_the_compiled_generated_code() {
     let thh = f::theta_of(&lam_hat);
     assert!(close(v["y"][0].as_f64().unwrap(), o.y[0]));
     assert!(close(v["z"][0].as_f64().unwrap(), o.z[0]));
-    assert!(close(v["z_hat"][0].as_f64().unwrap(), f::z_hat(&R, &c, &K, &o.s, &thh)[0]));
+    assert!(close(
+        v["z_hat"][0].as_f64().unwrap(),
+        f::z_hat(&R, &c, &K, &o.s, &thh)[0]
+    ));
     let ac = f::a_c(&R, &c, &K, &o.s, &o.y, &th);
     let ach = f::a_c(&R, &c, &K, &o.s, &o.y, &thh);
     let dzh = f::dz_dxi(&R, &c, &K, &o.s, &thh);
     for j in 0..6 {
         assert!(close(v["A_c"][0][j].as_f64().unwrap(), ac[0][j]), "A_c {j}");
-        assert!(close(v["A_c_hat"][0][j].as_f64().unwrap(), ach[0][j]), "A_c_hat {j}");
-        assert!(close(v["dz_hat"][0][j].as_f64().unwrap(), dzh[0][j]), "dz_hat {j}");
+        assert!(
+            close(v["A_c_hat"][0][j].as_f64().unwrap(), ach[0][j]),
+            "A_c_hat {j}"
+        );
+        assert!(
+            close(v["dz_hat"][0][j].as_f64().unwrap(), dzh[0][j]),
+            "dz_hat {j}"
+        );
     }
     let dy = [o.y[0] - 0.1];
     let yc = f::y_c(&R, &c, &K, &o.s, &o.y, &dy, &[2.0]);
     for j in 0..6 {
         let want: f64 = (0..9).map(|k| yc[j][k] * (thh[k] - th[k])).sum();
-        assert!(close(v["Yc_dtheta"][j].as_f64().unwrap(), want), "Yc_dtheta {j}");
+        assert!(
+            close(v["Yc_dtheta"][j].as_f64().unwrap(), want),
+            "Yc_dtheta {j}"
+        );
     }
     let (w, z) = f::w_zeta(&R, &c, &K, &o.s, &o.y);
     let e: f64 = (0..9).map(|k| w[0][k] * thh[k]).sum::<f64>() + z[0];
@@ -117,24 +136,58 @@ fn eval_works_for_a_user_feature_file() {
     for i in 0..2 {
         assert!(v["e"][i].as_f64().unwrap().abs() < 1e-9, "{out}");
     }
-    assert!(v["Yc_dtheta"].as_array().unwrap().iter().all(|x| x.as_f64().unwrap().abs() < 1e-9));
+    assert!(v["Yc_dtheta"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|x| x.as_f64().unwrap().abs() < 1e-9));
 }
 
 #[test]
 fn bad_input_gets_a_clear_error_and_nonzero_exit() {
     let (ok, _, err) = vs(&["eval"], "{not json");
     assert!(!ok);
-    assert!(err.contains("bad eval case") && err.contains("line 1"), "{err}");
-    let (ok, _, err) = vs(&["eval"], &case("angle", r#"{"u1": [1,0,0], "w": [0,1,0]}"#, r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, 1));
+    assert!(
+        err.contains("bad eval case") && err.contains("line 1"),
+        "{err}"
+    );
+    let (ok, _, err) = vs(
+        &["eval"],
+        &case(
+            "angle",
+            r#"{"u1": [1,0,0], "w": [0,1,0]}"#,
+            r#"{"u1": [1,0,0], "u2": [0,1,0]}"#,
+            1,
+        ),
+    );
     assert!(!ok);
-    assert!(err.contains("no parameter `w`") && err.contains("u1, u2"), "{err}");
-    let (ok, _, err) = vs(&["eval"], &case("angle", r#"{"u1": [1,0], "u2": [0,1,0]}"#, r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, 1));
+    assert!(
+        err.contains("no parameter `w`") && err.contains("u1, u2"),
+        "{err}"
+    );
+    let (ok, _, err) = vs(
+        &["eval"],
+        &case(
+            "angle",
+            r#"{"u1": [1,0], "u2": [0,1,0]}"#,
+            r#"{"u1": [1,0,0], "u2": [0,1,0]}"#,
+            1,
+        ),
+    );
     assert!(!ok);
     assert!(err.contains("needs 3"), "{err}");
     let (ok, _, err) = vs(&["eval"], &case("nosuch", "{}", "{}", 1));
     assert!(!ok);
     assert!(err.contains("neither a built-in"), "{err}");
-    let (ok, _, err) = vs(&["eval"], &case("angle", r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, r#"{"u1": [1,0,0], "u2": [0,1,0]}"#, 2));
+    let (ok, _, err) = vs(
+        &["eval"],
+        &case(
+            "angle",
+            r#"{"u1": [1,0,0], "u2": [0,1,0]}"#,
+            r#"{"u1": [1,0,0], "u2": [0,1,0]}"#,
+            2,
+        ),
+    );
     assert!(!ok);
     assert!(err.contains("m = 1"), "{err}");
     let (ok, _, err) = vs(&["inspect", "vs-derive/Cargo.toml"], "");
@@ -147,7 +200,13 @@ fn bad_input_gets_a_clear_error_and_nonzero_exit() {
 /// large null spaces for centroid and both area forms).
 #[test]
 fn identifiability_rank_of_the_stacked_w() {
-    for (f, want_rank, dim) in [("point", 3, 3), ("distance", 15, 15), ("line", 5, 6), ("angle", 8, 9), ("centroid", 19, 63)] {
+    for (f, want_rank, dim) in [
+        ("point", 3, 3),
+        ("distance", 15, 15),
+        ("line", 5, 6),
+        ("angle", 8, 9),
+        ("centroid", 19, 63),
+    ] {
         let (ok, out, err) = vs(&["inspect", f, "--json", "--rank", "120"], "");
         assert!(ok, "{err}");
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();

@@ -8,7 +8,12 @@ fn sources() -> Vec<(String, String)> {
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "vs"))
-        .map(|p| (p.file_stem().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap()))
+        .map(|p| {
+            (
+                p.file_stem().unwrap().to_string_lossy().into_owned(),
+                std::fs::read_to_string(&p).unwrap(),
+            )
+        })
         .collect();
     v.sort();
     v
@@ -31,5 +36,7 @@ fn all_builtins(b: divan::Bencher) {
 #[divan::bench(args = ["point", "line", "distance", "angle", "angle_persp", "centroid", "area_paper", "area_det", "points3"], sample_count = 10)]
 fn feature(b: divan::Bencher, name: &str) {
     let src = sources().into_iter().find(|(n, _)| n == name).unwrap().1;
-    b.bench(|| divan::black_box(vs_derive::generate_str(&src, None, Some("::vs_runtime")).unwrap()));
+    b.bench(|| {
+        divan::black_box(vs_derive::generate_str(&src, None, Some("::vs_runtime")).unwrap())
+    });
 }

@@ -1,16 +1,13 @@
 //! The builder a crate calls from its `build.rs` (like `prost-build`).
 //!
+//! In `build.rs`'s `main`:
 //! ```no_run
-//! // build.rs
-//! fn main() {
-//!     vs_derive::Builder::new()
-//!         .feature_dir("features")          // every *.vs file in it
-//!         .runtime_crate("::vs_runtime")    // implement vs_runtime's Feature trait
-//!         .compile_or_exit("features.rs");  // writes $OUT_DIR/features.rs
-//! }
-//! // src/lib.rs
-//! // include!(concat!(env!("OUT_DIR"), "/features.rs"));
+//! vs_derive::Builder::new()
+//!     .feature_dir("features")          // every *.vs file in it
+//!     .runtime_crate("::vs_runtime")    // implement vs_runtime's Feature trait
+//!     .compile_or_exit("features.rs");  // writes $OUT_DIR/features.rs
 //! ```
+//! and in `src/lib.rs`: `include!(concat!(env!("OUT_DIR"), "/features.rs"));`
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -65,8 +62,11 @@ impl Builder {
         let mut out = Vec::new();
         for d in &self.dirs {
             let rd = std::fs::read_dir(d).map_err(|e| {
-                Error::plain(format!("cannot read the feature directory {}: {e}", d.display()))
-                    .help("pass an existing directory to Builder::feature_dir")
+                Error::plain(format!(
+                    "cannot read the feature directory {}: {e}",
+                    d.display()
+                ))
+                .help("pass an existing directory to Builder::feature_dir")
             })?;
             let mut files: Vec<PathBuf> = rd
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -120,8 +120,10 @@ impl Builder {
 
     /// Generate into `$OUT_DIR/<file_name>`.
     pub fn compile(&self, file_name: &str) -> Result<PathBuf> {
-        let out = std::env::var_os("OUT_DIR")
-            .ok_or_else(|| Error::plain("OUT_DIR is not set").help("call Builder::compile from a build script, or use Builder::generate"))?;
+        let out = std::env::var_os("OUT_DIR").ok_or_else(|| {
+            Error::plain("OUT_DIR is not set")
+                .help("call Builder::compile from a build script, or use Builder::generate")
+        })?;
         let path = PathBuf::from(out).join(file_name);
         let g = self.generate()?;
         // write only when changed, so dependents are not rebuilt needlessly

@@ -77,7 +77,14 @@ impl Compiled {
 fn poly_function(name: &'static str, inputs: Vec<Input>, polys: Vec<Poly>) -> Function {
     let (dag, roots) = crate::simplify::simplify(&polys);
     let ops = dag.ops(&roots);
-    Function { name, inputs, dag, roots, polys: Some(polys), ops }
+    Function {
+        name,
+        inputs,
+        dag,
+        roots,
+        polys: Some(polys),
+        ops,
+    }
 }
 
 /// Simplify every function of a feature.
@@ -100,10 +107,26 @@ pub fn compile(analysis: Analysis) -> Compiled {
         polys: None,
     });
     functions.push(poly_function("theta_of", vec![Lambda], d.theta_of.clone()));
-    functions.push(poly_function("z_hat", vec![R, C, K, S, Theta], d.z_hat.clone()));
-    functions.push(poly_function("a_c", vec![R, C, K, S, Y, Theta], d.a_c.concat()));
-    functions.push(poly_function("dz_dxi", vec![R, C, K, S, Theta], d.dz.concat()));
-    functions.push(poly_function("y_c", vec![R, C, K, S, Y, Dy, B], d.y_c.concat()));
+    functions.push(poly_function(
+        "z_hat",
+        vec![R, C, K, S, Theta],
+        d.z_hat.clone(),
+    ));
+    functions.push(poly_function(
+        "a_c",
+        vec![R, C, K, S, Y, Theta],
+        d.a_c.concat(),
+    ));
+    functions.push(poly_function(
+        "dz_dxi",
+        vec![R, C, K, S, Theta],
+        d.dz.concat(),
+    ));
+    functions.push(poly_function(
+        "y_c",
+        vec![R, C, K, S, Y, Dy, B],
+        d.y_c.concat(),
+    ));
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
     functions.push(poly_function("w_zeta", vec![R, C, K, S, Y], wz));
@@ -121,7 +144,10 @@ pub fn compile(analysis: Analysis) -> Compiled {
             );
         }
     }
-    Compiled { analysis, functions }
+    Compiled {
+        analysis,
+        functions,
+    }
 }
 
 /// Which input array a symbol lives in (`Kinv` is derived from `K`).

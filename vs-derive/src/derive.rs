@@ -128,6 +128,7 @@ fn theta_order(nl: usize, a: &Mono, b: &Mono) -> std::cmp::Ordering {
 }
 
 /// Run the whole derivation.
+#[allow(clippy::needless_range_loop)] // index algebra reads like the paper's formulas
 pub fn derive(model: &Model) -> Derived {
     let syms = model.syms;
     let m = model.rows.len();
@@ -142,9 +143,17 @@ pub fn derive(model: &Model) -> Derived {
     theta.sort_by(|a, b| theta_order(syms.nl, a, b));
     theta.dedup();
     let pdim = theta.len();
-    let coef = |g: &std::collections::BTreeMap<Mono, Poly>, k: &Mono| g.get(k).cloned().unwrap_or_default();
-    let xi: Vec<Vec<Poly>> = p_groups.iter().map(|g| theta.iter().map(|t| coef(g, t)).collect()).collect();
-    let eta: Vec<Vec<Poly>> = z_groups.iter().map(|g| theta.iter().map(|t| coef(g, t)).collect()).collect();
+    let coef = |g: &std::collections::BTreeMap<Mono, Poly>, k: &Mono| {
+        g.get(k).cloned().unwrap_or_default()
+    };
+    let xi: Vec<Vec<Poly>> = p_groups
+        .iter()
+        .map(|g| theta.iter().map(|t| coef(g, t)).collect())
+        .collect();
+    let eta: Vec<Vec<Poly>> = z_groups
+        .iter()
+        .map(|g| theta.iter().map(|t| coef(g, t)).collect())
+        .collect();
     let varsigma: Vec<Poly> = p_groups.iter().map(|g| coef(g, &Mono::one())).collect();
     let gamma: Vec<Poly> = z_groups.iter().map(|g| coef(g, &Mono::one())).collect();
 
@@ -163,8 +172,14 @@ pub fn derive(model: &Model) -> Derived {
     };
 
     // twist partials of every coefficient
-    let dxi: Vec<Vec<[Poly; 6]>> = xi.iter().map(|r| r.iter().map(|p| twist_partials(&syms, p)).collect()).collect();
-    let deta: Vec<Vec<[Poly; 6]>> = eta.iter().map(|r| r.iter().map(|p| twist_partials(&syms, p)).collect()).collect();
+    let dxi: Vec<Vec<[Poly; 6]>> = xi
+        .iter()
+        .map(|r| r.iter().map(|p| twist_partials(&syms, p)).collect())
+        .collect();
+    let deta: Vec<Vec<[Poly; 6]>> = eta
+        .iter()
+        .map(|r| r.iter().map(|p| twist_partials(&syms, p)).collect())
+        .collect();
     let dvs: Vec<[Poly; 6]> = varsigma.iter().map(|p| twist_partials(&syms, p)).collect();
     let dgam: Vec<[Poly; 6]> = gamma.iter().map(|p| twist_partials(&syms, p)).collect();
 
@@ -203,12 +218,34 @@ pub fn derive(model: &Model) -> Derived {
         })
         .collect();
     let w: Vec<Vec<Poly>> = (0..m)
-        .map(|i| (0..pdim).map(|k| &eta[i][k].mul(&y(i)) - &xi[i][k]).collect())
+        .map(|i| {
+            (0..pdim)
+                .map(|k| &eta[i][k].mul(&y(i)) - &xi[i][k])
+                .collect()
+        })
         .collect();
-    let zeta: Vec<Poly> = (0..m).map(|i| &gamma[i].mul(&y(i)) - &varsigma[i]).collect();
+    let zeta: Vec<Poly> = (0..m)
+        .map(|i| &gamma[i].mul(&y(i)) - &varsigma[i])
+        .collect();
     let z_hat: Vec<Poly> = (0..m).map(|i| affine(&eta[i], &gamma[i])).collect();
-    let theta_of = theta.iter().map(|t| Poly::term(t.clone(), Rat::ONE)).collect();
-    Derived { theta, xi, varsigma, eta, gamma, z_hat, a_c, dz, y_c, w, zeta, theta_of }
+    let theta_of = theta
+        .iter()
+        .map(|t| Poly::term(t.clone(), Rat::ONE))
+        .collect();
+    Derived {
+        theta,
+        xi,
+        varsigma,
+        eta,
+        gamma,
+        z_hat,
+        a_c,
+        dz,
+        y_c,
+        w,
+        zeta,
+        theta_of,
+    }
 }
 
 /// Readable name of a λ-monomial, e.g. `x1.x*x2.y`, `u1.z^2`.
@@ -233,6 +270,11 @@ pub fn lambda_names(model: &Model) -> Vec<String> {
     model
         .params
         .iter()
-        .flat_map(|p| p.kind.component_names().iter().map(move |c| format!("{}.{c}", p.name)))
+        .flat_map(|p| {
+            p.kind
+                .component_names()
+                .iter()
+                .map(move |c| format!("{}.{c}", p.name))
+        })
         .collect()
 }

@@ -172,9 +172,7 @@ impl Dag {
                     // multiplication by ±1 is free; by −1 becomes a negation
                     let trivial = v
                         .iter()
-                        .filter(|&&o| {
-                            matches!(&self.nodes[o], Node::Const(c) if c.abs().is_one())
-                        })
+                        .filter(|&&o| matches!(&self.nodes[o], Node::Const(c) if c.abs().is_one()))
                         .count();
                     ops.mul += v.len() - 1 - trivial.min(v.len() - 1);
                 }

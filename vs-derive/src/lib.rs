@@ -2,16 +2,19 @@
 //!
 //! Pipeline: DSL → [`poly`] → derivatives → [`simplify`] → [`codegen`].
 #![forbid(unsafe_code)]
+// Errors carry the location, message, help and source line: they are built on
+// the cold path only, so their size does not matter.
+#![allow(clippy::result_large_err)]
 
 pub mod codegen;
-pub mod expr;
-pub mod poly;
-pub mod simplify;
+pub mod derive;
 pub mod dsl;
 pub mod error;
+pub mod expr;
 pub mod model;
+pub mod poly;
+pub mod simplify;
 pub mod symbols;
-pub mod derive;
 
 use std::path::Path;
 
@@ -50,11 +53,17 @@ pub fn compile_str(src: &str, file: Option<&Path>) -> error::Result<compile::Com
 }
 
 /// Generate the formatted Rust module of one feature from source text.
-pub fn generate_str(src: &str, file: Option<&Path>, runtime: Option<&str>) -> error::Result<String> {
+pub fn generate_str(
+    src: &str,
+    file: Option<&Path>,
+    runtime: Option<&str>,
+) -> error::Result<String> {
     let c = compile_str(src, file)?;
     let rt = runtime
         .map(syn::parse_str::<syn::Path>)
         .transpose()
         .map_err(|e| Error::plain(format!("bad runtime path: {e}")))?;
-    Ok(codegen::module::format_file(codegen::module::module_tokens(&c, rt.as_ref())))
+    Ok(codegen::module::format_file(
+        codegen::module::module_tokens(&c, rt.as_ref()),
+    ))
 }

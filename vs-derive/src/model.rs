@@ -255,13 +255,22 @@ fn s_of<S: Clone>(v: &Val<S>, span: Span, what: &str) -> Result<S> {
         Val::Scalar(s) => Ok(s.clone()),
         other => Err(Error::at(
             span,
-            format!("dimension mismatch: {what} needs a scalar, found {}", other.describe()),
+            format!(
+                "dimension mismatch: {what} needs a scalar, found {}",
+                other.describe()
+            ),
         )),
     }
 }
 
 impl<A: Algebra> Env<'_, A> {
-    fn vec_of(&mut self, v: Val<A::S>, span: Span, n: Option<usize>, what: &str) -> Result<Vec<A::S>> {
+    fn vec_of(
+        &mut self,
+        v: Val<A::S>,
+        span: Span,
+        n: Option<usize>,
+        what: &str,
+    ) -> Result<Vec<A::S>> {
         let v = match v {
             Val::Vector(v) => v,
             Val::Param(i) => self.param_vec(i),
@@ -386,7 +395,9 @@ impl<A: Algebra> Env<'_, A> {
                         let rm = self.rot_t_times(&lam[3..]);
                         let c: Vec<A::S> = (0..3).map(|k| self.alg.sym(Sym::C(k))).collect();
                         let cxu = self.cross(&c, &uc);
-                        (0..3).map(|k| self.alg.sub(&rm[k], &cxu[k])).collect::<Vec<_>>()
+                        (0..3)
+                            .map(|k| self.alg.sub(&rm[k], &cxu[k]))
+                            .collect::<Vec<_>>()
                     }
                     Frame::Numeric => {
                         let txu = self.cross(&syms_t, &lam[..3]);
@@ -407,7 +418,11 @@ impl<A: Algebra> Env<'_, A> {
                 span,
                 format!(
                     "`{f}` needs a parameter of kind {}, but `{}` is a {}",
-                    kinds.iter().map(|k| format!("`{}`", k.name())).collect::<Vec<_>>().join(" or "),
+                    kinds
+                        .iter()
+                        .map(|k| format!("`{}`", k.name()))
+                        .collect::<Vec<_>>()
+                        .join(" or "),
                     self.params[*i].name,
                     self.params[*i].kind.name()
                 ),
@@ -438,9 +453,13 @@ impl<A: Algebra> Env<'_, A> {
         } else {
             Err(Error::at(
                 span,
-                format!("`{f}` is an image measurement and can only be used in a `measured` signal"),
+                format!(
+                    "`{f}` is an image measurement and can only be used in a `measured` signal"
+                ),
             )
-            .help(format!("declare `measured NAME = ...{f}(...)...;` and use NAME here")))
+            .help(format!(
+                "declare `measured NAME = ...{f}(...)...;` and use NAME here"
+            )))
         }
     }
 
@@ -581,10 +600,8 @@ impl<A: Algebra> Env<'_, A> {
         let mut known: Vec<&str> = self.names.keys().map(String::as_str).collect();
         known.extend(self.params.iter().map(|p| p.name.as_str()));
         known.extend(["K", "Kinv"]);
-        Err(Error::at(span, format!("unknown name `{name}`")).help(format!(
-            "names in scope here: {}",
-            known.join(", ")
-        )))
+        Err(Error::at(span, format!("unknown name `{name}`"))
+            .help(format!("names in scope here: {}", known.join(", "))))
     }
 
     fn map(
@@ -870,7 +887,8 @@ fn lit_rat(l: &Lit, span: Span) -> Result<Rat> {
         Lit::Float(f) => f.base10_digits().to_string(),
         _ => return Err(Error::at(span, "only numeric literals are allowed")),
     };
-    parse_decimal(&text).ok_or_else(|| Error::at(span, format!("cannot read the number `{text}` exactly")))
+    parse_decimal(&text)
+        .ok_or_else(|| Error::at(span, format!("cannot read the number `{text}` exactly")))
 }
 
 /// Parse a decimal literal (`12`, `0.25`, `1e-3`) into an exact rational.
@@ -887,12 +905,18 @@ pub fn parse_decimal(t: &str) -> Option<Rat> {
         return None;
     }
     let p = 10i128.pow(e.unsigned_abs());
-    Some(if e >= 0 { Rat::int(n * p) } else { Rat::new(n, p) })
+    Some(if e >= 0 {
+        Rat::int(n * p)
+    } else {
+        Rat::new(n, p)
+    })
 }
 
 fn usize_lit(e: &Expr) -> Result<usize> {
     match e {
-        Expr::Lit(syn::ExprLit { lit: Lit::Int(i), .. }) => i
+        Expr::Lit(syn::ExprLit {
+            lit: Lit::Int(i), ..
+        }) => i
             .base10_parse::<usize>()
             .map_err(|_| Error::at(i.span(), "expected a small non-negative integer")),
         _ => Err(Error::at(span_of(e), "an index must be an integer literal")),
@@ -948,10 +972,14 @@ fn split_output(e: &Expr) -> (&Expr, Option<&Expr>) {
     }
 }
 
-fn run_items<A: Algebra>(
+/// How a pass binds the value of the i-th measured signal.
+type MeasuredFn<'f, 'e, A> =
+    dyn FnMut(&mut Env<'e, A>, usize, &Expr) -> Result<Val<<A as Algebra>::S>> + 'f;
+
+fn run_items<'e, A: Algebra>(
     def: &FeatureDef,
-    env: &mut Env<'_, A>,
-    measured_vals: &mut dyn FnMut(&mut Env<'_, A>, usize, &Expr) -> Result<Val<A::S>>,
+    env: &mut Env<'e, A>,
+    measured_vals: &mut MeasuredFn<'_, 'e, A>,
 ) -> Result<Vec<Row<A::S>>> {
     let mut rows = Vec::new();
     let mut mi = 0;
@@ -986,7 +1014,10 @@ fn run_items<A: Algebra>(
                     other => {
                         return Err(Error::at(
                             span_of(pe),
-                            format!("an output must be a scalar or a vector, found {}", other.describe()),
+                            format!(
+                                "an output must be a scalar or a vector, found {}",
+                                other.describe()
+                            ),
                         ))
                     }
                 };
@@ -1008,8 +1039,17 @@ fn run_items<A: Algebra>(
                 };
                 let n = ps.len();
                 for (k, (p, z)) in ps.into_iter().zip(zs).enumerate() {
-                    let rname = if n == 1 { name.to_string() } else { format!("{name}[{k}]") };
-                    rows.push(Row { name: rname, p, z, span: name.span() });
+                    let rname = if n == 1 {
+                        name.to_string()
+                    } else {
+                        format!("{name}[{k}]")
+                    };
+                    rows.push(Row {
+                        name: rname,
+                        p,
+                        z,
+                        span: name.span(),
+                    });
                 }
             }
         }
@@ -1021,7 +1061,10 @@ fn run_items<A: Algebra>(
 pub fn build(def: &FeatureDef) -> Result<Model> {
     let name = def.name.to_string();
     if name.starts_with(char::is_uppercase) || name == "self" || name == "crate" {
-        return Err(Error::at(def.name.span(), format!("feature name `{name}` must be a lowercase identifier (it names a module)")));
+        return Err(Error::at(
+            def.name.span(),
+            format!("feature name `{name}` must be a lowercase identifier (it names a module)"),
+        ));
     }
     // declarations
     let mut params: Vec<Param> = Vec::new();
@@ -1029,35 +1072,67 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
     let reserved = ["K", "Kinv", "pi"];
     for item in &def.items {
         let id = match item {
-            Item::Param { name, .. } | Item::Measured { name, .. } | Item::Let { name, .. } | Item::Output { name, .. } => name,
+            Item::Param { name, .. }
+            | Item::Measured { name, .. }
+            | Item::Let { name, .. }
+            | Item::Output { name, .. } => name,
         };
         let s = id.to_string();
         if reserved.contains(&s.as_str()) {
-            return Err(Error::at(id.span(), format!("`{s}` is a reserved name (the intrinsics)")).help("choose another name"));
+            return Err(Error::at(
+                id.span(),
+                format!("`{s}` is a reserved name (the intrinsics)"),
+            )
+            .help("choose another name"));
         }
         if seen.insert(s.clone(), id.span()).is_some() {
-            return Err(Error::at(id.span(), format!("`{s}` is defined twice")).help("every param, measured, let and output needs its own name"));
+            return Err(Error::at(id.span(), format!("`{s}` is defined twice"))
+                .help("every param, measured, let and output needs its own name"));
         }
         if let Item::Param { name, kind } = item {
             let offset = params.iter().map(|p| p.kind.len()).sum();
-            params.push(Param { name: name.to_string(), kind: *kind, offset });
+            params.push(Param {
+                name: name.to_string(),
+                kind: *kind,
+                offset,
+            });
         }
     }
     if params.is_empty() {
-        return Err(Error::at(def.name.span(), "the feature declares no unknown geometry").help("add e.g. `param x: point;`"));
+        return Err(
+            Error::at(def.name.span(), "the feature declares no unknown geometry")
+                .help("add e.g. `param x: point;`"),
+        );
     }
     if !def.items.iter().any(|i| matches!(i, Item::Output { .. })) {
-        return Err(Error::at(def.name.span(), "the feature has no `output`").help("add `output y = P / Z;`"));
+        return Err(Error::at(def.name.span(), "the feature has no `output`")
+            .help("add `output y = P / Z;`"));
     }
     let nl = params.iter().map(|p| p.kind.len()).sum();
 
     // pass 1: numeric (observe), also yields the measured shapes and m
-    let mut dalg = DagAlg { syms: Symbols { nl, ns: 0, m: 0 }, dag: Dag::new() };
+    let mut dalg = DagAlg {
+        syms: Symbols { nl, ns: 0, m: 0 },
+        dag: Dag::new(),
+    };
     let mut measured: Vec<Measured> = Vec::new();
     let mut observe_s = Vec::new();
     let rows_num = {
-        let mut env = Env { alg: &mut dalg, params: &params, names: BTreeMap::new(), mode: Mode::Model, frame: Frame::Numeric };
-        let mut mnames: Vec<String> = def.items.iter().filter_map(|i| match i { Item::Measured { name, .. } => Some(name.to_string()), _ => None }).collect();
+        let mut env = Env {
+            alg: &mut dalg,
+            params: &params,
+            names: BTreeMap::new(),
+            mode: Mode::Model,
+            frame: Frame::Numeric,
+        };
+        let mut mnames: Vec<String> = def
+            .items
+            .iter()
+            .filter_map(|i| match i {
+                Item::Measured { name, .. } => Some(name.to_string()),
+                _ => None,
+            })
+            .collect();
         mnames.reverse();
         run_items(def, &mut env, &mut |env, _i, expr| {
             let v = env.eval(expr)?;
@@ -1065,10 +1140,23 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
             let (vals, scalar) = match &v {
                 Val::Scalar(s) => (vec![*s], true),
                 Val::Vector(v) => (v.clone(), false),
-                other => return Err(Error::at(span_of(expr), format!("a measured signal must be a scalar or a vector, found {}", other.describe()))),
+                other => {
+                    return Err(Error::at(
+                        span_of(expr),
+                        format!(
+                            "a measured signal must be a scalar or a vector, found {}",
+                            other.describe()
+                        ),
+                    ))
+                }
             };
             let offset = measured.iter().map(|m| m.len).sum();
-            measured.push(Measured { name: mnames.pop().unwrap_or_default(), offset, len: vals.len(), scalar });
+            measured.push(Measured {
+                name: mnames.pop().unwrap_or_default(),
+                offset,
+                len: vals.len(),
+                scalar,
+            });
             observe_s.extend(vals);
             Ok(v)
         })?
@@ -1080,12 +1168,24 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
     // pass 2: symbolic
     let mut palg = PolyAlg { syms };
     let rows = {
-        let mut env = Env { alg: &mut palg, params: &params, names: BTreeMap::new(), mode: Mode::Model, frame: Frame::Symbolic };
+        let mut env = Env {
+            alg: &mut palg,
+            params: &params,
+            names: BTreeMap::new(),
+            mode: Mode::Model,
+            frame: Frame::Symbolic,
+        };
         let meas = measured.clone();
         run_items(def, &mut env, &mut |env, i, _expr| {
             let mm = &meas[i];
-            let vals: Vec<Poly> = (0..mm.len).map(|k| env.alg.sym(Sym::S(mm.offset + k))).collect();
-            Ok(if mm.scalar { Val::Scalar(vals[0].clone()) } else { Val::Vector(vals) })
+            let vals: Vec<Poly> = (0..mm.len)
+                .map(|k| env.alg.sym(Sym::S(mm.offset + k)))
+                .collect();
+            Ok(if mm.scalar {
+                Val::Scalar(vals[0].clone())
+            } else {
+                Val::Vector(vals)
+            })
         })?
     };
     for row in &rows {
@@ -1097,11 +1197,20 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
             if what == "p" && row.z.depends_on(|v| syms.is_lambda(v)) {
                 continue;
             }
-            return Err(Error::at(item_span, format!("output `{}` does not depend on the unknown geometry", row.name))
-                .help("an output must involve at least one `param` (through `cam(...)`)"));
+            return Err(Error::at(
+                item_span,
+                format!(
+                    "output `{}` does not depend on the unknown geometry",
+                    row.name
+                ),
+            )
+            .help("an output must involve at least one `param` (through `cam(...)`)"));
         }
         if row.z.is_zero() {
-            return Err(Error::at(item_span, format!("the depth of output `{}` is identically zero", row.name)));
+            return Err(Error::at(
+                item_span,
+                format!("the depth of output `{}` is identically zero", row.name),
+            ));
         }
     }
 
@@ -1115,7 +1224,13 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
     }
     let mut observe_points = Vec::new();
     {
-        let mut env = Env { alg: &mut dalg, params: &params, names: BTreeMap::new(), mode: Mode::Model, frame: Frame::Numeric };
+        let mut env = Env {
+            alg: &mut dalg,
+            params: &params,
+            names: BTreeMap::new(),
+            mode: Mode::Model,
+            frame: Frame::Numeric,
+        };
         for (i, p) in params.iter().enumerate() {
             if p.kind == ParamKind::Point {
                 let c = env.cam(i);

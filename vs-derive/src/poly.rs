@@ -39,6 +39,7 @@ fn gcd(mut a: i128, mut b: i128) -> i128 {
     a
 }
 
+#[allow(clippy::should_implement_trait)] // by-value helpers on a Copy type, used as methods
 impl Rat {
     /// Zero.
     pub const ZERO: Rat = Rat { num: 0, den: 1 };
@@ -245,6 +246,10 @@ impl Poly {
     pub fn is_zero(&self) -> bool {
         self.terms.is_empty()
     }
+    /// Same as [`Poly::is_zero`]: no terms.
+    pub fn is_empty(&self) -> bool {
+        self.terms.is_empty()
+    }
     /// The constant value, if the polynomial is constant.
     pub fn as_constant(&self) -> Option<Rat> {
         match self.terms.len() {
@@ -302,7 +307,11 @@ impl Poly {
             return Poly::zero();
         }
         Poly {
-            terms: self.terms.iter().map(|(m, k)| (m.clone(), k.mul(c))).collect(),
+            terms: self
+                .terms
+                .iter()
+                .map(|(m, k)| (m.clone(), k.mul(c)))
+                .collect(),
         }
     }
     /// Negation.

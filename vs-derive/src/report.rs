@@ -21,7 +21,10 @@ pub fn var_name(model: &Model, v: Var) -> String {
         Sym::K(i, j) => format!("K{i}{j}"),
         Sym::Kinv(i, j) => format!("Ki{i}{j}"),
         Sym::S(i) => {
-            let m = model.measured.iter().find(|m| i >= m.offset && i < m.offset + m.len);
+            let m = model
+                .measured
+                .iter()
+                .find(|m| i >= m.offset && i < m.offset + m.len);
             match m {
                 Some(m) if m.scalar => m.name.clone(),
                 Some(m) => format!("{}[{}]", m.name, i - m.offset),
@@ -52,18 +55,17 @@ pub fn poly_text(model: &Model, p: &Poly) -> String {
         } else {
             out.push_str(if neg { " - " } else { " + " });
         }
-        let factors: Vec<String> = m
-            .0
-            .iter()
-            .map(|&(v, e)| {
-                let s = var_name(model, v);
-                if e == 1 {
-                    s
-                } else {
-                    format!("{s}^{e}")
-                }
-            })
-            .collect();
+        let factors: Vec<String> =
+            m.0.iter()
+                .map(|&(v, e)| {
+                    let s = var_name(model, v);
+                    if e == 1 {
+                        s
+                    } else {
+                        format!("{s}^{e}")
+                    }
+                })
+                .collect();
         if factors.is_empty() {
             let _ = write!(out, "{a}");
         } else if a.is_one() {
@@ -88,7 +90,14 @@ pub fn summary(c: &Compiled) -> String {
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
     let mut s = String::new();
-    let _ = writeln!(s, "feature {} (m = {}, dim θ = {}, dim λ = {})", model.name, model.rows.len(), d.theta.len(), model.syms.nl);
+    let _ = writeln!(
+        s,
+        "feature {} (m = {}, dim θ = {}, dim λ = {})",
+        model.name,
+        model.rows.len(),
+        d.theta.len(),
+        model.syms.nl
+    );
     let _ = writeln!(s, "variables: R = camera rotation (base frame), c = Rᵀt, K = intrinsics, Ki = K⁻¹, th = θ, y/dy/b = y, Δy, diag B");
     let _ = writeln!(s, "\nθ:");
     for (k, t) in d.theta.iter().enumerate() {
@@ -122,9 +131,15 @@ pub fn summary(c: &Compiled) -> String {
             let _ = writeln!(s, "  Y_c[{j}][th{k}] = {}", short(model, &d.y_c[j][k]));
         }
     }
-    let _ = writeln!(s, "\noperation counts of the generated functions (add, mul, div, sqrt):");
+    let _ = writeln!(
+        s,
+        "\noperation counts of the generated functions (add, mul, div, sqrt):"
+    );
     for f in &c.functions {
-        let naive = f.polys.as_ref().map(|p| crate::simplify::naive_ops(p).total());
+        let naive = f
+            .polys
+            .as_ref()
+            .map(|p| crate::simplify::naive_ops(p).total());
         let _ = writeln!(
             s,
             "  {:<9} {:>6} {:>6} {:>4} {:>4}{}",
@@ -133,7 +148,9 @@ pub fn summary(c: &Compiled) -> String {
             f.ops.mul,
             f.ops.div,
             f.ops.sqrt,
-            naive.map(|n| format!("   (expanded: {n})")).unwrap_or_default()
+            naive
+                .map(|n| format!("   (expanded: {n})"))
+                .unwrap_or_default()
         );
     }
     s

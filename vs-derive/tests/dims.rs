@@ -2,7 +2,9 @@
 use std::path::PathBuf;
 
 fn load(name: &str) -> vs_derive::Analysis {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../features").join(format!("{name}.vs"));
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../features")
+        .join(format!("{name}.vs"));
     let src = std::fs::read_to_string(&p).unwrap();
     vs_derive::analyze_str(&src, Some(&p)).unwrap_or_else(|e| panic!("{e}"))
 }

@@ -12,7 +12,10 @@ fn err(src: &str) -> vs_derive::Error {
 fn assert_at(e: &vs_derive::Error, line: usize, col: usize, words: &[&str]) {
     let text = e.to_string();
     assert_eq!((e.line, e.col), (line, col), "{text}");
-    assert!(text.starts_with(&format!("bad.vs:{line}:{col}: error: ")), "{text}");
+    assert!(
+        text.starts_with(&format!("bad.vs:{line}:{col}: error: ")),
+        "{text}"
+    );
     for w in words {
         assert!(text.contains(w), "`{w}` missing in:\n{text}");
     }
@@ -44,7 +47,9 @@ fn unknown_function() {
 
 #[test]
 fn square_root_is_not_polynomial() {
-    let e = err("feature p {\n    param x: point;\n    let c = cam(x);\n    output y = norm(c) / c.z;\n}\n");
+    let e = err(
+        "feature p {\n    param x: point;\n    let c = cam(x);\n    output y = norm(c) / c.z;\n}\n",
+    );
     assert_at(&e, 4, 16, &["not polynomial", "measured"]);
 }
 
@@ -102,7 +107,10 @@ fn output_without_geometry() {
 fn the_display_shows_the_source_line_and_a_caret() {
     let e = err("feature p {\n    param x: point;\n    output y = cam(q).x / cam(x).z;\n}\n");
     let text = e.to_string();
-    assert!(text.contains("3 |     output y = cam(q).x / cam(x).z;"), "{text}");
+    assert!(
+        text.contains("3 |     output y = cam(q).x / cam(x).z;"),
+        "{text}"
+    );
     assert!(text.contains("|                    ^"), "{text}");
 }
 
@@ -111,15 +119,40 @@ fn builder_reports_the_file_line_and_column() {
     let dir = std::env::temp_dir().join(format!("vs-derive-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("good.vs"), include_str!("../../features/point.vs")).unwrap();
-    std::fs::write(dir.join("zbad.vs"), "feature bad {\n    param x: point;\n    output y = cam(x).x / nope;\n}\n").unwrap();
-    let e = vs_derive::Builder::new().quiet().feature_dir(&dir).generate().unwrap_err();
+    std::fs::write(
+        dir.join("zbad.vs"),
+        "feature bad {\n    param x: point;\n    output y = cam(x).x / nope;\n}\n",
+    )
+    .unwrap();
+    let e = vs_derive::Builder::new()
+        .quiet()
+        .feature_dir(&dir)
+        .generate()
+        .unwrap_err();
     let text = e.to_string();
-    assert!(text.contains("zbad.vs:3:27: error: unknown name `nope`"), "{text}");
+    assert!(
+        text.contains("zbad.vs:3:27: error: unknown name `nope`"),
+        "{text}"
+    );
     // duplicate feature names across files are refused
     std::fs::write(dir.join("zbad.vs"), include_str!("../../features/point.vs")).unwrap();
-    let e = vs_derive::Builder::new().quiet().feature_dir(&dir).generate().unwrap_err();
-    assert!(e.to_string().contains("two feature files define `point`"), "{e}");
-    let e = vs_derive::Builder::new().quiet().feature_dir(dir.join("missing")).generate().unwrap_err();
-    assert!(e.to_string().contains("cannot read the feature directory"), "{e}");
+    let e = vs_derive::Builder::new()
+        .quiet()
+        .feature_dir(&dir)
+        .generate()
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("two feature files define `point`"),
+        "{e}"
+    );
+    let e = vs_derive::Builder::new()
+        .quiet()
+        .feature_dir(dir.join("missing"))
+        .generate()
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("cannot read the feature directory"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

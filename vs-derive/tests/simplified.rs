@@ -5,7 +5,10 @@ use std::path::PathBuf;
 #[test]
 fn simplified_equals_unsimplified_for_all_builtins() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../features");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     files.sort();
     let mut state = 0x1234_5678_u64;
     let mut rnd = move || {
@@ -26,13 +29,21 @@ fn simplified_equals_unsimplified_for_all_builtins() {
                 let got = func.eval(&at);
                 for (k, p) in polys.iter().enumerate() {
                     let want = p.eval(&at);
-                    let scale: f64 = p.terms().map(|(m, c)| {
-                        m.0.iter().fold(c.to_f64().abs(), |a, &(v, e)| a * at(v).abs().powi(e as i32))
-                    }).sum();
+                    let scale: f64 = p
+                        .terms()
+                        .map(|(m, c)| {
+                            m.0.iter().fold(c.to_f64().abs(), |a, &(v, e)| {
+                                a * at(v).abs().powi(e as i32)
+                            })
+                        })
+                        .sum();
                     assert!(
                         (got[k] - want).abs() <= 1e-12 * scale.max(1e-300) + 1e-300,
                         "{}::{} output {k}: {} vs {}",
-                        c.analysis.model.name, func.name, got[k], want
+                        c.analysis.model.name,
+                        func.name,
+                        got[k],
+                        want
                     );
                     checked += 1;
                 }

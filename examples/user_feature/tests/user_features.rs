@@ -12,7 +12,10 @@ const B: [f64; 3] = [-0.4, 0.1, 1.5];
 fn midpoint_is_the_mean_of_the_two_image_points() {
     let lam = [A[0], A[1], A[2], B[0], B[1], B[2]];
     let y = midpoint::observe(&R, &T, &K, &lam).y;
-    let (wa, wb) = (point::observe(&R, &T, &K, &A).y, point::observe(&R, &T, &K, &B).y);
+    let (wa, wb) = (
+        point::observe(&R, &T, &K, &A).y,
+        point::observe(&R, &T, &K, &B).y,
+    );
     for i in 0..2 {
         assert!((y[i] - 0.5 * (wa[i] + wb[i])).abs() < 1e-9, "{y:?}");
     }
@@ -23,7 +26,10 @@ fn midpoint_is_the_mean_of_the_two_image_points() {
 fn inline_feature_gap_and_its_interaction_matrix() {
     let lam = [A[0], A[1], A[2], B[0], B[1], B[2]];
     let o = horizontal_gap::observe(&R, &T, &K, &lam);
-    let (wa, wb) = (point::observe(&R, &T, &K, &A).y, point::observe(&R, &T, &K, &B).y);
+    let (wa, wb) = (
+        point::observe(&R, &T, &K, &A).y,
+        point::observe(&R, &T, &K, &B).y,
+    );
     assert!((o.y[0] - (wa[0] - wb[0])).abs() < 1e-9);
     // A pure translation along camera x by h moves both points equally: the gap's
     // rate is A_c · (1, 0, 0, 0, 0, 0) / z, which must match a finite difference.
@@ -34,5 +40,9 @@ fn inline_feature_gap_and_its_interaction_matrix() {
     let y1 = horizontal_gap::observe(&R, &shift(h), &K, &lam).y[0];
     let y0 = horizontal_gap::observe(&R, &shift(-h), &K, &lam).y[0];
     let zdy = o.z[0] * (y1 - y0) / (2.0 * h);
-    assert!((zdy - ac[0][2]).abs() < 1e-4 * ac[0][2].abs().max(1.0), "{zdy} vs {}", ac[0][2]);
+    assert!(
+        (zdy - ac[0][2]).abs() < 1e-4 * ac[0][2].abs().max(1.0),
+        "{zdy} vs {}",
+        ac[0][2]
+    );
 }

@@ -15,6 +15,7 @@
 //! ```
 //! Errors point at the offending tokens, as compiler errors.
 #![forbid(unsafe_code)]
+#![allow(clippy::result_large_err)] // the generator error is cold-path only
 
 use proc_macro::TokenStream;
 

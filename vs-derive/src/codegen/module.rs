@@ -38,7 +38,10 @@ fn render_var(syms: &Symbols) -> impl Fn(Var) -> TokenStream + '_ {
 }
 
 fn uses_kinv(f: &Function, syms: &Symbols) -> bool {
-    f.dag.nodes().iter().any(|n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))))
+    f.dag
+        .nodes()
+        .iter()
+        .any(|n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))))
 }
 
 fn param_tokens(i: Input) -> TokenStream {
@@ -113,7 +116,11 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
     let nl = lit(syms.nl);
     let ns = lit(syms.ns);
     let npts = lit(model.observe_points.len());
-    let theta_names: Vec<String> = d.theta.iter().map(|t| crate::derive::monomial_name(model, t)).collect();
+    let theta_names: Vec<String> = d
+        .theta
+        .iter()
+        .map(|t| crate::derive::monomial_name(model, t))
+        .collect();
     let lambda_names = crate::derive::lambda_names(model);
     let output_names: Vec<&str> = model.rows.iter().map(|r| r.name.as_str()).collect();
     let params = model.params.iter().map(|q| {
@@ -135,14 +142,20 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
     ));
 
     let mut fns = Vec::new();
-    let any_kinv = c.functions.iter().any(|f| uses_kinv(f, syms)) || model.observe.nodes().iter().any(|n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))));
+    let any_kinv = c.functions.iter().any(|f| uses_kinv(f, syms))
+        || model.observe.nodes().iter().any(
+            |n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))),
+        );
     let mr = model.rows.len();
     let pd = d.theta.len();
     for f in &c.functions {
         let params = f.inputs.iter().map(|&i| param_tokens(i));
         let (body, roots) = body_of(f, syms);
         let ops = &f.ops;
-        let opsdoc = format!(" Operation count: {} add, {} mul, {} div, {} sqrt.", ops.add, ops.mul, ops.div, ops.sqrt);
+        let opsdoc = format!(
+            " Operation count: {} add, {} mul, {} div, {} sqrt.",
+            ops.add, ops.mul, ops.div, ops.sqrt
+        );
         let fname = format_ident!("{}", f.name);
         let (doc, ret, value) = match f.name {
             "observe" => {
@@ -163,10 +176,19 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                     quote! { Observation { y: [#(#y),*], s: [#(#s),*], z: [#(#z),*], points: [#(#pts),*] } },
                 )
             }
-            "theta_of" => ("θ of a guess of λ: the monomial map (θ's order is `THETA_NAMES`).", quote! { [f64; THETA_DIM] }, quote! { [#(#roots),*] }),
-            "z_hat" => ("Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.", quote! { [f64; M] }, quote! { [#(#roots),*] }),
+            "theta_of" => (
+                "θ of a guess of λ: the monomial map (θ's order is `THETA_NAMES`).",
+                quote! { [f64; THETA_DIM] },
+                quote! { [#(#roots),*] },
+            ),
+            "z_hat" => (
+                "Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.",
+                quote! { [f64; M] },
+                quote! { [#(#roots),*] },
+            ),
             "a_c" | "dz_dxi" => {
-                let rows: Vec<TokenStream> = roots.chunks(6).map(|ch| quote! { [#(#ch),*] }).collect();
+                let rows: Vec<TokenStream> =
+                    roots.chunks(6).map(|ch| quote! { [#(#ch),*] }).collect();
                 (
                     if f.name == "a_c" {
                         "Depth-independent interaction matrix, camera form (m × 6): `Z ẏ = A_c ξ` with ξ = (v, ω) \
@@ -179,8 +201,15 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                 )
             }
             "y_c" => {
-                let rows: Vec<TokenStream> = roots.chunks(pd.max(1)).map(|ch| quote! { [#(#ch),*] }).collect();
-                let rows = if pd == 0 { vec![quote! { [] }; 6] } else { rows };
+                let rows: Vec<TokenStream> = roots
+                    .chunks(pd.max(1))
+                    .map(|ch| quote! { [#(#ch),*] })
+                    .collect();
+                let rows = if pd == 0 {
+                    vec![quote! { [] }; 6]
+                } else {
+                    rows
+                };
                 (
                     "Regressor, camera form (6 × dim θ), eq. 16: `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ`, \
                      so that the torque error of the estimate is `J_cᵀ Y_c (θ̂ − θ)`. `dy = y − y_d`, `b` the diagonal of B.",
@@ -189,7 +218,10 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                 )
             }
             "w_zeta" => {
-                let rows: Vec<TokenStream> = roots[..mr * pd].chunks(pd.max(1)).map(|ch| quote! { [#(#ch),*] }).collect();
+                let rows: Vec<TokenStream> = roots[..mr * pd]
+                    .chunks(pd.max(1))
+                    .map(|ch| quote! { [#(#ch),*] })
+                    .collect();
                 let z = &roots[mr * pd..];
                 (
                     "W (m × dim θ) and ζ (m) of an image (eq. 20–21): `e = W θ̂ + ζ = W (θ̂ − θ)`, zero at the true θ.",

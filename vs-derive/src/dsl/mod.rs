@@ -47,6 +47,7 @@ pub enum ParamKind {
     Line,
 }
 
+#[allow(clippy::len_without_is_empty)] // a kind is never empty
 impl ParamKind {
     /// Number of scalar components.
     pub fn len(self) -> usize {
@@ -138,9 +139,9 @@ impl Parse for FeatureDef {
                 "only `///` doc comments are allowed before `feature`",
             ));
         }
-        input.parse::<kw::feature>().map_err(|e| {
-            syn::Error::new(e.span(), "expected `feature NAME { ... }`")
-        })?;
+        input
+            .parse::<kw::feature>()
+            .map_err(|e| syn::Error::new(e.span(), "expected `feature NAME { ... }`"))?;
         let name: Ident = input.parse()?;
         let body;
         syn::braced!(body in input);
@@ -241,7 +242,13 @@ mod tests {
         assert_eq!(f.name, "point");
         assert_eq!(f.doc, "A point.");
         assert_eq!(f.items.len(), 3);
-        assert!(matches!(f.items[0], Item::Param { kind: ParamKind::Point, .. }));
+        assert!(matches!(
+            f.items[0],
+            Item::Param {
+                kind: ParamKind::Point,
+                ..
+            }
+        ));
     }
 
     #[test]

@@ -1,0 +1,333 @@
+//! Conditions are reported, not hidden: non-finite inputs, ẑ ≤ 0, a feature leaving the
+//! view; a tick never returns NaN on finite input; scenario errors name the file and field.
+
+#[path = "sim_support.rs"]
+mod sim_support;
+
+use std::path::PathBuf;
+
+use nalgebra::SVector;
+use sim_support::{every_step, scenario, scenario_path};
+use vs_runtime::camera::{Frame, ViewCondition};
+use vs_runtime::controller::{camera_rt, Condition};
+use vs_runtime::feature::{c_of, Feature};
+use vs_runtime::scenario::Scenario;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+}
+
+/// Random finite (and extreme) inputs: the tick returns a finite command or a typed
+/// error, never NaN; NaN inputs are `NonFiniteInput`.
+fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    name: &str,
+) where
+    F: Feature<M, P, L, S>,
+{
+    let scn = scenario(name);
+    let sim = scn.build::<F, N, M, P, L, S>().unwrap();
+    let base = sim.controller().clone();
+    let mut rng = Rng(7);
+    let (mut ok, mut overflow) = (0, 0);
+    for case in 0..400 {
+        let mut ctrl = base.clone();
+        let mag = [1.0, 1e3, 1e8, 1e150][case % 4];
+        let q = SVector::<f64, N>::from_fn(|_, _| rng.range(-3.2, 3.2));
+        let qd = SVector::<f64, N>::from_fn(|_, _| rng.range(-mag, mag));
+        let theta: [f64; P] = std::array::from_fn(|_| rng.range(-mag, mag));
+        ctrl.set_theta_hat(theta);
+        let (r, t) = camera_rt(ctrl.robot(), &q);
+        let frame = Frame {
+            t: 0.0,
+            y: std::array::from_fn(|_| rng.range(-mag, mag)),
+            s: std::array::from_fn(|_| rng.range(-1.0, 1.0)),
+            r,
+            c: c_of(&r, &t),
+        };
+        match ctrl.tick(&q, &qd, &frame) {
+            Ok(cmd) => {
+                ok += 1;
+                assert!(
+                    cmd.tau.iter().all(|v| v.is_finite()),
+                    "{name}: non-finite τ on finite input"
+                );
+                assert!(
+                    ctrl.theta_hat().iter().all(|v| v.is_finite()),
+                    "{name}: non-finite θ̂"
+                );
+                if let Some(w) = cmd.warning {
+                    assert!(matches!(w, Condition::NonPositiveDepthEstimate { .. }));
+                }
+            }
+            Err(Condition::NonFiniteOutput) => {
+                overflow += 1;
+                assert_eq!(
+                    ctrl.theta_hat(),
+                    &theta,
+                    "{name}: θ̂ changed by a failed tick"
+                );
+            }
+            Err(other) => panic!("{name}: unexpected {other:?} on finite input"),
+        }
+        // The same with a NaN in q, in qd, in y.
+        let mut qn = q;
+        qn[case % N] = f64::NAN;
+        assert_eq!(ctrl.tick(&qn, &qd, &frame), Err(Condition::NonFiniteInput));
+        let mut qdn = qd;
+        qdn[0] = f64::INFINITY;
+        assert_eq!(ctrl.tick(&q, &qdn, &frame), Err(Condition::NonFiniteInput));
+        let mut fr = frame;
+        fr.y[0] = f64::NAN;
+        assert_eq!(ctrl.tick(&q, &qd, &fr), Err(Condition::NonFiniteInput));
+    }
+    assert!(
+        ok >= 200,
+        "{name}: only {ok} of 400 finite cases gave a command"
+    );
+    assert!(
+        overflow > 0,
+        "{name}: the 1e150 cases should overflow into NonFiniteOutput"
+    );
+}
+
+#[test]
+fn tick_never_returns_nan_on_finite_input() {
+    macro_rules! go {
+        ($m:ident, $n:literal, $name:expr) => {{
+            use vs_generated::$m as f;
+            fuzz::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
+                $name,
+            )
+        }};
+    }
+    go!(angle, 3, "paper_angle");
+    go!(point, 3, "point_arm3");
+    go!(area_paper, 3, "area_paper_arm3");
+    go!(points3, 6, "points3_ur5");
+}
+
+#[test]
+fn non_positive_depth_estimate_is_reported() {
+    use vs_generated::point as f;
+    let scn = scenario("point_arm3");
+    let mut sim = scn
+        .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
+        .unwrap();
+    assert!(sim.advance());
+    let mut ctrl = sim.controller().clone();
+    let (q, qd) = sim.state();
+    let (q, qd) = (*q, *qd);
+    let (r, t) = camera_rt(ctrl.robot(), &q);
+    // An estimate of the point 1 m behind the camera: ẑ = its depth < 0.
+    let behind = [t[0] - r[0][2], t[1] - r[1][2], t[2] - r[2][2]];
+    ctrl.set_theta_hat(f::Feature::theta_of(&behind));
+    let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
+    let o = f::Feature::observe(&r, &t, &k, &[1.35, 0.08, -0.15]);
+    let frame = Frame {
+        t: 0.0,
+        y: o.y,
+        s: o.s,
+        r,
+        c: c_of(&r, &t),
+    };
+    let cmd = ctrl.tick(&q, &qd, &frame).unwrap();
+    match cmd.warning {
+        Some(Condition::NonPositiveDepthEstimate { row, z_hat }) => {
+            assert_eq!(row, 0);
+            assert!((z_hat + 1.0).abs() < 1e-9, "ẑ = {z_hat}");
+        }
+        other => panic!("expected a NonPositiveDepthEstimate warning, got {other:?}"),
+    }
+    assert!(cmd.tau.iter().all(|v| v.is_finite()));
+
+    // In a simulation, the ticks with ẑ ≤ 0 are counted in the summary.
+    let mut scn = scenario("point_arm3");
+    every_step(&mut scn, 1e-3, 0.2, 10);
+    scn.file.feature.initial.insert(
+        "x".into(),
+        vs_runtime::scenario::ParamValue::Components(vec![0.2, 0.0, 0.6]),
+    );
+    let (s, _) = run_builtin!(point, 3, &scn);
+    assert!(s.depth_warnings > 0, "{s}");
+    assert_eq!(s.first_depth_warning, Some(0.0));
+}
+
+#[test]
+fn leaving_the_view_stops_the_run_with_a_typed_condition() {
+    use vs_generated::point as f;
+    let mut scn = scenario("point_arm3");
+    every_step(&mut scn, 1e-3, 2.0, 10);
+    scn.file.gains.b = vs_runtime::scenario::Scalars(vec![3e-3]);
+    scn.file.gains.k1 = vs_runtime::scenario::Scalars(vec![0.0]);
+    let mut sim = scn
+        .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
+        .unwrap();
+    let s = sim.run("overshoot", |_, _| {});
+    let (t, cond) = sim
+        .failure()
+        .expect("the undamped high-gain run should leave the view");
+    assert!(
+        matches!(cond, Condition::View(ViewCondition::OutOfView { .. })),
+        "{cond:?}"
+    );
+    assert!(t > 0.0 && t < 2.0);
+    assert!(!s.converged);
+    assert_eq!(s.failure_time, Some(t));
+    assert!(
+        s.failure
+            .as_deref()
+            .unwrap_or("")
+            .contains("left the field of view"),
+        "{s}"
+    );
+}
+
+fn scenario_error(name: &str, edit: impl Fn(&str) -> String) -> String {
+    let path = scenario_path(name);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let fake = path.with_file_name(format!("{name}_edited.toml"));
+    let scn = match Scenario::from_str(&edit(&text), fake.clone()) {
+        Err(e) => return e.to_string(),
+        Ok(s) => s,
+    };
+    let dof = scn.robot_dof();
+    let res = match (scn.feature_name(), dof) {
+        ("point", Ok(3)) => run_err::<vs_generated::point::Feature, 3, 2, 3, 3, 0>(&scn),
+        ("line", Ok(3)) => run_err::<vs_generated::line::Feature, 3, 2, 6, 6, 0>(&scn),
+        ("points3", Ok(3)) => run_err::<vs_generated::points3::Feature, 3, 6, 9, 9, 0>(&scn),
+        (_, Err(e)) => Err(e.to_string()),
+        (f, d) => panic!("unexpected {f} {d:?}"),
+    };
+    let e = res.expect_err("the edited scenario should be rejected");
+    assert!(
+        e.starts_with(&fake.display().to_string()),
+        "error does not name the file: {e}"
+    );
+    e
+}
+
+fn run_err<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    scn: &Scenario,
+) -> Result<(), String>
+where
+    F: Feature<M, P, L, S>,
+{
+    scn.build::<F, N, M, P, L, S>()
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn scenario_errors_name_the_file_and_the_field() {
+    let e = scenario_error("point_arm3", |t| t.replace("rate = 100.0", "fps = 100.0"));
+    assert!(
+        e.contains("unknown field `fps`") && e.contains("line 19"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("q0 = [0.0, 0.4, 0.0]", "q0 = [0.0, 0.4]")
+    });
+    assert!(
+        e.contains("robot.q0") && e.contains("expected 3 values"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("x = [1.35, 0.08, -0.15]", "x = [1.35, 0.08]")
+    });
+    assert!(
+        e.contains("feature.truth.x") && e.contains("expected 3 numbers"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("truth = { x =", "truth = { p =")
+    });
+    assert!(
+        e.contains("feature.truth.p") && e.contains("no parameter `p`"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("controller_period = 0.001", "controller_period = 0.0015")
+    });
+    assert!(
+        e.contains("timing.controller_period") && e.contains("multiple of dt"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("b = 1e-5", "b = [1e-5, 2e-5, 3e-5]")
+    });
+    assert!(
+        e.contains("gains.b") && e.contains("expected one number or 2 numbers"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| t.replace("gamma = 0.1", "gamma = -0.1"));
+    assert!(e.contains("gains.gamma[0]") && e.contains("> 0"), "{e}");
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("[desired]\nq =", "[desired]\ny = [1.0, 2.0]\nq =")
+    });
+    assert!(e.contains("desired") && e.contains("not both"), "{e}");
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("q = [0.06, 0.36, 0.1]", "q = [1.5, 0.36, 0.1]")
+    });
+    assert!(
+        e.contains("desired.q") && e.contains("behind the camera"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("q = [0.06, 0.36, 0.1]", "q = [0.4, 0.36, 0.1]")
+    });
+    assert!(
+        e.contains("desired.q") && e.contains("field of view"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace(
+            "\"../reference/robots/arm3.urdf\"",
+            "\"../reference/robots/nope.urdf\"",
+        )
+    });
+    assert!(e.contains("robot.urdf") && e.contains("nope.urdf"), "{e}");
+    let e = scenario_error("point_arm3", |t| t.replace("k1 = 2.0", "k1 = \"fast\""));
+    assert!(
+        e.contains("a number or a list of numbers") && e.contains("line 31,"),
+        "{e}"
+    );
+    // points3 (m = 6) on the 3-DOF arm.
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("name = \"point\"", "name = \"points3\"").replace(
+            "truth = { x = [1.35, 0.08, -0.15] }",
+            "truth = { x1 = [1.35, 0.08, -0.15], x2 = [1.4, -0.1, -0.25], x3 = [1.3, 0.02, -0.3] }",
+        )
+    });
+    assert!(e.contains("m = 6") && e.contains("m ≤ n"), "{e}");
+    // A line oriented so that its generalized depth is negative violates Assumption 2.
+    let e = scenario_error("line_arm3", |t| {
+        t.replace(
+            "direction = [-0.2, -0.3, -1.0]",
+            "direction = [0.2, 0.3, 1.0]",
+        )
+    });
+    assert!(
+        e.contains("Assumption 2") && e.contains("feature.truth"),
+        "{e}"
+    );
+}
+
+#[test]
+fn scenario_paths_are_relative_to_the_scenario_file() {
+    let s = scenario("paper_angle");
+    let urdf = s.urdf_path();
+    assert!(urdf.starts_with(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios")));
+    assert!(urdf.exists(), "{}", urdf.display());
+    assert_eq!(s.robot_dof().unwrap(), 3);
+    assert_eq!(scenario("points3_ur5").robot_dof().unwrap(), 6);
+}

@@ -1,0 +1,248 @@
+//! The image history of the adaptive law: the accumulated form `P θ̂ + r` equals the plain
+//! sum `Σ_j W_jᵀ K3 (W_j θ̂ + ζ_j)` over the images a closed-loop run stored, for small and
+//! large θ (points, centroid with dim θ = 63, area_paper with dim θ = 159); the stored
+//! errors vanish at the true θ; and the two selection policies behave as documented.
+
+#[path = "sim_support.rs"]
+mod sim_support;
+
+use sim_support::{every_step, scenario};
+use vs_runtime::feature::Feature;
+use vs_runtime::history::{History, ImageMeta, SelectionPolicy};
+use vs_runtime::scenario::PolicyName;
+
+/// Runs a scenario for 1.5 s and checks the history identities on the stored images.
+fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    name: &str,
+    policy: PolicyName,
+) -> usize
+where
+    F: Feature<M, P, L, S>,
+{
+    let mut scn = scenario(name);
+    let dt = scn.file.timing.dt;
+    every_step(&mut scn, dt, 1.5, 10);
+    scn.file.adaptation.policy = policy;
+    scn.file.adaptation.capacity = 12;
+    let mut sim = scn.build::<F, N, M, P, L, S>().unwrap();
+    let summary = sim.run(name, |_, _| {});
+    assert_eq!(summary.failure, None);
+    let h = sim.controller().history();
+    let l = h.len();
+    assert!(l >= 3, "{name}: only {l} images stored");
+    assert!(l <= 12);
+
+    // Accumulated vs plain, at the final estimate, at the truth and at a far-off θ.
+    let theta_hat = *sim.controller().theta_hat();
+    let truth = *sim.theta_true();
+    let mut far = truth;
+    for (k, v) in far.iter_mut().enumerate() {
+        *v = 3.0 * *v - 0.7 + 0.01 * k as f64;
+    }
+    for theta in [theta_hat, truth, far] {
+        let mut acc = [0.0; P];
+        h.accumulated(&theta, &mut acc);
+        let plain = h.plain_sum(&theta);
+        // Rounding scale of component k: Σ_j Σ_i K3_i |W_ik| (Σ_a |W_ia θ_a| + |ζ_i|).
+        let mut scale = [0.0_f64; P];
+        for img in h.images() {
+            for i in 0..M {
+                let mag: f64 = img.w[i]
+                    .iter()
+                    .zip(&theta)
+                    .map(|(w, t)| (w * t).abs())
+                    .sum::<f64>()
+                    + img.zeta[i].abs();
+                for k in 0..P {
+                    scale[k] += h.k3()[i] * img.w[i][k].abs() * mag;
+                }
+            }
+        }
+        for k in 0..P {
+            assert!(
+                (acc[k] - plain[k]).abs() <= 1e-12 * scale[k].max(1e-300),
+                "{name}: component {k}: accumulated {} vs plain {}",
+                acc[k],
+                plain[k]
+            );
+        }
+    }
+    // One tick advances θ̂ by the implicit step (Γ + T P) θ̂⁺ = Γ θ̂ − T (Y_cᵀ ξ + r).
+    let mut ctrl = sim.controller().clone();
+    let (q, qd) = sim.state();
+    let (q, qd) = (*q, *qd);
+    let frame = *sim.latest_frame().unwrap();
+    let mut yxi = [0.0; P];
+    ctrl.evaluate(&q, &qd, &frame, &mut yxi).unwrap();
+    let th0 = *ctrl.theta_hat();
+    ctrl.tick(&q, &qd, &frame).unwrap();
+    let th1 = *ctrl.theta_hat();
+    let t = ctrl.period();
+    let g = *ctrl.gamma();
+    let r = h.r_vector();
+    for a in 0..P {
+        let mut lhs = g[a] * th1[a];
+        let mut mag = (g[a] * th1[a]).abs();
+        for b in 0..P {
+            lhs += t * p_row(h, a)[b] * th1[b];
+            mag += (t * p_row(h, a)[b] * th1[b]).abs();
+        }
+        let rhs = g[a] * th0[a] - t * (yxi[a] + r[a]);
+        mag += rhs.abs();
+        assert!(
+            (lhs - rhs).abs() <= 1e-9 * mag.max(1e-300),
+            "{name}: implicit step residual {} (scale {mag})",
+            lhs - rhs
+        );
+    }
+    // The continuous law at θ̂ is the accumulated form: −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r).
+    let rate = ctrl.theta_rate(&yxi);
+    let mut acc = [0.0; P];
+    h.accumulated(ctrl.theta_hat(), &mut acc);
+    for a in 0..P {
+        let want = -(yxi[a] + acc[a]) / g[a];
+        assert!((rate[a] - want).abs() <= 1e-12 * want.abs().max(1e-300));
+    }
+
+    // e_j(θ) = W_j θ + ζ_j = 0 at the true θ (noise-free images).
+    let mut e_true = 0.0;
+    let mut e_far = 0.0;
+    for img in h.images() {
+        for i in 0..M {
+            let wt: f64 = img.w[i].iter().zip(&truth).map(|(w, t)| w * t).sum();
+            let wf: f64 = img.w[i].iter().zip(&far).map(|(w, t)| w * t).sum();
+            let mag: f64 = img.w[i]
+                .iter()
+                .zip(&truth)
+                .map(|(w, t)| (w * t).abs())
+                .sum::<f64>()
+                + img.zeta[i].abs();
+            e_true = f64::max(e_true, (wt + img.zeta[i]).abs() / mag);
+            e_far = f64::max(e_far, (wf + img.zeta[i]).abs() / mag);
+        }
+    }
+    assert!(
+        e_true < 1e-9,
+        "{name}: relative e_j at the true θ = {e_true:e}"
+    );
+    assert!(
+        e_far > 1e-3,
+        "{name}: e_j does not see a wrong θ ({e_far:e})"
+    );
+    // P is symmetric positive semi-definite: xᵀ P x ≥ 0 on a few vectors.
+    let p = h.p_matrix();
+    for a in 0..P {
+        for b in 0..P {
+            assert!(
+                (p[a][b] - p[b][a]).abs() <= 1e-12 * (p[a][a].abs() + p[b][b].abs()).max(1e-300)
+            );
+        }
+    }
+    for x in [truth, far, theta_hat] {
+        let mut acc = 0.0;
+        for a in 0..P {
+            for b in 0..P {
+                acc += x[a] * p[a][b] * x[b];
+            }
+        }
+        let norm: f64 = (0..P).map(|a| p[a][a] * x[a] * x[a]).sum::<f64>().abs();
+        assert!(acc >= -1e-9 * norm.max(1e-300), "{name}: xᵀPx = {acc}");
+    }
+    l
+}
+
+fn p_row<const M: usize, const P: usize>(h: &History<M, P>, a: usize) -> &[f64; P] {
+    &h.p_matrix()[a]
+}
+
+macro_rules! check_builtin {
+    ($m:ident, $n:literal, $name:expr, $pol:expr) => {{
+        use vs_generated::$m as f;
+        check::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
+            $name, $pol,
+        )
+    }};
+}
+
+#[test]
+fn accumulated_equals_plain_sum_point_and_points3() {
+    check_builtin!(point, 3, "point_arm3", PolicyName::Novelty);
+    check_builtin!(point, 3, "point_arm3", PolicyName::FirstDistinct);
+    check_builtin!(points3, 6, "points3_ur5", PolicyName::Novelty);
+}
+
+#[test]
+fn accumulated_equals_plain_sum_large_theta() {
+    check_builtin!(centroid, 3, "centroid_arm3", PolicyName::FirstDistinct);
+    check_builtin!(area_paper, 3, "area_paper_arm3", PolicyName::Novelty);
+    check_builtin!(angle, 3, "paper_angle", PolicyName::Novelty);
+}
+
+fn meta(t: f64, x: f64) -> ImageMeta<1> {
+    ImageMeta {
+        t,
+        r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        position: [x, 0.0, 0.0],
+        y: [0.0],
+    }
+}
+
+#[test]
+fn novelty_policy_keeps_stacked_w_well_conditioned() {
+    // Offers 200 images whose W rows are noisy copies of only two directions, then one of
+    // a third: the novelty policy stores few images, spanning exactly the excited
+    // directions; first-distinct fills its capacity with redundant images.
+    let dirs = [
+        [1.0, 0.2, 0.0, 0.0],
+        [0.1, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.3],
+    ];
+    let mut nov = History::<1, 4>::new(
+        SelectionPolicy::Novelty {
+            min_gain: 1.5,
+            regularization: 1e-3,
+        },
+        50,
+        [1.0],
+    );
+    let mut fd = History::<1, 4>::new(
+        SelectionPolicy::FirstDistinct {
+            min_translation: 0.01,
+            min_rotation: 1.0,
+            min_dy: f64::INFINITY,
+        },
+        50,
+        [1.0],
+    );
+    let mut state = 1u64;
+    let mut noise = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e-4
+    };
+    for j in 0..201 {
+        let d = if j == 200 { dirs[2] } else { dirs[j % 2] };
+        let w = [[
+            d[0] + noise(),
+            d[1] + noise(),
+            d[2] + noise(),
+            d[3] + noise(),
+        ]];
+        let m = meta(j as f64, j as f64 * 0.02);
+        nov.offer(&m, || (w, [0.0]));
+        fd.offer(&m, || (w, [0.0]));
+    }
+    assert_eq!(fd.len(), 50, "first-distinct fills its capacity");
+    assert!(
+        nov.len() >= 3 && nov.len() <= 6,
+        "novelty stored {} images",
+        nov.len()
+    );
+    // The novelty history took the third direction (the last image).
+    assert_eq!(nov.images().last().map(|i| i.t), Some(200.0));
+    assert!(
+        fd.images().iter().all(|i| i.t < 200.0),
+        "first-distinct was full before the new direction came"
+    );
+}

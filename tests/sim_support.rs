@@ -1,0 +1,74 @@
+//! Helpers shared by the closed-loop simulation tests (`tests/sim_*.rs`), included by
+//! each with `#[path = "sim_support.rs"] mod sim_support;`.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use vs_runtime::feature::Feature;
+use vs_runtime::log::{SimLog, Summary};
+use vs_runtime::scenario::Scenario;
+
+/// Path of a scenario shipped in `scenarios/`.
+pub fn scenario_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(format!("{name}.toml"))
+}
+
+/// Loads `scenarios/<name>.toml`.
+pub fn scenario(name: &str) -> Scenario {
+    Scenario::load(scenario_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs the camera and the controller at every integration step `dt` (s), logging every
+/// `log_every` steps, for `duration` seconds.
+pub fn every_step(scn: &mut Scenario, dt: f64, duration: f64, log_every: usize) {
+    let t = &mut scn.file.timing;
+    t.dt = dt;
+    t.controller_period = dt;
+    t.duration = duration;
+    t.log_period = Some(dt * log_every as f64);
+    scn.file.camera.rate = 1.0 / dt;
+}
+
+/// Builds and runs a scenario for feature `F` on an `N`-joint robot.
+pub fn run<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    scn: &Scenario,
+) -> (Summary, SimLog)
+where
+    F: Feature<M, P, L, S>,
+{
+    scn.run::<F, N, M, P, L, S>(|_, _| {})
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// `run::<module::Feature, N, ...>` for a built-in feature module of `vs_generated`.
+#[macro_export]
+macro_rules! run_builtin {
+    ($m:ident, $n:literal, $scn:expr) => {{
+        use vs_generated::$m as f;
+        sim_support::run::<
+            f::Feature,
+            $n,
+            { f::M },
+            { f::THETA_DIM },
+            { f::LAMBDA_DIM },
+            { f::MEAS_DIM },
+        >($scn)
+    }};
+}
+
+/// Largest rise of V between consecutive log rows, relative to V(0), and the largest
+/// value of the parameter term `½ ΔθᵀΓΔθ` relative to V(0).
+pub fn lyapunov_stats(log: &SimLog) -> (f64, f64) {
+    let v0 = log.v(0)[0];
+    let mut rise = 0.0_f64;
+    let mut vpar = 0.0_f64;
+    for i in 0..log.len() {
+        if i > 0 {
+            rise = rise.max(log.v(i)[0] - log.v(i - 1)[0]);
+        }
+        vpar = vpar.max(log.v(i)[3]);
+    }
+    (rise / v0, vpar / v0)
+}
