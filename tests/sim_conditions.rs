@@ -331,3 +331,35 @@ fn scenario_paths_are_relative_to_the_scenario_file() {
     assert_eq!(s.robot_dof().unwrap(), 3);
     assert_eq!(scenario("points3_ur5").robot_dof().unwrap(), 6);
 }
+
+#[test]
+fn camera_noise_is_seeded_and_reproducible() {
+    let run = |seed: u64, std: f64| {
+        let mut scn = scenario("point_arm3");
+        every_step(&mut scn, 1e-3, 5.0, 10);
+        scn.file.camera.noise_std = std;
+        scn.file.camera.seed = seed;
+        let (s, log) = run_builtin!(point, 3, &scn);
+        assert_eq!(s.failure, None);
+        (s.final_abs_error, log.theta(log.len() - 1).to_vec())
+    };
+    let a = run(1, 0.5);
+    let b = run(1, 0.5);
+    let c = run(2, 0.5);
+    let clean = run(1, 0.0);
+    assert_eq!(a, b, "same seed, same run");
+    assert_ne!(a.1, c.1, "another seed, another run");
+    // With 0.5 px noise (filtered by the arm's dynamics) the servo still converges, to
+    // an error well above the noise-free run's.
+    eprintln!(
+        "final max|Δy|: noisy {:.3e} px, clean {:.3e} px",
+        a.0, clean.0
+    );
+    assert!(
+        a.0 < 2.0 && a.0 > 10.0 * clean.0,
+        "noisy final error {} vs clean {}",
+        a.0,
+        clean.0
+    );
+    assert!(clean.0 < 1e-3, "noise-free final error {}", clean.0);
+}

@@ -3,6 +3,8 @@
 //! large θ (points, centroid with dim θ = 63, area_paper with dim θ = 159); the stored
 //! errors vanish at the true θ; and the two selection policies behave as documented.
 
+#![allow(clippy::needless_range_loop)]
+
 #[path = "sim_support.rs"]
 mod sim_support;
 

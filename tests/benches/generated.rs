@@ -10,7 +10,8 @@ const R: [[f64; 3]; 3] = [[0.0, -0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, -0.6]]
 const T: [f64; 3] = [0.2, 0.1, 0.9];
 const K: [[f64; 3]; 3] = [[820.0, 0.3, 320.0], [0.0, 810.0, 240.0], [0.0, 0.0, 1.0]];
 
-fn inputs<F, const M: usize, const P: usize, const L: usize, const S: usize>() -> ([f64; L], [f64; 3], [f64; P], [f64; S], [f64; M])
+fn inputs<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+) -> ([f64; L], [f64; 3], [f64; P], [f64; S], [f64; M])
 where
     F: Feature<M, P, L, S>,
 {
@@ -64,4 +65,14 @@ macro_rules! benches {
     )* };
 }
 
-benches!(point, line, distance, angle, angle_persp, centroid, area_paper, area_det, points3);
+benches!(
+    point,
+    line,
+    distance,
+    angle,
+    angle_persp,
+    centroid,
+    area_paper,
+    area_det,
+    points3
+);

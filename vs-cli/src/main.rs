@@ -5,6 +5,8 @@
 mod eval;
 mod features;
 mod identify;
+mod sim;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -35,6 +37,16 @@ enum Cmd {
     },
     /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
     Eval,
+    /// Run a simulation scenario (TOML): progress bar, CSV log, plots and summary.json in DIR.
+    Sim {
+        /// The scenario file.
+        scenario: std::path::PathBuf,
+        /// Output directory (default: out/<scenario name>).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
+    /// Run a scenario over a grid of gains in parallel and plot settling times.
+    Sweep(sweep::SweepArgs),
     /// Print the generated Rust module of a feature.
     Gen {
         /// A built-in feature name or a .vs file.
@@ -51,6 +63,8 @@ fn main() -> ExitCode {
             rank,
         } => inspect(&feature, json, rank),
         Cmd::Eval => eval::run(),
+        Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
+        Cmd::Sweep(args) => sweep::run_sweep(&args),
         Cmd::Gen { feature } => features::load(&feature).map(|c| {
             let rt = syn_path("::vs_runtime");
             print!(

@@ -12,8 +12,17 @@ use vs_runtime::log::{SimLog, Summary};
 use vs_runtime::scenario::Scenario;
 
 /// The built-in features `vs sim` can run.
-pub const BUILTIN_FEATURES: [&str; 9] =
-    ["point", "line", "distance", "angle", "angle_persp", "centroid", "area_paper", "area_det", "points3"];
+pub const BUILTIN_FEATURES: [&str; 9] = [
+    "point",
+    "line",
+    "distance",
+    "angle",
+    "angle_persp",
+    "centroid",
+    "area_paper",
+    "area_det",
+    "points3",
+];
 
 /// The robot DOFs `vs sim` is instantiated for.
 pub const SUPPORTED_DOFS: [usize; 2] = [3, 6];
@@ -25,7 +34,8 @@ fn run_generic<F, const N: usize, const M: usize, const P: usize, const L: usize
 where
     F: Feature<M, P, L, S>,
 {
-    scn.run::<F, N, M, P, L, S>(progress).map_err(|e| e.to_string())
+    scn.run::<F, N, M, P, L, S>(progress)
+        .map_err(|e| e.to_string())
 }
 
 /// Runs a loaded scenario: dispatches on the feature name and the robot DOF, calls
@@ -33,7 +43,10 @@ where
 ///
 /// # Errors
 /// Scenario errors (naming the file and field), unknown features, unsupported DOFs.
-pub fn run_scenario(scn: &Scenario, progress: &dyn Fn(usize, usize)) -> Result<(Summary, SimLog), String> {
+pub fn run_scenario(
+    scn: &Scenario,
+    progress: &dyn Fn(usize, usize),
+) -> Result<(Summary, SimLog), String> {
     let dof = scn.robot_dof().map_err(|e| e.to_string())?;
     macro_rules! go {
         ($m:ident) => {{
@@ -86,14 +99,24 @@ pub(crate) fn progress_bar(len: u64, template: &str) -> ProgressBar {
 /// Scenario errors (naming the file and the field), I/O and plotting errors.
 pub fn run_sim(scenario: &Path, out: Option<&Path>) -> Result<(), String> {
     let scn = Scenario::load(scenario).map_err(|e| e.to_string())?;
-    let dir: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| Path::new("out").join(&scn.name));
-    let steps = (scn.file.timing.duration / scn.file.timing.dt).round().max(1.0) as u64;
-    let pb = progress_bar(steps, "{msg} [{bar:40}] {percent:>3}% sim time, {elapsed} elapsed, eta {eta}");
+    let dir: PathBuf = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| Path::new("out").join(&scn.name));
+    let steps = (scn.file.timing.duration / scn.file.timing.dt)
+        .round()
+        .max(1.0) as u64;
+    let pb = progress_bar(
+        steps,
+        "{msg} [{bar:40}] {percent:>3}% sim time, {elapsed} elapsed, eta {eta}",
+    );
     pb.set_message(format!("simulating {}", scn.name));
     let (summary, log) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
     pb.finish_and_clear();
     vs_runtime::plot::write_run_outputs(&dir, &summary, &log)?;
     println!("{summary}");
-    println!("  wrote {} (log.csv, summary.json, image_error/parameter_error/lyapunov/joints .png/.svg)", dir.display());
+    println!(
+        "  wrote {} (log.csv, summary.json, image_error/parameter_error/lyapunov/joints .png/.svg)",
+        dir.display()
+    );
     Ok(())
 }

@@ -1,8 +1,9 @@
 //! `vs sweep SCENARIO --b ... --gamma ... --k1 ... [--k3 ...]`: run a scenario over a
 //! grid of gains in parallel and plot the settling time, to tune a feature.
 //!
-//! Every combination of the listed values replaces the scenario's scalar gains (a value
-//! applies to all rows / joints / θ components); an omitted gain keeps the scenario's.
+//! Every combination of the listed values replaces the scenario's gains (a value applies
+//! to all rows / joints / θ components); an omitted gain keeps the scenario's own value
+//! (which may be a list; tables and plots then show its first entry).
 //! A list is comma-separated numbers, and `a:b:n` expands to n log-spaced values from
 //! a to b (`--b 1e-2:1e2:9`). Each run's summary (settling time `time_to_1pct`, final
 //! error, largest rise of V, failure) goes to `sweep.csv` and `sweep.json`; the plots
@@ -60,7 +61,7 @@ pub struct SweepPoint {
     pub k3: f64,
     /// Converged (see `summary.json`).
     pub converged: bool,
-    /// Settling time to 1 % (s).
+    /// Settling time to 1 % (s); `None` unless converged.
     pub time_to_1pct: Option<f64>,
     /// Final max |Δy|.
     pub final_abs_error: f64,
@@ -81,33 +82,55 @@ pub fn parse_values(flag: &str, items: &[String]) -> Result<Vec<f64>, String> {
             continue;
         }
         if let Some((a, rest)) = it.split_once(':') {
-            let (b, n) = rest
-                .split_once(':')
-                .ok_or_else(|| format!("--{flag}: `{it}`: a range is a:b:n (n log-spaced values from a to b)"))?;
-            let a: f64 = a.parse().map_err(|_| format!("--{flag}: `{it}`: `{a}` is not a number"))?;
-            let b: f64 = b.parse().map_err(|_| format!("--{flag}: `{it}`: `{b}` is not a number"))?;
-            let n: usize = n.parse().map_err(|_| format!("--{flag}: `{it}`: `{n}` is not a count"))?;
+            let (b, n) = rest.split_once(':').ok_or_else(|| {
+                format!("--{flag}: `{it}`: a range is a:b:n (n log-spaced values from a to b)")
+            })?;
+            let a: f64 = a
+                .parse()
+                .map_err(|_| format!("--{flag}: `{it}`: `{a}` is not a number"))?;
+            let b: f64 = b
+                .parse()
+                .map_err(|_| format!("--{flag}: `{it}`: `{b}` is not a number"))?;
+            let n: usize = n
+                .parse()
+                .map_err(|_| format!("--{flag}: `{it}`: `{n}` is not a count"))?;
             if !(a > 0.0 && b > 0.0) || n == 0 {
-                return Err(format!("--{flag}: `{it}`: a log range needs a, b > 0 and n ≥ 1"));
+                return Err(format!(
+                    "--{flag}: `{it}`: a log range needs a, b > 0 and n ≥ 1"
+                ));
             }
             for k in 0..n {
-                let f = if n == 1 { 0.0 } else { k as f64 / (n - 1) as f64 };
+                let f = if n == 1 {
+                    0.0
+                } else {
+                    k as f64 / (n - 1) as f64
+                };
                 out.push(10f64.powf(a.log10() + f * (b.log10() - a.log10())));
             }
         } else {
-            out.push(it.parse().map_err(|_| format!("--{flag}: `{it}` is not a number"))?);
+            out.push(
+                it.parse()
+                    .map_err(|_| format!("--{flag}: `{it}` is not a number"))?,
+            );
         }
     }
     Ok(out)
 }
 
-fn scenario_scalar(s: &Scalars, flag: &str) -> Result<f64, String> {
-    match s.0.as_slice() {
-        [v] => Ok(*v),
-        _ => Err(format!(
-            "--{flag} not given and the scenario's gains.{flag} is a list; give --{flag} explicitly (the sweep uses one value for all rows)"
-        )),
+/// The grid values of one gain: the given values, or the scenario's own gain (`None`)
+/// when none are given.
+fn axis(vals: Vec<f64>) -> Vec<Option<f64>> {
+    if vals.is_empty() {
+        vec![None]
+    } else {
+        vals.into_iter().map(Some).collect()
     }
+}
+
+/// The scalar a gain is plotted and tabulated with: the override, or the scenario's
+/// value (its first entry for a list; NaN if empty).
+fn shown(v: Option<f64>, s: &Scalars) -> f64 {
+    v.unwrap_or_else(|| s.0.first().copied().unwrap_or(f64::NAN))
 }
 
 /// `vs sweep`: runs the grid in parallel with a progress bar, writes `sweep.csv`,
@@ -118,18 +141,10 @@ fn scenario_scalar(s: &Scalars, flag: &str) -> Result<f64, String> {
 /// Bad values, scenario errors (of the base scenario), I/O and plotting errors.
 pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     let base = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
-    let g = &base.file.gains;
-    let or_base = |vals: Vec<f64>, s: &Scalars, flag: &str| -> Result<Vec<f64>, String> {
-        if vals.is_empty() {
-            Ok(vec![scenario_scalar(s, flag)?])
-        } else {
-            Ok(vals)
-        }
-    };
-    let bs = or_base(parse_values("b", &args.b)?, &g.b, "b")?;
-    let gammas = or_base(parse_values("gamma", &args.gamma)?, &g.gamma, "gamma")?;
-    let k1s = or_base(parse_values("k1", &args.k1)?, &g.k1, "k1")?;
-    let k3s = or_base(parse_values("k3", &args.k3)?, &g.k3, "k3")?;
+    let bs = axis(parse_values("b", &args.b)?);
+    let gammas = axis(parse_values("gamma", &args.gamma)?);
+    let k1s = axis(parse_values("k1", &args.k1)?);
+    let k3s = axis(parse_values("k3", &args.k3)?);
     let mut grid = Vec::new();
     for &k1 in &k1s {
         for &k3 in &k3s {
@@ -142,15 +157,26 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     }
     let jobs = args
         .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
         .clamp(1, grid.len().max(1));
-    let dir = args.out.clone().unwrap_or_else(|| Path::new("out").join(format!("{}_sweep", base.name)));
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(format!("{}_sweep", base.name)));
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
 
-    let pb = progress_bar(grid.len() as u64, "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}");
+    let pb = progress_bar(
+        grid.len() as u64,
+        "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+    );
     pb.set_message(format!("sweeping {} on {jobs} threads", base.name));
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<SweepPoint, String>>>> = Mutex::new(vec![None; grid.len()]);
+    let results: Mutex<Vec<Option<Result<SweepPoint, String>>>> =
+        Mutex::new(vec![None; grid.len()]);
     std::thread::scope(|sc| {
         for _ in 0..jobs {
             sc.spawn(|| loop {
@@ -160,10 +186,24 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                 }
                 let (b, gamma, k1, k3) = grid[i];
                 let mut scn = base.clone();
-                scn.file.gains.b = Scalars(vec![b]);
-                scn.file.gains.gamma = Scalars(vec![gamma]);
-                scn.file.gains.k1 = Scalars(vec![k1]);
-                scn.file.gains.k3 = Scalars(vec![k3]);
+                let g = &mut scn.file.gains;
+                for (slot, v) in [
+                    (&mut g.b, b),
+                    (&mut g.gamma, gamma),
+                    (&mut g.k1, k1),
+                    (&mut g.k3, k3),
+                ] {
+                    if let Some(v) = v {
+                        *slot = Scalars(vec![v]);
+                    }
+                }
+                let g = &base.file.gains;
+                let (b, gamma, k1, k3) = (
+                    shown(b, &g.b),
+                    shown(gamma, &g.gamma),
+                    shown(k1, &g.k1),
+                    shown(k3, &g.k3),
+                );
                 if let Some(d) = args.duration {
                     scn.file.timing.duration = d;
                 }
@@ -173,7 +213,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                     k1,
                     k3,
                     converged: s.converged,
-                    time_to_1pct: s.time_to_1pct,
+                    time_to_1pct: s.time_to_1pct.filter(|_| s.converged),
                     final_abs_error: s.final_abs_error,
                     max_v_increase_rel: s.max_v_increase_rel,
                     failure: s.failure,
@@ -187,7 +227,9 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
         }
     });
     pb.finish_and_clear();
-    let results = results.into_inner().map_err(|_| "a sweep worker panicked".to_string())?;
+    let results = results
+        .into_inner()
+        .map_err(|_| "a sweep worker panicked".to_string())?;
     let mut points = Vec::with_capacity(results.len());
     for r in results {
         match r {
@@ -219,24 +261,46 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     let path = dir.join("sweep.json");
     let js = serde_json::to_string_pretty(&points).map_err(|e| e.to_string())?;
     std::fs::write(&path, js + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+    let g = &base.file.gains;
+    let k1s: Vec<f64> = k1s.iter().map(|v| shown(*v, &g.k1)).collect();
+    let k3s: Vec<f64> = k3s.iter().map(|v| shown(*v, &g.k3)).collect();
+    let gammas: Vec<f64> = gammas.iter().map(|v| shown(*v, &g.gamma)).collect();
     for &k1 in &k1s {
         let mut settle = Vec::new();
         let mut fin = Vec::new();
         for &k3 in &k3s {
             for &gamma in &gammas {
-                let name = if k3s.len() > 1 { format!("Γ = {gamma:.3e}, K3 = {k3:.3e}") } else { format!("Γ = {gamma:.3e}") };
-                let sel: Vec<&SweepPoint> =
-                    points.iter().filter(|p| p.k1 == k1 && p.k3 == k3 && p.gamma == gamma).collect();
+                let name = if k3s.len() > 1 {
+                    format!("Γ = {gamma:.3e}, K3 = {k3:.3e}")
+                } else {
+                    format!("Γ = {gamma:.3e}")
+                };
+                let sel: Vec<&SweepPoint> = points
+                    .iter()
+                    .filter(|p| p.k1 == k1 && p.k3 == k3 && p.gamma == gamma)
+                    .collect();
                 settle.push(Series {
                     name: name.clone(),
-                    points: sel.iter().filter_map(|p| p.time_to_1pct.map(|t| (p.b.log10(), t))).collect(),
+                    points: sel
+                        .iter()
+                        .filter_map(|p| p.time_to_1pct.map(|t| (p.b.log10(), t)))
+                        .collect(),
                 });
-                fin.push(Series { name, points: sel.iter().map(|p| (p.b.log10(), p.final_abs_error)).collect() });
+                fin.push(Series {
+                    name,
+                    points: sel
+                        .iter()
+                        .map(|p| (p.b.log10(), p.final_abs_error))
+                        .collect(),
+                });
             }
         }
         let tag = format!("{k1}").replace('.', "p");
         LinePlot {
-            title: &format!("{}: settling time to 1 % (K1 = {k1}; missing = not settled)", base.name),
+            title: &format!(
+                "{}: settling time to 1 % (K1 = {k1}; missing = not settled)",
+                base.name
+            ),
             x_label: "log10 B",
             y_label: "time to 1 % (s)",
             log_y: false,
@@ -255,7 +319,10 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     }
 
-    println!("{:>11} {:>11} {:>9} {:>9} {:>10} {:>12} {:>10}  failure", "B", "Γ", "K1", "K3", "t_1% (s)", "final |Δy|", "ΔV+/V0");
+    println!(
+        "{:>11} {:>11} {:>9} {:>9} {:>10} {:>12} {:>10}  failure",
+        "B", "Γ", "K1", "K3", "t_1% (s)", "final |Δy|", "ΔV+/V0"
+    );
     for p in &points {
         println!(
             "{:>11.3e} {:>11.3e} {:>9.3} {:>9.3e} {:>10} {:>12.3e} {:>10.2e}  {}",
@@ -263,16 +330,19 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             p.gamma,
             p.k1,
             p.k3,
-            p.time_to_1pct.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into()),
+            p.time_to_1pct
+                .map(|t| format!("{t:.3}"))
+                .unwrap_or_else(|| "-".into()),
             p.final_abs_error,
             p.max_v_increase_rel,
             p.failure.as_deref().unwrap_or("")
         );
     }
-    let best = points
-        .iter()
-        .filter(|p| p.converged)
-        .min_by(|a, b| a.time_to_1pct.unwrap_or(f64::INFINITY).total_cmp(&b.time_to_1pct.unwrap_or(f64::INFINITY)));
+    let best = points.iter().filter(|p| p.converged).min_by(|a, b| {
+        a.time_to_1pct
+            .unwrap_or(f64::INFINITY)
+            .total_cmp(&b.time_to_1pct.unwrap_or(f64::INFINITY))
+    });
     match best {
         Some(p) => println!(
             "fastest: settles to 1 % in {:.3} s with\n  [gains]\n  k1 = {}\n  b = {:e}\n  k3 = {:e}\n  gamma = {:e}",
@@ -284,6 +354,11 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
         ),
         None => println!("no combination converged (error below 1 % of its initial value) within the duration"),
     }
-    println!("{} of {} runs converged; wrote {} (sweep.csv, sweep.json, settling_time_k1_*.png/svg)", points.iter().filter(|p| p.converged).count(), points.len(), dir.display());
+    println!(
+        "{} of {} runs converged; wrote {} (sweep.csv, sweep.json, settling_time_k1_*.png/svg)",
+        points.iter().filter(|p| p.converged).count(),
+        points.len(),
+        dir.display()
+    );
     Ok(())
 }

@@ -23,6 +23,10 @@
 //! directions) are left noise-free. The noisy `y` is what the controller and the image
 //! history see; the Lyapunov function and the error statistics use the true `y`.
 
+// NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
+// mirror the math.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::feature::{c_of, Feature, Mat3, Observation, Vec3};
 
 /// Pinhole intrinsics (pixels).
@@ -43,7 +47,11 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// `K` by rows.
     pub fn matrix(&self) -> Mat3 {
-        [[self.fu, self.skew, self.u0], [0.0, self.fv, self.v0], [0.0, 0.0, 1.0]]
+        [
+            [self.fu, self.skew, self.u0],
+            [0.0, self.fv, self.v0],
+            [0.0, 0.0, 1.0],
+        ]
     }
 }
 
@@ -110,7 +118,10 @@ pub struct NoiseRng {
 impl NoiseRng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Self { state: seed ^ 0x9E37_79B9_7F4A_7C15, spare: None }
+        Self {
+            state: seed ^ 0x9E37_79B9_7F4A_7C15,
+            spare: None,
+        }
     }
 
     /// Next 64 random bits.
@@ -162,7 +173,15 @@ pub struct Camera {
 
 impl Camera {
     /// A camera; `rate` in frames per second, `seed` for the noise.
-    pub fn new(intrinsics: Intrinsics, width: f64, height: f64, rate: f64, min_depth: f64, noise_std: f64, seed: u64) -> Self {
+    pub fn new(
+        intrinsics: Intrinsics,
+        width: f64,
+        height: f64,
+        rate: f64,
+        min_depth: f64,
+        noise_std: f64,
+        seed: u64,
+    ) -> Self {
         Self {
             intrinsics,
             width,
@@ -184,14 +203,24 @@ impl Camera {
     ///
     /// # Errors
     /// The [`ViewCondition`] that makes the observation unusable.
-    pub fn check<const M: usize, const S: usize>(&self, o: &Observation<M, S>) -> Result<(), ViewCondition> {
-        if o.y.iter().chain(o.s.iter()).chain(o.z.iter()).any(|v| !v.is_finite()) {
+    pub fn check<const M: usize, const S: usize>(
+        &self,
+        o: &Observation<M, S>,
+    ) -> Result<(), ViewCondition> {
+        if o.y
+            .iter()
+            .chain(o.s.iter())
+            .chain(o.z.iter())
+            .any(|v| !v.is_finite())
+        {
             return Err(ViewCondition::NonFinite);
         }
         // A feature without points has min_depth = +∞ and an empty box: always visible.
         if o.min_depth.is_finite() || o.min_depth.is_nan() {
             if !(o.min_depth >= self.min_depth) {
-                return Err(ViewCondition::TooClose { min_depth: o.min_depth });
+                return Err(ViewCondition::TooClose {
+                    min_depth: o.min_depth,
+                });
             }
             let b = o.bbox;
             if !(b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= self.width && b[3] <= self.height) {
@@ -242,7 +271,13 @@ impl Camera {
                 *yi += self.noise_std * self.rng.normal();
             }
         }
-        Ok(Frame { t: t_now, y, s: o.s, r: *r, c: c_of(r, t) })
+        Ok(Frame {
+            t: t_now,
+            y,
+            s: o.s,
+            r: *r,
+            c: c_of(r, t),
+        })
     }
 }
 
@@ -269,7 +304,13 @@ mod tests {
     #[test]
     fn fov_check() {
         let cam = Camera::new(
-            Intrinsics { fu: 800.0, fv: 800.0, u0: 320.0, v0: 240.0, skew: 0.0 },
+            Intrinsics {
+                fu: 800.0,
+                fv: 800.0,
+                u0: 320.0,
+                v0: 240.0,
+                skew: 0.0,
+            },
             640.0,
             480.0,
             100.0,
@@ -277,21 +318,41 @@ mod tests {
             0.0,
             1,
         );
-        let mut o = Observation::<1, 0> { y: [0.0], s: [], z: [1.0], min_depth: 1.0, bbox: [10.0, 10.0, 600.0, 400.0] };
+        let mut o = Observation::<1, 0> {
+            y: [0.0],
+            s: [],
+            z: [1.0],
+            min_depth: 1.0,
+            bbox: [10.0, 10.0, 600.0, 400.0],
+        };
         assert_eq!(cam.check(&o), Ok(()));
         o.bbox[2] = 641.0;
-        assert!(matches!(cam.check(&o), Err(ViewCondition::OutOfView { .. })));
+        assert!(matches!(
+            cam.check(&o),
+            Err(ViewCondition::OutOfView { .. })
+        ));
         o.min_depth = -0.5;
-        assert_eq!(cam.check(&o), Err(ViewCondition::TooClose { min_depth: -0.5 }));
+        assert_eq!(
+            cam.check(&o),
+            Err(ViewCondition::TooClose { min_depth: -0.5 })
+        );
         let o2 = Observation::<1, 0> {
             y: [0.3],
             s: [],
             z: [1.0],
             min_depth: f64::INFINITY,
-            bbox: [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+            bbox: [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
         };
         assert_eq!(cam.check(&o2), Ok(()));
-        let o3 = Observation::<1, 0> { y: [f64::NAN], ..o2 };
+        let o3 = Observation::<1, 0> {
+            y: [f64::NAN],
+            ..o2
+        };
         assert_eq!(cam.check(&o3), Err(ViewCondition::NonFinite));
         assert!((cam.period - 0.01).abs() < 1e-15);
     }

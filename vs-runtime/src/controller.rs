@@ -18,15 +18,34 @@
 //!
 //! # Discretization
 //!
-//! A tick runs every [`Controller::period`] seconds (27 ms in the paper). It computes τ
-//! (held constant until the next tick, zero-order hold, by the caller) and `dθ̂/dt` from
-//! the current `q`, `q̇`, the latest camera [`Frame`] and θ̂, then advances θ̂ by one
-//! explicit Euler step, `θ̂ ← θ̂ + T dθ̂/dt`. The history term is then stable when
-//! `T · λ_max(Γ^{-½} P Γ^{-½}) < 2` ([`History::max_rate`]).
+//! A tick runs every [`Controller::period`] seconds T (27 ms in the paper). It computes τ
+//! (held constant until the next tick, zero-order hold, by the caller) from the current
+//! `q`, `q̇`, the latest camera [`Frame`] and θ̂, then advances θ̂ over one period with
+//! the regressor term explicit and the (linear, dissipative) history term implicit:
+//!
+//! ```text
+//! Γ (θ̂⁺ − θ̂) / T = −( Y_cᵀ ξ + P θ̂⁺ + r )   ⇔   (Γ + T P) θ̂⁺ = Γ θ̂ − T (Y_cᵀ ξ + r)
+//! ```
+//!
+//! The history term `P θ̂ + r` can be far stiffer than the period (its rate
+//! `λ_max(Γ^{-½} P Γ^{-½})` grows with K3, the number of stored images and the square of
+//! the feature's units: thousands per second for pixel features), and explicit Euler on
+//! it diverges as soon as `T · rate > 2`; the implicit (backward Euler) step is
+//! unconditionally stable and keeps `Δθᵀ Γ Δθ` non-increasing under that term. The
+//! matrix `Γ + T P` is SPD and changes only when an image is stored, so it is factored
+//! (Cholesky) and inverted then ([`Controller::offer_frame`], O(dim θ³), at most
+//! `capacity` times) into buffers allocated at construction, and a tick costs one
+//! matrix–vector product, O(dim θ²), whatever the number of stored images. As T → 0 both
+//! steps tend to the continuous law (eq. 22). [`Controller::adaptation_stiffness`]
+//! reports `T · rate`.
 //!
 //! A tick never allocates and never returns non-finite numbers: non-finite inputs or
 //! outputs are a [`Condition`] error, and a non-positive estimated depth ẑ_i (Assumption 2
 //! violated by the estimate) is reported as a [`Condition`] warning in the [`Command`].
+
+// NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
+// mirror the math.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 use std::marker::PhantomData;
 
@@ -75,9 +94,14 @@ impl std::fmt::Display for Condition {
         match self {
             Condition::View(v) => v.fmt(f),
             Condition::NonPositiveDepthEstimate { row, z_hat } => {
-                write!(f, "estimated generalized depth of row {row} is not positive (ẑ = {z_hat:.3e})")
+                write!(
+                    f,
+                    "estimated generalized depth of row {row} is not positive (ẑ = {z_hat:.3e})"
+                )
             }
-            Condition::NonFiniteInput => write!(f, "non-finite controller input (q, q̇ or the image)"),
+            Condition::NonFiniteInput => {
+                write!(f, "non-finite controller input (q, q̇ or the image)")
+            }
             Condition::NonFiniteOutput => write!(f, "non-finite controller output (τ or dθ̂/dt)"),
         }
     }
@@ -98,8 +122,15 @@ pub struct Command<const N: usize, const M: usize> {
 
 /// The adaptive controller for feature `F` on a robot with `N` joints. See the
 /// [module docs](self).
-#[derive(Clone, Debug)]
-pub struct Controller<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> {
+#[derive(Debug)]
+pub struct Controller<
+    F,
+    const N: usize,
+    const M: usize,
+    const P: usize,
+    const L: usize,
+    const S: usize,
+> {
     robot: Robot<N>,
     k: Mat3,
     k1: SVector<f64, N>,
@@ -109,11 +140,39 @@ pub struct Controller<F, const N: usize, const M: usize, const P: usize, const L
     y_d: [f64; M],
     theta: [f64; P],
     history: History<M, P>,
+    /// Lower Cholesky factor of `Γ + T P`, by rows (dim θ × dim θ).
+    chol: Box<[[f64; P]]>,
+    /// `(Γ + T P)⁻¹`, by rows (dim θ × dim θ).
+    minv: Box<[[f64; P]]>,
     period: f64,
     _feature: PhantomData<fn() -> F>,
 }
 
-impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> Controller<F, N, M, P, L, S>
+// Manual impl: `F` is a marker type and need not be `Clone`.
+impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> Clone
+    for Controller<F, N, M, P, L, S>
+{
+    fn clone(&self) -> Self {
+        Self {
+            robot: self.robot.clone(),
+            k: self.k,
+            k1: self.k1,
+            b: self.b,
+            gamma: self.gamma,
+            gamma_inv: self.gamma_inv,
+            y_d: self.y_d,
+            theta: self.theta,
+            history: self.history.clone(),
+            chol: self.chol.clone(),
+            minv: self.minv.clone(),
+            period: self.period,
+            _feature: PhantomData,
+        }
+    }
+}
+
+impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>
+    Controller<F, N, M, P, L, S>
 where
     F: Feature<M, P, L, S>,
 {
@@ -136,14 +195,37 @@ where
         policy: SelectionPolicy,
         capacity: usize,
     ) -> Self {
-        assert!(period > 0.0 && period.is_finite(), "controller period must be > 0");
-        assert!(gains.b.iter().all(|b| *b > 0.0 && b.is_finite()), "B must be positive");
-        assert!(gains.gamma.iter().all(|g| *g > 0.0 && g.is_finite()), "Γ must be positive");
-        assert!(gains.k1.iter().all(|k| *k >= 0.0 && k.is_finite()), "K1 must be ≥ 0");
-        assert!(gains.k3.iter().all(|k| *k >= 0.0 && k.is_finite()), "K3 must be ≥ 0");
+        assert!(
+            period > 0.0 && period.is_finite(),
+            "controller period must be > 0"
+        );
+        assert!(
+            gains.b.iter().all(|b| *b > 0.0 && b.is_finite()),
+            "B must be positive"
+        );
+        assert!(
+            gains.gamma.iter().all(|g| *g > 0.0 && g.is_finite()),
+            "Γ must be positive"
+        );
+        assert!(
+            gains.k1.iter().all(|k| *k >= 0.0 && k.is_finite()),
+            "K1 must be ≥ 0"
+        );
+        assert!(
+            gains.k3.iter().all(|k| *k >= 0.0 && k.is_finite()),
+            "K3 must be ≥ 0"
+        );
+        let mut chol = vec![[0.0; P]; P].into_boxed_slice();
+        let mut minv = vec![[0.0; P]; P].into_boxed_slice();
+        for i in 0..P {
+            chol[i][i] = gains.gamma[i].sqrt();
+            minv[i][i] = 1.0 / gains.gamma[i];
+        }
         Self {
             robot,
             k,
+            chol,
+            minv,
             k1: SVector::from(gains.k1),
             b: gains.b,
             gamma: gains.gamma,
@@ -201,8 +283,10 @@ where
         &self.history
     }
 
-    /// `T · λ_max(Γ^{-½} P Γ^{-½})`: the explicit Euler update of θ̂ is stable for the
-    /// history term when this is below 2 (diagnostics, O(dim θ²) per power iteration).
+    /// `T · λ_max(Γ^{-½} P Γ^{-½})`: how stiff the history term is at the tick period
+    /// (explicit Euler would diverge above 2; the implicit step used here does not, but
+    /// far above 1 it approaches a projection onto `W_j Δθ = 0` within one tick).
+    /// Diagnostics, O(dim θ²) per power iteration.
     pub fn adaptation_stiffness(&self) -> f64 {
         self.period * self.history.max_rate(&self.gamma_inv)
     }
@@ -210,9 +294,80 @@ where
     /// Offers a camera frame to the image history (computes `W`, `ζ` at the frame's pose
     /// if the policy needs them). Returns whether it was stored. Never allocates.
     pub fn offer_frame(&mut self, frame: &Frame<M, S>) -> bool {
-        let meta = ImageMeta { t: frame.t, r: frame.r, position: mat_vec(&frame.r, &frame.c), y: frame.y };
+        let meta = ImageMeta {
+            t: frame.t,
+            r: frame.r,
+            position: mat_vec(&frame.r, &frame.c),
+            y: frame.y,
+        };
         let k = self.k;
-        self.history.offer(&meta, || F::w_zeta(&frame.r, &frame.c, &k, &frame.s, &frame.y))
+        let stored = self.history.offer(&meta, || {
+            F::w_zeta(&frame.r, &frame.c, &k, &frame.s, &frame.y)
+        });
+        if stored {
+            self.refactor();
+        }
+        stored
+    }
+
+    /// Recomputes the Cholesky factor of `Γ + T P` in place (O(dim θ³), no allocation).
+    fn refactor(&mut self) {
+        let p = self.history.p_matrix();
+        let t = self.period;
+        let l = &mut self.chol;
+        for i in 0..P {
+            for j in 0..=i {
+                let mut s = t * 0.5 * (p[i][j] + p[j][i]);
+                if i == j {
+                    s += self.gamma[i];
+                }
+                for k in 0..j {
+                    s -= l[i][k] * l[j][k];
+                }
+                if i == j {
+                    // Γ + T P is SPD (Γ > 0, P ⪰ 0); guard against rounding anyway.
+                    l[i][i] = s.max(self.gamma[i] * 1e-12).sqrt();
+                } else {
+                    l[i][j] = s / l[j][j];
+                }
+            }
+            for j in i + 1..P {
+                l[i][j] = 0.0;
+            }
+        }
+        // (Γ + T P)⁻¹ column by column: L Lᵀ x = e_j (symmetric, so rows = columns).
+        let l = &self.chol;
+        for j in 0..P {
+            let x = &mut self.minv[j];
+            *x = [0.0; P];
+            x[j] = 1.0;
+            for i in j..P {
+                let mut s = x[i];
+                for k in j..i {
+                    s -= l[i][k] * x[k];
+                }
+                x[i] = s / l[i][i];
+            }
+            for i in (0..P).rev() {
+                let row = &l[i];
+                let xi = x[i] / row[i];
+                x[i] = xi;
+                for k in 0..i {
+                    x[k] -= row[k] * xi;
+                }
+            }
+        }
+    }
+
+    /// The continuous adaptive law `dθ̂/dt = −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r)` at the current θ̂,
+    /// given `Y_cᵀ ξ` (from [`Controller::evaluate`]). Cost O(dim θ²).
+    pub fn theta_rate(&self, yc_xi: &[f64; P]) -> [f64; P] {
+        let mut out = [0.0; P];
+        self.history.accumulated(&self.theta, &mut out);
+        for k in 0..P {
+            out[k] = -self.gamma_inv[k] * (out[k] + yc_xi[k]);
+        }
+        out
     }
 
     /// `g(q) − K1 q̇`: the torque to hold when no image is available (N·m).
@@ -220,7 +375,8 @@ where
         self.robot.gravity_torque(q) - self.k1.component_mul(qd)
     }
 
-    /// Computes the command and `dθ̂/dt` at the current θ̂ without changing the state.
+    /// Computes the command at the current θ̂ without changing the state, and the
+    /// regressor term `Y_cᵀ ξ = Yᵀ q̇` of the adaptive law into `yc_xi`.
     ///
     /// # Errors
     /// [`Condition::NonFiniteInput`], [`Condition::NonFiniteOutput`].
@@ -229,9 +385,15 @@ where
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
         frame: &Frame<M, S>,
-        theta_dot: &mut [f64; P],
+        yc_xi: &mut [f64; P],
     ) -> Result<Command<N, M>, Condition> {
-        if !(q.iter().chain(qd.iter()).chain(frame.y.iter()).chain(frame.s.iter()).all(|v| v.is_finite())) {
+        if !(q
+            .iter()
+            .chain(qd.iter())
+            .chain(frame.y.iter())
+            .chain(frame.s.iter())
+            .all(|v| v.is_finite()))
+        {
             return Err(Condition::NonFiniteInput);
         }
         let (pose, jc) = self.robot.camera_pose_jacobian(q);
@@ -269,30 +431,39 @@ where
         let g = self.robot.gravity_torque(q);
         let tau = g - self.k1.component_mul(qd) - jc.tr_mul(&f);
 
-        // Adaptation: dθ̂/dt = −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r).
+        // Regressor term of the adaptive law: Yᵀ q̇ = Y_cᵀ ξ.
         let xi = jc * qd;
         let yc = F::y_c(&r, &c, &self.k, s, y, &dy, &self.b);
-        self.history.accumulated(theta, theta_dot);
-        for (kk, td) in theta_dot.iter_mut().enumerate() {
-            let mut acc = *td;
+        for (kk, o) in yc_xi.iter_mut().enumerate() {
+            let mut acc = 0.0;
             for row in 0..6 {
                 acc += yc[row][kk] * xi[row];
             }
-            *td = -self.gamma_inv[kk] * acc;
+            *o = acc;
         }
 
-        if !(tau.iter().all(|v| v.is_finite()) && theta_dot.iter().all(|v| v.is_finite())) {
+        if !(tau.iter().all(|v| v.is_finite()) && yc_xi.iter().all(|v| v.is_finite())) {
             return Err(Condition::NonFiniteOutput);
         }
-        let warning = z_hat
-            .iter()
-            .position(|z| !(*z > 0.0))
-            .map(|row| Condition::NonPositiveDepthEstimate { row, z_hat: z_hat[row] });
-        Ok(Command { tau, dy, z_hat, warning })
+        let warning =
+            z_hat
+                .iter()
+                .position(|z| !(*z > 0.0))
+                .map(|row| Condition::NonPositiveDepthEstimate {
+                    row,
+                    z_hat: z_hat[row],
+                });
+        Ok(Command {
+            tau,
+            dy,
+            z_hat,
+            warning,
+        })
     }
 
-    /// One controller tick: the command at the current θ̂, then `θ̂ ← θ̂ + T dθ̂/dt`.
-    /// Allocation-free.
+    /// One controller tick: the command at the current θ̂, then θ̂ advanced over one
+    /// period, `θ̂⁺ = (Γ + T P)⁻¹ (Γ θ̂ − T (Y_cᵀ ξ + r))` (see the [module docs](self)).
+    /// Allocation-free; O(dim θ²) beyond the generated functions.
     ///
     /// # Errors
     /// [`Condition::NonFiniteInput`], [`Condition::NonFiniteOutput`]; θ̂ is unchanged then.
@@ -302,11 +473,19 @@ where
         qd: &SVector<f64, N>,
         frame: &Frame<M, S>,
     ) -> Result<Command<N, M>, Condition> {
-        let mut theta_dot = [0.0; P];
-        let cmd = self.evaluate(q, qd, frame, &mut theta_dot)?;
-        let mut next = self.theta;
-        for (t, td) in next.iter_mut().zip(&theta_dot) {
-            *t += self.period * td;
+        let mut yxi = [0.0; P];
+        let cmd = self.evaluate(q, qd, frame, &mut yxi)?;
+        let t = self.period;
+        let r = self.history.r_vector();
+        // θ̂⁺ = (Γ + T P)⁻¹ (Γ θ̂ − T (Y_cᵀ ξ + r)): a matrix–vector product with the
+        // inverse kept from the last stored image (rows independent, no dependency chain).
+        let mut rhs = [0.0; P];
+        for i in 0..P {
+            rhs[i] = self.gamma[i] * self.theta[i] - t * (yxi[i] + r[i]);
+        }
+        let mut next = [0.0; P];
+        for (n, row) in next.iter_mut().zip(self.minv.iter()) {
+            *n = dot(row, &rhs);
         }
         if !next.iter().all(|v| v.is_finite()) {
             return Err(Condition::NonFiniteOutput);
@@ -329,6 +508,24 @@ pub fn camera_rt<const N: usize>(robot: &Robot<N>, q: &SVector<f64, N>) -> (Mat3
     ];
     let t = pose.translation.vector;
     (r, [t[0], t[1], t[2]])
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four partial sums: shorter dependency chains than one left-to-right sum.
+    let mut s = [0.0; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
+    }
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s[0] += x * y;
+    }
+    (s[0] + s[1]) + (s[2] + s[3])
 }
 
 fn mat_vec(r: &Mat3, c: &Vec3) -> Vec3 {

@@ -39,6 +39,10 @@
 //!
 //! Both stop storing at `capacity` images.
 
+// NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
+// mirror the math.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 use crate::feature::{Mat3, Vec3};
 
 /// How images are selected for the history. See the [module docs](self).
@@ -110,7 +114,11 @@ impl<const M: usize, const P: usize> History<M, P> {
     /// An empty history storing at most `capacity` images, with image-error gains `k3`
     /// (diagonal of K3, one per feature row). Allocates all buffers now.
     pub fn new(policy: SelectionPolicy, capacity: usize, k3: [f64; M]) -> Self {
-        let capacity = if matches!(policy, SelectionPolicy::None) { 0 } else { capacity };
+        let capacity = if matches!(policy, SelectionPolicy::None) {
+            0
+        } else {
+            capacity
+        };
         let pinv = if matches!(policy, SelectionPolicy::Novelty { .. }) {
             vec![[0.0; P]; P].into_boxed_slice()
         } else {
@@ -179,18 +187,30 @@ impl<const M: usize, const P: usize> History<M, P> {
     /// Offers an image; `w_zeta` computes its `(W, ζ)` (called only when the policy needs
     /// it). Returns whether the image was stored. Non-finite `W`, `ζ` are never stored.
     /// Never allocates.
-    pub fn offer(&mut self, meta: &ImageMeta<M>, w_zeta: impl FnOnce() -> ([[f64; P]; M], [f64; M])) -> bool {
+    pub fn offer(
+        &mut self,
+        meta: &ImageMeta<M>,
+        w_zeta: impl FnOnce() -> ([[f64; P]; M], [f64; M]),
+    ) -> bool {
         self.offered += 1;
         if self.images.len() >= self.capacity {
             return false;
         }
         match self.policy {
             SelectionPolicy::None => false,
-            SelectionPolicy::FirstDistinct { min_translation, min_rotation, min_dy } => {
+            SelectionPolicy::FirstDistinct {
+                min_translation,
+                min_rotation,
+                min_dy,
+            } => {
                 if let Some(last) = &self.last {
                     let dt = dist3(&meta.position, &last.position);
                     let dr = rotation_angle(&meta.r, &last.r);
-                    let dy = meta.y.iter().zip(&last.y).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+                    let dy = meta
+                        .y
+                        .iter()
+                        .zip(&last.y)
+                        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
                     if !(dt >= min_translation || dr >= min_rotation || dy >= min_dy) {
                         return false;
                     }
@@ -202,7 +222,10 @@ impl<const M: usize, const P: usize> History<M, P> {
                 self.store(meta, w, zeta);
                 true
             }
-            SelectionPolicy::Novelty { min_gain, regularization } => {
+            SelectionPolicy::Novelty {
+                min_gain,
+                regularization,
+            } => {
                 let (w, zeta) = w_zeta();
                 if !finite(&w, &zeta) {
                     return false;
@@ -339,6 +362,19 @@ impl<const M: usize, const P: usize> History<M, P> {
         s
     }
 
+    /// Numerical rank of `P` (eigenvalues above `rel_tol` × the largest): how many
+    /// directions of θ the stored images identify (diagnostics; allocates, O(dim θ³)).
+    /// With dim θ − rank > 0, θ̂ cannot converge to θ, only `W_j (θ̂ − θ)` to 0 (DESIGN §4).
+    pub fn rank(&self, rel_tol: f64) -> usize {
+        if self.images.is_empty() || P == 0 {
+            return 0;
+        }
+        let m = nalgebra::DMatrix::from_fn(P, P, |a, b| 0.5 * (self.p[a][b] + self.p[b][a]));
+        let ev = m.symmetric_eigenvalues();
+        let max = ev.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        ev.iter().filter(|v| **v > rel_tol * max).count()
+    }
+
     /// Largest eigenvalue of `diag(g) P diag(g)` with `g = √gamma_inv` (power iteration,
     /// diagnostics, O(dim θ²) per iteration): the stiffest rate (1/s) of the history term
     /// of the adaptive law `dθ̂/dt = −Γ⁻¹ (… + P θ̂ + r)`. Explicit Euler with step T is
@@ -442,13 +478,22 @@ mod tests {
     use super::*;
 
     fn meta(t: f64, x: f64) -> ImageMeta<1> {
-        ImageMeta { t, r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], position: [x, 0.0, 0.0], y: [0.0] }
+        ImageMeta {
+            t,
+            r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            position: [x, 0.0, 0.0],
+            y: [0.0],
+        }
     }
 
     #[test]
     fn accumulated_equals_plain_sum() {
         let mut h = History::<1, 3>::new(
-            SelectionPolicy::FirstDistinct { min_translation: 0.0, min_rotation: 0.0, min_dy: 0.0 },
+            SelectionPolicy::FirstDistinct {
+                min_translation: 0.0,
+                min_rotation: 0.0,
+                min_dy: 0.0,
+            },
             10,
             [0.5],
         );
@@ -462,20 +507,29 @@ mod tests {
         h.accumulated(&theta, &mut acc);
         let plain = h.plain_sum(&theta);
         for k in 0..3 {
-            assert!((acc[k] - plain[k]).abs() <= 1e-12 * plain[k].abs().max(1.0), "{acc:?} vs {plain:?}");
+            assert!(
+                (acc[k] - plain[k]).abs() <= 1e-12 * plain[k].abs().max(1.0),
+                "{acc:?} vs {plain:?}"
+            );
         }
     }
 
     #[test]
     fn first_distinct_skips_close_images_and_stops_at_capacity() {
         let mut h = History::<1, 2>::new(
-            SelectionPolicy::FirstDistinct { min_translation: 0.1, min_rotation: 1.0, min_dy: 1.0 },
+            SelectionPolicy::FirstDistinct {
+                min_translation: 0.1,
+                min_rotation: 1.0,
+                min_dy: 1.0,
+            },
             3,
             [1.0],
         );
         let mut stored = 0;
         for j in 0..100 {
-            if h.offer(&meta(j as f64, j as f64 * 0.03), || ([[1.0, j as f64]], [0.0])) {
+            if h.offer(&meta(j as f64, j as f64 * 0.03), || {
+                ([[1.0, j as f64]], [0.0])
+            }) {
                 stored += 1;
             }
         }
@@ -486,15 +540,33 @@ mod tests {
 
     #[test]
     fn novelty_rejects_repeats_and_takes_new_directions() {
-        let mut h =
-            History::<1, 4>::new(SelectionPolicy::Novelty { min_gain: 1.0, regularization: 1e-3 }, 10, [1.0]);
+        let mut h = History::<1, 4>::new(
+            SelectionPolicy::Novelty {
+                min_gain: 1.0,
+                regularization: 1e-3,
+            },
+            10,
+            [1.0],
+        );
         assert!(h.offer(&meta(0.0, 0.0), || ([[1.0, 0.0, 0.0, 0.0]], [0.0])));
-        assert!(!h.offer(&meta(1.0, 0.0), || ([[1.0, 0.0, 0.0, 0.0]], [0.0])), "repeat");
-        assert!(!h.offer(&meta(2.0, 0.0), || ([[0.5, 0.0, 0.0, 0.0]], [0.0])), "same direction, smaller");
+        assert!(
+            !h.offer(&meta(1.0, 0.0), || ([[1.0, 0.0, 0.0, 0.0]], [0.0])),
+            "repeat"
+        );
+        assert!(
+            !h.offer(&meta(2.0, 0.0), || ([[0.5, 0.0, 0.0, 0.0]], [0.0])),
+            "same direction, smaller"
+        );
         assert!(h.offer(&meta(3.0, 0.0), || ([[1.0, 1.0, 0.0, 0.0]], [0.0])));
         assert!(h.offer(&meta(4.0, 0.0), || ([[0.0, 0.0, 1.0, 0.0]], [0.0])));
-        assert!(!h.offer(&meta(5.0, 0.0), || ([[0.1, -0.05, 0.1, 0.0]], [0.0])), "in the span");
-        assert!(h.offer(&meta(6.0, 0.0), || ([[0.0, 0.0, 0.0, 0.1]], [0.0])), "new direction");
+        assert!(
+            !h.offer(&meta(5.0, 0.0), || ([[0.1, -0.05, 0.1, 0.0]], [0.0])),
+            "in the span"
+        );
+        assert!(
+            h.offer(&meta(6.0, 0.0), || ([[0.0, 0.0, 0.0, 0.1]], [0.0])),
+            "new direction"
+        );
         assert_eq!(h.len(), 4);
         // Pε⁻¹ from Woodbury matches the direct inverse of P + εI on a vector.
         let eps = h.eps;
@@ -512,7 +584,11 @@ mod tests {
     #[test]
     fn max_rate_is_largest_eigenvalue() {
         let mut h = History::<1, 2>::new(
-            SelectionPolicy::FirstDistinct { min_translation: 0.0, min_rotation: 0.0, min_dy: 0.0 },
+            SelectionPolicy::FirstDistinct {
+                min_translation: 0.0,
+                min_rotation: 0.0,
+                min_dy: 0.0,
+            },
             4,
             [1.0],
         );

@@ -41,7 +41,15 @@ pub struct SimLog {
 }
 
 /// Column offsets of the named scalar columns after θ̂ (relative to the θ̂ block end).
-const TAIL: [&str; 7] = ["theta_err", "V", "V_kin", "V_img", "V_par", "max_abs_dy", "images"];
+const TAIL: [&str; 7] = [
+    "theta_err",
+    "V",
+    "V_kin",
+    "V_img",
+    "V_par",
+    "max_abs_dy",
+    "images",
+];
 
 impl SimLog {
     /// An empty log with room for `rows` rows.
@@ -49,7 +57,15 @@ impl SimLog {
         let n = joint_names.len();
         let p = theta_names.len();
         let width = 1 + 3 * n + 2 * m + p + TAIL.len();
-        Self { joint_names, theta_names, n, m, p, width, data: Vec::with_capacity(rows * width) }
+        Self {
+            joint_names,
+            theta_names,
+            n,
+            m,
+            p,
+            width,
+            data: Vec::with_capacity(rows * width),
+        }
     }
 
     /// Column names, in order.
@@ -158,7 +174,12 @@ impl SimLog {
 
     /// V of row `i` and its terms `[V, V_kin, V_img, V_par]`.
     pub fn v(&self, i: usize) -> [f64; 4] {
-        [self.tail(i, 1), self.tail(i, 2), self.tail(i, 3), self.tail(i, 4)]
+        [
+            self.tail(i, 1),
+            self.tail(i, 2),
+            self.tail(i, 3),
+            self.tail(i, 4),
+        ]
     }
 
     /// `max |Δy_i|` of row `i`.
@@ -242,8 +263,11 @@ pub struct Summary {
     pub theta_hat_max_abs: f64,
     /// Number of stored images at the end.
     pub images_stored: usize,
-    /// `T λ_max(Γ^{-½} P Γ^{-½})` at the end: the explicit Euler update of θ̂ is stable
-    /// for the history term when < 2.
+    /// Numerical rank (1e-9 relative) of `P = Σ W_jᵀ K3 W_j` at the end: the number of
+    /// directions of θ the stored images identify, out of dim θ.
+    pub history_rank: usize,
+    /// `T λ_max(Γ^{-½} P Γ^{-½})` at the end: the stiffness of the image-history term
+    /// at the controller period (the implicit update of θ̂ is stable for any value).
     pub adaptation_stiffness: f64,
     /// Number of controller ticks with some ẑ_i ≤ 0.
     pub depth_warnings: usize,
@@ -270,6 +294,8 @@ pub struct RunFacts {
     pub feature: String,
     /// See [`Summary::adaptation_stiffness`].
     pub adaptation_stiffness: f64,
+    /// See [`Summary::history_rank`].
+    pub history_rank: usize,
     /// See [`Summary::depth_warnings`].
     pub depth_warnings: usize,
     /// See [`Summary::first_depth_warning`].
@@ -288,7 +314,11 @@ impl Summary {
     /// Computes the summary of a log.
     pub fn from_log(log: &SimLog, facts: RunFacts) -> Self {
         let rows = log.len();
-        let (initial, fin) = if rows > 0 { (log.max_abs_dy(0), log.max_abs_dy(rows - 1)) } else { (0.0, 0.0) };
+        let (initial, fin) = if rows > 0 {
+            (log.max_abs_dy(0), log.max_abs_dy(rows - 1))
+        } else {
+            (0.0, 0.0)
+        };
         let thr = 0.01 * initial;
         let mut time_to = None;
         for i in (0..rows).rev() {
@@ -322,9 +352,14 @@ impl Summary {
             v_initial: v0,
             v_final: if rows > 0 { log.v(rows - 1)[0] } else { 0.0 },
             theta_error_initial: if rows > 0 { log.theta_err(0) } else { 0.0 },
-            theta_error_final: if rows > 0 { log.theta_err(rows - 1) } else { 0.0 },
+            theta_error_final: if rows > 0 {
+                log.theta_err(rows - 1)
+            } else {
+                0.0
+            },
             theta_hat_max_abs: theta_max,
             images_stored: if rows > 0 { log.images(rows - 1) } else { 0 },
+            history_rank: facts.history_rank,
             adaptation_stiffness: facts.adaptation_stiffness,
             depth_warnings: facts.depth_warnings,
             first_depth_warning: facts.first_depth_warning,
@@ -349,8 +384,14 @@ impl std::fmt::Display for Summary {
             self.scenario, self.feature, self.theta_dim, self.dof
         )?;
         match (self.converged, self.time_to_1pct) {
-            (true, Some(t)) => writeln!(f, "  converged: image error below 1 % of its initial value from t = {t:.3} s")?,
-            _ => writeln!(f, "  NOT converged (image error did not stay below 1 % of its initial value)")?,
+            (true, Some(t)) => writeln!(
+                f,
+                "  converged: image error below 1 % of its initial value from t = {t:.3} s"
+            )?,
+            _ => writeln!(
+                f,
+                "  NOT converged (image error did not stay below 1 % of its initial value)"
+            )?,
         }
         writeln!(
             f,
@@ -364,11 +405,13 @@ impl std::fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "  ‖θ̂ − θ‖: {:.4e} → {:.4e}; max |θ̂_k| {:.3e}; {} stored images; T·λmax(Γ⁻¹P) = {:.3}",
+            "  ‖θ̂ − θ‖: {:.4e} → {:.4e}; max |θ̂_k| {:.3e}; {} stored images identifying {} of {} θ directions; T·λmax(Γ⁻¹P) = {:.3}",
             self.theta_error_initial,
             self.theta_error_final,
             self.theta_hat_max_abs,
             self.images_stored,
+            self.history_rank,
+            self.theta_dim,
             self.adaptation_stiffness
         )?;
         if self.depth_warnings > 0 {
@@ -380,7 +423,11 @@ impl std::fmt::Display for Summary {
             )?;
         }
         if let Some(fail) = &self.failure {
-            writeln!(f, "  FAILURE at t = {:.3} s: {fail}", self.failure_time.unwrap_or(f64::NAN))?;
+            writeln!(
+                f,
+                "  FAILURE at t = {:.3} s: {fail}",
+                self.failure_time.unwrap_or(f64::NAN)
+            )?;
         }
         write!(
             f,
@@ -400,9 +447,27 @@ mod tests {
         let dys = [1.0, 0.5, 0.005, 0.02, 0.009, 0.001];
         let vs = [4.0, 3.0, 3.5, 2.0, 1.0, 1.2];
         for (i, (dy, v)) in dys.iter().zip(&vs).enumerate() {
-            log.push(i as f64 * 0.1, &[0.0], &[0.0], &[0.0], &[*dy], &[*dy], &[-3.0], 0.1, [*v, 0.0, 0.0, 0.0], i);
+            log.push(
+                i as f64 * 0.1,
+                &[0.0],
+                &[0.0],
+                &[0.0],
+                &[*dy],
+                &[*dy],
+                &[-3.0],
+                0.1,
+                [*v, 0.0, 0.0, 0.0],
+                i,
+            );
         }
-        let s = Summary::from_log(&log, RunFacts { wall_seconds: 1.0, sim_seconds: 0.5, ..Default::default() });
+        let s = Summary::from_log(
+            &log,
+            RunFacts {
+                wall_seconds: 1.0,
+                sim_seconds: 0.5,
+                ..Default::default()
+            },
+        );
         assert!(s.converged);
         assert_eq!(s.time_to_1pct, Some(0.4));
         assert_eq!(s.final_abs_error, 0.001);
@@ -412,7 +477,9 @@ mod tests {
         let mut csv = Vec::new();
         log.write_csv(&mut csv).unwrap();
         let text = String::from_utf8(csv).unwrap();
-        assert!(text.starts_with("t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images\n"));
+        assert!(text.starts_with(
+            "t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images\n"
+        ));
         assert_eq!(text.lines().count(), 7);
     }
 }

@@ -4,6 +4,10 @@
 //! The font is `assets/DejaVuSans.ttf` (Bitstream Vera license with DejaVu changes in the
 //! public domain, which allows redistribution; see `assets/DejaVuSans-LICENSE.txt`).
 
+// NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
+// mirror the math.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use std::path::Path;
 use std::sync::Once;
 
@@ -84,12 +88,14 @@ impl LinePlot<'_> {
         {
             let root = BitMapBackend::new(&png, (1000, 600)).into_drawing_area();
             self.draw(&root)?;
-            root.present().map_err(|e| PlotError(format!("{}: {e}", png.display())))?;
+            root.present()
+                .map_err(|e| PlotError(format!("{}: {e}", png.display())))?;
         }
         {
             let root = SVGBackend::new(&svg, (1000, 600)).into_drawing_area();
             self.draw(&root)?;
-            root.present().map_err(|e| PlotError(format!("{}: {e}", svg.display())))?;
+            root.present()
+                .map_err(|e| PlotError(format!("{}: {e}", svg.display())))?;
         }
         Ok(())
     }
@@ -109,7 +115,13 @@ impl LinePlot<'_> {
                     .points
                     .iter()
                     .filter(|p| p.0.is_finite() && p.1.is_finite())
-                    .map(|&(x, y)| if self.log_y { (x, y.max(floor).log10()) } else { (x, y) })
+                    .map(|&(x, y)| {
+                        if self.log_y {
+                            (x, y.max(floor).log10())
+                        } else {
+                            (x, y)
+                        }
+                    })
                     .collect();
                 (s.name.clone(), pts)
             })
@@ -120,7 +132,12 @@ impl LinePlot<'_> {
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError(e.to_string());
         root.fill(&WHITE).map_err(e)?;
         let data = self.transformed();
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for (_, pts) in &data {
             for &(x, y) in pts {
                 x0 = x0.min(x);
@@ -130,14 +147,26 @@ impl LinePlot<'_> {
             }
         }
         if !(x0 < x1) {
-            (x0, x1) = if x0.is_finite() { (x0 - 1.0, x0 + 1.0) } else { (0.0, 1.0) };
+            (x0, x1) = if x0.is_finite() {
+                (x0 - 1.0, x0 + 1.0)
+            } else {
+                (0.0, 1.0)
+            };
         }
         if !(y0 < y1) {
-            (y0, y1) = if y0.is_finite() { (y0 - 1.0, y0 + 1.0) } else { (0.0, 1.0) };
+            (y0, y1) = if y0.is_finite() {
+                (y0 - 1.0, y0 + 1.0)
+            } else {
+                (0.0, 1.0)
+            };
         }
         let pad = 0.05 * (y1 - y0);
         let (y0, y1) = (y0 - pad, y1 + pad);
-        let y_label = if self.log_y { format!("log10 {}", self.y_label) } else { self.y_label.to_string() };
+        let y_label = if self.log_y {
+            format!("log10 {}", self.y_label)
+        } else {
+            self.y_label.to_string()
+        };
         let mut chart = ChartBuilder::on(root)
             .caption(self.title, ("sans-serif", 24))
             .margin(15)
@@ -156,10 +185,15 @@ impl LinePlot<'_> {
         for (k, (name, pts)) in data.into_iter().enumerate() {
             let color = COLORS[k % COLORS.len()];
             chart
-                .draw_series(LineSeries::new(pts, ShapeStyle::from(&color).stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    pts,
+                    ShapeStyle::from(&color).stroke_width(2),
+                ))
                 .map_err(e)?
                 .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
         }
         if self.series.len() > 1 || self.series.iter().any(|s| !s.name.is_empty()) {
             chart
@@ -190,10 +224,21 @@ fn rows(log: &SimLog) -> impl Iterator<Item = usize> + '_ {
 /// Drawing or I/O errors.
 pub fn write_run_plots(dir: &Path, log: &SimLog, title: &str) -> Result<(), PlotError> {
     let idx: Vec<usize> = rows(log).collect();
-    let series = |name: String, f: &dyn Fn(usize) -> f64| Series { name, points: idx.iter().map(|&i| (log.t(i), f(i))).collect() };
-    let dy: Vec<Series> = (0..log.m).map(|k| series(format!("Δy{k}"), &|i| log.dy(i)[k])).collect();
-    LinePlot { title: &format!("{title}: image error"), x_label: "t (s)", y_label: "Δy = y − y_d", log_y: false, series: dy }
-        .write(&dir.join("image_error"))?;
+    let series = |name: String, f: &dyn Fn(usize) -> f64| Series {
+        name,
+        points: idx.iter().map(|&i| (log.t(i), f(i))).collect(),
+    };
+    let dy: Vec<Series> = (0..log.m)
+        .map(|k| series(format!("Δy{k}"), &|i| log.dy(i)[k]))
+        .collect();
+    LinePlot {
+        title: &format!("{title}: image error"),
+        x_label: "t (s)",
+        y_label: "Δy = y − y_d",
+        log_y: false,
+        series: dy,
+    }
+    .write(&dir.join("image_error"))?;
     LinePlot {
         title: &format!("{title}: parameter error"),
         x_label: "t (s)",
@@ -203,12 +248,28 @@ pub fn write_run_plots(dir: &Path, log: &SimLog, title: &str) -> Result<(), Plot
     }
     .write(&dir.join("parameter_error"))?;
     let names = ["V", "½ q̇ᵀHq̇", "½ ΔyᵀZBΔy", "½ ΔθᵀΓΔθ"];
-    let v: Vec<Series> = (0..4).map(|k| series(names[k].into(), &|i| log.v(i)[k])).collect();
-    LinePlot { title: &format!("{title}: Lyapunov function (eq. 24)"), x_label: "t (s)", y_label: "V", log_y: true, series: v }
-        .write(&dir.join("lyapunov"))?;
-    let q: Vec<Series> = (0..log.n).map(|k| series(log.joint_names[k].clone(), &|i| log.q(i)[k])).collect();
-    LinePlot { title: &format!("{title}: joint angles"), x_label: "t (s)", y_label: "q (rad)", log_y: false, series: q }
-        .write(&dir.join("joints"))?;
+    let v: Vec<Series> = (0..4)
+        .map(|k| series(names[k].into(), &|i| log.v(i)[k]))
+        .collect();
+    LinePlot {
+        title: &format!("{title}: Lyapunov function (eq. 24)"),
+        x_label: "t (s)",
+        y_label: "V",
+        log_y: true,
+        series: v,
+    }
+    .write(&dir.join("lyapunov"))?;
+    let q: Vec<Series> = (0..log.n)
+        .map(|k| series(log.joint_names[k].clone(), &|i| log.q(i)[k]))
+        .collect();
+    LinePlot {
+        title: &format!("{title}: joint angles"),
+        x_label: "t (s)",
+        y_label: "q (rad)",
+        log_y: false,
+        series: q,
+    }
+    .write(&dir.join("joints"))?;
     Ok(())
 }
 
@@ -217,10 +278,15 @@ pub fn write_run_plots(dir: &Path, log: &SimLog, title: &str) -> Result<(), Plot
 ///
 /// # Errors
 /// I/O, JSON or drawing errors, as text naming the file.
-pub fn write_run_outputs(dir: &Path, summary: &crate::log::Summary, log: &SimLog) -> Result<(), String> {
+pub fn write_run_outputs(
+    dir: &Path,
+    summary: &crate::log::Summary,
+    log: &SimLog,
+) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let csv = dir.join("log.csv");
-    log.write_csv_file(&csv).map_err(|e| format!("{}: {e}", csv.display()))?;
+    log.write_csv_file(&csv)
+        .map_err(|e| format!("{}: {e}", csv.display()))?;
     let js = dir.join("summary.json");
     let text = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
     std::fs::write(&js, text + "\n").map_err(|e| format!("{}: {e}", js.display()))?;

@@ -63,6 +63,10 @@
 //! log_period = 0.01                # optional, s, multiple of dt (default ≈ 10 ms)
 //! ```
 
+// NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
+// mirror the math.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -310,7 +314,9 @@ impl Scalars {
         match self.0.len() {
             1 => Ok(vec![self.0[0]; n]),
             k if k == n => Ok(self.0.clone()),
-            k => Err(format!("{field}: expected one number or {n} numbers ({what}), got {k}")),
+            k => Err(format!(
+                "{field}: expected one number or {n} numbers ({what}), got {k}"
+            )),
         }
     }
 }
@@ -379,7 +385,9 @@ impl<'de> Deserialize<'de> for ParamValue {
                     match k.as_str() {
                         "point" => point = Some(map.next_value::<[f64; 3]>()?),
                         "direction" => direction = Some(map.next_value::<[f64; 3]>()?),
-                        other => return Err(de::Error::unknown_field(other, &["point", "direction"])),
+                        other => {
+                            return Err(de::Error::unknown_field(other, &["point", "direction"]))
+                        }
                     }
                 }
                 Ok(ParamValue::Line {
@@ -427,8 +435,10 @@ impl Scenario {
     /// I/O and TOML errors (with line and column), prefixed by the path.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| ScenarioError { path: path.clone(), message: format!("cannot read the scenario: {e}") })?;
+        let text = std::fs::read_to_string(&path).map_err(|e| ScenarioError {
+            path: path.clone(),
+            message: format!("cannot read the scenario: {e}"),
+        })?;
         Self::from_str(&text, path)
     }
 
@@ -437,17 +447,23 @@ impl Scenario {
     /// # Errors
     /// TOML errors (with line and column), prefixed by the path.
     pub fn from_str(text: &str, path: PathBuf) -> Result<Self, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text)
-            .map_err(|e| ScenarioError { path: path.clone(), message: e.to_string().trim_end().to_string() })?;
-        let name = file
-            .name
-            .clone()
-            .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError {
+            path: path.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let name = file.name.clone().unwrap_or_else(|| {
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        });
         Ok(Self { name, path, file })
     }
 
     fn err(&self, message: impl Into<String>) -> ScenarioError {
-        ScenarioError { path: self.path.clone(), message: message.into() }
+        ScenarioError {
+            path: self.path.clone(),
+            message: message.into(),
+        }
     }
 
     /// The URDF path, resolved against the scenario file's directory.
@@ -493,7 +509,12 @@ impl Scenario {
         Ok(robot)
     }
 
-    fn joint_vec<const N: usize>(&self, field: &str, v: &[f64], names: &[String]) -> Result<SVector<f64, N>, ScenarioError> {
+    fn joint_vec<const N: usize>(
+        &self,
+        field: &str,
+        v: &[f64],
+        names: &[String],
+    ) -> Result<SVector<f64, N>, ScenarioError> {
         if v.len() != N {
             return Err(self.err(format!(
                 "{field}: expected {N} values (one per joint: {}), got {}",
@@ -508,7 +529,12 @@ impl Scenario {
     }
 
     /// λ from a `truth` / `initial` table, using the feature's λ names (`param.component`).
-    fn lambda<const L: usize>(&self, field: &str, table: &BTreeMap<String, ParamValue>, names: &[&str; L]) -> Result<[f64; L], ScenarioError> {
+    fn lambda<const L: usize>(
+        &self,
+        field: &str,
+        table: &BTreeMap<String, ParamValue>,
+        names: &[&str; L],
+    ) -> Result<[f64; L], ScenarioError> {
         // Parameters in λ order, with their component names.
         let mut params: Vec<(&str, Vec<&str>)> = Vec::new();
         for n in names {
@@ -547,9 +573,12 @@ impl Scenario {
                             comps.join(", ")
                         )));
                     }
-                    let n = (direction[0].powi(2) + direction[1].powi(2) + direction[2].powi(2)).sqrt();
+                    let n =
+                        (direction[0].powi(2) + direction[1].powi(2) + direction[2].powi(2)).sqrt();
                     if !(n > 0.0) {
-                        return Err(self.err(format!("{field}.{p}.direction: must be a non-zero vector")));
+                        return Err(
+                            self.err(format!("{field}.{p}.direction: must be a non-zero vector"))
+                        );
                     }
                     let u = direction.map(|d| d / n);
                     let m = [
@@ -577,12 +606,33 @@ impl Scenario {
         Ok(out)
     }
 
+    /// Assumption 2 of the paper (z > 0) for the true geometry at a configuration.
+    fn check_depth<const M: usize>(&self, field: &str, z: &[f64; M]) -> Result<(), ScenarioError> {
+        match z.iter().position(|z| !(*z > 0.0)) {
+            None => Ok(()),
+            Some(i) => Err(self.err(format!(
+                "feature.truth: at {field} the true generalized depth z[{i}] = {:.4e} is not positive \
+                 (Assumption 2 of the paper; the controller would push the image away from the goal). \
+                 For a homogeneous feature such as `line`, whose z changes sign with the orientation \
+                 of the line, reverse the line's direction",
+                z[i]
+            ))),
+        }
+    }
+
     /// Builds the simulation for feature `F` on a robot with `N` joints (the caller
     /// dispatches on [`Scenario::feature_name`] and [`Scenario::robot_dof`]).
     ///
     /// # Errors
     /// Any inconsistency, naming the field.
-    pub fn build<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    pub fn build<
+        F,
+        const N: usize,
+        const M: usize,
+        const P: usize,
+        const L: usize,
+        const S: usize,
+    >(
         &self,
     ) -> Result<Simulation<F, N, M, P, L, S>, ScenarioError>
     where
@@ -590,7 +640,11 @@ impl Scenario {
     {
         let f = &self.file;
         if F::NAME != f.feature.name {
-            return Err(self.err(format!("feature.name: `{}` dispatched to `{}`", f.feature.name, F::NAME)));
+            return Err(self.err(format!(
+                "feature.name: `{}` dispatched to `{}`",
+                f.feature.name,
+                F::NAME
+            )));
         }
         if M > N {
             return Err(self.err(format!(
@@ -609,23 +663,47 @@ impl Scenario {
 
         // Camera.
         let c = &f.camera;
-        for (name, v) in [("camera.fu", c.fu), ("camera.fv", c.fv), ("camera.width", c.width), ("camera.height", c.height), ("camera.rate", c.rate)] {
+        for (name, v) in [
+            ("camera.fu", c.fu),
+            ("camera.fv", c.fv),
+            ("camera.width", c.width),
+            ("camera.height", c.height),
+            ("camera.rate", c.rate),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(self.err(format!("{name}: must be a positive number, got {v}")));
             }
         }
         if !(c.noise_std >= 0.0 && c.noise_std.is_finite()) {
-            return Err(self.err(format!("camera.noise_std: must be ≥ 0, got {}", c.noise_std)));
+            return Err(self.err(format!(
+                "camera.noise_std: must be ≥ 0, got {}",
+                c.noise_std
+            )));
         }
         if !(c.min_depth.is_finite()) {
             return Err(self.err("camera.min_depth: must be a finite number of metres"));
         }
-        let intr = Intrinsics { fu: c.fu, fv: c.fv, u0: c.u0, v0: c.v0, skew: c.skew };
-        let camera = Camera::new(intr, c.width, c.height, c.rate, c.min_depth, c.noise_std, c.seed);
+        let intr = Intrinsics {
+            fu: c.fu,
+            fv: c.fv,
+            u0: c.u0,
+            v0: c.v0,
+            skew: c.skew,
+        };
+        let camera = Camera::new(
+            intr,
+            c.width,
+            c.height,
+            c.rate,
+            c.min_depth,
+            c.noise_std,
+            c.seed,
+        );
 
         // Feature geometry.
         let lambda = self.lambda::<L>("feature.truth", &f.feature.truth, &F::LAMBDA_NAMES)?;
-        let lambda_hat = self.lambda::<L>("feature.initial", &f.feature.initial, &F::LAMBDA_NAMES)?;
+        let lambda_hat =
+            self.lambda::<L>("feature.initial", &f.feature.initial, &F::LAMBDA_NAMES)?;
 
         // Desired image.
         let y_d: [f64; M] = match (&f.desired.y, &f.desired.q) {
@@ -642,28 +720,46 @@ impl Scenario {
             (None, Some(q)) => {
                 let qd = self.joint_vec::<N>("desired.q", q, &names)?;
                 let (r, t) = camera_rt(&robot, &qd);
-                camera
+                let o = camera
                     .observe::<F, M, P, L, S>(&r, &t, &lambda)
-                    .map_err(|v| self.err(format!("desired.q: at this configuration {v}")))?
-                    .y
+                    .map_err(|v| self.err(format!("desired.q: at this configuration {v}")))?;
+                self.check_depth("desired.q", &o.z)?;
+                o.y
             }
         };
         {
             let (r, t) = camera_rt(&robot, &q0);
-            camera
+            let o = camera
                 .observe::<F, M, P, L, S>(&r, &t, &lambda)
                 .map_err(|v| self.err(format!("robot.q0: at the initial configuration {v}")))?;
+            self.check_depth("robot.q0", &o.z)?;
         }
 
         // Gains.
         let g = &f.gains;
-        let k1 = g.k1.expand(N, "gains.k1", "one per joint").map_err(|e| self.err(e))?;
-        let b = g.b.expand(M, "gains.b", "one per feature row").map_err(|e| self.err(e))?;
-        let k3 = g.k3.expand(M, "gains.k3", "one per feature row").map_err(|e| self.err(e))?;
-        let gamma = g.gamma.expand(P, "gains.gamma", "one per θ component").map_err(|e| self.err(e))?;
+        let k1 =
+            g.k1.expand(N, "gains.k1", "one per joint")
+                .map_err(|e| self.err(e))?;
+        let b =
+            g.b.expand(M, "gains.b", "one per feature row")
+                .map_err(|e| self.err(e))?;
+        let k3 =
+            g.k3.expand(M, "gains.k3", "one per feature row")
+                .map_err(|e| self.err(e))?;
+        let gamma = g
+            .gamma
+            .expand(P, "gains.gamma", "one per θ component")
+            .map_err(|e| self.err(e))?;
         let check = |name: &str, v: &[f64], strict: bool| -> Result<(), ScenarioError> {
-            match v.iter().position(|x| !(x.is_finite() && (if strict { *x > 0.0 } else { *x >= 0.0 }))) {
-                Some(i) => Err(self.err(format!("{name}[{i}]: must be {} and finite, got {}", if strict { "> 0" } else { "≥ 0" }, v[i]))),
+            match v
+                .iter()
+                .position(|x| !(x.is_finite() && (if strict { *x > 0.0 } else { *x >= 0.0 })))
+            {
+                Some(i) => Err(self.err(format!(
+                    "{name}[{i}]: must be {} and finite, got {}",
+                    if strict { "> 0" } else { "≥ 0" },
+                    v[i]
+                ))),
                 None => Ok(()),
             }
         };
@@ -691,18 +787,33 @@ impl Scenario {
                 if !(a.regularization > 0.0 && a.regularization.is_finite()) {
                     return Err(self.err("adaptation.regularization: must be > 0"));
                 }
-                SelectionPolicy::Novelty { min_gain: a.min_gain, regularization: a.regularization }
+                SelectionPolicy::Novelty {
+                    min_gain: a.min_gain,
+                    regularization: a.regularization,
+                }
             }
         };
 
         // Timing.
         let t = &f.timing;
-        let log_period = t.log_period.unwrap_or_else(|| (0.01 / t.dt).ceil().max(1.0) * t.dt);
-        let config = SimConfig::from_periods(t.dt, t.controller_period, 1.0 / c.rate, log_period, t.duration)
-            .map_err(|(field, msg)| {
-                let field = if field == "camera rate" { "camera.rate (its period 1/rate)".to_string() } else { format!("timing.{field}") };
-                self.err(format!("{field}: {msg}"))
-            })?;
+        let log_period = t
+            .log_period
+            .unwrap_or_else(|| (0.01 / t.dt).ceil().max(1.0) * t.dt);
+        let config = SimConfig::from_periods(
+            t.dt,
+            t.controller_period,
+            1.0 / c.rate,
+            log_period,
+            t.duration,
+        )
+        .map_err(|(field, msg)| {
+            let field = if field == "camera rate" {
+                "camera.rate (its period 1/rate)".to_string()
+            } else {
+                format!("timing.{field}")
+            };
+            self.err(format!("{field}: {msg}"))
+        })?;
 
         let k = *camera.k();
         let controller = Controller::<F, N, M, P, L, S>::new(
@@ -715,7 +826,9 @@ impl Scenario {
             policy,
             a.capacity,
         );
-        Ok(Simulation::new(robot, camera, lambda, controller, config, q0, qd0))
+        Ok(Simulation::new(
+            robot, camera, lambda, controller, config, q0, qd0,
+        ))
     }
 
     /// Builds and runs the scenario; `progress(step, steps)` is called during the run.
@@ -785,13 +898,18 @@ duration = 1.0
         assert_eq!(s.name, "paper");
         assert_eq!(s.file.gains.k1, Scalars(vec![20.0]));
         assert_eq!(s.file.adaptation.policy, PolicyName::Novelty);
-        assert_eq!(s.urdf_path(), PathBuf::from("/x/scenarios/robots/arm3.urdf"));
+        assert_eq!(
+            s.urdf_path(),
+            PathBuf::from("/x/scenarios/robots/arm3.urdf")
+        );
     }
 
     #[test]
     fn unknown_field_is_named_with_line_and_path() {
         let bad = GOOD.replace("rate = 100.0", "fps = 100.0");
-        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
+        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("scen.toml: "), "{e}");
         assert!(e.contains("fps"), "{e}");
         assert!(e.contains("line 13"), "{e}");
@@ -800,14 +918,18 @@ duration = 1.0
     #[test]
     fn missing_field_is_named() {
         let bad = GOOD.replace("duration = 1.0\n", "");
-        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
+        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing field `duration`"), "{e}");
     }
 
     #[test]
     fn wrong_type_is_reported() {
         let bad = GOOD.replace("k1 = 20", "k1 = \"twenty\"");
-        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml")).unwrap_err().to_string();
+        let e = Scenario::from_str(&bad, PathBuf::from("scen.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("a number or a list of numbers"), "{e}");
         assert!(e.contains("line 24") && e.contains("k1 = "), "{e}");
     }
@@ -816,6 +938,12 @@ duration = 1.0
     fn line_table_value() {
         let v: BTreeMap<String, ParamValue> =
             toml::from_str("l = { point = [1.0, 0.0, 0.0], direction = [0.0, 2.0, 0.0] }").unwrap();
-        assert_eq!(v["l"], ParamValue::Line { point: [1.0, 0.0, 0.0], direction: [0.0, 2.0, 0.0] });
+        assert_eq!(
+            v["l"],
+            ParamValue::Line {
+                point: [1.0, 0.0, 0.0],
+                direction: [0.0, 2.0, 0.0]
+            }
+        );
     }
 }

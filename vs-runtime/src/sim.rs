@@ -15,8 +15,8 @@
 //! 1. every `camera_every` steps the camera captures a [`Frame`] at the current pose
 //!    (field-of-view check, noise) and offers it to the controller's image history;
 //! 2. every `controller_every` steps the controller ticks with the current `q`, `q̇` and
-//!    the latest frame: the new τ is held until its next tick, θ̂ advances by one Euler
-//!    step of the controller period;
+//!    the latest frame: the new τ is held until its next tick, θ̂ advances over one
+//!    controller period (see [`crate::controller`] for the discretization);
 //! 3. every `log_every` steps (and at the last step) a log row is written: state, the τ
 //!    held over this step, the true (noise-free) y and Δy, θ̂(t_n) (before this tick's
 //!    update) and the Lyapunov function V of eq. 24 with the true θ and depths;
@@ -26,6 +26,10 @@
 //! with the [`Condition`] recorded; ticks with ẑ ≤ 0 are counted.
 //!
 //! Nothing allocates inside the loop (the log's capacity is reserved up front).
+
+// NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
+// mirror the math.
+#![allow(clippy::needless_range_loop)]
 
 use std::time::Instant;
 
@@ -66,12 +70,18 @@ impl SimConfig {
         duration: f64,
     ) -> Result<Self, (&'static str, String)> {
         if !(dt > 0.0 && dt.is_finite()) {
-            return Err(("dt", format!("must be a positive number of seconds, got {dt}")));
+            return Err((
+                "dt",
+                format!("must be a positive number of seconds, got {dt}"),
+            ));
         }
         let mult = |name: &'static str, p: f64| -> Result<usize, (&'static str, String)> {
             let k = (p / dt).round();
             if !(p > 0.0 && p.is_finite()) || k < 1.0 || ((k * dt - p).abs() > 1e-9 * p) {
-                return Err((name, format!("must be a positive integer multiple of dt = {dt} s, got {p} s")));
+                return Err((
+                    name,
+                    format!("must be a positive integer multiple of dt = {dt} s, got {p} s"),
+                ));
             }
             Ok(k as usize)
         };
@@ -79,10 +89,19 @@ impl SimConfig {
         let camera_every = mult("camera rate", camera_period)?;
         let log_every = mult("log_period", log_period)?;
         if !(duration > 0.0 && duration.is_finite()) {
-            return Err(("duration", format!("must be a positive number of seconds, got {duration}")));
+            return Err((
+                "duration",
+                format!("must be a positive number of seconds, got {duration}"),
+            ));
         }
         let steps = (duration / dt).round().max(1.0) as usize;
-        Ok(Self { dt, controller_every, camera_every, log_every, steps })
+        Ok(Self {
+            dt,
+            controller_every,
+            camera_every,
+            log_every,
+            steps,
+        })
     }
 
     /// Number of log rows a full run writes.
@@ -92,7 +111,14 @@ impl SimConfig {
 }
 
 /// A closed-loop simulation of feature `F` on a robot with `N` joints.
-pub struct Simulation<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> {
+pub struct Simulation<
+    F,
+    const N: usize,
+    const M: usize,
+    const P: usize,
+    const L: usize,
+    const S: usize,
+> {
     plant: Robot<N>,
     camera: Camera,
     lambda: [f64; L],
@@ -110,7 +136,8 @@ pub struct Simulation<F, const N: usize, const M: usize, const P: usize, const L
     failure: Option<(f64, Condition)>,
 }
 
-impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> Simulation<F, N, M, P, L, S>
+impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>
+    Simulation<F, N, M, P, L, S>
 where
     F: Feature<M, P, L, S>,
 {
@@ -168,6 +195,21 @@ where
     /// The true θ.
     pub fn theta_true(&self) -> &[f64; P] {
         &self.theta_true
+    }
+
+    /// The true geometry λ.
+    pub fn lambda(&self) -> &[f64; L] {
+        &self.lambda
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The latest camera frame (the one the controller uses), if any.
+    pub fn latest_frame(&self) -> Option<&Frame<M, S>> {
+        self.frame.as_ref()
     }
 
     /// The log so far.
@@ -252,9 +294,12 @@ where
         if n > cfg.steps || self.failure.is_some() {
             return false;
         }
-        if n % cfg.camera_every == 0 || self.frame.is_none() {
+        if n.is_multiple_of(cfg.camera_every) || self.frame.is_none() {
             let (r, tt) = camera_rt(&self.plant, &self.q);
-            match self.camera.capture::<F, M, P, L, S>(t, &r, &tt, &self.lambda) {
+            match self
+                .camera
+                .capture::<F, M, P, L, S>(t, &r, &tt, &self.lambda)
+            {
                 Ok(fr) => {
                     self.controller.offer_frame(&fr);
                     self.frame = Some(fr);
@@ -265,10 +310,16 @@ where
                 }
             }
         }
-        let logging = n % cfg.log_every == 0 || n == cfg.steps;
-        let theta_before = if logging { *self.controller.theta_hat() } else { [0.0; P] };
-        if n % cfg.controller_every == 0 {
-            let Some(frame) = self.frame else { return false };
+        let logging = n.is_multiple_of(cfg.log_every) || n == cfg.steps;
+        let theta_before = if logging {
+            *self.controller.theta_hat()
+        } else {
+            [0.0; P]
+        };
+        if n.is_multiple_of(cfg.controller_every) {
+            let Some(frame) = self.frame else {
+                return false;
+            };
             match self.controller.tick(&self.q, &self.qd, &frame) {
                 Ok(cmd) => {
                     self.tau = cmd.tau;
@@ -298,7 +349,8 @@ where
     /// One classical RK4 step of `(q, q̇)` with the held τ.
     fn rk4(&mut self, h: f64) {
         let (q, qd, tau) = (self.q, self.qd, self.tau);
-        let fd = |q: &SVector<f64, N>, qd: &SVector<f64, N>| self.plant.forward_dynamics(q, qd, &tau);
+        let fd =
+            |q: &SVector<f64, N>, qd: &SVector<f64, N>| self.plant.forward_dynamics(q, qd, &tau);
         let a1 = fd(&q, &qd);
         let v1 = qd;
         let v2 = qd + a1 * (0.5 * h);
@@ -317,13 +369,17 @@ where
         let start = Instant::now();
         let t0 = self.time();
         while self.advance() {
-            if self.step % 1024 == 0 {
+            if self.step.is_multiple_of(1024) {
                 progress(self.step, self.config.steps);
             }
         }
         let wall = start.elapsed().as_secs_f64();
         progress(self.config.steps, self.config.steps);
-        self.summary(scenario, wall, self.time().min(self.config.steps as f64 * self.config.dt) - t0)
+        self.summary(
+            scenario,
+            wall,
+            self.time().min(self.config.steps as f64 * self.config.dt) - t0,
+        )
     }
 
     /// The summary of the run so far.
@@ -334,6 +390,7 @@ where
                 scenario: scenario.to_string(),
                 feature: F::NAME.to_string(),
                 adaptation_stiffness: self.controller.adaptation_stiffness(),
+                history_rank: self.controller.history().rank(1e-9),
                 depth_warnings: self.depth_warnings,
                 first_depth_warning: self.first_depth_warning,
                 failure: self.failure.map(|(_, c)| c.to_string()),
