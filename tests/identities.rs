@@ -6,6 +6,8 @@
 //! - `ż = ∂z/∂ξ · ξ` the same way, and `ẑ(θ) = z`;
 //! - the Y_c identity `−(Â_c − A_c)ᵀ BΔy − ½ Σ Δy_i (BΔy)_i (∂ẑ_i − ∂z_i)/∂ξ = Y_c (θ̂ − θ)`;
 //! - `e = W θ̂ + ζ = W (θ̂ − θ)`, and `e(θ) = 0`.
+#![allow(clippy::needless_range_loop)] // index formulas read like the math
+
 use vs_runtime::feature::Feature;
 use vs_tests::{assert_close, intrinsics, random_config, random_twist, Rng};
 

@@ -10,8 +10,11 @@ const R: [[f64; 3]; 3] = [[0.0, -0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, -0.6]]
 const T: [f64; 3] = [0.2, 0.1, 0.9];
 const K: [[f64; 3]; 3] = [[820.0, 0.3, 320.0], [0.0, 810.0, 240.0], [0.0, 0.0, 1.0]];
 
-fn inputs<F, const M: usize, const P: usize, const L: usize, const S: usize>(
-) -> ([f64; L], [f64; 3], [f64; P], [f64; S], [f64; M])
+/// λ, c, θ, s and y of one fixed configuration.
+type Inputs<const M: usize, const P: usize, const L: usize, const S: usize> =
+    ([f64; L], [f64; 3], [f64; P], [f64; S], [f64; M]);
+
+fn inputs<F, const M: usize, const P: usize, const L: usize, const S: usize>() -> Inputs<M, P, L, S>
 where
     F: Feature<M, P, L, S>,
 {

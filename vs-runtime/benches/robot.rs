@@ -1,73 +1,116 @@
-//! Timing of the robot-model hot functions (UR5 and arm3 reference models).
+//! Timing of the robot-model hot functions on the two reference models (arm3, N = 3;
+//! UR5, N = 6), with divan like the workspace's other benches:
 //!
-//! `cargo bench -p vs-runtime --bench robot` — plain `std::time` loop, no harness:
-//! prints the minimum and the median over 15 batches of the time per call, in ns
-//! (the minimum is the better estimate on a shared machine).
+//! `cargo bench -p vs-runtime --bench robot` (add `-- arm3` or `-- forward` to filter).
+//!
+//! Each call gets its configuration through `black_box`; the configurations cycle
+//! through 16 fixed, non-special states so that the branch predictor and the
+//! trigonometric functions see varying inputs, as in a simulation. On a shared machine
+//! read the median (and repeat the run).
 
-use std::hint::black_box;
-use std::time::Instant;
-
+use divan::{black_box, Bencher};
 use nalgebra::SVector;
 use vs_runtime::robot::Robot;
+
+fn main() {
+    divan::main();
+}
 
 const UR5: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/robots/ur5.urdf");
 const ARM3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/robots/arm3.urdf");
 
-fn time<R>(name: &str, mut f: impl FnMut(f64) -> R) {
-    let iters = 20_000;
-    let mut batches: Vec<f64> = (0..15)
-        .map(|b| {
-            let t0 = Instant::now();
-            for i in 0..iters {
-                black_box(f(black_box((i + b) as f64 * 1e-4)));
+/// Number of states cycled through.
+const STATES: usize = 16;
+
+/// Robot, configurations, velocities and a torque per state.
+struct Input<const N: usize> {
+    robot: Robot<N>,
+    q: [SVector<f64, N>; STATES],
+    qd: [SVector<f64, N>; STATES],
+    tau: [SVector<f64, N>; STATES],
+}
+
+fn input<const N: usize>(urdf: &str) -> Input<N> {
+    let robot = Robot::<N>::from_urdf_file(urdf, "camera").expect("reference URDF loads");
+    let q: [SVector<f64, N>; STATES] = std::array::from_fn(|s| {
+        SVector::from_fn(|i, _| 0.3 * i as f64 - 0.7 + 0.37 * s as f64 - 0.05 * (s * i) as f64)
+    });
+    let qd: [SVector<f64, N>; STATES] =
+        std::array::from_fn(|s| SVector::from_fn(|i, _| 0.2 - 0.1 * i as f64 + 0.03 * s as f64));
+    let tau = std::array::from_fn(|s| {
+        let qdd = SVector::from_fn(|i, _| 0.5 - 0.05 * i as f64 - 0.02 * s as f64);
+        robot.inverse_dynamics(&q[s], &qd[s], &qdd)
+    });
+    Input { robot, q, qd, tau }
+}
+
+/// Runs `f(robot, q, qd, tau)` on the states in turn.
+fn run<const N: usize, R>(
+    b: Bencher,
+    urdf: &str,
+    f: impl Fn(&Robot<N>, &SVector<f64, N>, &SVector<f64, N>, &SVector<f64, N>) -> R + Sync,
+) {
+    let inp = input::<N>(urdf);
+    let mut k = 0usize;
+    b.bench_local(|| {
+        k = (k + 1) % STATES;
+        let s = black_box(k);
+        f(
+            &inp.robot,
+            black_box(&inp.q[s]),
+            black_box(&inp.qd[s]),
+            black_box(&inp.tau[s]),
+        )
+    });
+}
+
+macro_rules! robot_benches {
+    ($m:ident, $n:literal, $urdf:expr) => {
+        mod $m {
+            use super::*;
+
+            #[divan::bench]
+            fn camera_pose(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, _, _| r.camera_pose(q));
             }
-            t0.elapsed().as_secs_f64() * 1e9 / iters as f64
-        })
-        .collect();
-    batches.sort_by(f64::total_cmp);
-    println!(
-        "{name:<36} min {:>7.1} ns   median {:>7.1} ns",
-        batches[0],
-        batches[batches.len() / 2]
-    );
+            #[divan::bench]
+            fn camera_pose_jacobian(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, _, _| r.camera_pose_jacobian(q));
+            }
+            #[divan::bench]
+            fn gravity_torque(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, _, _| r.gravity_torque(q));
+            }
+            /// `camera_pose_jacobian` and `gravity_torque` as two calls.
+            #[divan::bench]
+            fn pose_jacobian_then_gravity(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, _, _| {
+                    (r.camera_pose_jacobian(q), r.gravity_torque(q))
+                });
+            }
+            #[divan::bench]
+            fn mass_matrix(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, _, _| r.mass_matrix(q));
+            }
+            #[divan::bench]
+            fn inverse_dynamics(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, qd, tau| r.inverse_dynamics(q, qd, tau));
+            }
+            #[divan::bench]
+            fn nonlinear_effects(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, qd, _| r.nonlinear_effects(q, qd));
+            }
+            #[divan::bench]
+            fn coriolis_matrix(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, qd, _| r.coriolis_matrix(q, qd));
+            }
+            #[divan::bench]
+            fn forward_dynamics(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, qd, tau| r.forward_dynamics(q, qd, tau));
+            }
+        }
+    };
 }
 
-fn bench<const N: usize>(label: &str, robot: &Robot<N>) {
-    let q0 = SVector::<f64, N>::from_fn(|i, _| 0.3 * i as f64 - 0.7);
-    let qd = SVector::<f64, N>::from_fn(|i, _| 0.2 - 0.1 * i as f64);
-    let qdd = SVector::<f64, N>::from_fn(|i, _| 0.5 - 0.05 * i as f64);
-    let tau = robot.inverse_dynamics(&q0, &qd, &qdd);
-    let q = |s: f64| q0.add_scalar(s);
-    time(&format!("{label} camera_pose"), |s| {
-        robot.camera_pose(&q(s))
-    });
-    time(&format!("{label} camera_pose_jacobian"), |s| {
-        robot.camera_pose_jacobian(&q(s))
-    });
-    time(&format!("{label} inverse_dynamics (RNEA)"), |s| {
-        robot.inverse_dynamics(&q(s), &qd, &qdd)
-    });
-    time(&format!("{label} gravity_torque"), |s| {
-        robot.gravity_torque(&q(s))
-    });
-    time(&format!("{label} mass_matrix (CRBA)"), |s| {
-        robot.mass_matrix(&q(s))
-    });
-    time(&format!("{label} coriolis_matrix"), |s| {
-        robot.coriolis_matrix(&q(s), &qd)
-    });
-    time(&format!("{label} forward_dynamics"), |s| {
-        robot.forward_dynamics(&q(s), &qd, &tau)
-    });
-}
-
-fn main() {
-    bench(
-        "ur5 ",
-        &Robot::<6>::from_urdf_file(UR5, "camera").expect("ur5 loads"),
-    );
-    bench(
-        "arm3",
-        &Robot::<3>::from_urdf_file(ARM3, "camera").expect("arm3 loads"),
-    );
-}
+robot_benches!(arm3, 3, ARM3);
+robot_benches!(ur5, 6, UR5);

@@ -13,6 +13,6 @@ pub mod feature;
 pub mod history;
 pub mod log;
 pub mod plot;
+pub mod robot;
 pub mod scenario;
 pub mod sim;
-pub mod robot;
