@@ -397,15 +397,8 @@ where
             return Err(Condition::NonFiniteInput);
         }
         let (pose, jc) = self.robot.camera_pose_jacobian(q);
-        let rm = pose.rotation.to_rotation_matrix();
-        let rm = rm.matrix();
-        let r: Mat3 = [
-            [rm[(0, 0)], rm[(0, 1)], rm[(0, 2)]],
-            [rm[(1, 0)], rm[(1, 1)], rm[(1, 2)]],
-            [rm[(2, 0)], rm[(2, 1)], rm[(2, 2)]],
-        ];
-        let tv = pose.translation.vector;
-        let c = c_of(&r, &[tv[0], tv[1], tv[2]]);
+        let (r, t) = rt_of(&pose);
+        let c = c_of(&r, &t);
         let y = &frame.y;
         let s = &frame.s;
         let theta = &self.theta;
@@ -498,7 +491,11 @@ where
 /// Camera pose at `q` as the feature interface wants it: `(r, t)` with `r` by rows
 /// (columns are the camera axes in the base frame) and `t` the camera origin (m).
 pub fn camera_rt<const N: usize>(robot: &Robot<N>, q: &SVector<f64, N>) -> (Mat3, Vec3) {
-    let pose = robot.camera_pose(q);
+    rt_of(&robot.camera_pose(q))
+}
+
+/// A pose as the feature interface wants it: `r` by rows, `t` the origin (m).
+pub fn rt_of(pose: &nalgebra::Isometry3<f64>) -> (Mat3, Vec3) {
     let rm = pose.rotation.to_rotation_matrix();
     let rm = rm.matrix();
     let r: Mat3 = [

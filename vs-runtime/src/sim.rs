@@ -230,30 +230,14 @@ where
     /// The Lyapunov function of eq. 24 at the current state, `[V, ½q̇ᵀHq̇, ½ΔyᵀZBΔy,
     /// ½ΔθᵀΓΔθ]`, with the true y, depths and θ, and the true `Δy`.
     pub fn lyapunov(&self) -> ([f64; 4], [f64; M], [f64; M]) {
-        let (r, t) = camera_rt(&self.plant, &self.q);
-        let o = F::observe(&r, &t, self.camera.k(), &self.lambda);
-        let b = self.controller.b();
-        let yd = self.controller.desired();
-        let mut dy = [0.0; M];
-        let mut v_img = 0.0;
-        for i in 0..M {
-            dy[i] = o.y[i] - yd[i];
-            v_img += 0.5 * o.z[i] * b[i] * dy[i] * dy[i];
-        }
-        let th = self.controller.theta_hat();
-        let g = self.controller.gamma();
-        let mut v_par = 0.0;
-        for k in 0..P {
-            let d = th[k] - self.theta_true[k];
-            v_par += 0.5 * g[k] * d * d;
-        }
-        let v_kin = self.plant.kinetic_energy(&self.q, &self.qd);
-        ([v_kin + v_img + v_par, v_kin, v_img, v_par], o.y, dy)
+        let (v, y, dy, _) = self.lyapunov_at(self.controller.theta_hat());
+        (v, y, dy)
     }
 
-    fn log_row(&mut self, t: f64, theta: &[f64; P]) {
-        let (r, tt) = camera_rt(&self.plant, &self.q);
-        let o = F::observe(&r, &tt, self.camera.k(), &self.lambda);
+    /// [`Simulation::lyapunov`] for the estimate `theta`, also returning `‖θ̂ − θ‖`.
+    fn lyapunov_at(&self, theta: &[f64; P]) -> ([f64; 4], [f64; M], [f64; M], f64) {
+        let (r, t) = camera_rt(&self.plant, &self.q);
+        let o = F::observe(&r, &t, self.camera.k(), &self.lambda);
         let b = self.controller.b();
         let yd = self.controller.desired();
         let mut dy = [0.0; M];
@@ -270,17 +254,27 @@ where
             err2 += d * d;
         }
         let v_kin = self.plant.kinetic_energy(&self.q, &self.qd);
+        (
+            [v_kin + v_img + v_par, v_kin, v_img, v_par],
+            o.y,
+            dy,
+            err2.sqrt(),
+        )
+    }
+
+    fn log_row(&mut self, t: f64, theta: &[f64; P]) {
+        let (v, y, dy, err) = self.lyapunov_at(theta);
         let images = self.controller.history().len();
         self.log.push(
             t,
             self.q.as_slice(),
             self.qd.as_slice(),
             self.tau.as_slice(),
-            &o.y,
+            &y,
             &dy,
             theta,
-            err2.sqrt(),
-            [v_kin + v_img + v_par, v_kin, v_img, v_par],
+            err,
+            v,
             images,
         );
     }
