@@ -3,7 +3,9 @@
 use std::time::Instant;
 
 fn main() {
-    let path = std::env::args().nth(1).unwrap_or_else(|| "features/angle_persp.vs".into());
+    let path = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "features/angle_persp.vs".into());
     let src = std::fs::read_to_string(&path).expect("readable feature file");
     let t = Instant::now();
     let def = vs_derive::dsl::parse_str(&src).expect("valid feature");

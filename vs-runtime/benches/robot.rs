@@ -89,6 +89,10 @@ macro_rules! robot_benches {
                 });
             }
             #[divan::bench]
+            fn kinematics_and_gravity(b: Bencher) {
+                run::<$n, _>(b, $urdf, |r, q, _, _| r.kinematics_and_gravity(q));
+            }
+            #[divan::bench]
             fn mass_matrix(b: Bencher) {
                 run::<$n, _>(b, $urdf, |r, q, _, _| r.mass_matrix(q));
             }

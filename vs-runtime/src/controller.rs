@@ -396,7 +396,8 @@ where
         {
             return Err(Condition::NonFiniteInput);
         }
-        let (pose, jc) = self.robot.camera_pose_jacobian(q);
+        // pose, Jacobian and gravity from one kinematics pass
+        let (pose, jc, g) = self.robot.kinematics_and_gravity(q);
         let (r, t) = rt_of(&pose);
         let c = c_of(&r, &t);
         let y = &frame.y;
@@ -421,7 +422,6 @@ where
                 f[j] += a[i][j] * bdy[i] + h * dz[i][j];
             }
         }
-        let g = self.robot.gravity_torque(q);
         let tau = g - self.k1.component_mul(qd) - jc.tr_mul(&f);
 
         // Regressor term of the adaptive law: Yᵀ q̇ = Y_cᵀ ξ.

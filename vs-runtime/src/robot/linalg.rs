@@ -18,6 +18,59 @@ pub(crate) fn solve_symmetric<const N: usize>(
     pseudo_inverse_solve(h, b)
 }
 
+/// Solves `h x = b` for a symmetric positive definite `h` by an `L D Lᵀ`
+/// factorization (no square roots; loops over the const `N`, unrolled). `None` when a
+/// pivot is not above `1e-12` times its diagonal entry (`h` not clearly positive
+/// definite) or the solution is not finite: use [`solve_symmetric`] then.
+#[inline(always)]
+pub(crate) fn solve_ldlt<const N: usize>(
+    h: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+) -> Option<SVector<f64, N>> {
+    // l[(i, j)] = L_ij (i > j), w[(i, j)] = L_ij d_j.
+    let mut l = SMatrix::<f64, N, N>::zeros();
+    let mut w = SMatrix::<f64, N, N>::zeros();
+    let mut dinv = [0.0; N];
+    for j in 0..N {
+        let mut d = h[(j, j)];
+        for k in 0..j {
+            d -= w[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 1e-12 * h[(j, j)] {
+            return None;
+        }
+        let di = 1.0 / d;
+        dinv[j] = di;
+        for i in j + 1..N {
+            let mut x = h[(i, j)];
+            for k in 0..j {
+                x -= w[(i, k)] * l[(j, k)];
+            }
+            w[(i, j)] = x;
+            l[(i, j)] = x * di;
+        }
+    }
+    let mut x = *b;
+    for i in 0..N {
+        for k in 0..i {
+            x[i] -= l[(i, k)] * x[k];
+        }
+    }
+    for i in 0..N {
+        x[i] *= dinv[i];
+    }
+    for i in (0..N).rev() {
+        for k in i + 1..N {
+            x[i] -= l[(k, i)] * x[k];
+        }
+    }
+    if x.iter().all(|v| v.is_finite()) {
+        Some(x)
+    } else {
+        None
+    }
+}
+
 /// Minimum-norm least-squares solution of `h x = b` for symmetric `h`.
 pub(crate) fn pseudo_inverse_solve<const N: usize>(
     h: &SMatrix<f64, N, N>,
@@ -100,6 +153,21 @@ mod tests {
         let b = Vector3::new(1.0, -2.0, 0.5);
         let x = solve_symmetric(&h, &b);
         assert!((h * x - b).norm() < 1e-14);
+    }
+
+    #[test]
+    fn ldlt_solves_and_refuses_non_definite() {
+        let h = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        let b = Vector3::new(1.0, -2.0, 0.5);
+        let x = solve_ldlt(&h, &b).unwrap();
+        assert!((h * x - b).norm() < 1e-14);
+        assert!((x - solve_symmetric(&h, &b)).norm() < 1e-15);
+        let indefinite = Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, -3.0);
+        assert!(solve_ldlt(&indefinite, &b).is_none());
+        let singular = Matrix3::new(2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        assert!(solve_ldlt(&singular, &b).is_none());
+        assert!(solve_ldlt(&(h * f64::NAN), &b).is_none());
+        assert!(solve_ldlt(&h, &(b * f64::INFINITY)).is_none());
     }
 
     #[test]

@@ -47,10 +47,26 @@
 //! is gone in 0.5). For a
 //! fixed-base serial chain the algorithms are a few hundred lines, agree with
 //! Pinocchio to rounding (≤ 5e-15 on the golden data) and are fast; the price is
-//! that trees and floating bases are not modelled. UR5, release build, shared
-//! 2-core machine (`cargo bench -p vs-runtime --bench robot`): RNEA ≈ 0.5–0.6 µs,
-//! CRBA ≈ 0.5 µs, `g(q)` ≈ 0.3 µs, pose + Jacobian ≈ 0.3 µs, forward dynamics
-//! ≈ 1 µs, Coriolis matrix ≈ 1.5–2 µs.
+//! that trees and floating bases are not modelled.
+//!
+//! # Performance
+//!
+//! One kinematics pass per call (one `sin_cos` per revolute joint; a joint about
+//! ±x/±y/±z of its frame rotates by mixing two matrix columns, chosen at
+//! construction, and its world axis is a column; Rodrigues otherwise). Body
+//! inertias are kept in centre-of-mass form (mass, centre of mass, rotational
+//! inertia about it; a diagonal one rotates with fewer products) and moved to the
+//! base frame once per call; spatial vectors are pairs of `Vector3`, no 6×6
+//! matrices except in the Coriolis matrix. Forward dynamics is CRBA + RNEA + an
+//! unrolled `L D Lᵀ` solve, which measured faster than the articulated-body
+//! algorithm for these N ([`Robot::forward_dynamics`]).
+//! [`Robot::kinematics_and_gravity`] gives pose, Jacobian and `g(q)` from one pass.
+//!
+//! Release build, shared 2-core machine (`cargo bench -p vs-runtime --bench robot`;
+//! medians, ±30 % from run to run there), arm3 / UR5: forward dynamics ≈ 0.23 /
+//! 0.55 µs, mass matrix ≈ 0.16 / 0.38 µs, RNEA ≈ 0.16 / 0.35 µs, `g(q)` ≈ 0.08 /
+//! 0.23 µs, pose + Jacobian ≈ 0.11 / 0.23 µs, pose + Jacobian + `g(q)` in one pass
+//! ≈ 0.13 / 0.30 µs, Coriolis matrix ≈ 0.55 / 1.15 µs.
 //!
 //! Everything that does not depend on the state (joint placements and axes, body
 //! inertias, camera mount) is precomputed at construction; the hot functions work
@@ -66,9 +82,10 @@ use std::path::Path;
 use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 pub use error::RobotError;
-use spatial::{ang, axis_angle, crf, crf_bar, crm, cross_force, cross_motion, join, lin};
-use spatial::{mul3, mulv3};
-use spatial::{Inertia, Pose};
+#[cfg(test)]
+use spatial::ArtInertia;
+use spatial::{axis_angle_sc, crf, crf_bar, crm, cross_motion, mul3, mulv3, mulv3_t};
+use spatial::{ComInertia, Inertia, Pose, Sv};
 use urdf::JointKind;
 
 /// One moving joint, precomputed.
@@ -110,9 +127,20 @@ impl Joint {
         }
     }
 
-    /// `r0 · Rot(axis, angle)`.
+    /// `(sin, cos)` of the joint angle `q` (rad) about the axis as stored for
+    /// [`Joint::rotate`] (`axis_sign · q` for a coordinate axis); `(0, 1)` for a
+    /// prismatic joint.
     #[inline(always)]
-    fn rotate(&self, r0: &Matrix3<f64>, angle: f64) -> Matrix3<f64> {
+    fn sin_cos(&self, q: f64) -> (f64, f64) {
+        match self.kind {
+            JointKind::Revolute => (self.axis_sign * q).sin_cos(),
+            JointKind::Prismatic => (0.0, 1.0),
+        }
+    }
+
+    /// `r0 · Rot(axis, angle)` from `(s, c) = self.sin_cos(angle)`.
+    #[inline(always)]
+    fn rotate(&self, r0: &Matrix3<f64>, s: f64, c: f64) -> Matrix3<f64> {
         // Rotation about coordinate axis i mixes columns a = i+1, b = i+2 of r0:
         // col_a' = c col_a + s col_b, col_b' = c col_b − s col_a.
         #[inline(always)]
@@ -125,12 +153,20 @@ impl Joint {
             }
             r
         }
-        let (s, c) = (self.axis_sign * angle).sin_cos();
         match self.axis_index {
             0 => mix(r0, 1, 2, s, c),
             1 => mix(r0, 2, 0, s, c),
             2 => mix(r0, 0, 1, s, c),
-            _ => mul3(r0, &axis_angle(&self.axis, angle)),
+            _ => mul3(r0, &axis_angle_sc(&self.axis, s, c)),
+        }
+    }
+
+    /// The joint axis in the axes of the frame whose rotation is `r0` (`r0 · axis`).
+    #[inline(always)]
+    fn axis_in(&self, r0: &Matrix3<f64>) -> Vector3<f64> {
+        match self.axis_index {
+            i @ 0..=2 => r0.column(i as usize).into_owned() * self.axis_sign,
+            _ => mulv3(r0, &self.axis),
         }
     }
 }
@@ -141,8 +177,25 @@ struct Frames<const N: usize> {
     r: [Matrix3<f64>; N],
     /// Origin of body k's frame (m).
     p: [Vector3<f64>; N],
-    /// Motion subspace of joint k: unit twist `[v; ω]` at the base origin, base axes.
-    s: [Vector6<f64>; N],
+    /// Motion subspace of joint k: unit twist `[v; ω]` at the base origin, base axes
+    /// (`[p × a; a]` for a revolute joint of world axis `a` through `p`, `[a; 0]` for a
+    /// prismatic one).
+    s: [Sv; N],
+}
+
+impl<const N: usize> Frames<N> {
+    #[inline(always)]
+    fn pose(&self, k: usize) -> Pose {
+        Pose {
+            r: self.r[k],
+            p: self.p[k],
+        }
+    }
+
+    #[inline(always)]
+    fn s6(&self, k: usize) -> Vector6<f64> {
+        self.s[k].to_vector6()
+    }
 }
 
 /// A fixed-base serial chain of `N` revolute / prismatic joints ending in a camera frame.
@@ -155,7 +208,7 @@ pub struct Robot<const N: usize> {
     joint_names: Vec<String>,
     joints: [Joint; N],
     /// Body inertias in their joint frames.
-    bodies: [Inertia; N],
+    bodies: [ComInertia; N],
     base_frame: String,
     camera_frame: String,
     /// Camera link frame in the last body's frame.
@@ -184,7 +237,12 @@ impl<const N: usize> Robot<N> {
             let j = &chain.joints[k];
             Joint::new(j.kind, j.placement, j.axis, j.limits)
         });
-        let bodies = std::array::from_fn(|k| chain.bodies[k]);
+        // Re-derive the diagonal flag: merging and moving to the joint frame may have
+        // kept the rotational inertia diagonal.
+        let bodies = std::array::from_fn(|k| {
+            let b = &chain.bodies[k];
+            ComInertia::new(b.m, b.c, b.ic)
+        });
         Ok(Robot {
             joint_names: chain.joints.iter().map(|j| j.name.clone()).collect(),
             joints,
@@ -278,7 +336,7 @@ impl<const N: usize> Robot<N> {
     pub fn camera_jacobian(&self, q: &SVector<f64, N>) -> SMatrix<f64, 6, N> {
         let fr = self.frames(q);
         let cam = self.camera_world(&fr);
-        self.local_jacobian(&fr, &cam)
+        Self::local_jacobian(&fr, &cam)
     }
 
     /// [`Robot::camera_pose`] and [`Robot::camera_jacobian`] from one kinematics pass.
@@ -288,34 +346,42 @@ impl<const N: usize> Robot<N> {
     ) -> (Isometry3<f64>, SMatrix<f64, 6, N>) {
         let fr = self.frames(q);
         let cam = self.camera_world(&fr);
-        (cam.to_isometry(), self.local_jacobian(&fr, &cam))
+        (cam.to_isometry(), Self::local_jacobian(&fr, &cam))
+    }
+
+    /// [`Robot::camera_pose`], [`Robot::camera_jacobian`] and [`Robot::gravity_torque`]
+    /// from one kinematics pass: `(T_base_camera, J_c, g(q))`, with the frames and
+    /// units of those functions (pose in the base frame, translation in m; LOCAL
+    /// camera Jacobian, rows `[v; ω]` in camera axes; `g` in N·m / N, the torque that
+    /// holds the robot still). Equal to the separate calls up to rounding; cheaper
+    /// than calling them in turn (one `sin`/`cos` per joint instead of two), which is
+    /// what a controller tick needs.
+    pub fn kinematics_and_gravity(
+        &self,
+        q: &SVector<f64, N>,
+    ) -> (Isometry3<f64>, SMatrix<f64, 6, N>, SVector<f64, N>) {
+        let fr = self.frames(q);
+        let cam = self.camera_world(&fr);
+        (
+            cam.to_isometry(),
+            Self::local_jacobian(&fr, &cam),
+            self.gravity_from(&fr),
+        )
     }
 
     /// Joint-space mass matrix `H(q)` (kg·m², kg for prismatic rows/columns), symmetric
     /// positive definite for a physical model (composite-rigid-body algorithm).
     pub fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
-        Self::crba(&fr, &inert)
+        let world = self.world_bodies(&fr);
+        Self::crba(&fr, &world)
     }
 
     /// Generalized gravity `g(q) = rnea(q, 0, 0)` (N·m / N): the torques that hold the
     /// robot still.
     pub fn gravity_torque(&self, q: &SVector<f64, N>) -> SVector<f64, N> {
-        // The composite inertia applied to the base acceleration −g needs only the mass
-        // and first moment: Ic · [−g; 0] = [−m g; −h × g].
         let fr = self.frames(q);
-        let mut m = 0.0;
-        let mut h = Vector3::zeros();
-        let mut tau = SVector::zeros();
-        for k in (0..N).rev() {
-            let b = &self.bodies[k];
-            m += b.m;
-            h += mulv3(&fr.r[k], &b.h) + fr.p[k] * b.m;
-            let f = join(&(self.gravity * -m), &(-h.cross(&self.gravity)));
-            tau[k] = fr.s[k].dot(&f);
-        }
-        tau
+        self.gravity_from(&fr)
     }
 
     /// Pinocchio's Coriolis matrix `C(q, q̇)` (`computeCoriolisMatrix`): `C q̇` are the
@@ -328,14 +394,20 @@ impl<const N: usize> Robot<N> {
     /// `B_k = ½ (v_k×* I_k − I_k v_k×ₘ + (I_k v_k)×̄*)`.
     pub fn coriolis_matrix(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SMatrix<f64, N, N> {
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
+        let world = self.world_bodies(&fr);
+        let mut inert = [Inertia::zero(); N];
+        let mut s = [Vector6::zeros(); N];
+        for k in 0..N {
+            inert[k] = world[k].about_origin();
+            s[k] = fr.s6(k);
+        }
         let mut v = [Vector6::zeros(); N];
         let mut sdot = [Vector6::zeros(); N];
         let mut vk = Vector6::zeros();
         for k in 0..N {
-            vk += fr.s[k] * qd[k];
+            vk += s[k] * qd[k];
             v[k] = vk;
-            sdot[k] = cross_motion(&vk, &fr.s[k]);
+            sdot[k] = cross_motion(&vk, &s[k]);
         }
         let mut c = SMatrix::<f64, N, N>::zeros();
         let mut ic = Inertia::zero();
@@ -346,15 +418,15 @@ impl<const N: usize> Robot<N> {
             bc += (crf(&v[k]) * i6 - i6 * crm(&v[k]) + crf_bar(&h)) * 0.5;
             ic = ic.add(&inert[k]);
             // Column k, rows i ≤ k.
-            let f = ic.mul(&sdot[k]) + bc * fr.s[k];
+            let f = ic.mul(&sdot[k]) + bc * s[k];
             for i in 0..=k {
-                c[(i, k)] = fr.s[i].dot(&f);
+                c[(i, k)] = s[i].dot(&f);
             }
             // Row k, columns j < k: S_kᵀ (Ic Ṡ_j + Bc S_j) = (Ic S_k)·Ṡ_j + (Bcᵀ S_k)·S_j.
-            let u = ic.mul(&fr.s[k]);
-            let w = bc.transpose() * fr.s[k];
+            let u = ic.mul(&s[k]);
+            let w = bc.transpose() * s[k];
             for j in 0..k {
-                c[(k, j)] = u.dot(&sdot[j]) + w.dot(&fr.s[j]);
+                c[(k, j)] = u.dot(&sdot[j]) + w.dot(&s[j]);
             }
         }
         c
@@ -363,8 +435,8 @@ impl<const N: usize> Robot<N> {
     /// Nonlinear effects `C(q, q̇) q̇ + g(q) = rnea(q, q̇, 0)` (N·m / N).
     pub fn nonlinear_effects(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N> {
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
-        self.rnea(&fr, &inert, qd, &SVector::zeros())
+        let world = self.world_bodies(&fr);
+        self.rnea(&fr, &world, qd, None)
     }
 
     /// Inverse dynamics `τ = H q̈ + C q̇ + g` (N·m / N), recursive Newton–Euler.
@@ -375,20 +447,27 @@ impl<const N: usize> Robot<N> {
         qdd: &SVector<f64, N>,
     ) -> SVector<f64, N> {
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
-        self.rnea(&fr, &inert, qd, qdd)
+        let world = self.world_bodies(&fr);
+        self.rnea(&fr, &world, qd, Some(qdd))
     }
 
-    /// Forward dynamics `q̈ = H⁻¹ (τ − C q̇ − g)` (rad/s² / m/s²), by Cholesky
-    /// factorization of `H`.
+    /// Forward dynamics `q̈ = H⁻¹ (τ − C q̇ − g)` (rad/s² / m/s²).
     ///
-    /// `H` is positive definite for any model with positive masses and inertias, but a
-    /// URDF can describe a degenerate one (e.g. a joint that moves only massless
-    /// links): if the Cholesky factorization fails, the solution is the pseudo-inverse
-    /// (minimum-norm least-squares) solution from a symmetric eigendecomposition of
-    /// `H`, which is the exact inverse when `H` is merely indefinite and leaves the
-    /// accelerations of massless directions at zero. Never panics; non-finite inputs
-    /// give non-finite outputs.
+    /// `H` from the composite-rigid-body algorithm and `C q̇ + g` from RNEA, sharing
+    /// one kinematics pass and the base-frame body inertias, then an `L D Lᵀ` solve
+    /// (unrolled for the const `N`). `H` is positive definite for any model with
+    /// positive masses and inertias, but a URDF can describe a degenerate one (e.g. a
+    /// joint that moves only massless links): when a pivot is not above `1e-12` times
+    /// its diagonal entry, the solve is Cholesky factorization of `H` or, if that
+    /// fails, the pseudo-inverse (minimum-norm least-squares) solution from a
+    /// symmetric eigendecomposition of `H`, which is the exact inverse when `H` is
+    /// merely indefinite and leaves the accelerations of massless directions at zero.
+    /// Never panics; non-finite inputs give non-finite outputs.
+    ///
+    /// (The articulated-body algorithm, O(N), was measured too: for N ≤ 6 it does
+    /// about as many operations, but its tip-to-base recursion has a long chain of
+    /// dependent operations, one division per joint on it, and it was about 15 % slower
+    /// than this; it is kept as an independent check in the unit tests.)
     pub fn forward_dynamics(
         &self,
         q: &SVector<f64, N>,
@@ -396,34 +475,46 @@ impl<const N: usize> Robot<N> {
         tau: &SVector<f64, N>,
     ) -> SVector<f64, N> {
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
-        let h = Self::crba(&fr, &inert);
-        let nle = self.rnea(&fr, &inert, qd, &SVector::zeros());
-        linalg::solve_symmetric(&h, &(tau - nle))
+        let world = self.world_bodies(&fr);
+        let h = Self::crba(&fr, &world);
+        let rhs = tau - self.rnea(&fr, &world, qd, None);
+        match linalg::solve_ldlt(&h, &rhs) {
+            Some(qdd) => qdd,
+            None => linalg::solve_symmetric(&h, &rhs),
+        }
     }
 
     /// Kinetic energy `½ q̇ᵀ H(q) q̇` (J), computed as the sum of the bodies' energies.
     pub fn kinetic_energy(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
         let fr = self.frames(q);
-        let inert = self.world_inertias(&fr);
-        let mut v = Vector6::zeros();
+        let world = self.world_bodies(&fr);
+        let mut v = Sv::zero();
         let mut e = 0.0;
         for k in 0..N {
             v += fr.s[k] * qd[k];
-            e += v.dot(&inert[k].mul(&v));
+            // m |v_c|² + ωᵀ ic ω.
+            let b = &world[k];
+            let vc = v.l + v.a.cross(&b.c);
+            e += b.m * vc.norm_squared() + v.a.dot(&mulv3(&b.ic, &v.a));
         }
         0.5 * e
     }
 
     // ----- internals -------------------------------------------------------------
 
-    /// Forward kinematics of all bodies, base frame.
-    #[inline]
+    /// Forward kinematics of all bodies, base frame. One `sin_cos` per revolute joint;
+    /// coordinate-axis joints rotate by mixing two columns.
+    #[inline(always)]
     fn frames(&self, q: &SVector<f64, N>) -> Frames<N> {
+        // All (sin, cos) first: independent of each other and of the matrix chain.
+        let mut sc = [(0.0, 1.0); N];
+        for k in 0..N {
+            sc[k] = self.joints[k].sin_cos(q[k]);
+        }
         let mut fr = Frames {
             r: [Matrix3::zeros(); N],
             p: [Vector3::zeros(); N],
-            s: [Vector6::zeros(); N],
+            s: [Sv::zero(); N],
         };
         let mut r_prev = Matrix3::identity();
         let mut p_prev = Vector3::zeros();
@@ -435,14 +526,17 @@ impl<const N: usize> Robot<N> {
                 mul3(&r_prev, &j.placement.r)
             };
             let p0 = mulv3(&r_prev, &j.placement.p) + p_prev;
-            let a = mulv3(&r0, &j.axis);
+            let a = j.axis_in(&r0);
             let (r, p) = match j.kind {
                 JointKind::Revolute => {
-                    fr.s[k] = join(&p0.cross(&a), &a);
-                    (j.rotate(&r0, q[k]), p0)
+                    fr.s[k] = Sv { l: p0.cross(&a), a };
+                    (j.rotate(&r0, sc[k].0, sc[k].1), p0)
                 }
                 JointKind::Prismatic => {
-                    fr.s[k] = join(&a, &Vector3::zeros());
+                    fr.s[k] = Sv {
+                        l: a,
+                        a: Vector3::zeros(),
+                    };
                     (r0, p0 + a * q[k])
                 }
             };
@@ -454,19 +548,18 @@ impl<const N: usize> Robot<N> {
         fr
     }
 
-    /// Body inertias in the base frame (about its origin).
-    #[inline]
-    fn world_inertias(&self, fr: &Frames<N>) -> [Inertia; N] {
-        std::array::from_fn(|k| {
-            self.bodies[k].transformed(&Pose {
-                r: fr.r[k],
-                p: fr.p[k],
-            })
-        })
+    /// Body inertias in the base frame (centre-of-mass form).
+    #[inline(always)]
+    fn world_bodies(&self, fr: &Frames<N>) -> [ComInertia; N] {
+        let mut w = [ComInertia::zero(); N];
+        for (k, (wk, b)) in w.iter_mut().zip(&self.bodies).enumerate() {
+            *wk = b.transformed(&fr.pose(k));
+        }
+        w
     }
 
     /// Camera frame in the base frame.
-    #[inline]
+    #[inline(always)]
     fn camera_world(&self, fr: &Frames<N>) -> Pose {
         match (fr.r.last(), fr.p.last()) {
             (Some(r), Some(p)) => Pose { r: *r, p: *p }.compose(&self.camera),
@@ -474,37 +567,69 @@ impl<const N: usize> Robot<N> {
         }
     }
 
-    fn local_jacobian(&self, fr: &Frames<N>, cam: &Pose) -> SMatrix<f64, 6, N> {
-        let rt = cam.r.transpose();
+    /// LOCAL camera Jacobian: column k is `S_k` moved to the camera origin
+    /// (`v = v_S + ω × p_cam`) in camera axes.
+    #[inline(always)]
+    fn local_jacobian(fr: &Frames<N>, cam: &Pose) -> SMatrix<f64, 6, N> {
         let mut jac = SMatrix::<f64, 6, N>::zeros();
         for k in 0..N {
-            let w = ang(&fr.s[k]);
-            let v = lin(&fr.s[k]) + w.cross(&cam.p);
-            jac.set_column(k, &join(&(rt * v), &(rt * w)));
+            let s = &fr.s[k];
+            let v = s.l + s.a.cross(&cam.p);
+            let (vc, wc) = (mulv3_t(&cam.r, &v), mulv3_t(&cam.r, &s.a));
+            for i in 0..3 {
+                jac[(i, k)] = vc[i];
+                jac[(i + 3, k)] = wc[i];
+            }
         }
         jac
     }
 
-    /// Recursive Newton–Euler in the base frame (gravity as a base acceleration).
-    #[inline]
+    /// `g(q)`: the composite inertia of bodies k.. applied to the base acceleration −g
+    /// needs only its mass and first moment: `Ic · [−g; 0] = [−m g; −h × g]`.
+    #[inline(always)]
+    fn gravity_from(&self, fr: &Frames<N>) -> SVector<f64, N> {
+        let g = &self.gravity;
+        let mut m = 0.0;
+        let mut h = Vector3::zeros();
+        let mut tau = SVector::zeros();
+        for k in (0..N).rev() {
+            let b = &self.bodies[k];
+            m += b.m;
+            h += (mulv3(&fr.r[k], &b.c) + fr.p[k]) * b.m;
+            let s = &fr.s[k];
+            tau[k] = -(m * s.l.dot(g) + s.a.dot(&h.cross(g)));
+        }
+        tau
+    }
+
+    /// Recursive Newton–Euler in the base frame (gravity as a base acceleration);
+    /// `qdd = None` is `q̈ = 0`.
+    #[inline(always)]
     fn rnea(
         &self,
         fr: &Frames<N>,
-        inert: &[Inertia; N],
+        world: &[ComInertia; N],
         qd: &SVector<f64, N>,
-        qdd: &SVector<f64, N>,
+        qdd: Option<&SVector<f64, N>>,
     ) -> SVector<f64, N> {
-        let mut v = Vector6::zeros();
-        let mut a = join(&(-self.gravity), &Vector3::zeros());
-        let mut f = [Vector6::zeros(); N];
+        let mut v = Sv::zero();
+        let mut a = Sv {
+            l: -self.gravity,
+            a: Vector3::zeros(),
+        };
+        let mut f = [Sv::zero(); N];
         for k in 0..N {
-            let vj = fr.s[k] * qd[k];
-            a += cross_motion(&v, &vj) + fr.s[k] * qdd[k];
+            let s = fr.s[k];
+            let vj = s * qd[k];
+            a += v.cross_motion(&vj);
+            if let Some(qdd) = qdd {
+                a += s * qdd[k];
+            }
             v += vj;
-            f[k] = inert[k].mul(&a) + cross_force(&v, &inert[k].mul(&v));
+            f[k] = world[k].force(&v, &a);
         }
         let mut tau = SVector::zeros();
-        let mut acc = Vector6::zeros();
+        let mut acc = Sv::zero();
         for k in (0..N).rev() {
             acc += f[k];
             tau[k] = fr.s[k].dot(&acc);
@@ -513,13 +638,13 @@ impl<const N: usize> Robot<N> {
     }
 
     /// Composite-rigid-body algorithm in the base frame.
-    #[inline]
-    fn crba(fr: &Frames<N>, inert: &[Inertia; N]) -> SMatrix<f64, N, N> {
+    #[inline(always)]
+    fn crba(fr: &Frames<N>, world: &[ComInertia; N]) -> SMatrix<f64, N, N> {
         let mut h = SMatrix::<f64, N, N>::zeros();
         let mut ic = Inertia::zero();
         for k in (0..N).rev() {
-            ic = ic.add(&inert[k]);
-            let f = ic.mul(&fr.s[k]);
+            ic = ic.add(&world[k].about_origin());
+            let f = ic.mul_sv(&fr.s[k]);
             for i in 0..=k {
                 let hik = fr.s[i].dot(&f);
                 h[(i, k)] = hik;
@@ -527,5 +652,159 @@ impl<const N: usize> Robot<N> {
             }
         }
         h
+    }
+
+    /// Articulated-body algorithm in the base frame (all spatial quantities about the
+    /// base origin, base axes, so no transforms between bodies): `None` when a pivot
+    /// `D_k` is not clearly positive or the result is not finite. Test-only: an
+    /// independent check of [`Robot::forward_dynamics`] (see there).
+    ///
+    /// Written for the deviation `δa_k = a_k − ab_k` of the body accelerations from
+    /// their values `ab_k` at `q̈ = 0` (gravity included): the bias forces are then the
+    /// Newton–Euler forces at `ab_k`, and no articulated inertia multiplies the
+    /// velocity-product accelerations.
+    #[cfg(test)]
+    fn aba(
+        &self,
+        fr: &Frames<N>,
+        world: &[ComInertia; N],
+        qd: &SVector<f64, N>,
+        tau: &SVector<f64, N>,
+    ) -> Option<SVector<f64, N>> {
+        // Pass 1 (base → tip): velocities, accelerations at q̈ = 0 and their forces.
+        let mut v = Sv::zero();
+        let mut ab = Sv {
+            l: -self.gravity,
+            a: Vector3::zeros(),
+        };
+        let mut bias = [Sv::zero(); N];
+        for k in 0..N {
+            let vj = fr.s[k] * qd[k];
+            ab += v.cross_motion(&vj);
+            v += vj;
+            bias[k] = world[k].force(&v, &ab);
+        }
+        // Pass 2 (tip → base): articulated inertias IA and bias forces pA, accumulated
+        // into the parent (same frame: a plain sum).
+        let mut ia = ArtInertia::zero();
+        let mut pa = Sv::zero();
+        let mut u = [Sv::zero(); N];
+        let mut dinv = [0.0; N];
+        let mut uf = [0.0; N];
+        let (mut dmin, mut dmax) = (f64::INFINITY, 0.0_f64);
+        for k in (0..N).rev() {
+            ia.add_body(&world[k]);
+            pa += bias[k];
+            let s = &fr.s[k];
+            let uk = ia.mul(s);
+            let d = s.dot(&uk);
+            dmin = dmin.min(d);
+            dmax = dmax.max(d);
+            let di = 1.0 / d;
+            let ufk = tau[k] - s.dot(&pa);
+            u[k] = uk;
+            dinv[k] = di;
+            uf[k] = ufk;
+            if k > 0 {
+                // Ia = IA − U D⁻¹ Uᵀ, pa = pA + U D⁻¹ u.
+                let ud = uk * di;
+                ia.sub_outer(&ud, &uk);
+                pa += ud * ufk;
+            }
+        }
+        if dmin.is_nan() || dmin <= 1e-12 * dmax {
+            return None;
+        }
+        // Pass 3 (base → tip): q̈ and the acceleration deviations.
+        let mut da = Sv::zero();
+        let mut qdd = SVector::<f64, N>::zeros();
+        for k in 0..N {
+            let x = (uf[k] - u[k].dot(&da)) * dinv[k];
+            qdd[k] = x;
+            da += fr.s[k] * x;
+        }
+        if qdd.iter().all(|x| x.is_finite()) {
+            Some(qdd)
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn robot<const N: usize>(name: &str) -> Robot<N> {
+        let path = format!(
+            "{}/../reference/robots/{name}.urdf",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        Robot::from_urdf_file(path, "camera").unwrap()
+    }
+
+    /// A spread of states (q over several turns, both signs of q̇ and τ).
+    fn states<const N: usize>() -> impl Iterator<Item = [SVector<f64, N>; 3]> {
+        (0..40).map(|s| {
+            let s = f64::from(s);
+            [
+                SVector::from_fn(|i, _| (1.7 * s + 0.9 * i as f64).sin() * 7.0),
+                SVector::from_fn(|i, _| (0.3 * s - 1.1 * i as f64).cos() * 2.0),
+                SVector::from_fn(|i, _| (2.3 * s + 0.4 * i as f64).sin() * 20.0),
+            ]
+        })
+    }
+
+    fn check<const N: usize>(r: &Robot<N>) {
+        for [q, qd, tau] in states::<N>() {
+            let qdd = r.forward_dynamics(&q, &qd, &tau);
+            // Independent algorithms: ABA, and CRBA + RNEA with the general solver.
+            let fr = r.frames(&q);
+            let world = r.world_bodies(&fr);
+            let aba = r.aba(&fr, &world, &qd, &tau).unwrap();
+            let h = r.mass_matrix(&q);
+            let general = linalg::solve_symmetric(&h, &(tau - r.nonlinear_effects(&q, &qd)));
+            let scale = qdd.amax().max(1.0);
+            assert!((aba - qdd).amax() < 1e-11 * scale, "{aba} {qdd}");
+            assert!((general - qdd).amax() < 1e-11 * scale, "{general} {qdd}");
+            assert!((r.inverse_dynamics(&q, &qd, &qdd) - tau).amax() < 1e-10);
+            // The combined kinematics pass equals the separate calls.
+            let (t, j, g) = r.kinematics_and_gravity(&q);
+            let (t1, j1) = r.camera_pose_jacobian(&q);
+            assert_eq!(t, t1);
+            assert_eq!(j, j1);
+            assert_eq!(g, r.gravity_torque(&q));
+            assert!((g - r.nonlinear_effects(&q, &SVector::zeros())).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn forward_dynamics_agrees_with_aba_and_the_general_solver() {
+        check(&robot::<3>("arm3"));
+        check(&robot::<6>("ur5"));
+        let mut ur5 = robot::<6>("ur5");
+        ur5.set_gravity(Vector3::new(1.0, -2.0, 3.0));
+        check(&ur5);
+    }
+
+    /// Massless last joint: ABA and LDLᵀ refuse, the general solver answers.
+    #[test]
+    fn degenerate_models_use_the_general_solver() {
+        let xml = r#"<robot name="t"><link name="base"/>
+            <link name="l1"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+              <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+            <link name="l2"/>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+              <origin xyz="0 0 0"/><axis xyz="0 0 1"/></joint>
+            <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+              <origin xyz="0.5 0 0"/><axis xyz="1 0 0"/></joint></robot>"#;
+        let r = Robot::<2>::from_urdf_str(xml, "l2").unwrap();
+        let q = SVector::<f64, 2>::new(0.3, 0.2);
+        let (qd, tau) = (SVector::zeros(), SVector::<f64, 2>::new(0.09, 1.0));
+        let fr = r.frames(&q);
+        assert!(r.aba(&fr, &r.world_bodies(&fr), &qd, &tau).is_none());
+        assert!(linalg::solve_ldlt(&r.mass_matrix(&q), &tau).is_none());
+        let qdd = r.forward_dynamics(&q, &qd, &tau);
+        assert!((qdd[0] - 1.0).abs() < 1e-9 && qdd[1].abs() < 1e-9, "{qdd}");
     }
 }

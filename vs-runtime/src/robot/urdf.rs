@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 use urdf_rs::JointType;
 
 use super::error::RobotError;
-use super::spatial::{Inertia, Pose};
+use super::spatial::{ComInertia, Pose};
 
 /// Kind of a moving joint.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,9 +36,9 @@ pub(crate) struct ChainJoint {
 pub(crate) struct Chain {
     pub root: String,
     pub joints: Vec<ChainJoint>,
-    /// Spatial inertia of body k (everything rigidly attached to the child of joint k),
-    /// about the origin and in the axes of joint k's frame.
-    pub bodies: Vec<Inertia>,
+    /// Inertia of body k (everything rigidly attached to the child of joint k), in
+    /// joint k's frame.
+    pub bodies: Vec<ComInertia>,
     /// Camera link frame in the frame of the last moving body (root link if none).
     pub tip: Pose,
 }
@@ -61,8 +61,8 @@ fn origin_pose(o: &urdf_rs::Pose, what: &str) -> Result<Pose, RobotError> {
     Ok(Pose::from_xyz_rpy(o.xyz.0, o.rpy.0))
 }
 
-/// Spatial inertia of a link about the link frame's origin, in link axes.
-fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, RobotError> {
+/// Inertia of a link in the link frame.
+fn link_inertia(link: &urdf_rs::Link) -> Result<ComInertia, RobotError> {
     let inr = &link.inertial;
     let m = inr.mass.value;
     let t = &inr.inertia;
@@ -90,7 +90,7 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, RobotError> {
         t.ixz, t.iyz, t.izz,
     );
     let ic = frame.r * i_frame * frame.r.transpose();
-    Ok(Inertia::from_com(m, &frame.p, &ic))
+    Ok(ComInertia::new(m, frame.p, ic))
 }
 
 fn is_moving(t: &JointType) -> bool {
@@ -245,7 +245,7 @@ pub(crate) fn build_chain(
         });
     }
 
-    let inertias: Vec<Inertia> = links.iter().map(link_inertia).collect::<Result<_, _>>()?;
+    let inertias: Vec<ComInertia> = links.iter().map(link_inertia).collect::<Result<_, _>>()?;
     let subtree_has_mass = |start: usize| -> bool {
         let mut stack = vec![start];
         while let Some(l) = stack.pop() {
@@ -270,12 +270,12 @@ pub(crate) fn build_chain(
         };
         let next = moving.get(b).copied();
         let ground = b == 0;
-        let mut inertia = Inertia::zero();
+        let mut inertia = ComInertia::zero();
         let mut placement = None;
         let mut stack = vec![(start, Pose::identity())];
         while let Some((l, pose)) = stack.pop() {
             if !ground {
-                inertia = inertia.add(&inertias[l].transformed(&pose));
+                inertia = inertia.merge(&inertias[l].transformed(&pose));
             }
             if l == cam {
                 tip = Some(pose);
