@@ -14,14 +14,16 @@
 //!
 //! # Noise
 //!
-//! The runtime sees a feature only through the generated [`Feature`] interface, which
-//! gives the feature value `y`, not the individual pixels it was computed from. The noise
-//! model is therefore additive white Gaussian noise on `y`, with standard deviation
-//! [`Camera::noise_std`] **in the feature's units** (pixels for point-like features, the
-//! cosine for angles, pixels² for areas), drawn from a seeded SplitMix64 generator (Box–
-//! Muller transform), so a run is reproducible. The measured signals `s` (unit
-//! directions) are left noise-free. The noisy `y` is what the controller and the image
-//! history see; the Lyapunov function and the error statistics use the true `y`.
+//! [`Camera::noise_std`] is the standard deviation of white Gaussian pixel noise, drawn
+//! from a seeded SplitMix64 generator (Box–Muller transform), so a run is reproducible.
+//! For a feature with point parameters, every point's image is displaced by
+//! `(n_u, n_v) · noise_std` pixels, exactly: the point is moved parallel to the image
+//! plane at its own depth, and y **and** the measured signals are computed from the
+//! displaced points, as a tracker that mislocates the points would report them. A feature
+//! without point parameters (lines, directions) has no pixels to displace; it gets
+//! additive noise on y instead, with `noise_std` in the feature's units, and noise-free
+//! measured signals. The noisy frame is what the controller and the image history see;
+//! the Lyapunov function and the error statistics use the true y.
 
 // NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
 // mirror the math.
@@ -165,7 +167,8 @@ pub struct Camera {
     pub period: f64,
     /// Smallest admissible depth of a feature point (m).
     pub min_depth: f64,
-    /// Standard deviation of the additive noise on y, in the feature's units (0: none).
+    /// Standard deviation of the pixel noise (pixels; see the module docs for features
+    /// without points, where it is in the feature's units). 0: none.
     pub noise_std: f64,
     rng: NoiseRng,
     k: Mat3,
@@ -249,6 +252,47 @@ impl Camera {
         Ok(o)
     }
 
+    /// `lambda` with every point parameter moved parallel to the image plane at its own
+    /// depth so that its image moves by `noise_std · (n_u, n_v)` pixels (n standard normal).
+    fn displace_points<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+        &mut self,
+        r: &Mat3,
+        t: &Vec3,
+        lambda: &[f64; L],
+    ) -> [f64; L]
+    where
+        F: Feature<M, P, L, S>,
+    {
+        let mut out = *lambda;
+        let (fu, skew, fv) = (self.k[0][0], self.k[0][1], self.k[1][1]);
+        for &(_, kind, off, _) in F::PARAMS {
+            if kind != "point" {
+                continue;
+            }
+            // camera coordinates x_c = Rᵀ (x − t)
+            let d = [
+                lambda[off] - t[0],
+                lambda[off + 1] - t[1],
+                lambda[off + 2] - t[2],
+            ];
+            let mut xc = [0.0; 3];
+            for (i, x) in xc.iter_mut().enumerate() {
+                *x = r[0][i] * d[0] + r[1][i] * d[1] + r[2][i] * d[2];
+            }
+            let du = self.noise_std * self.rng.normal();
+            let dv = self.noise_std * self.rng.normal();
+            // u = (fu x + s y)/z + u0, v = fv y/z + v0 at fixed z
+            let dyc = xc[2] * dv / fv;
+            let dxc = (xc[2] * du - skew * dyc) / fu;
+            xc[0] += dxc;
+            xc[1] += dyc;
+            for i in 0..3 {
+                out[off + i] = r[i][0] * xc[0] + r[i][1] * xc[1] + r[i][2] * xc[2] + t[i];
+            }
+        }
+        out
+    }
+
     /// Captures a frame at time `t_now` (s): observes, checks the field of view and adds
     /// the noise to y. Allocation-free.
     ///
@@ -265,16 +309,24 @@ impl Camera {
         F: Feature<M, P, L, S>,
     {
         let o = self.observe::<F, M, P, L, S>(r, t, lambda)?;
-        let mut y = o.y;
+        let (mut y, mut sig) = (o.y, o.s);
         if self.noise_std > 0.0 {
-            for yi in &mut y {
-                *yi += self.noise_std * self.rng.normal();
+            let has_points = F::PARAMS.iter().any(|p| p.1 == "point");
+            if has_points {
+                let noisy = self.displace_points::<F, M, P, L, S>(r, t, lambda);
+                let on = F::observe(r, t, &self.k, &noisy);
+                y = on.y;
+                sig = on.s;
+            } else {
+                for yi in &mut y {
+                    *yi += self.noise_std * self.rng.normal();
+                }
             }
         }
         Ok(Frame {
             t: t_now,
             y,
-            s: o.s,
+            s: sig,
             r: *r,
             c: c_of(r, t),
         })

@@ -39,6 +39,8 @@ pub trait Feature<const M: usize, const P: usize, const L: usize, const S: usize
     const THETA_NAMES: [&'static str; P];
     /// Names of the λ components, in λ's order.
     const LAMBDA_NAMES: [&'static str; L];
+    /// The unknown parameters: (name, kind `point` / `direction` / `line`, offset in λ, length).
+    const PARAMS: &'static [(&'static str, &'static str, usize, usize)];
 
     /// True y, measured signals, depths and point pixels at camera pose (r, t).
     fn observe(r: &Mat3, t: &Vec3, k: &Mat3, lambda: &[f64; L]) -> Observation<M, S>;

@@ -28,7 +28,7 @@
 //! height = 480
 //! rate = 100.0                     # frames per second
 //! min_depth = 0.05                 # optional, m (default 0.01)
-//! noise_std = 0.0                  # optional, std of the noise on y, in feature units
+//! noise_std = 0.0                  # optional, pixel noise std (px; on y for line/direction features)
 //! seed = 1                         # optional
 //!
 //! [feature]
@@ -167,7 +167,7 @@ pub struct CameraSpec {
     /// Smallest admissible point depth (m).
     #[serde(default = "default_min_depth")]
     pub min_depth: f64,
-    /// Noise std on y (feature units).
+    /// Pixel noise std (pixels; on y, in feature units, for features without points).
     #[serde(default)]
     pub noise_std: f64,
     /// Noise seed.

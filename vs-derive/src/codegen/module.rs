@@ -265,6 +265,7 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                 const NAME: &'static str = NAME;
                 const THETA_NAMES: [&'static str; THETA_DIM] = THETA_NAMES;
                 const LAMBDA_NAMES: [&'static str; LAMBDA_DIM] = LAMBDA_NAMES;
+                const PARAMS: &'static [(&'static str, &'static str, usize, usize)] = &PARAMS;
                 fn observe(r: &[[f64; 3]; 3], t: &[f64; 3], k: &[[f64; 3]; 3], lambda: &[f64; LAMBDA_DIM]) -> #rt::feature::Observation<M, MEAS_DIM> {
                     let o = observe(r, t, k, lambda);
                     let (min_depth, bbox) = #rt::feature::bbox_of(&o.points);
