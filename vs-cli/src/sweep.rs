@@ -105,7 +105,9 @@ pub fn parse_values(flag: &str, items: &[String]) -> Result<Vec<f64>, String> {
                 } else {
                     k as f64 / (n - 1) as f64
                 };
-                out.push(10f64.powf(a.log10() + f * (b.log10() - a.log10())));
+                let v = 10f64.powf(a.log10() + f * (b.log10() - a.log10()));
+                // 12 significant digits: `5:40:4` gives 40, not 40.000000000000014
+                out.push(format!("{v:.11e}").parse().unwrap_or(v));
             }
         } else {
             out.push(
