@@ -214,3 +214,34 @@ fn identifiability_rank_of_the_stacked_w() {
         assert_eq!(v["identifiable_rank"], want_rank, "{f}: {out}");
     }
 }
+
+#[test]
+fn sim_with_a_bad_scenario_names_the_field() {
+    let dir = std::env::temp_dir().join(format!("vs-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/paper_angle.toml"
+    ))
+    .unwrap();
+    // a misspelled gain
+    let bad = good.replace("k1 = 0.5", "k_one = 0.5");
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, bad).unwrap();
+    let (ok, _, err) = vs(
+        &[
+            "sim",
+            path.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+        ],
+        "",
+    );
+    assert!(!ok);
+    assert!(err.contains("bad.toml") && err.contains("k_one"), "{err}");
+    // a scenario that does not exist
+    let (ok, _, err) = vs(&["sim", "no/such/scenario.toml"], "");
+    assert!(!ok);
+    assert!(err.contains("no/such/scenario.toml"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
