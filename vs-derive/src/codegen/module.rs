@@ -59,28 +59,9 @@ fn param_tokens(i: Input) -> TokenStream {
     }
 }
 
-fn input_ident(i: Input) -> Ident {
-    Ident::new(
-        match i {
-            Input::R => "r",
-            Input::T => "t",
-            Input::C => "c",
-            Input::K => "k",
-            Input::Lambda => "lambda",
-            Input::S => "s",
-            Input::Y => "y",
-            Input::Dy => "dy",
-            Input::B => "b",
-            Input::Theta => "theta",
-        },
-        Span::call_site(),
-    )
-}
-
 /// Statements computing `f`'s roots, and the root expressions.
 fn body_of(f: &Function, syms: &Symbols) -> (TokenStream, Vec<TokenStream>) {
     let (stmts, roots) = body::emit(&f.dag, &f.roots, &render_var(syms));
-    let used: Vec<Ident> = f.inputs.iter().map(|&i| input_ident(i)).collect();
     let kinv = if uses_kinv(f, syms) {
         quote! { let ki = inv_k(k); }
     } else {
@@ -88,7 +69,6 @@ fn body_of(f: &Function, syms: &Symbols) -> (TokenStream, Vec<TokenStream>) {
     };
     (
         quote! {
-            let _ = (#(#used,)*);
             #kinv
             #(#stmts)*
         },
