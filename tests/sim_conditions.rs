@@ -8,23 +8,14 @@ use std::path::PathBuf;
 
 use nalgebra::SVector;
 use sim_support::{every_step, scenario, scenario_path};
-use vs_runtime::camera::{Frame, ViewCondition};
+use vs_runtime::camera::{Frame, NoiseRng, ViewCondition};
 use vs_runtime::controller::{camera_rt, Condition};
 use vs_runtime::feature::{c_of, Feature};
 use vs_runtime::scenario::Scenario;
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.next()
-    }
+/// `uniform(a, b)` on the runtime's seeded generator.
+fn range(rng: &mut NoiseRng, a: f64, b: f64) -> f64 {
+    a + (b - a) * rng.uniform()
 }
 
 /// Random finite (and extreme) inputs: the tick returns a finite command or a typed
@@ -37,20 +28,20 @@ fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const
     let scn = scenario(name);
     let sim = scn.build::<F, N, M, P, L, S>().unwrap();
     let base = sim.controller().clone();
-    let mut rng = Rng(7);
+    let mut rng = NoiseRng::new(7);
     let (mut ok, mut overflow) = (0, 0);
     for case in 0..400 {
         let mut ctrl = base.clone();
         let mag = [1.0, 1e3, 1e8, 1e150][case % 4];
-        let q = SVector::<f64, N>::from_fn(|_, _| rng.range(-3.2, 3.2));
-        let qd = SVector::<f64, N>::from_fn(|_, _| rng.range(-mag, mag));
-        let theta: [f64; P] = std::array::from_fn(|_| rng.range(-mag, mag));
+        let q = SVector::<f64, N>::from_fn(|_, _| range(&mut rng, -3.2, 3.2));
+        let qd = SVector::<f64, N>::from_fn(|_, _| range(&mut rng, -mag, mag));
+        let theta: [f64; P] = std::array::from_fn(|_| range(&mut rng, -mag, mag));
         ctrl.set_theta_hat(theta);
         let (r, t) = camera_rt(ctrl.robot(), &q);
         let frame = Frame {
             t: 0.0,
-            y: std::array::from_fn(|_| rng.range(-mag, mag)),
-            s: std::array::from_fn(|_| rng.range(-1.0, 1.0)),
+            y: std::array::from_fn(|_| range(&mut rng, -mag, mag)),
+            s: std::array::from_fn(|_| range(&mut rng, -1.0, 1.0)),
             r,
             c: c_of(&r, &t),
         };

@@ -3,27 +3,20 @@
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
+use vs_runtime::camera::NoiseRng;
 use vs_runtime::feature::{Mat3, Vec3};
 
-/// SplitMix64: a tiny, seeded, reproducible generator.
-pub struct Rng(u64);
+/// A seeded, reproducible generator: the runtime's SplitMix64 ([`NoiseRng`]).
+pub struct Rng(NoiseRng);
 
 impl Rng {
     /// A generator with a seed.
     pub fn new(seed: u64) -> Rng {
-        Rng(seed)
-    }
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        Rng(NoiseRng::new(seed))
     }
     /// Uniform in [a, b).
     pub fn uniform(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+        a + (b - a) * self.0.uniform()
     }
     /// A vector with entries uniform in [a, b).
     pub fn vec3(&mut self, a: f64, b: f64) -> Vector3<f64> {

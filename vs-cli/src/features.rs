@@ -60,13 +60,6 @@ pub struct Values {
 }
 
 impl Values {
-    fn c(&self) -> [f64; 3] {
-        let mut c = [0.0; 3];
-        for (i, ci) in c.iter_mut().enumerate() {
-            *ci = (0..3).map(|j| self.r[j][i] * self.t[j]).sum();
-        }
-        c
-    }
     fn kinv(&self) -> [[f64; 3]; 3] {
         let k = &self.k;
         let a = 1.0 / k[0][0];
@@ -81,7 +74,7 @@ impl Values {
     /// Evaluate function `name` of `c` at these values.
     pub fn eval(&self, c: &Compiled, name: &str) -> Vec<f64> {
         let syms = c.analysis.model.syms;
-        let cc = self.c();
+        let cc = vs_runtime::feature::c_of(&self.r, &self.t);
         let ki = self.kinv();
         let f = c
             .function(name)

@@ -8,16 +8,13 @@
 use crate::features::Values;
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 use vs_derive::compile::Compiled;
+use vs_runtime::camera::NoiseRng;
 
-struct Rng(u64);
+/// Uniform numbers on the runtime's seeded generator.
+struct Rng(NoiseRng);
 impl Rng {
     fn f(&mut self, a: f64, b: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        a + (b - a) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+        a + (b - a) * self.0.uniform()
     }
     fn v(&mut self, a: f64, b: f64) -> Vector3<f64> {
         Vector3::new(self.f(a, b), self.f(a, b), self.f(a, b))
@@ -41,7 +38,7 @@ pub fn rank(c: &Compiled, images: usize, seed: u64) -> Rank {
     let model = &c.analysis.model;
     let m = model.rows.len();
     let p = c.analysis.derived.theta.len();
-    let mut rng = Rng(seed);
+    let mut rng = Rng(NoiseRng::new(seed));
     // geometry near the origin, directions random
     let mut lambda = vec![0.0; model.syms.nl];
     for q in &model.params {
