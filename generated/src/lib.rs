@@ -12,3 +12,6 @@
 #![forbid(unsafe_code)]
 
 include!(concat!(env!("OUT_DIR"), "/features.rs"));
+
+/// Robot-specific dynamics of the reference robots (`vs robot-gen`).
+pub mod robots;

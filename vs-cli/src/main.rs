@@ -5,6 +5,7 @@
 mod eval;
 mod features;
 mod identify;
+mod robot_gen;
 mod sim;
 mod sweep;
 
@@ -52,6 +53,23 @@ enum Cmd {
         /// A built-in feature name or a .vs file.
         feature: String,
     },
+    /// Print the robot-specific dynamics module (forward dynamics, H, nle, g, camera pose and Jacobian) of a URDF chain.
+    RobotGen {
+        /// The URDF file.
+        urdf: std::path::PathBuf,
+        /// The camera link that ends the chain.
+        #[arg(long, default_value = "camera")]
+        camera: String,
+        /// Module name (NAME in the generated code).
+        #[arg(long)]
+        name: String,
+        /// Gravity built into the code, m/s² in the base frame (default 0,0,-9.81).
+        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+        gravity: Option<String>,
+        /// Also print the operation counts of the generated functions to stderr.
+        #[arg(long)]
+        ops: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -65,6 +83,33 @@ fn main() -> ExitCode {
         Cmd::Eval => eval::run(),
         Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
         Cmd::Sweep(args) => sweep::run_sweep(&args),
+        Cmd::RobotGen {
+            urdf,
+            camera,
+            name,
+            gravity,
+            ops,
+        } => gravity
+            .as_deref()
+            .map(robot_gen::parse_gravity)
+            .transpose()
+            .and_then(|g| robot_gen::run(&urdf, &camera, &name, g))
+            .map(|g| {
+                print!("{}", g.code);
+                if ops {
+                    for f in &g.ops {
+                        eprintln!(
+                            "{:24} {:5} add {:5} mul {:3} div {:2} sin_cos  ({} total)",
+                            f.name,
+                            f.ops.add,
+                            f.ops.mul,
+                            f.ops.div,
+                            f.sin_cos,
+                            f.ops.total()
+                        );
+                    }
+                }
+            }),
         Cmd::Gen { feature } => features::load(&feature).map(|c| {
             let rt = syn_path("::vs_runtime");
             print!(

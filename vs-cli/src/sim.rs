@@ -30,23 +30,28 @@ pub const SUPPORTED_DOFS: [usize; 2] = [3, 6];
 fn run_generic<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
     scn: &Scenario,
     progress: &dyn Fn(usize, usize),
-) -> Result<(Summary, SimLog), String>
+) -> Result<(Summary, SimLog, String), String>
 where
     F: Feature<M, P, L, S>,
 {
-    scn.run::<F, N, M, P, L, S>(progress)
+    // The robot-specific generated dynamics of the reference robots, when the scenario
+    // uses one of them (checked against the generic algorithm when attached).
+    let models = vs_generated::robots::models::<N>();
+    scn.run_with_models::<F, N, M, P, L, S>(&models, progress)
         .map_err(|e| e.to_string())
 }
 
 /// Runs a loaded scenario: dispatches on the feature name and the robot DOF, calls
-/// `progress(step, steps)` during the run. Returns the summary and the log.
+/// `progress(step, steps)` during the run. Returns the summary, the log and which
+/// rigid-body dynamics ran (`Simulation::dynamics`: the generated code of
+/// `vs_generated::robots` for the reference robots, else the generic algorithm).
 ///
 /// # Errors
 /// Scenario errors (naming the file and field), unknown features, unsupported DOFs.
 pub fn run_scenario(
     scn: &Scenario,
     progress: &dyn Fn(usize, usize),
-) -> Result<(Summary, SimLog), String> {
+) -> Result<(Summary, SimLog, String), String> {
     let dof = scn.robot_dof().map_err(|e| e.to_string())?;
     macro_rules! go {
         ($m:ident) => {{
@@ -110,10 +115,11 @@ pub fn run_sim(scenario: &Path, out: Option<&Path>) -> Result<(), String> {
         "{msg} [{bar:40}] {percent:>3}% sim time, {elapsed} elapsed, eta {eta}",
     );
     pb.set_message(format!("simulating {}", scn.name));
-    let (summary, log) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
+    let (summary, log, dynamics) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
     pb.finish_and_clear();
     vs_runtime::plot::write_run_outputs(&dir, &summary, &log)?;
     println!("{summary}");
+    println!("  dynamics: {dynamics}");
     println!(
         "  wrote {} (log.csv, summary.json, image_error/parameter_error/lyapunov/joints .png/.svg)",
         dir.display()

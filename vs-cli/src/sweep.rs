@@ -209,7 +209,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                 if let Some(d) = args.duration {
                     scn.file.timing.duration = d;
                 }
-                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _)| SweepPoint {
+                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _, _)| SweepPoint {
                     b,
                     gamma,
                     k1,

@@ -13,6 +13,7 @@ pub mod error;
 pub mod expr;
 pub mod model;
 pub mod poly;
+pub mod robot;
 pub mod simplify;
 pub mod symbols;
 

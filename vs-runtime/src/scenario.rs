@@ -80,7 +80,7 @@ use crate::controller::{camera_rt, Controller, Gains};
 use crate::feature::Feature;
 use crate::history::SelectionPolicy;
 use crate::log::{SimLog, Summary};
-use crate::robot::{Robot, RobotError};
+use crate::robot::{GeneratedModel, Robot, RobotError};
 use crate::sim::{SimConfig, Simulation};
 
 /// The whole scenario file.
@@ -638,6 +638,32 @@ impl Scenario {
     where
         F: Feature<M, P, L, S>,
     {
+        self.build_with_models(&[])
+    }
+
+    /// As [`Scenario::build`], with robot-specific generated dynamics: the model of
+    /// `models` made for the scenario's URDF (robot name and camera frame, e.g.
+    /// `vs_generated::robots::models::<N>()`) is attached to the robot (plant and
+    /// controller) after [`Robot::attach_generated`]'s numerical check. A model that
+    /// fails the check (edited URDF, other gravity) is not used: the generic algorithms
+    /// run and [`Simulation::dynamics`] says why.
+    ///
+    /// # Errors
+    /// As [`Scenario::build`].
+    pub fn build_with_models<
+        F,
+        const N: usize,
+        const M: usize,
+        const P: usize,
+        const L: usize,
+        const S: usize,
+    >(
+        &self,
+        models: &[GeneratedModel<N>],
+    ) -> Result<Simulation<F, N, M, P, L, S>, ScenarioError>
+    where
+        F: Feature<M, P, L, S>,
+    {
         let f = &self.file;
         if F::NAME != f.feature.name {
             return Err(self.err(format!(
@@ -653,7 +679,8 @@ impl Scenario {
                 F::NAME
             )));
         }
-        let robot = self.robot::<N>()?;
+        let mut robot = self.robot::<N>()?;
+        let refused = robot.attach_matching(models).err();
         let names = robot.joint_names().to_vec();
         let q0 = self.joint_vec::<N>("robot.q0", &f.robot.q0, &names)?;
         let qd0 = match &f.robot.qd0 {
@@ -826,9 +853,11 @@ impl Scenario {
             policy,
             a.capacity,
         );
-        Ok(Simulation::new(
-            robot, camera, lambda, controller, config, q0, qd0,
-        ))
+        let mut sim = Simulation::new(robot, camera, lambda, controller, config, q0, qd0);
+        if let Some(e) = refused {
+            sim.set_dynamics_note(e.to_string());
+        }
+        Ok(sim)
     }
 
     /// Builds and runs the scenario; `progress(step, steps)` is called during the run.
@@ -842,9 +871,34 @@ impl Scenario {
     where
         F: Feature<M, P, L, S>,
     {
-        let mut sim = self.build::<F, N, M, P, L, S>()?;
+        self.run_with_models::<F, N, M, P, L, S>(&[], progress)
+            .map(|(summary, log, _)| (summary, log))
+    }
+
+    /// As [`Scenario::run`] with [`Scenario::build_with_models`]; also returns
+    /// [`Simulation::dynamics`], which dynamics ran.
+    ///
+    /// # Errors
+    /// As [`Scenario::build`].
+    pub fn run_with_models<
+        F,
+        const N: usize,
+        const M: usize,
+        const P: usize,
+        const L: usize,
+        const S: usize,
+    >(
+        &self,
+        models: &[GeneratedModel<N>],
+        progress: impl FnMut(usize, usize),
+    ) -> Result<(Summary, SimLog, String), ScenarioError>
+    where
+        F: Feature<M, P, L, S>,
+    {
+        let mut sim = self.build_with_models::<F, N, M, P, L, S>(models)?;
         let summary = sim.run(&self.name, progress);
-        Ok((summary, sim.into_log()))
+        let dynamics = sim.dynamics();
+        Ok((summary, sim.into_log(), dynamics))
     }
 }
 

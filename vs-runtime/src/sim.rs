@@ -123,6 +123,8 @@ pub struct Simulation<
     camera: Camera,
     lambda: [f64; L],
     theta_true: [f64; P],
+    /// `s` of the scaled truth θ* = s θ (1 unless the feature is homogeneous).
+    truth_scale: f64,
     controller: Controller<F, N, M, P, L, S>,
     config: SimConfig,
     q: SVector<f64, N>,
@@ -134,6 +136,8 @@ pub struct Simulation<
     depth_warnings: usize,
     first_depth_warning: Option<f64>,
     failure: Option<(f64, Condition)>,
+    /// Why an available generated model is not used (see [`Simulation::dynamics`]).
+    dynamics_note: Option<String>,
 }
 
 impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>
@@ -158,8 +162,11 @@ where
             M,
             config.log_rows(),
         );
+        // for a homogeneous feature, the representative of θ the estimator converges to
+        let (theta_true, truth_scale) = controller.scaled_truth(&F::theta_of(&lambda));
         Self {
-            theta_true: F::theta_of(&lambda),
+            theta_true,
+            truth_scale,
             plant,
             camera,
             lambda,
@@ -174,7 +181,28 @@ where
             depth_warnings: 0,
             first_depth_warning: None,
             failure: None,
+            dynamics_note: None,
         }
+    }
+
+    /// The plant (the true robot).
+    pub fn plant(&self) -> &Robot<N> {
+        &self.plant
+    }
+
+    /// Which rigid-body dynamics the plant uses: `"generated <model>"` (robot-specific
+    /// code, [`Robot::attach_generated`]) or `"generic"`, with the reason when a
+    /// generated model was available but refused.
+    pub fn dynamics(&self) -> String {
+        match &self.dynamics_note {
+            Some(n) => format!("{} ({n})", self.plant.dynamics_label()),
+            None => self.plant.dynamics_label(),
+        }
+    }
+
+    /// Records why a generated model is not used (shown by [`Simulation::dynamics`]).
+    pub fn set_dynamics_note(&mut self, note: String) {
+        self.dynamics_note = Some(note);
     }
 
     /// Current time (s).
@@ -192,7 +220,8 @@ where
         &self.controller
     }
 
-    /// The true θ.
+    /// The true θ; for a homogeneous feature the representative `θ* = s θ` on the
+    /// controller's scale normalization (see [`Controller::scaled_truth`]).
     pub fn theta_true(&self) -> &[f64; P] {
         &self.theta_true
     }
@@ -244,7 +273,7 @@ where
         let mut v_img = 0.0;
         for i in 0..M {
             dy[i] = o.y[i] - yd[i];
-            v_img += 0.5 * o.z[i] * b[i] * dy[i] * dy[i];
+            v_img += 0.5 * self.truth_scale * o.z[i] * b[i] * dy[i] * dy[i];
         }
         let g = self.controller.gamma();
         let (mut v_par, mut err2) = (0.0, 0.0);
@@ -381,6 +410,7 @@ where
         Summary::from_log(
             &self.log,
             RunFacts {
+                theta_true: self.theta_true.to_vec(),
                 scenario: scenario.to_string(),
                 feature: F::NAME.to_string(),
                 adaptation_stiffness: self.controller.adaptation_stiffness(),

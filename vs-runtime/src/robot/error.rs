@@ -79,6 +79,14 @@ pub enum RobotError {
         /// The camera frame that ends the chain.
         camera_frame: String,
     },
+    /// A generated model ([`Robot::attach_generated`](super::Robot::attach_generated))
+    /// does not describe this robot.
+    GeneratedMismatch {
+        /// The generated module's name.
+        model: String,
+        /// What differs.
+        reason: String,
+    },
 }
 
 impl RobotError {
@@ -166,6 +174,10 @@ impl fmt::Display for RobotError {
                  joint(s) [{}] but Robot<{expected}> was requested; use Robot<{found}> or another \
                  camera frame",
                 joints.join(", ")
+            ),
+            RobotError::GeneratedMismatch { model, reason } => write!(
+                f,
+                "the generated robot model `{model}` does not match this robot: {reason}"
             ),
         }
     }

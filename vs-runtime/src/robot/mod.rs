@@ -73,6 +73,7 @@
 //! on the stack only and never allocate.
 
 mod error;
+mod generated;
 mod linalg;
 mod spatial;
 mod urdf;
@@ -82,6 +83,11 @@ use std::path::Path;
 use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 pub use error::RobotError;
+use generated::mat_of;
+pub use generated::{
+    ChainBodyData, ChainData, ChainJointData, ForwardDynamicsFn, GeneratedModel,
+    KinematicsAndGravity, PoseJacobian, RowsPose, ATTACH_STATES, ATTACH_TOLERANCE,
+};
 #[cfg(test)]
 use spatial::ArtInertia;
 use spatial::{axis_angle_sc, crf, crf_bar, crm, cross_motion, mul3, mulv3, mulv3_t};
@@ -184,6 +190,15 @@ struct Frames<const N: usize> {
 }
 
 impl<const N: usize> Frames<N> {
+    /// The frame `tip` (given in the last body's frame) in the base frame.
+    #[inline(always)]
+    fn link_pose(&self, tip: Pose) -> Pose {
+        match (self.r.last(), self.p.last()) {
+            (Some(r), Some(p)) => Pose { r: *r, p: *p }.compose(&tip),
+            _ => tip,
+        }
+    }
+
     #[inline(always)]
     fn pose(&self, k: usize) -> Pose {
         Pose {
@@ -205,6 +220,8 @@ impl<const N: usize> Frames<N> {
 /// frames, units and conventions.
 #[derive(Clone, Debug)]
 pub struct Robot<const N: usize> {
+    /// URDF `<robot name>`.
+    name: String,
     joint_names: Vec<String>,
     joints: [Joint; N],
     /// Body inertias in their joint frames.
@@ -216,7 +233,11 @@ pub struct Robot<const N: usize> {
     offset: Pose,
     /// `tip ∘ offset`.
     camera: Pose,
+    /// `offset` is exactly the identity.
+    offset_identity: bool,
     gravity: Vector3<f64>,
+    /// Verified generated functions ([`Robot::attach_generated`]).
+    generated: Option<GeneratedModel<N>>,
 }
 
 impl<const N: usize> Robot<N> {
@@ -244,6 +265,7 @@ impl<const N: usize> Robot<N> {
             ComInertia::new(b.m, b.c, b.ic)
         });
         Ok(Robot {
+            name: model.name.clone(),
             joint_names: chain.joints.iter().map(|j| j.name.clone()).collect(),
             joints,
             bodies,
@@ -252,7 +274,9 @@ impl<const N: usize> Robot<N> {
             tip: chain.tip,
             offset: Pose::identity(),
             camera: chain.tip,
+            offset_identity: true,
             gravity: Vector3::new(0.0, 0.0, -9.81),
+            generated: None,
         })
     }
 
@@ -277,6 +301,11 @@ impl<const N: usize> Robot<N> {
     /// Number of moving joints (`N`).
     pub const fn dof(&self) -> usize {
         N
+    }
+
+    /// The URDF `<robot name>`.
+    pub fn name(&self) -> &str {
+        &self.name
     }
 
     /// Names of the moving joints, in chain order from the base (index i of every
@@ -306,6 +335,7 @@ impl<const N: usize> Robot<N> {
     /// Default identity. Use it for a calibrated mount that the URDF does not contain.
     pub fn set_camera_offset(&mut self, t: Isometry3<f64>) {
         self.offset = Pose::from_isometry(&t);
+        self.offset_identity = self.offset == Pose::identity();
         self.camera = self.tip.compose(&self.offset);
     }
 
@@ -315,8 +345,13 @@ impl<const N: usize> Robot<N> {
     }
 
     /// Sets the gravity acceleration, m/s², in the base frame. Default `(0, 0, −9.81)`.
+    /// An attached generated model ([`Robot::attach_generated`]) built for another
+    /// gravity is detached (its gravity is a constant of its code).
     pub fn set_gravity(&mut self, g: Vector3<f64>) {
         self.gravity = g;
+        if self.generated.is_some_and(|m| m.gravity != [g.x, g.y, g.z]) {
+            self.generated = None;
+        }
     }
 
     /// The gravity acceleration, m/s², in the base frame.
@@ -326,6 +361,10 @@ impl<const N: usize> Robot<N> {
 
     /// Camera pose in the base frame, `T_base_camera` (`x_base = R x_cam + t`, t in m).
     pub fn camera_pose(&self, q: &SVector<f64, N>) -> Isometry3<f64> {
+        if let Some(m) = &self.generated {
+            let (r, t) = (m.camera_pose)(&q.data.0[0]);
+            return self.camera_of_link(&r, &t).to_isometry();
+        }
         let fr = self.frames(q);
         self.camera_world(&fr).to_isometry()
     }
@@ -334,6 +373,9 @@ impl<const N: usize> Robot<N> {
     /// the linear velocity of the camera origin (m/s) and the angular velocity (rad/s),
     /// both in camera axes. Rows `[vx, vy, vz, ωx, ωy, ωz]`, columns in joint order.
     pub fn camera_jacobian(&self, q: &SVector<f64, N>) -> SMatrix<f64, 6, N> {
+        if self.generated.is_some() {
+            return self.camera_pose_jacobian(q).1;
+        }
         let fr = self.frames(q);
         let cam = self.camera_world(&fr);
         Self::local_jacobian(&fr, &cam)
@@ -344,6 +386,11 @@ impl<const N: usize> Robot<N> {
         &self,
         q: &SVector<f64, N>,
     ) -> (Isometry3<f64>, SMatrix<f64, 6, N>) {
+        if let Some(m) = &self.generated {
+            let (r, t, j) = (m.camera_pose_jacobian)(&q.data.0[0]);
+            let (cam, j) = self.camera_of_link_jacobian(&r, &t, &j);
+            return (cam.to_isometry(), j);
+        }
         let fr = self.frames(q);
         let cam = self.camera_world(&fr);
         (cam.to_isometry(), Self::local_jacobian(&fr, &cam))
@@ -360,6 +407,11 @@ impl<const N: usize> Robot<N> {
         &self,
         q: &SVector<f64, N>,
     ) -> (Isometry3<f64>, SMatrix<f64, 6, N>, SVector<f64, N>) {
+        if let Some(m) = &self.generated {
+            let (r, t, j, g) = (m.kinematics_and_gravity)(&q.data.0[0]);
+            let (cam, j) = self.camera_of_link_jacobian(&r, &t, &j);
+            return (cam.to_isometry(), j, SVector::from(g));
+        }
         let fr = self.frames(q);
         let cam = self.camera_world(&fr);
         (
@@ -372,6 +424,13 @@ impl<const N: usize> Robot<N> {
     /// Joint-space mass matrix `H(q)` (kg·m², kg for prismatic rows/columns), symmetric
     /// positive definite for a physical model (composite-rigid-body algorithm).
     pub fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+        match &self.generated {
+            Some(m) => mat_of(&(m.mass_matrix)(&q.data.0[0])),
+            None => self.mass_matrix_generic(q),
+        }
+    }
+
+    fn mass_matrix_generic(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
         Self::crba(&fr, &world)
@@ -380,6 +439,9 @@ impl<const N: usize> Robot<N> {
     /// Generalized gravity `g(q) = rnea(q, 0, 0)` (N·m / N): the torques that hold the
     /// robot still.
     pub fn gravity_torque(&self, q: &SVector<f64, N>) -> SVector<f64, N> {
+        if let Some(m) = &self.generated {
+            return SVector::from((m.gravity_torque)(&q.data.0[0]));
+        }
         let fr = self.frames(q);
         self.gravity_from(&fr)
     }
@@ -434,6 +496,17 @@ impl<const N: usize> Robot<N> {
 
     /// Nonlinear effects `C(q, q̇) q̇ + g(q) = rnea(q, q̇, 0)` (N·m / N).
     pub fn nonlinear_effects(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N> {
+        match &self.generated {
+            Some(m) => SVector::from((m.nonlinear_effects)(&q.data.0[0], &qd.data.0[0])),
+            None => self.nonlinear_effects_generic(q, qd),
+        }
+    }
+
+    fn nonlinear_effects_generic(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
         self.rnea(&fr, &world, qd, None)
@@ -474,6 +547,22 @@ impl<const N: usize> Robot<N> {
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
     ) -> SVector<f64, N> {
+        match &self.generated {
+            Some(m) => SVector::from((m.forward_dynamics)(
+                &q.data.0[0],
+                &qd.data.0[0],
+                &tau.data.0[0],
+            )),
+            None => self.forward_dynamics_generic(q, qd, tau),
+        }
+    }
+
+    fn forward_dynamics_generic(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        tau: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
         let h = Self::crba(&fr, &world);
@@ -486,6 +575,13 @@ impl<const N: usize> Robot<N> {
 
     /// Kinetic energy `½ q̇ᵀ H(q) q̇` (J), computed as the sum of the bodies' energies.
     pub fn kinetic_energy(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
+        match &self.generated {
+            Some(m) => (m.kinetic_energy)(&q.data.0[0], &qd.data.0[0]),
+            None => self.kinetic_energy_generic(q, qd),
+        }
+    }
+
+    fn kinetic_energy_generic(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
         let mut v = Sv::zero();
@@ -501,6 +597,47 @@ impl<const N: usize> Robot<N> {
     }
 
     // ----- internals -------------------------------------------------------------
+
+    /// The camera frame from a generated camera-link pose (rows of R, t): the offset
+    /// applied when it is not the identity.
+    #[inline(always)]
+    fn camera_of_link(&self, r: &[[f64; 3]; 3], t: &[f64; 3]) -> Pose {
+        let link = Pose {
+            r: mat_of(r),
+            p: Vector3::from(*t),
+        };
+        if self.offset_identity {
+            link
+        } else {
+            link.compose(&self.offset)
+        }
+    }
+
+    /// Camera pose and LOCAL Jacobian from the generated camera-link ones: with the
+    /// offset `(R_o, p_o)`, `ω_c = R_oᵀ ω`, `v_c = R_oᵀ (v + ω × p_o)`.
+    #[inline(always)]
+    fn camera_of_link_jacobian(
+        &self,
+        r: &[[f64; 3]; 3],
+        t: &[f64; 3],
+        j: &[[f64; N]; 6],
+    ) -> (Pose, SMatrix<f64, 6, N>) {
+        let cam = self.camera_of_link(r, t);
+        let mut jac = mat_of(j);
+        if !self.offset_identity {
+            let (ro, po) = (&self.offset.r, &self.offset.p);
+            for k in 0..N {
+                let v = Vector3::new(jac[(0, k)], jac[(1, k)], jac[(2, k)]);
+                let w = Vector3::new(jac[(3, k)], jac[(4, k)], jac[(5, k)]);
+                let (vc, wc) = (mulv3_t(ro, &(v + w.cross(po))), mulv3_t(ro, &w));
+                for i in 0..3 {
+                    jac[(i, k)] = vc[i];
+                    jac[(i + 3, k)] = wc[i];
+                }
+            }
+        }
+        (cam, jac)
+    }
 
     /// Forward kinematics of all bodies, base frame. One `sin_cos` per revolute joint;
     /// coordinate-axis joints rotate by mixing two columns.

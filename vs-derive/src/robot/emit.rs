@@ -1,0 +1,274 @@
+//! Tape → formatted Rust.
+//!
+//! The live part of a [`Tape`] is converted to the feature pipeline's hash-consed
+//! [`Dag`] and written by its emitter ([`crate::codegen::body::emit`]: `let`
+//! temporaries for shared nodes, single-use nodes inlined, long sums and products
+//! as balanced trees). The DAG's constants are exact rationals, which a URDF's
+//! `f64` numbers (and the products folded from them) are not, so every `f64`
+//! constant becomes an input of the DAG whose "name" is its literal, printed with
+//! `{:?}` (shortest form that round-trips exactly); a negative constant is the
+//! negation of its magnitude. `sin(q_i)` and `cos(q_i)` are inputs too, bound by one
+//! `sin_cos` per joint at the top of the function.
+
+use std::collections::HashMap;
+
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use super::trace::{Leaf, Op, Tape, X};
+use crate::codegen::body;
+use crate::expr::{Dag, Node, NodeId, Ops};
+use crate::poly::{Rat, Var};
+
+/// One output component of a generated function.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Part {
+    Scalar,
+    Vector(usize),
+    Matrix(usize, usize),
+}
+
+impl Part {
+    fn len(self) -> usize {
+        match self {
+            Part::Scalar => 1,
+            Part::Vector(n) => n,
+            Part::Matrix(r, c) => r * c,
+        }
+    }
+}
+
+/// Which arguments a function takes, in order (`q`, `qd`, `tau`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Args {
+    pub qd: bool,
+    pub tau: bool,
+}
+
+/// A traced function ready to emit.
+pub(crate) struct Traced {
+    pub name: &'static str,
+    pub doc: String,
+    pub args: Args,
+    pub parts: Vec<Part>,
+    pub tape: Tape,
+    pub roots: Vec<X>,
+}
+
+/// An `f64` literal token (handles the sign).
+pub(crate) fn lit(x: f64) -> TokenStream {
+    let s = format!("{:?}", x.abs());
+    let l: Literal = s
+        .parse()
+        .unwrap_or_else(|_| Literal::f64_unsuffixed(x.abs()));
+    if x.is_sign_negative() && x != 0.0 {
+        quote! { -#l }
+    } else {
+        quote! { #l }
+    }
+}
+
+fn idx(i: usize) -> Literal {
+    Literal::usize_unsuffixed(i)
+}
+
+/// The function's tokens and its operation counts (`Ops`, number of `sin_cos`).
+pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
+    let ops = f.tape.ops();
+    // Live nodes.
+    let mut live = vec![false; ops.len()];
+    for r in &f.roots {
+        live[r.0 as usize] = true;
+    }
+    for id in (0..ops.len()).rev() {
+        if !live[id] {
+            continue;
+        }
+        match ops[id] {
+            Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) => {
+                live[a as usize] = true;
+                live[b as usize] = true;
+            }
+            Op::Neg(a) => live[a as usize] = true,
+            Op::Input(_) | Op::Const(_) => {}
+        }
+    }
+    // Convert to a Dag.
+    let mut dag = Dag::new();
+    let mut map: Vec<NodeId> = vec![usize::MAX; ops.len()];
+    let mut consts: Vec<f64> = Vec::new();
+    let mut const_var: HashMap<u64, Var> = HashMap::new();
+    let mut trig = vec![(false, false); n];
+    let base = 5 * n;
+    for id in 0..ops.len() {
+        if !live[id] {
+            continue;
+        }
+        let m = |i: u32| map[i as usize];
+        map[id] = match ops[id] {
+            Op::Input(l) => {
+                let v = match l {
+                    Leaf::Q(i) => i,
+                    Leaf::Qd(i) => n + i,
+                    Leaf::Tau(i) => 2 * n + i,
+                    Leaf::Sin(i) => {
+                        trig[i].0 = true;
+                        3 * n + i
+                    }
+                    Leaf::Cos(i) => {
+                        trig[i].1 = true;
+                        4 * n + i
+                    }
+                };
+                dag.input(v as Var)
+            }
+            Op::Const(bits) => {
+                let c = f64::from_bits(bits);
+                if c == 0.0 {
+                    dag.constant(Rat::int(0))
+                } else {
+                    let mag = c.abs();
+                    let v = *const_var.entry(mag.to_bits()).or_insert_with(|| {
+                        consts.push(mag);
+                        (base + consts.len() - 1) as Var
+                    });
+                    let x = dag.input(v);
+                    if c < 0.0 {
+                        dag.add(Node::Neg(x))
+                    } else {
+                        x
+                    }
+                }
+            }
+            Op::Add(a, b) => dag.add(Node::Add(vec![m(a), m(b)])),
+            Op::Sub(a, b) => dag.add(Node::Sub(m(a), m(b))),
+            Op::Mul(a, b) => dag.add(Node::Mul(vec![m(a), m(b)])),
+            Op::Div(a, b) => dag.add(Node::Div(m(a), m(b))),
+            Op::Neg(a) => dag.add(Node::Neg(m(a))),
+        };
+    }
+    let roots: Vec<NodeId> = f.roots.iter().map(|r| map[r.0 as usize]).collect();
+    let counts = dag.ops(&roots);
+    let input = |v: Var| -> TokenStream {
+        let v = v as usize;
+        let (k, i) = (v / n.max(1), v % n.max(1));
+        if v >= base {
+            lit(consts[v - base])
+        } else {
+            let ii = idx(i);
+            match k {
+                0 => quote! { q[#ii] },
+                1 => quote! { qd[#ii] },
+                2 => quote! { tau[#ii] },
+                3 => {
+                    let s = format_ident!("s{}", i);
+                    quote! { #s }
+                }
+                _ => {
+                    let c = format_ident!("c{}", i);
+                    quote! { #c }
+                }
+            }
+        }
+    };
+    let (lets, exprs) = body::emit(&dag, &roots, &input);
+    let mut trig_lets = Vec::new();
+    let mut sincos = 0;
+    for (i, &(s, c)) in trig.iter().enumerate() {
+        let (si, ci, ii) = (format_ident!("s{}", i), format_ident!("c{}", i), idx(i));
+        if s || c {
+            sincos += 1;
+        }
+        trig_lets.push(match (s, c) {
+            (true, true) => quote! { let (#si, #ci) = q[#ii].sin_cos(); },
+            (true, false) => quote! { let #si = q[#ii].sin(); },
+            (false, true) => quote! { let #ci = q[#ii].cos(); },
+            (false, false) => continue,
+        });
+    }
+    // Outputs.
+    let mut it = exprs.into_iter();
+    let mut parts_ts = Vec::new();
+    let mut types = Vec::new();
+    for p in &f.parts {
+        let mut take = |k: usize| -> Vec<TokenStream> {
+            (0..k)
+                .map(|_| it.next().expect("one expression per root"))
+                .collect()
+        };
+        match *p {
+            Part::Scalar => {
+                let e = take(1).remove(0);
+                parts_ts.push(e);
+                types.push(quote! { f64 });
+            }
+            Part::Vector(k) => {
+                let es = take(k);
+                parts_ts.push(quote! { [#(#es),*] });
+                let kk = idx(k);
+                types.push(quote! { [f64; #kk] });
+            }
+            Part::Matrix(r, c) => {
+                let rows: Vec<TokenStream> = (0..r)
+                    .map(|_| {
+                        let es = take(c);
+                        quote! { [#(#es),*] }
+                    })
+                    .collect();
+                parts_ts.push(quote! { [#(#rows),*] });
+                let (rr, cc) = (idx(r), idx(c));
+                types.push(quote! { [[f64; #cc]; #rr] });
+            }
+        }
+    }
+    debug_assert_eq!(
+        f.parts.iter().map(|p| p.len()).sum::<usize>(),
+        f.roots.len()
+    );
+    let (ret_ty, ret) = if parts_ts.len() == 1 {
+        (types.remove(0), parts_ts.remove(0))
+    } else {
+        (quote! { (#(#types),*) }, quote! { (#(#parts_ts),*) })
+    };
+    let nn = idx(n);
+    let mut args = vec![quote! { q: &[f64; #nn] }];
+    if f.args.qd {
+        args.push(quote! { qd: &[f64; #nn] });
+    }
+    if f.args.tau {
+        args.push(quote! { tau: &[f64; #nn] });
+    }
+    let name = format_ident!("{}", f.name);
+    let doc = format!(
+        "{}\n\nOperations: {} additions, {} multiplications, {} divisions, {} `sin_cos`.",
+        f.doc, counts.add, counts.mul, counts.div, sincos
+    );
+    let docs = doc_attrs(&doc, false);
+    let ts = quote! {
+        #(#docs)*
+        pub fn #name(#(#args),*) -> #ret_ty {
+            #(#trig_lets)*
+            #(#lets)*
+            #ret
+        }
+    };
+    (ts, counts, sincos)
+}
+
+/// `#[doc = " line"]` (or `#![doc]`) per line of `text`.
+pub(crate) fn doc_attrs(text: &str, inner: bool) -> Vec<TokenStream> {
+    text.lines()
+        .map(|l| {
+            let l = if l.is_empty() {
+                String::new()
+            } else {
+                format!(" {l}")
+            };
+            if inner {
+                quote! { #![doc = #l] }
+            } else {
+                quote! { #[doc = #l] }
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,346 @@
+//! The tracing scalar: every arithmetic operation on an [`X`] is recorded on a
+//! thread-local [`Tape`] instead of being computed, with constant folding and
+//! hash-consing.
+//!
+//! * **Constant folding**: `x·0 = 0`, `x·1 = x`, `x·(−1) = −x`, `x ± 0 = x`,
+//!   `0 − x = −x`, `x − x = 0`, `−(−x) = x`, and any operation on two constants is
+//!   computed at generation time (in `f64`, as the generic code would at run time).
+//!   `x·0 = 0` assumes finite inputs (the generated functions are only specified
+//!   for finite states).
+//! * **Sign normalization**: negations are pulled out of products and sums
+//!   (`(−a)·b = −(a·b)`, `a + (−b) = a − b`, `−(a − b) = b − a`) and constants in
+//!   products are kept positive, so `0.425·s` and `−0.425·s` share one product.
+//! * **Hash-consing**: an operation already on the tape (same operator, same
+//!   operands, commutative operands in id order) is not recorded twice, so shared
+//!   subexpressions are computed once.
+//!
+//! Node ids are dense in recording order and operands always precede their users,
+//! so the tape is an evaluation order and the output is deterministic.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+/// An input of a generated function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Leaf {
+    /// `q[i]` (rad or m).
+    Q(usize),
+    /// `qd[i]` (rad/s or m/s).
+    Qd(usize),
+    /// `tau[i]` (N·m or N).
+    Tau(usize),
+    /// `sin(q[i])`.
+    Sin(usize),
+    /// `cos(q[i])`.
+    Cos(usize),
+}
+
+/// One recorded operation; operands are ids of earlier nodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Op {
+    /// An input.
+    Input(Leaf),
+    /// A constant, by its bits (`-0.0` is stored as `0.0`).
+    Const(u64),
+    /// `a + b`.
+    Add(u32, u32),
+    /// `a − b`.
+    Sub(u32, u32),
+    /// `a · b`.
+    Mul(u32, u32),
+    /// `a / b`.
+    Div(u32, u32),
+    /// `−a`.
+    Neg(u32),
+}
+
+/// The recorded operations of one traced function.
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    ops: Vec<Op>,
+    index: HashMap<Op, u32>,
+}
+
+impl Tape {
+    /// All operations in evaluation order.
+    pub fn ops(&self) -> &[Op] {
+        &self.ops
+    }
+
+    /// The constant value of node `id`, if it is a constant.
+    pub fn constant(&self, id: u32) -> Option<f64> {
+        match self.ops[id as usize] {
+            Op::Const(b) => Some(f64::from_bits(b)),
+            _ => None,
+        }
+    }
+
+    /// Evaluates the nodes `roots` with `leaf(l)` the value of input `l` (for tests
+    /// and the numeric self-check of the generator).
+    pub fn eval(&self, roots: &[X], leaf: &dyn Fn(Leaf) -> f64) -> Vec<f64> {
+        let mut v: Vec<f64> = Vec::with_capacity(self.ops.len());
+        for op in &self.ops {
+            let g = |i: &u32| v[*i as usize];
+            let x = match op {
+                Op::Input(l) => leaf(*l),
+                Op::Const(b) => f64::from_bits(*b),
+                Op::Add(a, b) => g(a) + g(b),
+                Op::Sub(a, b) => g(a) - g(b),
+                Op::Mul(a, b) => g(a) * g(b),
+                Op::Div(a, b) => g(a) / g(b),
+                Op::Neg(a) => -g(a),
+            };
+            v.push(x);
+        }
+        roots.iter().map(|r| v[r.0 as usize]).collect()
+    }
+
+    fn push(&mut self, op: Op) -> X {
+        if let Some(&id) = self.index.get(&op) {
+            return X(id);
+        }
+        let id = u32::try_from(self.ops.len()).expect("fewer than 2^32 operations");
+        self.ops.push(op);
+        self.index.insert(op, id);
+        X(id)
+    }
+
+    fn konst(&mut self, c: f64) -> X {
+        let c = if c == 0.0 { 0.0 } else { c };
+        self.push(Op::Const(c.to_bits()))
+    }
+
+    fn op(&self, x: X) -> Op {
+        self.ops[x.0 as usize]
+    }
+
+    fn neg(&mut self, a: X) -> X {
+        match self.op(a) {
+            Op::Const(b) => self.konst(-f64::from_bits(b)),
+            Op::Neg(x) => X(x),
+            Op::Sub(x, y) => self.push(Op::Sub(y, x)),
+            _ => self.push(Op::Neg(a.0)),
+        }
+    }
+
+    fn add(&mut self, a: X, b: X) -> X {
+        match (self.op(a), self.op(b)) {
+            (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) + f64::from_bits(y)),
+            (Op::Const(x), _) if f64::from_bits(x) == 0.0 => b,
+            (_, Op::Const(y)) if f64::from_bits(y) == 0.0 => a,
+            (Op::Neg(x), Op::Neg(y)) => {
+                let s = self.add(X(x), X(y));
+                self.neg(s)
+            }
+            (_, Op::Neg(y)) => self.sub(a, X(y)),
+            (Op::Neg(x), _) => self.sub(b, X(x)),
+            _ => {
+                let (p, q) = if a.0 <= b.0 { (a, b) } else { (b, a) };
+                self.push(Op::Add(p.0, q.0))
+            }
+        }
+    }
+
+    fn sub(&mut self, a: X, b: X) -> X {
+        if a == b {
+            return self.konst(0.0);
+        }
+        match (self.op(a), self.op(b)) {
+            (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) - f64::from_bits(y)),
+            (_, Op::Const(y)) if f64::from_bits(y) == 0.0 => a,
+            (Op::Const(x), _) if f64::from_bits(x) == 0.0 => self.neg(b),
+            (_, Op::Neg(y)) => self.add(a, X(y)),
+            (Op::Neg(x), _) => {
+                let s = self.add(X(x), b);
+                self.neg(s)
+            }
+            _ => self.push(Op::Sub(a.0, b.0)),
+        }
+    }
+
+    fn mul(&mut self, a: X, b: X) -> X {
+        match (self.op(a), self.op(b)) {
+            (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) * f64::from_bits(y)),
+            (Op::Const(x), _) => self.scale(f64::from_bits(x), b),
+            (_, Op::Const(y)) => self.scale(f64::from_bits(y), a),
+            (Op::Neg(x), Op::Neg(y)) => self.mul(X(x), X(y)),
+            (Op::Neg(x), _) => {
+                let p = self.mul(X(x), b);
+                self.neg(p)
+            }
+            (_, Op::Neg(y)) => {
+                let p = self.mul(a, X(y));
+                self.neg(p)
+            }
+            _ => {
+                let (p, q) = if a.0 <= b.0 { (a, b) } else { (b, a) };
+                self.push(Op::Mul(p.0, q.0))
+            }
+        }
+    }
+
+    /// `c · x` for a constant `c` and a non-constant `x`.
+    fn scale(&mut self, c: f64, x: X) -> X {
+        if c == 0.0 {
+            return self.konst(0.0);
+        }
+        if c == 1.0 {
+            return x;
+        }
+        if c == -1.0 {
+            return self.neg(x);
+        }
+        if c < 0.0 {
+            let p = self.scale(-c, x);
+            return self.neg(p);
+        }
+        if let Op::Neg(y) = self.op(x) {
+            let p = self.scale(c, X(y));
+            return self.neg(p);
+        }
+        let k = self.konst(c);
+        let (p, q) = if k.0 <= x.0 { (k, x) } else { (x, k) };
+        self.push(Op::Mul(p.0, q.0))
+    }
+
+    fn div(&mut self, a: X, b: X) -> X {
+        match (self.op(a), self.op(b)) {
+            (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) / f64::from_bits(y)),
+            (_, Op::Const(y)) if f64::from_bits(y) == 1.0 => a,
+            (Op::Const(x), _) if f64::from_bits(x) == 0.0 => a,
+            _ => self.push(Op::Div(a.0, b.0)),
+        }
+    }
+}
+
+thread_local! {
+    static TAPE: RefCell<Option<Tape>> = const { RefCell::new(None) };
+}
+
+fn with<R>(f: impl FnOnce(&mut Tape) -> R) -> R {
+    TAPE.with(|t| {
+        let mut t = t.borrow_mut();
+        let tape = t
+            .as_mut()
+            .expect("traced arithmetic outside robot::trace::record");
+        f(tape)
+    })
+}
+
+/// Runs `f` with a fresh tape on this thread and returns the tape and `f`'s outputs.
+/// Not reentrant (a nested `record` panics; the generator never nests).
+pub fn record<R>(f: impl FnOnce() -> R) -> (Tape, R) {
+    TAPE.with(|t| {
+        let prev = t.borrow_mut().replace(Tape::default());
+        assert!(prev.is_none(), "nested robot::trace::record");
+    });
+    // Restore the empty state even if `f` panics.
+    struct Reset;
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            TAPE.with(|t| t.borrow_mut().take());
+        }
+    }
+    let guard = Reset;
+    let out = f();
+    let tape = TAPE.with(|t| t.borrow_mut().take()).unwrap_or_default();
+    drop(guard);
+    (tape, out)
+}
+
+/// A traced scalar: a node id on the current tape (see the [module docs](self)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct X(pub u32);
+
+impl X {
+    /// A constant.
+    pub fn c(v: f64) -> X {
+        with(|t| t.konst(v))
+    }
+    /// An input.
+    pub fn leaf(l: Leaf) -> X {
+        with(|t| t.push(Op::Input(l)))
+    }
+    /// Zero.
+    pub fn zero() -> X {
+        X::c(0.0)
+    }
+}
+
+impl std::ops::Add for X {
+    type Output = X;
+    fn add(self, o: X) -> X {
+        with(|t| t.add(self, o))
+    }
+}
+
+impl std::ops::Sub for X {
+    type Output = X;
+    fn sub(self, o: X) -> X {
+        with(|t| t.sub(self, o))
+    }
+}
+
+impl std::ops::Mul for X {
+    type Output = X;
+    fn mul(self, o: X) -> X {
+        with(|t| t.mul(self, o))
+    }
+}
+
+impl std::ops::Div for X {
+    type Output = X;
+    fn div(self, o: X) -> X {
+        with(|t| t.div(self, o))
+    }
+}
+
+impl std::ops::Neg for X {
+    type Output = X;
+    fn neg(self) -> X {
+        with(|t| t.neg(self))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folding_and_sharing() {
+        let (tape, out) = record(|| {
+            let q = X::leaf(Leaf::Q(0));
+            let s = X::leaf(Leaf::Sin(0));
+            let zero = X::c(0.0);
+            let one = X::c(1.0);
+            let a = q * one + zero; // q
+            let b = -(-q); // q
+            let c = q * zero; // 0
+            let d = X::c(0.425) * s;
+            let e = X::c(-0.425) * s; // −d
+            let f = s * X::c(0.425) + q; // shares d
+            let g = X::c(2.0) * X::c(3.0) - q; // 6 − q
+            (a, b, c, d, e, f, g)
+        });
+        let (a, b, c, d, e, f, g) = out;
+        assert_eq!(a, b);
+        assert_eq!(tape.constant(c.0), Some(0.0));
+        assert_eq!(tape.ops()[e.0 as usize], Op::Neg(d.0));
+        let Op::Add(x, y) = tape.ops()[f.0 as usize] else {
+            panic!("a sum")
+        };
+        assert!(x == d.0 || y == d.0);
+        let v = tape.eval(&[g, e], &|l| match l {
+            Leaf::Q(_) => 2.0,
+            _ => 0.5,
+        });
+        assert_eq!(v, vec![4.0, -0.2125]);
+        // Inputs, 0, 1, 0.425, sin, product, negation, sum, 6, difference: nothing else.
+        let muls = tape
+            .ops()
+            .iter()
+            .filter(|o| matches!(o, Op::Mul(..)))
+            .count();
+        assert_eq!(muls, 1);
+    }
+}
