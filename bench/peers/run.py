@@ -1,0 +1,563 @@
+#!/usr/bin/env python3
+"""The whole benchmark and peer comparison in one command:
+
+    python3 bench/peers/run.py            # everything (about 15-25 min on 2 cores)
+    python3 bench/peers/run.py --steps report          # re-render from the last results
+
+Needs Rust (cargo), a C++17 compiler (g++) and Python >= 3.9 with `venv`; everything
+else comes from the package registries: a virtual environment `bench/peers/.venv` gets
+sympy (through SymForce), SymForce, Pinocchio (`pin`, whose `cmeel.prefix` has the C++
+headers and shared libraries), the Eigen and urdfdom headers and matplotlib from PyPI;
+the Rust benches use divan from crates.io.
+
+Steps (`--steps a,b,...`; results of each step go to target/peers/*.json, so a later
+step can run alone):
+
+  dump       our polynomials and op counts (measure_builtins) and the feature sizes
+  ops        sympy cse and SymForce on the same polynomials; SymForce's C++ (target/peers/cpp)
+  kernels    Rust vs SymForce C++ of the same functions (bench/peers/kernels, divan)
+  pinocchio  Pinocchio's C++ (header-only templates, -O3) on reference/robots/*.urdf
+  rust       our divan benches: generation, generated functions, ticks, stored images,
+             simulation, robot dynamics
+  report     bench/peers/results.md, bench/peers/tick_vs_images.png and the block of
+             README.md between <!-- peers:begin --> and <!-- peers:end -->
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+WORK = ROOT / "target" / "peers"
+VENV = HERE / ".venv"
+REQUIREMENTS = [
+    "symforce==0.12.0",  # brings sympy 1.11
+    "pin==4.1.0",
+    "cmeel-eigen==3.4.1",
+    "cmeel-urdfdom-headers==3.0.0",
+    "matplotlib",
+]
+FEATURES = ["point", "line", "distance", "angle", "angle_persp", "centroid",
+            "area_paper", "area_det", "points3"]
+FUNCS = ["a_c", "dz_dxi", "y_c", "w_zeta"]
+STEPS = ["dump", "ops", "kernels", "pinocchio", "rust", "report"]
+BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
+
+
+def log(msg):
+    print(f"[peers {time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def venv_python():
+    return VENV / "bin" / "python"
+
+
+def ensure_venv():
+    """Creates bench/peers/.venv with REQUIREMENTS and re-runs this script inside it."""
+    if Path(sys.prefix).resolve() == VENV.resolve():
+        return
+    stamp = VENV / "requirements.stamp"
+    want = "\n".join(REQUIREMENTS)
+    if not (venv_python().exists() and stamp.exists() and stamp.read_text() == want):
+        log(f"creating {VENV} and installing {', '.join(REQUIREMENTS)} from PyPI")
+        subprocess.check_call([sys.executable, "-m", "venv", str(VENV)])
+        subprocess.check_call([str(venv_python()), "-m", "pip", "install", "-q", "--upgrade", "pip"])
+        subprocess.check_call([str(venv_python()), "-m", "pip", "install", "-q", *REQUIREMENTS])
+        stamp.write_text(want)
+    os.execv(str(venv_python()), [str(venv_python()), str(Path(__file__).resolve()), *sys.argv[1:]])
+
+
+def run(cmd, env=None, out=None, cwd=ROOT):
+    log(" ".join(str(c) for c in cmd))
+    e = dict(os.environ)
+    e.update(env or {})
+    p = subprocess.run([str(c) for c in cmd], cwd=cwd, env=e, text=True,
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    if out:
+        Path(out).write_text(p.stdout)
+    if p.returncode != 0:
+        sys.stdout.write(p.stdout[-6000:])
+        sys.exit(f"command failed ({p.returncode}): {' '.join(str(c) for c in cmd)}")
+    return p.stdout
+
+
+def save(name, data):
+    (WORK / f"{name}.json").write_text(json.dumps(data, indent=1))
+
+
+def load(name):
+    p = WORK / f"{name}.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+# ---------------------------------------------------------------- divan output parsing
+
+UNITS = {"ps": 1e-3, "ns": 1.0, "µs": 1e3, "us": 1e3, "ms": 1e6, "s": 1e9}
+
+
+def parse_divan(text):
+    """{"a::b::c": median ns} from divan's tree table."""
+    res = {}
+    stack = []
+    started = False
+    for line in text.splitlines():
+        if line.startswith("Timer precision"):
+            started = True
+            continue
+        if not started or "│" not in line:
+            continue
+        if not line[0] in "│├╰ ":
+            # the binary's header line: `name  fastest │ slowest │ ...`
+            stack = []
+            continue
+        k = 0
+        while k < len(line) and line[k] in "│├╰─ ":
+            k += 1
+        depth = k // 3
+        cols = [c.strip() for c in line[k:].split("│")]
+        name = cols[0].split()[0]
+        stack = stack[:depth - 1] + [name]
+        if len(cols) >= 3 and cols[2]:
+            v, unit = cols[2].split()
+            res["::".join(stack)] = float(v) * UNITS[unit]
+    return res
+
+
+# ---------------------------------------------------------------- steps
+
+def step_dump():
+    out = run(["cargo", "test", "--release", "-p", "vs-derive", "--lib", "measure_builtins",
+               "--", "--ignored", "--nocapture"],
+              env={"VS_DUMP_JSON": str(WORK / "builtins.json")})
+    (WORK / "measure_builtins.txt").write_text(out)
+    run(["cargo", "build", "--release", "-p", "vs-cli"])
+    feats = {}
+    for f in FEATURES:
+        d = json.loads(run([ROOT / "target/release/vs", "inspect", f, "--json"]))
+        feats[f] = {"nl": d["lambda_dim"], "m": d["m"], "p": d["theta_dim"],
+                    "ns": sum(x["len"] for x in d["measured"])}
+    save("features", feats)
+
+
+def step_ops():
+    import symforce
+
+    symforce.set_epsilon_to_zero()  # polynomials: no divisions, no epsilon needed
+    import sympy
+
+    sys.path.insert(0, str(HERE))
+    import opcount
+
+    feats = load("features")
+    data = {d["name"]: d for d in json.loads((WORK / "builtins.json").read_text())}
+    cpp = WORK / "cpp"
+    cpp.mkdir(parents=True, exist_ok=True)
+    for old in cpp.glob("*.h"):
+        old.unlink()
+    rows, wrappers = [], []
+    for f in FEATURES:
+        d = feats[f]
+        lay = opcount.Layout(d["nl"], d["ns"], d["m"], d["p"])
+        for fn in FUNCS:
+            e = data[f"{f}::{fn}"]
+            s = opcount.sympy_cse(sympy, e)
+            sf, wrapper = opcount.symforce_function(sympy, e, f, fn, lay, cpp)
+            wrappers.append(wrapper)
+            rows.append({"feature": f, "function": fn, "terms": sum(len(o) for o in e["outputs"]),
+                         "ours": e["ops"], "ours_detail": e["ops_detail"],
+                         "sympy": s, "symforce": sf})
+            log(f"{f}::{fn}: ours {e['ops']}, sympy cse {s['total']}, SymForce {sf['total']} "
+                f"(reported {sf['reported']})")
+    (cpp / "kernels.cpp").write_text(
+        "// Generated by bench/peers/run.py: SymForce's functions behind the Rust signatures.\n"
+        "#include <Eigen/Core>\n" + "\n".join(wrappers))
+    save("ops", {"rows": rows, "sympy_version": sympy.__version__,
+                 "symforce_version": symforce.__version__})
+
+
+def cmeel_prefix():
+    import cmeel
+
+    return Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix"
+
+
+def step_kernels():
+    pre = cmeel_prefix()
+    env = {"VS_PEERS_CPP": str(WORK / "cpp"), "VS_PEERS_EIGEN": str(pre / "include" / "eigen3"),
+           "CARGO_TARGET_DIR": str(WORK / "kernels-target")}
+    out = run(["cargo", "bench", "--manifest-path", HERE / "kernels" / "Cargo.toml"], env=env,
+              out=WORK / "bench_kernels.txt")
+    if "agree between Rust and SymForce" not in out:
+        sys.exit("kernels: the numerical check did not run")
+    save("kernels", parse_divan(out))
+
+
+def step_pinocchio():
+    import pinocchio
+
+    pre = cmeel_prefix()
+    exe = WORK / "pinocchio_bench"
+    src = HERE / "pinocchio_bench.cpp"
+    cxx = os.environ.get("CXX", "g++")
+    if not exe.exists() or exe.stat().st_mtime < src.stat().st_mtime:
+        defs = ["BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12",
+                "PINOCCHIO_WITH_URDFDOM", "PINOCCHIO_URDFDOM_HEADERS_MAJOR_VERSION=3",
+                "PINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0",
+                "PINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0", "NDEBUG"]
+        inc = [pre / "include", pre / "include/eigen3", pre / "include/urdfdom_headers",
+               pre / "include/urdfdom"]
+        run([cxx, "-O3", "-std=c++17", *[f"-D{d}" for d in defs], *[f"-I{i}" for i in inc],
+             src, "-o", exe, f"-L{pre / 'lib'}", f"-Wl,-rpath,{pre / 'lib'}",
+             "-lpinocchio_parsers", "-lpinocchio_default", "-lurdfdom_model", "-lconsole_bridge"])
+    res = {"version": pinocchio.__version__, "compiler": run([cxx, "--version"]).splitlines()[0]}
+    for robot in ["arm3", "ur5"]:
+        urdf = ROOT / "reference" / "robots" / f"{robot}.urdf"
+        res[robot] = json.loads(run([exe, urdf, "camera"]))
+        # the same calls from Python (binding overhead included: an upper bound only)
+        import timeit
+
+        import numpy as np
+
+        model = pinocchio.buildModelFromUrdf(str(urdf))
+        data = model.createData()
+        n = model.nv
+        q = np.array([0.3 * i - 0.7 for i in range(n)])
+        qd = np.array([0.2 - 0.1 * i for i in range(n)])
+        qdd = np.array([0.5 - 0.05 * i for i in range(n)])
+        py = {}
+        for name, fn in [("rnea", lambda: pinocchio.rnea(model, data, q, qd, qdd)),
+                         ("crba", lambda: pinocchio.crba(model, data, q)),
+                         ("gravity", lambda: pinocchio.computeGeneralizedGravity(model, data, q))]:
+            best = min(timeit.repeat(fn, number=20000, repeat=5)) / 20000
+            py[name] = best * 1e9
+        res[robot]["python"] = py
+    save("pinocchio", res)
+
+
+RUST_BENCHES = [
+    ("generate", ["-p", "vs-derive", "--bench", "generate"], []),
+    ("generated", ["-p", "vs-tests", "--bench", "generated"], []),
+    ("controller", ["-p", "vs-tests", "--bench", "controller"], []),
+    ("sim", ["-p", "vs-tests", "--bench", "tick"], ["sim"]),
+    ("robot", ["-p", "vs-runtime", "--bench", "robot"], []),
+]
+
+
+def step_rust(only=None):
+    res = load("rust") or {}
+    for name, args, filt in RUST_BENCHES:
+        if only and name not in only:
+            continue
+        out = run(["cargo", "bench", *args, "--", *filt], out=WORK / f"bench_{name}.txt")
+        res[name] = parse_divan(out)
+    save("rust", res)
+
+
+# ---------------------------------------------------------------- report
+
+def fmt_ns(x):
+    if x is None:
+        return "–"
+    if x >= 1e6:
+        return f"{x / 1e6:.2f} ms"
+    if x >= 1e4:
+        return f"{x / 1e3:.1f} µs"
+    if x >= 1e3:
+        return f"{x / 1e3:.2f} µs"
+    return f"{x:.0f} ns" if x >= 100 else f"{x:.1f} ns"
+
+
+def machine():
+    cpu = "?"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = "?"
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemTotal"):
+                mem = f"{int(line.split()[1]) / 2**20:.0f} GiB"
+    except OSError:
+        pass
+    rustc = run(["rustc", "--version"]).strip()
+    return (f"{cpu}, {os.cpu_count()} cores, {mem}, {platform.system()} {platform.release()}; "
+            f"{rustc}; {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC")
+
+
+def verdict(ok):
+    return "**met**" if ok else "**missed**"
+
+
+def report():
+    ops, kern, pin, rust = load("ops"), load("kernels"), load("pinocchio"), load("rust") or {}
+    L = []
+    L.append(f"Machine: {machine()}. Produced by `python3 bench/peers/run.py` "
+             "(full log and raw divan output in `target/peers/`); medians of divan samples "
+             "on a shared 2-core machine, so single numbers move by ~10 %.")
+    L.append("")
+    targets = []
+
+    # --- op counts
+    if ops:
+        L.append("### Operation counts: ours vs sympy `cse` vs SymForce")
+        L.append("")
+        L.append(f"Same expanded polynomials of each generated function (our model of the DSL "
+                 f"file: same θ, same p/z split) given to sympy {ops['sympy_version']} `cse` "
+                 f"(all outputs of a function together) and to SymForce "
+                 f"{ops['symforce_version']}'s C++ codegen (its own cse). One counting rule for "
+                 "all three (`Ops` in vs-derive/src/expr.rs): a k-ary sum is k − 1 adds (a "
+                 "subtraction is an add), a k-ary product k − 1 muls, a numeric factor "
+                 "other than ±1 one mul, negation free, `x^e` vs-derive's addition chain, "
+                 "one div per division, one per sqrt, each common subexpression once. "
+                 "SymForce's self-reported count (sympy `count_ops`, negations included) "
+                 "is in brackets.")
+        L.append("")
+        L.append("| feature | function | terms | ours | sympy cse | SymForce [own] | ours / sympy | ours / SymForce |")
+        L.append("|---|---|---:|---:|---:|---:|---:|---:|")
+        worst = 0.0
+        tot = [0, 0, 0]
+        for r in ops["rows"]:
+            o, s, f = r["ours"], r["sympy"]["total"], r["symforce"]["total"]
+            tot[0] += o
+            tot[1] += s
+            tot[2] += f
+            rs, rf = o / s if s else 0, o / f if f else 0
+            worst = max(worst, rs)
+            L.append(f"| {r['feature']} | {r['function']} | {r['terms']} | {o} | {s} | "
+                     f"{f} [{r['symforce']['reported']}] | {rs:.2f} | {rf:.2f} |")
+        L.append(f"| **all** | | | **{tot[0]}** | **{tot[1]}** | **{tot[2]}** | "
+                 f"**{tot[0] / tot[1]:.2f}** | **{tot[0] / tot[2]:.2f}** |")
+        L.append("")
+        targets.append(("ops per generated function ≤ 0.7 × sympy cse",
+                        f"worst ratio {worst:.2f} (all: {tot[0] / tot[1]:.2f})", worst <= 0.7))
+
+    # --- Rust vs SymForce C++
+    if kern:
+        L.append("### Generated Rust vs SymForce's generated C++ (ns per call)")
+        L.append("")
+        L.append("Same functions, same inputs, one divan run (`bench/peers/kernels`); the "
+                 "C++ is SymForce's output behind `extern \"C\"` wrappers with our input "
+                 "layout, compiled by the `cc` crate at -O3 (no -march=native, like the Rust); "
+                 "outputs checked equal (relative 1e-9) before timing. `tick kernel` = the "
+                 "four in a row. Ratio = Rust / C++ (target ≤ 0.5).")
+        L.append("")
+        L.append("| feature | " + " | ".join(f"{fn} Rust / C++" for fn in FUNCS)
+                 + " | tick kernel Rust / C++ | ratio |")
+        L.append("|---|" + "---:|" * (len(FUNCS) + 2))
+        worst = 0.0
+        for f in FEATURES:
+            cells = []
+            for fn in FUNCS + ["tick_kernel"]:
+                a = kern.get(f"{f}::bench_rust::{fn}")
+                b = kern.get(f"{f}::bench_symforce::{fn}")
+                cells.append(f"{fmt_ns(a)} / {fmt_ns(b)}")
+                if fn == "tick_kernel" and a and b:
+                    ratio = a / b
+                    worst = max(worst, ratio)
+            L.append(f"| {f} | " + " | ".join(cells) + f" | {ratio:.2f} |")
+        L.append("")
+        targets.append(("tick kernel ≤ ½ SymForce C++ on every feature",
+                        f"worst Rust / C++ {worst:.2f}", worst <= 0.5))
+
+    # --- dynamics vs Pinocchio
+    rb = rust.get("robot", {})
+    if pin:
+        L.append("### Robot model vs Pinocchio's C++ (ns per call)")
+        L.append("")
+        L.append(f"Pinocchio {pin['version']} C++ (the `pin` wheel's headers, templates "
+                 f"compiled by {pin['compiler']} at -O3 in `bench/peers/pinocchio_bench.cpp`), "
+                 "same URDFs and the same 16 cycled states as `vs-runtime/benches/robot.rs`. "
+                 "The table shows C++ timings; Pinocchio from Python (binding overhead, an "
+                 "upper bound only) in brackets. Camera Jacobian: ours is pose + body "
+                 "Jacobian from one pass, Pinocchio's `computeFrameJacobian(LOCAL)` + "
+                 "`updateFramePlacement`. Mass matrix: Pinocchio's CRBA fills the upper "
+                 "triangle only.")
+        L.append("")
+        L.append("| robot | quantity | ours | Pinocchio C++ [Python] | ours / Pinocchio |")
+        L.append("|---|---|---:|---:|---:|")
+        worst = 0.0
+        for robot in ["arm3", "ur5"]:
+            p = pin[robot]
+            for label, ours_key, pk in [("RNEA", "inverse_dynamics", "rnea"),
+                                        ("mass matrix", "mass_matrix", "crba"),
+                                        ("gravity", "gravity_torque", "gravity"),
+                                        ("camera pose + Jacobian", "camera_pose_jacobian",
+                                         "camera_pose_jacobian"),
+                                        ("forward dynamics (ABA)", "forward_dynamics", "aba")]:
+                o = rb.get(f"{robot}::{ours_key}")
+                py = p.get("python", {}).get(pk)
+                ratio = o / p[pk] if o else None
+                if ratio and pk != "aba":
+                    worst = max(worst, ratio)
+                L.append(f"| {robot} | {label} | {fmt_ns(o)} | {fmt_ns(p[pk])}"
+                         + (f" [{fmt_ns(py)}]" if py else "") + " | "
+                         + (f"{ratio:.2f}" if ratio else "–") + " |")
+        L.append("")
+        targets.append(("RNEA, mass matrix, gravity, camera Jacobian ≤ Pinocchio C++",
+                        f"worst ours / Pinocchio {worst:.2f}", 0 < worst <= 1.0))
+
+    # --- ticks
+    ct = rust.get("controller", {})
+    if ct:
+        L.append("### Controller tick per feature")
+        L.append("")
+        L.append("`cargo bench -p vs-tests --bench controller -- tick_per_feature`: one "
+                 "`Controller::tick` (kinematics, J_c, g(q), Â_c, ∂ẑ/∂ξ, ẑ, Y_c, adaptation "
+                 "step) one simulated second into each feature's scenario.")
+        L.append("")
+        L.append("| robot + feature | tick |")
+        L.append("|---|---:|")
+        for k, v in sorted(ct.items()):
+            if k.startswith("tick_per_feature::"):
+                L.append(f"| {k.split('::')[1].replace('_', ' + ', 1)} | {fmt_ns(v)} |")
+        L.append("")
+        a = ct.get("tick_per_feature::arm3_angle")
+        u = ct.get("tick_per_feature::ur5_points3")
+        targets.append(("tick arm3 + angle ≤ 300 ns", fmt_ns(a), bool(a and a <= 300)))
+        targets.append(("tick ur5 + three points ≤ 1 µs", fmt_ns(u), bool(u and u <= 1000)))
+
+        L.append("### Tick vs number of stored images")
+        L.append("")
+        L.append("`stored_images::accumulated` is `Controller::tick` (history term "
+                 "`P θ̂ + r` accumulated when an image is stored, implicit step); "
+                 "`plain_sum` is the same command with `Σ_j W_jᵀ K3 (W_j θ̂ + ζ_j)` summed "
+                 "every tick. Plot: `bench/peers/tick_vs_images.png`.")
+        L.append("")
+        L.append("| robot + feature | form | 1 | 10 | 100 | 1000 |")
+        L.append("|---|---|---:|---:|---:|---:|")
+        flat = True
+        for case in ["arm3_angle", "ur5_points3"]:
+            for form in ["accumulated", "plain_sum"]:
+                vals = [ct.get(f"stored_images::{form}::{case}::{n}") for n in (1, 10, 100, 1000)]
+                L.append(f"| {case.replace('_', ' + ', 1)} | {form} | "
+                         + " | ".join(fmt_ns(v) for v in vals) + " |")
+                if form == "accumulated" and all(vals):
+                    flat = flat and max(vals) <= 1.3 * min(vals)
+        L.append("")
+        targets.append(("tick flat in stored images (accumulated form)",
+                        "max/min over 1…1000 images ≤ 1.3" if flat else "not flat", flat))
+        plot(ct)
+
+    sim = rust.get("sim", {})
+    if sim:
+        L.append("### Simulation speed (1 ms RK4, simulated seconds per wall second)")
+        L.append("")
+        L.append("`cargo bench -p vs-tests --bench tick -- sim`: one simulated second from "
+                 "the scenario's start.")
+        L.append("")
+        L.append("| run | wall time per simulated s | × real time |")
+        L.append("|---|---:|---:|")
+        best = {}
+        for k, v in sorted(sim.items()):
+            if k.startswith("sim::"):
+                x = 1e9 / v
+                L.append(f"| {k[5:]} | {fmt_ns(v)} | {x:.0f} |")
+                robot = k[5:].split("_")[0]
+                best[robot] = max(best.get(robot, 0), x)
+        L.append("")
+        for robot, goal in [("arm3", 3000), ("ur5", 1000)]:
+            x = best.get(robot)
+            targets.append((f"simulation ≥ {goal}× real time, {robot}",
+                            f"{x:.0f}×" if x else "–", bool(x and x >= goal)))
+
+    gen = rust.get("generate", {})
+    gf = rust.get("generated", {})
+    if gen or gf:
+        L.append("### Generation time and generated functions")
+        L.append("")
+        L.append("`cargo bench -p vs-derive --bench generate` (parse, expand, derive, "
+                 "simplify, emit, format) and `cargo bench -p vs-tests --bench generated` "
+                 "(ns per call).")
+        L.append("")
+        L.append("| feature | generation | observe | a_c | dz_dxi | y_c | w_zeta |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|")
+        for f in FEATURES:
+            L.append(f"| {f} | {fmt_ns(gen.get(f'feature::{f}'))} | "
+                     + " | ".join(fmt_ns(gf.get(f"{f}::{fn}"))
+                                  for fn in ["observe"] + FUNCS) + " |")
+        L.append(f"| **all nine** | **{fmt_ns(gen.get('all_builtins'))}** | | | | | |")
+        L.append("")
+
+    T = ["### Targets", "", "| target | measured | |", "|---|---|---|"]
+    for name, val, ok in targets:
+        T.append(f"| {name} | {val} | {verdict(ok)} |")
+    T.append("")
+    text = "\n".join(L[:2] + T + L[2:])
+    (HERE / "results.md").write_text("# Benchmarks and peers: latest results\n\n" + text + "\n")
+    readme = ROOT / "README.md"
+    r = readme.read_text()
+    if BEGIN in r and END in r:
+        a, b = r.index(BEGIN) + len(BEGIN), r.index(END)
+        readme.write_text(r[:a] + "\n" + text + "\n" + r[b:])
+        log("README.md: performance block rewritten")
+    else:
+        log("README.md has no peers markers; wrote bench/peers/results.md only")
+
+
+def plot(ct):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ns = [1, 10, 100, 1000]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for case, style in [("arm3_angle", "-"), ("ur5_points3", "--")]:
+        for form, marker in [("accumulated", "o"), ("plain_sum", "s")]:
+            vals = [ct.get(f"stored_images::{form}::{case}::{n}") for n in ns]
+            if all(vals):
+                ax.plot(ns, [v / 1e3 for v in vals], style, marker=marker,
+                        label=f"{case.replace('_', ' + ', 1)}, {form.replace('_', ' ')}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("stored images")
+    ax.set_ylabel("controller tick (µs)")
+    ax.set_title("Tick vs number of stored images")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(HERE / "tick_vs_images.png", dpi=110)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", default=",".join(STEPS), help=f"comma list of {STEPS}")
+    ap.add_argument("--rust", default=None,
+                    help="with step rust: only these benches (" +
+                    ",".join(n for n, _, _ in RUST_BENCHES) + ")")
+    args = ap.parse_args()
+    steps = args.steps.split(",")
+    for s in steps:
+        if s not in STEPS:
+            sys.exit(f"unknown step {s!r}; steps: {', '.join(STEPS)}")
+    ensure_venv()
+    WORK.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    for s in STEPS:
+        if s in steps:
+            log(f"== {s}")
+            if s == "rust":
+                step_rust(args.rust.split(",") if args.rust else None)
+            elif s == "report":
+                report()
+            else:
+                globals()[f"step_{s}"]()
+    log(f"done in {time.time() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
