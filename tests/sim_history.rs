@@ -1,6 +1,7 @@
 //! The image history of the adaptive law: the accumulated form `P θ̂ + r` equals the plain
 //! sum `Σ_j W_jᵀ K3 (W_j θ̂ + ζ_j)` over the images a closed-loop run stored, for small and
-//! large θ (points, centroid with dim θ = 63, area_paper with dim θ = 159); the stored
+//! large θ (points, centroid with 19 base parameters, area_paper with 49 and, in the
+//! raw form, 159); the stored
 //! errors vanish at the true θ; and the two selection policies behave as documented.
 
 #![allow(clippy::needless_range_loop)]
@@ -82,6 +83,10 @@ where
     let t = ctrl.period();
     let g = *ctrl.gamma();
     let r = h.r_vector();
+    // (Γ + T P) θ̂⁺ = Γ θ̂ − T (Y_cᵀξ + r) − μ c: μ = 0 unless the feature is
+    // homogeneous, where the step keeps cᵀθ̂⁺ = κ (controller docs, "Scale")
+    let mut res = [0.0; P];
+    let mut mags = [0.0; P];
     for a in 0..P {
         let mut lhs = g[a] * th1[a];
         let mut mag = (g[a] * th1[a]).abs();
@@ -90,20 +95,53 @@ where
             mag += (t * p_row(h, a)[b] * th1[b]).abs();
         }
         let rhs = g[a] * th0[a] - t * (yxi[a] + r[a]);
-        mag += rhs.abs();
+        mags[a] = mag + rhs.abs();
+        res[a] = lhs - rhs;
+    }
+    let mu = match ctrl.scale_constraint() {
+        None => {
+            assert!(!F::HOMOGENEOUS);
+            [0.0; P]
+        }
+        Some((c, kappa)) => {
+            assert!(F::HOMOGENEOUS);
+            let ct: f64 = c.iter().zip(&th1).map(|(a, b)| a * b).sum();
+            assert!((ct - kappa).abs() <= 1e-9 * kappa, "{name}: cᵀθ̂ = {ct} ≠ κ = {kappa}");
+            let cc: f64 = c.iter().map(|x| x * x).sum();
+            let m = -res.iter().zip(c).map(|(a, b)| a * b).sum::<f64>() / cc;
+            c.map(|x| -m * x)
+        }
+    };
+    for a in 0..P {
         assert!(
-            (lhs - rhs).abs() <= 1e-9 * mag.max(1e-300),
-            "{name}: implicit step residual {} (scale {mag})",
-            lhs - rhs
+            (res[a] - mu[a]).abs() <= 1e-9 * mags[a].max(1e-300),
+            "{name}: implicit step residual {} (scale {})",
+            res[a] - mu[a],
+            mags[a]
         );
     }
-    // The continuous law at θ̂ is the accumulated form: −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r).
+    // The continuous law at θ̂ is the accumulated form: −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r),
+    // projected Γ-orthogonally onto cᵀ dθ̂ = 0 for a homogeneous feature.
     let rate = ctrl.theta_rate(&yxi);
     let mut acc = [0.0; P];
     h.accumulated(ctrl.theta_hat(), &mut acc);
+    let mut want = [0.0; P];
     for a in 0..P {
-        let want = -(yxi[a] + acc[a]) / g[a];
-        assert!((rate[a] - want).abs() <= 1e-12 * want.abs().max(1e-300));
+        want[a] = -(yxi[a] + acc[a]) / g[a];
+    }
+    if let Some((c, _)) = ctrl.scale_constraint() {
+        let cw: f64 = (0..P).map(|a| c[a] * want[a]).sum();
+        let cgc: f64 = (0..P).map(|a| c[a] * c[a] / g[a]).sum();
+        for a in 0..P {
+            want[a] -= cw / cgc * c[a] / g[a];
+        }
+        let crate_: f64 = (0..P).map(|a| c[a] * rate[a]).sum();
+        let scale: f64 = (0..P).map(|a| (c[a] * rate[a]).abs()).sum();
+        assert!(crate_.abs() <= 1e-12 * scale.max(1e-300), "{name}: cᵀ dθ̂ = {crate_}");
+    }
+    for a in 0..P {
+        let tol = 1e-12 * (want[a].abs() + (yxi[a] + acc[a]).abs() / g[a]);
+        assert!((rate[a] - want[a]).abs() <= tol.max(1e-300), "{name}: rate[{a}]");
     }
 
     // e_j(θ) = W_j θ + ζ_j = 0 at the true θ (noise-free images).
@@ -166,6 +204,16 @@ macro_rules! check_builtin {
     }};
 }
 
+/// The same for the raw form (`vs_generated::raw`, dim θ = 159 for area_paper).
+macro_rules! check_raw {
+    ($m:ident, $n:literal, $name:expr, $pol:expr) => {{
+        use vs_generated::raw::$m as f;
+        check::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
+            $name, $pol,
+        )
+    }};
+}
+
 #[test]
 fn accumulated_equals_plain_sum_point_and_points3() {
     check_builtin!(point, 3, "point_arm3", PolicyName::Novelty);
@@ -177,6 +225,7 @@ fn accumulated_equals_plain_sum_point_and_points3() {
 fn accumulated_equals_plain_sum_large_theta() {
     check_builtin!(centroid, 3, "centroid_arm3", PolicyName::FirstDistinct);
     check_builtin!(area_paper, 3, "area_paper_arm3", PolicyName::Novelty);
+    check_raw!(area_paper, 3, "area_paper_arm3", PolicyName::Novelty);
     check_builtin!(angle, 3, "paper_angle", PolicyName::Novelty);
 }
 

@@ -1,6 +1,8 @@
 //! insta snapshots of every built-in feature's generated code and of its
 //! readable algebra summary. A change in the generator shows up here as a
-//! diff to review; CI (`CI=true`) fails on any unreviewed change.
+//! diff to review; CI (`CI=true`) fails on any unreviewed change. Features whose
+//! default (reduced) parameterization differs from the raw monomials are
+//! snapshotted in both forms (`*_raw_*`).
 use std::path::PathBuf;
 
 fn features() -> Vec<(String, PathBuf)> {
@@ -32,6 +34,21 @@ fn generated_code_and_summaries() {
         );
         insta::assert_snapshot!(format!("{name}_code"), code);
         insta::assert_snapshot!(format!("{name}_summary"), vs_derive::report::summary(&c));
+        // the raw form too where the default (reduced) one differs from it
+        if c.analysis.derived.reduction.is_some() {
+            let raw =
+                vs_derive::compile_str_with(&src, Some(&path), vs_derive::Parameterization::Raw)
+                    .unwrap_or_else(|e| panic!("{e}"));
+            assert!(raw.analysis.derived.reduction.is_none());
+            let code = vs_derive::codegen::module::format_file(
+                vs_derive::codegen::module::module_tokens(&raw, rt.as_ref()),
+            );
+            insta::assert_snapshot!(format!("{name}_raw_code"), code);
+            insta::assert_snapshot!(
+                format!("{name}_raw_summary"),
+                vs_derive::report::summary(&raw)
+            );
+        }
     }
 }
 

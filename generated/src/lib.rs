@@ -13,5 +13,18 @@
 
 include!(concat!(env!("OUT_DIR"), "/features.rs"));
 
+/// The features whose raw monomials are structurally dependent (centroid,
+/// area_paper, area_det) in the raw parameterization (θ = the monomials, the
+/// paper's choice), for comparison with the default reduced form at the top level.
+///
+/// ```
+/// use vs_generated::{centroid, raw};
+/// assert_eq!(raw::centroid::THETA_DIM, centroid::RAW_THETA_DIM);
+/// assert!(centroid::THETA_DIM < raw::centroid::THETA_DIM);
+/// ```
+pub mod raw {
+    include!(concat!(env!("OUT_DIR"), "/features_raw.rs"));
+}
+
 /// Robot-specific dynamics of the reference robots (`vs robot-gen`).
 pub mod robots;

@@ -150,7 +150,8 @@ pub fn eval_json(input: &str) -> Result<serde_json::Value, String> {
         .collect();
     Ok(serde_json::json!({
         "feature": c.analysis.model.name,
-        "theta_dim": p,
+        "theta_dim": c.analysis.derived.raw_dim(),
+        "generated_dim": p,
         "y": y,
         "z": z,
         "z_hat": z_hat,

@@ -1,14 +1,28 @@
-//! Identifiability of θ (DESIGN §4, condition iii): the numerical rank of the
-//! stacked `W_j` over many random camera poses of one fixed true geometry.
+//! Identifiability of θ (DESIGN §4, condition iii), numerically, for
+//! `vs inspect --identifiability`; the exact part is
+//! [`vs_derive::identify::structural`].
 //!
-//! If the rank r is below dim θ, no number of images makes θ̂ converge to θ:
-//! only `W_j Δθ → 0`. The null space has a structural part (monomials whose
-//! coefficient functions are linearly dependent) and, for homogeneous
-//! features (line, angle), the scale ambiguity.
+//! * **On the constraint manifold**: the rank of the coefficient map
+//!   θ ↦ (ξθ, ηθ) sampled at random *valid* known quantities (R a rotation,
+//!   measured signals computed from some geometry): relations that hold only
+//!   because RᵀR = I or a signal is a unit vector lower it below the exact rank.
+//!   ξ and η come out of the generated `w_zeta`: `W(y = 0) = −ξ`,
+//!   `W(y = 1) − W(y = 0) = η`.
+//! * **Generic**: the rank of the stacked `W_j` of many views of one fixed true
+//!   geometry against the number of images, its null space, and whether θ
+//!   itself spans (part of) it: the scale of a homogeneous feature (`W θ = −ζ = 0`).
+//!
+//! Ranks are numerical: rows scaled to unit norm, columns to unit norm (the
+//! monomials have different units), singular values relative to the largest;
+//! the rank counts those above [`TOL`], and the *gap* (smallest kept over
+//! largest dropped singular value) says how clear the cut is.
 use crate::features::Values;
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 use vs_derive::compile::Compiled;
 use vs_runtime::camera::NoiseRng;
+
+/// Relative singular-value threshold of the numerical ranks.
+pub const TOL: f64 = 1e-9;
 
 /// Uniform numbers on the runtime's seeded generator.
 struct Rng(NoiseRng);
@@ -21,25 +35,73 @@ impl Rng {
     }
 }
 
-/// Result of the rank analysis.
-pub struct Rank {
-    /// Numerical rank of the stacked W.
+/// A numerical rank with its evidence.
+#[derive(Clone, Debug)]
+pub struct NumRank {
+    /// Number of singular values above `TOL` (relative).
     pub rank: usize,
-    /// dim θ.
-    pub dim: usize,
-    /// Number of images stacked.
-    pub images: usize,
-    /// Singular values, largest first (normalized by the largest).
+    /// Singular values, largest first, relative to the largest.
     pub singular: Vec<f64>,
+    /// Smallest kept over largest dropped singular value (∞ at full rank).
+    pub gap: f64,
 }
 
-/// Rank of the stacked W of `images` random views of one random geometry.
-pub fn rank(c: &Compiled, images: usize, seed: u64) -> Rank {
+/// Rank of the rows (each `p` long) after column scaling, and the null space in θ
+/// coordinates (unit vectors; empty unless there are at least `p` rows).
+fn num_rank(rows: &[f64], p: usize) -> (NumRank, Vec<Vec<f64>>) {
+    let mut w = DMatrix::from_row_slice(rows.len() / p.max(1), p, rows);
+    let mut colnorm = vec![1.0; p];
+    for (k, mut col) in w.column_iter_mut().enumerate() {
+        let nrm = col.norm();
+        if nrm > 0.0 {
+            col /= nrm;
+            colnorm[k] = nrm;
+        }
+    }
+    let svd = w.svd(false, true);
+    let mut null_space = Vec::new();
+    if let Some(vt) = &svd.v_t {
+        let top = svd
+            .singular_values
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        if vt.nrows() == p {
+            for i in 0..p {
+                if svd.singular_values[i] / top <= TOL {
+                    // W_scaled = W D⁻¹: W δ = 0 ⇔ W_scaled (D δ) = 0
+                    let u: Vec<f64> = (0..p).map(|k| vt[(i, k)] / colnorm[k]).collect();
+                    let nrm = u.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
+                    null_space.push(u.iter().map(|x| x / nrm).collect());
+                }
+            }
+        }
+    }
+    let mut s: Vec<f64> = svd.singular_values.iter().copied().collect();
+    s.sort_by(|a, b| b.total_cmp(a));
+    s.resize(p, 0.0);
+    let top = s.first().copied().unwrap_or(0.0).max(1e-300);
+    let singular: Vec<f64> = s.iter().map(|x| x / top).collect();
+    let rank = singular.iter().filter(|&&x| x > TOL).count();
+    let gap = if rank == p || rank == 0 {
+        f64::INFINITY
+    } else {
+        singular[rank - 1] / singular[rank].max(1e-300)
+    };
+    (
+        NumRank {
+            rank,
+            singular,
+            gap,
+        },
+        null_space,
+    )
+}
+
+/// A random geometry near the origin (points in ±0.3 m, random unit directions).
+fn random_lambda(c: &Compiled, rng: &mut Rng) -> Vec<f64> {
     let model = &c.analysis.model;
-    let m = model.rows.len();
-    let p = c.analysis.derived.theta.len();
-    let mut rng = Rng(NoiseRng::new(seed));
-    // geometry near the origin, directions random
     let mut lambda = vec![0.0; model.syms.nl];
     for q in &model.params {
         let pt = rng.v(-0.3, 0.3);
@@ -53,67 +115,357 @@ pub fn rank(c: &Compiled, images: usize, seed: u64) -> Rank {
         };
         lambda[q.offset..q.offset + vals.len()].copy_from_slice(&vals);
     }
+    lambda
+}
+
+/// A camera 1.5–3 m from the origin, looking at it, rolled at random; the
+/// feature observed there (None if a depth or a value is degenerate).
+fn random_view(c: &Compiled, lambda: &[f64], rng: &mut Rng) -> Option<Values> {
+    let model = &c.analysis.model;
+    let m = model.rows.len();
     let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
-    let mut rows: Vec<f64> = Vec::new();
-    let mut n = 0;
-    let mut tries = 0;
-    while n < images && tries < 20 * images {
+    let dir = rng.v(-1.0, 1.0).normalize();
+    let t = dir * rng.f(1.5, 3.0);
+    let z = (-t).normalize();
+    let x = z.cross(&rng.v(-1.0, 1.0)).normalize();
+    let y = z.cross(&x);
+    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    let r = rot.matrix();
+    let mut v = Values {
+        lambda: lambda.to_vec(),
+        r: [
+            [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+            [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+            [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+        ],
+        t: [t.x, t.y, t.z],
+        k,
+        ..Values::default()
+    };
+    let obs = v.eval(c, "observe");
+    let ns = model.syms.ns;
+    if obs.iter().any(|x| !x.is_finite()) || obs[m + ns..2 * m + ns].iter().any(|z| z.abs() < 1e-6)
+    {
+        return None;
+    }
+    v.y = obs[..m].to_vec();
+    v.s = obs[m..m + ns].to_vec();
+    Some(v)
+}
+
+/// Rows of `w_zeta`'s W, each scaled to unit norm, appended to `rows`.
+fn push_w_rows(c: &Compiled, v: &Values, rows: &mut Vec<f64>) {
+    let m = c.analysis.model.rows.len();
+    let p = c.analysis.derived.theta.len();
+    let wz = v.eval(c, "w_zeta");
+    for i in 0..m {
+        push_unit(&wz[i * p..(i + 1) * p], rows);
+    }
+}
+
+fn push_unit(row: &[f64], rows: &mut Vec<f64>) {
+    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
+    rows.extend(row.iter().map(|x| x / norm));
+}
+
+/// Rank of θ ↦ (ξθ, ηθ) over `samples` random valid known quantities (a new
+/// random geometry for the measured signals at each sample).
+pub fn manifold_rank(c: &Compiled, samples: usize, seed: u64) -> (NumRank, Vec<Vec<f64>>) {
+    let m = c.analysis.model.rows.len();
+    let p = c.analysis.derived.theta.len();
+    let mut rng = Rng(NoiseRng::new(seed));
+    let mut rows = Vec::new();
+    let (mut n, mut tries) = (0, 0);
+    while n < samples && tries < 20 * samples {
         tries += 1;
-        // camera 1.5–3 m away looking at the origin from a random direction
-        let dir = rng.v(-1.0, 1.0).normalize();
-        let t = dir * rng.f(1.5, 3.0);
-        let z = (-t).normalize();
-        let x = z.cross(&rng.v(-1.0, 1.0)).normalize();
-        let y = z.cross(&x);
-        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-        let r = rot.matrix();
-        let mut v = Values {
-            lambda: lambda.clone(),
-            r: [
-                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
-                [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
-                [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
-            ],
-            t: [t.x, t.y, t.z],
-            k,
-            ..Values::default()
-        };
-        let obs = v.eval(c, "observe");
-        let ns = model.syms.ns;
-        if obs.iter().any(|x| !x.is_finite())
-            || obs[m + ns..2 * m + ns].iter().any(|z| z.abs() < 1e-6)
-        {
+        let lambda = random_lambda(c, &mut rng);
+        let Some(mut v) = random_view(c, &lambda, &mut rng) else {
             continue;
-        }
-        v.y = obs[..m].to_vec();
-        v.s = obs[m..m + ns].to_vec();
-        let wz = v.eval(c, "w_zeta");
+        };
+        v.y = vec![0.0; m];
+        let w0 = v.eval(c, "w_zeta");
+        v.y = vec![1.0; m];
+        let w1 = v.eval(c, "w_zeta");
         for i in 0..m {
-            let row = &wz[i * p..(i + 1) * p];
-            let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
-            rows.extend(row.iter().map(|x| x / norm));
+            let xi: Vec<f64> = w0[i * p..(i + 1) * p].iter().map(|x| -x).collect();
+            let eta: Vec<f64> = (0..p).map(|k| w1[i * p + k] - w0[i * p + k]).collect();
+            push_unit(&xi, &mut rows);
+            if eta.iter().any(|x| *x != 0.0) {
+                push_unit(&eta, &mut rows);
+            }
         }
         n += 1;
     }
+    num_rank(&rows, p)
+}
+
+/// The generic analysis at one true geometry.
+#[derive(Clone, Debug)]
+pub struct Generic {
+    /// The true geometry used.
+    pub lambda: Vec<f64>,
+    /// Rank of the stacked W of all images.
+    pub rank: NumRank,
+    /// Rank after 1, 2, … images.
+    pub rank_by_images: Vec<usize>,
+    /// Images stacked.
+    pub images: usize,
+    /// Fewest images whose stacked W reaches the final rank.
+    pub images_needed: usize,
+    /// Orthonormal basis of the null space (in the column-scaled coordinates
+    /// divided back out and renormalized: directions in θ), one vector each.
+    pub null_space: Vec<Vec<f64>>,
+    /// θ(λ) lies in the null space (W θ = 0: the scale of a homogeneous feature).
+    pub scale_ambiguity: bool,
+}
+
+/// Stacked W of `images` random views of `lambda` (or of a random geometry).
+pub fn generic(c: &Compiled, lambda: Option<&[f64]>, images: usize, seed: u64) -> Generic {
+    let p = c.analysis.derived.theta.len();
+    let mut rng = Rng(NoiseRng::new(seed));
+    let lambda = match lambda {
+        Some(l) => l.to_vec(),
+        None => random_lambda(c, &mut rng),
+    };
+    let mut rows: Vec<f64> = Vec::new();
+    let mut rank_by_images = Vec::new();
+    let (mut n, mut tries) = (0, 0);
+    while n < images && tries < 20 * images {
+        tries += 1;
+        let Some(v) = random_view(c, &lambda, &mut rng) else {
+            continue;
+        };
+        push_w_rows(c, &v, &mut rows);
+        n += 1;
+        // the rank grows by at most m per image; recompute while it may still grow
+        let r = if rank_by_images.len() < 4 * p + 8 {
+            num_rank(&rows, p).0.rank
+        } else {
+            *rank_by_images.last().unwrap_or(&0)
+        };
+        rank_by_images.push(r);
+    }
+    let (rank, null_space) = num_rank(&rows, p);
+    let images_needed = rank_by_images
+        .iter()
+        .position(|&r| r >= rank.rank)
+        .map_or(n, |i| i + 1);
+    // scale: W θ = 0 at every view, relative to ‖W‖‖θ‖
+    let theta = Values {
+        lambda: lambda.clone(),
+        ..Values::default()
+    }
+    .eval(c, "theta_of");
+    let tn = theta.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
     let w = DMatrix::from_row_slice(rows.len() / p.max(1), p, &rows);
-    // column scaling removes the monomials' different units before the rank test
-    let mut w = w;
-    for mut col in w.column_iter_mut() {
-        let nrm = col.norm();
-        if nrm > 0.0 {
-            col /= nrm;
-        }
-    }
-    let sv = w.singular_values();
-    let mut s: Vec<f64> = sv.iter().copied().collect();
-    s.sort_by(|a, b| b.total_cmp(a));
-    let top = s.first().copied().unwrap_or(0.0).max(1e-300);
-    let singular: Vec<f64> = s.iter().map(|x| x / top).collect();
-    let rank = singular.iter().filter(|&&x| x > 1e-9).count();
-    Rank {
+    let th = nalgebra::DVector::from_column_slice(&theta);
+    let scale_ambiguity = w.nrows() > 0 && (&w * &th).amax() <= 1e-9 * tn * w.amax().max(1e-300);
+    Generic {
+        lambda,
         rank,
-        dim: p,
+        rank_by_images,
         images: n,
-        singular,
+        images_needed,
+        null_space,
+        scale_ambiguity,
     }
+}
+
+/// Everything `vs inspect --identifiability` reports.
+pub struct Report {
+    /// The exact analysis of the raw monomials.
+    pub exact: vs_derive::identify::Structural,
+    /// The raw monomials' names.
+    pub raw_names: Vec<String>,
+    /// The exact relations, as text.
+    pub relations: Vec<String>,
+    /// Rank on the constraint manifold (numerical).
+    pub manifold: NumRank,
+    /// Generic rank at one true geometry.
+    pub generic: Generic,
+    /// dim θ of the compiled (default: reduced) form.
+    pub dim: usize,
+    /// Whether the compiled form is the reduced one.
+    pub reduced: bool,
+}
+
+impl Report {
+    /// Analyse `c` with `images` random views; `lambda` as comma-separated numbers.
+    pub fn new(c: &Compiled, images: usize, lambda: Option<&str>) -> Result<Report, String> {
+        let model = &c.analysis.model;
+        let d = &c.analysis.derived;
+        let lambda = match lambda {
+            None => None,
+            Some(text) => Some(parse_lambda(text, model.syms.nl)?),
+        };
+        if images == 0 {
+            return Err("error: --images must be at least 1".into());
+        }
+        let exact = vs_derive::identify::structural(d).map_err(|e| format!("error: {e}"))?;
+        let raw: Vec<_> = d.raw_theta().to_vec();
+        let relations = exact
+            .relations()
+            .iter()
+            .map(|r| vs_derive::report::relation_text(model, &raw, r))
+            .collect();
+        Ok(Report {
+            raw_names: raw
+                .iter()
+                .map(|m| vs_derive::derive::monomial_name(model, m))
+                .collect(),
+            relations,
+            manifold: {
+                let (r, ns) = manifold_rank(c, images, 11);
+                if std::env::var_os("VS_DEBUG_NULL").is_some() {
+                    for v in ns {
+                        let mx = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                        let terms: Vec<String> = v
+                            .iter()
+                            .enumerate()
+                            .filter(|(_, x)| x.abs() > 1e-6 * mx)
+                            .map(|(k, x)| {
+                                format!(
+                                    "{:+.6} {}",
+                                    x / mx,
+                                    vs_derive::derive::monomial_name(model, &raw[k])
+                                )
+                            })
+                            .collect();
+                        eprintln!("null: {}", terms.join(" "));
+                    }
+                }
+                r
+            },
+            generic: generic(c, lambda.as_deref(), images, 7),
+            dim: d.theta.len(),
+            reduced: d.reduction.is_some(),
+            exact,
+        })
+    }
+
+    /// The JSON object (keys documented in the README).
+    pub fn json(&self, _c: &Compiled) -> serde_json::Value {
+        let g = &self.generic;
+        serde_json::json!({
+            "theta_dim": self.exact.dim,
+            "structural_rank": self.manifold.rank.min(self.exact.rank),
+            "structural_rank_exact": self.exact.rank,
+            "structural_rank_manifold": self.manifold.rank,
+            "structural_gap": finite(self.manifold.gap),
+            "homogeneous": self.exact.homogeneous,
+            "dependent": self.relations,
+            "generic_rank": g.rank.rank,
+            "generic_gap": finite(g.rank.gap),
+            "generic_null_dim": self.dim - g.rank.rank,
+            "scale_ambiguity": g.scale_ambiguity,
+            "images": g.images,
+            "images_needed": g.images_needed,
+            "rank_by_images": g.rank_by_images,
+            "generic_singular_values": g.rank.singular,
+            "structural_singular_values": self.manifold.singular,
+            "null_space": g.null_space,
+            "raw_theta": self.raw_names,
+            "lambda": g.lambda,
+            "reduced_dim": self.exact.rank,
+            "generated_dim": self.dim,
+            "generated_form": if self.reduced { "reduced" } else { "raw" },
+            "tolerance": TOL,
+        })
+    }
+
+    /// The text block.
+    pub fn text(&self, _c: &Compiled) -> String {
+        use std::fmt::Write as _;
+        let g = &self.generic;
+        let mut s = String::new();
+        let _ = writeln!(s, "  identifiability (rank tolerance {TOL:e} relative):");
+        let _ = writeln!(
+            s,
+            "    structural, exact (free R, c, K, s): rank {} of {} raw monomials{}",
+            self.exact.rank,
+            self.exact.dim,
+            if self.exact.homogeneous {
+                "; homogeneous (ς = γ = 0)"
+            } else {
+                ""
+            }
+        );
+        for r in &self.relations {
+            let _ = writeln!(s, "      {r}");
+        }
+        let _ = writeln!(
+            s,
+            "    structural, on valid poses and signals ({} samples): rank {} (gap {:.1e})",
+            g.images, self.manifold.rank, self.manifold.gap
+        );
+        let _ = writeln!(
+            s,
+            "    generic, stacked W of {} views of one geometry: rank {} of dim θ = {} (gap {:.1e}); reached after {} images",
+            g.images, g.rank.rank, self.dim, g.rank.gap, g.images_needed
+        );
+        let _ = writeln!(
+            s,
+            "    null space {}{}",
+            self.dim - g.rank.rank,
+            if g.scale_ambiguity {
+                ", contains θ itself: the scale of a homogeneous feature"
+            } else {
+                ""
+            }
+        );
+        let _ = writeln!(
+            s,
+            "    reduced parameterization: {} parameters ({}){}",
+            self.exact.rank,
+            if self.reduced {
+                "generated, the default"
+            } else if self.exact.rank == self.exact.dim {
+                "= the raw monomials"
+            } else {
+                "raw form generated"
+            },
+            if self.exact.rank == self.exact.dim {
+                ""
+            } else {
+                "; θ_b = G θ_raw, see THETA_NAMES"
+            }
+        );
+        s
+    }
+}
+
+fn finite(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+fn parse_lambda(text: &str, nl: usize) -> Result<Vec<f64>, String> {
+    let vals: Result<Vec<f64>, String> = text
+        .split(',')
+        .enumerate()
+        .map(|(i, t)| {
+            t.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    format!(
+                        "error: --lambda: component {} (`{}`) is not a finite number",
+                        i + 1,
+                        t.trim()
+                    )
+                })
+        })
+        .collect();
+    let vals = vals?;
+    if vals.len() != nl {
+        return Err(format!(
+            "error: --lambda has {} numbers, the feature has {nl} unknown scalars\n  = help: give λ in the order of `vs inspect FEATURE --json`'s lambda names",
+            vals.len()
+        ));
+    }
+    Ok(vals)
 }

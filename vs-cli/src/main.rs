@@ -32,9 +32,16 @@ enum Cmd {
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
-        /// Also measure identifiability: the rank of the stacked W over this many random views.
-        #[arg(long, value_name = "IMAGES")]
-        rank: Option<usize>,
+        /// Also analyse identifiability: exact structural rank and relations, the rank on the
+        /// constraint manifold, and the generic rank of the stacked W against the number of images.
+        #[arg(long)]
+        identifiability: bool,
+        /// Number of random views for the numerical ranks (with --identifiability).
+        #[arg(long, value_name = "N", default_value_t = 200)]
+        images: usize,
+        /// True geometry λ for the generic rank, comma-separated (default: a random one).
+        #[arg(long, value_name = "X,Y,...", allow_hyphen_values = true)]
+        lambda: Option<String>,
     },
     /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
     Eval,
@@ -69,6 +76,9 @@ enum Cmd {
         /// Also print the operation counts of the generated functions to stderr.
         #[arg(long)]
         ops: bool,
+        /// Write the module to FILE (after a successful generation) instead of stdout.
+        #[arg(long, value_name = "FILE")]
+        out: Option<std::path::PathBuf>,
     },
 }
 
@@ -78,8 +88,10 @@ fn main() -> ExitCode {
         Cmd::Inspect {
             feature,
             json,
-            rank,
-        } => inspect(&feature, json, rank),
+            identifiability,
+            images,
+            lambda,
+        } => inspect(&feature, json, identifiability.then_some((images, lambda))),
         Cmd::Eval => eval::run(),
         Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
         Cmd::Sweep(args) => sweep::run_sweep(&args),
@@ -89,13 +101,18 @@ fn main() -> ExitCode {
             name,
             gravity,
             ops,
+            out,
         } => gravity
             .as_deref()
             .map(robot_gen::parse_gravity)
             .transpose()
             .and_then(|g| robot_gen::run(&urdf, &camera, &name, g))
-            .map(|g| {
-                print!("{}", g.code);
+            .and_then(|g| {
+                match &out {
+                    Some(p) => std::fs::write(p, &g.code)
+                        .map_err(|e| format!("--out {}: {e}", p.display()))?,
+                    None => print!("{}", g.code),
+                }
                 if ops {
                     for f in &g.ops {
                         eprintln!(
@@ -109,6 +126,7 @@ fn main() -> ExitCode {
                         );
                     }
                 }
+                Ok(())
             }),
         Cmd::Gen { feature } => features::load(&feature).map(|c| {
             let rt = syn_path("::vs_runtime");
@@ -134,16 +152,18 @@ fn syn_path(p: &str) -> vs_derive::codegen::module::Path {
     vs_derive::codegen::module::parse_path(p).expect("valid path")
 }
 
-fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String> {
+fn inspect(
+    feature: &str,
+    json: bool,
+    identifiability: Option<(usize, Option<String>)>,
+) -> Result<(), String> {
     let c = features::load(feature)?;
-    let rk = rank.map(|n| identify::rank(&c, n, 7));
+    let rk = identifiability
+        .map(|(n, lambda)| identify::Report::new(&c, n, lambda.as_deref()))
+        .transpose()?;
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
-    let theta: Vec<String> = d
-        .theta
-        .iter()
-        .map(|t| vs_derive::derive::monomial_name(model, t))
-        .collect();
+    let theta = vs_derive::derive::theta_names(model, d);
     if json {
         let ops: serde_json::Map<String, serde_json::Value> = c
             .functions
@@ -158,7 +178,9 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
         let mut v = serde_json::json!({
             "name": model.name,
             "m": model.rows.len(),
-            "theta_dim": theta.len(),
+            "theta_dim": d.raw_dim(),
+            "generated_dim": theta.len(),
+            "form": if d.reduction.is_some() { "reduced" } else { "raw" },
             "theta": theta,
             "lambda_dim": model.syms.nl,
             "params": model.params.iter().map(|p| serde_json::json!({"name": p.name, "kind": p.kind.name(), "len": p.kind.len()})).collect::<Vec<_>>(),
@@ -167,9 +189,16 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
             "ops": ops,
         });
         if let Some(r) = &rk {
-            v["identifiable_rank"] = serde_json::json!(r.rank);
-            v["rank_images"] = serde_json::json!(r.images);
-            v["singular_values"] = serde_json::json!(r.singular);
+            v["identifiability"] = r.json(&c);
+            for key in [
+                "structural_rank",
+                "generic_rank",
+                "scale_ambiguity",
+                "images_needed",
+                "reduced_dim",
+            ] {
+                v[key] = v["identifiability"][key].clone();
+            }
         }
         println!(
             "{}",
@@ -183,9 +212,17 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
         model.doc.lines().next().unwrap_or("")
     );
     println!(
-        "  m = {}, dim θ = {}, dim λ = {}",
+        "  m = {}, dim θ = {}{}, dim λ = {}",
         model.rows.len(),
-        theta.len(),
+        d.raw_dim(),
+        if d.reduction.is_some() {
+            format!(
+                " monomials, generated in the reduced form: {} base parameters",
+                theta.len()
+            )
+        } else {
+            String::new()
+        },
         model.syms.nl
     );
     let params: Vec<String> = model
@@ -209,13 +246,7 @@ fn inspect(feature: &str, json: bool, rank: Option<usize>) -> Result<(), String>
     );
     println!("  θ = [{}]", theta.join(", "));
     if let Some(r) = &rk {
-        println!(
-            "  identifiability: rank of the stacked W over {} random views = {} of dim θ = {} (null space {})",
-            r.images,
-            r.rank,
-            r.dim,
-            r.dim - r.rank
-        );
+        print!("{}", r.text(&c));
     }
     println!("  generated functions (operation counts):");
     println!(

@@ -43,7 +43,7 @@ fn inspect_json_has_the_documented_fields() {
     }
     let (ok, out, _) = vs(&["inspect", "area_paper"], "");
     assert!(ok);
-    assert!(out.contains("dim θ = 159"), "{out}");
+    assert!(out.contains("dim θ = 159 monomials"), "{out}");
 }
 
 const R: [[f64; 3]; 3] = [[0.0, -0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, -0.6]];
@@ -195,24 +195,130 @@ fn bad_input_gets_a_clear_error_and_nonzero_exit() {
     assert!(err.contains("Cargo.toml:"), "{err}");
 }
 
-/// Condition iii) of §IV.C measured: the rank of the stacked W (DESIGN §4:
-/// full for point and distance, the scale ambiguity for line and angle,
-/// large null spaces for centroid and both area forms).
+/// Condition iii) of §IV.C measured (DESIGN §4): exact structural rank, the generic
+/// rank of the stacked W (full for point and distance, the scale ambiguity for line
+/// and angle, structural null spaces for centroid and area_det), the reduced
+/// dimension, and the relations printed for the user.
 #[test]
-fn identifiability_rank_of_the_stacked_w() {
-    for (f, want_rank, dim) in [
-        ("point", 3, 3),
-        ("distance", 15, 15),
-        ("line", 5, 6),
-        ("angle", 8, 9),
-        ("centroid", 19, 63),
+fn identifiability_report() {
+    // (feature, raw dim, exact structural rank, generic rank, scale ambiguity)
+    for (f, dim, structural, generic, scale) in [
+        ("point", 3, 3, 3, false),
+        ("distance", 15, 15, 15, false),
+        ("line", 6, 6, 5, true),
+        ("angle", 9, 9, 8, true),
+        ("centroid", 63, 19, 19, false),
+        ("area_det", 63, 23, 23, false),
     ] {
-        let (ok, out, err) = vs(&["inspect", f, "--json", "--rank", "120"], "");
+        let (ok, out, err) = vs(
+            &[
+                "inspect",
+                f,
+                "--json",
+                "--identifiability",
+                "--images",
+                "120",
+            ],
+            "",
+        );
         assert!(ok, "{err}");
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
         assert_eq!(v["theta_dim"], dim, "{f}");
-        assert_eq!(v["identifiable_rank"], want_rank, "{f}: {out}");
+        assert_eq!(v["structural_rank"], structural, "{f}: {out}");
+        assert_eq!(v["generic_rank"], generic, "{f}: {out}");
+        assert_eq!(v["scale_ambiguity"], scale, "{f}: {out}");
+        assert_eq!(v["reduced_dim"], structural, "{f}: {out}");
+        assert_eq!(
+            v["generated_dim"], structural,
+            "{f}: the default is the reduced form"
+        );
+        let needed = v["images_needed"].as_u64().unwrap();
+        assert!((1..=120).contains(&needed), "{f}: {out}");
+        // the rank after `images_needed` images is the final one, and not before
+        let by = v["identifiability"]["rank_by_images"].as_array().unwrap();
+        assert_eq!(by[needed as usize - 1], generic, "{f}");
+        if needed > 1 {
+            assert!(by[needed as usize - 2].as_u64().unwrap() < generic, "{f}");
+        }
+        assert_eq!(
+            v["identifiability"]["dependent"].as_array().unwrap().len(),
+            dim - structural,
+            "{f}"
+        );
     }
+    let (ok, out, err) = vs(&["inspect", "centroid", "--identifiability"], "");
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("structural, exact (free R, c, K, s): rank 19 of 63"),
+        "{out}"
+    );
+    assert!(
+        out.contains("C[x2.x] = C[x1.x]") && out.contains("C[x1.y*x2.x*x3.x] = C[x1.x*x2.x*x3.y]"),
+        "{out}"
+    );
+    // a user file, and a user-given geometry of the wrong size
+    let (ok, out, err) = vs(
+        &[
+            "inspect",
+            "examples/user_feature/features/midpoint.vs",
+            "--json",
+            "--identifiability",
+            "--images",
+            "40",
+        ],
+        "",
+    );
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        (v["theta_dim"].as_u64(), v["reduced_dim"].as_u64()),
+        (Some(15), Some(9))
+    );
+    assert_eq!(v["generic_rank"], 9);
+    let (ok, _, err) = vs(
+        &[
+            "inspect",
+            "point",
+            "--identifiability",
+            "--lambda",
+            "0.1,0.2",
+        ],
+        "",
+    );
+    assert!(!ok);
+    assert!(
+        err.contains("--lambda has 2 numbers, the feature has 3"),
+        "{err}"
+    );
+    let (ok, _, err) = vs(
+        &[
+            "inspect",
+            "point",
+            "--identifiability",
+            "--lambda",
+            "0.1,x,2",
+        ],
+        "",
+    );
+    assert!(!ok);
+    assert!(err.contains("component 2 (`x`)"), "{err}");
+    let (ok, out, err) = vs(
+        &[
+            "inspect",
+            "point",
+            "--json",
+            "--identifiability",
+            "--lambda",
+            "0.1,-0.2,0.3",
+        ],
+        "",
+    );
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v["identifiability"]["lambda"],
+        serde_json::json!([0.1, -0.2, 0.3])
+    );
 }
 
 #[test]

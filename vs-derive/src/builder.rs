@@ -18,6 +18,7 @@ pub struct Builder {
     files: Vec<PathBuf>,
     runtime: Option<String>,
     rerun: bool,
+    param: crate::derive::Parameterization,
 }
 
 /// The result of a run: the formatted source and the features it holds.
@@ -50,6 +51,13 @@ impl Builder {
     /// Implement `<path>::feature::Feature` for each generated `Feature` struct.
     pub fn runtime_crate(mut self, path: &str) -> Builder {
         self.runtime = Some(path.to_string());
+        self
+    }
+    /// Which θ the generated code uses: [`Parameterization::Reduced`](crate::Parameterization)
+    /// (the default: the base parameters, identical to the raw monomials when all
+    /// are identifiable) or `Raw` (the paper's monomials).
+    pub fn parameterization(mut self, param: crate::derive::Parameterization) -> Builder {
+        self.param = param;
         self
     }
     /// Do not print `cargo:rerun-if-changed` lines (when not run from a build script).
@@ -100,7 +108,7 @@ impl Builder {
             let src = std::fs::read_to_string(&f).map_err(|e| {
                 Error::plain(format!("cannot read feature file {}: {e}", f.display()))
             })?;
-            let c = crate::compile_str(&src, Some(&f))?;
+            let c = crate::compile_str_with(&src, Some(&f), self.param)?;
             if let Some(prev) = names.insert(c.analysis.model.name.clone(), f.clone()) {
                 return Err(Error::plain(format!(
                     "two feature files define `{}`: {} and {}",

@@ -18,7 +18,8 @@ use crate::symbols::{Sym, Symbols};
 /// Everything derived symbolically for one feature.
 #[derive(Clone, Debug)]
 pub struct Derived {
-    /// θ's monomials, as monomials in the λ variables.
+    /// θ's monomials, as monomials in the λ variables; in the reduced form the base
+    /// (pivot) monomial of each entry θ_b,j (its full combination is `theta_of[j]`).
     pub theta: Vec<Mono>,
     /// `ξ[i][k]`: coefficient of θ_k in p_i.
     pub xi: Vec<Vec<Poly>>,
@@ -40,8 +41,97 @@ pub struct Derived {
     pub w: Vec<Vec<Poly>>,
     /// `ζ_i = y_i γ_i − ς_i`.
     pub zeta: Vec<Poly>,
-    /// θ as polynomials in λ (the monomial map).
+    /// θ as polynomials in λ (the monomial map; `G` times the raw monomials in the
+    /// reduced form).
     pub theta_of: Vec<Poly>,
+    /// The structural reduction applied to the raw monomials, if any: then θ is
+    /// `θ_b = G θ_raw` and [`Derived::theta`] holds the base monomials.
+    pub reduction: Option<Reduction>,
+    /// `ς = γ = 0` for every row: θ and sθ give the same image for any s ≠ 0.
+    pub homogeneous: bool,
+}
+
+/// Which parameter vector the generated code uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Parameterization {
+    /// θ = the distinct λ-monomials of p and z (the paper's choice).
+    Raw,
+    /// θ_b = G θ_raw, the base parameters of [`crate::identify`]: the raw form
+    /// when every monomial is structurally identifiable, fewer entries otherwise.
+    #[default]
+    Reduced,
+}
+
+/// How the reduced θ_b relates to the raw monomials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reduction {
+    /// The raw monomials, in θ's canonical order.
+    pub raw_theta: Vec<Mono>,
+    /// The exact analysis: `G`, the base monomials, the relations.
+    pub structural: crate::identify::Structural,
+}
+
+impl Derived {
+    /// dim θ of the raw monomials (equal to `theta.len()` when not reduced).
+    pub fn raw_dim(&self) -> usize {
+        self.reduction
+            .as_ref()
+            .map_or(self.theta.len(), |r| r.raw_theta.len())
+    }
+    /// The raw monomials.
+    pub fn raw_theta(&self) -> &[Mono] {
+        self.reduction
+            .as_ref()
+            .map_or(&self.theta[..], |r| &r.raw_theta[..])
+    }
+    /// `G` (dim θ × raw dim) as exact rationals: the identity when not reduced.
+    pub fn g(&self) -> Vec<Vec<Rat>> {
+        match &self.reduction {
+            Some(r) => r.structural.g.clone(),
+            None => {
+                let n = self.theta.len();
+                (0..n)
+                    .map(|j| {
+                        (0..n)
+                            .map(|k| if j == k { Rat::ONE } else { Rat::ZERO })
+                            .collect()
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+/// Readable names of θ's entries: the monomial, or for a reduced entry the
+/// combination of raw monomials it stands for, e.g. `x1.x*x2.y + x1.y*x2.x`.
+pub fn theta_names(model: &Model, d: &Derived) -> Vec<String> {
+    let raw = d.raw_theta();
+    d.g()
+        .iter()
+        .map(|row| {
+            let mut s = String::new();
+            for (k, c) in row.iter().enumerate() {
+                if c.is_zero() {
+                    continue;
+                }
+                let name = monomial_name(model, &raw[k]);
+                let neg = c.num() < 0;
+                let mag = c.abs();
+                if s.is_empty() {
+                    if neg {
+                        s.push('-');
+                    }
+                } else {
+                    s.push_str(if neg { " - " } else { " + " });
+                }
+                if !mag.is_one() {
+                    s.push_str(&format!("{mag}*"));
+                }
+                s.push_str(&name);
+            }
+            s
+        })
+        .collect()
 }
 
 /// Time derivative of a polynomial in the known quantities, split by twist
@@ -127,9 +217,24 @@ fn theta_order(nl: usize, a: &Mono, b: &Mono) -> std::cmp::Ordering {
     })
 }
 
-/// Run the whole derivation.
-#[allow(clippy::needless_range_loop)] // index algebra reads like the paper's formulas
+/// Run the whole derivation in the raw parameterization.
 pub fn derive(model: &Model) -> Derived {
+    match derive_with(model, Parameterization::Raw) {
+        Ok(d) => d,
+        Err(_) => unreachable!("the raw form does no exact reduction"),
+    }
+}
+
+/// Run the whole derivation in the chosen parameterization.
+///
+/// # Errors
+/// [`crate::identify::Overflow`] if the exact reduction overflows (the raw form
+/// never fails).
+#[allow(clippy::needless_range_loop)] // index algebra reads like the paper's formulas
+pub fn derive_with(
+    model: &Model,
+    param: Parameterization,
+) -> Result<Derived, crate::identify::Overflow> {
     let syms = model.syms;
     let m = model.rows.len();
     let is_l = |v| syms.is_lambda(v);
@@ -142,7 +247,7 @@ pub fn derive(model: &Model) -> Derived {
         .collect();
     theta.sort_by(|a, b| theta_order(syms.nl, a, b));
     theta.dedup();
-    let pdim = theta.len();
+    let rawdim = theta.len();
     let coef = |g: &std::collections::BTreeMap<Mono, Poly>, k: &Mono| {
         g.get(k).cloned().unwrap_or_default()
     };
@@ -150,12 +255,58 @@ pub fn derive(model: &Model) -> Derived {
         .iter()
         .map(|g| theta.iter().map(|t| coef(g, t)).collect())
         .collect();
+    debug_assert!(xi.iter().all(|r| r.len() == rawdim));
     let eta: Vec<Vec<Poly>> = z_groups
         .iter()
         .map(|g| theta.iter().map(|t| coef(g, t)).collect())
         .collect();
     let varsigma: Vec<Poly> = p_groups.iter().map(|g| coef(g, &Mono::one())).collect();
     let gamma: Vec<Poly> = z_groups.iter().map(|g| coef(g, &Mono::one())).collect();
+    let homogeneous = varsigma.iter().all(Poly::is_zero) && gamma.iter().all(Poly::is_zero);
+
+    // the base parameters: keep the pivot columns, θ_b = G θ (identify.rs)
+    let (theta, xi, eta, theta_of, reduction) = {
+        let raw_of = |t: &Mono| Poly::term(t.clone(), Rat::ONE);
+        let st = match param {
+            Parameterization::Raw => None,
+            Parameterization::Reduced => Some(crate::identify::structural_parts(
+                &xi, &eta, &varsigma, &gamma,
+            )?),
+        };
+        match st {
+            Some(st) if !st.is_full_rank() => {
+                let pick = |rows: &[Vec<Poly>]| -> Vec<Vec<Poly>> {
+                    rows.iter()
+                        .map(|r| st.base.iter().map(|&k| r[k].clone()).collect())
+                        .collect()
+                };
+                let theta_of =
+                    st.g.iter()
+                        .map(|row| {
+                            let mut p = Poly::zero();
+                            for (k, c) in row.iter().enumerate() {
+                                if !c.is_zero() {
+                                    p.add_assign(&raw_of(&theta[k]).scale(*c));
+                                }
+                            }
+                            p
+                        })
+                        .collect();
+                let base = st.base.iter().map(|&k| theta[k].clone()).collect();
+                let (xi_b, eta_b) = (pick(&xi), pick(&eta));
+                let red = Reduction {
+                    raw_theta: theta,
+                    structural: st,
+                };
+                (base, xi_b, eta_b, theta_of, Some(red))
+            }
+            _ => {
+                let theta_of = theta.iter().map(raw_of).collect();
+                (theta, xi, eta, theta_of, None)
+            }
+        }
+    };
+    let pdim = theta.len();
 
     let th = |k: usize| Poly::var(syms.var(Sym::Theta(k)));
     let y = |i: usize| Poly::var(syms.var(Sym::Y(i)));
@@ -228,11 +379,7 @@ pub fn derive(model: &Model) -> Derived {
         .map(|i| &gamma[i].mul(&y(i)) - &varsigma[i])
         .collect();
     let z_hat: Vec<Poly> = (0..m).map(|i| affine(&eta[i], &gamma[i])).collect();
-    let theta_of = theta
-        .iter()
-        .map(|t| Poly::term(t.clone(), Rat::ONE))
-        .collect();
-    Derived {
+    Ok(Derived {
         theta,
         xi,
         varsigma,
@@ -245,7 +392,9 @@ pub fn derive(model: &Model) -> Derived {
         w,
         zeta,
         theta_of,
-    }
+        reduction,
+        homogeneous,
+    })
 }
 
 /// Readable name of a λ-monomial, e.g. `x1.x*x2.y`, `u1.z^2`.

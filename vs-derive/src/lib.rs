@@ -11,6 +11,7 @@ pub mod derive;
 pub mod dsl;
 pub mod error;
 pub mod expr;
+pub mod identify;
 pub mod model;
 pub mod poly;
 pub mod robot;
@@ -30,15 +31,35 @@ pub struct Analysis {
 
 /// Parse and derive a feature from source text. `file` is used in error messages.
 pub fn analyze_str(src: &str, file: Option<&Path>) -> error::Result<Analysis> {
-    let wrap = |e: error::Error| e.in_source(file.map(Path::to_path_buf), src);
-    let def = dsl::parse_str(src).map_err(wrap)?;
-    analyze_def(&def).map_err(wrap)
+    analyze_str_with(src, file, derive::Parameterization::default())
 }
 
-/// Derive a parsed feature.
+/// [`analyze_str`] in the given parameterization.
+pub fn analyze_str_with(
+    src: &str,
+    file: Option<&Path>,
+    param: derive::Parameterization,
+) -> error::Result<Analysis> {
+    let wrap = |e: error::Error| e.in_source(file.map(Path::to_path_buf), src);
+    let def = dsl::parse_str(src).map_err(wrap)?;
+    analyze_def_with(&def, param).map_err(wrap)
+}
+
+/// Derive a parsed feature in the default (reduced) parameterization.
 pub fn analyze_def(def: &dsl::FeatureDef) -> error::Result<Analysis> {
+    analyze_def_with(def, derive::Parameterization::default())
+}
+
+/// Derive a parsed feature in the given parameterization.
+pub fn analyze_def_with(
+    def: &dsl::FeatureDef,
+    param: derive::Parameterization,
+) -> error::Result<Analysis> {
     let model = model::build(def)?;
-    let derived = derive::derive(&model);
+    let derived = derive::derive_with(&model, param).map_err(|e| {
+        Error::plain(format!("feature `{}`: {e}", model.name))
+            .help("generate it with Parameterization::Raw (vs … --raw)")
+    })?;
     Ok(Analysis { model, derived })
 }
 
@@ -46,11 +67,21 @@ pub mod builder;
 pub mod compile;
 pub mod report;
 pub use builder::{Builder, Generated};
+pub use derive::Parameterization;
 pub use error::Error;
 
 /// Parse, derive and simplify a feature from source text.
 pub fn compile_str(src: &str, file: Option<&Path>) -> error::Result<compile::Compiled> {
-    Ok(compile::compile(analyze_str(src, file)?))
+    compile_str_with(src, file, derive::Parameterization::default())
+}
+
+/// [`compile_str`] in the given parameterization.
+pub fn compile_str_with(
+    src: &str,
+    file: Option<&Path>,
+    param: derive::Parameterization,
+) -> error::Result<compile::Compiled> {
+    Ok(compile::compile(analyze_str_with(src, file, param)?))
 }
 
 /// Generate the formatted Rust module of one feature from source text.

@@ -85,6 +85,35 @@ fn short(model: &Model, p: &Poly) -> String {
     }
 }
 
+/// `C[x1.y*x2.x] = C[x1.x*x2.y]`: a dependent raw monomial's coefficient column
+/// as a combination of the base columns.
+pub fn relation_text(
+    model: &crate::model::Model,
+    raw: &[crate::poly::Mono],
+    rel: &crate::identify::Relation,
+) -> String {
+    let name = |k: usize| crate::derive::monomial_name(model, &raw[k]);
+    let mut rhs = String::new();
+    for (b, c) in &rel.combination {
+        let neg = c.num() < 0;
+        if rhs.is_empty() {
+            if neg {
+                rhs.push('-');
+            }
+        } else {
+            rhs.push_str(if neg { " - " } else { " + " });
+        }
+        if !c.abs().is_one() {
+            rhs.push_str(&format!("{}*", c.abs()));
+        }
+        rhs.push_str(&format!("C[{}]", name(*b)));
+    }
+    if rhs.is_empty() {
+        rhs.push('0');
+    }
+    format!("C[{}] = {rhs}", name(rel.dependent))
+}
+
 /// The summary text of a compiled feature.
 pub fn summary(c: &Compiled) -> String {
     let model = &c.analysis.model;
@@ -100,8 +129,19 @@ pub fn summary(c: &Compiled) -> String {
     );
     let _ = writeln!(s, "variables: R = camera rotation (base frame), c = Rᵀt, K = intrinsics, Ki = K⁻¹, th = θ, y/dy/b = y, Δy, diag B");
     let _ = writeln!(s, "\nθ:");
-    for (k, t) in d.theta.iter().enumerate() {
-        let _ = writeln!(s, "  th{k} = {}", crate::derive::monomial_name(model, t));
+    for (k, name) in crate::derive::theta_names(model, d).iter().enumerate() {
+        let _ = writeln!(s, "  th{k} = {name}");
+    }
+    if let Some(r) = &d.reduction {
+        let _ = writeln!(
+            s,
+            "\nreduced: {} base parameters of {} raw monomials; dependent monomials (coefficient columns):",
+            r.structural.rank,
+            r.raw_theta.len()
+        );
+        for rel in r.structural.relations() {
+            let _ = writeln!(s, "  {}", relation_text(model, &r.raw_theta, &rel));
+        }
     }
     for (i, row) in model.rows.iter().enumerate() {
         let _ = writeln!(s, "\nrow {i} ({}): p = ξ θ + ς, z = η θ + γ", row.name);

@@ -115,5 +115,7 @@ fn centroid_of_four_vertices() {
     assert_eq!(a.model.rows.len(), 2);
     // monomials: products of one coordinate of each of the four points (3^4 = 81)
     // plus those with one vertex absent (4 · 27 = 108) ... the generator counts them
-    assert!(a.derived.theta.len() > 63, "{}", a.derived.theta.len());
+    assert!(a.derived.raw_dim() > 63, "{}", a.derived.raw_dim());
+    // the vertices are interchangeable: the reduced form keeps symmetric combinations
+    assert!(a.derived.theta.len() < a.derived.raw_dim());
 }

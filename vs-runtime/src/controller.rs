@@ -39,6 +39,31 @@
 //! steps tend to the continuous law (eq. 22). [`Controller::adaptation_stiffness`]
 //! reports `T · rate`.
 //!
+//! # Scale (homogeneous features)
+//!
+//! For a feature with `ς = γ = 0` ([`Feature::HOMOGENEOUS`]: line, angle, angle_persp)
+//! θ and sθ give the same image for every s > 0, so θ is identifiable at most up to
+//! scale and, left alone, the estimate drifts along that direction (towards ẑ → 0 or
+//! without bound). The controller fixes the scale with the linear normalization
+//!
+//! ```text
+//! cᵀ θ̂ = κ,   c = θ̂(0),   κ = ‖θ̂(0)‖²,
+//! ```
+//!
+//! the hyperplane through the initial estimate orthogonal to it: the update is
+//! projected Γ-orthogonally onto it, `dθ̂/dt = −Π Γ⁻¹ (…)` with
+//! `Π = I − Γ⁻¹c cᵀ / (cᵀΓ⁻¹c)`, and the implicit step is solved with the constraint
+//! (one Lagrange multiplier: `θ̂⁺ = θ̂_u − μ M⁻¹c`, `M = Γ + T P`). The true parameter on
+//! that hyperplane is `θ* = s θ` with `s = κ / (cᵀθ)`; it is a valid true parameter
+//! (same image, depths `s z`), and because `cᵀ(θ̂ − θ*) = 0` the projection leaves the
+//! Lyapunov argument of eq. 24 unchanged with θ* in place of θ. The estimate therefore
+//! converges to θ* (the angle between θ̂ and θ goes to 0) wherever θ is identifiable up
+//! to scale. It needs `cᵀθ > 0`: an initial estimate within 90° of the truth in θ-space,
+//! i.e. on the side of positive depths (otherwise θ* has negative depths). A fixed
+//! component or a unit-norm constraint would also remove the drift, but the first needs
+//! the sign of that component and the second is not convex, which breaks the proof.
+//! [`Controller::scale_constraint`] returns `(c, κ)`.
+//!
 //! A tick never allocates and never returns non-finite numbers: non-finite inputs or
 //! outputs are a [`Condition`] error, and a non-positive estimated depth ẑ_i (Assumption 2
 //! violated by the estimate) is reported as a [`Condition`] warning in the [`Command`].
@@ -144,8 +169,21 @@ pub struct Controller<
     chol: Box<[[f64; P]]>,
     /// `(Γ + T P)⁻¹`, by rows (dim θ × dim θ).
     minv: Box<[[f64; P]]>,
+    /// Scale normalization `cᵀθ̂ = κ` (homogeneous features): `c`, `κ`, `M⁻¹c`, `cᵀM⁻¹c`.
+    scale: Option<Box<Scale<P>>>,
     period: f64,
     _feature: PhantomData<fn() -> F>,
+}
+
+/// The scale normalization of a homogeneous feature (see the module docs).
+#[derive(Clone, Debug)]
+struct Scale<const P: usize> {
+    c: [f64; P],
+    kappa: f64,
+    minv_c: [f64; P],
+    c_minv_c: f64,
+    ginv_c: [f64; P],
+    c_ginv_c: f64,
 }
 
 // Manual impl: `F` is a marker type and need not be `Clone`.
@@ -165,6 +203,7 @@ impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S:
             history: self.history.clone(),
             chol: self.chol.clone(),
             minv: self.minv.clone(),
+            scale: self.scale.clone(),
             period: self.period,
             _feature: PhantomData,
         }
@@ -221,7 +260,7 @@ where
             chol[i][i] = gains.gamma[i].sqrt();
             minv[i][i] = 1.0 / gains.gamma[i];
         }
-        Self {
+        let mut ctrl = Self {
             robot,
             k,
             chol,
@@ -233,8 +272,67 @@ where
             y_d,
             theta: theta0,
             history: History::new(policy, capacity, gains.k3),
+            scale: None,
             period,
             _feature: PhantomData,
+        };
+        ctrl.reset_scale();
+        ctrl
+    }
+
+    /// Sets the scale normalization to the hyperplane through the current θ̂
+    /// (homogeneous features only) and its factors.
+    fn reset_scale(&mut self) {
+        if !F::HOMOGENEOUS {
+            return;
+        }
+        let c = self.theta;
+        let kappa = dot(&c, &c);
+        assert!(
+            kappa > 0.0 && kappa.is_finite(),
+            "θ̂ = 0 is not a valid estimate of a homogeneous feature (ẑ = 0)"
+        );
+        let mut ginv_c = [0.0; P];
+        for k in 0..P {
+            ginv_c[k] = self.gamma_inv[k] * c[k];
+        }
+        self.scale = Some(Box::new(Scale {
+            c,
+            kappa,
+            minv_c: [0.0; P],
+            c_minv_c: 0.0,
+            c_ginv_c: dot(&c, &ginv_c),
+            ginv_c,
+        }));
+        self.refresh_scale();
+    }
+
+    /// Recomputes `M⁻¹c` after `M = Γ + T P` changed.
+    fn refresh_scale(&mut self) {
+        if let Some(sc) = self.scale.as_deref_mut() {
+            for (o, row) in sc.minv_c.iter_mut().zip(self.minv.iter()) {
+                *o = dot(row, &sc.c);
+            }
+            sc.c_minv_c = dot(&sc.c, &sc.minv_c);
+        }
+    }
+
+    /// The scale normalization `(c, κ)` with `cᵀθ̂ = κ` of a homogeneous feature
+    /// ([module docs](self), "Scale"), `None` otherwise.
+    pub fn scale_constraint(&self) -> Option<(&[f64; P], f64)> {
+        self.scale.as_deref().map(|s| (&s.c, s.kappa))
+    }
+
+    /// The representative of the true θ that the estimate converges to: θ itself, or
+    /// for a homogeneous feature `θ* = s θ` on the normalization hyperplane, with `s`.
+    /// `s ≤ 0` means the initial estimate is more than 90° from θ (see "Scale").
+    pub fn scaled_truth(&self, theta: &[f64; P]) -> ([f64; P], f64) {
+        match self.scale.as_deref() {
+            None => (*theta, 1.0),
+            Some(sc) => {
+                let s = sc.kappa / dot(&sc.c, theta);
+                (theta.map(|x| s * x), s)
+            }
         }
     }
 
@@ -253,9 +351,11 @@ where
         &self.theta
     }
 
-    /// Replaces θ̂.
+    /// Replaces θ̂ (for a homogeneous feature this also re-centres the scale
+    /// normalization on the new θ̂, see "Scale" in the module docs).
     pub fn set_theta_hat(&mut self, theta: [f64; P]) {
         self.theta = theta;
+        self.reset_scale();
     }
 
     /// The desired image y_d.
@@ -306,6 +406,7 @@ where
         });
         if stored {
             self.refactor();
+            self.refresh_scale();
         }
         stored
     }
@@ -366,6 +467,13 @@ where
         self.history.accumulated(&self.theta, &mut out);
         for k in 0..P {
             out[k] = -self.gamma_inv[k] * (out[k] + yc_xi[k]);
+        }
+        if let Some(sc) = self.scale.as_deref() {
+            // Γ-orthogonal projection onto cᵀ dθ̂ = 0
+            let mu = dot(&sc.c, &out) / sc.c_ginv_c;
+            for k in 0..P {
+                out[k] -= mu * sc.ginv_c[k];
+            }
         }
         out
     }
@@ -479,6 +587,13 @@ where
         let mut next = [0.0; P];
         for (n, row) in next.iter_mut().zip(self.minv.iter()) {
             *n = dot(row, &rhs);
+        }
+        if let Some(sc) = self.scale.as_deref() {
+            // the constrained implicit step: θ̂⁺ = θ̂_u − μ M⁻¹c with cᵀθ̂⁺ = κ
+            let mu = (dot(&sc.c, &next) - sc.kappa) / sc.c_minv_c;
+            for k in 0..P {
+                next[k] -= mu * sc.minv_c[k];
+            }
         }
         if !next.iter().all(|v| v.is_finite()) {
             return Err(Condition::NonFiniteOutput);

@@ -41,6 +41,10 @@ pub trait Feature<const M: usize, const P: usize, const L: usize, const S: usize
     const LAMBDA_NAMES: [&'static str; L];
     /// The unknown parameters: (name, kind `point` / `direction` / `line`, offset in λ, length).
     const PARAMS: &'static [(&'static str, &'static str, usize, usize)];
+    /// `p` and `z` have no θ-free part, so θ and sθ give the same image: θ is at most
+    /// identifiable up to scale, and the controller fixes the scale
+    /// ([`crate::controller`], "Scale").
+    const HOMOGENEOUS: bool;
 
     /// True y, measured signals, depths and point pixels at camera pose (r, t).
     fn observe(r: &Mat3, t: &Vec3, k: &Mat3, lambda: &[f64; L]) -> Observation<M, S>;

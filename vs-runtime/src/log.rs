@@ -259,6 +259,11 @@ pub struct Summary {
     pub theta_error_initial: f64,
     /// `‖θ̂ − θ‖` at the end.
     pub theta_error_final: f64,
+    /// Angle (rad) between θ̂ and the true θ at t = 0 (the error measure up to scale,
+    /// for homogeneous features); `null` if θ is unknown or zero.
+    pub theta_angle_initial: Option<f64>,
+    /// Angle (rad) between θ̂ and the true θ at the end.
+    pub theta_angle_final: Option<f64>,
     /// `max_k |θ̂_k|` over the run (boundedness).
     pub theta_hat_max_abs: f64,
     /// Number of stored images at the end.
@@ -285,9 +290,15 @@ pub struct Summary {
     pub sim_seconds_per_wall_second: f64,
 }
 
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
 /// Run facts that the log does not hold.
 #[derive(Clone, Debug, Default)]
 pub struct RunFacts {
+    /// The true θ (as the log's `theta_err` uses it); empty if unknown.
+    pub theta_true: Vec<f64>,
     /// Scenario name.
     pub scenario: String,
     /// Feature name.
@@ -337,6 +348,20 @@ impl Summary {
             theta_max = log.theta(i).iter().fold(theta_max, |a, t| a.max(t.abs()));
         }
         let v0 = if rows > 0 { log.v(0)[0] } else { 0.0 };
+        let angle = |i: usize| -> Option<f64> {
+            let th = log.theta(i);
+            let t = &facts.theta_true;
+            let (nt, nh) = (norm(t), norm(th));
+            (t.len() == th.len() && rows > 0 && nt > 0.0 && nh > 0.0).then(|| {
+                let c = t.iter().zip(th).map(|(a, b)| a * b).sum::<f64>() / (nt * nh);
+                c.clamp(-1.0, 1.0).acos()
+            })
+        };
+        let (angle0, angle1) = if rows > 0 {
+            (angle(0), angle(rows - 1))
+        } else {
+            (None, None)
+        };
         let converged = facts.failure.is_none() && time_to.is_some() && rows > 0;
         Summary {
             scenario: facts.scenario,
@@ -357,6 +382,8 @@ impl Summary {
             } else {
                 0.0
             },
+            theta_angle_initial: angle0,
+            theta_angle_final: angle1,
             theta_hat_max_abs: theta_max,
             images_stored: if rows > 0 { log.images(rows - 1) } else { 0 },
             history_rank: facts.history_rank,
@@ -414,6 +441,14 @@ impl std::fmt::Display for Summary {
             self.theta_dim,
             self.adaptation_stiffness
         )?;
+        if let (Some(a0), Some(a1)) = (self.theta_angle_initial, self.theta_angle_final) {
+            writeln!(
+                f,
+                "  angle between θ̂ and θ: {:.3}° → {:.3e}°",
+                a0.to_degrees(),
+                a1.to_degrees()
+            )?;
+        }
         if self.depth_warnings > 0 {
             writeln!(
                 f,

@@ -19,7 +19,11 @@ fn midpoint_is_the_mean_of_the_two_image_points() {
     for i in 0..2 {
         assert!((y[i] - 0.5 * (wa[i] + wb[i])).abs() < 1e-9, "{y:?}");
     }
-    assert_eq!(midpoint::THETA_DIM, 15);
+    // 15 monomials, but the image sees a and b only through a + b and the symmetric
+    // products a_i b_j + a_j b_i: the default (reduced) form has 9 parameters
+    assert_eq!(midpoint::RAW_THETA_DIM, 15);
+    assert_eq!(midpoint::THETA_DIM, 9);
+    assert_eq!(midpoint::THETA_NAMES[0], "a.x + b.x");
 }
 
 #[test]
