@@ -193,11 +193,11 @@ def step_kernels():
     pre = cmeel_prefix()
     env = {"VS_PEERS_CPP": str(WORK / "cpp"), "VS_PEERS_EIGEN": str(pre / "include" / "eigen3"),
            "CARGO_TARGET_DIR": str(WORK / "kernels-target")}
-    out = run(["cargo", "bench", "--manifest-path", HERE / "kernels" / "Cargo.toml"], env=env,
-              out=WORK / "bench_kernels.txt")
+    res, out = bench_min(["cargo", "bench", "--manifest-path", HERE / "kernels" / "Cargo.toml",
+                          "--", *SAMPLE], "kernels", env=env)
     if "agree between Rust and SymForce" not in out:
         sys.exit("kernels: the numerical check did not run")
-    save("kernels", parse_divan(out))
+    save("kernels", res)
 
 
 def step_pinocchio():
@@ -221,7 +221,8 @@ def step_pinocchio():
     res = {"version": pinocchio.__version__, "compiler": run([cxx, "--version"]).splitlines()[0]}
     for robot in ["arm3", "ur5"]:
         urdf = ROOT / "reference" / "robots" / f"{robot}.urdf"
-        res[robot] = json.loads(run([exe, urdf, "camera"]))
+        runs = [json.loads(run([exe, urdf, "camera"])) for _ in range(REPEAT)]
+        res[robot] = {k: min(r[k] for r in runs) for k in runs[0]}
         # the same calls from Python (binding overhead included: an upper bound only)
         import timeit
 
@@ -243,13 +244,30 @@ def step_pinocchio():
     save("pinocchio", res)
 
 
+# Fixed iterations per sample for the sub-µs benches: divan's calibration sometimes
+# settles on one iteration per sample after a slow first call (page faults, a busy
+# machine), and then the 20 ns timer precision dominates the median.
+SAMPLE = ["--sample-size", "64"]
+# Other work on the same 2 cores makes single runs noisy: each bench binary runs REPEAT
+# times and the tables show, per benchmark, the smallest of the medians.
+REPEAT = 3
 RUST_BENCHES = [
     ("generate", ["-p", "vs-derive", "--bench", "generate"], []),
-    ("generated", ["-p", "vs-tests", "--bench", "generated"], []),
-    ("controller", ["-p", "vs-tests", "--bench", "controller"], []),
+    ("generated", ["-p", "vs-tests", "--bench", "generated"], SAMPLE),
+    ("controller", ["-p", "vs-tests", "--bench", "controller"], SAMPLE),
     ("sim", ["-p", "vs-tests", "--bench", "tick"], ["sim"]),
-    ("robot", ["-p", "vs-runtime", "--bench", "robot"], []),
+    ("robot", ["-p", "vs-runtime", "--bench", "robot"], SAMPLE),
 ]
+
+
+def bench_min(cmd, name, env=None):
+    """Runs a divan bench REPEAT times; the smallest median of each benchmark."""
+    best = {}
+    for k in range(REPEAT):
+        out = run(cmd, env=env, out=WORK / f"bench_{name}.{k}.txt")
+        for key, v in parse_divan(out).items():
+            best[key] = min(v, best.get(key, v))
+    return best, out
 
 
 def step_rust(only=None):
@@ -257,8 +275,7 @@ def step_rust(only=None):
     for name, args, filt in RUST_BENCHES:
         if only and name not in only:
             continue
-        out = run(["cargo", "bench", *args, "--", *filt], out=WORK / f"bench_{name}.txt")
-        res[name] = parse_divan(out)
+        res[name], _ = bench_min(["cargo", "bench", *args, "--", *filt], name)
     save("rust", res)
 
 
@@ -305,8 +322,9 @@ def report():
     ops, kern, pin, rust = load("ops"), load("kernels"), load("pinocchio"), load("rust") or {}
     L = []
     L.append(f"Machine: {machine()}. Produced by `python3 bench/peers/run.py` "
-             "(full log and raw divan output in `target/peers/`); medians of divan samples "
-             "on a shared 2-core machine, so single numbers move by ~10 %.")
+             "(raw divan output in `target/peers/`). Times: divan medians; each bench "
+             f"binary runs {REPEAT} times and the smallest median is shown (the 2 cores are "
+             "shared with other work, single numbers still move by ~10 %).")
     L.append("")
     targets = []
 
@@ -328,6 +346,7 @@ def report():
         L.append("| feature | function | terms | ours | sympy cse | SymForce [own] | ours / sympy | ours / SymForce |")
         L.append("|---|---|---:|---:|---:|---:|---:|---:|")
         worst = 0.0
+        above = []
         tot = [0, 0, 0]
         for r in ops["rows"]:
             o, s, f = r["ours"], r["sympy"]["total"], r["symforce"]["total"]
@@ -336,13 +355,17 @@ def report():
             tot[2] += f
             rs, rf = o / s if s else 0, o / f if f else 0
             worst = max(worst, rs)
+            if rs > 0.7:
+                above.append(f"{r['feature']}::{r['function']} {rs:.2f}")
             L.append(f"| {r['feature']} | {r['function']} | {r['terms']} | {o} | {s} | "
                      f"{f} [{r['symforce']['reported']}] | {rs:.2f} | {rf:.2f} |")
         L.append(f"| **all** | | | **{tot[0]}** | **{tot[1]}** | **{tot[2]}** | "
                  f"**{tot[0] / tot[1]:.2f}** | **{tot[0] / tot[2]:.2f}** |")
         L.append("")
         targets.append(("ops per generated function ≤ 0.7 × sympy cse",
-                        f"worst ratio {worst:.2f} (all: {tot[0] / tot[1]:.2f})", worst <= 0.7))
+                        f"all 36 together {tot[0] / tot[1]:.2f}; "
+                        f"{len(ops['rows']) - len(above)} of {len(ops['rows'])} functions ≤ 0.7"
+                        + (f"; above: {', '.join(above)}" if above else ""), not above))
 
     # --- Rust vs SymForce C++
     if kern:
@@ -351,26 +374,32 @@ def report():
         L.append("Same functions, same inputs, one divan run (`bench/peers/kernels`); the "
                  "C++ is SymForce's output behind `extern \"C\"` wrappers with our input "
                  "layout, compiled by the `cc` crate at -O3 (no -march=native, like the Rust); "
-                 "outputs checked equal (relative 1e-9) before timing. `tick kernel` = the "
+                 "outputs checked equal (to 1e-6 of the largest output: the area features' expanded and factored forms round differently) before timing. `tick kernel` = the "
                  "four in a row. Ratio = Rust / C++ (target ≤ 0.5).")
         L.append("")
         L.append("| feature | " + " | ".join(f"{fn} Rust / C++" for fn in FUNCS)
                  + " | tick kernel Rust / C++ | ratio |")
         L.append("|---|" + "---:|" * (len(FUNCS) + 2))
         worst = 0.0
+        worst_fn = (0.0, "")
         for f in FEATURES:
             cells = []
             for fn in FUNCS + ["tick_kernel"]:
                 a = kern.get(f"{f}::bench_rust::{fn}")
                 b = kern.get(f"{f}::bench_symforce::{fn}")
                 cells.append(f"{fmt_ns(a)} / {fmt_ns(b)}")
+                if fn != "tick_kernel" and a and b and a / b > worst_fn[0]:
+                    worst_fn = (a / b, f"{f}::{fn}")
                 if fn == "tick_kernel" and a and b:
                     ratio = a / b
                     worst = max(worst, ratio)
             L.append(f"| {f} | " + " | ".join(cells) + f" | {ratio:.2f} |")
         L.append("")
-        targets.append(("tick kernel ≤ ½ SymForce C++ on every feature",
+        targets.append(("tick kernel (the four functions) ≤ ½ SymForce C++ on every feature",
                         f"worst Rust / C++ {worst:.2f}", worst <= 0.5))
+        targets.append(("each of the 36 functions ≤ ½ SymForce C++",
+                        f"worst Rust / C++ {worst_fn[0]:.2f} ({worst_fn[1]})",
+                        worst_fn[0] <= 0.5))
 
     # --- dynamics vs Pinocchio
     rb = rust.get("robot", {})
@@ -462,16 +491,23 @@ def report():
         L.append("|---|---:|---:|")
         best = {}
         for k, v in sorted(sim.items()):
-            if k.startswith("sim::"):
-                x = 1e9 / v
-                L.append(f"| {k[5:]} | {fmt_ns(v)} | {x:.0f} |")
-                robot = k[5:].split("_")[0]
-                best[robot] = max(best.get(robot, 0), x)
+            group, _, run_name = k.partition("::")
+            if not group.startswith("sim"):
+                continue
+            x = 1e9 / v
+            label = run_name if group == "sim" else f"{run_name} ({group})"
+            L.append(f"| {label} | {fmt_ns(v)} | {x:.0f} |")
+            robot = run_name.split("_")[0]
+            if group == "sim" and x > best.get(robot, (0, ""))[0]:
+                best[robot] = (x, run_name)
+        L.append("")
+        L.append("(`sim::*` is the simulator as scenarios build it; other groups are "
+                 "variants defined in `tests/benches/tick.rs`.)")
         L.append("")
         for robot, goal in [("arm3", 3000), ("ur5", 1000)]:
-            x = best.get(robot)
-            targets.append((f"simulation ≥ {goal}× real time, {robot}",
-                            f"{x:.0f}×" if x else "–", bool(x and x >= goal)))
+            x, run_name = best.get(robot, (None, ""))
+            targets.append((f"simulation ≥ {goal}× real time, {robot}, 1 ms RK4",
+                            f"{x:.0f}× ({run_name})" if x else "–", bool(x and x >= goal)))
 
     gen = rust.get("generate", {})
     gf = rust.get("generated", {})

@@ -7,7 +7,8 @@
 //!   `points3_ur5.toml`, after one simulated second of the closed-loop run;
 //! * `stored_images::{accumulated, plain_sum}::*(l)`: a tick with `l` stored images
 //!   (1, 10, 100, 1000; policy `first_distinct` with zero thresholds, so every offered
-//!   image is stored). `accumulated` is `Controller::tick` itself: `P θ̂ + r` accumulated
+//!   image is stored; the same state 5 ms into the scenario for every size, the history
+//!   topped up with views around it). `accumulated` is `Controller::tick` itself: `P θ̂ + r` accumulated
 //!   when an image is stored and the implicit step with `(Γ + T P)⁻¹` (O(dim θ²) per
 //!   tick). `plain_sum` is the same command (`Controller::evaluate`) with the history term
 //!   summed over the stored images each tick, `Σ_j W_jᵀ K3 (W_j θ̂ + ζ_j)`
@@ -34,8 +35,8 @@ fn load(name: &str) -> Scenario {
     Scenario::load(p).unwrap()
 }
 
-/// A controller (history filled to `stored` images if given), state and latest frame,
-/// one simulated second into the scenario.
+/// A controller, state and latest frame one simulated second into the scenario; or,
+/// with `stored`, 5 ms into it with the history filled to `stored` images.
 struct Setup<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> {
     ctrl: Controller<F, N, M, P, L, S>,
     q: SVector<f64, N>,
@@ -60,15 +61,17 @@ where
         a.min_dy = 0.0;
     }
     let mut sim = scn.build::<F, N, M, P, L, S>().unwrap();
-    while sim.time() < 1.0 && sim.advance() {}
+    // With a history size to fill: stop before the second camera frame, so that every
+    // size starts from the same state with one stored image (the rest is topped up below).
+    let warm = if stored.is_some() { 0.005 } else { 1.0 };
+    while sim.time() < warm && sim.advance() {}
     assert!(sim.failure().is_none(), "{name}: warm-up failed");
     let (q, qd) = sim.state();
     let (q, qd) = (*q, *qd);
     let frame = *sim.latest_frame().unwrap();
     let mut ctrl = sim.controller().clone();
     if let Some(n) = stored {
-        // Top the history up with views near the current one (the warm-up stored at most
-        // one image per camera frame).
+        // Top the history up with views near the current one.
         let k = *sim.camera().k();
         let lambda = *sim.lambda();
         let mut j = 0usize;
