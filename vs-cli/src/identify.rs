@@ -118,15 +118,19 @@ fn random_lambda(c: &Compiled, rng: &mut Rng) -> Vec<f64> {
     lambda
 }
 
-/// A camera 1.5–3 m from the origin, looking at it, rolled at random; the
+/// A camera 1.5–3 m from a random point within 0.5 m of the origin, looking at it,
+/// rolled at random; the
 /// feature observed there (None if a depth or a value is degenerate).
 fn random_view(c: &Compiled, lambda: &[f64], rng: &mut Rng) -> Option<Values> {
     let model = &c.analysis.model;
     let m = model.rows.len();
     let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
+    // aim at a random point, not at the origin: a camera always aimed at the origin
+    // has c = Rᵀt = (0, 0, −d), a degenerate family of views that hides directions
+    let target = rng.v(-0.5, 0.5);
     let dir = rng.v(-1.0, 1.0).normalize();
-    let t = dir * rng.f(1.5, 3.0);
-    let z = (-t).normalize();
+    let t = target + dir * rng.f(1.5, 3.0);
+    let z = (target - t).normalize();
     let x = z.cross(&rng.v(-1.0, 1.0)).normalize();
     let y = z.cross(&x);
     let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));

@@ -36,7 +36,7 @@ use std::time::Instant;
 use nalgebra::SVector;
 
 use crate::camera::{Camera, Frame};
-use crate::controller::{camera_rt, Condition, Controller};
+use crate::controller::{Condition, Controller};
 use crate::feature::Feature;
 use crate::log::{RunFacts, SimLog, Summary};
 use crate::robot::Robot;
@@ -138,6 +138,9 @@ pub struct Simulation<
     failure: Option<(f64, Condition)>,
     /// Why an available generated model is not used (see [`Simulation::dynamics`]).
     dynamics_note: Option<String>,
+    /// The camera pose `(R rows, t)` of step `.0` (computed for the capture, reused by
+    /// that step's log row: same state).
+    pose_at: Option<(usize, ([[f64; 3]; 3], [f64; 3]))>,
 }
 
 impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>
@@ -182,6 +185,7 @@ where
             first_depth_warning: None,
             failure: None,
             dynamics_note: None,
+            pose_at: None,
         }
     }
 
@@ -218,6 +222,12 @@ where
     /// The controller.
     pub fn controller(&self) -> &Controller<F, N, M, P, L, S> {
         &self.controller
+    }
+
+    /// The controller, mutably: e.g. to offer it images from elsewhere before the run
+    /// (persistent excitation from a prior exploration) or to change θ̂.
+    pub fn controller_mut(&mut self) -> &mut Controller<F, N, M, P, L, S> {
+        &mut self.controller
     }
 
     /// The true θ; for a homogeneous feature the representative `θ* = s θ` on the
@@ -265,7 +275,10 @@ where
 
     /// [`Simulation::lyapunov`] for the estimate `theta`, also returning `‖θ̂ − θ‖`.
     fn lyapunov_at(&self, theta: &[f64; P]) -> ([f64; 4], [f64; M], [f64; M], f64) {
-        let (r, t) = camera_rt(&self.plant, &self.q);
+        let (r, t) = match self.pose_at {
+            Some((n, rt)) if n == self.step => rt,
+            _ => self.plant.camera_rt(&self.q),
+        };
         let o = F::observe(&r, &t, self.camera.k(), &self.lambda);
         let b = self.controller.b();
         let yd = self.controller.desired();
@@ -318,7 +331,8 @@ where
             return false;
         }
         if n.is_multiple_of(cfg.camera_every) || self.frame.is_none() {
-            let (r, tt) = camera_rt(&self.plant, &self.q);
+            let (r, tt) = self.plant.camera_rt(&self.q);
+            self.pose_at = Some((n, (r, tt)));
             match self
                 .camera
                 .capture::<F, M, P, L, S>(t, &r, &tt, &self.lambda)
