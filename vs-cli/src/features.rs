@@ -17,11 +17,20 @@ pub const BUILTINS: [(&str, &str); 9] = [
     ("points3", include_str!("../../features/points3.vs")),
 ];
 
-/// Load and compile a built-in (by name) or a feature file (by path).
+/// Load and compile a built-in (by name) or a feature file (by path), in the
+/// default (reduced) parameterization.
 pub fn load(name_or_path: &str) -> Result<Compiled, String> {
+    load_with(name_or_path, vs_derive::Parameterization::default())
+}
+
+/// [`load`] in the given parameterization.
+pub fn load_with(
+    name_or_path: &str,
+    param: vs_derive::Parameterization,
+) -> Result<Compiled, String> {
     if let Some((name, src)) = BUILTINS.iter().find(|(n, _)| *n == name_or_path) {
         let file = std::path::PathBuf::from(format!("features/{name}.vs"));
-        return vs_derive::compile_str(src, Some(&file)).map_err(|e| e.to_string());
+        return vs_derive::compile_str_with(src, Some(&file), param).map_err(|e| e.to_string());
     }
     let path = std::path::Path::new(name_or_path);
     if !path.exists() {
@@ -33,7 +42,7 @@ pub fn load(name_or_path: &str) -> Result<Compiled, String> {
     }
     let src = std::fs::read_to_string(path)
         .map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
-    vs_derive::compile_str(&src, Some(path)).map_err(|e| e.to_string())
+    vs_derive::compile_str_with(&src, Some(path), param).map_err(|e| e.to_string())
 }
 
 /// Numeric values of every generator variable for one evaluation.

@@ -42,6 +42,9 @@ enum Cmd {
         /// True geometry λ for the generic rank, comma-separated (default: a random one).
         #[arg(long, value_name = "X,Y,...", allow_hyphen_values = true)]
         lambda: Option<String>,
+        /// Use the raw monomials as θ instead of the reduced (base) parameters.
+        #[arg(long)]
+        raw: bool,
     },
     /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
     Eval,
@@ -59,6 +62,9 @@ enum Cmd {
     Gen {
         /// A built-in feature name or a .vs file.
         feature: String,
+        /// Generate with the raw monomials as θ instead of the reduced (base) parameters.
+        #[arg(long)]
+        raw: bool,
     },
     /// Print the robot-specific dynamics module (forward dynamics, H, nle, g, camera pose and Jacobian) of a URDF chain.
     RobotGen {
@@ -91,7 +97,13 @@ fn main() -> ExitCode {
             identifiability,
             images,
             lambda,
-        } => inspect(&feature, json, identifiability.then_some((images, lambda))),
+            raw,
+        } => inspect(
+            &feature,
+            json,
+            identifiability.then_some((images, lambda)),
+            param(raw),
+        ),
         Cmd::Eval => eval::run(),
         Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
         Cmd::Sweep(args) => sweep::run_sweep(&args),
@@ -128,7 +140,7 @@ fn main() -> ExitCode {
                 }
                 Ok(())
             }),
-        Cmd::Gen { feature } => features::load(&feature).map(|c| {
+        Cmd::Gen { feature, raw } => features::load_with(&feature, param(raw)).map(|c| {
             let rt = syn_path("::vs_runtime");
             print!(
                 "{}",
@@ -152,12 +164,21 @@ fn syn_path(p: &str) -> vs_derive::codegen::module::Path {
     vs_derive::codegen::module::parse_path(p).expect("valid path")
 }
 
+fn param(raw: bool) -> vs_derive::Parameterization {
+    if raw {
+        vs_derive::Parameterization::Raw
+    } else {
+        vs_derive::Parameterization::Reduced
+    }
+}
+
 fn inspect(
     feature: &str,
     json: bool,
     identifiability: Option<(usize, Option<String>)>,
+    param: vs_derive::Parameterization,
 ) -> Result<(), String> {
-    let c = features::load(feature)?;
+    let c = features::load_with(feature, param)?;
     let rk = identifiability
         .map(|(n, lambda)| identify::Report::new(&c, n, lambda.as_deref()))
         .transpose()?;
