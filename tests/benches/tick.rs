@@ -4,11 +4,18 @@
 //! * `tick::*`: one `Controller::tick` (camera pose and J_c, g(q), Â_c, ∂ẑ/∂ξ, ẑ, Y_c and
 //!   the adaptation step with a non-empty image history), on the state and the latest
 //!   frame after a stretch of the closed-loop run of the named scenario;
-//! * `parts::*`: the robot-model calls inside a tick and the simulator, for the breakdown;
+//! * `parts::*`: the robot-model calls inside a tick and the simulator, for the breakdown
+//!   (`*_generic`: the same call with the generic algorithm);
 //! * `sim::*`: one simulated second at 1 ms RK4 integration, camera at 100 fps (1 kHz for
 //!   ur5), controller
 //!   period as named, from the scenario's start (time per iteration = wall seconds per
-//!   simulated second).
+//!   simulated second);
+//! * `sim_generic::*`: the same with the generic rigid-body algorithm instead of the
+//!   generated robot-specific code.
+//!
+//! Everything is built as `vs sim` builds it: with the generated dynamics of
+//! `vs_generated::robots` attached (`Scenario::build_with_models`), except where named
+//! generic.
 
 use std::path::PathBuf;
 
@@ -17,7 +24,9 @@ use nalgebra::SVector;
 use vs_runtime::camera::Frame;
 use vs_runtime::controller::Controller;
 use vs_runtime::feature::Feature;
+use vs_runtime::robot::Robot;
 use vs_runtime::scenario::{Scalars, Scenario};
+use vs_runtime::sim::Simulation;
 
 fn main() {
     divan::main();
@@ -46,7 +55,7 @@ where
     F: Feature<M, P, L, S>,
 {
     let scn = scenario(name);
-    let mut sim = scn.build::<F, N, M, P, L, S>().unwrap();
+    let mut sim = build::<F, N, M, P, L, S>(&scn, true);
     while sim.time() < warm && sim.advance() {}
     assert!(sim.failure().is_none(), "{name}: warm-up failed");
     assert!(sim.controller().history().len() > 1);
@@ -77,20 +86,45 @@ fn at_1ms(name: &str, controller_period: f64) -> Scenario {
     scn
 }
 
+/// The simulation as `vs sim` builds it (`generated`: with the generated dynamics of
+/// `vs_generated::robots`, checked to be attached), or with the generic algorithm.
+fn build<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    scn: &Scenario,
+    generated: bool,
+) -> Simulation<F, N, M, P, L, S>
+where
+    F: Feature<M, P, L, S>,
+{
+    let models = if generated {
+        vs_generated::robots::models::<N>()
+    } else {
+        Vec::new()
+    };
+    let sim = scn.build_with_models::<F, N, M, P, L, S>(&models).unwrap();
+    assert_eq!(
+        sim.plant().generated().is_some(),
+        generated,
+        "{}",
+        sim.dynamics()
+    );
+    sim
+}
+
 fn bench_sim<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
     b: Bencher,
     scn: Scenario,
+    generated: bool,
 ) where
     F: Feature<M, P, L, S>,
 {
-    let mut probe = scn.build::<F, N, M, P, L, S>().unwrap();
+    let mut probe = build::<F, N, M, P, L, S>(&scn, generated);
     while probe.advance() {}
     assert!(
         probe.failure().is_none(),
         "the benchmark run fails: {:?}",
         probe.failure()
     );
-    b.with_inputs(|| scn.build::<F, N, M, P, L, S>().unwrap())
+    b.with_inputs(|| build::<F, N, M, P, L, S>(&scn, generated))
         .bench_local_values(|mut sim| {
             while sim.advance() {}
             sim.time()
@@ -166,6 +200,29 @@ macro_rules! parts_bench {
                         .forward_dynamics(black_box(&q), black_box(&qd), black_box(&qd))
                 });
             }
+            fn generic() -> Robot<$n> {
+                let mut r = input().0.robot().clone();
+                r.detach_generated();
+                r
+            }
+            #[divan::bench]
+            fn forward_dynamics_generic(b: Bencher) {
+                let (_, q, qd, _) = input();
+                let r = generic();
+                b.bench(|| r.forward_dynamics(black_box(&q), black_box(&qd), black_box(&qd)));
+            }
+            #[divan::bench]
+            fn camera_pose_jacobian_generic(b: Bencher) {
+                let (_, q, ..) = input();
+                let r = generic();
+                b.bench(|| r.camera_pose_jacobian(black_box(&q)));
+            }
+            #[divan::bench]
+            fn gravity_torque_generic(b: Bencher) {
+                let (_, q, ..) = input();
+                let r = generic();
+                b.bench(|| r.gravity_torque(black_box(&q)));
+            }
             #[divan::bench]
             fn evaluate_without_adaptation_step(b: Bencher) {
                 let (c, q, qd, fr) = input();
@@ -184,30 +241,166 @@ mod parts {
     parts_bench!(points3, 6, "points3_ur5");
 }
 
+macro_rules! sim_benches {
+    ($generated:expr) => {
+        use super::*;
+        #[divan::bench(sample_count = 20)]
+        fn arm3_angle_ctrl27ms_1s(b: Bencher) {
+            use vs_generated::angle as f;
+            bench_sim::<
+                f::Feature,
+                3,
+                { f::M },
+                { f::THETA_DIM },
+                { f::LAMBDA_DIM },
+                { f::MEAS_DIM },
+            >(b, at_1ms("paper_angle", 0.027), $generated);
+        }
+        #[divan::bench(sample_count = 20)]
+        fn arm3_angle_ctrl1ms_1s(b: Bencher) {
+            use vs_generated::angle as f;
+            bench_sim::<
+                f::Feature,
+                3,
+                { f::M },
+                { f::THETA_DIM },
+                { f::LAMBDA_DIM },
+                { f::MEAS_DIM },
+            >(b, at_1ms("paper_angle", 0.001), $generated);
+        }
+        #[divan::bench(sample_count = 20)]
+        fn ur5_points3_ctrl1ms_1s(b: Bencher) {
+            use vs_generated::points3 as f;
+            bench_sim::<
+                f::Feature,
+                6,
+                { f::M },
+                { f::THETA_DIM },
+                { f::LAMBDA_DIM },
+                { f::MEAS_DIM },
+            >(b, at_1ms("points3_ur5", 0.001), $generated);
+        }
+    };
+}
+
 mod sim {
+    sim_benches!(true);
+}
+
+mod sim_generic {
+    sim_benches!(false);
+}
+
+/// The robot-model functions alone, generated (`vs_generated::robots`, called directly)
+/// and generic (`Robot`, nothing attached), on 16 states cycled through.
+mod robot {
     use super::*;
-    #[divan::bench(sample_count = 20)]
-    fn arm3_angle_ctrl27ms_1s(b: Bencher) {
-        use vs_generated::angle as f;
-        bench_sim::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-            b,
-            at_1ms("paper_angle", 0.027),
-        );
+
+    const STATES: usize = 16;
+
+    struct Input<const N: usize> {
+        robot: Robot<N>,
+        q: [[f64; N]; STATES],
+        qd: [[f64; N]; STATES],
     }
-    #[divan::bench(sample_count = 20)]
-    fn arm3_angle_ctrl1ms_1s(b: Bencher) {
-        use vs_generated::angle as f;
-        bench_sim::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-            b,
-            at_1ms("paper_angle", 0.001),
+
+    fn input<const N: usize>(name: &str) -> Input<N> {
+        let urdf = format!(
+            "{}/../reference/robots/{name}.urdf",
+            env!("CARGO_MANIFEST_DIR")
         );
+        Input {
+            robot: Robot::from_urdf_file(urdf, "camera").unwrap(),
+            q: std::array::from_fn(|s| {
+                std::array::from_fn(|i| 0.3 * i as f64 - 0.7 + 0.37 * s as f64)
+            }),
+            qd: std::array::from_fn(|s| {
+                std::array::from_fn(|i| 0.2 - 0.1 * i as f64 + 0.03 * s as f64)
+            }),
+        }
     }
-    #[divan::bench(sample_count = 20)]
-    fn ur5_points3_ctrl1ms_1s(b: Bencher) {
-        use vs_generated::points3 as f;
-        bench_sim::<f::Feature, 6, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-            b,
-            at_1ms("points3_ur5", 0.001),
-        );
+
+    macro_rules! robot_benches {
+        ($m:ident, $n:literal) => {
+            mod $m {
+                use super::*;
+                use vs_generated::robots::$m as g;
+                fn run<R>(b: Bencher, f: impl Fn(&Input<$n>, usize) -> R + Sync) {
+                    let inp = input::<$n>(stringify!($m));
+                    let mut k = 0usize;
+                    b.bench_local(|| {
+                        k = (k + 1) % STATES;
+                        f(&inp, black_box(k))
+                    });
+                }
+                fn v(a: &[f64; $n]) -> SVector<f64, $n> {
+                    SVector::from(*a)
+                }
+                #[divan::bench]
+                fn forward_dynamics(b: Bencher) {
+                    run(b, |i, s| g::forward_dynamics(&i.q[s], &i.qd[s], &i.qd[s]));
+                }
+                #[divan::bench]
+                fn forward_dynamics_generic(b: Bencher) {
+                    run(b, |i, s| {
+                        i.robot
+                            .forward_dynamics(&v(&i.q[s]), &v(&i.qd[s]), &v(&i.qd[s]))
+                    });
+                }
+                #[divan::bench]
+                fn mass_matrix(b: Bencher) {
+                    run(b, |i, s| g::mass_matrix(&i.q[s]));
+                }
+                #[divan::bench]
+                fn mass_matrix_generic(b: Bencher) {
+                    run(b, |i, s| i.robot.mass_matrix(&v(&i.q[s])));
+                }
+                #[divan::bench]
+                fn nonlinear_effects(b: Bencher) {
+                    run(b, |i, s| g::nonlinear_effects(&i.q[s], &i.qd[s]));
+                }
+                #[divan::bench]
+                fn nonlinear_effects_generic(b: Bencher) {
+                    run(b, |i, s| {
+                        i.robot.nonlinear_effects(&v(&i.q[s]), &v(&i.qd[s]))
+                    });
+                }
+                #[divan::bench]
+                fn gravity_torque(b: Bencher) {
+                    run(b, |i, s| g::gravity_torque(&i.q[s]));
+                }
+                #[divan::bench]
+                fn gravity_torque_generic(b: Bencher) {
+                    run(b, |i, s| i.robot.gravity_torque(&v(&i.q[s])));
+                }
+                #[divan::bench]
+                fn kinematics_and_gravity(b: Bencher) {
+                    run(b, |i, s| g::kinematics_and_gravity(&i.q[s]));
+                }
+                #[divan::bench]
+                fn kinematics_and_gravity_generic(b: Bencher) {
+                    run(b, |i, s| i.robot.kinematics_and_gravity(&v(&i.q[s])));
+                }
+                #[divan::bench]
+                fn kinetic_energy(b: Bencher) {
+                    run(b, |i, s| g::kinetic_energy(&i.q[s], &i.qd[s]));
+                }
+                #[divan::bench]
+                fn kinetic_energy_generic(b: Bencher) {
+                    run(b, |i, s| i.robot.kinetic_energy(&v(&i.q[s]), &v(&i.qd[s])));
+                }
+                #[divan::bench]
+                fn sin_cos_all_joints(b: Bencher) {
+                    run(b, |i, s| i.q[s].map(g::sin_cos));
+                }
+                #[divan::bench]
+                fn std_sin_cos_all_joints(b: Bencher) {
+                    run(b, |i, s| i.q[s].map(f64::sin_cos));
+                }
+            }
+        };
     }
+
+    robot_benches!(arm3, 3);
+    robot_benches!(ur5, 6);
 }

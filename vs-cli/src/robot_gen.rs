@@ -5,11 +5,13 @@
 //! in. The reference robots' modules are `generated/src/robots/*.rs`:
 //!
 //! ```sh
-//! vs robot-gen reference/robots/arm3.urdf --camera camera --name arm3 > generated/src/robots/arm3.rs
-//! vs robot-gen reference/robots/ur5.urdf --camera camera --name ur5 > generated/src/robots/ur5.rs
+//! cargo run -p vs-cli -- robot-gen reference/robots/arm3.urdf --camera camera --name arm3 --out generated/src/robots/arm3.rs
+//! cargo run -p vs-cli -- robot-gen reference/robots/ur5.urdf --camera camera --name ur5 --out generated/src/robots/ur5.rs
 //! ```
 //!
-//! `--ops` prints the operation counts of the generated functions (to stderr).
+//! (`--out` rather than `>`: the `vs` binary includes these modules, and a shell
+//! redirection would empty the file before cargo rebuilds it.) `--ops` prints the
+//! operation counts of the generated functions (to stderr).
 
 use std::path::Path;
 

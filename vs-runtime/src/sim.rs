@@ -39,7 +39,7 @@ use crate::camera::{Camera, Frame};
 use crate::controller::{Condition, Controller};
 use crate::feature::Feature;
 use crate::log::{RunFacts, SimLog, Summary};
-use crate::robot::Robot;
+use crate::robot::{Robot, RowsPose};
 
 /// Step counts of the schedule (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -140,7 +140,7 @@ pub struct Simulation<
     dynamics_note: Option<String>,
     /// The camera pose `(R rows, t)` of step `.0` (computed for the capture, reused by
     /// that step's log row: same state).
-    pose_at: Option<(usize, ([[f64; 3]; 3], [f64; 3]))>,
+    pose_at: Option<(usize, RowsPose)>,
 }
 
 impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>

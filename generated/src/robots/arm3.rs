@@ -22,193 +22,174 @@ pub const JOINT_NAMES: [&str; 3] = ["joint1", "joint2", "joint3"];
 pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// Operation counts per function: (name, additions, multiplications, divisions, `sin_cos`).
 pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
-    ("forward_dynamics", 85, 111, 3, 2),
-    ("mass_matrix", 29, 25, 0, 2),
+    ("forward_dynamics", 75, 110, 3, 2),
+    ("mass_matrix", 19, 24, 0, 2),
     ("nonlinear_effects", 50, 79, 0, 2),
     ("gravity_torque", 5, 11, 0, 2),
     ("camera_pose", 9, 18, 0, 3),
-    ("camera_pose_jacobian", 11, 22, 0, 3),
-    ("kinematics_and_gravity", 16, 33, 0, 3),
+    ("camera_pose_jacobian", 12, 22, 0, 3),
+    ("kinematics_and_gravity", 17, 33, 0, 3),
     ("kinetic_energy", 16, 32, 0, 2),
 ];
 /// Forward dynamics `q̈ = H(q)⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or m/s²): CRBA, RNEA
 /// and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical chain is positive
 /// definite).
 ///
-/// Operations: 85 additions, 111 multiplications, 3 divisions, 2 `sin_cos`.
+/// Operations: 75 additions, 110 multiplications, 3 divisions, 2 `sin_cos`.
 pub fn forward_dynamics(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3]) -> [f64; 3] {
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
-    let t0 = s2 * 0.175;
-    let t1 = c2 * 0.175;
-    let t2 = 0.4 * t1;
-    let t3 = 0.04105833333333333 + t2;
-    let t4 = c2 * 0.00045;
-    let t5 = s2 * 0.04105833333333333;
-    let t6 = 2.0 * t2;
-    let t7 = c2 * t5 - s2 * t4 + 0.4 * t0;
-    let t8 = 0.3 * (c1 * t0 + s1 * (0.4 + 0.4 + t1));
-    let t9 = c1
-        * (c1
-            * (0.10746666666666668
-                + 0.16000000000000003
-                + t6
-                + (s2 * s2 * 0.00045 + c2 * c2 * 0.04105833333333333))
-            - s1 * t7)
-        - s1 * (c1 * t7
-            - s1 * (0.0016
-                + 0.16000000000000003
-                + (c2 * t4 + s2 * t5)
-                + (t6 - 0.16000000000000003 - (t2 + t2))))
-        + t8
-        + (t8 - 0.27);
-    let t10 = qd[0] * s1;
-    let t11 = qd[0] * c1;
-    let t12 = s1 * 9.81;
-    let t13 = c1 * 9.81;
-    let t14 = qd[1] * t11;
-    let t15 = qd[1] * t10;
-    let t16 = 0.4 * t15;
-    let t17 = 0.4 * t11;
-    let t18 = qd[1] * 0.4;
-    let t19 = 0.0016 * t10;
-    let t20 = qd[1] * 0.10746666666666668;
-    let t21 = 0.10746666666666668 * t11;
-    let t22 = s2 * t18;
-    let t23 = c2 * t18;
-    let t24 = c2 * t10 + s2 * t11;
-    let t25 = c2 * t11 - s2 * t10;
-    let t26 = qd[1] + qd[2];
-    let t27 = c2 * t13 - s2 * t12 + qd[2] * t22;
-    let t28 = s2 * t14 + c2 * t15 + qd[2] * t24;
-    let t29 = t17 + 0.175 * t25;
-    let t30 = t23 + 0.175 * t26;
-    let t31 = 0.00045 * t24;
-    let t32 = 0.04105833333333333 * t26 + 0.175 * t23;
-    let t33 = 0.04105833333333333 * t25 + 0.175 * t17;
-    let t34 = 0.00045 * (s2 * t15 - c2 * t14 - qd[2] * t25) + t26 * t33 - t25 * t32
-        + (t23 * t29 - t17 * t30);
-    let t35 = t24 * t33 - t25 * t31 + t22 * t30 - (t22 * t23 + 0.175 * t27);
-    let t36 =
-        t26 * t31 - t24 * t32 + t22 * t29 - (t17 * t22 + 0.04105833333333333 * t28 + 0.175 * t16);
-    let t37 = tau[1] - t10 * t21
-        + t11 * t19
-        + (0.4 * t13 - t35
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
+    let t0 = 0.04105833333333333 + c2 * 0.06999999999999999;
+    let t1 = c2 * 0.00045;
+    let t2 = s2 * 0.04105833333333333;
+    let t3 = c2 * 0.13999999999999999;
+    let t4 = c2 * t2 - s2 * t1 + s2 * 0.06999999999999999;
+    let t5 = 0.6 * (c1 * s2 * 0.175 + s1 * (c2 * 0.175 + 0.8));
+    let t6 = qd[0] * s1;
+    let t7 = qd[0] * c1;
+    let t8 = s1 * 9.81;
+    let t9 = c1 * 9.81;
+    let t10 = qd[1] * t7;
+    let t11 = qd[1] * t6;
+    let t12 = 0.4 * t7;
+    let t13 = qd[1] * 0.4;
+    let t14 = 0.0016 * t6;
+    let t15 = qd[1] * 0.10746666666666668;
+    let t16 = 0.10746666666666668 * t7;
+    let t17 = s2 * t13;
+    let t18 = c2 * t13;
+    let t19 = c2 * t6 + s2 * t7;
+    let t20 = c2 * t7 - s2 * t6;
+    let t21 = qd[1] + qd[2];
+    let t22 = c2 * t9 - s2 * t8 + qd[2] * t17;
+    let t23 = s2 * t10 + c2 * t11 + qd[2] * t19;
+    let t24 = t12 + 0.175 * t20;
+    let t25 = t18 + 0.175 * t21;
+    let t26 = 0.00045 * t19;
+    let t27 = 0.04105833333333333 * t21 + 0.175 * t18;
+    let t28 = 0.04105833333333333 * t20 + 0.06999999999999999 * t7;
+    let t29 = 0.00045 * (s2 * t11 - c2 * t10 - qd[2] * t20) + t21 * t28 - t20 * t27
+        + (t18 * t24 - t12 * t25);
+    let t30 = t19 * t28 - t20 * t26 + t17 * t25 - (t17 * t18 + 0.175 * t22);
+    let t31 = t21 * t26 - t19 * t27 + t17 * t24
+        - (t12 * t17 + 0.04105833333333333 * t23 + 0.06999999999999999 * t11);
+    let t32 = 1.0
+        / (0.0054 + t5
+            + c1
+                * (c1
+                    * (t3 + s2 * s2 * 0.00045 + c2 * c2 * 0.04105833333333333
+                        + 0.26746666666666674) - s1 * t4)
+            - (s1 * (c1 * t4 - s1 * (0.0016 + t3 + c2 * t1 + (s2 * t2 - t3))) + t5));
+    let t33 = 1.0 / (t3 + 0.30852500000000005);
+    let t34 = t0 * t33;
+    let t35 = tau[1] - t6 * t16 + t7 * t14
+        + (c1 * 3.9240000000000004 - t30
             + 0.4
-                * (c2 * (t27 - t24 * t29 - t22 * t26)
-                    - s2 * (qd[2] * t23 - c2 * t12 - s2 * t13 - (t26 * t30 + t25 * t29))));
-    let t38 = 1.0 / (0.10746666666666668 + 0.16000000000000003 + 0.04105833333333333 + t6);
-    let t39 = t3 * t38;
-    let t40 = 1.0 / (0.04105833333333333 - t3 * t39) * (tau[2] - t35 - t37 * t39);
+                * (c2 * (t22 - t19 * t24 - t17 * t21)
+                    - s2 * (qd[2] * t18 - c2 * t8 - s2 * t9 - (t21 * t25 + t20 * t24))));
+    let t36 = 1.0 / (0.04105833333333333 - t0 * t34) * (tau[2] - t30 - t34 * t35);
     [
-        (tau[0]
-            - c1 * (qd[1] * t19 - t10 * t20 - 0.10746666666666668 * t15
-                + (c2 * t36 - s2 * t34 + 0.4 * (t22 * t25 - t24 * t30 - t16 - 0.175 * t28)))
-            + s1 * (qd[1] * t21 - t11 * t20 - 0.0016 * t14 + (c2 * t34 + s2 * t36)))
-            * (1.0 / (0.0054 + 0.27 + t9 - 2.0 * t8)),
-        t37 * t38 - t39 * t40,
-        t40,
+        t32
+            * (tau[0]
+                - c1
+                    * (qd[1] * t14 - t6 * t15 - 0.10746666666666668 * t11
+                        + (c2 * t31 - s2 * t29
+                            + 0.4 * (t17 * t20 - t19 * t25 - 0.4 * t11 - 0.175 * t23)))
+                + s1 * (qd[1] * t16 - t7 * t15 - 0.0016 * t10 + (c2 * t29 + s2 * t31))),
+        t33 * t35 - t34 * t36,
+        t36,
     ]
 }
 /// Joint-space mass matrix `H(q)` (kg·m², kg), rows (CRBA).
 ///
-/// Operations: 29 additions, 25 multiplications, 0 divisions, 2 `sin_cos`.
+/// Operations: 19 additions, 24 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn mass_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
-    let t0 = s2 * 0.175;
-    let t1 = c2 * 0.175;
-    let t2 = 0.4 * t1;
-    let t3 = 0.04105833333333333 + t2;
-    let t4 = c2 * 0.00045;
-    let t5 = s2 * 0.04105833333333333;
-    let t6 = 2.0 * t2;
-    let t7 = c2 * t5 - s2 * t4 + 0.4 * t0;
-    let t8 = 0.3 * (c1 * t0 + s1 * (0.4 + 0.4 + t1));
-    let t9 = c1
-        * (c1
-            * (0.10746666666666668
-                + 0.16000000000000003
-                + t6
-                + (s2 * s2 * 0.00045 + c2 * c2 * 0.04105833333333333))
-            - s1 * t7)
-        - s1 * (c1 * t7
-            - s1 * (0.0016
-                + 0.16000000000000003
-                + (c2 * t4 + s2 * t5)
-                + (t6 - 0.16000000000000003 - (t2 + t2))))
-        + t8
-        + (t8 - 0.27);
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
+    let t0 = 0.04105833333333333 + c2 * 0.06999999999999999;
+    let t1 = c2 * 0.00045;
+    let t2 = s2 * 0.04105833333333333;
+    let t3 = c2 * 0.13999999999999999;
+    let t4 = c2 * t2 - s2 * t1 + s2 * 0.06999999999999999;
+    let t5 = 0.6 * (c1 * s2 * 0.175 + s1 * (c2 * 0.175 + 0.8));
     [
-        [0.0054 + 0.27 + t9 - 2.0 * t8, 0.0, 0.0],
         [
+            0.0054 + t5
+                + c1
+                    * (c1
+                        * (t3 + s2 * s2 * 0.00045 + c2 * c2 * 0.04105833333333333
+                            + 0.26746666666666674) - s1 * t4)
+                - (s1 * (c1 * t4 - s1 * (0.0016 + t3 + c2 * t1 + (s2 * t2 - t3))) + t5),
             0.0,
-            0.10746666666666668 + 0.16000000000000003 + 0.04105833333333333 + t6,
-            t3,
+            0.0,
         ],
-        [0.0, t3, 0.04105833333333333],
+        [0.0, t3 + 0.30852500000000005, t0],
+        [0.0, t0, 0.04105833333333333],
     ]
 }
 /// Nonlinear effects `C(q, q̇) q̇ + g(q)` (N·m or N), RNEA with `q̈ = 0`.
 ///
 /// Operations: 50 additions, 79 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
     let t0 = qd[0] * s1;
     let t1 = qd[0] * c1;
     let t2 = s1 * 9.81;
     let t3 = c1 * 9.81;
     let t4 = qd[1] * t1;
     let t5 = qd[1] * t0;
-    let t6 = 0.4 * t5;
-    let t7 = 0.4 * t1;
-    let t8 = qd[1] * 0.4;
-    let t9 = 0.0016 * t0;
-    let t10 = qd[1] * 0.10746666666666668;
-    let t11 = 0.10746666666666668 * t1;
-    let t12 = s2 * t8;
-    let t13 = c2 * t8;
-    let t14 = c2 * t0 + s2 * t1;
-    let t15 = c2 * t1 - s2 * t0;
-    let t16 = qd[1] + qd[2];
-    let t17 = c2 * t3 - s2 * t2 + qd[2] * t12;
-    let t18 = s2 * t4 + c2 * t5 + qd[2] * t14;
-    let t19 = t7 + 0.175 * t15;
-    let t20 = t13 + 0.175 * t16;
-    let t21 = 0.00045 * t14;
-    let t22 = 0.04105833333333333 * t16 + 0.175 * t13;
-    let t23 = 0.04105833333333333 * t15 + 0.175 * t7;
-    let t24 = 0.00045 * (s2 * t5 - c2 * t4 - qd[2] * t15) + t16 * t23 - t15 * t22
-        + (t13 * t19 - t7 * t20);
-    let t25 = t14 * t23 - t15 * t21 + t12 * t20 - (t12 * t13 + 0.175 * t17);
-    let t26 =
-        t16 * t21 - t14 * t22 + t12 * t19 - (t7 * t12 + 0.04105833333333333 * t18 + 0.175 * t6);
+    let t6 = 0.4 * t1;
+    let t7 = qd[1] * 0.4;
+    let t8 = 0.0016 * t0;
+    let t9 = qd[1] * 0.10746666666666668;
+    let t10 = 0.10746666666666668 * t1;
+    let t11 = s2 * t7;
+    let t12 = c2 * t7;
+    let t13 = c2 * t0 + s2 * t1;
+    let t14 = c2 * t1 - s2 * t0;
+    let t15 = qd[1] + qd[2];
+    let t16 = c2 * t3 - s2 * t2 + qd[2] * t11;
+    let t17 = s2 * t4 + c2 * t5 + qd[2] * t13;
+    let t18 = t6 + 0.175 * t14;
+    let t19 = t12 + 0.175 * t15;
+    let t20 = 0.00045 * t13;
+    let t21 = 0.04105833333333333 * t15 + 0.175 * t12;
+    let t22 = 0.04105833333333333 * t14 + 0.06999999999999999 * t1;
+    let t23 = 0.00045 * (s2 * t5 - c2 * t4 - qd[2] * t14) + t15 * t22 - t14 * t21
+        + (t12 * t18 - t6 * t19);
+    let t24 = t13 * t22 - t14 * t20 + t11 * t19 - (t11 * t12 + 0.175 * t16);
+    let t25 = t15 * t20 - t13 * t21 + t11 * t18
+        - (t6 * t11 + 0.04105833333333333 * t17 + 0.06999999999999999 * t5);
     [
-        c1 * (qd[1] * t9 - t0 * t10 - 0.10746666666666668 * t5
-            + (c2 * t26 - s2 * t24 + 0.4 * (t12 * t15 - t14 * t20 - t6 - 0.175 * t18)))
-            - s1 * (qd[1] * t11 - t1 * t10 - 0.0016 * t4 + (c2 * t24 + s2 * t26)),
-        t0 * t11 - t1 * t9 - 0.4 * t3
-            + (t25
+        c1
+            * (qd[1] * t8 - t0 * t9 - 0.10746666666666668 * t5
+                + (c2 * t25 - s2 * t23
+                    + 0.4 * (t11 * t14 - t13 * t19 - 0.4 * t5 - 0.175 * t17)))
+            - s1 * (qd[1] * t10 - t1 * t9 - 0.0016 * t4 + (c2 * t23 + s2 * t25)),
+        t0 * t10 - t1 * t8 - c1 * 3.9240000000000004
+            + (t24
                 - 0.4
-                    * (c2 * (t17 - t14 * t19 - t12 * t16)
-                        - s2 * (qd[2] * t13 - c2 * t2 - s2 * t3 - (t16 * t20 + t15 * t19)))),
-        t25,
+                    * (c2 * (t16 - t13 * t18 - t11 * t15)
+                        - s2
+                            * (qd[2] * t12 - c2 * t2 - s2 * t3
+                                - (t15 * t19 + t14 * t18)))),
+        t24,
     ]
 }
 /// Gravity torque `g(q)` (N·m or N): the torque that holds the robot still.
 ///
 /// Operations: 5 additions, 11 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn gravity_torque(q: &[f64; 3]) -> [f64; 3] {
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
     let t0 = s1 * 9.81;
     let t1 = c1 * 9.81;
     let t2 = c2 * t1 - s2 * t0;
     let t3 = 0.175 * t2;
     [
         0.0,
-        -(0.4 * t1 + t3 + 0.4 * (s2 * (c2 * t0 + s2 * t1) + c2 * t2)),
+        -(c1 * 3.9240000000000004 + t3 + 0.4 * (s2 * (c2 * t0 + s2 * t1) + c2 * t2)),
         -t3,
     ]
 }
@@ -216,9 +197,9 @@ pub fn gravity_torque(q: &[f64; 3]) -> [f64; 3] {
 ///
 /// Operations: 9 additions, 18 multiplications, 0 divisions, 3 `sin_cos`.
 pub fn camera_pose(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3]) {
-    let (s0, c0) = q[0].sin_cos();
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
+    let (s0, c0) = sin_cos(q[0]);
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
     let t0 = c2 * 0.05 - s2 * 0.35;
     let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
     let t2 = c1 * t1 + s1 * t0;
@@ -227,87 +208,82 @@ pub fn camera_pose(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3]) {
     let t5 = s1 * s2;
     let t6 = t4 - t5;
     (
-        [
-            [s0, -(c0 * t3), c0 * t6],
-            [-c0, -(s0 * t3), s0 * t6],
-            [0.0, t5 - t4, -t3],
-        ],
+        [[s0, -(c0 * t3), c0 * t6], [-c0, -(s0 * t3), s0 * t6], [0.0, t5 - t4, -t3]],
         [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
     )
 }
 /// Camera link pose `(R, t)` and its LOCAL body Jacobian `J` (rows `[vx, vy, vz, ωx,
 /// ωy, ωz]` in camera axes, one column per joint: `J q̇` is the camera twist).
 ///
-/// Operations: 11 additions, 22 multiplications, 0 divisions, 3 `sin_cos`.
+/// Operations: 12 additions, 22 multiplications, 0 divisions, 3 `sin_cos`.
 pub fn camera_pose_jacobian(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3], [[f64; 3]; 6]) {
-    let (s0, c0) = q[0].sin_cos();
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
-    let t0 = c2 * 0.05 - s2 * 0.35;
-    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
-    let t2 = c1 * t1 + s1 * t0;
-    let t3 = c1 * s2 + s1 * c2;
-    let t4 = -t3;
-    let t5 = c1 * c2;
-    let t6 = s1 * s2;
-    let t7 = t5 - t6;
-    let t8 = t6 - t5;
+    let (s0, c0) = sin_cos(q[0]);
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
+    let t0 = c2 * 0.35 + s2 * 0.05;
+    let t1 = c2 * 0.05 - s2 * 0.35;
+    let t2 = 0.4 + t0;
+    let t3 = -(0.4 + t0);
+    let t4 = c1 * t2 + s1 * t1;
+    let t5 = c1 * s2 + s1 * c2;
+    let t6 = -t5;
+    let t7 = c1 * c2;
+    let t8 = s1 * s2;
+    let t9 = t7 - t8;
+    let t10 = t8 - t7;
     (
+        [[s0, -(c0 * t5), c0 * t9], [-c0, -(s0 * t5), s0 * t9], [0.0, t10, t6]],
+        [c0 * t4, s0 * t4, 0.3 + c1 * t1 - s1 * t2],
         [
-            [s0, -(c0 * t3), c0 * t7],
-            [-c0, -(s0 * t3), s0 * t7],
-            [0.0, t8, t4],
-        ],
-        [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
-        [
-            [-t2, 0.0, 0.0],
-            [0.0, c2 * t1 - s2 * t0, 0.35],
-            [0.0, c2 * t0 + s2 * t1, 0.05],
+            [-t4, 0.0, 0.0],
+            [0.0, -(s2 * t1 + c2 * t3), 0.35],
+            [0.0, c2 * t1 - s2 * t3, 0.05],
             [0.0, -1.0, -1.0],
-            [t8, 0.0, 0.0],
-            [t4, 0.0, 0.0],
+            [t10, 0.0, 0.0],
+            [t6, 0.0, 0.0],
         ],
     )
 }
 /// `camera_pose_jacobian` and `gravity_torque` from one pass: `(R, t, J, g)`.
 ///
-/// Operations: 16 additions, 33 multiplications, 0 divisions, 3 `sin_cos`.
-pub fn kinematics_and_gravity(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3], [[f64; 3]; 6], [f64; 3]) {
-    let (s0, c0) = q[0].sin_cos();
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
-    let t0 = c2 * 0.05 - s2 * 0.35;
-    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
-    let t2 = c1 * t1 + s1 * t0;
-    let t3 = c1 * s2 + s1 * c2;
-    let t4 = -t3;
-    let t5 = c1 * c2;
-    let t6 = s1 * s2;
-    let t7 = t5 - t6;
-    let t8 = t6 - t5;
-    let t9 = s1 * 9.81;
-    let t10 = c1 * 9.81;
-    let t11 = c2 * t10 - s2 * t9;
-    let t12 = 0.175 * t11;
+/// Operations: 17 additions, 33 multiplications, 0 divisions, 3 `sin_cos`.
+pub fn kinematics_and_gravity(
+    q: &[f64; 3],
+) -> ([[f64; 3]; 3], [f64; 3], [[f64; 3]; 6], [f64; 3]) {
+    let (s0, c0) = sin_cos(q[0]);
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
+    let t0 = c2 * 0.35 + s2 * 0.05;
+    let t1 = c2 * 0.05 - s2 * 0.35;
+    let t2 = 0.4 + t0;
+    let t3 = -(0.4 + t0);
+    let t4 = c1 * t2 + s1 * t1;
+    let t5 = c1 * s2 + s1 * c2;
+    let t6 = -t5;
+    let t7 = c1 * c2;
+    let t8 = s1 * s2;
+    let t9 = t7 - t8;
+    let t10 = t8 - t7;
+    let t11 = s1 * 9.81;
+    let t12 = c1 * 9.81;
+    let t13 = c2 * t12 - s2 * t11;
+    let t14 = 0.175 * t13;
     (
+        [[s0, -(c0 * t5), c0 * t9], [-c0, -(s0 * t5), s0 * t9], [0.0, t10, t6]],
+        [c0 * t4, s0 * t4, 0.3 + c1 * t1 - s1 * t2],
         [
-            [s0, -(c0 * t3), c0 * t7],
-            [-c0, -(s0 * t3), s0 * t7],
-            [0.0, t8, t4],
-        ],
-        [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
-        [
-            [-t2, 0.0, 0.0],
-            [0.0, c2 * t1 - s2 * t0, 0.35],
-            [0.0, c2 * t0 + s2 * t1, 0.05],
+            [-t4, 0.0, 0.0],
+            [0.0, -(s2 * t1 + c2 * t3), 0.35],
+            [0.0, c2 * t1 - s2 * t3, 0.05],
             [0.0, -1.0, -1.0],
-            [t8, 0.0, 0.0],
-            [t4, 0.0, 0.0],
+            [t10, 0.0, 0.0],
+            [t6, 0.0, 0.0],
         ],
         [
             0.0,
-            -(0.4 * t10 + t12 + 0.4 * (s2 * (c2 * t9 + s2 * t10) + c2 * t11)),
-            -t12,
+            -(c1 * 3.9240000000000004 + t14
+                + 0.4 * (s2 * (c2 * t11 + s2 * t12) + c2 * t13)),
+            -t14,
         ],
     )
 }
@@ -315,8 +291,8 @@ pub fn kinematics_and_gravity(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3], [[f64; 
 ///
 /// Operations: 16 additions, 32 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3]) -> f64 {
-    let (s1, c1) = q[1].sin_cos();
-    let (s2, c2) = q[2].sin_cos();
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
     let t0 = qd[0] * s1;
     let t1 = qd[0] * c1;
     let t2 = 0.4 * t1;
@@ -326,15 +302,62 @@ pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3]) -> f64 {
     let t6 = c2 * t0 + s2 * t1;
     let t7 = c2 * t1 - s2 * t0;
     let t8 = qd[1] + qd[2];
-    0.5 * (qd[0] * qd[0] * 0.0054
-        + 0.0016 * t0 * t0
-        + qd[1] * qd[1] * 0.10746666666666668
-        + (0.10746666666666668 * t1 * t1 + t4 * t4)
-        + (t2 * (t2 + 0.175 * t7)
-            + t5 * (t5 + 0.175 * t8)
-            + 0.00045 * t6 * t6
-            + (t8 * (0.04105833333333333 * t8 + 0.175 * t5)
-                + t7 * (0.04105833333333333 * t7 + 0.175 * t2))))
+    0.5
+        * (qd[0] * qd[0] * 0.0054 + 0.0016 * t0 * t0
+            + qd[1] * qd[1] * 0.10746666666666668
+            + (0.10746666666666668 * t1 * t1 + t4 * t4)
+            + (t2 * (t2 + 0.175 * t7) + t5 * (t5 + 0.175 * t8) + 0.00045 * t6 * t6
+                + (t8 * (0.04105833333333333 * t8 + 0.175 * t5)
+                    + t7 * (0.04105833333333333 * t7 + 0.06999999999999999 * t1))))
+}
+/// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
+/// kernels of fdlibm after a three-part Cody–Waite reduction by π/2 for
+/// |x| < 1e6, without a libm call; `f64::sin_cos` otherwise.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    const INV_PIO2: f64 = 0.6366197723675814;
+    const PIO2_1: f64 = 1.5707963267341256;
+    const PIO2_2: f64 = 6.077100506303966e-11;
+    const PIO2_3: f64 = 2.0222662487111665e-21;
+    const S1: f64 = -0.16666666666666632;
+    const S2: f64 = 0.00833333333332249;
+    const S3: f64 = -0.0001984126982985795;
+    const S4: f64 = 2.7557313707070068e-6;
+    const S5: f64 = -2.5050760253406863e-8;
+    const S6: f64 = 1.58969099521155e-10;
+    const C1: f64 = 0.0416666666666666;
+    const C2: f64 = -0.001388888888887411;
+    const C3: f64 = 2.480158728947673e-5;
+    const C4: f64 = -2.7557314351390663e-7;
+    const C5: f64 = 2.087572321298175e-9;
+    const C6: f64 = -1.1359647557788195e-11;
+    const ROUND: f64 = 6755399441055744.0;
+    if !(x.abs() < 1.0e6) {
+        return x.sin_cos();
+    }
+    if x == 0.0 {
+        return (x, 1.0);
+    }
+    let big = x * INV_PIO2 + ROUND;
+    let quadrant = big.to_bits() & 3;
+    let n = big - ROUND;
+    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    let z = r * r;
+    let w = z * z;
+    let sp = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let s = r + r * z * (S1 + z * sp);
+    let cr = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let one_hz = 1.0 - hz;
+    let c = one_hz + (((1.0 - one_hz) - hz) + z * cr);
+    let swap = (quadrant & 1).wrapping_neg();
+    let (sb, cb) = (s.to_bits(), c.to_bits());
+    let a = (sb & !swap) | (cb & swap);
+    let b = (cb & !swap) | (sb & swap);
+    (
+        f64::from_bits(a ^ ((quadrant >> 1) << 63)),
+        f64::from_bits(b ^ ((((quadrant + 1) >> 1) & 1) << 63)),
+    )
 }
 /// This module as a model to attach to a `Robot` of the same URDF
 /// (`Robot::attach_generated`, which checks it numerically).

@@ -3,9 +3,13 @@
 //! (`vs-cli/tests/robot_gen.rs`) regenerates them and fails if a file is out of date:
 //!
 //! ```sh
-//! cargo run -p vs-cli -- robot-gen reference/robots/arm3.urdf --camera camera --name arm3 > generated/src/robots/arm3.rs
-//! cargo run -p vs-cli -- robot-gen reference/robots/ur5.urdf --camera camera --name ur5 > generated/src/robots/ur5.rs
+//! cargo run -p vs-cli -- robot-gen reference/robots/arm3.urdf --camera camera --name arm3 --out generated/src/robots/arm3.rs
+//! cargo run -p vs-cli -- robot-gen reference/robots/ur5.urdf --camera camera --name ur5 --out generated/src/robots/ur5.rs
 //! ```
+//!
+//! (`vs` itself includes these modules: if a change of `GeneratedModel` makes them
+//! fail to compile, regenerate from a build where they still do, or fix the `MODEL`
+//! constant by hand first.)
 //!
 //! Gravity `(0, 0, −9.81)` m/s² is built in. [`models`] lists them for
 //! `vs_runtime::scenario::Scenario::build_with_models`, which attaches the one made
@@ -15,7 +19,9 @@ use std::any::Any;
 
 use vs_runtime::robot::GeneratedModel;
 
+#[rustfmt::skip] // prettyplease output, checked byte for byte against `vs robot-gen`
 pub mod arm3;
+#[rustfmt::skip]
 pub mod ur5;
 
 /// The generated models with `N` joints (empty for a DOF without one).

@@ -399,12 +399,19 @@ fn cross_force(m: Sv, f: Sv) -> Sv {
     }
 }
 
-/// `x = H⁻¹ b` by `H = L D Lᵀ` (unrolled, one reciprocal per pivot, no pivoting: `H`
-/// of a physical chain is positive definite).
-pub(crate) fn ldlt_solve(h: &[Vec<X>], b: &[X]) -> Vec<X> {
-    let n = b.len();
+/// `H = L D Lᵀ` of a symmetric positive definite `H` (unrolled, no pivoting: `H` of
+/// a physical chain is positive definite): `L` (unit lower triangular, `l[i][k]` for
+/// `k < i`) and the reciprocals `1 / D_k`.
+pub(crate) struct Ldlt {
+    l: Vec<Vec<X>>,
+    inv: Vec<X>,
+}
+
+/// Factorizes `h` (one reciprocal per pivot).
+pub(crate) fn ldlt(h: &[Vec<X>]) -> Ldlt {
+    let n = h.len();
     let one = X::c(1.0);
-    // l[i][k] = L_ik (k < i), ld[i][k] = L_ik D_k, inv[k] = 1 / D_k.
+    // ld[i][k] = L_ik D_k.
     let mut l = vec![vec![X::zero(); n]; n];
     let mut ld = vec![vec![X::zero(); n]; n];
     let mut inv = vec![X::zero(); n];
@@ -423,17 +430,32 @@ pub(crate) fn ldlt_solve(h: &[Vec<X>], b: &[X]) -> Vec<X> {
             l[i][j] = t * inv[j];
         }
     }
-    let mut y = b.to_vec();
-    for i in 0..n {
-        for k in 0..i {
-            y[i] = y[i] - l[i][k] * y[k];
+    Ldlt { l, inv }
+}
+
+impl Ldlt {
+    /// `x = H⁻¹ b` (forward substitution, scaling by `1 / D`, back substitution).
+    pub fn solve(&self, b: &[X]) -> Vec<X> {
+        let (l, inv) = (&self.l, &self.inv);
+        let n = b.len();
+        let mut y = b.to_vec();
+        for i in 0..n {
+            for k in 0..i {
+                y[i] = y[i] - l[i][k] * y[k];
+            }
         }
-    }
-    let mut x: Vec<X> = (0..n).map(|i| y[i] * inv[i]).collect();
-    for i in (0..n).rev() {
-        for k in i + 1..n {
-            x[i] = x[i] - l[k][i] * x[k];
+        let mut x: Vec<X> = (0..n).map(|i| y[i] * inv[i]).collect();
+        for i in (0..n).rev() {
+            for k in i + 1..n {
+                x[i] = x[i] - l[k][i] * x[k];
+            }
         }
+        x
     }
-    x
+}
+
+/// `x = H⁻¹ b` by `H = L D Lᵀ` ([`ldlt`]).
+#[cfg(test)]
+pub(crate) fn ldlt_solve(h: &[Vec<X>], b: &[X]) -> Vec<X> {
+    ldlt(h).solve(b)
 }

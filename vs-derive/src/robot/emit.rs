@@ -180,9 +180,9 @@ pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
             sincos += 1;
         }
         trig_lets.push(match (s, c) {
-            (true, true) => quote! { let (#si, #ci) = q[#ii].sin_cos(); },
-            (true, false) => quote! { let #si = q[#ii].sin(); },
-            (false, true) => quote! { let #ci = q[#ii].cos(); },
+            (true, true) => quote! { let (#si, #ci) = sin_cos(q[#ii]); },
+            (true, false) => quote! { let #si = sin_cos(q[#ii]).0; },
+            (false, true) => quote! { let #ci = sin_cos(q[#ii]).1; },
             (false, false) => continue,
         });
     }
@@ -271,4 +271,64 @@ pub(crate) fn doc_attrs(text: &str, inner: bool) -> Vec<TokenStream> {
             }
         })
         .collect()
+}
+
+/// The module's `sin_cos` helper: fdlibm's kernels after a Cody–Waite reduction by
+/// π/2 in three parts, rounding by the 1.5·2⁵² trick, no libm call (about twice as
+/// fast as `f64::sin_cos` here); `f64::sin_cos` for |x| ≥ 1e6 and non-finite x.
+pub(crate) fn sin_cos_helper() -> TokenStream {
+    quote! {
+        /// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
+        /// kernels of fdlibm after a three-part Cody–Waite reduction by π/2 for
+        /// |x| < 1e6, without a libm call; `f64::sin_cos` otherwise.
+        #[inline(always)]
+        pub fn sin_cos(x: f64) -> (f64, f64) {
+            const INV_PIO2: f64 = 0.6366197723675814;
+            const PIO2_1: f64 = 1.5707963267341256;
+            const PIO2_2: f64 = 6.077100506303966e-11;
+            const PIO2_3: f64 = 2.0222662487111665e-21;
+            const S1: f64 = -0.16666666666666632;
+            const S2: f64 = 0.00833333333332249;
+            const S3: f64 = -0.0001984126982985795;
+            const S4: f64 = 2.7557313707070068e-6;
+            const S5: f64 = -2.5050760253406863e-8;
+            const S6: f64 = 1.58969099521155e-10;
+            const C1: f64 = 0.0416666666666666;
+            const C2: f64 = -0.001388888888887411;
+            const C3: f64 = 2.480158728947673e-5;
+            const C4: f64 = -2.7557314351390663e-7;
+            const C5: f64 = 2.087572321298175e-9;
+            const C6: f64 = -1.1359647557788195e-11;
+            const ROUND: f64 = 6755399441055744.0;
+            if !(x.abs() < 1.0e6) {
+                return x.sin_cos();
+            }
+            if x == 0.0 {
+                return (x, 1.0);
+            }
+            // n = round(x · 2/π); its low bits are in the mantissa of `big`.
+            let big = x * INV_PIO2 + ROUND;
+            let quadrant = big.to_bits() & 3;
+            let n = big - ROUND;
+            let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+            let z = r * r;
+            let w = z * z;
+            let sp = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+            let s = r + r * z * (S1 + z * sp);
+            let cr = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+            let hz = 0.5 * z;
+            let one_hz = 1.0 - hz;
+            let c = one_hz + (((1.0 - one_hz) - hz) + z * cr);
+            // Quadrant without branches (it changes from call to call): odd quadrants
+            // swap sin and cos, then the signs of sin (quadrants 2, 3) and cos (1, 2).
+            let swap = (quadrant & 1).wrapping_neg();
+            let (sb, cb) = (s.to_bits(), c.to_bits());
+            let a = (sb & !swap) | (cb & swap);
+            let b = (cb & !swap) | (sb & swap);
+            (
+                f64::from_bits(a ^ ((quadrant >> 1) << 63)),
+                f64::from_bits(b ^ ((((quadrant + 1) >> 1) & 1) << 63)),
+            )
+        }
+    }
 }

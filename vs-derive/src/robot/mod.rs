@@ -9,7 +9,8 @@
 //! folding constants (joint axes along coordinate axes, zero offsets and diagonal
 //! inertias make most terms vanish) and sharing common subexpressions; the emitter
 //! ([`emit`]) writes one allocation-free function per quantity with fixed-size
-//! arrays, one `sin_cos` per revolute joint, constants printed so that they
+//! arrays, one `sin_cos` per revolute joint (the module's own `sin_cos`, about
+//! twice as fast as `f64::sin_cos`, within about 1 ulp of it), constants printed so that they
 //! round-trip exactly, formatted by `prettyplease`. The output depends only on the
 //! spec: two generations are byte-identical.
 //!
@@ -41,7 +42,7 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use crate::expr::Ops;
-use algorithms::{ldlt_solve, Inputs, Kin};
+use algorithms::{ldlt, Inputs, Kin};
 use emit::{lit, Args, Part, Traced};
 use trace::X;
 
@@ -247,10 +248,14 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         },
         vec![Part::Vector(n)],
         &|i, k| {
+            // Recorded (and emitted) in this order: the factorization's chain of
+            // dependent divisions comes before the independent RNEA work, which the
+            // processor then overlaps with it.
             let h = k.crba();
             let nle = k.rnea(Some(&i.qd), None);
+            let fact = ldlt(&h);
             let rhs: Vec<X> = (0..n).map(|j| i.tau[j] - nle[j]).collect();
-            ldlt_solve(&h, &rhs)
+            fact.solve(&rhs)
         },
     );
     add(
@@ -427,6 +432,7 @@ pub fn generate(
             }
         }
     };
+    let sin_cos = emit::sin_cos_helper();
     let file = quote! {
         #(#head)*
         #![allow(clippy::all, clippy::pedantic, unused_parens, unused_variables)]
@@ -449,6 +455,8 @@ pub fn generate(
         pub const OPS: [(&str, usize, usize, usize, usize); #k] = [#(#op_rows),*];
 
         #(#fns)*
+
+        #sin_cos
 
         #model
     };

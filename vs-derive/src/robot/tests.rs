@@ -137,7 +137,7 @@ fn generation_is_deterministic_and_parses() {
     assert_eq!(a.code, b.code);
     syn::parse_file(&a.code).unwrap();
     assert!(
-        a.code.contains("let (s1, c1) = q[1].sin_cos();"),
+        a.code.contains("let (s1, c1) = sin_cos(q[1]);"),
         "{}",
         a.code
     );

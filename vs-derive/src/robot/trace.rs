@@ -123,17 +123,88 @@ impl Tape {
         }
     }
 
+    /// `x` as `c + (±y)`: the constant part of a sum or difference with one constant
+    /// operand (so that constants collect: `(x + c1) + c2 = x + (c1 + c2)`).
+    fn affine(&self, x: X) -> (f64, Option<(bool, X)>) {
+        let k = |i: u32| match self.ops[i as usize] {
+            Op::Const(b) => Some(f64::from_bits(b)),
+            _ => None,
+        };
+        match self.op(x) {
+            Op::Const(b) => (f64::from_bits(b), None),
+            Op::Add(p, q) => match (k(p), k(q)) {
+                (Some(c), None) => (c, Some((false, X(q)))),
+                (None, Some(c)) => (c, Some((false, X(p)))),
+                _ => (0.0, Some((false, x))),
+            },
+            Op::Sub(p, q) => match (k(p), k(q)) {
+                (Some(c), None) => (c, Some((true, X(q)))),
+                (None, Some(c)) => (-c, Some((false, X(p)))),
+                _ => (0.0, Some((false, x))),
+            },
+            _ => (0.0, Some((false, x))),
+        }
+    }
+
+    /// `c + (±a) ± (±b)` (`minus`: subtract the second).
+    fn affine_sum(&mut self, c: f64, a: Option<(bool, X)>, b: Option<(bool, X)>, minus: bool) -> X {
+        let b = b.map(|(n, x)| (n != minus, x));
+        let rest = match (a, b) {
+            (None, None) => None,
+            (Some((n, x)), None) | (None, Some((n, x))) => Some((n, x)),
+            (Some((false, x)), Some((false, y))) => Some((false, self.add_raw(x, y))),
+            (Some((false, x)), Some((true, y))) => Some((false, self.sub_raw(x, y))),
+            (Some((true, x)), Some((false, y))) => Some((false, self.sub_raw(y, x))),
+            (Some((true, x)), Some((true, y))) => Some((true, self.add_raw(x, y))),
+        };
+        match rest {
+            None => self.konst(c),
+            Some((n, x)) if c == 0.0 => {
+                if n {
+                    self.neg(x)
+                } else {
+                    x
+                }
+            }
+            Some((n, x)) => {
+                let k = self.konst(c);
+                if n {
+                    self.sub_raw(k, x)
+                } else {
+                    self.add_raw(k, x)
+                }
+            }
+        }
+    }
+
     fn add(&mut self, a: X, b: X) -> X {
+        let ((ca, ra), (cb, rb)) = (self.affine(a), self.affine(b));
+        if ca == 0.0 && cb == 0.0 {
+            return self.add_raw(a, b);
+        }
+        self.affine_sum(ca + cb, ra, rb, false)
+    }
+
+    fn sub(&mut self, a: X, b: X) -> X {
+        let ((ca, ra), (cb, rb)) = (self.affine(a), self.affine(b));
+        if ca == 0.0 && cb == 0.0 {
+            return self.sub_raw(a, b);
+        }
+        self.affine_sum(ca - cb, ra, rb, true)
+    }
+
+    fn add_raw(&mut self, a: X, b: X) -> X {
         match (self.op(a), self.op(b)) {
             (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) + f64::from_bits(y)),
             (Op::Const(x), _) if f64::from_bits(x) == 0.0 => b,
             (_, Op::Const(y)) if f64::from_bits(y) == 0.0 => a,
             (Op::Neg(x), Op::Neg(y)) => {
-                let s = self.add(X(x), X(y));
+                let s = self.add_raw(X(x), X(y));
                 self.neg(s)
             }
-            (_, Op::Neg(y)) => self.sub(a, X(y)),
-            (Op::Neg(x), _) => self.sub(b, X(x)),
+            (_, Op::Neg(y)) => self.sub_raw(a, X(y)),
+            (Op::Neg(x), _) => self.sub_raw(b, X(x)),
+            _ if a == b => self.scale(2.0, a),
             _ => {
                 let (p, q) = if a.0 <= b.0 { (a, b) } else { (b, a) };
                 self.push(Op::Add(p.0, q.0))
@@ -141,7 +212,7 @@ impl Tape {
         }
     }
 
-    fn sub(&mut self, a: X, b: X) -> X {
+    fn sub_raw(&mut self, a: X, b: X) -> X {
         if a == b {
             return self.konst(0.0);
         }
@@ -149,9 +220,9 @@ impl Tape {
             (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) - f64::from_bits(y)),
             (_, Op::Const(y)) if f64::from_bits(y) == 0.0 => a,
             (Op::Const(x), _) if f64::from_bits(x) == 0.0 => self.neg(b),
-            (_, Op::Neg(y)) => self.add(a, X(y)),
+            (_, Op::Neg(y)) => self.add_raw(a, X(y)),
             (Op::Neg(x), _) => {
-                let s = self.add(X(x), b);
+                let s = self.add_raw(X(x), b);
                 self.neg(s)
             }
             _ => self.push(Op::Sub(a.0, b.0)),
@@ -179,8 +250,11 @@ impl Tape {
         }
     }
 
-    /// `c · x` for a constant `c` and a non-constant `x`.
+    /// `c · x` for a constant `c`.
     fn scale(&mut self, c: f64, x: X) -> X {
+        if let Op::Const(b) = self.op(x) {
+            return self.konst(c * f64::from_bits(b));
+        }
         if c == 0.0 {
             return self.konst(0.0);
         }
@@ -197,6 +271,14 @@ impl Tape {
         if let Op::Neg(y) = self.op(x) {
             let p = self.scale(c, X(y));
             return self.neg(p);
+        }
+        // c · (k · y) = (c k) · y for a constant k.
+        if let Op::Mul(p, q) = self.op(x) {
+            for (k, y) in [(p, q), (q, p)] {
+                if let Op::Const(b) = self.ops[k as usize] {
+                    return self.scale(c * f64::from_bits(b), X(y));
+                }
+            }
         }
         let k = self.konst(c);
         let (p, q) = if k.0 <= x.0 { (k, x) } else { (x, k) };

@@ -112,7 +112,8 @@ pub struct ChainData {
     pub gravity: [f64; 3],
 }
 
-fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+/// A matrix by rows.
+pub(super) fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
     std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
 

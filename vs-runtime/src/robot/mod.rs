@@ -369,6 +369,20 @@ impl<const N: usize> Robot<N> {
         self.camera_world(&fr).to_isometry()
     }
 
+    /// [`Robot::camera_pose`] as the feature interface takes it: the rotation by rows
+    /// and the translation (m), without the unit quaternion of `Isometry3` in between
+    /// (which costs a conversion each way and rounds R).
+    pub fn camera_rt(&self, q: &SVector<f64, N>) -> RowsPose {
+        let cam = match &self.generated {
+            Some(m) => {
+                let (r, t) = (m.camera_pose)(&q.data.0[0]);
+                self.camera_of_link(&r, &t)
+            }
+            None => self.camera_world(&self.frames(q)),
+        };
+        (generated::rows(&cam.r), [cam.p.x, cam.p.y, cam.p.z])
+    }
+
     /// Camera body Jacobian `J_c` (Pinocchio's LOCAL frame Jacobian): `J_c q̇ = [v; ω]`,
     /// the linear velocity of the camera origin (m/s) and the angular velocity (rad/s),
     /// both in camera axes. Rows `[vx, vy, vz, ωx, ωy, ωz]`, columns in joint order.
