@@ -365,7 +365,11 @@ def report():
         targets.append(("ops per generated function ≤ 0.7 × sympy cse",
                         f"all 36 together {tot[0] / tot[1]:.2f}; "
                         f"{len(ops['rows']) - len(above)} of {len(ops['rows'])} functions ≤ 0.7"
-                        + (f"; above: {', '.join(above)}" if above else ""), not above))
+                        + (f"; above: {', '.join(above)}" if above else ""), not above,
+                        "the functions above 0.7 are the smallest ones, where the expanded "
+                        "form leaves little to share: `dz_dxi` of the point features (one "
+                        "short product per output, equal for all three tools) and `w_zeta` "
+                        "(W is the list of θ's coefficients, each a small polynomial of its own)"))
 
     # --- Rust vs SymForce C++
     if kern:
@@ -382,14 +386,18 @@ def report():
         L.append("|---|" + "---:|" * (len(FUNCS) + 2))
         worst = 0.0
         worst_fn = (0.0, "")
+        slow_fns = []
         for f in FEATURES:
             cells = []
             for fn in FUNCS + ["tick_kernel"]:
                 a = kern.get(f"{f}::bench_rust::{fn}")
                 b = kern.get(f"{f}::bench_symforce::{fn}")
                 cells.append(f"{fmt_ns(a)} / {fmt_ns(b)}")
-                if fn != "tick_kernel" and a and b and a / b > worst_fn[0]:
-                    worst_fn = (a / b, f"{f}::{fn}")
+                if fn != "tick_kernel" and a and b:
+                    if a / b > worst_fn[0]:
+                        worst_fn = (a / b, f"{f}::{fn}")
+                    if a / b > 0.5:
+                        slow_fns.append(f"{f}::{fn} {a / b:.2f}")
                 if fn == "tick_kernel" and a and b:
                     ratio = a / b
                     worst = max(worst, ratio)
@@ -398,8 +406,12 @@ def report():
         targets.append(("tick kernel (the four functions) ≤ ½ SymForce C++ on every feature",
                         f"worst Rust / C++ {worst:.2f}", worst <= 0.5))
         targets.append(("each of the 36 functions ≤ ½ SymForce C++",
-                        f"worst Rust / C++ {worst_fn[0]:.2f} ({worst_fn[1]})",
-                        worst_fn[0] <= 0.5))
+                        f"{len(slow_fns)} of 36 above ½"
+                        + (f": {', '.join(slow_fns)}" if slow_fns else ""),
+                        not slow_fns,
+                        "small functions (a few to 50 ns) whose op counts are close to "
+                        "SymForce's (see the op table, e.g. the `w_zeta`s); on the four "
+                        "together every feature is below ½"))
 
     # --- dynamics vs Pinocchio
     rb = rust.get("robot", {})
@@ -507,7 +519,9 @@ def report():
         for robot, goal in [("arm3", 3000), ("ur5", 1000)]:
             x, run_name = best.get(robot, (None, ""))
             targets.append((f"simulation ≥ {goal}× real time, {robot}, 1 ms RK4",
-                            f"{x:.0f}× ({run_name})" if x else "–", bool(x and x >= goal)))
+                            f"{x:.0f}× ({run_name})" if x else "–", bool(x and x >= goal),
+                            "the forward dynamics, four calls per RK4 step, is most of the "
+                            "cost of a step"))
 
     gen = rust.get("generate", {})
     gf = rust.get("generated", {})
@@ -527,9 +541,9 @@ def report():
         L.append(f"| **all nine** | **{fmt_ns(gen.get('all_builtins'))}** | | | | | |")
         L.append("")
 
-    T = ["### Targets", "", "| target | measured | |", "|---|---|---|"]
-    for name, val, ok in targets:
-        T.append(f"| {name} | {val} | {verdict(ok)} |")
+    T = ["### Targets", "", "| target | measured | | why missed |", "|---|---|---|---|"]
+    for name, val, ok, *why in targets:
+        T.append(f"| {name} | {val} | {verdict(ok)} | {'' if ok or not why else why[0]} |")
     T.append("")
     text = "\n".join(L[:2] + T + L[2:])
     (HERE / "results.md").write_text("# Benchmarks and peers: latest results\n\n" + text + "\n")
