@@ -170,7 +170,7 @@ macro_rules! kernels {
                 for (name, ours, theirs) in pairs {
                     let d = rel_diff(&ours, &theirs);
                     let finite = ours.iter().chain(&theirs).all(|x| x.is_finite());
-                    if !(d <= TOL) || !finite {
+                    if d.is_nan() || d > TOL || !finite {
                         let worst = ours
                             .iter()
                             .zip(&theirs)
