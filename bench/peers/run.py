@@ -277,6 +277,7 @@ def step_rust(only=None):
             continue
         res[name], _ = bench_min(["cargo", "bench", *args, "--", *filt], name)
     save("rust", res)
+    save("machine", {"text": machine()})
 
 
 # ---------------------------------------------------------------- report
@@ -321,7 +322,8 @@ def verdict(ok):
 def report():
     ops, kern, pin, rust = load("ops"), load("kernels"), load("pinocchio"), load("rust") or {}
     L = []
-    L.append(f"Machine: {machine()}. Produced by `python3 bench/peers/run.py` "
+    mach = (load("machine") or {}).get("text") or machine()
+    L.append(f"Machine: {mach}. Produced by `python3 bench/peers/run.py` "
              "(raw divan output in `target/peers/`). Times: divan medians; each bench "
              f"binary runs {REPEAT} times and the smallest median is shown (the 2 cores are "
              "shared with other work, single numbers still move by ~10 %).")
@@ -475,7 +477,9 @@ def report():
         L.append("`stored_images::accumulated` is `Controller::tick` (history term "
                  "`P θ̂ + r` accumulated when an image is stored, implicit step); "
                  "`plain_sum` is the same command with `Σ_j W_jᵀ K3 (W_j θ̂ + ζ_j)` summed "
-                 "every tick. Plot: `bench/peers/tick_vs_images.png`.")
+                 "every tick (and the cheaper explicit step), O(l·m·dim θ).")
+        L.append("")
+        L.append("![tick vs stored images](@IMG@tick_vs_images.png)")
         L.append("")
         L.append("| robot + feature | form | 1 | 10 | 100 | 1000 |")
         L.append("|---|---|---:|---:|---:|---:|")
@@ -546,7 +550,9 @@ def report():
         T.append(f"| {name} | {val} | {verdict(ok)} | {'' if ok or not why else why[0]} |")
     T.append("")
     text = "\n".join(L[:2] + T + L[2:])
-    (HERE / "results.md").write_text("# Benchmarks and peers: latest results\n\n" + text + "\n")
+    (HERE / "results.md").write_text("# Benchmarks and peers: latest results\n\n"
+                                     + text.replace("@IMG@", "") + "\n")
+    text = text.replace("@IMG@", "bench/peers/")
     readme = ROOT / "README.md"
     r = readme.read_text()
     if BEGIN in r and END in r:
