@@ -171,6 +171,8 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
         .unwrap_or_else(|| Path::new("out").join(format!("{}_sweep", base.name)));
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
 
+    // Which rigid-body dynamics ran (the same for every point: same URDF and gravity).
+    let dynamics = std::sync::OnceLock::<String>::new();
     let pb = progress_bar(
         grid.len() as u64,
         "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
@@ -209,17 +211,20 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                 if let Some(d) = args.duration {
                     scn.file.timing.duration = d;
                 }
-                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _, _)| SweepPoint {
-                    b,
-                    gamma,
-                    k1,
-                    k3,
-                    converged: s.converged,
-                    time_to_1pct: s.time_to_1pct.filter(|_| s.converged),
-                    final_abs_error: s.final_abs_error,
-                    max_v_increase_rel: s.max_v_increase_rel,
-                    failure: s.failure,
-                    sim_seconds_per_wall_second: s.sim_seconds_per_wall_second,
+                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _, d)| {
+                    let _ = dynamics.set(d);
+                    SweepPoint {
+                        b,
+                        gamma,
+                        k1,
+                        k3,
+                        converged: s.converged,
+                        time_to_1pct: s.time_to_1pct.filter(|_| s.converged),
+                        final_abs_error: s.final_abs_error,
+                        max_v_increase_rel: s.max_v_increase_rel,
+                        failure: s.failure,
+                        sim_seconds_per_wall_second: s.sim_seconds_per_wall_second,
+                    }
                 });
                 if let Ok(mut res) = results.lock() {
                     res[i] = Some(r);
@@ -355,6 +360,9 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             p.gamma
         ),
         None => println!("no combination converged (error below 1 % of its initial value) within the duration"),
+    }
+    if let Some(d) = dynamics.get() {
+        println!("dynamics: {d}");
     }
     println!(
         "{} of {} runs converged; wrote {} (sweep.csv, sweep.json, settling_time_k1_*.png/svg)",

@@ -5,6 +5,10 @@
 //! The plant `H(q) q̈ + C(q, q̇) q̇ + g(q) = τ` is integrated with the classical
 //! fourth-order Runge–Kutta method on the state `(q, q̇)`, fixed step `dt`, with `q̈`
 //! from [`Robot::forward_dynamics`] and τ held constant over each step (zero-order hold).
+//! The robot's generated robot-specific code runs when one is attached
+//! ([`Robot::attach_generated`]; scenarios attach it for the reference robots, see
+//! [`Simulation::dynamics`]); that is what makes a step cheap: four forward-dynamics
+//! calls per step are most of its cost.
 //!
 //! # Schedule
 //!
@@ -25,7 +29,9 @@
 //! A feature leaving the view, or a non-finite controller input or output, stops the run
 //! with the [`Condition`] recorded; ticks with ẑ ≤ 0 are counted.
 //!
-//! Nothing allocates inside the loop (the log's capacity is reserved up front).
+//! The camera pose of a step is computed once, as rotation rows and translation
+//! ([`Robot::camera_rt`], no quaternion in between), for the capture and that step's
+//! log row. Nothing allocates inside the loop (the log's capacity is reserved up front).
 
 // NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
 // mirror the math.

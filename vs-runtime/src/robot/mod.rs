@@ -71,6 +71,36 @@
 //! Everything that does not depend on the state (joint placements and axes, body
 //! inertias, camera mount) is precomputed at construction; the hot functions work
 //! on the stack only and never allocate.
+//!
+//! # Generated robot-specific dynamics
+//!
+//! For a known robot the generic recursions above are replaced by straight-line code
+//! generated from its URDF chain, as Pinocchio + CasADi code generation does:
+//! [`Robot::chain_data`] exports the extracted chain as plain data, `vs robot-gen
+//! URDF --camera FRAME --name NAME` (`vs_derive::robot`) traces body-frame RNEA,
+//! CRBA, an unrolled `L D Lᵀ` solve, the camera kinematics and the kinetic energy with
+//! constant folding and shared subexpressions and prints a module of fixed-size,
+//! allocation-free functions (`vs_generated::robots::{arm3, ur5}` are the checked-in
+//! ones; gravity is built into the code). [`Robot::attach_generated`] attaches such a
+//! module's [`GeneratedModel`] after checking its frames, joint names and gravity and
+//! comparing every function with the generic algorithm at [`ATTACH_STATES`]
+//! pseudo-random states ([`ATTACH_TOLERANCE`]): a model of another or an edited URDF
+//! is refused ([`RobotError::GeneratedMismatch`]), so wrong dynamics cannot be
+//! attached silently. Attached, [`Robot::forward_dynamics`], [`Robot::mass_matrix`],
+//! [`Robot::nonlinear_effects`], [`Robot::gravity_torque`], the camera pose and
+//! Jacobian functions (with the camera offset applied on top) and
+//! [`Robot::kinetic_energy`] run the generated code; inverse dynamics and the
+//! Coriolis matrix stay generic, and so does every robot without a generated model.
+//! Scenarios attach the model of their URDF automatically
+//! (`Scenario::build_with_models`; `vs sim` prints which dynamics ran).
+//!
+//! Same machine (`cargo bench -p vs-tests --bench tick -- robot`, medians of the
+//! fastest of two runs), generated vs generic, arm3 / UR5: forward dynamics ≈ 38 / 180
+//! ns vs 0.20 / 0.49 µs (188 / 982 operations and 2 / 5 `sin_cos`), mass matrix ≈
+//! 30 / 97 ns, nonlinear effects ≈ 40 / 115 ns, `g(q)` ≈ 20 / 60 ns, pose +
+//! Jacobian + `g(q)` ≈ 48 / 110 ns. Agreement with the generic algorithm and with
+//! Pinocchio: ≤ 4e-13 relative for q̈ (the conditioning of the UR5's H), ≤ 1e-15 for
+//! the rest (`tests/robot_generated.rs`).
 
 mod error;
 mod generated;
