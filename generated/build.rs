@@ -16,6 +16,6 @@ fn main() {
     raw.compile_or_exit("features_raw.rs");
 }
 
-/// The built-ins with structurally dependent monomials (`vs inspect NAME
-/// --identifiability`): their raw form differs from the default.
-const RAW: [&str; 3] = ["centroid", "area_paper", "area_det"];
+/// The built-ins with dependent monomials (`vs inspect NAME --identifiability`):
+/// their raw form differs from the default.
+const RAW: [&str; 4] = ["angle_persp", "centroid", "area_paper", "area_det"];

@@ -12,9 +12,9 @@
 //!   identifiable direction settles within the run, and the closed loop drives Δy → 0
 //!   and θ̂_b → θ_b (up to scale for homogeneous features: the angle between θ̂ and θ)
 //!   for every built-in, in both forms where they differ. Where the generic rank is
-//!   below dim θ_b (angle_persp, area_paper: relations on SO(3) and the shared factor
-//!   of area_paper's p and z, see `vs inspect --identifiability`) the error is
-//!   measured in the identifiable subspace and the null dimension is checked.
+//!   below dim θ_b (area_paper: its p and z share a factor, see `vs inspect
+//!   --identifiability`; the raw forms) the error is measured in the identifiable
+//!   subspace and the null dimension is checked.
 
 #![allow(clippy::needless_range_loop)]
 
@@ -206,10 +206,20 @@ fn check_pair<
         let us = ur.amax().max(gtub.amax());
         assert!((&ur - &gtub).amax() <= 1e-9 * us, "{name}: u_raw ≠ Gᵀ u_b");
         // dθ̂ through G: G dθ̂_raw = −G Γ⁻¹ Gᵀ u_b, the reduced law with Γ_b⁻¹ = G Γ⁻¹ Gᵀ
-        let rate_r = sr.controller().theta_rate(&yr);
+        // (unprojected: a homogeneous feature's scale normalization is per form)
         let ginv = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(
             sr.controller().gamma_inv(),
         ));
+        let rate_r: Vec<f64> = (-(&ginv * &ur)).iter().copied().collect();
+        if !Fr::HOMOGENEOUS {
+            let law = sr.controller().theta_rate(&yr);
+            for k in 0..PR {
+                assert!(
+                    rel(law[k], rate_r[k], rate_r[k].abs()),
+                    "{name}: theta_rate"
+                );
+            }
+        }
         let gamma_b_inv = &gm * &ginv * gm.transpose();
         let want = -(&gamma_b_inv * &ub);
         let got = &gm * DMatrix::from_column_slice(PR, 1, &rate_r);
@@ -263,6 +273,7 @@ macro_rules! pair {
 
 #[test]
 fn raw_and_reduced_agree() {
+    pair!(angle_persp, 3, "angle_persp_arm3");
     pair!(centroid, 3, "centroid_arm3");
     pair!(area_det, 3, "area_det_arm3");
     pair!(area_paper, 3, "area_paper_arm3");
@@ -475,8 +486,8 @@ macro_rules! pe_test {
 }
 
 // null dims (`vs inspect NAME --identifiability`): the scale (1) of homogeneous
-// features; angle_persp 1 more (a relation between its coefficient functions that
-// holds for rotations only); area_paper 3 (from the factor cz1 that its p and z share:
+// features (raw angle_persp 1 more: a relation between its coefficient functions
+// that holds for rotations only, folded into the reduced form); area_paper 3 (from the factor cz1 that its p and z share:
 // they depend on the geometry, no constant G removes them); the raw forms their
 // structural dependencies on top
 pe_test!(
@@ -514,6 +525,14 @@ pe_test!(
 pe_test!(
     angle_persp_converges_under_persistent_excitation,
     vs_generated::angle_persp,
+    3,
+    "angle_persp_arm3",
+    3.0,
+    1
+);
+pe_test!(
+    angle_persp_raw_converges_in_the_image_only,
+    vs_generated::raw::angle_persp,
     3,
     "angle_persp_arm3",
     3.0,

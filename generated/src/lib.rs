@@ -13,7 +13,7 @@
 
 include!(concat!(env!("OUT_DIR"), "/features.rs"));
 
-/// The features whose raw monomials are structurally dependent (centroid,
+/// The features whose raw monomials are dependent (angle_persp, centroid,
 /// area_paper, area_det) in the raw parameterization (θ = the monomials, the
 /// paper's choice), for comparison with the default reduced form at the top level.
 ///

@@ -305,7 +305,7 @@ impl Report {
         if images == 0 {
             return Err("error: --images must be at least 1".into());
         }
-        let exact = vs_derive::identify::structural(d).map_err(|e| format!("error: {e}"))?;
+        let exact = vs_derive::identify::analyze(model, d).map_err(|e| format!("error: {e}"))?;
         let raw: Vec<_> = d.raw_theta().to_vec();
         let relations = exact
             .relations()
@@ -353,7 +353,8 @@ impl Report {
         serde_json::json!({
             "theta_dim": self.exact.dim,
             "structural_rank": self.manifold.rank.min(self.exact.rank),
-            "structural_rank_exact": self.exact.rank,
+            "structural_rank_exact": self.exact.rank_exact,
+            "structural_rank_reduced": self.exact.rank,
             "structural_rank_manifold": self.manifold.rank,
             "structural_gap": finite(self.manifold.gap),
             "homogeneous": self.exact.homogeneous,
@@ -386,7 +387,7 @@ impl Report {
         let _ = writeln!(
             s,
             "    structural, exact (free R, c, K, s): rank {} of {} raw monomials{}",
-            self.exact.rank,
+            self.exact.rank_exact,
             self.exact.dim,
             if self.exact.homogeneous {
                 "; homogeneous (ς = γ = 0)"
@@ -399,8 +400,11 @@ impl Report {
         }
         let _ = writeln!(
             s,
-            "    structural, on valid poses and signals ({} samples): rank {} (gap {:.1e})",
-            g.images, self.manifold.rank, self.manifold.gap
+            "    structural, on valid poses and signals ({} samples): rank {} (gap {:.1e}); {} relation(s) on rotations folded into the reduced form",
+            g.images,
+            self.manifold.rank,
+            self.manifold.gap,
+            self.exact.on_rotations.len()
         );
         let _ = writeln!(
             s,

@@ -201,12 +201,13 @@ fn bad_input_gets_a_clear_error_and_nonzero_exit() {
 /// dimension, and the relations printed for the user.
 #[test]
 fn identifiability_report() {
-    // (feature, raw dim, exact structural rank, generic rank, scale ambiguity)
+    // (feature, raw dim, structural rank (exact, then on rotations), generic rank, scale)
     for (f, dim, structural, generic, scale) in [
         ("point", 3, 3, 3, false),
         ("distance", 15, 15, 15, false),
         ("line", 6, 6, 5, true),
         ("angle", 9, 9, 8, true),
+        ("angle_persp", 36, 35, 34, true),
         ("centroid", 63, 19, 19, false),
         ("area_det", 63, 23, 23, false),
     ] {

@@ -269,8 +269,8 @@ pub fn derive_with(
         let raw_of = |t: &Mono| Poly::term(t.clone(), Rat::ONE);
         let st = match param {
             Parameterization::Raw => None,
-            Parameterization::Reduced => Some(crate::identify::structural_parts(
-                &xi, &eta, &varsigma, &gamma,
+            Parameterization::Reduced => Some(crate::identify::analyze_parts(
+                model, &xi, &eta, &varsigma, &gamma,
             )?),
         };
         match st {

@@ -23,11 +23,16 @@
 //! ([`reduce`]). `G` has the identity in the base columns; a dependent monomial's
 //! column of `G` gives its exact relation to the base ones.
 //!
-//! The analysis treats the known quantities as free variables. Relations that
-//! hold only because R is a rotation or a measured signal is a unit vector are
-//! not seen here; they show up in the numerical (generic) rank of the stacked
-//! `W_j` at a true geometry (`vs inspect --identifiability`). So does the scale
-//! of a *homogeneous* feature (ς = γ = 0: `θ` and `sθ` give the same image).
+//! The exact analysis treats the known quantities as free variables. Relations
+//! that hold only because R is a rotation or a measured signal comes from a real
+//! geometry are found by [`on_rotations`]: numerically, on random valid inputs,
+//! with rational coefficients that are then verified at fresh inputs (one in
+//! `angle_persp`: the reciprocal product `u1·m2 + m1·u2` of its lines is
+//! invisible). [`analyze_parts`] composes both into one `G`; the generated code
+//! is then exact on valid inputs, which is all it is ever given. What depends on
+//! the true geometry (the scale of a *homogeneous* feature, ς = γ = 0, or
+//! factors shared by p and z) no constant `G` can remove; it shows in the rank
+//! of the stacked `W_j` (`vs inspect --identifiability`).
 //!
 //! ```
 //! let a = vs_derive::analyze_str(
@@ -45,6 +50,9 @@
 //! assert_eq!((s.dim, s.rank), (15, 9));
 //! assert_eq!(a.derived.theta.len(), 9); // the default form is the reduced one
 //! //! ```
+// index loops mirror the linear algebra
+#![allow(clippy::needless_range_loop)]
+
 use crate::derive::Derived;
 use crate::poly::{Mono, Poly, Rat};
 use std::collections::BTreeMap;
@@ -63,15 +71,85 @@ pub struct Structural {
     pub g: Vec<Vec<Rat>>,
     /// `ς = γ = 0` for every row: θ and sθ give the same image for any s ≠ 0.
     pub homogeneous: bool,
+    /// Rank of the exact polynomial analysis alone (≥ `rank`).
+    pub rank_exact: usize,
+    /// Monomials (indices into θ) dependent only on valid inputs ([`on_rotations`]).
+    pub on_rotations: Vec<usize>,
 }
 
-/// A dependent monomial and its exact relation to the base ones.
+/// A dependent monomial and its relation to the base ones.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Relation {
     /// Index into θ of the dependent monomial d.
     pub dependent: usize,
     /// `C_d = Σ c · C_base[j]` as `(base index into θ, c)`.
     pub combination: Vec<(usize, Rat)>,
+    /// The relation holds on valid inputs only (R a rotation, consistent measured
+    /// signals), found numerically and verified ([`on_rotations`]), not exactly.
+    pub on_rotations: bool,
+}
+
+/// The full analysis: [`structural_parts`], then [`on_rotations`] on the exact
+/// base columns, composed (`G = G₂ G₁`).
+///
+/// # Errors
+/// [`Overflow`] if the exact arithmetic overflows.
+pub fn analyze_parts(
+    model: &crate::model::Model,
+    xi: &[Vec<Poly>],
+    eta: &[Vec<Poly>],
+    varsigma: &[Poly],
+    gamma: &[Poly],
+) -> Result<Structural, Overflow> {
+    let st = structural_parts(xi, eta, varsigma, gamma)?;
+    let pick = |rows: &[Vec<Poly>]| -> Vec<Vec<Poly>> {
+        rows.iter()
+            .map(|r| st.base.iter().map(|&k| r[k].clone()).collect())
+            .collect()
+    };
+    let rot = on_rotations(model, &pick(xi), &pick(eta));
+    if rot.base.len() == st.rank {
+        return Ok(st);
+    }
+    // G = G₂ G₁
+    let mut g = vec![vec![Rat::ZERO; st.dim]; rot.base.len()];
+    for (j, row2) in rot.g.iter().enumerate() {
+        for (l, &c2) in row2.iter().enumerate() {
+            if c2.is_zero() {
+                continue;
+            }
+            for (k, &c1) in st.g[l].iter().enumerate() {
+                if !c1.is_zero() {
+                    g[j][k] = cadd(g[j][k], cmul(c2, c1)?)?;
+                }
+            }
+        }
+    }
+    let on_rot = (0..st.rank)
+        .filter(|l| !rot.base.contains(l))
+        .map(|l| st.base[l])
+        .collect();
+    Ok(Structural {
+        dim: st.dim,
+        rank: rot.base.len(),
+        base: rot.base.iter().map(|&l| st.base[l]).collect(),
+        g,
+        homogeneous: st.homogeneous,
+        rank_exact: st.rank,
+        on_rotations: on_rot,
+    })
+}
+
+/// [`analyze_parts`] of a derived feature's raw monomials (for a reduced feature,
+/// the analysis that reduced it).
+///
+/// # Errors
+/// [`Overflow`] if the exact arithmetic overflows.
+pub fn analyze(model: &crate::model::Model, d: &Derived) -> Result<Structural, Overflow> {
+    match &d.reduction {
+        Some(r) => Ok(r.structural.clone()),
+        None => analyze_parts(model, &d.xi, &d.eta, &d.varsigma, &d.gamma),
+    }
 }
 
 /// The exact arithmetic overflowed `i128` (the feature's coefficients are too
@@ -143,7 +221,7 @@ fn axpy(a: &mut Column, c: Rat, b: &Column) -> Result<(), Overflow> {
 
 /// Exact structural analysis of the raw monomials of a derived feature (see the
 /// module docs). For a feature derived in the reduced form this is the analysis
-/// that produced it.
+/// that produced it (with the relations on rotations, see [`analyze`]).
 ///
 /// # Errors
 /// [`Overflow`] if an exact coefficient leaves `i128` (not seen on the built-ins).
@@ -159,7 +237,6 @@ pub fn structural(d: &Derived) -> Result<Structural, Overflow> {
 ///
 /// # Errors
 /// [`Overflow`] if an exact coefficient leaves `i128`.
-#[allow(clippy::needless_range_loop)] // column index k is also θ's index
 pub fn structural_parts(
     xi: &[Vec<Poly>],
     eta: &[Vec<Poly>],
@@ -254,6 +331,8 @@ pub fn structural_parts(
         base,
         g,
         homogeneous,
+        rank_exact: rank,
+        on_rotations: Vec::new(),
     })
 }
 
@@ -276,6 +355,7 @@ impl Structural {
                     .filter(|(j, _)| !self.g[*j][k].is_zero())
                     .map(|(j, &b)| (b, self.g[j][k]))
                     .collect(),
+                on_rotations: self.on_rotations.contains(&k),
             })
             .collect()
     }
@@ -291,22 +371,467 @@ mod tests {
         crate::analyze_str(&src, Some(std::path::Path::new(&path))).unwrap()
     }
 
+    /// (exact rank, rank with the relations on rotations) of the built-ins.
     #[test]
-    fn print_ranks() {
-        for n in [
-            "point",
-            "line",
-            "distance",
-            "angle",
-            "angle_persp",
-            "centroid",
-            "area_paper",
-            "area_det",
-            "points3",
+    fn ranks_of_the_builtins() {
+        for (n, dim, exact, reduced, homogeneous) in [
+            ("point", 3, 3, 3, false),
+            ("line", 6, 6, 6, true),
+            ("distance", 15, 15, 15, false),
+            ("angle", 9, 9, 9, true),
+            ("angle_persp", 36, 36, 35, true),
+            ("centroid", 63, 19, 19, false),
+            ("area_paper", 159, 49, 49, false),
+            ("area_det", 63, 23, 23, false),
+            ("points3", 9, 9, 9, false),
         ] {
             let a = builtin(n);
-            let s = structural(&a.derived).unwrap();
-            eprintln!("{n}: {} / {} homogeneous {}", s.rank, s.dim, s.homogeneous);
+            let s = analyze(&a.model, &a.derived).unwrap();
+            assert_eq!((s.dim, s.rank_exact, s.rank), (dim, exact, reduced), "{n}");
+            assert_eq!(s.homogeneous, homogeneous, "{n}");
+            assert_eq!(s.relations().len(), dim - reduced, "{n}");
+            // G has the identity on the base columns
+            for (j, &b) in s.base.iter().enumerate() {
+                for (l, &b2) in s.base.iter().enumerate() {
+                    assert_eq!(s.g[j][b2], if j == l { Rat::ONE } else { Rat::ZERO }, "{n}");
+                }
+                assert!(b < dim);
+            }
         }
     }
+
+    /// The one relation of angle_persp that needs RᵀR = I: the reciprocal product
+    /// `u1·m2 + m1·u2` of the two lines is invisible in the image.
+    #[test]
+    fn angle_persp_relation_is_the_reciprocal_product() {
+        let a = builtin("angle_persp");
+        let s = analyze(&a.model, &a.derived).unwrap();
+        let rel = s.relations();
+        assert_eq!(rel.len(), 1);
+        assert!(rel[0].on_rotations);
+        let raw = a.derived.raw_theta();
+        let name = |k: usize| crate::derive::monomial_name(&a.model, &raw[k]);
+        assert_eq!(name(rel[0].dependent), "l1.mz*l2.uz");
+        let mut names: Vec<(String, Rat)> = rel[0]
+            .combination
+            .iter()
+            .map(|&(k, c)| (name(k), c))
+            .collect();
+        names.sort();
+        let want: Vec<(String, Rat)> = [
+            "l1.mx*l2.ux",
+            "l1.my*l2.uy",
+            "l1.ux*l2.mx",
+            "l1.uy*l2.my",
+            "l1.uz*l2.mz",
+        ]
+        .iter()
+        .map(|n| (n.to_string(), Rat::int(-1)))
+        .collect();
+        assert_eq!(names, want);
+    }
+
+    /// A relation that needs a rotation is found; one that does not hold is not
+    /// (the same columns with one coefficient function perturbed).
+    #[test]
+    fn on_rotations_accepts_only_verified_relations() {
+        let path = format!("{}/../features/angle_persp.vs", env!("CARGO_MANIFEST_DIR"));
+        let src = std::fs::read_to_string(&path).unwrap();
+        let a = crate::analyze_str_with(&src, None, crate::Parameterization::Raw).unwrap();
+        let d = &a.derived;
+        assert_eq!(d.theta.len(), 36);
+        let r = on_rotations(&a.model, &d.xi, &d.eta);
+        assert_eq!(r.base.len(), 35);
+        assert!(r.max_residual <= 1e-9);
+        // perturb the dependent column: the relation no longer holds
+        let k = (0..36).find(|k| !r.base.contains(k)).unwrap();
+        let mut xi = d.xi.clone();
+        let extra = Poly::var(a.model.syms.var(crate::symbols::Sym::C(0)));
+        xi[0][k] = &xi[0][k] + &extra.scale(Rat::new(1, 1000));
+        let r2 = on_rotations(&a.model, &xi, &d.eta);
+        assert_eq!(r2.base.len(), 36);
+    }
+
+    #[test]
+    fn rationalize_finds_small_fractions_only() {
+        assert_eq!(rationalize(-1.0, 1000, 1e-9), Some(Rat::int(-1)));
+        assert_eq!(rationalize(1.0 / 3.0, 1000, 1e-9), Some(Rat::new(1, 3)));
+        assert_eq!(rationalize(0.123456789, 1000, 1e-9), None);
+        assert_eq!(rationalize(std::f64::consts::PI, 1000, 1e-9), None);
+    }
+}
+
+/// Relations between the coefficient columns that hold on valid inputs only (R a
+/// rotation, measured signals computed from some geometry), found numerically and
+/// proved nowhere but verified: see [`on_rotations`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct OnRotations {
+    /// Indices (into the columns analysed) of the columns kept.
+    pub base: Vec<usize>,
+    /// `G₂` (base.len() × columns): column d of a dependent column holds its
+    /// rational combination of the kept ones; identity on the kept ones.
+    pub g: Vec<Vec<Rat>>,
+    /// Number of random valid samples the rank decision used.
+    pub samples: usize,
+    /// Largest relative residual of an accepted relation at fresh samples.
+    pub max_residual: f64,
+}
+
+/// Deterministic uniform numbers in [0, 1) (SplitMix64; the generator cannot use
+/// the runtime's `NoiseRng`, and must not depend on a platform's `sin`/`cos`).
+struct Uniform(u64);
+
+impl Uniform {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn sym(&mut self, a: f64) -> f64 {
+        a * (2.0 * self.next() - 1.0)
+    }
+}
+
+/// One valid assignment of every known quantity: a random geometry, a camera 1.5–3
+/// m from a point near it, looking at that point, rolled at random (the measured
+/// signals come from the feature's own `observe`). `None` if degenerate.
+fn valid_sample(model: &crate::model::Model, rng: &mut Uniform) -> Option<Vec<f64>> {
+    use crate::symbols::Sym;
+    let syms = model.syms;
+    let mut lambda = vec![0.0; syms.nl];
+    for q in &model.params {
+        let p = [rng.sym(0.3), rng.sym(0.3), rng.sym(0.3)];
+        let mut u = [rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)];
+        let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        if n < 0.1 {
+            return None;
+        }
+        u.iter_mut().for_each(|x| *x /= n);
+        let vals: Vec<f64> = match q.kind {
+            crate::dsl::ParamKind::Point => p.to_vec(),
+            crate::dsl::ParamKind::Direction => u.to_vec(),
+            crate::dsl::ParamKind::Line => {
+                let m = [
+                    p[1] * u[2] - p[2] * u[1],
+                    p[2] * u[0] - p[0] * u[2],
+                    p[0] * u[1] - p[1] * u[0],
+                ];
+                u.iter().chain(&m).copied().collect()
+            }
+        };
+        lambda[q.offset..q.offset + vals.len()].copy_from_slice(&vals);
+    }
+    // camera: z axis towards a target, x, y completing a right-handed frame
+    let target = [rng.sym(0.5), rng.sym(0.5), rng.sym(0.5)];
+    let mut d = [rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)];
+    let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if dn < 0.1 {
+        return None;
+    }
+    let dist = 1.5 + 1.5 * rng.next();
+    d.iter_mut().for_each(|x| *x *= dist / dn);
+    let t = [target[0] + d[0], target[1] + d[1], target[2] + d[2]];
+    let z = [-d[0] / dist, -d[1] / dist, -d[2] / dist];
+    let a = [rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)];
+    let mut x = [
+        z[1] * a[2] - z[2] * a[1],
+        z[2] * a[0] - z[0] * a[2],
+        z[0] * a[1] - z[1] * a[0],
+    ];
+    let xn = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    if xn < 0.1 {
+        return None;
+    }
+    x.iter_mut().for_each(|v| *v /= xn);
+    let y = [
+        z[1] * x[2] - z[2] * x[1],
+        z[2] * x[0] - z[0] * x[2],
+        z[0] * x[1] - z[1] * x[0],
+    ];
+    // R's columns are the camera axes
+    let r = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
+    let c: Vec<f64> = (0..3)
+        .map(|i| r[0][i] * t[0] + r[1][i] * t[1] + r[2][i] * t[2])
+        .collect();
+    let (fu, fv, skew) = (
+        600.0 + 400.0 * rng.next(),
+        600.0 + 400.0 * rng.next(),
+        rng.sym(2.0),
+    );
+    let (u0, v0) = (320.0 + rng.sym(20.0), 240.0 + rng.sym(20.0));
+    let k = [[fu, skew, u0], [0.0, fv, v0], [0.0, 0.0, 1.0]];
+    let (ia, id) = (1.0 / fu, 1.0 / fv);
+    let ib = -skew * ia * id;
+    let ki = [
+        [ia, ib, -(u0 * ia + v0 * ib)],
+        [0.0, id, -v0 * id],
+        [0.0, 0.0, 1.0],
+    ];
+    let nvars = syms.var(Sym::Theta(0)) as usize + 1;
+    let mut val = vec![0.0; nvars];
+    let base_val = |s: Sym| -> f64 {
+        match s {
+            Sym::Lambda(i) => lambda[i],
+            Sym::R(i, j) => r[i][j],
+            Sym::C(i) => c[i],
+            Sym::T(i) => t[i],
+            Sym::K(i, j) => k[i][j],
+            Sym::Kinv(i, j) => ki[i][j],
+            _ => f64::NAN,
+        }
+    };
+    let sv = model
+        .observe
+        .eval(&model.observe_s, &|v| base_val(syms.sym(v)));
+    let zv = model
+        .observe
+        .eval(&model.observe_z, &|v| base_val(syms.sym(v)));
+    if sv.iter().any(|x| !x.is_finite()) || zv.iter().any(|z| z.is_nan() || z.abs() <= 1e-6) {
+        return None;
+    }
+    for (v, slot) in val.iter_mut().enumerate() {
+        *slot = match syms.sym(v as crate::poly::Var) {
+            Sym::S(i) => sv[i],
+            s => base_val(s),
+        };
+    }
+    Some(val)
+}
+
+/// Values of the coefficient columns at one sample: for each column, the 2m
+/// numbers `ξ_ik`, `η_ik`.
+fn column_values(xi: &[Vec<Poly>], eta: &[Vec<Poly>], val: &[f64]) -> Vec<Vec<f64>> {
+    let dim = xi.first().map_or(0, Vec::len);
+    (0..dim)
+        .map(|k| {
+            xi.iter()
+                .chain(eta)
+                .map(|row| row[k].eval(&|v| val[v as usize]))
+                .collect()
+        })
+        .collect()
+}
+
+/// The best rational `p/q` with `q ≤ max_den` for `x`, if it is within `tol`.
+fn rationalize(x: f64, max_den: i128, tol: f64) -> Option<Rat> {
+    // continued fraction convergents
+    let (mut h0, mut h1, mut k0, mut k1) = (0i128, 1i128, 1i128, 0i128);
+    let mut r = x;
+    for _ in 0..40 {
+        let a = r.floor();
+        if !a.is_finite() || a.abs() > 1e15 {
+            break;
+        }
+        let ai = a as i128;
+        let (h2, k2) = (ai * h1 + h0, ai * k1 + k0);
+        if k2 > max_den {
+            break;
+        }
+        (h0, h1, k0, k1) = (h1, h2, k1, k2);
+        if (x - h1 as f64 / k1 as f64).abs() <= tol {
+            return Some(Rat::new(h1, k1));
+        }
+        let f = r - a;
+        if f.abs() < 1e-300 {
+            break;
+        }
+        r = 1.0 / f;
+    }
+    None
+}
+
+/// Numerical relations between the (exactly independent) coefficient columns
+/// that hold on valid inputs (see [`OnRotations`]): columns are taken in θ's
+/// order; one that the kept ones span to 1e-10 (relative residual of the column
+/// scaled to unit norm, over random valid samples) is expressed in them by least
+/// squares, its coefficients rationalized (denominators ≤ 1000) and the relation
+/// verified at 20 fresh samples to 1e-9 relative; a column failing any step is
+/// kept, so the result is never wrong, at worst not reduced.
+pub fn on_rotations(
+    model: &crate::model::Model,
+    xi: &[Vec<Poly>],
+    eta: &[Vec<Poly>],
+) -> OnRotations {
+    let dim = xi.first().map_or(0, Vec::len);
+    let m2 = 2 * xi.len().max(1);
+    let samples = 3 * dim / m2 + 20;
+    let mut rng = Uniform(0x005e_ed0f_1dea);
+    let draw = |rng: &mut Uniform, n: usize| -> Vec<Vec<f64>> {
+        // cols[k] = values of column k over all rows of n samples
+        let mut cols = vec![Vec::new(); dim];
+        let (mut got, mut tries) = (0, 0);
+        while got < n && tries < 50 * n + 50 {
+            tries += 1;
+            let Some(val) = valid_sample(model, rng) else {
+                continue;
+            };
+            let cv = column_values(xi, eta, &val);
+            if cv.iter().flatten().any(|x| !x.is_finite()) {
+                continue;
+            }
+            // scale this sample's rows so that no sample dominates
+            let nrows = cv.first().map_or(0, Vec::len);
+            for i in 0..nrows {
+                let s = cv.iter().map(|c| c[i].abs()).fold(0.0, f64::max);
+                let s = if s > 0.0 { 1.0 / s } else { 1.0 };
+                for (col, c) in cols.iter_mut().zip(&cv) {
+                    col.push(c[i] * s);
+                }
+            }
+            got += 1;
+        }
+        cols
+    };
+    let cols = draw(&mut rng, samples);
+    let fresh = draw(&mut rng, 20);
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut kept: Vec<usize> = Vec::new();
+    let mut q: Vec<Vec<f64>> = Vec::new(); // orthonormal basis of the kept (scaled) columns
+    let mut dependent: Vec<(usize, Vec<Rat>)> = Vec::new();
+    let mut max_residual: f64 = 0.0;
+    for k in 0..dim {
+        let nk = norm(&cols[k]);
+        if nk == 0.0 {
+            kept.push(k);
+            continue;
+        }
+        let mut x: Vec<f64> = cols[k].iter().map(|v| v / nk).collect();
+        for _ in 0..2 {
+            for qj in &q {
+                let c: f64 = qj.iter().zip(&x).map(|(a, b)| a * b).sum();
+                x.iter_mut().zip(qj).for_each(|(a, b)| *a -= c * b);
+            }
+        }
+        let res = norm(&x);
+        if res < 1e-10 && !kept.is_empty() {
+            if let Some((comb, r)) = relation(&cols, &fresh, &kept, k) {
+                max_residual = max_residual.max(r);
+                dependent.push((k, comb));
+                continue;
+            }
+        }
+        if res >= 1e-10 {
+            x.iter_mut().for_each(|v| *v /= res);
+            q.push(x);
+        }
+        kept.push(k);
+    }
+    let mut g = vec![vec![Rat::ZERO; dim]; kept.len()];
+    for (j, &b) in kept.iter().enumerate() {
+        g[j][b] = Rat::ONE;
+    }
+    for (k, comb) in &dependent {
+        for (j, c) in comb.iter().enumerate() {
+            g[j][*k] = *c;
+        }
+    }
+    OnRotations {
+        base: kept,
+        g,
+        samples,
+        max_residual,
+    }
+}
+
+/// Least-squares coefficients of column `k` over the `kept` columns, rationalized
+/// and verified at the `fresh` samples; with the relative residual there.
+fn relation(
+    cols: &[Vec<f64>],
+    fresh: &[Vec<f64>],
+    kept: &[usize],
+    k: usize,
+) -> Option<(Vec<Rat>, f64)> {
+    let n = kept.len();
+    let nrm = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
+    let nk = nrm(&cols[k]);
+    let ns: Vec<f64> = kept.iter().map(|&c| nrm(&cols[c])).collect();
+    // normal equations on the kept columns scaled to unit norm, solved by Cholesky
+    let mut a = vec![vec![0.0; n]; n];
+    let mut b = vec![0.0; n];
+    for (i, &ci) in kept.iter().enumerate() {
+        for (j, &cj) in kept.iter().enumerate() {
+            a[i][j] = cols[ci]
+                .iter()
+                .zip(&cols[cj])
+                .map(|(x, y)| x * y)
+                .sum::<f64>()
+                / (ns[i] * ns[j]);
+        }
+        b[i] = cols[ci]
+            .iter()
+            .zip(&cols[k])
+            .map(|(x, y)| x * y)
+            .sum::<f64>()
+            / (ns[i] * nk);
+    }
+    let beta: Vec<f64> = cholesky_solve(a, b)?
+        .iter()
+        .zip(&ns)
+        .map(|(x, n)| x * nk / n)
+        .collect();
+    let comb: Option<Vec<Rat>> = beta
+        .iter()
+        .map(|&x| {
+            if x.abs() < 1e-9 {
+                Some(Rat::ZERO)
+            } else {
+                rationalize(x, 1000, 1e-7 * x.abs().max(1.0))
+            }
+        })
+        .collect();
+    let comb = comb?;
+    // verify at fresh samples: |C_k − Σ c_j C_j| ≤ 1e-9 (|C_k| + Σ |c_j C_j|) per row
+    let mut worst: f64 = 0.0;
+    for row in 0..fresh.first().map_or(0, Vec::len) {
+        let mut r = fresh[k][row];
+        let mut scale = fresh[k][row].abs();
+        for (j, &cj) in kept.iter().enumerate() {
+            let t = comb[j].to_f64() * fresh[cj][row];
+            r -= t;
+            scale += t.abs();
+        }
+        if scale > 0.0 {
+            worst = worst.max(r.abs() / scale);
+        }
+    }
+    (worst <= 1e-9).then_some((comb, worst))
+}
+
+fn cholesky_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for j in 0..n {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        a[j][j] = d;
+        for i in j + 1..n {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i][k] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= a[k][i] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    Some(b)
 }

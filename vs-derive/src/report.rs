@@ -111,7 +111,12 @@ pub fn relation_text(
     if rhs.is_empty() {
         rhs.push('0');
     }
-    format!("C[{}] = {rhs}", name(rel.dependent))
+    let note = if rel.on_rotations {
+        "   (on rotations, verified numerically)"
+    } else {
+        ""
+    };
+    format!("C[{}] = {rhs}{note}", name(rel.dependent))
 }
 
 /// The summary text of a compiled feature.

@@ -17,7 +17,7 @@ fn theta_dimensions_match_design() {
         ("line", 2, 6, 6),
         ("distance", 1, 15, 15),
         ("angle", 1, 9, 9),
-        ("angle_persp", 1, 36, 36),
+        ("angle_persp", 1, 36, 35),
         ("centroid", 2, 63, 19),
         ("area_paper", 1, 159, 49),
         ("area_det", 1, 63, 23),

@@ -444,7 +444,7 @@ impl std::fmt::Display for Summary {
         if let (Some(a0), Some(a1)) = (self.theta_angle_initial, self.theta_angle_final) {
             writeln!(
                 f,
-                "  angle between θ̂ and θ: {:.3}° → {:.3e}°",
+                "  angle between θ̂ and θ: {:.4e}° → {:.4e}°",
                 a0.to_degrees(),
                 a1.to_degrees()
             )?;
