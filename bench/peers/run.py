@@ -553,6 +553,7 @@ def report():
     (HERE / "results.md").write_text("# Benchmarks and peers: latest results\n\n"
                                      + text.replace("@IMG@", "") + "\n")
     text = text.replace("@IMG@", "bench/peers/")
+    print(text, flush=True)
     readme = ROOT / "README.md"
     r = readme.read_text()
     if BEGIN in r and END in r:
