@@ -85,6 +85,9 @@ enum Cmd {
         /// Write the module to FILE (after a successful generation) instead of stdout.
         #[arg(long, value_name = "FILE")]
         out: Option<std::path::PathBuf>,
+        /// Also check the traced functions against the generic algorithm at 20 random states.
+        #[arg(long)]
+        check: bool,
     },
 }
 
@@ -114,11 +117,12 @@ fn main() -> ExitCode {
             gravity,
             ops,
             out,
+            check,
         } => gravity
             .as_deref()
             .map(robot_gen::parse_gravity)
             .transpose()
-            .and_then(|g| robot_gen::run(&urdf, &camera, &name, g))
+            .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, check))
             .and_then(|g| {
                 match &out {
                     Some(p) => std::fs::write(p, &g.code)

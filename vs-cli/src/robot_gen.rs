@@ -11,11 +11,14 @@
 //!
 //! (`--out` rather than `>`: the `vs` binary includes these modules, and a shell
 //! redirection would empty the file before cargo rebuilds it.) `--ops` prints the
-//! operation counts of the generated functions (to stderr).
+//! operation counts of the generated functions (to stderr); `--check` evaluates the
+//! traced functions (`vs_derive::robot::evaluate`) at 20 pseudo-random states against
+//! the runtime's generic algorithm and fails if any differs by more than 1e-9
+//! (relative to the quantity's largest entry), printing the worst differences.
 
 use std::path::Path;
 
-use nalgebra::Vector3;
+use nalgebra::{SVector, Vector3};
 use vs_derive::robot::{BodySpec, ChainSpec, JointKind, JointSpec, Transform};
 use vs_runtime::robot::{ChainData, Robot, RobotError};
 
@@ -59,24 +62,98 @@ pub fn spec_of(d: &ChainData) -> ChainSpec {
     }
 }
 
+/// Tolerance of `--check` (relative to each quantity's largest entry).
+pub const CHECK_TOLERANCE: f64 = 1e-9;
+
 /// Largest DOF `vs robot-gen` is instantiated for.
 pub const MAX_DOF: usize = 12;
+
+/// The chain data, and with `check` the worst relative difference per function
+/// between the traced functions and the generic algorithm.
+type Chain = (ChainData, Option<Vec<(&'static str, f64)>>);
 
 fn chain<const N: usize>(
     urdf: &Path,
     camera: &str,
     gravity: [f64; 3],
-) -> Result<ChainData, String> {
+    check: bool,
+) -> Result<Chain, String> {
     let mut r = Robot::<N>::from_urdf_file(urdf, camera).map_err(|e| e.to_string())?;
     r.set_gravity(Vector3::from(gravity));
-    Ok(r.chain_data())
+    let data = r.chain_data();
+    if !check {
+        return Ok((data, None));
+    }
+    let spec = spec_of(&data);
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let mut worst: Vec<(&'static str, f64)> = Vec::new();
+    for _ in 0..20 {
+        let q = SVector::<f64, N>::from_fn(|_, _| 3.0 * rnd());
+        let qd = SVector::<f64, N>::from_fn(|_, _| 2.0 * rnd());
+        let tau = SVector::<f64, N>::from_fn(|_, _| 10.0 * rnd());
+        let got = vs_derive::robot::evaluate(&spec, q.as_slice(), qd.as_slice(), tau.as_slice())
+            .map_err(|e| e.to_string())?;
+        let (t, j, g) = r.kinematics_and_gravity(&q);
+        let h = t.to_homogeneous();
+        let pose: Vec<f64> = (0..3)
+            .flat_map(|i| (0..3).map(move |k| h[(i, k)]))
+            .chain((0..3).map(|i| h[(i, 3)]))
+            .collect();
+        let jac: Vec<f64> = (0..6)
+            .flat_map(|i| (0..N).map(move |k| j[(i, k)]))
+            .collect();
+        let m = r.mass_matrix(&q);
+        let want = |name: &str| -> Vec<f64> {
+            match name {
+                "forward_dynamics" => r.forward_dynamics(&q, &qd, &tau).as_slice().to_vec(),
+                "mass_matrix" => (0..N * N).map(|k| m[(k / N, k % N)]).collect(),
+                "nonlinear_effects" => r.nonlinear_effects(&q, &qd).as_slice().to_vec(),
+                "gravity_torque" => g.as_slice().to_vec(),
+                "camera_pose" => pose.clone(),
+                "camera_pose_jacobian" => [pose.clone(), jac.clone()].concat(),
+                "kinematics_and_gravity" => {
+                    [pose.clone(), jac.clone(), g.as_slice().to_vec()].concat()
+                }
+                _ => vec![r.kinetic_energy(&q, &qd)],
+            }
+        };
+        for (name, v) in got {
+            let w = want(name);
+            let scale = w.iter().fold(1e-12_f64, |a, x| a.max(x.abs()));
+            let e = v
+                .iter()
+                .zip(&w)
+                .map(|(a, b)| (a - b).abs())
+                .fold(
+                    0.0,
+                    |a: f64, x| if x.is_nan() { f64::INFINITY } else { a.max(x) },
+                )
+                / scale;
+            match worst.iter_mut().find(|(n, _)| *n == name) {
+                Some(slot) => slot.1 = slot.1.max(e),
+                None => worst.push((name, e)),
+            }
+        }
+    }
+    Ok((data, Some(worst)))
 }
 
 /// The chain of `urdf` to the link `camera`, any DOF up to [`MAX_DOF`].
 ///
 /// # Errors
 /// The URDF errors of `Robot::from_urdf_file`, or a DOF above [`MAX_DOF`].
-pub fn chain_data(urdf: &Path, camera: &str, gravity: [f64; 3]) -> Result<ChainData, String> {
+pub fn chain_data(
+    urdf: &Path,
+    camera: &str,
+    gravity: [f64; 3],
+    check: bool,
+) -> Result<Chain, String> {
     let dof = match Robot::<0>::from_urdf_file(urdf, camera) {
         Ok(_) => 0,
         Err(e) => match e.cause() {
@@ -87,7 +164,7 @@ pub fn chain_data(urdf: &Path, camera: &str, gravity: [f64; 3]) -> Result<ChainD
     macro_rules! go {
         ($($n:literal)*) => {
             match dof {
-                $($n => chain::<$n>(urdf, camera, gravity),)*
+                $($n => chain::<$n>(urdf, camera, gravity, check),)*
                 n => Err(format!(
                     "{}: the chain to '{camera}' has {n} joints; vs robot-gen handles 1 to {MAX_DOF}",
                     urdf.display()
@@ -107,6 +184,7 @@ pub fn run(
     camera: &str,
     name: &str,
     gravity: Option<[f64; 3]>,
+    check: bool,
 ) -> Result<vs_derive::robot::Generated, String> {
     let ident_ok = !name.is_empty()
         && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
@@ -117,7 +195,25 @@ pub fn run(
         ));
     }
     let g = gravity.unwrap_or([0.0, 0.0, -9.81]);
-    let data = chain_data(urdf, camera, g)?;
+    let (data, checked) = chain_data(urdf, camera, g, check)?;
+    if let Some(worst) = checked {
+        for (n, e) in &worst {
+            eprintln!("check: {n:24} worst relative difference {e:.1e}");
+        }
+        let bad: Vec<String> = worst
+            .iter()
+            .filter(|(_, e)| !(*e <= CHECK_TOLERANCE))
+            .map(|(n, e)| format!("{n} {e:.1e}"))
+            .collect();
+        if !bad.is_empty() {
+            return Err(format!(
+                "{}: the traced functions differ from the generic algorithm ({}); this is a \
+                 generator bug, please report it with the URDF",
+                urdf.display(),
+                bad.join(", ")
+            ));
+        }
+    }
     let mut command = format!(
         "vs robot-gen {} --camera {camera} --name {name}",
         urdf.display()

@@ -471,5 +471,42 @@ pub fn generate(
     Ok(Generated { code, ops })
 }
 
+/// Evaluates every function of [`FUNCTIONS`] numerically from its trace (the
+/// operations the generated code performs, before the emitter's reassociation of long
+/// sums), at `(q, qd, tau)` (rad / m, rad/s / m/s, N·m / N): one flat vector per
+/// function, in [`FUNCTIONS`] order, entries as the generated function returns them
+/// (matrices by rows, tuples concatenated). For checking a spec against another
+/// implementation without compiling the generated module (`vs robot-gen --check`).
+///
+/// # Errors
+/// As [`generate`], and arguments whose length is not the number of joints.
+pub fn evaluate(
+    spec: &ChainSpec,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+) -> Result<Vec<(&'static str, Vec<f64>)>, SpecError> {
+    check(spec)?;
+    let n = spec.joints.len();
+    if q.len() != n || qd.len() != n || tau.len() != n {
+        return Err(SpecError {
+            message: format!("evaluate: q, qd and tau need {n} values each"),
+        });
+    }
+    Ok(trace_all(spec)
+        .into_iter()
+        .map(|t| {
+            let v = t.tape.eval(&t.roots, &|l| match l {
+                trace::Leaf::Q(i) => q[i],
+                trace::Leaf::Qd(i) => qd[i],
+                trace::Leaf::Tau(i) => tau[i],
+                trace::Leaf::Sin(i) => q[i].sin(),
+                trace::Leaf::Cos(i) => q[i].cos(),
+            });
+            (t.name, v)
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests;

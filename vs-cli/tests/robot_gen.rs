@@ -1,0 +1,152 @@
+//! `vs robot-gen`: the checked-in modules `generated/src/robots/{arm3,ur5}.rs` are
+//! exactly what the command prints for `reference/robots/*.urdf` (the bindgen / prost
+//! "checked-in output" pattern), generation is deterministic, and bad input is a clear
+//! error.
+use std::process::Command;
+
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+
+fn vs(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_vs"))
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn check_checked_in(name: &str) {
+    let urdf = format!("reference/robots/{name}.urdf");
+    let args = ["robot-gen", &urdf, "--camera", "camera", "--name", name];
+    let (ok, code, err) = vs(&args);
+    assert!(ok, "{err}");
+    let (_, again, _) = vs(&args);
+    assert_eq!(code, again, "two generations differ");
+    let path = format!("{ROOT}/generated/src/robots/{name}.rs");
+    let committed = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        committed == code,
+        "generated/src/robots/{name}.rs is out of date with {urdf} or the generator; regenerate it \
+         with\n  cargo run -p vs-cli -- {} --out generated/src/robots/{name}.rs",
+        args.join(" ")
+    );
+}
+
+#[test]
+fn arm3_module_is_up_to_date() {
+    check_checked_in("arm3");
+}
+
+#[test]
+fn ur5_module_is_up_to_date() {
+    check_checked_in("ur5");
+}
+
+#[test]
+fn ops_and_errors() {
+    let (ok, _, err) = vs(&[
+        "robot-gen",
+        "reference/robots/arm3.urdf",
+        "--name",
+        "arm3",
+        "--ops",
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("forward_dynamics") && err.contains("sin_cos"),
+        "{err}"
+    );
+    let (ok, _, err) = vs(&["robot-gen", "reference/robots/arm3.urdf", "--name", "3x"]);
+    assert!(!ok && err.contains("--name"), "{err}");
+    let (ok, _, err) = vs(&[
+        "robot-gen",
+        "reference/robots/arm3.urdf",
+        "--name",
+        "a",
+        "--camera",
+        "nope",
+    ]);
+    assert!(!ok && err.contains("camera frame 'nope'"), "{err}");
+    let (ok, _, err) = vs(&[
+        "robot-gen",
+        "reference/robots/arm3.urdf",
+        "--name",
+        "a",
+        "--gravity",
+        "1,2",
+    ]);
+    assert!(!ok && err.contains("--gravity"), "{err}");
+    // Another gravity is built in and recorded in the header's command.
+    let (ok, code, err) = vs(&[
+        "robot-gen",
+        "reference/robots/arm3.urdf",
+        "--name",
+        "moon",
+        "--gravity",
+        "0,0,-1.62",
+    ]);
+    assert!(ok, "{err}");
+    assert!(code.contains("pub const GRAVITY: [f64; 3] = [0.0, 0.0, -1.62];"));
+    assert!(code.contains("--gravity 0.0,0.0,-1.62"));
+}
+
+/// A chain with what the reference robots lack: a general joint axis, a prismatic
+/// joint, a negative axis, rotated placements and inertial frames, off-diagonal
+/// inertias, masses merged through fixed joints; `--check` compares the traced
+/// functions with the runtime's generic algorithm.
+const TRICKY: &str = r#"<robot name="tricky">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.05 -0.02 0.1" rpy="0.3 -0.2 0.7"/><mass value="2.1"/>
+    <inertia ixx="0.02" ixy="0.003" ixz="-0.001" iyy="0.03" iyz="0.002" izz="0.015"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0.01 0" rpy="0 0 0"/><mass value="1.3"/>
+    <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0 0 0.05" rpy="0 0 0"/><mass value="0.7"/>
+    <inertia ixx="0.002" ixy="0.0001" ixz="0" iyy="0.002" iyz="0" izz="0.001"/></inertial></link>
+  <link name="payload"><inertial><origin xyz="0.01 0 0.02" rpy="0 0 0"/><mass value="0.4"/>
+    <inertia ixx="0.0005" ixy="0" ixz="0" iyy="0.0005" iyz="0" izz="0.0003"/></inertial></link>
+  <link name="cam"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0.1 0 0.3" rpy="0.1 0.2 -0.3"/><axis xyz="0.3 -0.5 0.81"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0.1 0.2" rpy="1.5707963267948966 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="continuous"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.4 0 0" rpy="0 -0.4 0"/><axis xyz="0 0 -1"/></joint>
+  <joint name="fix_payload" type="fixed"><parent link="l3"/><child link="payload"/>
+    <origin xyz="0 0.05 0.1" rpy="0.2 0 0"/></joint>
+  <joint name="fix_cam" type="fixed"><parent link="payload"/><child link="cam"/>
+    <origin xyz="0.02 0 0.03" rpy="0 1.5707963267948966 -1.5707963267948966"/></joint>
+</robot>"#;
+
+#[test]
+fn check_passes_on_a_general_chain() {
+    let dir = std::env::temp_dir().join(format!("vs_robot_gen_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let urdf = dir.join("tricky.urdf");
+    std::fs::write(&urdf, TRICKY).unwrap();
+    let u = urdf.to_str().unwrap();
+    let args = [
+        "robot-gen",
+        u,
+        "--camera",
+        "cam",
+        "--name",
+        "tricky",
+        "--check",
+        "--ops",
+    ];
+    let (ok, code, err) = vs(&args);
+    assert!(ok, "{err}");
+    assert_eq!(err.matches("check: ").count(), 8, "{err}");
+    assert!(code.contains("pub const JOINT_NAMES: [&str; 3] = [\"j1\", \"j2\", \"j3\"];"));
+    // j2 is prismatic: no trigonometry of q[1].
+    assert!(!code.contains("sin_cos(q[1])"), "{code}");
+    let (_, again, _) = vs(&args);
+    assert_eq!(code, again);
+    let _ = std::fs::remove_dir_all(&dir);
+}
