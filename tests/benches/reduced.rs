@@ -59,6 +59,7 @@ macro_rules! forms {
 }
 
 forms! {
+    angle_persp, "angle_persp_arm3";
     centroid, "centroid_arm3";
     area_det, "area_det_arm3";
     area_paper, "area_paper_arm3";
