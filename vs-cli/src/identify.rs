@@ -291,6 +291,8 @@ pub struct Report {
     pub dim: usize,
     /// Whether the compiled form is the reduced one.
     pub reduced: bool,
+    /// Point depths that divide both p and z of a row.
+    pub shared: Vec<vs_derive::identify::SharedFactor>,
 }
 
 impl Report {
@@ -343,6 +345,7 @@ impl Report {
             generic: generic(c, lambda.as_deref(), images, 7),
             dim: d.theta.len(),
             reduced: d.reduction.is_some(),
+            shared: vs_derive::identify::shared_depth_factors(model),
             exact,
         })
     }
@@ -375,6 +378,7 @@ impl Report {
             "generated_dim": self.dim,
             "generated_form": if self.reduced { "reduced" } else { "raw" },
             "tolerance": TOL,
+            "shared_factors": self.shared.iter().map(|f| serde_json::json!({"row": f.row, "factor": format!("cam({}).z", f.param)})).collect::<Vec<_>>(),
         })
     }
 
@@ -421,6 +425,13 @@ impl Report {
                 ""
             }
         );
+        for f in &self.shared {
+            let _ = writeln!(
+                s,
+                "    warning: p and z of row {} share the factor cam({}).z: y is unchanged if it is cancelled in the feature file, and as it is θ has directions no image identifies (they depend on the geometry, no reduction removes them)",
+                f.row, f.param
+            );
+        }
         let _ = writeln!(
             s,
             "    reduced parameterization: {} parameters ({}){}",

@@ -257,6 +257,21 @@ fn identifiability_report() {
         out.contains("C[x2.x] = C[x1.x]") && out.contains("C[x1.y*x2.x*x3.x] = C[x1.x*x2.x*x3.y]"),
         "{out}"
     );
+    let (ok, out, err) = vs(
+        &[
+            "inspect",
+            "area_paper",
+            "--identifiability",
+            "--images",
+            "60",
+        ],
+        "",
+    );
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("p and z of row 0 share the factor cam(x1).z"),
+        "{out}"
+    );
     // a user file, and a user-given geometry of the wrong size
     let (ok, out, err) = vs(
         &[

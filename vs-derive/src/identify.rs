@@ -361,6 +361,94 @@ impl Structural {
     }
 }
 
+/// A factor that a row's p and z share: the camera depth `cam(x).z` of a point
+/// parameter. y = p/z does not change if it is cancelled, but with it θ holds
+/// directions that no image can identify, and they depend on the geometry, so no
+/// constant `G` removes them (`area_paper`: its three null directions).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SharedFactor {
+    /// Row index.
+    pub row: usize,
+    /// Name of the point parameter whose depth divides both p and z.
+    pub param: String,
+}
+
+/// The camera depths of point parameters that divide both p and z of a row
+/// (exact polynomial division).
+pub fn shared_depth_factors(model: &crate::model::Model) -> Vec<SharedFactor> {
+    use crate::symbols::Sym;
+    let syms = model.syms;
+    let mut out = Vec::new();
+    for q in &model.params {
+        if q.kind != crate::dsl::ParamKind::Point {
+            continue;
+        }
+        // cam(x).z = (Rᵀ x)_z − c_z = Σ_a R[a][2] x_a − c_2
+        let mut depth = Poly::var(syms.var(Sym::C(2))).neg();
+        for a in 0..3 {
+            let t = Poly::var(syms.var(Sym::R(a, 2)))
+                .mul(&Poly::var(syms.var(Sym::Lambda(q.offset + a))));
+            depth.add_assign(&t);
+        }
+        for (i, row) in model.rows.iter().enumerate() {
+            if divides(&depth, &row.p) && divides(&depth, &row.z) {
+                out.push(SharedFactor {
+                    row: i,
+                    param: q.name.clone(),
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Graded lexicographic comparison of monomials (a monomial order, unlike the
+/// derived `Ord` of [`Mono`]).
+fn grlex(a: &Mono, b: &Mono) -> std::cmp::Ordering {
+    a.degree().cmp(&b.degree()).then_with(|| {
+        // larger exponent of the smallest variable first
+        let vars: std::collections::BTreeSet<u32> =
+            a.0.iter().chain(&b.0).map(|&(v, _)| v).collect();
+        for v in vars {
+            let (ea, eb) = (a.exp(v), b.exp(v));
+            if ea != eb {
+                return ea.cmp(&eb);
+            }
+        }
+        std::cmp::Ordering::Equal
+    })
+}
+
+/// Does `d` divide `p` exactly? (Multivariate division by leading terms.)
+fn divides(d: &Poly, p: &Poly) -> bool {
+    if p.is_zero() {
+        return true;
+    }
+    let Some((dl, dc)) = d
+        .terms()
+        .max_by(|x, y| grlex(x.0, y.0))
+        .map(|(m, c)| (m.clone(), *c))
+    else {
+        return false;
+    };
+    let mut r = p.clone();
+    for _ in 0..100_000 {
+        let Some((lm, lc)) = r
+            .terms()
+            .max_by(|x, y| grlex(x.0, y.0))
+            .map(|(m, c)| (m.clone(), *c))
+        else {
+            return true;
+        };
+        if dl.0.iter().any(|&(v, e)| lm.exp(v) < e) {
+            return false;
+        }
+        let q = Poly::term(lm.div(&dl), lc.mul(dc.recip()));
+        r = &r - &d.mul(&q);
+    }
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -450,6 +538,21 @@ mod tests {
         xi[0][k] = &xi[0][k] + &extra.scale(Rat::new(1, 1000));
         let r2 = on_rotations(&a.model, &xi, &d.eta);
         assert_eq!(r2.base.len(), 36);
+    }
+
+    #[test]
+    fn shared_factor_of_area_paper_is_found() {
+        let found = |n: &str| shared_depth_factors(&builtin(n).model);
+        assert_eq!(
+            found("area_paper"),
+            vec![SharedFactor {
+                row: 0,
+                param: "x1".into()
+            }]
+        );
+        for n in ["point", "distance", "centroid", "area_det", "points3"] {
+            assert!(found(n).is_empty(), "{n}");
+        }
     }
 
     #[test]
