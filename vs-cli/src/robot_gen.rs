@@ -202,7 +202,7 @@ pub fn run(
         }
         let bad: Vec<String> = worst
             .iter()
-            .filter(|(_, e)| !(*e <= CHECK_TOLERANCE))
+            .filter(|(_, e)| *e > CHECK_TOLERANCE)
             .map(|(n, e)| format!("{n} {e:.1e}"))
             .collect();
         if !bad.is_empty() {
