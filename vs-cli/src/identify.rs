@@ -285,6 +285,8 @@ pub struct Report {
     pub relations: Vec<String>,
     /// Rank on the constraint manifold (numerical).
     pub manifold: NumRank,
+    /// Its null space in θ coordinates (unit vectors).
+    pub manifold_null: Vec<Vec<f64>>,
     /// Generic rank at one true geometry.
     pub generic: Generic,
     /// dim θ of the compiled (default: reduced) form.
@@ -308,6 +310,7 @@ impl Report {
             return Err("error: --images must be at least 1".into());
         }
         let exact = vs_derive::identify::analyze(model, d).map_err(|e| format!("error: {e}"))?;
+        let (manifold, manifold_null) = manifold_rank(c, images, 11);
         let raw: Vec<_> = d.raw_theta().to_vec();
         let relations = exact
             .relations()
@@ -320,28 +323,8 @@ impl Report {
                 .map(|m| vs_derive::derive::monomial_name(model, m))
                 .collect(),
             relations,
-            manifold: {
-                let (r, ns) = manifold_rank(c, images, 11);
-                if std::env::var_os("VS_DEBUG_NULL").is_some() {
-                    for v in ns {
-                        let mx = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-                        let terms: Vec<String> = v
-                            .iter()
-                            .enumerate()
-                            .filter(|(_, x)| x.abs() > 1e-6 * mx)
-                            .map(|(k, x)| {
-                                format!(
-                                    "{:+.6} {}",
-                                    x / mx,
-                                    vs_derive::derive::monomial_name(model, &raw[k])
-                                )
-                            })
-                            .collect();
-                        eprintln!("null: {}", terms.join(" "));
-                    }
-                }
-                r
-            },
+            manifold,
+            manifold_null,
             generic: generic(c, lambda.as_deref(), images, 7),
             dim: d.theta.len(),
             reduced: d.reduction.is_some(),
@@ -372,6 +355,7 @@ impl Report {
             "generic_singular_values": g.rank.singular,
             "structural_singular_values": self.manifold.singular,
             "null_space": g.null_space,
+            "structural_null_space": self.manifold_null,
             "raw_theta": self.raw_names,
             "lambda": g.lambda,
             "reduced_dim": self.exact.rank,
