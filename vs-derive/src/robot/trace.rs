@@ -10,6 +10,9 @@
 //! * **Sign normalization**: negations are pulled out of products and sums
 //!   (`(−a)·b = −(a·b)`, `a + (−b) = a − b`, `−(a − b) = b − a`) and constants in
 //!   products are kept positive, so `0.425·s` and `−0.425·s` share one product.
+//! * **Pythagoras**: `r c² + r s² = r` and `k₁ c² + k₂ s² = k₁ + (k₂ − k₁) s²` for the
+//!   sine and cosine of one joint angle (an inertia symmetric about a joint axis
+//!   turns with it).
 //! * **Hash-consing**: an operation already on the tape (same operator, same
 //!   operands, commutative operands in id order) is not recorded twice, so shared
 //!   subexpressions are computed once.
@@ -193,7 +196,74 @@ impl Tape {
         self.affine_sum(ca - cb, ra, rb, true)
     }
 
+    /// `x / f` when `x` is the product `f · y` (either operand order).
+    fn factor_out(&self, x: X, f: X) -> Option<X> {
+        match self.op(x) {
+            Op::Mul(p, q) if p == f.0 => Some(X(q)),
+            Op::Mul(p, q) if q == f.0 => Some(X(p)),
+            _ => None,
+        }
+    }
+
+    /// `x / f²` when `x` is `f · (f · r)`, `(f · f) · r` or `f · f` (then `r = 1`).
+    fn factor_out_square(&mut self, x: X, f: X) -> Option<X> {
+        if let Some(y) = self.factor_out(x, f) {
+            if y == f {
+                return Some(self.konst(1.0));
+            }
+            if let Some(r) = self.factor_out(y, f) {
+                return Some(r);
+            }
+        }
+        if let Op::Mul(p, q) = self.op(x) {
+            let ff = self.index.get(&Op::Mul(f.0, f.0)).copied();
+            if Some(p) == ff {
+                return Some(X(q));
+            }
+            if Some(q) == ff {
+                return Some(X(p));
+            }
+        }
+        None
+    }
+
+    /// `r c² + r s² = r` and `k₁ c² + k₂ s² = k₁ + (k₂ − k₁) s²` (constants k) for the
+    /// sine and cosine of one joint angle, in either order.
+    fn pythagoras(&mut self, a: X, b: X) -> Option<X> {
+        for (x, y) in [(a, b), (b, a)] {
+            let Op::Mul(p, q) = self.op(x) else { continue };
+            for f in [p, q] {
+                let Op::Input(Leaf::Cos(i)) = self.ops[f as usize] else {
+                    continue;
+                };
+                let Some(&sin) = self.index.get(&Op::Input(Leaf::Sin(i))) else {
+                    continue;
+                };
+                let (c, s) = (X(f), X(sin));
+                let (Some(r1), Some(r2)) =
+                    (self.factor_out_square(x, c), self.factor_out_square(y, s))
+                else {
+                    continue;
+                };
+                if r1 == r2 {
+                    return Some(r1);
+                }
+                if let (Op::Const(k1), Op::Const(k2)) = (self.op(r1), self.op(r2)) {
+                    let (k1, k2) = (f64::from_bits(k1), f64::from_bits(k2));
+                    let ss = self.mul(s, s);
+                    let t = self.scale(k2 - k1, ss);
+                    let k = self.konst(k1);
+                    return Some(self.add_raw(k, t));
+                }
+            }
+        }
+        None
+    }
+
     fn add_raw(&mut self, a: X, b: X) -> X {
+        if let Some(x) = self.pythagoras(a, b) {
+            return x;
+        }
         match (self.op(a), self.op(b)) {
             (Op::Const(x), Op::Const(y)) => self.konst(f64::from_bits(x) + f64::from_bits(y)),
             (Op::Const(x), _) if f64::from_bits(x) == 0.0 => b,
@@ -424,5 +494,29 @@ mod tests {
             .filter(|o| matches!(o, Op::Mul(..)))
             .count();
         assert_eq!(muls, 1);
+    }
+
+    #[test]
+    fn sine_and_cosine_squares_combine() {
+        let (tape, (a, b, k)) = record(|| {
+            let (s, c) = (X::leaf(Leaf::Sin(2)), X::leaf(Leaf::Cos(2)));
+            let r = X::leaf(Leaf::Qd(0));
+            let k = X::c(0.25);
+            let a = c * (c * r) + s * (s * r); // r
+            let b = (s * s) * X::c(2.0) + c * (X::c(0.5) * c); // 0.5 + 1.5 s²
+            (a, b, k)
+        });
+        assert_eq!(tape.ops()[a.0 as usize], Op::Input(Leaf::Qd(0)));
+        let _ = k;
+        let v = tape.eval(&[b], &|l| match l {
+            Leaf::Sin(_) => 0.6,
+            Leaf::Cos(_) => 0.8,
+            _ => 1.0,
+        })[0];
+        assert!((v - (0.5 + 1.5 * 0.36)).abs() < 1e-15, "{v}");
+        // 0.5 + 1.5 s²: one product s·s, one scaling, one sum.
+        let Op::Add(..) = tape.ops()[b.0 as usize] else {
+            panic!("a sum, got {:?}", tape.ops()[b.0 as usize])
+        };
     }
 }

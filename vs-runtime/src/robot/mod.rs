@@ -97,7 +97,7 @@
 //! Same machine (`cargo bench -p vs-tests --bench tick -- robot`, medians of the
 //! quietest runs; up to 1.5× slower while other builds run), generated vs generic,
 //! arm3 / UR5: forward dynamics ≈ 40–45 / 180–220 ns vs 0.20–0.24 / 0.49–0.52 µs
-//! (188 / 982 operations and 2 / 5 `sin_cos`), mass matrix ≈ 30 / 97 ns, nonlinear
+//! (182 / 969 operations and 2 / 5 `sin_cos`), mass matrix ≈ 30 / 97 ns, nonlinear
 //! effects ≈ 40 / 115 ns, `g(q)` ≈ 20 / 60 ns, pose + Jacobian + `g(q)` ≈ 48 / 110 ns.
 //! Agreement with the generic algorithm and with Pinocchio: ≤ 4e-13 relative for q̈
 //! (the conditioning of the UR5's H), ≤ 1e-15 for the rest (`tests/robot_generated.rs`).
