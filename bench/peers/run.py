@@ -15,6 +15,8 @@ step can run alone):
 
   dump       our polynomials and op counts (measure_builtins) and the feature sizes
   ops        sympy cse and SymForce on the same polynomials; SymForce's C++ (target/peers/cpp)
+  sympy_factored  sympy on the factored feature definitions (peers/sympy_factored.py): its
+             own derivatives, cse, checked numerically against our polynomials; needs dump
   kernels    Rust vs SymForce C++ of the same functions (bench/peers/kernels, divan)
   pinocchio  Pinocchio's C++ (header-only templates, -O3) on reference/robots/*.urdf
   rust       our divan benches: generation, generated functions, ticks, stored images,
@@ -48,7 +50,17 @@ REQUIREMENTS = [
 FEATURES = ["point", "line", "distance", "angle", "angle_persp", "centroid",
             "area_paper", "area_det", "points3"]
 FUNCS = ["a_c", "dz_dxi", "y_c", "w_zeta"]
-STEPS = ["dump", "ops", "kernels", "pinocchio", "rust", "report"]
+SF_FUNCS = ["z_hat", *FUNCS]
+STEPS = ["dump", "ops", "sympy_factored", "kernels", "pinocchio", "rust", "report"]
+# seconds per feature for step sympy_factored (a feature over it is reported "timeout")
+SF_TIMEOUT = 600
+SF_WHY = (
+    'the factored definition keeps products of sums that the expanded polynomials no '
+    'longer show: in angle and angle_persp every coefficient of z = (ν1ᵀa)(ν2ᵀb) is a'
+    " product (ν1ᵀa_i)(ν2ᵀb_j) of two shared factors, so sympy's W, ∂ẑ/∂ξ and Y_c reu"
+    'se them while our Horner + CSE over expanded polynomials recovers only part (ang'
+    'le_persp w_zeta 3.3×); `w_zeta` of line and the point features and `dz_dxi` of t'
+    'he point features are short sums or products with little to share either way')
 BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
 
 
@@ -181,6 +193,69 @@ def step_ops():
         "#include <Eigen/Core>\n" + "\n".join(wrappers))
     save("ops", {"rows": rows, "sympy_version": sympy.__version__,
                  "symforce_version": symforce.__version__})
+
+
+def step_sympy_factored():
+    """sympy on the factored .vs definitions, one process per feature (timeout each)."""
+    import concurrent.futures
+
+    import sympy
+
+    dump = WORK / "builtins.json"
+    if not dump.exists():
+        sys.exit("step sympy_factored needs target/peers/builtins.json: run step dump first")
+    run(["cargo", "build", "--release", "-p", "vs-cli"])
+    sfdir = WORK / "sympy_factored"
+    sfdir.mkdir(parents=True, exist_ok=True)
+    ours = {}
+    for f in FEATURES:
+        for form, extra in [("raw", ["--raw"]), ("reduced", [])]:
+            text = run([ROOT / "target/release/vs", "inspect", f, "--json", *extra])
+            (sfdir / f"{f}.{form}.inspect.json").write_text(text)
+            ops = json.loads(text)["ops"]
+            ours.setdefault(f, {})[form] = {fn: sum(ops[fn].values()) for fn in SF_FUNCS}
+
+    def one(f):
+        out = sfdir / f"{f}.result.json"
+        if out.exists():
+            out.unlink()
+        cmd = [sys.executable, HERE / "sympy_factored.py", f, "--dump", dump,
+               "--raw-inspect", sfdir / f"{f}.raw.inspect.json",
+               "--inspect", sfdir / f"{f}.reduced.inspect.json", "--out", out]
+        t0 = time.time()
+        try:
+            p = subprocess.run([str(c) for c in cmd], cwd=ROOT, text=True, timeout=SF_TIMEOUT,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        except subprocess.TimeoutExpired as e:
+            text = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
+            (sfdir / f"{f}.log").write_text(text)
+            return f, {"timeout": SF_TIMEOUT}, time.time() - t0
+        (sfdir / f"{f}.log").write_text(p.stdout)
+        if p.returncode != 0:
+            sys.stdout.write(p.stdout[-4000:])
+            return f, {"error": p.stdout.strip().splitlines()[-1] if p.stdout.strip()
+                       else f"exit {p.returncode}"}, time.time() - t0
+        return f, json.loads(out.read_text()), time.time() - t0
+
+    t0 = time.time()
+    res = {}
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as ex:
+        for f, r, dt in ex.map(one, FEATURES):
+            res[f] = r
+            if "timeout" in r:
+                log(f"sympy factored {f}: timeout after {SF_TIMEOUT} s")
+            elif "error" in r:
+                log(f"sympy factored {f}: FAILED: {r['error']}")
+            else:
+                log(f"sympy factored {f}: " + ", ".join(
+                    f"{fn} {r['forms']['raw'][fn]['total']} (ours raw {ours[f]['raw'][fn]})"
+                    for fn in SF_FUNCS) + f"; {dt:.0f} s")
+    bad = [f"{f}: {r['error']}" for f, r in res.items() if "error" in r]
+    if bad:
+        sys.exit("sympy_factored: " + "; ".join(bad))
+    save("sympy_factored", {"features": res, "ours": ours, "sympy_version": sympy.__version__,
+                            "seconds": time.time() - t0, "timeout": SF_TIMEOUT,
+                            "date": f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"})
 
 
 def cmeel_prefix():
@@ -331,25 +406,61 @@ def report():
     targets = []
 
     # --- op counts
+    sfr = load("sympy_factored")
     if ops:
         L.append("### Operation counts: ours vs sympy `cse` vs SymForce")
         L.append("")
-        L.append(f"Same expanded polynomials of each generated function (our model of the DSL "
-                 f"file: same θ, same p/z split) given to sympy {ops['sympy_version']} `cse` "
-                 f"(all outputs of a function together) and to SymForce "
-                 f"{ops['symforce_version']}'s C++ codegen (its own cse). One counting rule for "
-                 "all three (`Ops` in vs-derive/src/expr.rs): a k-ary sum is k − 1 adds (a "
-                 "subtraction is an add), a k-ary product k − 1 muls, a numeric factor "
-                 "other than ±1 one mul, negation free, `x^e` vs-derive's addition chain, "
-                 "one div per division, one per sqrt, each common subexpression once. "
-                 "SymForce's self-reported count (sympy `count_ops`, negations included) "
-                 "is in brackets.")
+        L.append(f"Two sympy inputs. **sympy cse** (expanded input) and SymForce get our "
+                 f"expanded polynomials of each generated function (our model of the DSL file, "
+                 f"same p/z split, in the generated θ: the reduced θ_b for angle_persp, "
+                 f"centroid, area_paper and area_det), given to sympy {ops['sympy_version']} "
+                 f"`cse` (all outputs of a function together) and to SymForce "
+                 f"{ops['symforce_version']}'s C++ codegen (its own cse): a weak baseline, since "
+                 "a sympy user would not expand. **sympy cse, factored input** (step "
+                 "`sympy_factored`, `bench/peers/sympy_factored.py`) is the fairer one: each "
+                 "feature written in sympy from the factorization of its `.vs` file, ξ, η, ς, "
+                 "γ as Taylor coefficients (sympy `diff` of the factored p, z at λ = 0, never "
+                 "`expand`), twist partials by sympy's chain rule through R and c, A_c, "
+                 "∂ẑ/∂ξ, Y_c, W, ζ as in vs-derive/src/derive.rs, then `cse` over all outputs of "
+                 "a function; every output (the cse result that is counted) is checked against "
+                 "our polynomials at 3 random points (R a rotation, measured signals from a "
+                 "geometry; 1e-9 of the largest output) before it is counted. Its θ is the raw "
+                 "monomials, what a sympy user gets by collecting monomials, so it is compared "
+                 "with our raw form (`vs gen --raw`, column *ours raw θ*); the reduced θ_b "
+                 "needs our identifiability analysis: the same sympy derivation restricted to "
+                 "our base columns is in brackets [θ_b], its ratio against our reduced count "
+                 "(column *ours*). One counting rule for all (`Ops` in vs-derive/src/expr.rs): "
+                 "a k-ary sum is k − 1 adds (a subtraction is an add), a k-ary product k − 1 "
+                 "muls, a numeric factor other than ±1 one mul, negation free, `x^e` "
+                 "vs-derive's addition chain, one div per division, one per sqrt, each common "
+                 "subexpression once. SymForce's self-reported count (sympy `count_ops`, "
+                 "negations included) is in brackets.")
         L.append("")
-        L.append("| feature | function | terms | ours | sympy cse | SymForce [own] | ours / sympy | ours / SymForce |")
-        L.append("|---|---|---:|---:|---:|---:|---:|---:|")
+        L.append("| feature | function | terms | ours | sympy cse | SymForce [own] | ours / sympy "
+                 "| ours / SymForce | ours raw θ | sympy cse, factored input [θ_b] "
+                 "| ours raw / factored [θ_b] |")
+        L.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+
+        def factored(feature, fn):
+            """(ours raw, factored raw, ours reduced or None, factored reduced) or a note."""
+            if not sfr:
+                return None
+            r = sfr["features"].get(feature)
+            if r is None or "forms" not in r:
+                return "timeout" if r and "timeout" in r else None
+            ours_raw = sfr["ours"][feature]["raw"][fn]
+            fr = r["forms"]["raw"][fn]["total"]
+            red = r["forms"].get("reduced")
+            if red:
+                return ours_raw, fr, sfr["ours"][feature]["reduced"][fn], red[fn]["total"]
+            return ours_raw, fr, None, None
+
         worst = 0.0
         above = []
+        above_f, above_fb, n_f = [], [], 0
         tot = [0, 0, 0]
+        totf = [0, 0, 0, 0]
+        timeouts = set()
         for r in ops["rows"]:
             o, s, f = r["ours"], r["sympy"]["total"], r["symforce"]["total"]
             tot[0] += o
@@ -359,12 +470,54 @@ def report():
             worst = max(worst, rs)
             if rs > 0.7:
                 above.append(f"{r['feature']}::{r['function']} {rs:.2f}")
+            fc = factored(r["feature"], r["function"])
+            name = f"{r['feature']}::{r['function']}"
+            if fc is None:
+                cells = "– | – | –"
+            elif fc == "timeout":
+                timeouts.add(r["feature"])
+                cells = "– | timeout | –"
+            else:
+                orw, fr, ored, fred = fc
+                n_f += 1
+                totf[0] += orw
+                totf[1] += fr
+                if fred is not None:
+                    totf[2] += ored
+                    totf[3] += fred
+                if orw / fr > 0.7:
+                    above_f.append(f"{name} {orw / fr:.2f}")
+                cells = f"{orw} | {fr}"
+                if fred is not None:
+                    cells += f" [{fred}]"
+                cells += f" | {orw / fr:.2f}"
+                if fred is not None:
+                    cells += f" [{ored / fred:.2f}]"
+                    if ored / fred > 0.7:
+                        above_fb.append(f"{name} {ored / fred:.2f}")
             L.append(f"| {r['feature']} | {r['function']} | {r['terms']} | {o} | {s} | "
-                     f"{f} [{r['symforce']['reported']}] | {rs:.2f} | {rf:.2f} |")
+                     f"{f} [{r['symforce']['reported']}] | {rs:.2f} | {rf:.2f} | {cells} |")
+        ftot = (f"**{totf[0]}** | **{totf[1]}** | **{totf[0] / totf[1]:.2f}**" if n_f
+                else "| |")
         L.append(f"| **all** | | | **{tot[0]}** | **{tot[1]}** | **{tot[2]}** | "
-                 f"**{tot[0] / tot[1]:.2f}** | **{tot[0] / tot[2]:.2f}** |")
+                 f"**{tot[0] / tot[1]:.2f}** | **{tot[0] / tot[2]:.2f}** | {ftot} |")
         L.append("")
-        targets.append(("ops per generated function ≤ 0.7 × sympy cse",
+        if sfr:
+            zs = []
+            for feat in FEATURES:
+                fc = factored(feat, "z_hat")
+                if isinstance(fc, tuple):
+                    zs.append(f"{feat} {fc[0]} / {fc[1]}"
+                              + (f" [θ_b {fc[2]} / {fc[3]}]" if fc[3] is not None else ""))
+            L.append(f"`z_hat` (factored step only), ours raw / sympy factored: {', '.join(zs)}. "
+                     f"Step `sympy_factored` ({sfr['date']}, sympy {sfr['sympy_version']}): "
+                     f"{sfr['seconds']:.0f} s of sympy (derivation, cse, check) for the nine features, "
+                     "two processes at a time, "
+                     f"timeout {sfr['timeout']:.0f} s per feature"
+                     + (f" (timed out: {', '.join(sorted(timeouts))})" if timeouts else
+                        " (none timed out)") + ".")
+            L.append("")
+        targets.append(("ops per generated function ≤ 0.7 × sympy cse (expanded input)",
                         f"all 36 together {tot[0] / tot[1]:.2f}; "
                         f"{len(ops['rows']) - len(above)} of {len(ops['rows'])} functions ≤ 0.7"
                         + (f"; above: {', '.join(above)}" if above else ""), not above,
@@ -372,6 +525,18 @@ def report():
                         "form leaves little to share: `dz_dxi` of the point features (one "
                         "short product per output, equal for all three tools) and `w_zeta` "
                         "(W is the list of θ's coefficients, each a small polynomial of its own)"))
+        if n_f:
+            ok = not above_f and not timeouts
+            targets.append((
+                "ops per generated function ≤ 0.7 × sympy cse, factored input (raw θ both)",
+                f"all {n_f} together {totf[0] / totf[1]:.2f}; {n_f - len(above_f)} of {n_f} "
+                "functions ≤ 0.7" + (f"; above: {', '.join(above_f)}" if above_f else "")
+                + (f"; timeout: {', '.join(sorted(timeouts))}" if timeouts else "")
+                + (f"; the four reduced features in θ_b against the same sympy derivation "
+                   f"in θ_b: together {totf[2] / totf[3]:.2f}"
+                   + (f", above 0.7: {', '.join(above_fb)}" if above_fb else ", all ≤ 0.7")
+                   if totf[3] else ""),
+                ok, SF_WHY))
 
     # --- Rust vs SymForce C++
     if kern:
@@ -596,7 +761,10 @@ def main():
     ap.add_argument("--rust", default=None,
                     help="with step rust: only these benches (" +
                     ",".join(n for n, _, _ in RUST_BENCHES) + ")")
+    ap.add_argument("--sf-timeout", type=float, default=SF_TIMEOUT,
+                    help=f"with step sympy_factored: seconds per feature (default {SF_TIMEOUT})")
     args = ap.parse_args()
+    globals()["SF_TIMEOUT"] = args.sf_timeout
     steps = args.steps.split(",")
     for s in steps:
         if s not in STEPS:
