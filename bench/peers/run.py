@@ -422,7 +422,9 @@ def report():
                  "γ as Taylor coefficients (sympy `diff` of the factored p, z at λ = 0, never "
                  "`expand`), twist partials by sympy's chain rule through R and c, A_c, "
                  "∂ẑ/∂ξ, Y_c, W, ζ as in vs-derive/src/derive.rs, then `cse` over all outputs of "
-                 "a function; every output (the cse result that is counted) is checked against "
+                 "a function (sympy's default `cse`; `cse(optimizations='basic')` is run too, "
+                 "sometimes smaller, sometimes larger: its effect is in the targets row); "
+                 "every output (the cse result that is counted) is checked against "
                  "our polynomials at 3 random points (R a rotation, measured signals from a "
                  "geometry; 1e-9 of the largest output) before it is counted. Its θ is the raw "
                  "monomials, what a sympy user gets by collecting monomials, so it is compared "
@@ -450,10 +452,15 @@ def report():
                 return "timeout" if r and "timeout" in r else None
             ours_raw = sfr["ours"][feature]["raw"][fn]
             fr = r["forms"]["raw"][fn]["total"]
+            best_basic[0] = min(fr, r["forms"]["raw"][fn].get("basic", {}).get("total", fr))
             red = r["forms"].get("reduced")
             if red:
                 return ours_raw, fr, sfr["ours"][feature]["reduced"][fn], red[fn]["total"]
             return ours_raw, fr, None, None
+
+        best_basic = [0]
+        totb = [0, 0]
+        above_b = 0
 
         worst = 0.0
         above = []
@@ -487,6 +494,9 @@ def report():
                     totf[3] += fred
                 if orw / fr > 0.7:
                     above_f.append(f"{name} {orw / fr:.2f}")
+                totb[0] += orw
+                totb[1] += best_basic[0]
+                above_b += orw / best_basic[0] > 0.7
                 cells = f"{orw} | {fr}"
                 if fred is not None:
                     cells += f" [{fred}]"
@@ -535,7 +545,10 @@ def report():
                 + (f"; the four reduced features in θ_b against the same sympy derivation "
                    f"in θ_b: together {totf[2] / totf[3]:.2f}"
                    + (f", above 0.7: {', '.join(above_fb)}" if above_fb else ", all ≤ 0.7")
-                   if totf[3] else ""),
+                   if totf[3] else "")
+                + (f"; against the better of sympy's default cse and "
+                   f"`cse(optimizations='basic')` per function (raw θ): together "
+                   f"{totb[0] / totb[1]:.2f}, {n_f - above_b} of {n_f} ≤ 0.7" if totb[1] else ""),
                 ok, SF_WHY))
 
     # --- Rust vs SymForce C++

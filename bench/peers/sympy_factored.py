@@ -24,7 +24,9 @@ monomials; compared with `vs gen --raw`) and `reduced` (θ_b, the base parameter
 identifiability analysis: the pivot columns of ξ and η, compared with the default
 generated code; only for the features where the two differ).
 
-Before anything is counted, every output is evaluated (the cse result itself, i.e. the
+`sympy.cse` runs twice per function: as called by default (the count in the table, as for
+the expanded peer) and with `optimizations="basic"` (kept under "basic" as a sensitivity:
+sometimes smaller, sometimes larger). Before anything is counted, every output is evaluated (the cse result itself, i.e. the
 counted code) at random points, R a random rotation and the measured signals measured
 from a random geometry, and compared with our expanded polynomials from the dump of
 `measure_builtins` (reduced form; the raw outputs through G: A_c(θ) = A_c,b(Gθ),
@@ -54,6 +56,9 @@ sys.path.insert(0, str(HERE.parent))
 import sympy as sp  # noqa: E402
 
 FUNCS = ["z_hat", "a_c", "dz_dxi", "y_c", "w_zeta"]
+# sympy.cse as called: the default (counted in the table, like the expanded peer) and
+# with optimizations="basic" (kept in the results as a sensitivity)
+CSE_VARIANTS = [("default", {}), ("basic", {"optimizations": "basic"})]
 COMPONENTS = {"point": ["x", "y", "z"], "direction": ["x", "y", "z"],
               "line": ["ux", "uy", "uz", "mx", "my", "mz"]}
 
@@ -514,15 +519,22 @@ def run_feature(name, dump, inspect_raw, inspect_red, npoints=3, seed=1, log=pri
         log(f"{name} [{form}]: outputs built in {time.time() - t1:.1f} s")
         res = {}
         for fn in FUNCS:
-            t2 = time.time()
-            repl, reduced = sp.cse(outs[fn])
-            cnt = count(repl, reduced)
-            cnt["seconds"] = time.time() - t2
-            cnt["outputs"] = len(reduced)
             args = (sorted(RATE, key=str) + [K[i, j] for i in range(2) for j in range(i, 3)]
                     + [KI[i, j] for i in range(2) for j in range(i, 3)] + d["s"]
                     + syms["theta"] + syms["y"] + syms["dy"] + syms["b"])
-            f = compile_cse(repl, reduced, args)
+            # sympy's default cse (the table), and optimizations="basic" (a sensitivity)
+            variants = {}
+            for label, kw in CSE_VARIANTS:
+                t2 = time.time()
+                repl, reduced = sp.cse(outs[fn], **kw)
+                c = count(repl, reduced)
+                c["seconds"] = time.time() - t2
+                c["outputs"] = len(reduced)
+                variants[label] = (c, compile_cse(repl, reduced, args))
+            cnt = variants["default"][0]
+            for label, (c, _) in variants.items():
+                if label != "default":
+                    cnt[label] = c
             entry = dump[f"{name}::{fn}"]
             worst = 0.0
             prng = random.Random(seed + 17)
@@ -535,7 +547,8 @@ def run_feature(name, dump, inspect_raw, inspect_red, npoints=3, seed=1, log=pri
                     val[syms["theta"][k]] = x
                 for i in range(d["m"]):
                     val[syms["y"][i]], val[syms["dy"][i]], val[syms["b"][i]] = y[i], dy[i], b[i]
-                mine = f(*[val.get(a, 0.0) for a in args])
+                mines = {label: f(*[val.get(a, 0.0) for a in args])
+                         for label, (_, f) in variants.items()}
                 # ours: reduced polynomials; the raw form through G
                 if G is None or form == "reduced":
                     th_b = th
@@ -551,11 +564,13 @@ def run_feature(name, dump, inspect_raw, inspect_red, npoints=3, seed=1, log=pri
                     mat = [[sum(ref[r * nb + q] * float(G[q][k]) for q in range(nb))
                             for k in range(nraw)] for r in range(nrow)]
                     ref = [x for row in mat for x in row] + ref[nrow * nb:]
-                worst = max(worst, close(mine, ref, f"{name}::{fn} [{form}]"))
+                for label, mine in mines.items():
+                    worst = max(worst, close(mine, ref, f"{name}::{fn} [{form}, cse {label}]"))
             cnt["check_rel"] = worst
             res[fn] = cnt
             log(f"{name}::{fn} [{form}]: sympy cse {cnt['total']} ops "
-                f"({cnt['seconds']:.1f} s), agrees with ours to {worst:.1e}")
+                f"({cnt['seconds']:.1f} s), with optimizations='basic' {cnt['basic']['total']} "
+                f"({cnt['basic']['seconds']:.1f} s); agrees with ours to {worst:.1e}")
         result["forms"][form] = res
     result["seconds"] = time.time() - t0
     return result
