@@ -106,7 +106,10 @@ where
         Some((c, kappa)) => {
             assert!(F::HOMOGENEOUS);
             let ct: f64 = c.iter().zip(&th1).map(|(a, b)| a * b).sum();
-            assert!((ct - kappa).abs() <= 1e-9 * kappa, "{name}: cᵀθ̂ = {ct} ≠ κ = {kappa}");
+            assert!(
+                (ct - kappa).abs() <= 1e-9 * kappa,
+                "{name}: cᵀθ̂ = {ct} ≠ κ = {kappa}"
+            );
             let cc: f64 = c.iter().map(|x| x * x).sum();
             let m = -res.iter().zip(c).map(|(a, b)| a * b).sum::<f64>() / cc;
             c.map(|x| -m * x)
@@ -137,11 +140,17 @@ where
         }
         let crate_: f64 = (0..P).map(|a| c[a] * rate[a]).sum();
         let scale: f64 = (0..P).map(|a| (c[a] * rate[a]).abs()).sum();
-        assert!(crate_.abs() <= 1e-12 * scale.max(1e-300), "{name}: cᵀ dθ̂ = {crate_}");
+        assert!(
+            crate_.abs() <= 1e-12 * scale.max(1e-300),
+            "{name}: cᵀ dθ̂ = {crate_}"
+        );
     }
     for a in 0..P {
         let tol = 1e-12 * (want[a].abs() + (yxi[a] + acc[a]).abs() / g[a]);
-        assert!((rate[a] - want[a]).abs() <= tol.max(1e-300), "{name}: rate[{a}]");
+        assert!(
+            (rate[a] - want[a]).abs() <= tol.max(1e-300),
+            "{name}: rate[{a}]"
+        );
     }
 
     // e_j(θ) = W_j θ + ζ_j = 0 at the true θ (noise-free images).
