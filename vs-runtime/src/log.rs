@@ -288,6 +288,9 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// `sim_seconds / wall_seconds`.
     pub sim_seconds_per_wall_second: f64,
+    /// The plant's rigid-body dynamics: `generated <model>` or `generic` (with the
+    /// reason when a generated model was refused).
+    pub dynamics: String,
 }
 
 fn norm(v: &[f64]) -> f64 {
@@ -299,6 +302,8 @@ fn norm(v: &[f64]) -> f64 {
 pub struct RunFacts {
     /// The true θ (as the log's `theta_err` uses it); empty if unknown.
     pub theta_true: Vec<f64>,
+    /// See [`Summary::dynamics`].
+    pub dynamics: String,
     /// Scenario name.
     pub scenario: String,
     /// Feature name.
@@ -392,6 +397,7 @@ impl Summary {
             first_depth_warning: facts.first_depth_warning,
             failure: facts.failure,
             failure_time: facts.failure_time,
+            dynamics: facts.dynamics,
             sim_seconds: facts.sim_seconds,
             wall_seconds: facts.wall_seconds,
             sim_seconds_per_wall_second: if facts.wall_seconds > 0.0 {
@@ -500,9 +506,15 @@ mod tests {
             RunFacts {
                 wall_seconds: 1.0,
                 sim_seconds: 0.5,
+                dynamics: "generated arm3".into(),
+                theta_true: vec![2.0],
                 ..Default::default()
             },
         );
+        assert_eq!(s.dynamics, "generated arm3");
+        // θ̂ = −3 against θ = 2: opposite directions, angle π
+        let pi = std::f64::consts::PI;
+        assert!((s.theta_angle_final.unwrap() - pi).abs() < 1e-12);
         assert!(s.converged);
         assert_eq!(s.time_to_1pct, Some(0.4));
         assert_eq!(s.final_abs_error, 0.001);

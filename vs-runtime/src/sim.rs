@@ -431,6 +431,7 @@ where
             &self.log,
             RunFacts {
                 theta_true: self.theta_true.to_vec(),
+                dynamics: self.dynamics(),
                 scenario: scenario.to_string(),
                 feature: F::NAME.to_string(),
                 adaptation_stiffness: self.controller.adaptation_stiffness(),
