@@ -1,6 +1,6 @@
 //! Identifiability of θ (DESIGN §4, condition iii), numerically, for
 //! `vs inspect --identifiability`; the exact part is
-//! [`vs_derive::identify::structural`].
+//! [`vs_derive::identify::analyze`].
 //!
 //! * **On the constraint manifold**: the rank of the coefficient map
 //!   θ ↦ (ξθ, ηθ) sampled at random *valid* known quantities (R a rotation,

@@ -109,29 +109,40 @@ pub fn theta_names(model: &Model, d: &Derived) -> Vec<String> {
     d.g()
         .iter()
         .map(|row| {
-            let mut s = String::new();
-            for (k, c) in row.iter().enumerate() {
-                if c.is_zero() {
-                    continue;
-                }
-                let name = monomial_name(model, &raw[k]);
-                let neg = c.num() < 0;
-                let mag = c.abs();
-                if s.is_empty() {
-                    if neg {
-                        s.push('-');
-                    }
-                } else {
-                    s.push_str(if neg { " - " } else { " + " });
-                }
-                if !mag.is_one() {
-                    s.push_str(&format!("{mag}*"));
-                }
-                s.push_str(&name);
-            }
-            s
+            combination_text(
+                row.iter()
+                    .enumerate()
+                    .map(|(k, &c)| (monomial_name(model, &raw[k]), c)),
+            )
         })
         .collect()
+}
+
+/// `a + 2*b - 1/3*c` from `(term, coefficient)` pairs (zero coefficients skipped,
+/// unit magnitudes not written); `0` when there is no term.
+pub fn combination_text(terms: impl IntoIterator<Item = (String, Rat)>) -> String {
+    let mut s = String::new();
+    for (name, c) in terms {
+        if c.is_zero() {
+            continue;
+        }
+        let neg = c.num() < 0;
+        if s.is_empty() {
+            if neg {
+                s.push('-');
+            }
+        } else {
+            s.push_str(if neg { " - " } else { " + " });
+        }
+        if !c.abs().is_one() {
+            s.push_str(&format!("{}*", c.abs()));
+        }
+        s.push_str(&name);
+    }
+    if s.is_empty() {
+        s.push('0');
+    }
+    s
 }
 
 /// Time derivative of a polynomial in the known quantities, split by twist

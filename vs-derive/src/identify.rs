@@ -9,7 +9,7 @@
 //! θ_a: only `θ_a + θ_d` is seen. This is the same situation as the base
 //! inertial parameters of robot dynamics, and it has the same remedy.
 //!
-//! [`structural`] row-reduces `C` exactly (rational arithmetic, no tolerance):
+//! [`structural_parts`] row-reduces `C` exactly (rational arithmetic, no tolerance):
 //! the pivot columns, taken in θ's order, are the *base* monomials, and the
 //! non-zero rows of the reduced row echelon form are the matrix `G` with
 //! `C = C_base G`. Hence
@@ -45,7 +45,7 @@
 //!      }",
 //!     None,
 //! ).unwrap();
-//! let s = vs_derive::identify::structural(&a.derived).unwrap();
+//! let s = vs_derive::identify::analyze(&a.model, &a.derived).unwrap();
 //! // the midpoint sees a and b only through a + b and a_i b_j + a_j b_i
 //! assert_eq!((s.dim, s.rank), (15, 9));
 //! assert_eq!(a.derived.theta.len(), 9); // the default form is the reduced one
@@ -219,20 +219,7 @@ fn axpy(a: &mut Column, c: Rat, b: &Column) -> Result<(), Overflow> {
     Ok(())
 }
 
-/// Exact structural analysis of the raw monomials of a derived feature (see the
-/// module docs). For a feature derived in the reduced form this is the analysis
-/// that produced it (with the relations on rotations, see [`analyze`]).
-///
-/// # Errors
-/// [`Overflow`] if an exact coefficient leaves `i128` (not seen on the built-ins).
-pub fn structural(d: &Derived) -> Result<Structural, Overflow> {
-    match &d.reduction {
-        Some(r) => Ok(r.structural.clone()),
-        None => structural_parts(&d.xi, &d.eta, &d.varsigma, &d.gamma),
-    }
-}
-
-/// [`structural`] on the coefficient polynomials: `xi[i][k]`, `eta[i][k]` of
+/// The exact structural analysis (module docs) on the coefficient polynomials: `xi[i][k]`, `eta[i][k]` of
 /// θ_k in row i, and the θ-free parts `varsigma[i]`, `gamma[i]`.
 ///
 /// # Errors

@@ -93,24 +93,11 @@ pub fn relation_text(
     rel: &crate::identify::Relation,
 ) -> String {
     let name = |k: usize| crate::derive::monomial_name(model, &raw[k]);
-    let mut rhs = String::new();
-    for (b, c) in &rel.combination {
-        let neg = c.num() < 0;
-        if rhs.is_empty() {
-            if neg {
-                rhs.push('-');
-            }
-        } else {
-            rhs.push_str(if neg { " - " } else { " + " });
-        }
-        if !c.abs().is_one() {
-            rhs.push_str(&format!("{}*", c.abs()));
-        }
-        rhs.push_str(&format!("C[{}]", name(*b)));
-    }
-    if rhs.is_empty() {
-        rhs.push('0');
-    }
+    let rhs = crate::derive::combination_text(
+        rel.combination
+            .iter()
+            .map(|&(b, c)| (format!("C[{}]", name(b)), c)),
+    );
     let note = if rel.on_rotations {
         "   (on rotations, verified numerically)"
     } else {

@@ -124,8 +124,8 @@ struct Emitter<'a> {
     input: &'a dyn Fn(Var) -> TokenStream,
 }
 
-/// A constant as an `f64` literal (non-negative).
-fn literal(c: Rat) -> TokenStream {
+/// A constant as an `f64` literal that round-trips (`{:?}`), with its sign.
+pub(crate) fn literal(c: Rat) -> TokenStream {
     let x = c.abs().to_f64();
     let s = format!("{x:?}");
     let lit: Literal = s.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(x));

@@ -15,16 +15,6 @@ fn lit(n: usize) -> proc_macro2::Literal {
     proc_macro2::Literal::usize_unsuffixed(n)
 }
 
-/// An `f64` literal that round-trips (`1.0`, `-0.5`, `0.3333333333333333`).
-fn rat_lit(x: f64) -> TokenStream {
-    let l = proc_macro2::Literal::f64_unsuffixed(x.abs());
-    if x < 0.0 {
-        quote! { -#l }
-    } else {
-        quote! { #l }
-    }
-}
-
 fn render_var(syms: &Symbols) -> impl Fn(Var) -> TokenStream + '_ {
     move |v: Var| {
         let (name, idx): (&str, Vec<usize>) = match syms.sym(v) {
@@ -122,7 +112,7 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                 .enumerate()
                 .filter(|(_, c)| !c.is_zero())
                 .map(move |(k, c)| {
-                    let (j, k, v) = (lit(j), lit(k), rat_lit(c.to_f64()));
+                    let (j, k, v) = (lit(j), lit(k), body::literal(c));
                     quote! { (#j, #k, #v) }
                 })
                 .collect::<Vec<_>>()
