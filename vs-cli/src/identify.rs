@@ -16,24 +16,15 @@
 //! monomials have different units), singular values relative to the largest;
 //! the rank counts those above [`TOL`], and the *gap* (smallest kept over
 //! largest dropped singular value) says how clear the cut is.
-use crate::features::Values;
-use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
+use nalgebra::DMatrix;
 use vs_derive::compile::Compiled;
-use vs_runtime::camera::NoiseRng;
+use vs_derive::identify::Sampler;
 
 /// Relative singular-value threshold of the numerical ranks.
 pub const TOL: f64 = 1e-9;
 
-/// Uniform numbers on the runtime's seeded generator.
-struct Rng(NoiseRng);
-impl Rng {
-    fn f(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.0.uniform()
-    }
-    fn v(&mut self, a: f64, b: f64) -> Vector3<f64> {
-        Vector3::new(self.f(a, b), self.f(a, b), self.f(a, b))
-    }
-}
+/// The intrinsics of the generic analysis: one camera for all views.
+const K: [[f64; 3]; 3] = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
 
 /// A numerical rank with its evidence.
 #[derive(Clone, Debug)]
@@ -99,69 +90,18 @@ fn num_rank(rows: &[f64], p: usize) -> (NumRank, Vec<Vec<f64>>) {
     )
 }
 
-/// A random geometry near the origin (points in ±0.3 m, random unit directions).
-fn random_lambda(c: &Compiled, rng: &mut Rng) -> Vec<f64> {
-    let model = &c.analysis.model;
-    let mut lambda = vec![0.0; model.syms.nl];
-    for q in &model.params {
-        let pt = rng.v(-0.3, 0.3);
-        let u = rng.v(-1.0, 1.0).normalize();
-        let vals: Vec<f64> = match q.kind {
-            vs_derive::dsl::ParamKind::Point => pt.iter().copied().collect(),
-            vs_derive::dsl::ParamKind::Direction => u.iter().copied().collect(),
-            vs_derive::dsl::ParamKind::Line => {
-                u.iter().chain(pt.cross(&u).iter()).copied().collect()
-            }
-        };
-        lambda[q.offset..q.offset + vals.len()].copy_from_slice(&vals);
-    }
-    lambda
+/// Function `name` of `c` at a [`Sampler`] view (values of every variable below θ).
+fn eval_at(c: &Compiled, name: &str, view: &[f64]) -> Vec<f64> {
+    c.function(name)
+        .expect("every compiled feature has all functions")
+        .eval(&|v| view.get(v as usize).copied().unwrap_or(f64::NAN))
 }
 
-/// A camera 1.5–3 m from a random point within 0.5 m of the origin, looking at it,
-/// rolled at random; the
-/// feature observed there (None if a depth or a value is degenerate).
-fn random_view(c: &Compiled, lambda: &[f64], rng: &mut Rng) -> Option<Values> {
-    let model = &c.analysis.model;
-    let m = model.rows.len();
-    let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
-    // aim at a random point, not at the origin: a camera always aimed at the origin
-    // has c = Rᵀt = (0, 0, −d), a degenerate family of views that hides directions
-    let target = rng.v(-0.5, 0.5);
-    let dir = rng.v(-1.0, 1.0).normalize();
-    let t = target + dir * rng.f(1.5, 3.0);
-    let z = (target - t).normalize();
-    let x = z.cross(&rng.v(-1.0, 1.0)).normalize();
-    let y = z.cross(&x);
-    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    let r = rot.matrix();
-    let mut v = Values {
-        lambda: lambda.to_vec(),
-        r: [
-            [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
-            [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
-            [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
-        ],
-        t: [t.x, t.y, t.z],
-        k,
-        ..Values::default()
-    };
-    let obs = v.eval(c, "observe");
-    let ns = model.syms.ns;
-    if obs.iter().any(|x| !x.is_finite()) || obs[m + ns..2 * m + ns].iter().any(|z| z.abs() < 1e-6)
-    {
-        return None;
-    }
-    v.y = obs[..m].to_vec();
-    v.s = obs[m..m + ns].to_vec();
-    Some(v)
-}
-
-/// Rows of `w_zeta`'s W, each scaled to unit norm, appended to `rows`.
-fn push_w_rows(c: &Compiled, v: &Values, rows: &mut Vec<f64>) {
+/// Rows of `w_zeta`'s W at a view, each scaled to unit norm, appended to `rows`.
+fn push_w_rows(c: &Compiled, view: &[f64], rows: &mut Vec<f64>) {
     let m = c.analysis.model.rows.len();
     let p = c.analysis.derived.theta.len();
-    let wz = v.eval(c, "w_zeta");
+    let wz = eval_at(c, "w_zeta", view);
     for i in 0..m {
         push_unit(&wz[i * p..(i + 1) * p], rows);
     }
@@ -173,23 +113,27 @@ fn push_unit(row: &[f64], rows: &mut Vec<f64>) {
 }
 
 /// Rank of θ ↦ (ξθ, ηθ) over `samples` random valid known quantities (a new
-/// random geometry for the measured signals at each sample).
+/// random geometry and intrinsics at each sample, [`Sampler::any_view`]).
 pub fn manifold_rank(c: &Compiled, samples: usize, seed: u64) -> (NumRank, Vec<Vec<f64>>) {
     let m = c.analysis.model.rows.len();
     let p = c.analysis.derived.theta.len();
-    let mut rng = Rng(NoiseRng::new(seed));
+    let model = &c.analysis.model;
+    let syms = model.syms;
+    let mut rng = Sampler::new(seed);
     let mut rows = Vec::new();
     let (mut n, mut tries) = (0, 0);
     while n < samples && tries < 20 * samples {
         tries += 1;
-        let lambda = random_lambda(c, &mut rng);
-        let Some(mut v) = random_view(c, &lambda, &mut rng) else {
+        let Some(mut v) = rng.any_view(model) else {
             continue;
         };
-        v.y = vec![0.0; m];
-        let w0 = v.eval(c, "w_zeta");
-        v.y = vec![1.0; m];
-        let w1 = v.eval(c, "w_zeta");
+        let mut w_at = |y: f64| {
+            for i in 0..m {
+                v[syms.var(vs_derive::symbols::Sym::Y(i)) as usize] = y;
+            }
+            eval_at(c, "w_zeta", &v)
+        };
+        let (w0, w1) = (w_at(0.0), w_at(1.0));
         for i in 0..m {
             let xi: Vec<f64> = w0[i * p..(i + 1) * p].iter().map(|x| -x).collect();
             let eta: Vec<f64> = (0..p).map(|k| w1[i * p + k] - w0[i * p + k]).collect();
@@ -226,17 +170,18 @@ pub struct Generic {
 /// Stacked W of `images` random views of `lambda` (or of a random geometry).
 pub fn generic(c: &Compiled, lambda: Option<&[f64]>, images: usize, seed: u64) -> Generic {
     let p = c.analysis.derived.theta.len();
-    let mut rng = Rng(NoiseRng::new(seed));
+    let model = &c.analysis.model;
+    let mut rng = Sampler::new(seed);
     let lambda = match lambda {
         Some(l) => l.to_vec(),
-        None => random_lambda(c, &mut rng),
+        None => rng.geometry(model),
     };
     let mut rows: Vec<f64> = Vec::new();
     let mut rank_by_images = Vec::new();
     let (mut n, mut tries) = (0, 0);
     while n < images && tries < 20 * images {
         tries += 1;
-        let Some(v) = random_view(c, &lambda, &mut rng) else {
+        let Some(v) = rng.view(model, &lambda, &K) else {
             continue;
         };
         push_w_rows(c, &v, &mut rows);
@@ -255,11 +200,13 @@ pub fn generic(c: &Compiled, lambda: Option<&[f64]>, images: usize, seed: u64) -
         .position(|&r| r >= rank.rank)
         .map_or(n, |i| i + 1);
     // scale: W θ = 0 at every view, relative to ‖W‖‖θ‖
-    let theta = Values {
-        lambda: lambda.clone(),
-        ..Values::default()
-    }
-    .eval(c, "theta_of");
+    let theta = c
+        .function("theta_of")
+        .expect("every compiled feature has theta_of")
+        .eval(&|v| match model.syms.sym(v) {
+            vs_derive::symbols::Sym::Lambda(i) => lambda[i],
+            _ => f64::NAN,
+        });
     let tn = theta.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
     let w = DMatrix::from_row_slice(rows.len() / p.max(1), p, &rows);
     let th = nalgebra::DVector::from_column_slice(&theta);

@@ -584,110 +584,146 @@ impl Uniform {
     }
 }
 
-/// One valid assignment of every known quantity: a random geometry, a camera 1.5–3
-/// m from a point near it, looking at that point, rolled at random (the measured
-/// signals come from the feature's own `observe`). `None` if degenerate.
-fn valid_sample(model: &crate::model::Model, rng: &mut Uniform) -> Option<Vec<f64>> {
-    use crate::symbols::Sym;
-    let syms = model.syms;
-    let mut lambda = vec![0.0; syms.nl];
-    for q in &model.params {
-        let p = [rng.sym(0.3), rng.sym(0.3), rng.sym(0.3)];
-        let mut u = [rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)];
-        let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
-        if n < 0.1 {
+/// Random valid inputs of a feature, deterministic from a seed: geometries,
+/// intrinsics, camera poses, and what such a camera measures (through the
+/// feature's own `observe`). Used by [`on_rotations`] and by `vs inspect
+/// --identifiability`.
+///
+/// A *view* is the value of every generator variable below θ, indexed by
+/// [`crate::poly::Var`]: λ, R (a rotation), c = Rᵀt, t, K, K⁻¹, the measured
+/// signals and y; Δy and b are 0.
+pub struct Sampler(Uniform);
+
+impl Sampler {
+    /// A sampler with its seed.
+    pub fn new(seed: u64) -> Sampler {
+        Sampler(Uniform(seed))
+    }
+
+    fn unit(&mut self) -> [f64; 3] {
+        loop {
+            let u = [self.0.sym(1.0), self.0.sym(1.0), self.0.sym(1.0)];
+            let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+            if n >= 0.1 {
+                return u.map(|x| x / n);
+            }
+        }
+    }
+
+    /// A geometry λ: points within ±0.3 m of the origin, unit directions, Plücker
+    /// lines `[u; p × u]` through such points.
+    pub fn geometry(&mut self, model: &crate::model::Model) -> Vec<f64> {
+        let mut lambda = vec![0.0; model.syms.nl];
+        for q in &model.params {
+            let p = [self.0.sym(0.3), self.0.sym(0.3), self.0.sym(0.3)];
+            let u = self.unit();
+            let vals: Vec<f64> = match q.kind {
+                crate::dsl::ParamKind::Point => p.to_vec(),
+                crate::dsl::ParamKind::Direction => u.to_vec(),
+                crate::dsl::ParamKind::Line => u.iter().chain(&cross(&p, &u)).copied().collect(),
+            };
+            lambda[q.offset..q.offset + vals.len()].copy_from_slice(&vals);
+        }
+        lambda
+    }
+
+    /// Intrinsics with focal lengths in [600, 1000] px, skew within ±2 and the
+    /// principal point within ±20 px of (320, 240).
+    pub fn intrinsics(&mut self) -> [[f64; 3]; 3] {
+        let (fu, fv, skew) = (
+            600.0 + 400.0 * self.0.next(),
+            600.0 + 400.0 * self.0.next(),
+            self.0.sym(2.0),
+        );
+        let (u0, v0) = (320.0 + self.0.sym(20.0), 240.0 + self.0.sym(20.0));
+        [[fu, skew, u0], [0.0, fv, v0], [0.0, 0.0, 1.0]]
+    }
+
+    /// A view of `lambda` through intrinsics `k` (upper triangular, `k[2] = [0, 0,
+    /// 1]`) from a camera 1.5–3 m from a point within 0.5 m of the origin, looking
+    /// at that point (not at the origin: a camera always aimed at the origin has
+    /// c = (0, 0, −d), a degenerate family that hides directions), rolled at random.
+    /// `None` if a depth, value or signal is degenerate there.
+    pub fn view(
+        &mut self,
+        model: &crate::model::Model,
+        lambda: &[f64],
+        k: &[[f64; 3]; 3],
+    ) -> Option<Vec<f64>> {
+        use crate::symbols::Sym;
+        let syms = model.syms;
+        let target = [self.0.sym(0.5), self.0.sym(0.5), self.0.sym(0.5)];
+        let dist = 1.5 + 1.5 * self.0.next();
+        let back = self.unit();
+        let t = [0, 1, 2].map(|i| target[i] + dist * back[i]);
+        // camera axes: z towards the target, x ⟂ z at a random roll, y = z × x
+        let z = back.map(|x| -x);
+        let x = cross(&z, &self.unit());
+        let xn = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        if xn < 0.1 {
             return None;
         }
-        u.iter_mut().for_each(|x| *x /= n);
-        let vals: Vec<f64> = match q.kind {
-            crate::dsl::ParamKind::Point => p.to_vec(),
-            crate::dsl::ParamKind::Direction => u.to_vec(),
-            crate::dsl::ParamKind::Line => {
-                let m = [
-                    p[1] * u[2] - p[2] * u[1],
-                    p[2] * u[0] - p[0] * u[2],
-                    p[0] * u[1] - p[1] * u[0],
-                ];
-                u.iter().chain(&m).copied().collect()
+        let x = x.map(|v| v / xn);
+        let y = cross(&z, &x);
+        // R's columns are the camera axes
+        let r = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
+        let c = [0, 1, 2].map(|i| r[0][i] * t[0] + r[1][i] * t[1] + r[2][i] * t[2]);
+        let (ia, id) = (1.0 / k[0][0], 1.0 / k[1][1]);
+        let ib = -k[0][1] * ia * id;
+        let ki = [
+            [ia, ib, -(k[0][2] * ia + k[1][2] * ib)],
+            [0.0, id, -k[1][2] * id],
+            [0.0, 0.0, 1.0],
+        ];
+        let base_val = |s: Sym| -> f64 {
+            match s {
+                Sym::Lambda(i) => lambda[i],
+                Sym::R(i, j) => r[i][j],
+                Sym::C(i) => c[i],
+                Sym::T(i) => t[i],
+                Sym::K(i, j) => k[i][j],
+                Sym::Kinv(i, j) => ki[i][j],
+                _ => f64::NAN,
             }
         };
-        lambda[q.offset..q.offset + vals.len()].copy_from_slice(&vals);
-    }
-    // camera: z axis towards a target, x, y completing a right-handed frame
-    let target = [rng.sym(0.5), rng.sym(0.5), rng.sym(0.5)];
-    let mut d = [rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)];
-    let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    if dn < 0.1 {
-        return None;
-    }
-    let dist = 1.5 + 1.5 * rng.next();
-    d.iter_mut().for_each(|x| *x *= dist / dn);
-    let t = [target[0] + d[0], target[1] + d[1], target[2] + d[2]];
-    let z = [-d[0] / dist, -d[1] / dist, -d[2] / dist];
-    let a = [rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)];
-    let mut x = [
-        z[1] * a[2] - z[2] * a[1],
-        z[2] * a[0] - z[0] * a[2],
-        z[0] * a[1] - z[1] * a[0],
-    ];
-    let xn = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-    if xn < 0.1 {
-        return None;
-    }
-    x.iter_mut().for_each(|v| *v /= xn);
-    let y = [
-        z[1] * x[2] - z[2] * x[1],
-        z[2] * x[0] - z[0] * x[2],
-        z[0] * x[1] - z[1] * x[0],
-    ];
-    // R's columns are the camera axes
-    let r = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
-    let c: Vec<f64> = (0..3)
-        .map(|i| r[0][i] * t[0] + r[1][i] * t[1] + r[2][i] * t[2])
-        .collect();
-    let (fu, fv, skew) = (
-        600.0 + 400.0 * rng.next(),
-        600.0 + 400.0 * rng.next(),
-        rng.sym(2.0),
-    );
-    let (u0, v0) = (320.0 + rng.sym(20.0), 240.0 + rng.sym(20.0));
-    let k = [[fu, skew, u0], [0.0, fv, v0], [0.0, 0.0, 1.0]];
-    let (ia, id) = (1.0 / fu, 1.0 / fv);
-    let ib = -skew * ia * id;
-    let ki = [
-        [ia, ib, -(u0 * ia + v0 * ib)],
-        [0.0, id, -v0 * id],
-        [0.0, 0.0, 1.0],
-    ];
-    let nvars = syms.var(Sym::Theta(0)) as usize + 1;
-    let mut val = vec![0.0; nvars];
-    let base_val = |s: Sym| -> f64 {
-        match s {
-            Sym::Lambda(i) => lambda[i],
-            Sym::R(i, j) => r[i][j],
-            Sym::C(i) => c[i],
-            Sym::T(i) => t[i],
-            Sym::K(i, j) => k[i][j],
-            Sym::Kinv(i, j) => ki[i][j],
-            _ => f64::NAN,
+        let obs =
+            |roots: &[crate::expr::NodeId]| model.observe.eval(roots, &|v| base_val(syms.sym(v)));
+        let (yv, sv, zv) = (
+            obs(&model.observe_y),
+            obs(&model.observe_s),
+            obs(&model.observe_z),
+        );
+        if yv.iter().chain(&sv).any(|x| !x.is_finite())
+            || zv.iter().any(|z| z.is_nan() || z.abs() <= 1e-6)
+        {
+            return None;
         }
-    };
-    let sv = model
-        .observe
-        .eval(&model.observe_s, &|v| base_val(syms.sym(v)));
-    let zv = model
-        .observe
-        .eval(&model.observe_z, &|v| base_val(syms.sym(v)));
-    if sv.iter().any(|x| !x.is_finite()) || zv.iter().any(|z| z.is_nan() || z.abs() <= 1e-6) {
-        return None;
+        let nvars = syms.var(Sym::Theta(0)) as usize;
+        let val = (0..nvars)
+            .map(|v| match syms.sym(v as crate::poly::Var) {
+                Sym::S(i) => sv[i],
+                Sym::Y(i) => yv[i],
+                Sym::Dy(_) | Sym::B(_) => 0.0,
+                s => base_val(s),
+            })
+            .collect();
+        Some(val)
     }
-    for (v, slot) in val.iter_mut().enumerate() {
-        *slot = match syms.sym(v as crate::poly::Var) {
-            Sym::S(i) => sv[i],
-            s => base_val(s),
-        };
+
+    /// A view of a fresh random geometry through fresh random intrinsics.
+    pub fn any_view(&mut self, model: &crate::model::Model) -> Option<Vec<f64>> {
+        let lambda = self.geometry(model);
+        let k = self.intrinsics();
+        self.view(model, &lambda, &k)
     }
-    Some(val)
+}
+
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// Values of the coefficient columns at one sample: for each column, the 2m
@@ -747,14 +783,14 @@ pub fn on_rotations(
     let dim = xi.first().map_or(0, Vec::len);
     let m2 = 2 * xi.len().max(1);
     let samples = 3 * dim / m2 + 20;
-    let mut rng = Uniform(0x005e_ed0f_1dea);
-    let draw = |rng: &mut Uniform, n: usize| -> Vec<Vec<f64>> {
+    let mut rng = Sampler::new(0x005e_ed0f_1dea);
+    let draw = |rng: &mut Sampler, n: usize| -> Vec<Vec<f64>> {
         // cols[k] = values of column k over all rows of n samples
         let mut cols = vec![Vec::new(); dim];
         let (mut got, mut tries) = (0, 0);
         while got < n && tries < 50 * n + 50 {
             tries += 1;
-            let Some(val) = valid_sample(model, rng) else {
+            let Some(val) = rng.any_view(model) else {
                 continue;
             };
             let cv = column_values(xi, eta, &val);
