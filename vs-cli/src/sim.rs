@@ -30,7 +30,7 @@ pub const SUPPORTED_DOFS: [usize; 2] = [3, 6];
 fn run_generic<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
     scn: &Scenario,
     progress: &dyn Fn(usize, usize),
-) -> Result<(Summary, SimLog, String), String>
+) -> Result<(Summary, SimLog), String>
 where
     F: Feature<M, P, L, S>,
 {
@@ -42,16 +42,16 @@ where
 }
 
 /// Runs a loaded scenario: dispatches on the feature name and the robot DOF, calls
-/// `progress(step, steps)` during the run. Returns the summary, the log and which
-/// rigid-body dynamics ran (`Simulation::dynamics`: the generated code of
-/// `vs_generated::robots` for the reference robots, else the generic algorithm).
+/// `progress(step, steps)` during the run. Returns the summary (with which rigid-body
+/// dynamics ran, `Summary::dynamics`: the generated code of `vs_generated::robots`
+/// for the reference robots, else the generic algorithm) and the log.
 ///
 /// # Errors
 /// Scenario errors (naming the file and field), unknown features, unsupported DOFs.
 pub fn run_scenario(
     scn: &Scenario,
     progress: &dyn Fn(usize, usize),
-) -> Result<(Summary, SimLog, String), String> {
+) -> Result<(Summary, SimLog), String> {
     let dof = scn.robot_dof().map_err(|e| e.to_string())?;
     macro_rules! go {
         ($m:ident) => {{
@@ -115,11 +115,10 @@ pub fn run_sim(scenario: &Path, out: Option<&Path>) -> Result<(), String> {
         "{msg} [{bar:40}] {percent:>3}% sim time, {elapsed} elapsed, eta {eta}",
     );
     pb.set_message(format!("simulating {}", scn.name));
-    let (summary, log, dynamics) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
+    let (summary, log) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
     pb.finish_and_clear();
     vs_runtime::plot::write_run_outputs(&dir, &summary, &log)?;
     println!("{summary}");
-    println!("  dynamics: {dynamics}");
     println!(
         "  wrote {} (log.csv, summary.json, image_error/parameter_error/lyapunov/joints .png/.svg)",
         dir.display()

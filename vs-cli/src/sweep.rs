@@ -211,8 +211,8 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                 if let Some(d) = args.duration {
                     scn.file.timing.duration = d;
                 }
-                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _, d)| {
-                    let _ = dynamics.set(d);
+                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _)| {
+                    let _ = dynamics.set(s.dynamics.clone());
                     SweepPoint {
                         b,
                         gamma,

@@ -474,7 +474,11 @@ impl std::fmt::Display for Summary {
             f,
             "  simulated {:.2} s in {:.3} s wall ({:.0} sim s / wall s)",
             self.sim_seconds, self.wall_seconds, self.sim_seconds_per_wall_second
-        )
+        )?;
+        if !self.dynamics.is_empty() {
+            write!(f, "\n  dynamics: {}", self.dynamics)?;
+        }
+        Ok(())
     }
 }
 

@@ -872,11 +872,10 @@ impl Scenario {
         F: Feature<M, P, L, S>,
     {
         self.run_with_models::<F, N, M, P, L, S>(&[], progress)
-            .map(|(summary, log, _)| (summary, log))
     }
 
-    /// As [`Scenario::run`] with [`Scenario::build_with_models`]; also returns
-    /// [`Simulation::dynamics`], which dynamics ran.
+    /// As [`Scenario::run`] with [`Scenario::build_with_models`]; which dynamics ran
+    /// is [`Summary::dynamics`].
     ///
     /// # Errors
     /// As [`Scenario::build`].
@@ -891,14 +890,13 @@ impl Scenario {
         &self,
         models: &[GeneratedModel<N>],
         progress: impl FnMut(usize, usize),
-    ) -> Result<(Summary, SimLog, String), ScenarioError>
+    ) -> Result<(Summary, SimLog), ScenarioError>
     where
         F: Feature<M, P, L, S>,
     {
         let mut sim = self.build_with_models::<F, N, M, P, L, S>(models)?;
         let summary = sim.run(&self.name, progress);
-        let dynamics = sim.dynamics();
-        Ok((summary, sim.into_log(), dynamics))
+        Ok((summary, sim.into_log()))
     }
 }
 
