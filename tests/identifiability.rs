@@ -575,7 +575,7 @@ pe_test!(
     vs_generated::points3,
     6,
     "points3_ur5",
-    8.0,
+    12.0,
     0
 );
 pe_test!(

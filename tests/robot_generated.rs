@@ -102,16 +102,26 @@ fn gen_pose(r: &[[f64; 3]; 3], t: &[f64; 3]) -> Vec<f64> {
 
 // ----- generated vs generic ------------------------------------------------------------
 
-/// Generated functions against the generic algorithm at 50 random states; returns
-/// the worst relative error per quantity.
+/// Generated functions against the generic algorithm at 50 random states (every other
+/// one with a random armature, the rest without); returns the worst relative error per
+/// quantity.
 fn against_generic<const N: usize>(name: &str, m: &GeneratedModel<N>, seed: u64) -> [f64; 8] {
-    let r = robot::<N>(name);
+    let mut r = robot::<N>(name);
     let mut rng = Rng::new(seed);
     let mut worst = [0.0_f64; 8];
-    for _ in 0..50 {
+    for k in 0..50 {
         let q: [f64; N] = std::array::from_fn(|_| rng.uniform(-4.0, 4.0));
         let qd: [f64; N] = std::array::from_fn(|_| rng.uniform(-3.0, 3.0));
         let tau: [f64; N] = std::array::from_fn(|_| rng.uniform(-30.0, 30.0));
+        let a: [f64; N] = std::array::from_fn(|_| {
+            let x = rng.uniform(0.0, 0.5);
+            if k % 2 == 0 {
+                0.0
+            } else {
+                x
+            }
+        });
+        r.set_armature(a).unwrap();
         let (qv, qdv, tv) = (SVector::from(q), SVector::from(qd), SVector::from(tau));
         let (t, j) = r.camera_pose_jacobian(&qv);
         let (gr, gt, gj) = (m.camera_pose_jacobian)(&q);
@@ -120,10 +130,13 @@ fn against_generic<const N: usize>(name: &str, m: &GeneratedModel<N>, seed: u64)
         let g = r.gravity_torque(&qv);
         let errs = [
             rel_err(
-                &(m.forward_dynamics)(&q, &qd, &tau),
+                &(m.forward_dynamics)(&q, &qd, &tau, &a),
                 r.forward_dynamics(&qv, &qdv, &tv).as_slice(),
             ),
-            rel_err(&(m.mass_matrix)(&q).concat(), &rows(&r.mass_matrix(&qv))),
+            rel_err(
+                &(m.mass_matrix)(&q, &a).concat(),
+                &rows(&r.mass_matrix(&qv)),
+            ),
             rel_err(
                 &(m.nonlinear_effects)(&q, &qd),
                 r.nonlinear_effects(&qv, &qdv).as_slice(),
@@ -134,12 +147,12 @@ fn against_generic<const N: usize>(name: &str, m: &GeneratedModel<N>, seed: u64)
                 .max(rel_err(&gen_pose(&pr, &pt), &pose_rows(&t))),
             rel_err(&gj.concat(), &rows(&j)).max(rel_err(&kj.concat(), &rows(&j))),
             rel_err(
-                &[(m.kinetic_energy)(&q, &qd)],
+                &[(m.kinetic_energy)(&q, &qd, &a)],
                 &[r.kinetic_energy(&qv, &qdv)],
             ),
-            // Consistency: H q̈ + nle = τ with the generated q̈.
+            // Consistency: (H + A) q̈ + nle = τ with the generated q̈.
             rel_err(
-                (r.mass_matrix(&qv) * SVector::from((m.forward_dynamics)(&q, &qd, &tau))
+                (r.mass_matrix(&qv) * SVector::from((m.forward_dynamics)(&q, &qd, &tau, &a))
                     + r.nonlinear_effects(&qv, &qdv))
                 .as_slice(),
                 &tau,
@@ -253,7 +266,7 @@ fn check_golden<const N: usize>(json: &str, m: &GeneratedModel<N>) {
         };
         let (q, qd, qdd) = (arr("q"), arr("qd"), arr("qdd"));
         let tau = arr("tau");
-        let h = (m.mass_matrix)(&q);
+        let h = (m.mass_matrix)(&q, &[0.0; N]);
         let nle = (m.nonlinear_effects)(&q, &qd);
         // Pinocchio's τ = rnea(q, q̇, q̈): H q̈ + nle from the generated H and nle, and
         // the generated forward dynamics gives back q̈.
@@ -269,7 +282,7 @@ fn check_golden<const N: usize>(json: &str, m: &GeneratedModel<N>) {
             ("tau", golden_err(&tau_gen, &tau)),
             (
                 "qdd",
-                golden_err(&(m.forward_dynamics)(&q, &qd, &tau), &qdd),
+                golden_err(&(m.forward_dynamics)(&q, &qd, &tau, &[0.0; N]), &qdd),
             ),
             ("T_base_camera", golden_err(&gen_pose(&r, &t), &t_ref[..12])),
             (
@@ -295,6 +308,60 @@ fn ur5_matches_pinocchio() {
     check_golden::<6>("reference/ur5_dynamics.json", &ur5::MODEL);
 }
 
+/// The UR5 with joint armature against Pinocchio (`model.armature`;
+/// `reference/make_armature_reference.py`): the generated and the generic mass matrix,
+/// inverse dynamics and forward dynamics (both ways) of a robot with the armature set.
+#[test]
+fn ur5_with_armature_matches_pinocchio() {
+    let text = std::fs::read_to_string(root("reference/ur5_armature_dynamics.json")).unwrap();
+    let data: Value = serde_json::from_str(&text).unwrap();
+    let a: [f64; 6] = std::array::from_fn(|i| nums(&data["armature"])[i]);
+    assert!(a.iter().all(|x| *x > 0.0));
+    let mut generic = robot::<6>("ur5");
+    generic.set_armature(a).unwrap();
+    let mut attached = generic.clone();
+    attached.attach_generated(ur5::MODEL).unwrap();
+    let mut worst = 0.0_f64;
+    for (k, s) in data["samples"].as_array().unwrap().iter().enumerate() {
+        let v = |key: &str| SVector::<f64, 6>::from_iterator(nums(&s[key]));
+        let (q, qd, qdd, tau) = (v("q"), v("qd"), v("qdd"), v("tau"));
+        let h_ref = nums(&s["H"]);
+        for (who, r) in [("generic", &generic), ("generated", &attached)] {
+            let errs = [
+                ("H", golden_err(&rows(&r.mass_matrix(&q)), &h_ref)),
+                (
+                    "tau",
+                    golden_err(r.inverse_dynamics(&q, &qd, &qdd).as_slice(), tau.as_slice()),
+                ),
+                (
+                    "qdd",
+                    golden_err(r.forward_dynamics(&q, &qd, &tau).as_slice(), qdd.as_slice()),
+                ),
+                (
+                    "qdd_aba",
+                    golden_err(
+                        r.forward_dynamics(&q, &qd, &tau).as_slice(),
+                        &nums(&s["qdd_aba"]),
+                    ),
+                ),
+            ];
+            for (what, e) in errs {
+                assert!(e < 1e-12, "{who}, sample {k}: {what} differs by {e:e}");
+                worst = worst.max(e);
+            }
+        }
+        // and the bare model is another robot
+        let bare = robot::<6>("ur5");
+        assert!(
+            golden_err(
+                bare.forward_dynamics(&q, &qd, &tau).as_slice(),
+                qdd.as_slice()
+            ) > 1e-3
+        );
+    }
+    eprintln!("ur5 with armature vs Pinocchio: worst error {worst:.1e}");
+}
+
 // ----- allocation ---------------------------------------------------------------------
 
 fn call_all<const N: usize>(m: &GeneratedModel<N>, r: &Robot<N>) -> f64 {
@@ -302,14 +369,14 @@ fn call_all<const N: usize>(m: &GeneratedModel<N>, r: &Robot<N>) -> f64 {
     let qd = [0.2; N];
     let (qv, qdv) = (SVector::from(q), SVector::from(qd));
     let mut acc = 0.0;
-    acc += (m.forward_dynamics)(black_box(&q), &qd, &qd)[0];
-    acc += (m.mass_matrix)(black_box(&q))[0][0];
+    acc += (m.forward_dynamics)(black_box(&q), &qd, &qd, &qd)[0];
+    acc += (m.mass_matrix)(black_box(&q), &qd)[0][0];
     acc += (m.nonlinear_effects)(black_box(&q), &qd)[0];
     acc += (m.gravity_torque)(black_box(&q))[0];
     acc += (m.camera_pose)(black_box(&q)).1[0];
     acc += (m.camera_pose_jacobian)(black_box(&q)).2[0][0];
     acc += (m.kinematics_and_gravity)(black_box(&q)).3[0];
-    acc += (m.kinetic_energy)(black_box(&q), &qd);
+    acc += (m.kinetic_energy)(black_box(&q), &qd, &qd);
     // Through the robot (generated model attached).
     acc += r.forward_dynamics(&qv, &qdv, &qdv)[0];
     acc += r.mass_matrix(&qv)[(0, 0)];

@@ -287,6 +287,26 @@ fn scenario_errors_name_the_file_and_the_field() {
         )
     });
     assert!(e.contains("robot.urdf") && e.contains("nope.urdf"), "{e}");
+    let e = scenario_error("point_arm3", |t| {
+        t.replace(
+            "q0 = [0.0, 0.4, 0.0]",
+            "q0 = [0.0, 0.4, 0.0]\narmature = [0.1, 0.1]",
+        )
+    });
+    assert!(
+        e.contains("robot.armature") && e.contains("expected one number or 3 numbers"),
+        "{e}"
+    );
+    let e = scenario_error("point_arm3", |t| {
+        t.replace(
+            "q0 = [0.0, 0.4, 0.0]",
+            "q0 = [0.0, 0.4, 0.0]\narmature = [0.1, -0.1, 0.1]",
+        )
+    });
+    assert!(
+        e.contains("robot.armature") && e.contains("'joint2'") && e.contains("≥ 0"),
+        "{e}"
+    );
     let e = scenario_error("point_arm3", |t| t.replace("k1 = 2.0", "k1 = \"fast\""));
     assert!(
         e.contains("a number or a list of numbers") && e.contains("line 31,"),

@@ -172,10 +172,10 @@ feature_test!(
     points3,
     6,
     "points3_ur5",
-    dt = 1e-4,
-    duration = 6.0,
+    dt = 1e-3,
+    duration = 8.0,
     rel_tol = 3e-4,
-    lyap_dt = 2e-5,
+    lyap_dt = 1e-4,
     lyap_duration = 0.2,
-    lyap_tol = 1e-5
+    lyap_tol = 1e-8
 );

@@ -68,7 +68,8 @@ where
     )
 }
 
-/// A scenario at 1 ms integration for 1 s, camera at 100 fps.
+/// A scenario at 1 ms integration for 1 s, camera at 100 fps, controller every
+/// `controller_period` s.
 fn at_1ms(name: &str, controller_period: f64) -> Scenario {
     let mut scn = scenario(name);
     let t = &mut scn.file.timing;
@@ -77,12 +78,17 @@ fn at_1ms(name: &str, controller_period: f64) -> Scenario {
     t.duration = 1.0;
     t.log_period = Some(0.01);
     scn.file.camera.rate = 100.0;
-    if name == "points3_ur5" {
-        // Its own gains need a 0.1 ms step (docs/controller.md); a smaller B is stable at
-        // 1 ms with the camera at 1 kHz (same cost per step).
-        scn.file.gains.b = Scalars(vec![5e-6]);
-        scn.file.camera.rate = 1000.0;
-    }
+    scn
+}
+
+/// `points3_ur5` on the bare URDF model (no armature): its wrist needs a 1 kHz loop
+/// (and a smaller B), camera and controller at every 1 ms step (docs/controller.md).
+fn ur5_bare_at_1ms() -> Scenario {
+    let mut scn = at_1ms("points3_ur5", 0.001);
+    scn.file.robot.armature = None;
+    scn.file.gains.k1 = Scalars(vec![1.5, 3.5, 1.2, 0.8, 0.16, 0.006]);
+    scn.file.gains.b = Scalars(vec![5e-6]);
+    scn.file.camera.rate = 1000.0;
     scn
 }
 
@@ -269,7 +275,7 @@ macro_rules! sim_benches {
             >(b, at_1ms("paper_angle", 0.001), $generated);
         }
         #[divan::bench(sample_count = 20)]
-        fn ur5_points3_ctrl1ms_1s(b: Bencher) {
+        fn ur5_points3_ctrl5ms_1s(b: Bencher) {
             use vs_generated::points3 as f;
             bench_sim::<
                 f::Feature,
@@ -278,7 +284,19 @@ macro_rules! sim_benches {
                 { f::THETA_DIM },
                 { f::LAMBDA_DIM },
                 { f::MEAS_DIM },
-            >(b, at_1ms("points3_ur5", 0.001), $generated);
+            >(b, at_1ms("points3_ur5", 0.005), $generated);
+        }
+        #[divan::bench(sample_count = 20)]
+        fn ur5_bare_points3_ctrl1ms_1s(b: Bencher) {
+            use vs_generated::points3 as f;
+            bench_sim::<
+                f::Feature,
+                6,
+                { f::M },
+                { f::THETA_DIM },
+                { f::LAMBDA_DIM },
+                { f::MEAS_DIM },
+            >(b, ur5_bare_at_1ms(), $generated);
         }
     };
 }
@@ -338,7 +356,9 @@ mod robot {
                 }
                 #[divan::bench]
                 fn forward_dynamics(b: Bencher) {
-                    run(b, |i, s| g::forward_dynamics(&i.q[s], &i.qd[s], &i.qd[s]));
+                    run(b, |i, s| {
+                        g::forward_dynamics(&i.q[s], &i.qd[s], &i.qd[s], &[0.0; $n])
+                    });
                 }
                 #[divan::bench]
                 fn forward_dynamics_generic(b: Bencher) {
@@ -349,7 +369,7 @@ mod robot {
                 }
                 #[divan::bench]
                 fn mass_matrix(b: Bencher) {
-                    run(b, |i, s| g::mass_matrix(&i.q[s]));
+                    run(b, |i, s| g::mass_matrix(&i.q[s], &[0.0; $n]));
                 }
                 #[divan::bench]
                 fn mass_matrix_generic(b: Bencher) {
@@ -383,7 +403,7 @@ mod robot {
                 }
                 #[divan::bench]
                 fn kinetic_energy(b: Bencher) {
-                    run(b, |i, s| g::kinetic_energy(&i.q[s], &i.qd[s]));
+                    run(b, |i, s| g::kinetic_energy(&i.q[s], &i.qd[s], &[0.0; $n]));
                 }
                 #[divan::bench]
                 fn kinetic_energy_generic(b: Bencher) {

@@ -97,8 +97,17 @@ fn chain<const N: usize>(
         let q = SVector::<f64, N>::from_fn(|_, _| 3.0 * rnd());
         let qd = SVector::<f64, N>::from_fn(|_, _| 2.0 * rnd());
         let tau = SVector::<f64, N>::from_fn(|_, _| 10.0 * rnd());
-        let got = vs_derive::robot::evaluate(&spec, q.as_slice(), qd.as_slice(), tau.as_slice())
-            .map_err(|e| e.to_string())?;
+        // a test armature, so that its handling is checked with the rest
+        let armature: [f64; N] = std::array::from_fn(|_| 0.5 * (1.0 + rnd()));
+        r.set_armature(armature).map_err(|e| e.to_string())?;
+        let got = vs_derive::robot::evaluate(
+            &spec,
+            q.as_slice(),
+            qd.as_slice(),
+            tau.as_slice(),
+            &armature,
+        )
+        .map_err(|e| e.to_string())?;
         let (t, j, g) = r.kinematics_and_gravity(&q);
         let h = t.to_homogeneous();
         let pose: Vec<f64> = (0..3)

@@ -17,6 +17,8 @@
 //! camera_offset = { xyz = [0.0, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }  # optional extra mount (m, rad)
 //! q0 = [0.1, 0.5, 0.9]             # rad, one per joint
 //! qd0 = [0.0, 0.0, 0.0]            # optional, rad/s
+//! armature = 0.1                   # optional, kg·m² (kg): reflected rotor inertia, a
+//!                                  # number (every joint) or one per joint; default 0
 //!
 //! [camera]
 //! fu = 800.0                       # pixels
@@ -125,6 +127,10 @@ pub struct RobotSpec {
     pub qd0: Option<Vec<f64>>,
     /// Gravity in the base frame (m/s²), default `[0, 0, -9.81]`.
     pub gravity: Option<[f64; 3]>,
+    /// Joint armature, the reflected inertia of each joint's rotor and gearing (kg·m² /
+    /// kg; [`Robot::set_armature`]): one number for every joint or one per joint.
+    /// Default zero (the bare URDF model).
+    pub armature: Option<Scalars>,
 }
 
 fn default_camera_frame() -> String {
@@ -505,6 +511,14 @@ impl Scenario {
         }
         if let Some(g) = spec.gravity {
             robot.set_gravity(g.into());
+        }
+        if let Some(a) = &spec.armature {
+            let v = a
+                .expand(N, "robot.armature", "one per joint")
+                .map_err(|e| self.err(e))?;
+            robot
+                .set_armature(std::array::from_fn(|k| v[k]))
+                .map_err(|e| self.err(format!("robot.armature: {e}")))?;
         }
         Ok(robot)
     }

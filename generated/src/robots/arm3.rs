@@ -3,8 +3,9 @@
 //! `vs robot-gen reference/robots/arm3.urdf --camera camera --name arm3`.
 //!
 //! Gravity is a constant of this code: [0.0, 0.0, -9.81] m/s² in the base frame.
-//! Arguments: `q` (rad / m), `qd` (rad/s / m/s), `tau` (N·m / N), joint order
-//! `JOINT_NAMES`; frames and units as `vs_runtime::robot`.
+//! Arguments: `q` (rad / m), `qd` (rad/s / m/s), `tau` (N·m / N), `armature`
+//! (reflected rotor inertia, kg·m² / kg), joint order `JOINT_NAMES`; frames and
+//! units as `vs_runtime::robot`; `H` everywhere includes `diag(armature)`.
 #![allow(clippy::all, clippy::pedantic, unused_parens, unused_variables)]
 /// Module name.
 pub const NAME: &str = "arm3";
@@ -22,21 +23,27 @@ pub const JOINT_NAMES: [&str; 3] = ["joint1", "joint2", "joint3"];
 pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// Operation counts per function: (name, additions, multiplications, divisions, `sin_cos`).
 pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
-    ("forward_dynamics", 73, 106, 3, 2),
-    ("mass_matrix", 17, 20, 0, 2),
-    ("nonlinear_effects", 50, 79, 0, 2),
-    ("gravity_torque", 5, 11, 0, 2),
-    ("camera_pose", 9, 18, 0, 3),
-    ("camera_pose_jacobian", 12, 22, 0, 3),
-    ("kinematics_and_gravity", 17, 33, 0, 3),
-    ("kinetic_energy", 16, 32, 0, 2),
+    ("forward_dynamics", 62, 91, 3, 2),
+    ("mass_matrix", 14, 15, 0, 2),
+    ("nonlinear_effects", 42, 69, 0, 2),
+    ("gravity_torque", 3, 6, 0, 2),
+    ("camera_pose", 8, 18, 0, 3),
+    ("camera_pose_jacobian", 10, 22, 0, 3),
+    ("kinematics_and_gravity", 13, 28, 0, 3),
+    ("kinetic_energy", 19, 39, 0, 2),
 ];
-/// Forward dynamics `q̈ = H(q)⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or m/s²): CRBA, RNEA
-/// and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical chain is positive
-/// definite).
+/// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
+/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
+/// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 73 additions, 106 multiplications, 3 divisions, 2 `sin_cos`.
-pub fn forward_dynamics(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3]) -> [f64; 3] {
+/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+pub fn forward_dynamics(
+    q: &[f64; 3],
+    qd: &[f64; 3],
+    tau: &[f64; 3],
+    armature: &[f64; 3],
+) -> [f64; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
     let t0 = 0.04105833333333333 + c2 * 0.06999999999999999;
@@ -44,61 +51,58 @@ pub fn forward_dynamics(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3]) -> [f64; 3]
     let t2 = c2 * 0.13999999999999999;
     let t3 = c2 * s2 * 0.04105833333333333 - s2 * c2 * 0.00045
         + s2 * 0.06999999999999999;
-    let t4 = 0.6 * (c1 * s2 * 0.175 + s1 * (c2 * 0.175 + 0.8));
-    let t5 = qd[0] * s1;
-    let t6 = qd[0] * c1;
-    let t7 = s1 * 9.81;
-    let t8 = c1 * 9.81;
-    let t9 = qd[1] * t6;
-    let t10 = qd[1] * t5;
-    let t11 = 0.4 * t6;
+    let t4 = qd[0] * s1;
+    let t5 = qd[0] * c1;
+    let t6 = s1 * 9.81;
+    let t7 = c1 * 9.81;
+    let t8 = qd[1] * t5;
+    let t9 = qd[1] * t4;
+    let t10 = 0.10746666666666668 * t9;
+    let t11 = 0.4 * t5;
     let t12 = qd[1] * 0.4;
-    let t13 = 0.0016 * t5;
-    let t14 = qd[1] * 0.10746666666666668;
-    let t15 = 0.10746666666666668 * t6;
-    let t16 = s2 * t12;
-    let t17 = c2 * t12;
-    let t18 = c2 * t5 + s2 * t6;
-    let t19 = c2 * t6 - s2 * t5;
-    let t20 = qd[1] + qd[2];
-    let t21 = c2 * t8 - s2 * t7 + qd[2] * t16;
-    let t22 = s2 * t9 + c2 * t10 + qd[2] * t18;
-    let t23 = t11 + 0.175 * t19;
-    let t24 = t17 + 0.175 * t20;
-    let t25 = 0.00045 * t18;
-    let t26 = 0.04105833333333333 * t20 + 0.175 * t17;
-    let t27 = 0.04105833333333333 * t19 + 0.06999999999999999 * t6;
-    let t28 = 0.00045 * (s2 * t10 - c2 * t9 - qd[2] * t19) + t20 * t27 - t19 * t26
-        + (t17 * t23 - t11 * t24);
-    let t29 = t18 * t27 - t19 * t25 + t16 * t24 - (t16 * t17 + 0.175 * t21);
-    let t30 = t20 * t25 - t18 * t26 + t16 * t23
-        - (t11 * t16 + 0.04105833333333333 * t22 + 0.06999999999999999 * t10);
-    let t31 = 1.0 / (t2 + 0.30852500000000005);
-    let t32 = t0 * t31;
-    let t33 = tau[1] - t5 * t15 + t6 * t13
-        + (c1 * 3.9240000000000004 - t29
+    let t13 = 0.0016 * t4;
+    let t14 = s2 * t12;
+    let t15 = c2 * t12;
+    let t16 = c2 * t4 + s2 * t5;
+    let t17 = c2 * t5 - s2 * t4;
+    let t18 = qd[1] + qd[2];
+    let t19 = c2 * t7 - s2 * t6 + qd[2] * t14;
+    let t20 = s2 * t8 + c2 * t9 + qd[2] * t16;
+    let t21 = 0.00045 * (s2 * t9 - c2 * t8 - qd[2] * t17);
+    let t22 = t11 + 0.175 * t17;
+    let t23 = t15 + 0.175 * t18;
+    let t24 = 0.00045 * t16;
+    let t25 = t16 * (0.04105833333333333 * t17 + 0.06999999999999999 * t5) - t17 * t24
+        + t14 * t23 - (t14 * t15 + 0.175 * t19);
+    let t26 = t18 * t24 - t16 * (0.04105833333333333 * t18 + 0.175 * t15) + t14 * t22
+        - (t11 * t14 + 0.04105833333333333 * t20 + 0.06999999999999999 * t9);
+    let t27 = 1.0 / (0.30852500000000005 + armature[1] + t2);
+    let t28 = t0 * t27;
+    let t29 = tau[1] - 0.10746666666666668 * t4 * t5 + t5 * t13
+        + (c1 * 3.9240000000000004 - t25
             + 0.4
-                * (c2 * (t21 - t18 * t23 - t16 * t20)
-                    - s2 * (qd[2] * t17 - c2 * t7 - s2 * t8 - (t20 * t24 + t19 * t23))));
-    let t34 = 1.0 / (0.04105833333333333 - t0 * t32) * (tau[2] - t29 - t32 * t33);
+                * (c2 * (t19 - t16 * t22 - t14 * t18)
+                    - s2 * (qd[2] * t15 - c2 * t6 - s2 * t7 - (t18 * t23 + t17 * t22))));
+    let t30 = 1.0 / (0.04105833333333333 + armature[2] - t0 * t28)
+        * (tau[2] - t25 - t28 * t29);
     [
         1.0
-            / (0.0054 + t4 + c1 * (c1 * (t2 - t1 + 0.30852500000000005) - s1 * t3)
-                - (s1 * (c1 * t3 - s1 * (t2 + t1 - t2 + 0.002050000000000006)) + t4))
+            / (0.0054 + armature[0]
+                + c1 * (c1 * (0.30852500000000005 - t1 + t2) - s1 * t3)
+                - s1 * (c1 * t3 - s1 * (t1 + 0.00205)))
             * (tau[0]
                 - c1
-                    * (qd[1] * t13 - t5 * t14 - 0.10746666666666668 * t10
-                        + (c2 * t30 - s2 * t28
-                            + 0.4 * (t16 * t19 - t18 * t24 - 0.4 * t10 - 0.175 * t22)))
-                + s1 * (qd[1] * t15 - t6 * t14 - 0.0016 * t9 + (c2 * t28 + s2 * t30))),
-        t31 * t33 - t32 * t34,
-        t34,
+                    * (qd[1] * t13 - t10 - t10
+                        + (c2 * t26 - s2 * t21 - 0.8 * (0.4 * t9 + 0.175 * t20)))
+                + s1 * (c2 * t21 + s2 * t26 - 0.0016 * t8)),
+        t27 * t29 - t28 * t30,
+        t30,
     ]
 }
-/// Joint-space mass matrix `H(q)` (kg·m², kg), rows (CRBA).
+/// Joint-space mass matrix `H(q) + diag(armature)` (kg·m², kg), rows (CRBA).
 ///
-/// Operations: 17 additions, 20 multiplications, 0 divisions, 2 `sin_cos`.
-pub fn mass_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
+/// Operations: 14 additions, 15 multiplications, 0 divisions, 2 `sin_cos`.
+pub fn mass_matrix(q: &[f64; 3], armature: &[f64; 3]) -> [[f64; 3]; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
     let t0 = 0.04105833333333333 + c2 * 0.06999999999999999;
@@ -106,21 +110,20 @@ pub fn mass_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
     let t2 = c2 * 0.13999999999999999;
     let t3 = c2 * s2 * 0.04105833333333333 - s2 * c2 * 0.00045
         + s2 * 0.06999999999999999;
-    let t4 = 0.6 * (c1 * s2 * 0.175 + s1 * (c2 * 0.175 + 0.8));
     [
         [
-            0.0054 + t4 + c1 * (c1 * (t2 - t1 + 0.30852500000000005) - s1 * t3)
-                - (s1 * (c1 * t3 - s1 * (t2 + t1 - t2 + 0.002050000000000006)) + t4),
+            0.0054 + armature[0] + c1 * (c1 * (0.30852500000000005 - t1 + t2) - s1 * t3)
+                - s1 * (c1 * t3 - s1 * (t1 + 0.00205)),
             0.0,
             0.0,
         ],
-        [0.0, t2 + 0.30852500000000005, t0],
-        [0.0, t0, 0.04105833333333333],
+        [0.0, 0.30852500000000005 + armature[1] + t2, t0],
+        [0.0, t0, armature[2] + 0.04105833333333333],
     ]
 }
 /// Nonlinear effects `C(q, q̇) q̇ + g(q)` (N·m or N), RNEA with `q̈ = 0`.
 ///
-/// Operations: 50 additions, 79 multiplications, 0 divisions, 2 `sin_cos`.
+/// Operations: 42 additions, 69 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
@@ -130,63 +133,53 @@ pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
     let t3 = c1 * 9.81;
     let t4 = qd[1] * t1;
     let t5 = qd[1] * t0;
-    let t6 = 0.4 * t1;
-    let t7 = qd[1] * 0.4;
-    let t8 = 0.0016 * t0;
-    let t9 = qd[1] * 0.10746666666666668;
-    let t10 = 0.10746666666666668 * t1;
-    let t11 = s2 * t7;
-    let t12 = c2 * t7;
-    let t13 = c2 * t0 + s2 * t1;
-    let t14 = c2 * t1 - s2 * t0;
-    let t15 = qd[1] + qd[2];
-    let t16 = c2 * t3 - s2 * t2 + qd[2] * t11;
-    let t17 = s2 * t4 + c2 * t5 + qd[2] * t13;
-    let t18 = t6 + 0.175 * t14;
-    let t19 = t12 + 0.175 * t15;
-    let t20 = 0.00045 * t13;
-    let t21 = 0.04105833333333333 * t15 + 0.175 * t12;
-    let t22 = 0.04105833333333333 * t14 + 0.06999999999999999 * t1;
-    let t23 = 0.00045 * (s2 * t5 - c2 * t4 - qd[2] * t14) + t15 * t22 - t14 * t21
-        + (t12 * t18 - t6 * t19);
-    let t24 = t13 * t22 - t14 * t20 + t11 * t19 - (t11 * t12 + 0.175 * t16);
-    let t25 = t15 * t20 - t13 * t21 + t11 * t18
-        - (t6 * t11 + 0.04105833333333333 * t17 + 0.06999999999999999 * t5);
+    let t6 = 0.10746666666666668 * t5;
+    let t7 = 0.4 * t1;
+    let t8 = qd[1] * 0.4;
+    let t9 = 0.0016 * t0;
+    let t10 = s2 * t8;
+    let t11 = c2 * t8;
+    let t12 = c2 * t0 + s2 * t1;
+    let t13 = c2 * t1 - s2 * t0;
+    let t14 = qd[1] + qd[2];
+    let t15 = c2 * t3 - s2 * t2 + qd[2] * t10;
+    let t16 = s2 * t4 + c2 * t5 + qd[2] * t12;
+    let t17 = 0.00045 * (s2 * t5 - c2 * t4 - qd[2] * t13);
+    let t18 = t7 + 0.175 * t13;
+    let t19 = t11 + 0.175 * t14;
+    let t20 = 0.00045 * t12;
+    let t21 = t12 * (0.04105833333333333 * t13 + 0.06999999999999999 * t1) - t13 * t20
+        + t10 * t19 - (t10 * t11 + 0.175 * t15);
+    let t22 = t14 * t20 - t12 * (0.04105833333333333 * t14 + 0.175 * t11) + t10 * t18
+        - (t7 * t10 + 0.04105833333333333 * t16 + 0.06999999999999999 * t5);
     [
         c1
-            * (qd[1] * t8 - t0 * t9 - 0.10746666666666668 * t5
-                + (c2 * t25 - s2 * t23
-                    + 0.4 * (t11 * t14 - t13 * t19 - 0.4 * t5 - 0.175 * t17)))
-            - s1 * (qd[1] * t10 - t1 * t9 - 0.0016 * t4 + (c2 * t23 + s2 * t25)),
-        t0 * t10 - t1 * t8 - c1 * 3.9240000000000004
-            + (t24
+            * (qd[1] * t9 - t6 - t6
+                + (c2 * t22 - s2 * t17 - 0.8 * (0.4 * t5 + 0.175 * t16)))
+            - s1 * (c2 * t17 + s2 * t22 - 0.0016 * t4),
+        0.10746666666666668 * t0 * t1 - t1 * t9 - c1 * 3.9240000000000004
+            + (t21
                 - 0.4
-                    * (c2 * (t16 - t13 * t18 - t11 * t15)
+                    * (c2 * (t15 - t12 * t18 - t10 * t14)
                         - s2
-                            * (qd[2] * t12 - c2 * t2 - s2 * t3
-                                - (t15 * t19 + t14 * t18)))),
-        t24,
+                            * (qd[2] * t11 - c2 * t2 - s2 * t3
+                                - (t14 * t19 + t13 * t18)))),
+        t21,
     ]
 }
 /// Gravity torque `g(q)` (N·m or N): the torque that holds the robot still.
 ///
-/// Operations: 5 additions, 11 multiplications, 0 divisions, 2 `sin_cos`.
+/// Operations: 3 additions, 6 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn gravity_torque(q: &[f64; 3]) -> [f64; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = s1 * 9.81;
-    let t1 = c1 * 9.81;
-    let t2 = c2 * t1 - s2 * t0;
-    let t3 = 0.175 * t2;
-    [
-        0.0,
-        -(c1 * 3.9240000000000004 + t3 + 0.4 * (s2 * (c2 * t0 + s2 * t1) + c2 * t2)),
-        -t3,
-    ]
+    let t0 = c1 * 3.9240000000000004;
+    let t1 = 0.175 * (c2 * c1 * 9.81 - s2 * s1 * 9.81);
+    [0.0, -(t0 + t0 + t1), -t1]
 }
 /// Camera link pose in the base frame `(R, t)`: `x_base = R x_camera + t` (t in m).
 ///
-/// Operations: 9 additions, 18 multiplications, 0 divisions, 3 `sin_cos`.
+/// Operations: 8 additions, 18 multiplications, 0 divisions, 3 `sin_cos`.
 pub fn camera_pose(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3]) {
     let (s0, c0) = sin_cos(q[0]);
     let (s1, c1) = sin_cos(q[1]);
@@ -195,93 +188,77 @@ pub fn camera_pose(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3]) {
     let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
     let t2 = c1 * t1 + s1 * t0;
     let t3 = c1 * s2 + s1 * c2;
-    let t4 = c1 * c2;
-    let t5 = s1 * s2;
-    let t6 = t4 - t5;
+    let t4 = c1 * c2 - s1 * s2;
     (
-        [[s0, -(c0 * t3), c0 * t6], [-c0, -(s0 * t3), s0 * t6], [0.0, t5 - t4, -t3]],
+        [[s0, -(c0 * t3), c0 * t4], [-c0, -(s0 * t3), s0 * t4], [0.0, -t4, -t3]],
         [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
     )
 }
 /// Camera link pose `(R, t)` and its LOCAL body Jacobian `J` (rows `[vx, vy, vz, ωx,
 /// ωy, ωz]` in camera axes, one column per joint: `J q̇` is the camera twist).
 ///
-/// Operations: 12 additions, 22 multiplications, 0 divisions, 3 `sin_cos`.
+/// Operations: 10 additions, 22 multiplications, 0 divisions, 3 `sin_cos`.
 pub fn camera_pose_jacobian(q: &[f64; 3]) -> ([[f64; 3]; 3], [f64; 3], [[f64; 3]; 6]) {
     let (s0, c0) = sin_cos(q[0]);
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = c2 * 0.35 + s2 * 0.05;
-    let t1 = c2 * 0.05 - s2 * 0.35;
-    let t2 = 0.4 + t0;
-    let t3 = -(0.4 + t0);
-    let t4 = c1 * t2 + s1 * t1;
-    let t5 = c1 * s2 + s1 * c2;
+    let t0 = c2 * 0.05 - s2 * 0.35;
+    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
+    let t2 = c1 * t1 + s1 * t0;
+    let t3 = c1 * s2 + s1 * c2;
+    let t4 = -t3;
+    let t5 = c1 * c2 - s1 * s2;
     let t6 = -t5;
-    let t7 = c1 * c2;
-    let t8 = s1 * s2;
-    let t9 = t7 - t8;
-    let t10 = t8 - t7;
     (
-        [[s0, -(c0 * t5), c0 * t9], [-c0, -(s0 * t5), s0 * t9], [0.0, t10, t6]],
-        [c0 * t4, s0 * t4, 0.3 + c1 * t1 - s1 * t2],
+        [[s0, -(c0 * t3), c0 * t5], [-c0, -(s0 * t3), s0 * t5], [0.0, t6, t4]],
+        [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
         [
-            [-t4, 0.0, 0.0],
-            [0.0, -(s2 * t1 + c2 * t3), 0.35],
-            [0.0, c2 * t1 - s2 * t3, 0.05],
+            [-t2, 0.0, 0.0],
+            [0.0, c2 * t1 - s2 * t0, 0.35],
+            [0.0, c2 * t0 + s2 * t1, 0.05],
             [0.0, -1.0, -1.0],
-            [t10, 0.0, 0.0],
             [t6, 0.0, 0.0],
+            [t4, 0.0, 0.0],
         ],
     )
 }
 /// `camera_pose_jacobian` and `gravity_torque` from one pass: `(R, t, J, g)`.
 ///
-/// Operations: 17 additions, 33 multiplications, 0 divisions, 3 `sin_cos`.
+/// Operations: 13 additions, 28 multiplications, 0 divisions, 3 `sin_cos`.
 pub fn kinematics_and_gravity(
     q: &[f64; 3],
 ) -> ([[f64; 3]; 3], [f64; 3], [[f64; 3]; 6], [f64; 3]) {
     let (s0, c0) = sin_cos(q[0]);
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = c2 * 0.35 + s2 * 0.05;
-    let t1 = c2 * 0.05 - s2 * 0.35;
-    let t2 = 0.4 + t0;
-    let t3 = -(0.4 + t0);
-    let t4 = c1 * t2 + s1 * t1;
-    let t5 = c1 * s2 + s1 * c2;
+    let t0 = c2 * 0.05 - s2 * 0.35;
+    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
+    let t2 = c1 * t1 + s1 * t0;
+    let t3 = c1 * s2 + s1 * c2;
+    let t4 = -t3;
+    let t5 = c1 * c2 - s1 * s2;
     let t6 = -t5;
-    let t7 = c1 * c2;
-    let t8 = s1 * s2;
-    let t9 = t7 - t8;
-    let t10 = t8 - t7;
-    let t11 = s1 * 9.81;
-    let t12 = c1 * 9.81;
-    let t13 = c2 * t12 - s2 * t11;
-    let t14 = 0.175 * t13;
+    let t7 = c1 * 3.9240000000000004;
+    let t8 = 0.175 * (c2 * c1 * 9.81 - s2 * s1 * 9.81);
     (
-        [[s0, -(c0 * t5), c0 * t9], [-c0, -(s0 * t5), s0 * t9], [0.0, t10, t6]],
-        [c0 * t4, s0 * t4, 0.3 + c1 * t1 - s1 * t2],
+        [[s0, -(c0 * t3), c0 * t5], [-c0, -(s0 * t3), s0 * t5], [0.0, t6, t4]],
+        [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
         [
-            [-t4, 0.0, 0.0],
-            [0.0, -(s2 * t1 + c2 * t3), 0.35],
-            [0.0, c2 * t1 - s2 * t3, 0.05],
+            [-t2, 0.0, 0.0],
+            [0.0, c2 * t1 - s2 * t0, 0.35],
+            [0.0, c2 * t0 + s2 * t1, 0.05],
             [0.0, -1.0, -1.0],
-            [t10, 0.0, 0.0],
             [t6, 0.0, 0.0],
+            [t4, 0.0, 0.0],
         ],
-        [
-            0.0,
-            -(c1 * 3.9240000000000004 + t14
-                + 0.4 * (s2 * (c2 * t11 + s2 * t12) + c2 * t13)),
-            -t14,
-        ],
+        [0.0, -(t7 + t7 + t8), -t8],
     )
 }
-/// Kinetic energy `½ q̇ᵀ H(q) q̇` (J).
+/// Kinetic energy `½ q̇ᵀ (H(q) + diag(armature)) q̇` (J): the bodies' energies and the
+/// rotors'.
 ///
-/// Operations: 16 additions, 32 multiplications, 0 divisions, 2 `sin_cos`.
-pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3]) -> f64 {
+/// Operations: 19 additions, 39 multiplications, 0 divisions, 2 `sin_cos`.
+pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3], armature: &[f64; 3]) -> f64 {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
     let t0 = qd[0] * s1;
@@ -300,6 +277,9 @@ pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3]) -> f64 {
             + (t2 * (t2 + 0.175 * t7) + t5 * (t5 + 0.175 * t8) + 0.00045 * t6 * t6
                 + (t8 * (0.04105833333333333 * t8 + 0.175 * t5)
                     + t7 * (0.04105833333333333 * t7 + 0.06999999999999999 * t1))))
+        + 0.5
+            * (qd[0] * qd[0] * armature[0] + qd[1] * qd[1] * armature[1]
+                + qd[2] * qd[2] * armature[2])
 }
 /// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
 /// kernels of fdlibm after a three-part Cody–Waite reduction by π/2 for

@@ -135,6 +135,7 @@ pub(crate) struct Inputs {
     pub q: Vec<X>,
     pub qd: Vec<X>,
     pub tau: Vec<X>,
+    pub armature: Vec<X>,
 }
 
 impl Inputs {
@@ -143,6 +144,7 @@ impl Inputs {
             q: (0..n).map(|i| X::leaf(Leaf::Q(i))).collect(),
             qd: (0..n).map(|i| X::leaf(Leaf::Qd(i))).collect(),
             tau: (0..n).map(|i| X::leaf(Leaf::Tau(i))).collect(),
+            armature: (0..n).map(|i| X::leaf(Leaf::Armature(i))).collect(),
         }
     }
 }

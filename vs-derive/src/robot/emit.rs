@@ -38,11 +38,12 @@ impl Part {
     }
 }
 
-/// Which arguments a function takes, in order (`q`, `qd`, `tau`).
+/// Which arguments a function takes, in order (`q`, `qd`, `tau`, `armature`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Args {
     pub qd: bool,
     pub tau: bool,
+    pub armature: bool,
 }
 
 /// A traced function ready to emit.
@@ -99,7 +100,7 @@ pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
     let mut consts: Vec<f64> = Vec::new();
     let mut const_var: HashMap<u64, Var> = HashMap::new();
     let mut trig = vec![(false, false); n];
-    let base = 5 * n;
+    let base = 6 * n;
     for id in 0..ops.len() {
         if !live[id] {
             continue;
@@ -119,6 +120,7 @@ pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
                         trig[i].1 = true;
                         4 * n + i
                     }
+                    Leaf::Armature(i) => 5 * n + i,
                 };
                 dag.input(v as Var)
             }
@@ -164,6 +166,7 @@ pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
                     let s = format_ident!("s{}", i);
                     quote! { #s }
                 }
+                5 => quote! { armature[#ii] },
                 _ => {
                     let c = format_ident!("c{}", i);
                     quote! { #c }
@@ -237,6 +240,9 @@ pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
     }
     if f.args.tau {
         args.push(quote! { tau: &[f64; #nn] });
+    }
+    if f.args.armature {
+        args.push(quote! { armature: &[f64; #nn] });
     }
     let name = format_ident!("{}", f.name);
     let doc = format!(

@@ -59,6 +59,7 @@ fn eval(
         Leaf::Tau(i) => tau[i],
         Leaf::Sin(i) => q[i].sin(),
         Leaf::Cos(i) => q[i].cos(),
+        Leaf::Armature(_) => 0.0,
     })
 }
 
@@ -127,6 +128,39 @@ fn planar_arm_matches_the_closed_form() {
         let want = 0.5 * (h11 * qd[0] * qd[0] + 2.0 * h12 * qd[0] * qd[1] + h22 * qd[1] * qd[1]);
         assert!((ke - want).abs() < 1e-12);
     }
+}
+
+/// The armature (reflected rotor inertia) adds `diag(a)` to the closed-form `H` of the
+/// planar arm in the generated mass matrix, forward dynamics and kinetic energy; `C`
+/// and `g` do not change.
+#[test]
+fn armature_adds_to_the_diagonal_of_the_closed_form_inertia() {
+    let spec = planar(9.81);
+    let (m1, m2, l1, l2) = (2.0, 1.5, 0.7, 0.4);
+    let a = [0.3, 0.05];
+    let (q, qd): ([f64; 2], [f64; 2]) = ([0.4, -0.9], [0.7, -0.2]);
+    let c2 = q[1].cos();
+    let h11 = m1 * l1 * l1 + m2 * (l1 * l1 + 2.0 * l1 * l2 * c2 + l2 * l2) + a[0];
+    let h12 = m2 * (l2 * l2 + l1 * l2 * c2);
+    let h22 = m2 * l2 * l2 + a[1];
+    let qdd = [0.7, -1.3];
+    let zero = evaluate(&spec, &q, &qd, &[0.0; 2], &[0.0; 2]).unwrap();
+    let nle = &zero.iter().find(|f| f.0 == "nonlinear_effects").unwrap().1;
+    let tau = [
+        h11 * qdd[0] + h12 * qdd[1] + nle[0],
+        h12 * qdd[0] + h22 * qdd[1] + nle[1],
+    ];
+    let got = evaluate(&spec, &q, &qd, &tau, &a).unwrap();
+    let f = |name: &str| &got.iter().find(|f| f.0 == name).unwrap().1;
+    let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(p, q)| (p - q).abs() < 1e-10);
+    assert!(close(f("mass_matrix"), &[h11, h12, h12, h22]), "{got:?}");
+    assert!(close(f("forward_dynamics"), &qdd), "{got:?}");
+    assert!(close(f("nonlinear_effects"), nle), "{got:?}");
+    let ke = 0.5 * (h11 * qd[0] * qd[0] + 2.0 * h12 * qd[0] * qd[1] + h22 * qd[1] * qd[1]);
+    assert!(close(f("kinetic_energy"), &[ke]), "{got:?}");
+    // and without it the forward dynamics is another one
+    let bare = evaluate(&spec, &q, &qd, &tau, &[0.0; 2]).unwrap();
+    assert!(!close(&bare[0].1, &qdd), "{bare:?}");
 }
 
 #[test]

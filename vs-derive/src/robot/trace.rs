@@ -13,6 +13,9 @@
 //! * **Pythagoras**: `r c² + r s² = r` and `k₁ c² + k₂ s² = k₁ + (k₂ − k₁) s²` for the
 //!   sine and cosine of one joint angle (an inertia symmetric about a joint axis
 //!   turns with it).
+//! * **Numeric value numbering**: a new operation whose values at a few fixed random
+//!   inputs vanish, or equal ± those of an earlier node, is 0 or that node (see
+//!   [`Tape`]); this finds the identities the structural rules miss.
 //! * **Hash-consing**: an operation already on the tape (same operator, same
 //!   operands, commutative operands in id order) is not recorded twice, so shared
 //!   subexpressions are computed once.
@@ -36,6 +39,9 @@ pub enum Leaf {
     Sin(usize),
     /// `cos(q[i])`.
     Cos(usize),
+    /// `armature[i]`: the reflected rotor inertia of joint i (kg·m² or kg), added to
+    /// `H[i][i]`.
+    Armature(usize),
 }
 
 /// One recorded operation; operands are ids of earlier nodes.
@@ -57,11 +63,67 @@ pub enum Op {
     Neg(u32),
 }
 
+/// Number of sample points of the numeric value numbering ([`Tape`]).
+const POINTS: usize = 4;
+
+/// Relative tolerance of the numeric value numbering, against each node's magnitude
+/// bound (a few hundred roundings of the largest intermediate term).
+const VALUE_TOL: f64 = 1e-13;
+
 /// The recorded operations of one traced function.
+///
+/// Besides hash-consing by structure, every node is evaluated at [`POINTS`] fixed
+/// pseudo-random inputs (joint angles with their sines and cosines, velocities,
+/// torques, armatures), with a bound of the magnitude of its terms. A new operation
+/// whose values vanish at every point relative to that bound is the constant 0, one
+/// whose values are those of an earlier node (to [`VALUE_TOL`] of the bound) is that
+/// node: identities the structural rules miss (`s·(c·k) = c·(s·k)`, an inertia that
+/// turns with its joint) are found as in polynomial identity testing, and their
+/// consequences fold. The generated functions are checked numerically against the
+/// generic algorithm and Pinocchio's data all the same.
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
     ops: Vec<Op>,
     index: HashMap<Op, u32>,
+    /// Values at the sample points, and magnitude bounds, per node.
+    vals: Vec<([f64; POINTS], [f64; POINTS])>,
+    /// Nodes by their value at the first point (key: ordered bits).
+    by_value: std::collections::BTreeMap<i64, Vec<u32>>,
+}
+
+/// Deterministic value in [0, 1) for `(leaf, point)`.
+fn unit(tag: u64, i: usize, k: usize) -> f64 {
+    let mut z = tag
+        .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        .wrapping_add((i as u64) << 8 | k as u64)
+        .wrapping_add(0x2545_f491_4f6c_dd1d);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// The value of input `l` at sample point `k`.
+fn leaf_value(l: Leaf, k: usize) -> f64 {
+    let angle = |i| std::f64::consts::PI * (2.0 * unit(1, i, k) - 1.0);
+    match l {
+        Leaf::Q(i) => angle(i),
+        Leaf::Sin(i) => angle(i).sin(),
+        Leaf::Cos(i) => angle(i).cos(),
+        Leaf::Qd(i) => 3.0 * (2.0 * unit(2, i, k) - 1.0),
+        Leaf::Tau(i) => 30.0 * (2.0 * unit(3, i, k) - 1.0),
+        Leaf::Armature(i) => 0.2 + unit(4, i, k),
+    }
+}
+
+/// Order-preserving integer key of an `f64`.
+fn key(x: f64) -> i64 {
+    let b = x.to_bits() as i64;
+    if b < 0 {
+        b ^ i64::MAX
+    } else {
+        b
+    }
 }
 
 impl Tape {
@@ -102,10 +164,70 @@ impl Tape {
         if let Some(&id) = self.index.get(&op) {
             return X(id);
         }
+        let (v, m) = self.values_of(op);
+        if matches!(op, Op::Add(..) | Op::Sub(..) | Op::Mul(..) | Op::Div(..)) {
+            if (0..POINTS).all(|k| v[k].abs() <= VALUE_TOL * m[k]) {
+                return self.konst(0.0);
+            }
+            if let Some(id) = self.same_value(&v, &m) {
+                return X(id);
+            }
+            if let Some(id) = self.same_value(&v.map(|x| -x), &m) {
+                return match self.ops[id as usize] {
+                    Op::Neg(x) => X(x),
+                    _ => self.push(Op::Neg(id)),
+                };
+            }
+        }
         let id = u32::try_from(self.ops.len()).expect("fewer than 2^32 operations");
         self.ops.push(op);
         self.index.insert(op, id);
+        self.vals.push((v, m));
+        self.by_value.entry(key(v[0])).or_default().push(id);
         X(id)
+    }
+
+    /// Values and magnitude bounds of `op` at the sample points.
+    fn values_of(&self, op: Op) -> ([f64; POINTS], [f64; POINTS]) {
+        let g = |i: u32| self.vals[i as usize];
+        let mut v = [0.0; POINTS];
+        let mut m = [0.0; POINTS];
+        for k in 0..POINTS {
+            (v[k], m[k]) = match op {
+                Op::Input(l) => {
+                    let x = leaf_value(l, k);
+                    (x, x.abs())
+                }
+                Op::Const(b) => {
+                    let x = f64::from_bits(b);
+                    (x, x.abs())
+                }
+                Op::Add(a, b) => (g(a).0[k] + g(b).0[k], g(a).1[k] + g(b).1[k]),
+                Op::Sub(a, b) => (g(a).0[k] - g(b).0[k], g(a).1[k] + g(b).1[k]),
+                Op::Mul(a, b) => (g(a).0[k] * g(b).0[k], g(a).1[k] * g(b).1[k]),
+                Op::Div(a, b) => {
+                    let q = g(a).0[k] / g(b).0[k];
+                    (q, (g(a).1[k] / g(b).0[k].abs()).max(q.abs()))
+                }
+                Op::Neg(a) => (-g(a).0[k], g(a).1[k]),
+            };
+        }
+        (v, m)
+    }
+
+    /// An earlier node with the values `v` (bounds `m`) at every sample point.
+    fn same_value(&self, v: &[f64; POINTS], m: &[f64; POINTS]) -> Option<u32> {
+        let tol0 = VALUE_TOL * m[0];
+        let range = key(v[0] - tol0)..=key(v[0] + tol0);
+        for ids in self.by_value.range(range).map(|(_, ids)| ids) {
+            for &id in ids {
+                let (w, n) = &self.vals[id as usize];
+                if (0..POINTS).all(|k| (v[k] - w[k]).abs() <= VALUE_TOL * m[k].max(n[k])) {
+                    return Some(id);
+                }
+            }
+        }
+        None
     }
 
     fn konst(&mut self, c: f64) -> X {
@@ -494,6 +616,39 @@ mod tests {
             .filter(|o| matches!(o, Op::Mul(..)))
             .count();
         assert_eq!(muls, 1);
+    }
+
+    #[test]
+    fn value_numbering_finds_identities_the_rules_miss() {
+        let (tape, (d, e, f, g, h)) = record(|| {
+            let (s, c) = (X::leaf(Leaf::Sin(1)), X::leaf(Leaf::Cos(1)));
+            let k = X::c(0.25);
+            let a = s * (c * k);
+            let b = c * (s * k); // the same product, associated otherwise
+            let d = a - b; // 0
+            let qd = X::leaf(Leaf::Qd(0));
+            let e = (qd + s) * (qd - s) - (qd * qd - s * s); // 0
+            let f = s * (c * X::c(1.0 + 1e-9)) - c * s; // not 0: 1e-9 s c
+            let g = -(qd * s) + (s * qd) * X::c(2.0); // qd s
+            let h = c * (c * qd) - qd + s * (qd * s); // 0 (Pythagoras, not in the rule's form)
+            (d, e, f, g, h)
+        });
+        assert_eq!(tape.constant(d.0), Some(0.0));
+        assert_eq!(tape.constant(e.0), Some(0.0));
+        assert_eq!(tape.constant(h.0), Some(0.0));
+        assert_eq!(tape.constant(f.0), None);
+        let v = tape.eval(&[f], &|l| match l {
+            Leaf::Sin(_) => 0.6,
+            Leaf::Cos(_) => 0.8,
+            _ => 1.0,
+        })[0];
+        assert!((v - 0.48e-9).abs() < 1e-15, "{v}");
+        // g is the product node s·qd itself
+        assert!(
+            matches!(tape.ops()[g.0 as usize], Op::Mul(..)),
+            "{:?}",
+            tape.ops()[g.0 as usize]
+        );
     }
 
     #[test]

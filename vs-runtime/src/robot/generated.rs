@@ -20,8 +20,9 @@ pub type KinematicsAndGravity<const N: usize> = ([[f64; 3]; 3], [f64; 3], [[f64;
 /// Rows of a rotation matrix and a translation (m), as generated functions return a pose.
 pub type RowsPose = ([[f64; 3]; 3], [f64; 3]);
 
-/// Generated forward dynamics: `(q, q̇, τ) ↦ q̈`.
-pub type ForwardDynamicsFn<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
+/// Generated forward dynamics: `(q, q̇, τ, armature) ↦ q̈`.
+pub type ForwardDynamicsFn<const N: usize> =
+    fn(&[f64; N], &[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
 
 /// Camera link pose `(R, t)` and LOCAL Jacobian, as generated functions return them.
 pub type PoseJacobian<const N: usize> = ([[f64; 3]; 3], [f64; 3], [[f64; N]; 6]);
@@ -47,10 +48,10 @@ pub struct GeneratedModel<const N: usize> {
     pub joint_names: [&'static str; N],
     /// Gravity built into the code (m/s², base frame).
     pub gravity: [f64; 3],
-    /// `q̈ = H⁻¹ (τ − C q̇ − g)`, from `(q, q̇, τ)`.
+    /// `q̈ = (H + diag(a))⁻¹ (τ − C q̇ − g)`, from `(q, q̇, τ, a)` with `a` the armature.
     pub forward_dynamics: ForwardDynamicsFn<N>,
-    /// `H(q)`, rows.
-    pub mass_matrix: fn(&[f64; N]) -> [[f64; N]; N],
+    /// `H(q) + diag(a)`, rows, from `(q, a)`.
+    pub mass_matrix: fn(&[f64; N], &[f64; N]) -> [[f64; N]; N],
     /// `C(q, q̇) q̇ + g(q)`.
     pub nonlinear_effects: fn(&[f64; N], &[f64; N]) -> [f64; N],
     /// `g(q)`.
@@ -61,8 +62,8 @@ pub struct GeneratedModel<const N: usize> {
     pub camera_pose_jacobian: fn(&[f64; N]) -> PoseJacobian<N>,
     /// Camera link pose, LOCAL Jacobian and `g(q)` from one pass.
     pub kinematics_and_gravity: fn(&[f64; N]) -> KinematicsAndGravity<N>,
-    /// `½ q̇ᵀ H(q) q̇` (J).
-    pub kinetic_energy: fn(&[f64; N], &[f64; N]) -> f64,
+    /// `½ q̇ᵀ (H(q) + diag(a)) q̇` (J), from `(q, q̇, a)`.
+    pub kinetic_energy: fn(&[f64; N], &[f64; N], &[f64; N]) -> f64,
 }
 
 /// One moving joint of [`ChainData`].
@@ -230,6 +231,12 @@ impl<const N: usize> Robot<N> {
             let q: [f64; N] = std::array::from_fn(|_| 3.0 * rnd());
             let qd: [f64; N] = std::array::from_fn(|_| 2.0 * rnd());
             let tau: [f64; N] = std::array::from_fn(|_| 10.0 * rnd());
+            // every other state with a test armature, so that its handling is checked too
+            let a: [f64; N] = if s % 2 == 0 {
+                [0.0; N]
+            } else {
+                std::array::from_fn(|_| 0.5 * (1.0 + rnd()))
+            };
             let (qv, qdv, tv) = (SVector::from(q), SVector::from(qd), SVector::from(tau));
             let (r, t, jac) = (model.camera_pose_jacobian)(&q);
             let (r2, t2, jac2, g2) = (model.kinematics_and_gravity)(&q);
@@ -238,13 +245,13 @@ impl<const N: usize> Robot<N> {
             let link = fr.link_pose(self.tip);
             let jl = Self::local_jacobian(&fr, &link);
             let flat_j = |j: &[[f64; N]; 6]| j.concat();
-            let gen_h = (model.mass_matrix)(&q).concat();
-            let generic_h = self.mass_matrix_generic(&qv);
+            let gen_h = (model.mass_matrix)(&q, &a).concat();
+            let generic_h = self.mass_matrix_generic(&qv, &a);
             let checks: [(&str, Vec<f64>, Vec<f64>); 8] = [
                 (
                     "forward dynamics",
-                    (model.forward_dynamics)(&q, &qd, &tau).to_vec(),
-                    self.forward_dynamics_generic(&qv, &qdv, &tv)
+                    (model.forward_dynamics)(&q, &qd, &tau, &a).to_vec(),
+                    self.forward_dynamics_generic(&qv, &qdv, &tv, &a)
                         .as_slice()
                         .to_vec(),
                 ),
@@ -295,8 +302,8 @@ impl<const N: usize> Robot<N> {
                 ),
                 (
                     "kinetic energy",
-                    vec![(model.kinetic_energy)(&q, &qd)],
-                    vec![self.kinetic_energy_generic(&qv, &qdv)],
+                    vec![(model.kinetic_energy)(&q, &qd, &a)],
+                    vec![self.kinetic_energy_generic(&qv, &qdv, &a)],
                 ),
             ];
             for (what, a, b) in checks {

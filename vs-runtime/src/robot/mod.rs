@@ -266,6 +266,8 @@ pub struct Robot<const N: usize> {
     /// `offset` is exactly the identity.
     offset_identity: bool,
     gravity: Vector3<f64>,
+    /// Reflected rotor inertia per joint (kg·m² / kg), added to `H`'s diagonal.
+    armature: [f64; N],
     /// Verified generated functions ([`Robot::attach_generated`]).
     generated: Option<GeneratedModel<N>>,
 }
@@ -306,6 +308,7 @@ impl<const N: usize> Robot<N> {
             camera: chain.tip,
             offset_identity: true,
             gravity: Vector3::new(0.0, 0.0, -9.81),
+            armature: [0.0; N],
             generated: None,
         })
     }
@@ -389,6 +392,40 @@ impl<const N: usize> Robot<N> {
         self.gravity
     }
 
+    /// Sets each joint's armature: the reflected inertia of its motor rotor and gearing
+    /// (kg·m² for a revolute joint, kg for a prismatic one; `I_rotor · ratio²`), which
+    /// URDF cannot express. It adds `diag(armature)` to the joint-space inertia `H` in
+    /// [`Robot::mass_matrix`], [`Robot::forward_dynamics`], [`Robot::inverse_dynamics`]
+    /// and [`Robot::kinetic_energy`], as Pinocchio's `model.armature` and MuJoCo's joint
+    /// `armature` do; `C` and `g` do not change (the rotor inertia is constant, and the
+    /// gyroscopic effects of the rotors are neglected, as there). Default zeros: the bare
+    /// URDF model. An attached generated model stays attached (it takes the armature as
+    /// an argument).
+    ///
+    /// # Errors
+    /// [`RobotError::InvalidModel`] if an entry is negative or not finite.
+    pub fn set_armature(&mut self, armature: [f64; N]) -> Result<(), RobotError> {
+        if let Some((k, a)) = armature
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(a.is_finite() && **a >= 0.0))
+        {
+            return Err(RobotError::InvalidModel {
+                message: format!(
+                    "armature of joint '{}' is {a}; it must be a finite number ≥ 0 (kg·m² or kg)",
+                    self.joint_names[k]
+                ),
+            });
+        }
+        self.armature = armature;
+        Ok(())
+    }
+
+    /// The armature per joint (kg·m² / kg), zeros unless set ([`Robot::set_armature`]).
+    pub fn armature(&self) -> &[f64; N] {
+        &self.armature
+    }
+
     /// Camera pose in the base frame, `T_base_camera` (`x_base = R x_cam + t`, t in m).
     pub fn camera_pose(&self, q: &SVector<f64, N>) -> Isometry3<f64> {
         if let Some(m) = &self.generated {
@@ -466,18 +503,19 @@ impl<const N: usize> Robot<N> {
     }
 
     /// Joint-space mass matrix `H(q)` (kg·m², kg for prismatic rows/columns), symmetric
-    /// positive definite for a physical model (composite-rigid-body algorithm).
+    /// positive definite for a physical model (composite-rigid-body algorithm), with the
+    /// armature on its diagonal ([`Robot::set_armature`]).
     pub fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
         match &self.generated {
-            Some(m) => mat_of(&(m.mass_matrix)(&q.data.0[0])),
-            None => self.mass_matrix_generic(q),
+            Some(m) => mat_of(&(m.mass_matrix)(&q.data.0[0], &self.armature)),
+            None => self.mass_matrix_generic(q, &self.armature),
         }
     }
 
-    fn mass_matrix_generic(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+    fn mass_matrix_generic(&self, q: &SVector<f64, N>, armature: &[f64; N]) -> SMatrix<f64, N, N> {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
-        Self::crba(&fr, &world)
+        Self::crba(&fr, &world) + SMatrix::from_diagonal(&SVector::from(*armature))
     }
 
     /// Generalized gravity `g(q) = rnea(q, 0, 0)` (N·m / N): the torques that hold the
@@ -556,7 +594,8 @@ impl<const N: usize> Robot<N> {
         self.rnea(&fr, &world, qd, None)
     }
 
-    /// Inverse dynamics `τ = H q̈ + C q̇ + g` (N·m / N), recursive Newton–Euler.
+    /// Inverse dynamics `τ = H q̈ + C q̇ + g` (N·m / N), recursive Newton–Euler, plus
+    /// `armature ∘ q̈`.
     pub fn inverse_dynamics(
         &self,
         q: &SVector<f64, N>,
@@ -565,7 +604,7 @@ impl<const N: usize> Robot<N> {
     ) -> SVector<f64, N> {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
-        self.rnea(&fr, &world, qd, Some(qdd))
+        self.rnea(&fr, &world, qd, Some(qdd)) + SVector::from(self.armature).component_mul(qdd)
     }
 
     /// Forward dynamics `q̈ = H⁻¹ (τ − C q̇ − g)` (rad/s² / m/s²).
@@ -596,8 +635,9 @@ impl<const N: usize> Robot<N> {
                 &q.data.0[0],
                 &qd.data.0[0],
                 &tau.data.0[0],
+                &self.armature,
             )),
-            None => self.forward_dynamics_generic(q, qd, tau),
+            None => self.forward_dynamics_generic(q, qd, tau, &self.armature),
         }
     }
 
@@ -606,10 +646,11 @@ impl<const N: usize> Robot<N> {
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
         tau: &SVector<f64, N>,
+        armature: &[f64; N],
     ) -> SVector<f64, N> {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
-        let h = Self::crba(&fr, &world);
+        let h = Self::crba(&fr, &world) + SMatrix::from_diagonal(&SVector::from(*armature));
         let rhs = tau - self.rnea(&fr, &world, qd, None);
         match linalg::solve_ldlt(&h, &rhs) {
             Some(qdd) => qdd,
@@ -617,15 +658,21 @@ impl<const N: usize> Robot<N> {
         }
     }
 
-    /// Kinetic energy `½ q̇ᵀ H(q) q̇` (J), computed as the sum of the bodies' energies.
+    /// Kinetic energy `½ q̇ᵀ H(q) q̇` (J), computed as the sum of the bodies' energies
+    /// and the rotors' `½ armature_i q̇_i²`.
     pub fn kinetic_energy(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
         match &self.generated {
-            Some(m) => (m.kinetic_energy)(&q.data.0[0], &qd.data.0[0]),
-            None => self.kinetic_energy_generic(q, qd),
+            Some(m) => (m.kinetic_energy)(&q.data.0[0], &qd.data.0[0], &self.armature),
+            None => self.kinetic_energy_generic(q, qd, &self.armature),
         }
     }
 
-    fn kinetic_energy_generic(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
+    fn kinetic_energy_generic(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        armature: &[f64; N],
+    ) -> f64 {
         let fr = self.frames(q);
         let world = self.world_bodies(&fr);
         let mut v = Sv::zero();
@@ -636,6 +683,7 @@ impl<const N: usize> Robot<N> {
             let b = &world[k];
             let vc = v.l + v.a.cross(&b.c);
             e += b.m * vc.norm_squared() + v.a.dot(&mulv3(&b.ic, &v.a));
+            e += armature[k] * qd[k] * qd[k];
         }
         0.5 * e
     }
