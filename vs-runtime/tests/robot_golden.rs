@@ -758,3 +758,25 @@ fn error_file_names_the_path() {
     assert!(matches!(wrong_dof.cause(), RobotError::DofMismatch { .. }));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_bad_armature_is_refused_and_names_the_joint() {
+    let mut r = Robot::<6>::from_urdf_file(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/robots/ur5.urdf"),
+        "camera",
+    )
+    .unwrap();
+    r.set_armature([0.1; 6]).unwrap();
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let mut a = [0.1; 6];
+        a[4] = bad;
+        let e = r.set_armature(a).unwrap_err();
+        assert!(
+            matches!(&e, RobotError::InvalidArmature { joint, .. } if joint == "wrist_2_joint"),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("≥ 0"), "{e}");
+        // unchanged
+        assert_eq!(r.armature(), &[0.1; 6]);
+    }
+}

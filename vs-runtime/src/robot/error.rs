@@ -40,6 +40,14 @@ pub enum RobotError {
         /// What is wrong.
         message: String,
     },
+    /// A joint armature given to [`Robot::set_armature`](super::Robot::set_armature)
+    /// is negative or not finite.
+    InvalidArmature {
+        /// The joint.
+        joint: String,
+        /// The value given (kg·m² or kg).
+        value: f64,
+    },
     /// No link of the URDF has the requested camera frame name.
     CameraFrameNotFound {
         /// The requested name.
@@ -117,6 +125,11 @@ impl fmt::Display for RobotError {
                  plain URDF first)"
             ),
             RobotError::InvalidModel { message } => write!(f, "invalid URDF model: {message}"),
+            RobotError::InvalidArmature { joint, value } => write!(
+                f,
+                "armature of joint '{joint}' is {value}; it must be a finite number ≥ 0 (the \
+                 reflected rotor inertia, kg·m² or kg; 0 for none)"
+            ),
             RobotError::CameraFrameNotFound { frame, available } => write!(
                 f,
                 "camera frame '{frame}' is not a link of the URDF; available links: [{}]; pass one \

@@ -12,8 +12,9 @@
 //! * **Joint order**: chain order from the base ([`Robot::joint_names`]). `q` in
 //!   rad (revolute, continuous) or m (prismatic), `qd` in rad/s or m/s, `qdd` in
 //!   rad/s² or m/s², generalized forces in N·m or N.
-//! * **Equation of motion**: `τ = H(q) q̈ + C(q, q̇) q̇ + g(q)`, no friction, rotor
-//!   inertia or external forces; `g(q)` is the torque that holds the robot still
+//! * **Equation of motion**: `τ = H(q) q̈ + C(q, q̇) q̇ + g(q)`, no friction or external
+//!   forces; rotor inertia only as the optional joint armature added to H's diagonal
+//!   ([`Robot::set_armature`], default 0); `g(q)` is the torque that holds the robot still
 //!   (same side as `H q̈`). `C` is Pinocchio's Christoffel-consistent Coriolis
 //!   matrix: `Ḣ = C + Cᵀ`, so `Ḣ − 2C` is skew-symmetric (DESIGN §3).
 //! * **Twists** are `[v; ω]` (linear first, as Pinocchio's LOCAL frame Jacobian).
@@ -96,8 +97,8 @@
 //!
 //! Same machine (`cargo bench -p vs-tests --bench tick -- robot`, medians of the
 //! quietest runs; up to 1.5× slower while other builds run), generated vs generic,
-//! arm3 / UR5: forward dynamics ≈ 40–45 / 180–220 ns vs 0.20–0.24 / 0.49–0.52 µs
-//! (182 / 969 operations and 2 / 5 `sin_cos`), mass matrix ≈ 30 / 97 ns, nonlinear
+//! arm3 / UR5: forward dynamics ≈ 40–45 / 170–220 ns vs 0.20–0.24 / 0.49–0.52 µs
+//! (156 / 944 operations and 2 / 5 `sin_cos`), mass matrix ≈ 30 / 97 ns, nonlinear
 //! effects ≈ 40 / 115 ns, `g(q)` ≈ 20 / 60 ns, pose + Jacobian + `g(q)` ≈ 48 / 110 ns.
 //! Agreement with the generic algorithm and with Pinocchio: ≤ 4e-13 relative for q̈
 //! (the conditioning of the UR5's H), ≤ 1e-15 for the rest (`tests/robot_generated.rs`).
@@ -403,18 +404,17 @@ impl<const N: usize> Robot<N> {
     /// an argument).
     ///
     /// # Errors
-    /// [`RobotError::InvalidModel`] if an entry is negative or not finite.
+    /// [`RobotError::InvalidArmature`] naming the first joint whose entry is negative or
+    /// not finite (the armature is then unchanged).
     pub fn set_armature(&mut self, armature: [f64; N]) -> Result<(), RobotError> {
         if let Some((k, a)) = armature
             .iter()
             .enumerate()
             .find(|(_, a)| !(a.is_finite() && **a >= 0.0))
         {
-            return Err(RobotError::InvalidModel {
-                message: format!(
-                    "armature of joint '{}' is {a}; it must be a finite number ≥ 0 (kg·m² or kg)",
-                    self.joint_names[k]
-                ),
+            return Err(RobotError::InvalidArmature {
+                joint: self.joint_names[k].clone(),
+                value: *a,
             });
         }
         self.armature = armature;
