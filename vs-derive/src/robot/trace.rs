@@ -70,6 +70,22 @@ const POINTS: usize = 4;
 /// bound (a few hundred roundings of the largest intermediate term).
 const VALUE_TOL: f64 = 1e-13;
 
+impl Op {
+    /// The value of this operation, with `leaf(l)` the value of input `l` and
+    /// `operand(id)` that of an earlier node.
+    fn apply(self, leaf: &dyn Fn(Leaf) -> f64, operand: impl Fn(u32) -> f64) -> f64 {
+        match self {
+            Op::Input(l) => leaf(l),
+            Op::Const(b) => f64::from_bits(b),
+            Op::Add(a, b) => operand(a) + operand(b),
+            Op::Sub(a, b) => operand(a) - operand(b),
+            Op::Mul(a, b) => operand(a) * operand(b),
+            Op::Div(a, b) => operand(a) / operand(b),
+            Op::Neg(a) => -operand(a),
+        }
+    }
+}
+
 /// The recorded operations of one traced function.
 ///
 /// Besides hash-consing by structure, every node is evaluated at [`POINTS`] fixed
@@ -145,16 +161,7 @@ impl Tape {
     pub fn eval(&self, roots: &[X], leaf: &dyn Fn(Leaf) -> f64) -> Vec<f64> {
         let mut v: Vec<f64> = Vec::with_capacity(self.ops.len());
         for op in &self.ops {
-            let g = |i: &u32| v[*i as usize];
-            let x = match op {
-                Op::Input(l) => leaf(*l),
-                Op::Const(b) => f64::from_bits(*b),
-                Op::Add(a, b) => g(a) + g(b),
-                Op::Sub(a, b) => g(a) - g(b),
-                Op::Mul(a, b) => g(a) * g(b),
-                Op::Div(a, b) => g(a) / g(b),
-                Op::Neg(a) => -g(a),
-            };
+            let x = op.apply(leaf, |i| v[i as usize]);
             v.push(x);
         }
         roots.iter().map(|r| v[r.0 as usize]).collect()
@@ -189,27 +196,21 @@ impl Tape {
 
     /// Values and magnitude bounds of `op` at the sample points.
     fn values_of(&self, op: Op) -> ([f64; POINTS], [f64; POINTS]) {
-        let g = |i: u32| self.vals[i as usize];
+        let (val, mag) = (
+            |i: u32| self.vals[i as usize].0,
+            |i: u32| self.vals[i as usize].1,
+        );
         let mut v = [0.0; POINTS];
         let mut m = [0.0; POINTS];
         for k in 0..POINTS {
-            (v[k], m[k]) = match op {
-                Op::Input(l) => {
-                    let x = leaf_value(l, k);
-                    (x, x.abs())
-                }
-                Op::Const(b) => {
-                    let x = f64::from_bits(b);
-                    (x, x.abs())
-                }
-                Op::Add(a, b) => (g(a).0[k] + g(b).0[k], g(a).1[k] + g(b).1[k]),
-                Op::Sub(a, b) => (g(a).0[k] - g(b).0[k], g(a).1[k] + g(b).1[k]),
-                Op::Mul(a, b) => (g(a).0[k] * g(b).0[k], g(a).1[k] * g(b).1[k]),
-                Op::Div(a, b) => {
-                    let q = g(a).0[k] / g(b).0[k];
-                    (q, (g(a).1[k] / g(b).0[k].abs()).max(q.abs()))
-                }
-                Op::Neg(a) => (-g(a).0[k], g(a).1[k]),
+            v[k] = op.apply(&|l| leaf_value(l, k), |i| val(i)[k]);
+            // a bound of the magnitude of the terms summed on the way to this node
+            m[k] = match op {
+                Op::Input(_) | Op::Const(_) => v[k].abs(),
+                Op::Add(a, b) | Op::Sub(a, b) => mag(a)[k] + mag(b)[k],
+                Op::Mul(a, b) => mag(a)[k] * mag(b)[k],
+                Op::Div(a, b) => (mag(a)[k] / val(b)[k].abs()).max(v[k].abs()),
+                Op::Neg(a) => mag(a)[k],
             };
         }
         (v, m)
