@@ -65,7 +65,8 @@ fn robot<const N: usize>(name: &str) -> Robot<N> {
     Robot::from_urdf_file(root(&format!("reference/robots/{name}.urdf")), "camera").unwrap()
 }
 
-/// Largest `|a − b|` relative to the largest `|b|` of the quantity.
+/// Largest `|a − b|` relative to the largest `|b|` of the quantity; a NaN difference is
+/// infinite (`f64::max` would skip it).
 fn rel_err(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     let scale = b.iter().fold(1e-300_f64, |m, x| m.max(x.abs()));
@@ -73,12 +74,11 @@ fn rel_err(a: &[f64], b: &[f64]) -> f64 {
         .iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    if e.is_nan() {
-        f64::INFINITY
-    } else {
-        e / scale
-    }
+        .fold(
+            0.0_f64,
+            |m, e| if e.is_nan() { f64::INFINITY } else { m.max(e) },
+        );
+    e / scale
 }
 
 fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64> {

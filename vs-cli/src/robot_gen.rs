@@ -20,7 +20,8 @@ use std::path::Path;
 
 use nalgebra::{SVector, Vector3};
 use vs_derive::robot::{BodySpec, ChainSpec, JointKind, JointSpec, Transform};
-use vs_runtime::robot::{ChainData, Robot, RobotError};
+use vs_runtime::camera::NoiseRng;
+use vs_runtime::robot::{relative_error, ChainData, Robot, RobotError};
 
 /// The generator's input from the runtime's chain export.
 pub fn spec_of(d: &ChainData) -> ChainSpec {
@@ -85,13 +86,8 @@ fn chain<const N: usize>(
         return Ok((data, None));
     }
     let spec = spec_of(&data);
-    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-    let mut rnd = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = NoiseRng::new(0x2545_f491_4f6c_dd1d);
+    let mut rnd = move || 2.0 * rng.uniform() - 1.0;
     let mut worst: Vec<(&'static str, f64)> = Vec::new();
     for _ in 0..20 {
         let q = SVector::<f64, N>::from_fn(|_, _| 3.0 * rnd());
@@ -118,8 +114,8 @@ fn chain<const N: usize>(
             .flat_map(|i| (0..N).map(move |k| j[(i, k)]))
             .collect();
         let m = r.mass_matrix(&q);
-        let want = |name: &str| -> Vec<f64> {
-            match name {
+        let want = |name: &str| -> Result<Vec<f64>, String> {
+            Ok(match name {
                 "forward_dynamics" => r.forward_dynamics(&q, &qd, &tau).as_slice().to_vec(),
                 "mass_matrix" => (0..N * N).map(|k| m[(k / N, k % N)]).collect(),
                 "nonlinear_effects" => r.nonlinear_effects(&q, &qd).as_slice().to_vec(),
@@ -129,21 +125,17 @@ fn chain<const N: usize>(
                 "kinematics_and_gravity" => {
                     [pose.clone(), jac.clone(), g.as_slice().to_vec()].concat()
                 }
-                _ => vec![r.kinetic_energy(&q, &qd)],
-            }
+                "kinetic_energy" => vec![r.kinetic_energy(&q, &qd)],
+                other => {
+                    return Err(format!(
+                        "--check has no reference for the generated function `{other}`; add it \
+                         to vs-cli/src/robot_gen.rs"
+                    ))
+                }
+            })
         };
         for (name, v) in got {
-            let w = want(name);
-            let scale = w.iter().fold(1e-12_f64, |a, x| a.max(x.abs()));
-            let e = v
-                .iter()
-                .zip(&w)
-                .map(|(a, b)| (a - b).abs())
-                .fold(
-                    0.0,
-                    |a: f64, x| if x.is_nan() { f64::INFINITY } else { a.max(x) },
-                )
-                / scale;
+            let e = relative_error(&v, &want(name)?);
             match worst.iter_mut().find(|(n, _)| *n == name) {
                 Some(slot) => slot.1 = slot.1.max(e),
                 None => worst.push((name, e)),

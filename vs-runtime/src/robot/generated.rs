@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use super::error::RobotError;
 use super::urdf::JointKind;
 use super::Robot;
+use crate::camera::NoiseRng;
 
 /// Camera link pose `(R, t)` (rows of R; t in m), LOCAL Jacobian rows `[v; ω]` and
 /// gravity torque, as generated functions return them.
@@ -122,19 +123,24 @@ fn arr(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
-/// Largest `|a − b|` over the entries, relative to the largest `|b|` (floor 1e-12):
-/// `None` when within `tol`, else the relative error.
-fn mismatch(a: &[f64], b: &[f64], tol: f64) -> Option<f64> {
+/// Largest `|a − b|` over the entries, relative to the largest `|b|` (floor 1e-12); a
+/// NaN difference counts as infinite. The measure of [`Robot::attach_generated`]'s
+/// comparison (and of `vs robot-gen --check`).
+pub fn relative_error(a: &[f64], b: &[f64]) -> f64 {
     let scale = b.iter().fold(0.0_f64, |m, x| m.max(x.abs())).max(1e-12);
-    let err = a
-        .iter()
+    a.iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs())
         .fold(
             0.0_f64,
             |m, e| if e.is_nan() { f64::INFINITY } else { m.max(e) },
         )
-        / scale;
+        / scale
+}
+
+/// [`relative_error`] when above `tol`.
+fn mismatch(a: &[f64], b: &[f64], tol: f64) -> Option<f64> {
+    let err = relative_error(a, b);
     (err > tol).then_some(err)
 }
 
@@ -220,13 +226,8 @@ impl<const N: usize> Robot<N> {
                 arr(&self.gravity)
             ));
         }
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rng = NoiseRng::new(0x9e37_79b9_7f4a_7c15);
+        let mut rnd = move || 2.0 * rng.uniform() - 1.0;
         for s in 0..ATTACH_STATES {
             let q: [f64; N] = std::array::from_fn(|_| 3.0 * rnd());
             let qd: [f64; N] = std::array::from_fn(|_| 2.0 * rnd());

@@ -115,6 +115,7 @@ use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 pub use error::RobotError;
 use generated::mat_of;
+pub use generated::relative_error;
 pub use generated::{
     ChainBodyData, ChainData, ChainJointData, ForwardDynamicsFn, GeneratedModel,
     KinematicsAndGravity, PoseJacobian, RowsPose, ATTACH_STATES, ATTACH_TOLERANCE,
