@@ -1,29 +1,11 @@
 //! The generated hot functions never touch the heap: a counting global
 //! allocator sees zero allocations while every function of every built-in
 //! feature runs.
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use vs_runtime::feature::Feature;
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use vs_tests::allocations;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;
 
 fn run_all<F, const M: usize, const P: usize, const L: usize, const S: usize>() -> f64
 where
@@ -62,7 +44,7 @@ fn generated_functions_do_not_allocate() {
     }
     // warm up (lazy statics of the test harness, if any)
     let _ = run!(point);
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocations();
     let acc = run!(
         point,
         line,
@@ -74,7 +56,7 @@ fn generated_functions_do_not_allocate() {
         area_det,
         points3
     );
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = allocations();
     assert!(acc.is_finite() || acc.is_nan());
     assert_eq!(
         after - before,
@@ -84,5 +66,5 @@ fn generated_functions_do_not_allocate() {
     );
     // and the counter does count: a Vec allocates
     let v: Vec<u8> = Vec::with_capacity(16);
-    assert!(ALLOCS.load(Ordering::SeqCst) > after, "{}", v.capacity());
+    assert!(allocations() > after, "{}", v.capacity());
 }

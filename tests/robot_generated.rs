@@ -4,8 +4,6 @@
 //! and the scenario path (which dynamics a simulation uses, and that the closed loop is
 //! the same with either).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::hint::black_box;
 
 use nalgebra::{SMatrix, SVector, Vector3};
@@ -13,47 +11,10 @@ use serde_json::Value;
 use vs_generated::robots::{arm3, ur5};
 use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
 use vs_runtime::scenario::Scenario;
-use vs_tests::Rng;
-
-// ----- allocation counter (per thread) -------------------------------------------------
-
-struct CountingAlloc;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn bump() {
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: forwards every call unchanged to the system allocator; the counter is a
-// const-initialized thread-local `Cell` without destructor, so touching it never
-// allocates or re-enters the allocator.
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        bump();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        bump();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        bump();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+use vs_tests::{allocations, Rng};
 
 #[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
-
-fn allocations() -> usize {
-    ALLOCS.with(|c| c.get())
-}
+static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;
 
 // ----- helpers ---------------------------------------------------------------------------
 

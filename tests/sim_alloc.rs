@@ -6,50 +6,15 @@
 #[path = "sim_support.rs"]
 mod sim_support;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use nalgebra::SVector;
 use sim_support::{every_step, scenario};
 use vs_runtime::camera::Frame;
 use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{c_of, Feature};
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn bump() {
-    // `try_with`: the thread-local may already be gone while a thread shuts down.
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        bump();
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        bump();
-        unsafe { System.alloc_zeroed(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        bump();
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use vs_tests::allocations;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocs() -> usize {
-    ALLOCS.with(|c| c.get())
-}
+static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;
 
 fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
     name: &str,
@@ -64,7 +29,7 @@ fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, cons
     assert!(sim.advance());
 
     // Whole simulation steps.
-    let before = allocs();
+    let before = allocations();
     let mut steps = 0;
     for _ in 0..300 {
         if !sim.advance() {
@@ -72,7 +37,7 @@ fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, cons
         }
         steps += 1;
     }
-    let after = allocs();
+    let after = allocations();
     assert_eq!(
         steps,
         300,
@@ -103,14 +68,14 @@ fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, cons
         r,
         c: c_of(&r, &t),
     };
-    let before = allocs();
+    let before = allocations();
     let mut acc = 0.0;
     for _ in 0..100 {
         let cmd = ctrl.tick(&q, &qd, &frame).unwrap();
         acc += cmd.tau[0];
         ctrl.offer_frame(&frame);
     }
-    let after = allocs();
+    let after = allocations();
     assert!(acc.is_finite());
     assert_eq!(
         after - before,
@@ -121,7 +86,7 @@ fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, cons
 
     // The counter does count.
     let v: Vec<u8> = Vec::with_capacity(16);
-    assert!(allocs() > after, "{}", v.capacity());
+    assert!(allocations() > after, "{}", v.capacity());
 }
 
 fn ctrl_k(scn: &vs_runtime::scenario::Scenario) -> [[f64; 3]; 3] {

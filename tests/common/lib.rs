@@ -1,6 +1,10 @@
 //! Shared helpers for the cross-crate tests: a seeded RNG, random camera
-//! poses and geometry that the camera sees, and twist finite differences.
+//! poses and geometry that the camera sees, twist finite differences, and a counting
+//! global allocator.
 #![allow(clippy::needless_range_loop)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use vs_runtime::camera::NoiseRng;
@@ -150,4 +154,47 @@ pub fn assert_close(what: &str, a: f64, b: f64, rel: f64, scale: f64) {
         "{what}: {a:e} vs {b:e} (difference {:e}, tolerance {tol:e})",
         (a - b).abs()
     );
+}
+
+// ----- allocation counter --------------------------------------------------------------
+
+/// A global allocator that counts the allocations of each thread (tests run on several
+/// threads; each counts its own). A test binary installs it with
+/// `#[global_allocator] static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;`
+/// and reads [`allocations`] before and after the code under test.
+pub struct CountingAlloc;
+
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn bump() {
+    // `try_with`: the thread-local may already be gone while a thread shuts down.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: forwards every call unchanged to the system allocator; the counter is a
+// const-initialized thread-local `Cell` without destructor, so touching it never
+// allocates or re-enters the allocator.
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        bump();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        bump();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        bump();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+/// Allocations (and reallocations) counted on this thread so far by [`CountingAlloc`].
+pub fn allocations() -> usize {
+    ALLOCS.with(|c| c.get())
 }
