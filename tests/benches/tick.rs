@@ -247,57 +247,55 @@ mod parts {
     parts_bench!(points3, 6, "points3_ur5");
 }
 
+/// One simulation bench: `$feature` on an `$n`-joint robot, scenario `$scn`.
+macro_rules! sim_bench {
+    ($name:ident, $feature:ident, $n:literal, $scn:expr, $generated:expr) => {
+        #[divan::bench(sample_count = 20)]
+        fn $name(b: Bencher) {
+            use vs_generated::$feature as f;
+            bench_sim::<
+                f::Feature,
+                $n,
+                { f::M },
+                { f::THETA_DIM },
+                { f::LAMBDA_DIM },
+                { f::MEAS_DIM },
+            >(b, $scn, $generated);
+        }
+    };
+}
+
 macro_rules! sim_benches {
     ($generated:expr) => {
         use super::*;
-        #[divan::bench(sample_count = 20)]
-        fn arm3_angle_ctrl27ms_1s(b: Bencher) {
-            use vs_generated::angle as f;
-            bench_sim::<
-                f::Feature,
-                3,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            >(b, at_1ms("paper_angle", 0.027), $generated);
-        }
-        #[divan::bench(sample_count = 20)]
-        fn arm3_angle_ctrl1ms_1s(b: Bencher) {
-            use vs_generated::angle as f;
-            bench_sim::<
-                f::Feature,
-                3,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            >(b, at_1ms("paper_angle", 0.001), $generated);
-        }
-        #[divan::bench(sample_count = 20)]
-        fn ur5_points3_ctrl5ms_1s(b: Bencher) {
-            use vs_generated::points3 as f;
-            bench_sim::<
-                f::Feature,
-                6,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            >(b, at_1ms("points3_ur5", 0.005), $generated);
-        }
-        #[divan::bench(sample_count = 20)]
-        fn ur5_bare_points3_ctrl1ms_1s(b: Bencher) {
-            use vs_generated::points3 as f;
-            bench_sim::<
-                f::Feature,
-                6,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            >(b, ur5_bare_at_1ms(), $generated);
-        }
+        sim_bench!(
+            arm3_angle_ctrl27ms_1s,
+            angle,
+            3,
+            at_1ms("paper_angle", 0.027),
+            $generated
+        );
+        sim_bench!(
+            arm3_angle_ctrl1ms_1s,
+            angle,
+            3,
+            at_1ms("paper_angle", 0.001),
+            $generated
+        );
+        sim_bench!(
+            ur5_points3_ctrl5ms_1s,
+            points3,
+            6,
+            at_1ms("points3_ur5", 0.005),
+            $generated
+        );
+        sim_bench!(
+            ur5_bare_points3_ctrl1ms_1s,
+            points3,
+            6,
+            ur5_bare_at_1ms(),
+            $generated
+        );
     };
 }
 
