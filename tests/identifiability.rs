@@ -26,7 +26,7 @@ use sim_support::scenario;
 use vs_runtime::camera::{Frame, NoiseRng};
 use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{c_of, Feature};
-use vs_runtime::scenario::{PolicyName, Scenario};
+use vs_sim::scenario::{PolicyName, Scenario};
 
 fn rel(a: f64, b: f64, scale: f64) -> bool {
     (a - b).abs() <= 1e-9 * scale.max(1e-300)
@@ -35,7 +35,7 @@ fn rel(a: f64, b: f64, scale: f64) -> bool {
 /// A noise-free frame of the scenario's true geometry seen from camera pose (r, t),
 /// if the feature is in view.
 fn frame_from<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_runtime::sim::Simulation<F, N, M, P, L, S>,
+    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
     r: &[[f64; 3]; 3],
     t: &[f64; 3],
 ) -> Option<Frame<M, S>>
@@ -60,7 +60,7 @@ where
 
 /// A noise-free frame at robot configuration `q`.
 fn frame_at<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_runtime::sim::Simulation<F, N, M, P, L, S>,
+    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
     q: &SVector<f64, N>,
 ) -> Option<Frame<M, S>>
 where
@@ -73,7 +73,7 @@ where
 /// `n` camera poses around the start pose: rotated by up to `rot` rad about a random
 /// axis, moved by up to `dist` m along each axis (6-DOF exploration images).
 fn poses_around<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_runtime::sim::Simulation<F, N, M, P, L, S>,
+    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
     rot: f64,
     dist: f64,
     n: usize,
@@ -310,7 +310,7 @@ fn persistently_excited<
 where
     F: Feature<M, P, L, S>,
 {
-    let build = |k3_factor: f64| -> vs_runtime::sim::Simulation<F, N, M, P, L, S> {
+    let build = |k3_factor: f64| -> vs_sim::sim::Simulation<F, N, M, P, L, S> {
         let mut scn: Scenario = scenario(name);
         scn.file.adaptation.policy = PolicyName::FirstDistinct;
         scn.file.adaptation.capacity = (4 * P / M).max(40);
@@ -370,7 +370,7 @@ where
 /// singular values relative to the largest above 1e-9, as `vs inspect
 /// --identifiability`), and a basis of its null space in θ coordinates.
 fn stacked_rank<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_runtime::sim::Simulation<F, N, M, P, L, S>,
+    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
 ) -> (usize, DMatrix<f64>)
 where
     F: Feature<M, P, L, S>,
@@ -418,7 +418,7 @@ fn smallest_identifiable_rate<
     const L: usize,
     const S: usize,
 >(
-    sim: &vs_runtime::sim::Simulation<F, N, M, P, L, S>,
+    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
     null: &DMatrix<f64>,
 ) -> f64
 where
@@ -446,7 +446,7 @@ where
 
 /// Eigen-decomposition of `T Γ^{-½} P Γ^{-½}` of the controller's history.
 fn spectrum<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_runtime::sim::Simulation<F, N, M, P, L, S>,
+    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
 ) -> (Vec<f64>, DMatrix<f64>)
 where
     F: Feature<M, P, L, S>,
@@ -627,17 +627,17 @@ fn centroid_parameter_error_plot() {
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::env::temp_dir().join(format!("vs-plot-{}", std::process::id())));
     std::fs::create_dir_all(&dir).unwrap();
-    let plot = vs_runtime::plot::LinePlot {
+    let plot = vs_sim::plot::LinePlot {
         title: "centroid on arm3, persistently excited: parameter error",
         x_label: "t (s)",
         y_label: "||theta_hat - theta|| / ||theta||",
         log_y: true,
         series: vec![
-            vs_runtime::plot::Series {
+            vs_sim::plot::Series {
                 name: format!("reduced, dim theta_b = {}", b::THETA_DIM),
                 points: red.series.clone(),
             },
-            vs_runtime::plot::Series {
+            vs_sim::plot::Series {
                 name: format!("raw monomials, dim theta = {}", r::THETA_DIM),
                 points: raw.series.clone(),
             },

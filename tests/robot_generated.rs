@@ -10,7 +10,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::Value;
 use vs_generated::robots::{arm3, ur5};
 use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
-use vs_runtime::scenario::Scenario;
+use vs_sim::scenario::Scenario;
 use vs_tests::{allocations, Rng};
 
 #[global_allocator]
@@ -454,7 +454,7 @@ fn scenarios_use_the_generated_dynamics_and_the_closed_loop_is_unchanged() {
     use vs_generated::angle as f;
     let mut scn = Scenario::load(root("scenarios/paper_angle.toml")).unwrap();
     scn.file.timing.duration = 2.0;
-    type Sim = vs_runtime::sim::Simulation<
+    type Sim = vs_sim::sim::Simulation<
         f::Feature,
         3,
         { f::M },

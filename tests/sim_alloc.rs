@@ -89,7 +89,7 @@ fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, cons
     assert!(allocations() > after, "{}", v.capacity());
 }
 
-fn ctrl_k(scn: &vs_runtime::scenario::Scenario) -> [[f64; 3]; 3] {
+fn ctrl_k(scn: &vs_sim::scenario::Scenario) -> [[f64; 3]; 3] {
     let c = &scn.file.camera;
     [[c.fu, c.skew, c.u0], [0.0, c.fv, c.v0], [0.0, 0.0, 1.0]]
 }
@@ -97,7 +97,7 @@ fn ctrl_k(scn: &vs_runtime::scenario::Scenario) -> [[f64; 3]; 3] {
 /// The true λ of a point-parameter scenario or an angle scenario (as the scenario file
 /// lists it, parameters in λ order).
 fn lambda_of<F, const M: usize, const P: usize, const L: usize, const S: usize>(
-    scn: &vs_runtime::scenario::Scenario,
+    scn: &vs_sim::scenario::Scenario,
 ) -> [f64; L]
 where
     F: Feature<M, P, L, S>,
@@ -112,7 +112,7 @@ where
         }
         seen.push(p);
         match &scn.file.feature.truth[p] {
-            vs_runtime::scenario::ParamValue::Components(c) => {
+            vs_sim::scenario::ParamValue::Components(c) => {
                 out[k..k + c.len()].copy_from_slice(c);
                 k += c.len();
             }

@@ -11,7 +11,7 @@ use sim_support::{every_step, scenario, scenario_path};
 use vs_runtime::camera::{Frame, NoiseRng, ViewCondition};
 use vs_runtime::controller::{camera_rt, Condition};
 use vs_runtime::feature::{c_of, Feature};
-use vs_runtime::scenario::Scenario;
+use vs_sim::scenario::Scenario;
 
 /// `uniform(a, b)` on the runtime's seeded generator.
 fn range(rng: &mut NoiseRng, a: f64, b: f64) -> f64 {
@@ -146,7 +146,7 @@ fn non_positive_depth_estimate_is_reported() {
     every_step(&mut scn, 1e-3, 0.2, 10);
     scn.file.feature.initial.insert(
         "x".into(),
-        vs_runtime::scenario::ParamValue::Components(vec![0.2, 0.0, 0.6]),
+        vs_sim::scenario::ParamValue::Components(vec![0.2, 0.0, 0.6]),
     );
     let (s, _) = run_builtin!(point, 3, &scn);
     assert!(s.depth_warnings > 0, "{s}");
@@ -158,8 +158,8 @@ fn leaving_the_view_stops_the_run_with_a_typed_condition() {
     use vs_generated::point as f;
     let mut scn = scenario("point_arm3");
     every_step(&mut scn, 1e-3, 2.0, 10);
-    scn.file.gains.b = vs_runtime::scenario::Scalars(vec![3e-3]);
-    scn.file.gains.k1 = vs_runtime::scenario::Scalars(vec![0.0]);
+    scn.file.gains.b = vs_sim::scenario::Scalars(vec![3e-3]);
+    scn.file.gains.k1 = vs_sim::scenario::Scalars(vec![0.0]);
     let mut sim = scn
         .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
         .unwrap();

@@ -12,7 +12,7 @@ mod sim_support;
 use sim_support::{every_step, scenario};
 use vs_runtime::feature::Feature;
 use vs_runtime::history::{History, ImageMeta, SelectionPolicy};
-use vs_runtime::scenario::PolicyName;
+use vs_sim::scenario::PolicyName;
 
 /// Runs a scenario for 1.5 s and checks the history identities on the stored images.
 fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(

@@ -7,7 +7,7 @@
 mod sim_support;
 
 use sim_support::scenario;
-use vs_runtime::scenario::Scalars;
+use vs_sim::scenario::Scalars;
 
 #[test]
 fn paper_angle_converges_at_27_ms() {

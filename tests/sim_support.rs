@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 
 use vs_runtime::feature::Feature;
-use vs_runtime::log::{SimLog, Summary};
-use vs_runtime::scenario::Scenario;
+use vs_sim::log::{SimLog, Summary};
+use vs_sim::scenario::Scenario;
 
 /// Path of a scenario shipped in `scenarios/`.
 pub fn scenario_path(name: &str) -> PathBuf {

@@ -1,6 +1,8 @@
 //! The built-in features, generated at build time by `vs-derive` from
-//! `features/*.vs` (one module per file: `point`, `line`, `distance`,
-//! `angle`, `angle_persp`, `centroid`, `area_paper`, `area_det`).
+//! `features/*.vs` (one module per file), and their registry: [`FEATURES`] (name,
+//! source, dimensions) and the macros [`for_each_feature!`] / [`for_each_raw_feature!`]
+//! that every list of the built-ins (the CLI's dispatch, the tests, the benches) is
+//! built from, so that adding a `.vs` file to `features/` needs no other edit.
 //!
 //! ```
 //! use vs_generated::point;
@@ -12,6 +14,41 @@
 #![forbid(unsafe_code)]
 
 include!(concat!(env!("OUT_DIR"), "/features.rs"));
+
+/// One built-in feature, as listed by the registry [`FEATURES`].
+#[derive(Clone, Copy, Debug)]
+pub struct FeatureInfo {
+    /// Feature (and module) name, e.g. `"angle"`.
+    pub name: &'static str,
+    /// The feature file, relative to the workspace root (`features/<name>.vs`).
+    pub file: &'static str,
+    /// The feature file's text (the DSL source the module was generated from).
+    pub source: &'static str,
+    /// Number of rows of y.
+    pub m: usize,
+    /// Dimension of θ (the generated, default parameterization).
+    pub theta_dim: usize,
+    /// Number of unknown scalars λ.
+    pub lambda_dim: usize,
+    /// Number of measured scalars.
+    pub meas_dim: usize,
+    /// Number of raw monomials (= `theta_dim` unless reduced).
+    pub raw_theta_dim: usize,
+    /// A raw-θ module `raw::<name>` exists (the reduction is not the identity).
+    pub has_raw_module: bool,
+}
+
+/// The registry entry of a built-in feature, by name.
+///
+/// ```
+/// assert_eq!(vs_generated::feature_info("point").unwrap().theta_dim, 3);
+/// assert!(vs_generated::feature_info("nope").is_none());
+/// ```
+pub fn feature_info(name: &str) -> Option<&'static FeatureInfo> {
+    FEATURES.iter().find(|f| f.name == name)
+}
+
+include!(concat!(env!("OUT_DIR"), "/registry.rs"));
 
 /// The features whose raw monomials are dependent (angle_persp, centroid,
 /// area_paper, area_det) in the raw parameterization (θ = the monomials, the

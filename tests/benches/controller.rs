@@ -22,7 +22,7 @@ use nalgebra::SVector;
 use vs_runtime::camera::Frame;
 use vs_runtime::controller::{camera_rt, Controller};
 use vs_runtime::feature::{c_of, Feature};
-use vs_runtime::scenario::{PolicyName, Scenario};
+use vs_sim::scenario::{PolicyName, Scenario};
 
 fn main() {
     divan::main();

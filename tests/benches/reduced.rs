@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use divan::{black_box, Bencher};
 use vs_runtime::feature::Feature;
-use vs_runtime::scenario::Scenario;
+use vs_sim::scenario::Scenario;
 
 fn main() {
     divan::main();

@@ -25,8 +25,8 @@ use vs_runtime::camera::Frame;
 use vs_runtime::controller::Controller;
 use vs_runtime::feature::Feature;
 use vs_runtime::robot::Robot;
-use vs_runtime::scenario::{Scalars, Scenario};
-use vs_runtime::sim::Simulation;
+use vs_sim::scenario::{Scalars, Scenario};
+use vs_sim::sim::Simulation;
 
 fn main() {
     divan::main();

@@ -4,19 +4,6 @@
 use vs_derive::compile::Compiled;
 use vs_derive::symbols::Sym;
 
-/// The built-in feature sources, embedded at compile time.
-pub const BUILTINS: [(&str, &str); 9] = [
-    ("point", include_str!("../../features/point.vs")),
-    ("line", include_str!("../../features/line.vs")),
-    ("distance", include_str!("../../features/distance.vs")),
-    ("angle", include_str!("../../features/angle.vs")),
-    ("angle_persp", include_str!("../../features/angle_persp.vs")),
-    ("centroid", include_str!("../../features/centroid.vs")),
-    ("area_paper", include_str!("../../features/area_paper.vs")),
-    ("area_det", include_str!("../../features/area_det.vs")),
-    ("points3", include_str!("../../features/points3.vs")),
-];
-
 /// Load and compile a built-in (by name) or a feature file (by path), in the
 /// default (reduced) parameterization.
 pub fn load(name_or_path: &str) -> Result<Compiled, String> {
@@ -28,13 +15,14 @@ pub fn load_with(
     name_or_path: &str,
     param: vs_derive::Parameterization,
 ) -> Result<Compiled, String> {
-    if let Some((name, src)) = BUILTINS.iter().find(|(n, _)| *n == name_or_path) {
-        let file = std::path::PathBuf::from(format!("features/{name}.vs"));
-        return vs_derive::compile_str_with(src, Some(&file), param).map_err(|e| e.to_string());
+    if let Some(info) = vs_generated::feature_info(name_or_path) {
+        let file = std::path::PathBuf::from(info.file);
+        return vs_derive::compile_str_with(info.source, Some(&file), param)
+            .map_err(|e| e.to_string());
     }
     let path = std::path::Path::new(name_or_path);
     if !path.exists() {
-        let names: Vec<&str> = BUILTINS.iter().map(|(n, _)| *n).collect();
+        let names: Vec<&str> = vs_generated::FEATURES.iter().map(|f| f.name).collect();
         return Err(format!(
             "error: `{name_or_path}` is neither a built-in feature nor an existing file\n  = help: built-ins: {}; or pass the path of a .vs feature file",
             names.join(", ")
@@ -43,6 +31,44 @@ pub fn load_with(
     let src = std::fs::read_to_string(path)
         .map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
     vs_derive::compile_str_with(&src, Some(path), param).map_err(|e| e.to_string())
+}
+
+/// `vs list [--json]`: prints the registry of built-in features (`vs_generated::FEATURES`).
+///
+/// # Errors
+/// Never in practice (JSON serialization of plain data).
+pub fn list(json: bool) -> Result<(), String> {
+    let rows: Vec<serde_json::Value> = vs_generated::FEATURES
+        .iter()
+        .map(|f| {
+            serde_json::json!({
+                "name": f.name,
+                "file": f.file,
+                "m": f.m,
+                "theta_dim": f.theta_dim,
+                "raw_theta_dim": f.raw_theta_dim,
+                "lambda_dim": f.lambda_dim,
+                "meas_dim": f.meas_dim,
+                "has_raw_module": f.has_raw_module,
+            })
+        })
+        .collect();
+    if json {
+        let text = serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?;
+        println!("{text}");
+        return Ok(());
+    }
+    println!(
+        "{:<14} {:<24} {:>3} {:>7} {:>11} {:>7} {:>9}",
+        "name", "file", "m", "dim θ", "raw dim θ", "dim λ", "measured"
+    );
+    for f in vs_generated::FEATURES.iter() {
+        println!(
+            "{:<14} {:<24} {:>3} {:>7} {:>11} {:>7} {:>9}",
+            f.name, f.file, f.m, f.theta_dim, f.raw_theta_dim, f.lambda_dim, f.meas_dim
+        );
+    }
+    Ok(())
 }
 
 /// Numeric values of every generator variable for one evaluation.

@@ -27,7 +27,7 @@ struct Cli {
 enum Cmd {
     /// Show a feature's sizes, θ's monomials, measured signals and the operation counts of its generated functions.
     Inspect {
-        /// A built-in feature name (point, line, distance, angle, angle_persp, centroid, area_paper, area_det, points3) or a .vs file.
+        /// A built-in feature name (`vs list` lists them) or a .vs file.
         feature: String,
         /// Print one JSON object instead of text.
         #[arg(long)]
@@ -45,6 +45,12 @@ enum Cmd {
         /// Use the raw monomials as θ instead of the reduced (base) parameters.
         #[arg(long)]
         raw: bool,
+    },
+    /// List the built-in features (the registry of vs_generated): name, file, m, dim θ, dim λ.
+    List {
+        /// Print a JSON array instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
     Eval,
@@ -107,6 +113,7 @@ fn main() -> ExitCode {
             identifiability.then_some((images, lambda)),
             param(raw),
         ),
+        Cmd::List { json } => features::list(json),
         Cmd::Eval => eval::run(),
         Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
         Cmd::Sweep(args) => sweep::run_sweep(&args),

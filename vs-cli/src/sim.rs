@@ -8,21 +8,8 @@ use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use vs_runtime::feature::Feature;
-use vs_runtime::log::{SimLog, Summary};
-use vs_runtime::scenario::Scenario;
-
-/// The built-in features `vs sim` can run.
-pub const BUILTIN_FEATURES: [&str; 9] = [
-    "point",
-    "line",
-    "distance",
-    "angle",
-    "angle_persp",
-    "centroid",
-    "area_paper",
-    "area_det",
-    "points3",
-];
+use vs_sim::log::{SimLog, Summary};
+use vs_sim::scenario::Scenario;
 
 /// The robot DOFs `vs sim` is instantiated for.
 pub const SUPPORTED_DOFS: [usize; 2] = [3, 6];
@@ -67,22 +54,24 @@ pub fn run_scenario(
             }
         }};
     }
-    match scn.feature_name() {
-        "point" => go!(point),
-        "line" => go!(line),
-        "distance" => go!(distance),
-        "angle" => go!(angle),
-        "angle_persp" => go!(angle_persp),
-        "centroid" => go!(centroid),
-        "area_paper" => go!(area_paper),
-        "area_det" => go!(area_det),
-        "points3" => go!(points3),
-        other => Err(format!(
-            "{}: feature.name: unknown feature `{other}`; the built-in features are {}",
-            scn.path.display(),
-            BUILTIN_FEATURES.join(", ")
-        )),
+    macro_rules! dispatch {
+        ($($name:ident),*) => {
+            match scn.feature_name() {
+                $(stringify!($name) => go!($name),)*
+                other => Err(format!(
+                    "{}: feature.name: unknown feature `{other}`; the built-in features are {}",
+                    scn.path.display(),
+                    builtin_names().join(", ")
+                )),
+            }
+        };
     }
+    vs_generated::for_each_feature!(dispatch)
+}
+
+/// The names of the built-in features `vs sim` can run (the registry of `vs_generated`).
+pub fn builtin_names() -> Vec<&'static str> {
+    vs_generated::FEATURES.iter().map(|f| f.name).collect()
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).
@@ -117,7 +106,7 @@ pub fn run_sim(scenario: &Path, out: Option<&Path>) -> Result<(), String> {
     pb.set_message(format!("simulating {}", scn.name));
     let (summary, log) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
     pb.finish_and_clear();
-    vs_runtime::plot::write_run_outputs(&dir, &summary, &log)?;
+    vs_sim::plot::write_run_outputs(&dir, &summary, &log)?;
     println!("{summary}");
     println!(
         "  wrote {} (log.csv, summary.json, image_error/parameter_error/lyapunov/joints .png/.svg)",

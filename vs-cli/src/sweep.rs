@@ -15,8 +15,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use serde::Serialize;
-use vs_runtime::plot::{LinePlot, Series};
-use vs_runtime::scenario::{Scalars, Scenario};
+use vs_sim::plot::{LinePlot, Series};
+use vs_sim::scenario::{Scalars, Scenario};
 
 use crate::sim::{progress_bar, run_scenario};
 

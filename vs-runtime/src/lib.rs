@@ -1,18 +1,16 @@
-//! Runtime for adaptive image-based visual servoing (Wang & Liu).
+//! What runs on the robot in adaptive image-based visual servoing (Wang & Liu).
 //!
 //! Modules: [`robot`] (URDF, kinematics, camera Jacobian, dynamics), [`feature`] (the
 //! interface of generated features), [`camera`] (intrinsics, field of view, noise, rate),
-//! [`controller`] (the adaptive law of §IV), [`history`] (stored images, `P θ̂ + r`),
-//! [`sim`] (RK4 closed-loop simulator), [`scenario`] (TOML scenarios, generic runner),
-//! [`log`] (CSV log, summary), [`plot`] (PNG/SVG plots).
+//! [`controller`] (the adaptive law of §IV), [`history`] (stored images, `P θ̂ + r`).
+//!
+//! Its only normal dependencies are nalgebra and, behind the default-on cargo feature
+//! `urdf`, the URDF parser: a robot program links it without the simulator. The
+//! simulator, scenarios, logs and plots are in the crate `vs-sim`.
 #![forbid(unsafe_code)]
 
 pub mod camera;
 pub mod controller;
 pub mod feature;
 pub mod history;
-pub mod log;
-pub mod plot;
 pub mod robot;
-pub mod scenario;
-pub mod sim;

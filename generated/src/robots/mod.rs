@@ -12,7 +12,7 @@
 //! constant by hand first.)
 //!
 //! Gravity `(0, 0, −9.81)` m/s² is built in. [`models`] lists them for
-//! `vs_runtime::scenario::Scenario::build_with_models`, which attaches the one made
+//! `vs_sim::scenario::Scenario::build_with_models`, which attaches the one made
 //! for the scenario's URDF after checking it against the generic algorithm.
 
 use std::any::Any;

@@ -9,8 +9,8 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
+use super::chain::JointKind;
 use super::error::RobotError;
-use super::urdf::JointKind;
 use super::Robot;
 use crate::camera::NoiseRng;
 
@@ -80,6 +80,8 @@ pub struct ChainJointData {
     pub translation: [f64; 3],
     /// Unit axis in the joint frame.
     pub axis: [f64; 3],
+    /// Joint limits (lower, upper), rad or m; ±∞ when the URDF gives none.
+    pub limits: (f64, f64),
 }
 
 /// The body moved by one joint of [`ChainData`] (links fixed to it merged).
@@ -166,6 +168,7 @@ impl<const N: usize> Robot<N> {
                         rotation: rows(&j.placement.r),
                         translation: arr(&j.placement.p),
                         axis: arr(&j.axis),
+                        limits: j.limits,
                     }
                 })
                 .collect(),

@@ -103,16 +103,20 @@
 //! Agreement with the generic algorithm and with Pinocchio: ≤ 4e-13 relative for q̈
 //! (the conditioning of the UR5's H), ≤ 1e-15 for the rest (`tests/robot_generated.rs`).
 
+mod chain;
 mod error;
 mod generated;
 mod linalg;
 mod spatial;
+#[cfg(feature = "urdf")]
 mod urdf;
 
+#[cfg(feature = "urdf")]
 use std::path::Path;
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
+use chain::{Chain, ChainJoint, JointKind};
 pub use error::RobotError;
 use generated::mat_of;
 pub use generated::relative_error;
@@ -124,7 +128,6 @@ pub use generated::{
 use spatial::ArtInertia;
 use spatial::{axis_angle_sc, crf, crf_bar, crm, cross_motion, mul3, mulv3, mulv3_t};
 use spatial::{ComInertia, Inertia, Pose, Sv};
-use urdf::JointKind;
 
 /// One moving joint, precomputed.
 #[derive(Clone, Copy, Debug)]
@@ -283,11 +286,109 @@ impl<const N: usize> Robot<N> {
     /// [`RobotError::CameraFrameNotFound`] (lists the links),
     /// [`RobotError::UnsupportedJoint`], [`RobotError::DofMismatch`],
     /// [`RobotError::BranchingTree`].
+    #[cfg(feature = "urdf")]
     pub fn from_urdf_str(xml: &str, camera_frame: &str) -> Result<Self, RobotError> {
         let model = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
             message: e.to_string(),
         })?;
         let chain = urdf::build_chain(&model, camera_frame, N)?;
+        Ok(Self::from_chain(model.name.clone(), camera_frame, chain))
+    }
+
+    /// Builds the robot from exported chain data ([`Robot::chain_data`]), without a URDF:
+    /// what a robot program that does not enable the cargo feature `urdf` uses. Fixed
+    /// joints must already be merged (as `chain_data` exports them); gravity is taken
+    /// from `data.gravity`, the armature is zero and no camera offset is applied.
+    ///
+    /// # Errors
+    /// [`RobotError::DofMismatch`] if `data` does not have `N` joints (or not `N`
+    /// bodies), [`RobotError::InvalidModel`] for a non-finite number, a negative mass, a
+    /// zero axis or a limit pair with `lower > upper`.
+    pub fn from_chain_data(data: &ChainData) -> Result<Self, RobotError> {
+        if data.joints.len() != N || data.bodies.len() != N {
+            return Err(RobotError::DofMismatch {
+                expected: N,
+                found: data.joints.len(),
+                joints: data.joints.iter().map(|j| j.name.clone()).collect(),
+                camera_frame: data.camera_frame.clone(),
+            });
+        }
+        let invalid = |message: String| RobotError::InvalidModel { message };
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let rows = |m: &[[f64; 3]; 3]| Matrix3::from_fn(|i, j| m[i][j]);
+        let mut joints = Vec::with_capacity(N);
+        for j in &data.joints {
+            let flat: Vec<f64> = j.rotation.iter().flatten().copied().collect();
+            if !finite(&flat) || !finite(&j.translation) || !finite(&j.axis) {
+                return Err(invalid(format!(
+                    "joint '{}' has a non-finite placement or axis; use finite numbers",
+                    j.name
+                )));
+            }
+            let axis = Vector3::from(j.axis);
+            if axis.norm() == 0.0 {
+                return Err(invalid(format!("joint '{}' has a zero axis", j.name)));
+            }
+            let (lo, hi) = j.limits;
+            if lo.is_nan() || hi.is_nan() || lo > hi {
+                return Err(invalid(format!(
+                    "joint '{}' has limits [{lo}, {hi}]; use lower <= upper (±inf when absent)",
+                    j.name
+                )));
+            }
+            joints.push(ChainJoint {
+                name: j.name.clone(),
+                kind: if j.revolute {
+                    JointKind::Revolute
+                } else {
+                    JointKind::Prismatic
+                },
+                placement: spatial::Pose {
+                    r: rows(&j.rotation),
+                    p: Vector3::from(j.translation),
+                },
+                axis: axis.normalize(),
+                limits: j.limits,
+            });
+        }
+        let mut bodies = Vec::with_capacity(N);
+        for (k, b) in data.bodies.iter().enumerate() {
+            let flat: Vec<f64> = b.inertia.iter().flatten().copied().collect();
+            if !b.mass.is_finite() || !finite(&b.com) || !finite(&flat) || b.mass < 0.0 {
+                return Err(invalid(format!(
+                    "body {k} (moved by joint '{}') has a non-finite or negative mass or \
+                     inertia; use finite numbers and mass >= 0",
+                    data.joints[k].name
+                )));
+            }
+            bodies.push(ComInertia::new(
+                b.mass,
+                Vector3::from(b.com),
+                rows(&b.inertia),
+            ));
+        }
+        let tip_flat: Vec<f64> = data.tip.0.iter().flatten().copied().collect();
+        if !finite(&tip_flat) || !finite(&data.tip.1) || !finite(&data.gravity) {
+            return Err(invalid(
+                "the camera tip or the gravity is not finite; use finite numbers".into(),
+            ));
+        }
+        let chain = Chain {
+            root: data.base_frame.clone(),
+            joints,
+            bodies,
+            tip: spatial::Pose {
+                r: rows(&data.tip.0),
+                p: Vector3::from(data.tip.1),
+            },
+        };
+        let mut robot = Self::from_chain(data.robot.clone(), &data.camera_frame, chain);
+        robot.gravity = Vector3::from(data.gravity);
+        Ok(robot)
+    }
+
+    /// The robot of an extracted chain with `N` joints (URDF or chain data).
+    fn from_chain(name: String, camera_frame: &str, chain: Chain) -> Self {
         let joints = std::array::from_fn(|k| {
             let j = &chain.joints[k];
             Joint::new(j.kind, j.placement, j.axis, j.limits)
@@ -298,8 +399,8 @@ impl<const N: usize> Robot<N> {
             let b = &chain.bodies[k];
             ComInertia::new(b.m, b.c, b.ic)
         });
-        Ok(Robot {
-            name: model.name.clone(),
+        Robot {
+            name,
             joint_names: chain.joints.iter().map(|j| j.name.clone()).collect(),
             joints,
             bodies,
@@ -312,7 +413,7 @@ impl<const N: usize> Robot<N> {
             gravity: Vector3::new(0.0, 0.0, -9.81),
             armature: [0.0; N],
             generated: None,
-        })
+        }
     }
 
     /// As [`Robot::from_urdf_str`], reading the URDF file at `path` (plain URDF; expand
@@ -321,6 +422,7 @@ impl<const N: usize> Robot<N> {
     /// # Errors
     /// [`RobotError::Io`] if the file cannot be read, otherwise the errors of
     /// [`Robot::from_urdf_str`] wrapped in [`RobotError::InFile`]; both name the path.
+    #[cfg(feature = "urdf")]
     pub fn from_urdf_file(path: impl AsRef<Path>, camera_frame: &str) -> Result<Self, RobotError> {
         let path = path.as_ref();
         let xml = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
@@ -1036,5 +1138,56 @@ mod tests {
         assert!(linalg::solve_ldlt(&r.mass_matrix(&q), &tau).is_none());
         let qdd = r.forward_dynamics(&q, &qd, &tau);
         assert!((qdd[0] - 1.0).abs() < 1e-9 && qdd[1].abs() < 1e-9, "{qdd}");
+    }
+
+    /// A robot rebuilt from its exported chain data (no URDF) is the same robot: same
+    /// names, limits, kinematics and dynamics, bit for bit.
+    #[test]
+    fn chain_data_round_trip() {
+        fn check<const N: usize>(name: &str) {
+            let a: Robot<N> = robot(name);
+            let b = Robot::<N>::from_chain_data(&a.chain_data()).unwrap();
+            assert_eq!(a.joint_names(), b.joint_names());
+            assert_eq!(a.joint_limits(), b.joint_limits());
+            assert_eq!(a.base_frame(), b.base_frame());
+            assert_eq!(a.gravity(), b.gravity());
+            for [q, qd, tau] in states::<N>().take(10) {
+                assert_eq!(a.mass_matrix(&q), b.mass_matrix(&q));
+                assert_eq!(a.camera_rt(&q), b.camera_rt(&q));
+                assert_eq!(
+                    a.forward_dynamics(&q, &qd, &tau),
+                    b.forward_dynamics(&q, &qd, &tau)
+                );
+            }
+        }
+        check::<3>("arm3");
+        check::<6>("ur5");
+    }
+
+    /// Bad chain data is refused with an error naming what is wrong.
+    #[test]
+    fn chain_data_errors() {
+        let a: Robot<3> = robot("arm3");
+        let d = a.chain_data();
+        let e = Robot::<2>::from_chain_data(&d).unwrap_err();
+        assert!(matches!(e, RobotError::DofMismatch { found: 3, .. }), "{e}");
+        let mut bad = d.clone();
+        bad.joints[1].axis = [0.0; 3];
+        let e = Robot::<3>::from_chain_data(&bad).unwrap_err().to_string();
+        assert!(
+            e.contains(&d.joints[1].name) && e.contains("zero axis"),
+            "{e}"
+        );
+        let mut bad = d.clone();
+        bad.bodies[2].mass = f64::NAN;
+        let e = Robot::<3>::from_chain_data(&bad).unwrap_err().to_string();
+        assert!(e.contains("body 2") && e.contains(&d.joints[2].name), "{e}");
+        let mut bad = d.clone();
+        bad.joints[0].limits = (1.0, -1.0);
+        let e = Robot::<3>::from_chain_data(&bad).unwrap_err().to_string();
+        assert!(e.contains("limits"), "{e}");
+        let mut bad = d;
+        bad.gravity[2] = f64::INFINITY;
+        assert!(Robot::<3>::from_chain_data(&bad).is_err());
     }
 }

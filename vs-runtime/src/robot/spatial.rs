@@ -35,6 +35,7 @@ impl Pose {
     }
 
     /// URDF `<origin xyz rpy>`: `R = Rz(yaw) · Ry(pitch) · Rx(roll)` (fixed axes).
+    #[cfg_attr(not(feature = "urdf"), allow(dead_code))]
     pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
         let (sr, cr) = rpy[0].sin_cos();
         let (sp, cp) = rpy[1].sin_cos();
@@ -505,6 +506,7 @@ impl ComInertia {
     }
 
     /// True when the mass or the rotational inertia is non-zero.
+    #[cfg_attr(not(feature = "urdf"), allow(dead_code))]
     pub fn is_nonzero(&self) -> bool {
         self.m != 0.0 || self.ic.iter().any(|x| *x != 0.0)
     }
@@ -541,6 +543,7 @@ impl ComInertia {
     }
 
     /// The combined inertia of two bodies rigidly joined (same frame).
+    #[cfg_attr(not(feature = "urdf"), allow(dead_code))]
     pub fn merge(&self, o: &ComInertia) -> ComInertia {
         if !o.is_nonzero() {
             return *self;

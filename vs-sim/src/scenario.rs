@@ -77,13 +77,13 @@ use nalgebra::{Isometry3, SVector, Translation3, UnitQuaternion};
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
-use crate::camera::{Camera, Intrinsics};
-use crate::controller::{camera_rt, Controller, Gains};
-use crate::feature::Feature;
-use crate::history::SelectionPolicy;
 use crate::log::{SimLog, Summary};
-use crate::robot::{GeneratedModel, Robot, RobotError};
 use crate::sim::{SimConfig, Simulation};
+use vs_runtime::camera::{Camera, Intrinsics};
+use vs_runtime::controller::{camera_rt, Controller, Gains};
+use vs_runtime::feature::Feature;
+use vs_runtime::history::SelectionPolicy;
+use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
 
 /// The whole scenario file.
 #[derive(Clone, Debug, Deserialize)]

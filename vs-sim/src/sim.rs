@@ -20,7 +20,7 @@
 //!    (field-of-view check, noise) and offers it to the controller's image history;
 //! 2. every `controller_every` steps the controller ticks with the current `q`, `q̇` and
 //!    the latest frame: the new τ is held until its next tick, θ̂ advances over one
-//!    controller period (see [`crate::controller`] for the discretization);
+//!    controller period (see [`vs_runtime::controller`] for the discretization);
 //! 3. every `log_every` steps (and at the last step) a log row is written: state, the τ
 //!    held over this step, the true (noise-free) y and Δy, θ̂(t_n) (before this tick's
 //!    update) and the Lyapunov function V of eq. 24 with the true θ and depths;
@@ -41,11 +41,11 @@ use std::time::Instant;
 
 use nalgebra::SVector;
 
-use crate::camera::{Camera, Frame};
-use crate::controller::{Condition, Controller};
-use crate::feature::Feature;
 use crate::log::{RunFacts, SimLog, Summary};
-use crate::robot::{Robot, RowsPose};
+use vs_runtime::camera::{Camera, Frame};
+use vs_runtime::controller::{Condition, Controller};
+use vs_runtime::feature::Feature;
+use vs_runtime::robot::{Robot, RowsPose};
 
 /// Step counts of the schedule (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, PartialEq)]
