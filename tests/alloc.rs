@@ -4,10 +4,7 @@
 use vs_runtime::feature::Feature;
 use vs_tests::allocations;
 
-#[global_allocator]
-static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;
-
-fn run_all<F, const M: usize, const P: usize, const L: usize, const S: usize>() -> f64
+fn run_all<F, const M: usize, const P: usize, const L: usize, const S: usize>()
 where
     F: Feature<M, P, L, S>,
 {
@@ -26,38 +23,25 @@ where
     let d = F::dz_dxi(&r, &c, &k, &o.s, &th);
     let y = F::y_c(&r, &c, &k, &o.s, &o.y, &o.y, &[1.0; M]);
     let (w, zeta) = F::w_zeta(&r, &c, &k, &o.s, &o.y);
-    // use the results so nothing is optimized away
-    z[0] + a[0][0] + d[0][0] + y[0][0] + w[0][0] + zeta[0]
+    // every output reaches black_box, so nothing is optimized away
+    std::hint::black_box((o, th, z, a, d, y, w, zeta));
 }
 
 #[test]
 fn generated_functions_do_not_allocate() {
     macro_rules! run {
         ($($f:ident),*) => {{
-            let mut acc = 0.0;
             $( {
                 use vs_generated::$f as f;
-                acc += run_all::<f::Feature, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>();
+                run_all::<f::Feature, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>();
             } )*
-            acc
         }};
     }
     // warm up (lazy statics of the test harness, if any)
-    let _ = run!(point);
+    run!(point);
     let before = allocations();
-    let acc = run!(
-        point,
-        line,
-        distance,
-        angle,
-        angle_persp,
-        centroid,
-        area_paper,
-        area_det,
-        points3
-    );
+    vs_generated::for_each_feature!(run);
     let after = allocations();
-    assert!(acc.is_finite() || acc.is_nan());
     assert_eq!(
         after - before,
         0,

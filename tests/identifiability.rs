@@ -18,11 +18,8 @@
 
 #![allow(clippy::needless_range_loop)]
 
-#[path = "sim_support.rs"]
-mod sim_support;
-
+use crate::sim_support::scenario;
 use nalgebra::{DMatrix, SVector};
-use sim_support::scenario;
 use vs_runtime::camera::{Frame, NoiseRng};
 use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{c_of, Feature};

@@ -156,15 +156,18 @@ macro_rules! feature_test {
     };
 }
 
-feature_test!(point, 1);
-feature_test!(line, 2);
-feature_test!(distance, 3);
-feature_test!(angle, 4);
-feature_test!(angle_persp, 5);
-feature_test!(centroid, 6);
-feature_test!(area_paper, 7);
-feature_test!(area_det, 8);
-feature_test!(points3, 9);
+/// One test per built-in feature (the registry's order gives each its own seed).
+macro_rules! feature_tests {
+    ($($name:ident),*) => {
+        feature_tests!(@seed 1u64; $($name),*);
+    };
+    (@seed $seed:expr; $name:ident $(, $rest:ident)*) => {
+        feature_test!($name, $seed);
+        feature_tests!(@seed $seed + 1; $($rest),*);
+    };
+    (@seed $seed:expr;) => {};
+}
+vs_generated::for_each_feature!(feature_tests);
 
 /// The identities must be able to fail: a wrong sign in A_c is caught.
 #[test]

@@ -13,9 +13,6 @@ use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
 use vs_sim::scenario::Scenario;
 use vs_tests::{allocations, Rng};
 
-#[global_allocator]
-static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;
-
 // ----- helpers ---------------------------------------------------------------------------
 
 fn root(p: &str) -> String {

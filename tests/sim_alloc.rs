@@ -3,18 +3,12 @@
 //! allocator (per thread, so the test harness's other threads do not interfere) sees zero
 //! allocations, for arm3 + angle, arm3 + area_paper (dim θ = 159) and ur5 + points3.
 
-#[path = "sim_support.rs"]
-mod sim_support;
-
+use crate::sim_support::{every_step, scenario};
 use nalgebra::SVector;
-use sim_support::{every_step, scenario};
 use vs_runtime::camera::Frame;
 use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{c_of, Feature};
 use vs_tests::allocations;
-
-#[global_allocator]
-static GLOBAL: vs_tests::CountingAlloc = vs_tests::CountingAlloc;
 
 fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
     name: &str,

@@ -1,13 +1,10 @@
 //! Conditions are reported, not hidden: non-finite inputs, ẑ ≤ 0, a feature leaving the
 //! view; a tick never returns NaN on finite input; scenario errors name the file and field.
 
-#[path = "sim_support.rs"]
-mod sim_support;
-
 use std::path::PathBuf;
 
+use crate::sim_support::{every_step, scenario, scenario_path};
 use nalgebra::SVector;
-use sim_support::{every_step, scenario, scenario_path};
 use vs_runtime::camera::{Frame, NoiseRng, ViewCondition};
 use vs_runtime::controller::{camera_rt, Condition};
 use vs_runtime::feature::{c_of, Feature};
@@ -171,7 +168,13 @@ fn leaving_the_view_stops_the_run_with_a_typed_condition() {
         matches!(cond, Condition::View(ViewCondition::OutOfView { .. })),
         "{cond:?}"
     );
-    assert!(t > 0.0 && t < 2.0);
+    // The run stops at the failure, long before its 2 s: the simulated time ends there.
+    assert!(t > 0.0 && t < 1.0, "left the view at {t} s");
+    assert!(
+        (s.sim_seconds - t).abs() <= 1e-3 + 1e-12,
+        "{} vs {t}",
+        s.sim_seconds
+    );
     assert!(!s.converged);
     assert_eq!(s.failure_time, Some(t));
     assert!(

@@ -9,10 +9,7 @@
 //!   eq. 24 never rises by more than a tiny fraction of V(0) between steps (integration
 //!   error only).
 
-#[path = "sim_support.rs"]
-mod sim_support;
-
-use sim_support::{every_step, lyapunov_stats, scenario};
+use crate::sim_support::{every_step, lyapunov_stats, scenario};
 
 /// Runs the convergence and Lyapunov checks for one feature.
 macro_rules! feature_test {

@@ -6,10 +6,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
-#[path = "sim_support.rs"]
-mod sim_support;
-
-use sim_support::{every_step, scenario};
+use crate::sim_support::{every_step, scenario};
 use vs_runtime::feature::Feature;
 use vs_runtime::history::{History, ImageMeta, SelectionPolicy};
 use vs_sim::scenario::PolicyName;

@@ -3,10 +3,7 @@
 //! estimates converges with our gains; the paper's exact gains fail, and each of the two
 //! reasons documented in docs/controller.md is shown separately.
 
-#[path = "sim_support.rs"]
-mod sim_support;
-
-use sim_support::scenario;
+use crate::sim_support::scenario;
 use vs_sim::scenario::Scalars;
 
 #[test]

@@ -1,5 +1,5 @@
-//! Helpers shared by the closed-loop simulation tests (`tests/sim_*.rs`), included by
-//! each with `#[path = "sim_support.rs"] mod sim_support;`.
+//! Helpers shared by the closed-loop simulation tests (`tests/sim_*.rs`); its macros
+//! are in scope in every later module of `all.rs` (`#[macro_use]`).
 #![allow(dead_code)]
 
 use std::path::PathBuf;
@@ -43,11 +43,10 @@ where
 }
 
 /// `run::<module::Feature, N, ...>` for a built-in feature module of `vs_generated`.
-#[macro_export]
 macro_rules! run_builtin {
     ($m:ident, $n:literal, $scn:expr) => {{
         use vs_generated::$m as f;
-        sim_support::run::<
+        $crate::sim_support::run::<
             f::Feature,
             $n,
             { f::M },

@@ -5,50 +5,75 @@
 //! snapshotted in both forms (`*_raw_*`).
 use std::path::PathBuf;
 
-fn features() -> Vec<(String, PathBuf)> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../features");
-    let mut v: Vec<(String, PathBuf)> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "vs"))
-        .map(|p| (p.file_stem().unwrap().to_string_lossy().into_owned(), p))
-        .collect();
-    v.sort();
-    v
-}
-
-#[test]
-fn generated_code_and_summaries() {
-    let fs = features();
-    assert!(
-        fs.len() >= 9,
-        "expected the built-in features, found {}",
-        fs.len()
-    );
-    for (name, path) in fs {
-        let src = std::fs::read_to_string(&path).unwrap();
-        let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
-        let rt = vs_derive::codegen::module::parse_path("::vs_runtime");
-        let code = vs_derive::codegen::module::format_file(
-            vs_derive::codegen::module::module_tokens(&c, rt.as_ref()),
-        );
-        insta::assert_snapshot!(format!("{name}_code"), code);
-        insta::assert_snapshot!(format!("{name}_summary"), vs_derive::report::summary(&c));
+/// The generated module (and summary) of one built-in feature, snapshotted under the
+/// names `snapshots__<name>_{code,summary}` (and `_raw_` for the raw form where the
+/// default, reduced one differs).
+fn check(name: &str) {
+    let info = vs_generated::feature_info(name).expect("a registry name");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(info.file);
+    let src = std::fs::read_to_string(&path).unwrap();
+    let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
+    let rt = vs_derive::codegen::module::parse_path("::vs_runtime");
+    let code = |c: &vs_derive::compile::Compiled| {
+        vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(
+            c,
+            rt.as_ref(),
+        ))
+    };
+    insta::with_settings!({ prepend_module_to_snapshot => false }, {
+        insta::assert_snapshot!(format!("snapshots__{name}_code"), code(&c));
+        insta::assert_snapshot!(format!("snapshots__{name}_summary"), vs_derive::report::summary(&c));
         // the raw form too where the default (reduced) one differs from it
         if c.analysis.derived.reduction.is_some() {
             let raw =
                 vs_derive::compile_str_with(&src, Some(&path), vs_derive::Parameterization::Raw)
                     .unwrap_or_else(|e| panic!("{e}"));
             assert!(raw.analysis.derived.reduction.is_none());
-            let code = vs_derive::codegen::module::format_file(
-                vs_derive::codegen::module::module_tokens(&raw, rt.as_ref()),
-            );
-            insta::assert_snapshot!(format!("{name}_raw_code"), code);
+            insta::assert_snapshot!(format!("snapshots__{name}_raw_code"), code(&raw));
             insta::assert_snapshot!(
-                format!("{name}_raw_summary"),
+                format!("snapshots__{name}_raw_summary"),
                 vs_derive::report::summary(&raw)
             );
         }
+    });
+}
+
+/// One test per built-in feature (a failure names its feature).
+macro_rules! snapshot_tests {
+    ($($name:ident),*) => {
+        $(
+            #[test]
+            fn $name() {
+                check(stringify!($name));
+            }
+        )*
+    };
+}
+vs_generated::for_each_feature!(snapshot_tests);
+
+/// Every snapshot file belongs to a built-in feature (none left behind by a rename).
+#[test]
+fn no_orphan_snapshots() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("snapshots");
+    for e in std::fs::read_dir(dir).unwrap() {
+        let f = e.unwrap().file_name().into_string().unwrap();
+        let Some(stem) = f
+            .strip_prefix("snapshots__")
+            .and_then(|f| f.strip_suffix(".snap"))
+        else {
+            continue;
+        };
+        let base = stem
+            .strip_suffix("_code")
+            .or_else(|| stem.strip_suffix("_summary"))
+            .unwrap_or(stem);
+        let base = base.strip_suffix("_raw").unwrap_or(base);
+        assert!(
+            vs_generated::feature_info(base).is_some(),
+            "orphan snapshot {f}"
+        );
     }
 }
 
