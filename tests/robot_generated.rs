@@ -10,6 +10,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::Value;
 use vs_generated::robots::{arm3, ur5};
 use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
+use vs_sim::log::Dynamics;
 use vs_sim::scenario::Scenario;
 use vs_tests::{allocations, Rng};
 
@@ -469,8 +470,14 @@ fn scenarios_use_the_generated_dynamics_and_the_closed_loop_is_unchanged() {
     assert_eq!(models.len(), 1);
     let (qg, qdg, dg, thg) = run(scn.build_with_models(&models).unwrap());
     let (q0, qd0, d0, th0) = run(scn.build().unwrap());
-    assert_eq!(dg, "generated arm3");
-    assert_eq!(d0, "generic");
+    assert_eq!(
+        dg,
+        Dynamics::Generated {
+            model: "arm3".into()
+        }
+    );
+    assert_eq!(dg.to_string(), "generated arm3");
+    assert_eq!(d0, Dynamics::Generic { note: None });
     // Same closed loop to rounding (2 s, 2000 RK4 steps, 74 controller ticks).
     let e = (qg - q0).amax().max((qdg - qd0).amax());
     let et = thg
@@ -490,10 +497,10 @@ fn scenarios_use_the_generated_dynamics_and_the_closed_loop_is_unchanged() {
     scn.file.robot.urdf = urdf.clone();
     let s: Sim = scn.build_with_models(&models).unwrap();
     let d = s.dynamics();
-    assert!(
-        d.starts_with("generic (") && d.contains("`arm3` does not match"),
-        "{d}"
-    );
+    match &d {
+        Dynamics::Generic { note: Some(n) } => assert!(n.contains("`arm3` does not match"), "{d}"),
+        other => panic!("expected the generic dynamics with a note, got {other}"),
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -176,14 +176,11 @@ fn leaving_the_view_stops_the_run_with_a_typed_condition() {
         s.sim_seconds
     );
     assert!(!s.converged);
-    assert_eq!(s.failure_time, Some(t));
-    assert!(
-        s.failure
-            .as_deref()
-            .unwrap_or("")
-            .contains("left the field of view"),
-        "{s}"
-    );
+    let fail = s.failure.expect("a failure in the summary");
+    assert_eq!(fail.time, t);
+    assert_eq!(fail.condition, cond);
+    assert_eq!(fail.kind(), "out_of_view");
+    assert!(fail.to_string().contains("left the field of view"), "{s}");
 }
 
 fn scenario_error(name: &str, edit: impl Fn(&str) -> String) -> String {

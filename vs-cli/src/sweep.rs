@@ -212,7 +212,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                     scn.file.timing.duration = d;
                 }
                 let r = run_scenario(&scn, &|_, _| {}).map(|(s, _)| {
-                    let _ = dynamics.set(s.dynamics.clone());
+                    let _ = dynamics.set(s.dynamics.to_string());
                     SweepPoint {
                         b,
                         gamma,
@@ -222,7 +222,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                         time_to_1pct: s.time_to_1pct.filter(|_| s.converged),
                         final_abs_error: s.final_abs_error,
                         max_v_increase_rel: s.max_v_increase_rel,
-                        failure: s.failure,
+                        failure: s.failure.map(|f| f.to_string()),
                         sim_seconds_per_wall_second: s.sim_seconds_per_wall_second,
                     }
                 });

@@ -114,6 +114,21 @@ pub enum Condition {
     NonFiniteOutput,
 }
 
+impl Condition {
+    /// A stable machine-readable name (snake case), for logs and summaries.
+    pub fn kind(&self) -> &'static str {
+        use crate::camera::ViewCondition;
+        match self {
+            Condition::View(ViewCondition::OutOfView { .. }) => "out_of_view",
+            Condition::View(ViewCondition::TooClose { .. }) => "too_close",
+            Condition::View(ViewCondition::NonFinite) => "non_finite_observation",
+            Condition::NonPositiveDepthEstimate { .. } => "non_positive_depth_estimate",
+            Condition::NonFiniteInput => "non_finite_input",
+            Condition::NonFiniteOutput => "non_finite_output",
+        }
+    }
+}
+
 impl std::fmt::Display for Condition {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

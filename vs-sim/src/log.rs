@@ -16,11 +16,13 @@
 //! | `max_abs_dy` | `max_i |Δy_i|` |
 //! | `images` | number of stored images |
 
+use std::fmt;
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::Path;
 
 use serde::Serialize;
+use vs_runtime::controller::Condition;
 
 /// The simulation log; rows are stored flat, with capacity reserved up front so that
 /// logging during the run does not allocate.
@@ -278,19 +280,85 @@ pub struct Summary {
     pub depth_warnings: usize,
     /// Time of the first such tick (s).
     pub first_depth_warning: Option<f64>,
-    /// Why the run stopped early, if it did.
-    pub failure: Option<String>,
-    /// When it stopped (s).
-    pub failure_time: Option<f64>,
+    /// Why and when the run stopped early, if it did.
+    pub failure: Option<Failure>,
     /// Simulated time (s).
     pub sim_seconds: f64,
     /// Wall-clock time of the simulation loop (s).
     pub wall_seconds: f64,
     /// `sim_seconds / wall_seconds`.
     pub sim_seconds_per_wall_second: f64,
-    /// The plant's rigid-body dynamics: `generated <model>` or `generic` (with the
-    /// reason when a generated model was refused).
-    pub dynamics: String,
+    /// The plant's rigid-body dynamics: generated code of a model, or the generic
+    /// algorithm (with the reason when a generated model was refused).
+    pub dynamics: Dynamics,
+}
+
+/// Which rigid-body dynamics the simulated plant used. In `summary.json`:
+/// `{"kind": "generated", "model": "arm3"}` or `{"kind": "generic", "note": null}`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Dynamics {
+    /// Robot-specific generated code (`vs_generated::robots::<model>`), checked against
+    /// the generic algorithm when attached.
+    Generated {
+        /// The generated model's name.
+        model: String,
+    },
+    /// The generic recursive algorithms (RNEA, CRBA, ABA).
+    Generic {
+        /// Why an available generated model was not used, if one was refused.
+        note: Option<String>,
+    },
+}
+
+impl Default for Dynamics {
+    fn default() -> Self {
+        Dynamics::Generic { note: None }
+    }
+}
+
+impl fmt::Display for Dynamics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Dynamics::Generated { model } => write!(f, "generated {model}"),
+            Dynamics::Generic { note: None } => write!(f, "generic"),
+            Dynamics::Generic { note: Some(n) } => write!(f, "generic ({n})"),
+        }
+    }
+}
+
+/// Why a run stopped early: the controller's typed [`Condition`] and when. In
+/// `summary.json`: `{"time": 0.006, "kind": "out_of_view", "message": "..."}`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Failure {
+    /// Simulated time of the failing step (s).
+    pub time: f64,
+    /// What happened.
+    pub condition: Condition,
+}
+
+impl Failure {
+    /// A stable machine-readable name of the condition (`summary.json`'s `kind`).
+    pub fn kind(&self) -> &'static str {
+        self.condition.kind()
+    }
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "at t = {:.3} s: {}", self.time, self.condition)
+    }
+}
+
+impl Serialize for Failure {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("Failure", 3)?;
+        st.serialize_field("time", &self.time)?;
+        st.serialize_field("kind", self.kind())?;
+        st.serialize_field("message", &self.condition.to_string())?;
+        st.end()
+    }
 }
 
 fn norm(v: &[f64]) -> f64 {
@@ -303,7 +371,7 @@ pub struct RunFacts {
     /// The true θ (as the log's `theta_err` uses it); empty if unknown.
     pub theta_true: Vec<f64>,
     /// See [`Summary::dynamics`].
-    pub dynamics: String,
+    pub dynamics: Dynamics,
     /// Scenario name.
     pub scenario: String,
     /// Feature name.
@@ -317,9 +385,7 @@ pub struct RunFacts {
     /// See [`Summary::first_depth_warning`].
     pub first_depth_warning: Option<f64>,
     /// See [`Summary::failure`].
-    pub failure: Option<String>,
-    /// See [`Summary::failure_time`].
-    pub failure_time: Option<f64>,
+    pub failure: Option<Failure>,
     /// Simulated time (s).
     pub sim_seconds: f64,
     /// Wall time (s).
@@ -396,7 +462,6 @@ impl Summary {
             depth_warnings: facts.depth_warnings,
             first_depth_warning: facts.first_depth_warning,
             failure: facts.failure,
-            failure_time: facts.failure_time,
             dynamics: facts.dynamics,
             sim_seconds: facts.sim_seconds,
             wall_seconds: facts.wall_seconds,
@@ -464,20 +529,14 @@ impl std::fmt::Display for Summary {
             )?;
         }
         if let Some(fail) = &self.failure {
-            writeln!(
-                f,
-                "  FAILURE at t = {:.3} s: {fail}",
-                self.failure_time.unwrap_or(f64::NAN)
-            )?;
+            writeln!(f, "  FAILURE {fail}")?;
         }
         write!(
             f,
             "  simulated {:.2} s in {:.3} s wall ({:.0} sim s / wall s)",
             self.sim_seconds, self.wall_seconds, self.sim_seconds_per_wall_second
         )?;
-        if !self.dynamics.is_empty() {
-            write!(f, "\n  dynamics: {}", self.dynamics)?;
-        }
+        write!(f, "\n  dynamics: {}", self.dynamics)?;
         Ok(())
     }
 }
@@ -510,12 +569,26 @@ mod tests {
             RunFacts {
                 wall_seconds: 1.0,
                 sim_seconds: 0.5,
-                dynamics: "generated arm3".into(),
+                dynamics: Dynamics::Generated {
+                    model: "arm3".into(),
+                },
                 theta_true: vec![2.0],
                 ..Default::default()
             },
         );
-        assert_eq!(s.dynamics, "generated arm3");
+        assert_eq!(s.dynamics.to_string(), "generated arm3");
+        let js = serde_json::to_value(&s).unwrap();
+        assert_eq!(js["dynamics"]["kind"], "generated");
+        assert_eq!(js["dynamics"]["model"], "arm3");
+        assert!(js["failure"].is_null());
+        let fail = Failure {
+            time: 0.25,
+            condition: Condition::NonFiniteInput,
+        };
+        let js = serde_json::to_value(fail).unwrap();
+        assert_eq!(js["kind"], "non_finite_input");
+        assert_eq!(js["time"], 0.25);
+        assert!(js["message"].as_str().unwrap().contains("non-finite"));
         // θ̂ = −3 against θ = 2: opposite directions, angle π
         let pi = std::f64::consts::PI;
         assert!((s.theta_angle_final.unwrap() - pi).abs() < 1e-12);

@@ -41,7 +41,7 @@ use std::time::Instant;
 
 use nalgebra::SVector;
 
-use crate::log::{RunFacts, SimLog, Summary};
+use crate::log::{Dynamics, Failure, RunFacts, SimLog, Summary};
 use vs_runtime::camera::{Camera, Frame};
 use vs_runtime::controller::{Condition, Controller};
 use vs_runtime::feature::Feature;
@@ -200,13 +200,17 @@ where
         &self.plant
     }
 
-    /// Which rigid-body dynamics the plant uses: `"generated <model>"` (robot-specific
-    /// code, [`Robot::attach_generated`]) or `"generic"`, with the reason when a
+    /// Which rigid-body dynamics the plant uses: generated robot-specific code
+    /// ([`Robot::attach_generated`]) or the generic algorithm, with the reason when a
     /// generated model was available but refused.
-    pub fn dynamics(&self) -> String {
-        match &self.dynamics_note {
-            Some(n) => format!("{} ({n})", self.plant.dynamics_label()),
-            None => self.plant.dynamics_label(),
+    pub fn dynamics(&self) -> Dynamics {
+        match self.plant.generated_model_name() {
+            Some(m) => Dynamics::Generated {
+                model: m.to_string(),
+            },
+            None => Dynamics::Generic {
+                note: self.dynamics_note.clone(),
+            },
         }
     }
 
@@ -438,8 +442,9 @@ where
                 history_rank: self.controller.history().rank(1e-9),
                 depth_warnings: self.depth_warnings,
                 first_depth_warning: self.first_depth_warning,
-                failure: self.failure.map(|(_, c)| c.to_string()),
-                failure_time: self.failure.map(|(t, _)| t),
+                failure: self
+                    .failure
+                    .map(|(time, condition)| Failure { time, condition }),
                 sim_seconds,
                 wall_seconds,
             },

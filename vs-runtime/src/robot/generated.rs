@@ -355,6 +355,11 @@ impl<const N: usize> Robot<N> {
         self.generated = None;
     }
 
+    /// The name of the attached generated model ([`Robot::attach_generated`]), if any.
+    pub fn generated_model_name(&self) -> Option<&str> {
+        self.generated.as_ref().map(|m| m.name.as_ref())
+    }
+
     /// Which dynamics the robot uses: `"generated <name>"` or `"generic"`.
     pub fn dynamics_label(&self) -> String {
         match &self.generated {
