@@ -14,7 +14,6 @@ pub mod expr;
 pub mod identify;
 pub mod model;
 pub mod poly;
-pub mod robot;
 pub mod simplify;
 pub mod symbols;
 

@@ -1,7 +1,7 @@
 //! Tape → formatted Rust.
 //!
 //! The live part of a [`Tape`] is converted to the feature pipeline's hash-consed
-//! [`Dag`] and written by its emitter ([`crate::codegen::body::emit`]: `let`
+//! [`Dag`] and written by its emitter ([`vs_derive::codegen::body::emit`]: `let`
 //! temporaries for shared nodes, single-use nodes inlined, long sums and products
 //! as balanced trees). The DAG's constants are exact rationals, which a URDF's
 //! `f64` numbers (and the products folded from them) are not, so every `f64`
@@ -16,9 +16,9 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use super::trace::{Leaf, Op, Tape, X};
-use crate::codegen::body;
-use crate::expr::{Dag, Node, NodeId, Ops};
-use crate::poly::{Rat, Var};
+use vs_derive::codegen::body;
+use vs_derive::expr::{Dag, Node, NodeId, Ops};
+use vs_derive::poly::{Rat, Var};
 
 /// One output component of a generated function.
 #[derive(Clone, Copy, Debug)]

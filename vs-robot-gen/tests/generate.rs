@@ -1,0 +1,168 @@
+//! The URDF entry points: `generate_module` (what `vs robot-gen` prints), `check`
+//! (the traced functions against the runtime's generic algorithm) and their errors.
+
+use std::path::{Path, PathBuf};
+
+use vs_robot_gen::{
+    chain_data, check, generate_module, spec_of, Error, CHECK_TOLERANCE, DEFAULT_GRAVITY, FUNCTIONS,
+};
+
+fn arm3() -> PathBuf {
+    vs_robot_gen::reference::repo_root().join("reference/robots/arm3.urdf")
+}
+
+/// A chain with what the reference robots lack: a general joint axis, a prismatic
+/// joint, a negative axis, rotated placements and inertial frames, off-diagonal
+/// inertias, masses merged through fixed joints.
+const TRICKY: &str = r#"<robot name="tricky">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.05 -0.02 0.1" rpy="0.3 -0.2 0.7"/><mass value="2.1"/>
+    <inertia ixx="0.02" ixy="0.003" ixz="-0.001" iyy="0.03" iyz="0.002" izz="0.015"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0.01 0" rpy="0 0 0"/><mass value="1.3"/>
+    <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0 0 0.05" rpy="0 0 0"/><mass value="0.7"/>
+    <inertia ixx="0.002" ixy="0.0001" ixz="0" iyy="0.002" iyz="0" izz="0.001"/></inertial></link>
+  <link name="payload"><inertial><origin xyz="0.01 0 0.02" rpy="0 0 0"/><mass value="0.4"/>
+    <inertia ixx="0.0005" ixy="0" ixz="0" iyy="0.0005" iyz="0" izz="0.0003"/></inertial></link>
+  <link name="cam"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0.1 0 0.3" rpy="0.1 0.2 -0.3"/><axis xyz="0.3 -0.5 0.81"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0.1 0.2" rpy="1.5707963267948966 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="continuous"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.4 0 0" rpy="0 -0.4 0"/><axis xyz="0 0 -1"/></joint>
+  <joint name="fix_payload" type="fixed"><parent link="l3"/><child link="payload"/>
+    <origin xyz="0 0.05 0.1" rpy="0.2 0 0"/></joint>
+  <joint name="fix_cam" type="fixed"><parent link="payload"/><child link="cam"/>
+    <origin xyz="0.02 0 0.03" rpy="0 1.5707963267948966 -1.5707963267948966"/></joint>
+</robot>"#;
+
+/// `text` written to a fresh file `name` in a scratch directory (removed on drop).
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(tag: &str, name: &str, text: &str) -> (Self, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("vs_robot_gen_{tag}_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        (Scratch(dir), file)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn check_passes_on_a_general_chain() {
+    let (_dir, urdf) = Scratch::new("tricky", "tricky.urdf", TRICKY);
+    let report = check(&urdf, "cam", None).unwrap_or_else(|e| panic!("{e}"));
+    let names: Vec<&str> = report.worst.iter().map(|(n, _)| *n).collect();
+    assert_eq!(names, FUNCTIONS);
+    for (n, e) in &report.worst {
+        assert!(*e <= CHECK_TOLERANCE, "{n}: {e:e}");
+    }
+    assert!(report.failures().is_empty());
+    report.require().unwrap();
+    let g = generate_module(&urdf, "cam", "tricky", None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(g
+        .code
+        .contains("pub const JOINT_NAMES: [&str; 3] = [\"j1\", \"j2\", \"j3\"];"));
+    // j2 is prismatic: no trigonometry of q[1].
+    assert!(!g.code.contains("sin_cos(q[1])"), "{}", g.code);
+    assert_eq!(g.ops.len(), FUNCTIONS.len());
+    let again = generate_module(&urdf, "cam", "tricky", None).unwrap();
+    assert_eq!(g.code, again.code);
+}
+
+#[test]
+fn a_failing_check_names_the_functions() {
+    let report = vs_robot_gen::CheckReport {
+        urdf: PathBuf::from("x.urdf"),
+        worst: vec![
+            ("mass_matrix", 1e-15),
+            ("forward_dynamics", 1e-3),
+            ("camera_pose", f64::NAN),
+        ],
+    };
+    let failures: Vec<&str> = report.failures().iter().map(|(n, _)| *n).collect();
+    assert_eq!(failures, ["forward_dynamics", "camera_pose"]);
+    let e = report.require().unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, Error::Mismatch { .. }), "{msg}");
+    assert!(
+        msg.starts_with("x.urdf: the traced functions differ")
+            && msg.contains("forward_dynamics 1.0e-3")
+            && !msg.contains("mass_matrix"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn gravity_is_built_in_and_recorded() {
+    let g = generate_module(&arm3(), "camera", "moon", Some([0.0, 0.0, -1.62])).unwrap();
+    assert!(g
+        .code
+        .contains("pub const GRAVITY: [f64; 3] = [0.0, 0.0, -1.62];"));
+    assert!(g.code.contains("--gravity 0.0,0.0,-1.62"));
+    let d = generate_module(&arm3(), "camera", "arm3", None).unwrap();
+    assert!(d
+        .code
+        .contains("pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];"));
+    assert!(!d.code.contains("--gravity"));
+    assert_eq!(
+        chain_data(&arm3(), "camera", DEFAULT_GRAVITY)
+            .unwrap()
+            .gravity,
+        DEFAULT_GRAVITY
+    );
+}
+
+#[test]
+fn spec_of_keeps_the_runtime_chain() {
+    let d = chain_data(&arm3(), "camera", [0.0, -1.0, 0.0]).unwrap();
+    let s = spec_of(&d);
+    assert_eq!(
+        (s.robot.as_str(), s.camera_frame.as_str()),
+        (d.robot.as_str(), "camera")
+    );
+    assert_eq!(s.joints.len(), 3);
+    assert_eq!(s.bodies.len(), 3);
+    assert_eq!(s.gravity, [0.0, -1.0, 0.0]);
+    for (j, jd) in s.joints.iter().zip(&d.joints) {
+        assert_eq!((j.name.as_str(), j.axis), (jd.name.as_str(), jd.axis));
+        assert_eq!(j.placement.translation, jd.translation);
+    }
+}
+
+#[test]
+fn errors_are_clear() {
+    let e = generate_module(&arm3(), "camera", "3x", None).unwrap_err();
+    assert!(
+        matches!(e, Error::Name(_)) && e.to_string().contains("not a module name"),
+        "{e}"
+    );
+    let e = generate_module(&arm3(), "nope", "a", None).unwrap_err();
+    assert!(e.to_string().contains("camera frame 'nope'"), "{e}");
+    let e = check(&arm3(), "nope", None).unwrap_err();
+    assert!(matches!(e, Error::Robot(_)), "{e}");
+    let e = generate_module(Path::new("/nonexistent/x.urdf"), "camera", "a", None).unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/x.urdf"), "{e}");
+    // A chain with no moving joint: a DOF error, not a panic.
+    let (_dir, urdf) = Scratch::new(
+        "fixed",
+        "fixed.urdf",
+        r#"<robot name="f"><link name="base"/><link name="camera"/>
+           <joint name="j" type="fixed"><parent link="base"/><child link="camera"/></joint></robot>"#,
+    );
+    let e = generate_module(&urdf, "camera", "f", None).unwrap_err();
+    assert!(
+        matches!(e, Error::Dof { dof: 0, .. }) && e.to_string().contains("has 0 joints"),
+        "{e}"
+    );
+}
