@@ -1,7 +1,7 @@
-//! `vs robot-gen`: the checked-in modules `generated/src/robots/{arm3,ur5}.rs` are
-//! exactly what the command prints for `reference/robots/*.urdf` (the bindgen / prost
-//! "checked-in output" pattern), generation is deterministic, and bad input is a clear
-//! error.
+//! `vs robot-gen`, the command's surface: it prints (or writes with `--out`) the
+//! library's module, `--ops` and `--check` report on stderr, and bad input is a clear
+//! error naming the flag. (That the checked-in `generated/src/robots/*.rs` are up to
+//! date is tested by the generator crate, `vs-robot-gen/tests/reference.rs`.)
 use std::process::Command;
 
 const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -19,31 +19,33 @@ fn vs(args: &[&str]) -> (bool, String, String) {
     )
 }
 
-fn check_checked_in(name: &str) {
-    let urdf = format!("reference/robots/{name}.urdf");
-    let args = ["robot-gen", &urdf, "--camera", "camera", "--name", name];
+/// The command prints what the library generates (`vs_robot_gen::generate_module`,
+/// the checked-in modules' generator, whose own tests compare them with
+/// `generated/src/robots/*.rs`), and `--out` writes the same bytes.
+#[test]
+fn prints_the_library_module() {
+    let r = &vs_robot_gen::reference::ROBOTS[0];
+    let args = [
+        "robot-gen",
+        r.urdf,
+        "--camera",
+        r.camera_frame,
+        "--name",
+        r.name,
+    ];
     let (ok, code, err) = vs(&args);
     assert!(ok, "{err}");
-    let (_, again, _) = vs(&args);
-    assert_eq!(code, again, "two generations differ");
-    let path = format!("{ROOT}/generated/src/robots/{name}.rs");
-    let committed = std::fs::read_to_string(&path).unwrap();
+    let root = std::path::Path::new(ROOT);
     assert!(
-        committed == code,
-        "generated/src/robots/{name}.rs is out of date with {urdf} or the generator; regenerate it \
-         with\n  cargo run -p vs-cli -- {} --out generated/src/robots/{name}.rs",
-        args.join(" ")
+        code == r.generate(root).unwrap(),
+        "vs robot-gen differs from the library"
     );
-}
-
-#[test]
-fn arm3_module_is_up_to_date() {
-    check_checked_in("arm3");
-}
-
-#[test]
-fn ur5_module_is_up_to_date() {
-    check_checked_in("ur5");
+    let out = std::env::temp_dir().join(format!("vs_robot_gen_out_{}.rs", std::process::id()));
+    let o = out.to_str().unwrap();
+    let (ok, printed, err) = vs(&[&args[..], &["--out", o]].concat());
+    assert!(ok && printed.is_empty(), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), code);
+    let _ = std::fs::remove_file(&out);
 }
 
 #[test]

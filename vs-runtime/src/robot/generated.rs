@@ -2,7 +2,7 @@
 //! export ([`ChainData`]) they are generated from.
 //!
 //! `vs robot-gen URDF --camera FRAME --name NAME` converts [`Robot::chain_data`] into
-//! the generator's input (`vs_derive::robot::ChainSpec`) and prints a module of
+//! the generator's input (`vs_robot_gen::ChainSpec`, crate `vs-robot-gen`) and prints a module of
 //! straight-line functions with a `MODEL` constant; `vs_generated::robots` holds the
 //! modules of the reference robots. [`Robot::attach_generated`] checks a model against
 //! the generic algorithm before the robot uses it.
@@ -28,7 +28,7 @@ pub type ForwardDynamicsFn<const N: usize> =
 /// Camera link pose `(R, t)` and LOCAL Jacobian, as generated functions return them.
 pub type PoseJacobian<const N: usize> = ([[f64; 3]; 3], [f64; 3], [[f64; N]; 6]);
 
-/// The functions of one generated robot module (`vs_derive::robot`), with what they
+/// The functions of one generated robot module (`vs_robot_gen`), with what they
 /// were generated for. Frames, units and joint order are those of [`Robot`]; the
 /// pose and Jacobian are those of the camera **link** (a camera offset set on the
 /// robot is applied by the robot); gravity is built in ([`GeneratedModel::gravity`]).

@@ -78,7 +78,7 @@
 //! For a known robot the generic recursions above are replaced by straight-line code
 //! generated from its URDF chain, as Pinocchio + CasADi code generation does:
 //! [`Robot::chain_data`] exports the extracted chain as plain data, `vs robot-gen
-//! URDF --camera FRAME --name NAME` (`vs_derive::robot`) traces body-frame RNEA,
+//! URDF --camera FRAME --name NAME` (crate `vs-robot-gen`) traces body-frame RNEA,
 //! CRBA, an unrolled `L D Lᵀ` solve, the camera kinematics and the kinetic energy with
 //! constant folding and shared subexpressions and prints a module of fixed-size,
 //! allocation-free functions (`vs_generated::robots::{arm3, ur5}` are the checked-in
