@@ -88,14 +88,14 @@ impl Op {
 
 /// The recorded operations of one traced function.
 ///
-/// Besides hash-consing by structure, every node is evaluated at [`POINTS`] fixed
-/// pseudo-random inputs (joint angles with their sines and cosines, velocities,
-/// torques, armatures), with a bound of the magnitude of its terms. A new operation
-/// whose values vanish at every point relative to that bound is the constant 0, one
-/// whose values are those of an earlier node (to [`VALUE_TOL`] of the bound) is that
-/// node: identities the structural rules miss (`s·(c·k) = c·(s·k)`, an inertia that
-/// turns with its joint) are found as in polynomial identity testing, and their
-/// consequences fold. The generated functions are checked numerically against the
+/// Besides hash-consing by structure, every node is evaluated at `POINTS` (4)
+/// fixed pseudo-random inputs (joint angles with their sines and cosines,
+/// velocities, torques, armatures), with a bound of the magnitude of its terms. A
+/// new operation whose values vanish at every point relative to that bound is the
+/// constant 0, one whose values are those of an earlier node (to `VALUE_TOL`, 1e-13,
+/// of the bound) is that node: identities the structural rules miss
+/// (`s·(c·k) = c·(s·k)`, an inertia that turns with its joint) are found as in
+/// polynomial identity testing, and their consequences fold. The generated functions are checked numerically against the
 /// generic algorithm and Pinocchio's data all the same.
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
