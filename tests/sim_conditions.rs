@@ -374,3 +374,27 @@ fn camera_noise_is_seeded_and_reproducible() {
     );
     assert!(clean.0 < 1e-3, "noise-free final error {}", clean.0);
 }
+
+/// A run of any length logs in bounded memory (`duration = 1e9` s used to abort with a
+/// 19 TB allocation): the log reserves at most its budget before the run, and a duration
+/// whose step count cannot be represented is a clear error naming the field.
+#[test]
+fn huge_durations_are_bounded_or_refused() {
+    use vs_generated::point as f;
+    let mut scn = scenario("point_arm3");
+    scn.file.timing.duration = 1e9;
+    let sim = scn
+        .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
+        .unwrap();
+    let reserved = sim.log().reserved_bytes();
+    assert!(
+        reserved <= vs_sim::log::DEFAULT_LOG_BYTES + 4096,
+        "{reserved} bytes reserved"
+    );
+    assert!(sim.log().max_rows() > 100_000, "{}", sim.log().max_rows());
+
+    let e = scenario_error("point_arm3", |t| {
+        t.replace("duration = ", "duration = 1e30 # ")
+    });
+    assert!(e.contains("duration") && e.contains("2^53"), "{e}");
+}

@@ -271,13 +271,8 @@ fn novelty_policy_keeps_stacked_w_well_conditioned() {
         50,
         [1.0],
     );
-    let mut state = 1u64;
-    let mut noise = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e-4
-    };
+    let mut rng = vs_tests::Rng::new(1);
+    let mut noise = || rng.uniform(-0.5, 0.5) * 1e-4;
     for j in 0..201 {
         let d = if j == 200 { dirs[2] } else { dirs[j % 2] };
         let w = [[

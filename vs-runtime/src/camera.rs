@@ -109,30 +109,30 @@ pub struct Frame<const M: usize, const S: usize> {
     pub c: Vec3,
 }
 
-/// A seeded SplitMix64 generator with a Box–Muller normal sampler (allocation-free,
-/// reproducible across platforms).
+/// The project's one seeded generator: SplitMix64 from `rand_xoshiro` (the rand
+/// project's implementation of Vigna's reference), with a Box–Muller normal sampler
+/// (allocation-free, reproducible across platforms). Every seeded random choice of the
+/// workspace (camera noise, test states, the generator's samplers) draws from it.
 #[derive(Clone, Debug)]
 pub struct NoiseRng {
-    state: u64,
+    rng: rand_xoshiro::SplitMix64,
     spare: Option<f64>,
 }
 
 impl NoiseRng {
-    /// A generator from a seed.
+    /// A generator from a seed (the SplitMix64 state starts at `seed ^ 0x9E3779B97F4A7C15`,
+    /// so seed 0 is not the all-zero state).
     pub fn new(seed: u64) -> Self {
+        use rand_core::SeedableRng;
         Self {
-            state: seed ^ 0x9E37_79B9_7F4A_7C15,
+            rng: rand_xoshiro::SplitMix64::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15),
             spare: None,
         }
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        rand_core::Rng::next_u64(&mut self.rng)
     }
 
     /// Uniform in (0, 1].
@@ -336,6 +336,31 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The stream is Vigna's reference SplitMix64 (splitmix64.c): state 1234567 gives
+    /// 6457827717110365317, 3203168211198807973, 9817491932198370423, … (the values
+    /// published with the reference implementation), and the seeds used before the
+    /// switch to `rand_xoshiro` give the same numbers as the old hand-written generator.
+    #[test]
+    fn stream_is_the_reference_splitmix64() {
+        let mut rng = NoiseRng::new(1_234_567 ^ 0x9E37_79B9_7F4A_7C15);
+        assert_eq!(rng.next_u64(), 6_457_827_717_110_365_317);
+        assert_eq!(rng.next_u64(), 3_203_168_211_198_807_973);
+        assert_eq!(rng.next_u64(), 9_817_491_932_198_370_423);
+        // the old generator, written out
+        let mut state: u64 = 7 ^ 0x9E37_79B9_7F4A_7C15;
+        let mut old = move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
+        let mut rng = NoiseRng::new(7);
+        for _ in 0..100 {
+            assert_eq!(rng.next_u64(), old());
+        }
+    }
 
     #[test]
     fn normal_samples_have_unit_variance() {

@@ -74,7 +74,7 @@
 
 use std::marker::PhantomData;
 
-use nalgebra::{SVector, Vector6};
+use nalgebra::{SMatrix, SVector, Vector6};
 
 use crate::camera::Frame;
 use crate::feature::{c_of, Feature, Mat3, Vec3};
@@ -180,8 +180,6 @@ pub struct Controller<
     y_d: [f64; M],
     theta: [f64; P],
     history: History<M, P>,
-    /// Lower Cholesky factor of `Γ + T P`, by rows (dim θ × dim θ).
-    chol: Box<[[f64; P]]>,
     /// `(Γ + T P)⁻¹`, by rows (dim θ × dim θ).
     minv: Box<[[f64; P]]>,
     /// Scale normalization `cᵀθ̂ = κ` (homogeneous features): `c`, `κ`, `M⁻¹c`, `cᵀM⁻¹c`.
@@ -216,7 +214,6 @@ impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S:
             y_d: self.y_d,
             theta: self.theta,
             history: self.history.clone(),
-            chol: self.chol.clone(),
             minv: self.minv.clone(),
             scale: self.scale.clone(),
             period: self.period,
@@ -269,16 +266,13 @@ where
             gains.k3.iter().all(|k| *k >= 0.0 && k.is_finite()),
             "K3 must be ≥ 0"
         );
-        let mut chol = vec![[0.0; P]; P].into_boxed_slice();
         let mut minv = vec![[0.0; P]; P].into_boxed_slice();
         for i in 0..P {
-            chol[i][i] = gains.gamma[i].sqrt();
             minv[i][i] = 1.0 / gains.gamma[i];
         }
         let mut ctrl = Self {
             robot,
             k,
-            chol,
             minv,
             k1: SVector::from(gains.k1),
             b: gains.b,
@@ -426,51 +420,25 @@ where
         stored
     }
 
-    /// Recomputes the Cholesky factor of `Γ + T P` in place (O(dim θ³), no allocation).
+    /// Recomputes `(Γ + T P)⁻¹` by nalgebra's Cholesky factorization (O(dim θ³), on the
+    /// stack, no allocation). `Γ + T P` is symmetric positive definite (Γ > 0, P ⪰ 0);
+    /// should rounding ever make the factorization fail, the previous inverse is kept
+    /// (it belongs to a subset of the stored images, so the law stays the paper's with
+    /// fewer images).
     fn refactor(&mut self) {
         let p = self.history.p_matrix();
         let t = self.period;
-        let l = &mut self.chol;
-        for i in 0..P {
-            for j in 0..=i {
-                let mut s = t * 0.5 * (p[i][j] + p[j][i]);
-                if i == j {
-                    s += self.gamma[i];
-                }
-                for k in 0..j {
-                    s -= l[i][k] * l[j][k];
-                }
-                if i == j {
-                    // Γ + T P is SPD (Γ > 0, P ⪰ 0); guard against rounding anyway.
-                    l[i][i] = s.max(self.gamma[i] * 1e-12).sqrt();
-                } else {
-                    l[i][j] = s / l[j][j];
-                }
-            }
-            for j in i + 1..P {
-                l[i][j] = 0.0;
-            }
-        }
-        // (Γ + T P)⁻¹ column by column: L Lᵀ x = e_j (symmetric, so rows = columns).
-        let l = &self.chol;
-        for j in 0..P {
-            let x = &mut self.minv[j];
-            *x = [0.0; P];
-            x[j] = 1.0;
-            for i in j..P {
-                let mut s = x[i];
-                for k in j..i {
-                    s -= l[i][k] * x[k];
-                }
-                x[i] = s / l[i][i];
-            }
-            for i in (0..P).rev() {
-                let row = &l[i];
-                let xi = x[i] / row[i];
-                x[i] = xi;
-                for k in 0..i {
-                    x[k] -= row[k] * xi;
-                }
+        let a = SMatrix::<f64, P, P>::from_fn(|i, j| {
+            t * 0.5 * (p[i][j] + p[j][i]) + if i == j { self.gamma[i] } else { 0.0 }
+        });
+        let Some(ch) = nalgebra::Cholesky::new(a) else {
+            return;
+        };
+        let inv = ch.inverse();
+        for (i, row) in self.minv.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                // symmetrize: the two triangles of the computed inverse differ by rounding
+                *x = 0.5 * (inv[(i, j)] + inv[(j, i)]);
             }
         }
     }

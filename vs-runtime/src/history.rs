@@ -451,26 +451,15 @@ fn rotation_angle(a: &Mat3, b: &Mat3) -> f64 {
     ((tr - 1.0) * 0.5).clamp(-1.0, 1.0).acos()
 }
 
-/// Lower Cholesky factor of a small SPD matrix, `None` if not positive definite.
+/// Lower Cholesky factor of a small SPD matrix (nalgebra), by rows; `None` if not
+/// positive definite or not finite.
 fn cholesky<const M: usize>(g: &[[f64; M]; M]) -> Option<[[f64; M]; M]> {
-    let mut l = [[0.0; M]; M];
-    for i in 0..M {
-        for j in 0..=i {
-            let mut s = g[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if !(s > 0.0 && s.is_finite()) {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
+    if g.iter().flatten().any(|x| !x.is_finite()) {
+        return None;
     }
-    Some(l)
+    let ch = nalgebra::Cholesky::new(nalgebra::SMatrix::<f64, M, M>::from_fn(|i, j| g[i][j]))?;
+    let l = ch.l();
+    Some(std::array::from_fn(|i| std::array::from_fn(|j| l[(i, j)])))
 }
 
 #[cfg(test)]

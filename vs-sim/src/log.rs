@@ -24,8 +24,24 @@ use std::path::Path;
 use serde::Serialize;
 use vs_runtime::controller::Condition;
 
+/// Default memory budget of a [`SimLog`]'s rows: 256 MiB.
+pub const DEFAULT_LOG_BYTES: usize = 256 << 20;
+
 /// The simulation log; rows are stored flat, with capacity reserved up front so that
 /// logging during the run does not allocate.
+///
+/// # Bounded memory
+///
+/// The log never holds more than `max_rows` rows (from a byte budget,
+/// [`DEFAULT_LOG_BYTES`] unless [`SimLog::with_budget`] says otherwise), whatever the
+/// run's length: when a full run would write more, the log **decimates**: once full,
+/// it keeps every other row and from then on stores only every second offered row
+/// (the stride doubles each time it fills again), so an hour-long soak at 1 kHz keeps a
+/// uniformly spaced record of the whole run in bounded memory. The most recent offered
+/// row is always present as the last row (a provisional row, replaced by the next
+/// offer when it is off the stride), so final values are exact. [`SimLog::stride`]
+/// says how many offered rows one stored row stands for; the summary reports it
+/// (`log_stride`).
 #[derive(Clone, Debug)]
 pub struct SimLog {
     /// Joint names (`q.<name>` columns).
@@ -40,6 +56,14 @@ pub struct SimLog {
     pub p: usize,
     width: usize,
     data: Vec<f64>,
+    /// Most stored rows before decimating (the provisional last row comes on top).
+    max_rows: usize,
+    /// One stored row per `stride` offered rows.
+    stride: usize,
+    /// Rows offered so far.
+    offered: usize,
+    /// The last stored row is off the stride (kept only as the latest value).
+    provisional: bool,
 }
 
 /// Column offsets of the named scalar columns after θ̂ (relative to the θ̂ block end).
@@ -54,11 +78,25 @@ const TAIL: [&str; 7] = [
 ];
 
 impl SimLog {
-    /// An empty log with room for `rows` rows.
+    /// An empty log with room for `rows` rows, within [`DEFAULT_LOG_BYTES`].
     pub fn new(joint_names: Vec<String>, theta_names: Vec<String>, m: usize, rows: usize) -> Self {
+        Self::with_budget(joint_names, theta_names, m, rows, DEFAULT_LOG_BYTES)
+    }
+
+    /// An empty log for a run that offers `rows` rows, storing at most `bytes` of rows
+    /// (at least 2 rows plus the provisional last one): it reserves
+    /// `min(rows, max_rows) + 1` rows up front and decimates beyond (see the type docs).
+    pub fn with_budget(
+        joint_names: Vec<String>,
+        theta_names: Vec<String>,
+        m: usize,
+        rows: usize,
+        bytes: usize,
+    ) -> Self {
         let n = joint_names.len();
         let p = theta_names.len();
         let width = 1 + 3 * n + 2 * m + p + TAIL.len();
+        let max_rows = (bytes / (width * std::mem::size_of::<f64>())).max(2);
         Self {
             joint_names,
             theta_names,
@@ -66,8 +104,42 @@ impl SimLog {
             m,
             p,
             width,
-            data: Vec::with_capacity(rows * width),
+            data: Vec::with_capacity((rows.min(max_rows) + 1) * width),
+            max_rows,
+            stride: 1,
+            offered: 0,
+            provisional: false,
         }
+    }
+
+    /// How many offered rows one stored row stands for (1 unless the log decimated).
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// Most rows the log stores (besides the provisional latest row).
+    pub fn max_rows(&self) -> usize {
+        self.max_rows
+    }
+
+    /// Bytes reserved for rows.
+    pub fn reserved_bytes(&self) -> usize {
+        self.data.capacity() * std::mem::size_of::<f64>()
+    }
+
+    /// Keeps every other stored row (the first included) and doubles the stride.
+    fn decimate(&mut self) {
+        let w = self.width;
+        let rows = self.len();
+        let mut kept = 0;
+        for i in (0..rows).step_by(2) {
+            if i != kept {
+                self.data.copy_within(i * w..(i + 1) * w, kept * w);
+            }
+            kept += 1;
+        }
+        self.data.truncate(kept * w);
+        self.stride *= 2;
     }
 
     /// Column names, in order.
@@ -99,6 +171,17 @@ impl SimLog {
         images: usize,
     ) {
         let max_abs_dy = dy.iter().fold(0.0_f64, |a, d| a.max(d.abs()));
+        if self.provisional {
+            self.data.truncate(self.data.len() - self.width);
+            self.provisional = false;
+        }
+        let on_stride = self.offered.is_multiple_of(self.stride);
+        self.offered += 1;
+        if on_stride && self.len() == self.max_rows {
+            // full: halve; this row is on the new stride iff its index is
+            self.decimate();
+        }
+        self.provisional = !(self.offered - 1).is_multiple_of(self.stride);
         self.data.push(t);
         self.data.extend_from_slice(q);
         self.data.extend_from_slice(qd);
@@ -194,25 +277,25 @@ impl SimLog {
         self.tail(i, 6) as usize
     }
 
-    /// Writes the log as CSV (header line, then one line per row; shortest round-trip
-    /// float formatting).
+    /// Writes the log as CSV with the `csv` crate (RFC 4180: a header line, then one
+    /// line per row; a column name holding a comma or a quote, e.g. from a joint name,
+    /// is quoted; shortest round-trip float formatting).
     ///
     /// # Errors
     /// I/O errors.
-    pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
-        writeln!(w, "{}", self.header().join(","))?;
-        let mut line = String::new();
+    pub fn write_csv(&self, w: impl Write) -> std::io::Result<()> {
+        let mut out = csv::Writer::from_writer(w);
+        out.write_record(self.header())?;
+        let mut field = String::new();
         for i in 0..self.len() {
-            line.clear();
-            for (k, v) in self.row(i).iter().enumerate() {
-                if k > 0 {
-                    line.push(',');
-                }
-                let _ = write!(line, "{v}");
+            for v in self.row(i) {
+                field.clear();
+                let _ = write!(field, "{v}");
+                out.write_field(&field)?;
             }
-            line.push('\n');
-            w.write_all(line.as_bytes())?;
+            out.write_record(None::<&[u8]>)?;
         }
+        out.flush()?;
         Ok(())
     }
 
@@ -282,6 +365,10 @@ pub struct Summary {
     pub first_depth_warning: Option<f64>,
     /// Why and when the run stopped early, if it did.
     pub failure: Option<Failure>,
+    /// Offered log rows per stored row: 1, or a power of 2 when a long run made the
+    /// bounded log decimate ([`SimLog`]); the log-based figures (time to 1 %, largest
+    /// rise of V) are then at that coarser spacing.
+    pub log_stride: usize,
     /// Simulated time (s).
     pub sim_seconds: f64,
     /// Wall-clock time of the simulation loop (s).
@@ -462,6 +549,7 @@ impl Summary {
             depth_warnings: facts.depth_warnings,
             first_depth_warning: facts.first_depth_warning,
             failure: facts.failure,
+            log_stride: log.stride(),
             dynamics: facts.dynamics,
             sim_seconds: facts.sim_seconds,
             wall_seconds: facts.wall_seconds,
@@ -530,6 +618,13 @@ impl std::fmt::Display for Summary {
         }
         if let Some(fail) = &self.failure {
             writeln!(f, "  FAILURE {fail}")?;
+        }
+        if self.log_stride > 1 {
+            writeln!(
+                f,
+                "  log decimated to every {}th sample (bounded log memory)",
+                self.log_stride
+            )?;
         }
         write!(
             f,
@@ -605,5 +700,73 @@ mod tests {
             "t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images\n"
         ));
         assert_eq!(text.lines().count(), 7);
+    }
+
+    fn push_t(log: &mut SimLog, t: f64) {
+        log.push(
+            t,
+            &[t],
+            &[0.0],
+            &[0.0],
+            &[t],
+            &[t],
+            &[0.0],
+            0.0,
+            [t, 0.0, 0.0, 0.0],
+            0,
+        );
+    }
+
+    /// A log offered far more rows than its budget keeps a uniformly spaced subset in
+    /// the memory reserved up front, with the latest row always last.
+    #[test]
+    fn a_long_run_decimates_in_bounded_memory() {
+        let width = 1 + 3 + 2 + 1 + TAIL.len();
+        let mut log = SimLog::with_budget(
+            vec!["j".into()],
+            vec!["a".into()],
+            1,
+            1_000_000,
+            100 * width * 8,
+        );
+        assert_eq!(log.max_rows(), 100);
+        let reserved = log.reserved_bytes();
+        assert!(reserved <= 101 * width * 8, "{reserved}");
+        for k in 0..10_000 {
+            push_t(&mut log, k as f64);
+            assert!(log.len() <= 101, "{k}: {}", log.len());
+            assert_eq!(log.t(log.len() - 1), k as f64, "the latest row is last");
+        }
+        assert_eq!(log.reserved_bytes(), reserved, "no reallocation");
+        // 10 000 rows into 100: stride 128 (10 000 / 128 = 78.1 rows on the stride)
+        assert_eq!(log.stride(), 128);
+        for i in 0..log.len() - 1 {
+            assert_eq!(log.t(i), (i * 128) as f64, "uniform spacing");
+        }
+        assert_eq!(log.len(), 79 + 1);
+        let s = Summary::from_log(&log, RunFacts::default());
+        assert_eq!(s.log_stride, 128);
+        assert!(s.to_string().contains("decimated to every 128th"), "{s}");
+    }
+
+    /// Column names with commas or quotes are quoted in log.csv.
+    #[test]
+    fn csv_quotes_odd_column_names() {
+        let mut log = SimLog::new(vec!["elbow, left".into()], vec!["a\"b".into()], 1, 2);
+        push_t(&mut log, 0.5);
+        let mut csv = Vec::new();
+        log.write_csv(&mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert!(
+            text.starts_with("t,\"q.elbow, left\",\"qd.elbow, left\",\"tau.elbow, left\",y0,dy0,\"theta.a\"\"b\","),
+            "{text}"
+        );
+        assert!(
+            text.lines()
+                .nth(1)
+                .unwrap()
+                .starts_with("0.5,0.5,0,0,0.5,0.5,0,"),
+            "{text}"
+        );
     }
 }

@@ -100,7 +100,19 @@ impl SimConfig {
                 format!("must be a positive number of seconds, got {duration}"),
             ));
         }
-        let steps = (duration / dt).round().max(1.0) as usize;
+        let steps = (duration / dt).round().max(1.0);
+        // the step counter is exact up to 2^53 (and a usize must hold it)
+        const MAX_STEPS: f64 = 9_007_199_254_740_992.0;
+        if steps > MAX_STEPS || steps > usize::MAX as f64 {
+            return Err((
+                "duration",
+                format!(
+                    "{duration} s at dt = {dt} s is {steps:e} integration steps, more than the \
+                     2^53 a run can count exactly; shorten the run or increase dt"
+                ),
+            ));
+        }
+        let steps = steps as usize;
         Ok(Self {
             dt,
             controller_every,

@@ -1,9 +1,9 @@
 //! Allocation-free solves with the joint-space mass matrix.
 
-use nalgebra::{Cholesky, SMatrix, SVector};
+use nalgebra::{Cholesky, SMatrix, SVector, SymmetricEigen};
 
 /// Solves `h x = b` for a symmetric `h`: Cholesky when `h` is positive definite,
-/// otherwise the pseudo-inverse solution from a Jacobi eigendecomposition
+/// otherwise the pseudo-inverse solution from nalgebra's symmetric eigendecomposition
 /// (eigenvalues below `1e-12 · max |λ|` are treated as zero). Never panics.
 pub(crate) fn solve_symmetric<const N: usize>(
     h: &SMatrix<f64, N, N>,
@@ -18,52 +18,26 @@ pub(crate) fn solve_symmetric<const N: usize>(
     pseudo_inverse_solve(h, b)
 }
 
-/// Solves `h x = b` for a symmetric positive definite `h` by an `L D Lᵀ`
-/// factorization (no square roots; loops over the const `N`, unrolled). `None` when a
-/// pivot is not above `1e-12` times its diagonal entry (`h` not clearly positive
-/// definite) or the solution is not finite: use [`solve_symmetric`] then.
+/// Solves `h x = b` for a symmetric positive definite `h` by nalgebra's Cholesky
+/// factorization (stack only). `None` when a pivot is not above `1e-12` times its
+/// diagonal entry (`h` not clearly positive definite) or the solution is not finite:
+/// use [`solve_symmetric`] then.
 #[inline(always)]
 pub(crate) fn solve_ldlt<const N: usize>(
     h: &SMatrix<f64, N, N>,
     b: &SVector<f64, N>,
 ) -> Option<SVector<f64, N>> {
-    // l[(i, j)] = L_ij (i > j), w[(i, j)] = L_ij d_j.
-    let mut l = SMatrix::<f64, N, N>::zeros();
-    let mut w = SMatrix::<f64, N, N>::zeros();
-    let mut dinv = [0.0; N];
-    for j in 0..N {
-        let mut d = h[(j, j)];
-        for k in 0..j {
-            d -= w[(j, k)] * l[(j, k)];
-        }
-        if d.is_nan() || d <= 1e-12 * h[(j, j)] {
-            return None;
-        }
-        let di = 1.0 / d;
-        dinv[j] = di;
-        for i in j + 1..N {
-            let mut x = h[(i, j)];
-            for k in 0..j {
-                x -= w[(i, k)] * l[(j, k)];
-            }
-            w[(i, j)] = x;
-            l[(i, j)] = x * di;
-        }
+    if h.iter().any(|v| v.is_nan()) {
+        return None;
     }
-    let mut x = *b;
-    for i in 0..N {
-        for k in 0..i {
-            x[i] -= l[(i, k)] * x[k];
-        }
+    let ch = Cholesky::new(*h)?;
+    // nalgebra accepts any positive pivot; refuse the nearly singular ones (a massless
+    // direction rounding to a tiny positive pivot) as the pseudo-inverse handles them.
+    let l = ch.l_dirty();
+    if (0..N).any(|j| !(l[(j, j)] * l[(j, j)] > 1e-12 * h[(j, j)])) {
+        return None;
     }
-    for i in 0..N {
-        x[i] *= dinv[i];
-    }
-    for i in (0..N).rev() {
-        for k in i + 1..N {
-            x[i] -= l[(k, i)] * x[k];
-        }
-    }
+    let x = ch.solve(b);
     if x.iter().all(|v| v.is_finite()) {
         Some(x)
     } else {
@@ -71,75 +45,43 @@ pub(crate) fn solve_ldlt<const N: usize>(
     }
 }
 
-/// Minimum-norm least-squares solution of `h x = b` for symmetric `h`.
+/// Largest number of joints for which [`pseudo_inverse_solve`] is available.
+pub(crate) const PSEUDO_INVERSE_MAX_DOF: usize = 16;
+
+/// Minimum-norm least-squares solution of `h x = b` for symmetric `h`, from nalgebra's
+/// symmetric eigendecomposition. nalgebra's `SymmetricEigen` needs a type-level size,
+/// so `h` is embedded in a zero-padded 16 × 16 matrix (the padding adds zero
+/// eigenvalues whose directions `b` does not reach; they fall below the cut-off like the
+/// null space of `h`). All NaN for `N > 16` ([`PSEUDO_INVERSE_MAX_DOF`]) or a
+/// non-finite input. On the stack; the cold path of the forward dynamics.
 pub(crate) fn pseudo_inverse_solve<const N: usize>(
     h: &SMatrix<f64, N, N>,
     b: &SVector<f64, N>,
 ) -> SVector<f64, N> {
-    if h.iter().chain(b.iter()).any(|v| !v.is_finite()) {
+    const D: usize = PSEUDO_INVERSE_MAX_DOF;
+    if N > D || h.iter().chain(b.iter()).any(|v| !v.is_finite()) {
         return SVector::from_element(f64::NAN);
     }
-    let (lambda, v) = jacobi_eigen(&((h + h.transpose()) * 0.5));
-    let lmax = lambda.iter().fold(0.0_f64, |m, l| m.max(l.abs()));
+    let padded = SMatrix::<f64, D, D>::from_fn(|i, j| {
+        if i < N && j < N {
+            0.5 * (h[(i, j)] + h[(j, i)])
+        } else {
+            0.0
+        }
+    });
+    let bp = SVector::<f64, D>::from_fn(|i, _| if i < N { b[i] } else { 0.0 });
+    let eig = SymmetricEigen::new(padded);
+    let lmax = eig.eigenvalues.iter().fold(0.0_f64, |m, l| m.max(l.abs()));
     let tol = 1e-12 * lmax;
-    let mut x = SVector::zeros();
-    for i in 0..N {
-        if lambda[i].abs() > tol {
-            let col = v.column(i);
-            x += col * (col.dot(b) / lambda[i]);
+    let mut x = SVector::<f64, D>::zeros();
+    for i in 0..D {
+        let l = eig.eigenvalues[i];
+        if l.abs() > tol {
+            let col = eig.eigenvectors.column(i);
+            x += col * (col.dot(&bp) / l);
         }
     }
-    x
-}
-
-/// Eigenvalues and eigenvectors (columns) of a symmetric matrix, cyclic Jacobi.
-fn jacobi_eigen<const N: usize>(a: &SMatrix<f64, N, N>) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
-    let mut a = *a;
-    let mut v = SMatrix::<f64, N, N>::identity();
-    let scale = a.norm_squared();
-    for _sweep in 0..100 {
-        let mut off = 0.0;
-        for p in 0..N {
-            for q in p + 1..N {
-                off += a[(p, q)] * a[(p, q)];
-            }
-        }
-        if off <= 1e-32 * scale || off == 0.0 {
-            break;
-        }
-        for p in 0..N {
-            for q in p + 1..N {
-                let apq = a[(p, q)];
-                if apq == 0.0 {
-                    continue;
-                }
-                let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
-                let t = if theta.abs() > 1e150 {
-                    0.5 / theta
-                } else {
-                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-                };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for k in 0..N {
-                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
-                    a[(k, p)] = c * akp - s * akq;
-                    a[(k, q)] = s * akp + c * akq;
-                }
-                for k in 0..N {
-                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
-                    a[(p, k)] = c * apk - s * aqk;
-                    a[(q, k)] = s * apk + c * aqk;
-                }
-                for k in 0..N {
-                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
-                    v[(k, p)] = c * vkp - s * vkq;
-                    v[(k, q)] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    (SVector::from_fn(|i, _| a[(i, i)]), v)
+    SVector::from_fn(|i, _| x[i])
 }
 
 #[cfg(test)]
