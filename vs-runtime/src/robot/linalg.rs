@@ -34,7 +34,7 @@ pub(crate) fn solve_ldlt<const N: usize>(
     // nalgebra accepts any positive pivot; refuse the nearly singular ones (a massless
     // direction rounding to a tiny positive pivot) as the pseudo-inverse handles them.
     let l = ch.l_dirty();
-    if (0..N).any(|j| !(l[(j, j)] * l[(j, j)] > 1e-12 * h[(j, j)])) {
+    if (0..N).any(|j| l[(j, j)] * l[(j, j)] <= 1e-12 * h[(j, j)] || l[(j, j)].is_nan()) {
         return None;
     }
     let x = ch.solve(b);
