@@ -21,18 +21,19 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-FEATURES = [
-    # (name, paper's dim θ or None, robot)
-    ("point", None, "arm3"),
-    ("line", None, "arm3"),
-    ("distance", 15, "arm3"),
-    ("angle", 9, "arm3"),
-    ("angle_persp", None, "arm3"),
-    ("centroid", None, "arm3"),
-    ("area_paper", 60, "arm3"),
-    ("area_det", None, "arm3"),
-    ("points3", None, "ur5"),
-]
+# The paper's dim θ where it states one (§V); every other built-in gets "–".
+PAPER_DIM = {"distance": 15, "angle": 9, "area_paper": 60}
+
+
+def features():
+    """(name, paper's dim θ or None, robot) for every built-in, from the registry
+    (`vs list --json`): arm3 unless the feature has more rows than its 3 joints
+    (Theorem 1 needs m ≤ n), then ur5."""
+    out = json.loads(run([str(ROOT / "target/release/vs"), "list", "--json"]))
+    return [(f["name"], PAPER_DIM.get(f["name"]), "arm3" if f["m"] <= 3 else "ur5")
+            for f in out]
+
+
 # the tick functions: everything a controller tick evaluates
 TICK_FUNCTIONS = ["z_hat", "a_c", "dz_dxi", "y_c"]
 
@@ -96,7 +97,7 @@ def main():
             feat = name.split("_", 1)[1] if "_" in name else name
             ticks.setdefault(("same", feat), v)
     rows = []
-    for name, paper, robot in FEATURES:
+    for name, paper, robot in features():
         v = vs("inspect", name, "--json", "--identifiability", "--images", "200")
         raw = vs("inspect", name, "--json", "--raw")
         i = v["identifiability"]

@@ -47,8 +47,9 @@ REQUIREMENTS = [
     "cmeel-urdfdom-headers==3.0.0",
     "matplotlib",
 ]
-FEATURES = ["point", "line", "distance", "angle", "angle_persp", "centroid",
-            "area_paper", "area_det", "points3"]
+# The built-in features: the registry of vs-generated (`vs list --json`), read once
+# the release binary exists (see feature_list()); every step iterates over it.
+FEATURES = []
 FUNCS = ["a_c", "dz_dxi", "y_c", "w_zeta"]
 SF_FUNCS = ["z_hat", *FUNCS]
 STEPS = ["dump", "ops", "sympy_factored", "kernels", "pinocchio", "rust", "report"]
@@ -785,6 +786,9 @@ def main():
     ensure_venv()
     WORK.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
+    run(["cargo", "build", "--release", "-p", "vs-cli"])
+    FEATURES[:] = [f["name"] for f in json.loads(
+        run([ROOT / "target/release/vs", "list", "--json"]))]
     for s in STEPS:
         if s in steps:
             log(f"== {s}")

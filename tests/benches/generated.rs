@@ -68,14 +68,4 @@ macro_rules! benches {
     )* };
 }
 
-benches!(
-    point,
-    line,
-    distance,
-    angle,
-    angle_persp,
-    centroid,
-    area_paper,
-    area_det,
-    points3
-);
+vs_generated::for_each_feature!(benches);

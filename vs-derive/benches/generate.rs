@@ -33,8 +33,14 @@ fn all_builtins(b: divan::Bencher) {
     });
 }
 
-#[divan::bench(args = ["point", "line", "distance", "angle", "angle_persp", "centroid", "area_paper", "area_det", "points3"], sample_count = 10)]
-fn feature(b: divan::Bencher, name: &str) {
+/// Every `features/*.vs` (the same list the registry of vs-generated is built from).
+fn names() -> Vec<String> {
+    sources().into_iter().map(|(n, _)| n).collect()
+}
+
+#[divan::bench(args = names(), sample_count = 10)]
+#[allow(clippy::ptr_arg)] // divan passes a reference to each argument
+fn feature(b: divan::Bencher, name: &String) {
     let src = sources().into_iter().find(|(n, _)| n == name).unwrap().1;
     b.bench(|| {
         divan::black_box(vs_derive::generate_str(&src, None, Some("::vs_runtime")).unwrap())
