@@ -1,6 +1,6 @@
 //! Identifiability of θ (DESIGN §4, condition iii), numerically, for
 //! `vs inspect --identifiability`; the exact part is
-//! [`vs_derive::identify::analyze`].
+//! [`vs_derive::derive::Derived::structural`].
 //!
 //! * **On the constraint manifold**: the rank of the coefficient map
 //!   θ ↦ (ξθ, ηθ) sampled at random *valid* known quantities (R a rotation,
@@ -256,7 +256,7 @@ impl Report {
         if images == 0 {
             return Err("error: --images must be at least 1".into());
         }
-        let exact = vs_derive::identify::analyze(model, d).map_err(|e| format!("error: {e}"))?;
+        let exact = d.structural(model).map_err(|e| format!("error: {e}"))?;
         let (manifold, manifold_null) = manifold_rank(c, images, 11);
         let raw: Vec<_> = d.raw_theta().to_vec();
         let relations = exact

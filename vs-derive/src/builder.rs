@@ -18,7 +18,7 @@ pub struct Builder {
     files: Vec<PathBuf>,
     runtime: Option<String>,
     rerun: bool,
-    param: crate::derive::Parameterization,
+    param: crate::reduce::Parameterization,
 }
 
 /// The result of a run: the formatted source and the features it holds.
@@ -75,7 +75,7 @@ impl Builder {
     /// Which θ the generated code uses: [`Parameterization::Reduced`](crate::Parameterization)
     /// (the default: the base parameters, identical to the raw monomials when all
     /// are identifiable) or `Raw` (the paper's monomials).
-    pub fn parameterization(mut self, param: crate::derive::Parameterization) -> Builder {
+    pub fn parameterization(mut self, param: crate::reduce::Parameterization) -> Builder {
         self.param = param;
         self
     }

@@ -11,8 +11,10 @@
 //!   `ċ = v + c × ω` (DESIGN §1); measured signals, K and y are constant.
 //! - `A_c[i,:] = ∂p_i/∂ξ − y_i ∂z_i/∂ξ` (m × 6, affine in θ), `∂ẑ_i/∂ξ`,
 //!   `Y_c` (6 × dim θ, eq. 16), `W`, `ζ` (eq. 20–21).
+use crate::identify::{Overflow, Structural};
 use crate::model::Model;
 use crate::poly::{Mono, Poly, Rat};
+use crate::reduce::{Parameterization, Reduced, Reduction};
 use crate::symbols::{Sym, Symbols};
 
 /// Everything derived symbolically for one feature.
@@ -51,26 +53,6 @@ pub struct Derived {
     pub homogeneous: bool,
 }
 
-/// Which parameter vector the generated code uses.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Parameterization {
-    /// θ = the distinct λ-monomials of p and z (the paper's choice).
-    Raw,
-    /// θ_b = G θ_raw, the base parameters of [`crate::identify`]: the raw form
-    /// when every monomial is structurally identifiable, fewer entries otherwise.
-    #[default]
-    Reduced,
-}
-
-/// How the reduced θ_b relates to the raw monomials.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Reduction {
-    /// The raw monomials, in θ's canonical order.
-    pub raw_theta: Vec<Mono>,
-    /// The exact analysis: `G`, the base monomials, the relations.
-    pub structural: crate::identify::Structural,
-}
-
 impl Derived {
     /// dim θ of the raw monomials (equal to `theta.len()` when not reduced).
     pub fn raw_dim(&self) -> usize {
@@ -83,6 +65,24 @@ impl Derived {
         self.reduction
             .as_ref()
             .map_or(&self.theta[..], |r| &r.raw_theta[..])
+    }
+    /// The identifiability analysis of the raw monomials: for a reduced feature
+    /// the analysis that reduced it, otherwise computed now
+    /// ([`crate::identify::analyze_parts`]).
+    ///
+    /// # Errors
+    /// [`Overflow`] if the exact arithmetic overflows.
+    pub fn structural(&self, model: &Model) -> Result<Structural, Overflow> {
+        match &self.reduction {
+            Some(r) => Ok(r.structural.clone()),
+            None => crate::identify::analyze_parts(
+                model,
+                &self.xi,
+                &self.eta,
+                &self.varsigma,
+                &self.gamma,
+            ),
+        }
     }
     /// `G` (dim θ × raw dim) as exact rationals: the identity when not reduced.
     pub fn g(&self) -> Vec<Vec<Rat>> {
@@ -239,13 +239,9 @@ pub fn derive(model: &Model) -> Derived {
 /// Run the whole derivation in the chosen parameterization.
 ///
 /// # Errors
-/// [`crate::identify::Overflow`] if the exact reduction overflows (the raw form
-/// never fails).
+/// [`Overflow`] if the exact reduction overflows (the raw form never fails).
 #[allow(clippy::needless_range_loop)] // index algebra reads like the paper's formulas
-pub fn derive_with(
-    model: &Model,
-    param: Parameterization,
-) -> Result<Derived, crate::identify::Overflow> {
+pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, Overflow> {
     let syms = model.syms;
     let m = model.rows.len();
     let is_l = |v| syms.is_lambda(v);
@@ -275,48 +271,14 @@ pub fn derive_with(
     let gamma: Vec<Poly> = z_groups.iter().map(|g| coef(g, &Mono::one())).collect();
     let homogeneous = varsigma.iter().all(Poly::is_zero) && gamma.iter().all(Poly::is_zero);
 
-    // the base parameters: keep the pivot columns, θ_b = G θ (identify.rs)
-    let (theta, xi, eta, theta_of, reduction) = {
-        let raw_of = |t: &Mono| Poly::term(t.clone(), Rat::ONE);
-        let st = match param {
-            Parameterization::Raw => None,
-            Parameterization::Reduced => Some(crate::identify::analyze_parts(
-                model, &xi, &eta, &varsigma, &gamma,
-            )?),
-        };
-        match st {
-            Some(st) if !st.is_full_rank() => {
-                let pick = |rows: &[Vec<Poly>]| -> Vec<Vec<Poly>> {
-                    rows.iter()
-                        .map(|r| st.base.iter().map(|&k| r[k].clone()).collect())
-                        .collect()
-                };
-                let theta_of =
-                    st.g.iter()
-                        .map(|row| {
-                            let mut p = Poly::zero();
-                            for (k, c) in row.iter().enumerate() {
-                                if !c.is_zero() {
-                                    p.add_assign(&raw_of(&theta[k]).scale(*c));
-                                }
-                            }
-                            p
-                        })
-                        .collect();
-                let base = st.base.iter().map(|&k| theta[k].clone()).collect();
-                let (xi_b, eta_b) = (pick(&xi), pick(&eta));
-                let red = Reduction {
-                    raw_theta: theta,
-                    structural: st,
-                };
-                (base, xi_b, eta_b, theta_of, Some(red))
-            }
-            _ => {
-                let theta_of = theta.iter().map(raw_of).collect();
-                (theta, xi, eta, theta_of, None)
-            }
-        }
-    };
+    // the base parameters: keep the pivot columns, θ_b = G θ (reduce.rs)
+    let Reduced {
+        theta,
+        xi,
+        eta,
+        theta_of,
+        reduction,
+    } = crate::reduce::reduce(model, param, theta, xi, eta, &varsigma, &gamma)?;
     let pdim = theta.len();
 
     let th = |k: usize| Poly::var(syms.var(Sym::Theta(k)));

@@ -14,6 +14,7 @@ pub mod expr;
 pub mod identify;
 pub mod model;
 pub mod poly;
+pub mod reduce;
 pub mod robot;
 pub mod simplify;
 pub mod symbols;
@@ -31,14 +32,14 @@ pub struct Analysis {
 
 /// Parse and derive a feature from source text. `file` is used in error messages.
 pub fn analyze_str(src: &str, file: Option<&Path>) -> error::Result<Analysis> {
-    analyze_str_with(src, file, derive::Parameterization::default())
+    analyze_str_with(src, file, reduce::Parameterization::default())
 }
 
 /// [`analyze_str`] in the given parameterization.
 pub fn analyze_str_with(
     src: &str,
     file: Option<&Path>,
-    param: derive::Parameterization,
+    param: reduce::Parameterization,
 ) -> error::Result<Analysis> {
     let wrap = |e: error::Error| e.in_source(file.map(Path::to_path_buf), src);
     let def = dsl::parse_str(src).map_err(wrap)?;
@@ -47,13 +48,13 @@ pub fn analyze_str_with(
 
 /// Derive a parsed feature in the default (reduced) parameterization.
 pub fn analyze_def(def: &dsl::FeatureDef) -> error::Result<Analysis> {
-    analyze_def_with(def, derive::Parameterization::default())
+    analyze_def_with(def, reduce::Parameterization::default())
 }
 
 /// Derive a parsed feature in the given parameterization.
 pub fn analyze_def_with(
     def: &dsl::FeatureDef,
-    param: derive::Parameterization,
+    param: reduce::Parameterization,
 ) -> error::Result<Analysis> {
     let model = model::build(def)?;
     let derived = derive::derive_with(&model, param).map_err(|e| {
@@ -67,19 +68,19 @@ pub mod builder;
 pub mod compile;
 pub mod report;
 pub use builder::{Builder, Generated};
-pub use derive::Parameterization;
 pub use error::Error;
+pub use reduce::Parameterization;
 
 /// Parse, derive and simplify a feature from source text.
 pub fn compile_str(src: &str, file: Option<&Path>) -> error::Result<compile::Compiled> {
-    compile_str_with(src, file, derive::Parameterization::default())
+    compile_str_with(src, file, reduce::Parameterization::default())
 }
 
 /// [`compile_str`] in the given parameterization.
 pub fn compile_str_with(
     src: &str,
     file: Option<&Path>,
-    param: derive::Parameterization,
+    param: reduce::Parameterization,
 ) -> error::Result<compile::Compiled> {
     Ok(compile::compile(analyze_str_with(src, file, param)?))
 }

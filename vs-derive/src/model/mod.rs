@@ -1,0 +1,403 @@
+//! Evaluation of a feature definition: from the DSL to `p_i`, `z_i`.
+//!
+//! The same walk over the DSL runs over two algebras:
+//! - [`PolyAlg`]: exact polynomials in λ and the known quantities (R, c, K,
+//!   K⁻¹, measured signals). Only polynomial operations are allowed, so a
+//!   square root or a division by something that is not a number is an error
+//!   here, with the location.
+//! - [`DagAlg`]: numeric expressions of the true geometry (R, t, K, λ), used
+//!   for `observe` (what the simulator's camera measures). Everything is
+//!   allowed.
+//!
+//! # Built-in functions
+//!
+//! | name | argument → result | where |
+//! |---|---|---|
+//! | `cam(p)` | point: `Rᵀx − c`; direction: `Rᵀu`; line: `[Rᵀu; Rᵀm − c × Rᵀu]` | model |
+//! | `proj(v)` | 3-vector → `K̄ v` (first two rows of K) | both |
+//! | `xy(v)` | first two components | both |
+//! | `dir(L)`, `moment(L)` | 6-vector → its first / last three components | both |
+//! | `dot(a, b)`, `cross(a, b)`, `cross2(a, b)` | vector products (`cross2 = a0 b1 − a1 b0`) | both |
+//! | `det3(a, b, c)` | determinant of the columns `a, b, c` | both |
+//! | `det(M)`, `transpose(M)` | 3 × 3 matrices; `K`, `Kinv` are the intrinsics and their inverse | both |
+//! | `sum(a, b, ...)`, `prod(a, b, ...)` | any number of operands | both |
+//! | `vec(a, b, ...)`, `[a, b, ...]` | build a vector from scalars | both |
+//! | `image(x)` | pixel coordinates of a point (2) | measured |
+//! | `image_line(l)` | homogeneous image line `K⁻ᵀ m_c` of a line (3) | measured |
+//! | `image_dir(u)` | orthographic image direction `(Rᵀu)[0..2]` of a direction (2) | measured |
+//! | `norm(v)`, `normalize(v)`, `sqrt(s)` | not polynomial: measured signals only | measured |
+//!
+//! Components: `v.x`, `v.y`, `v.z`, `v[i]`, `v[a..b]`.
+mod algebra;
+mod builtins;
+mod env;
+
+pub use algebra::{Algebra, DagAlg, PolyAlg};
+pub use env::{parse_decimal, Val};
+
+use crate::dsl::{span_of, FeatureDef, Item, ParamKind};
+use crate::error::{Error, Result};
+use crate::expr::{Dag, NodeId};
+use crate::poly::{Poly, Rat};
+use crate::symbols::{Sym, Symbols};
+use env::{Env, Frame, Mode};
+use proc_macro2::Span;
+use std::collections::BTreeMap;
+use syn::{BinOp, Expr};
+
+/// A declared unknown parameter.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Param {
+    /// Name.
+    pub name: String,
+    /// Kind.
+    pub kind: ParamKind,
+    /// Offset of its first component in λ.
+    pub offset: usize,
+}
+
+/// A declared measured signal.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Measured {
+    /// Name.
+    pub name: String,
+    /// Offset of its first component in the measured vector `s`.
+    pub offset: usize,
+    /// Number of scalar components (1 for a scalar).
+    pub len: usize,
+    /// Whether it is a scalar (as opposed to a vector of length 1).
+    pub scalar: bool,
+}
+
+/// One output row `y_i = p_i / z_i`.
+#[derive(Clone, Debug)]
+pub struct Row<S> {
+    /// Name of the output this row belongs to, with the component index when vector-valued.
+    pub name: String,
+    /// Numerator.
+    pub p: S,
+    /// Generalized depth.
+    pub z: S,
+    /// Where the output is declared.
+    pub span: Span,
+}
+
+/// A feature evaluated in both algebras.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// The feature's name.
+    pub name: String,
+    /// Its doc comment.
+    pub doc: String,
+    /// Unknown parameters, in declaration order.
+    pub params: Vec<Param>,
+    /// Measured signals, in declaration order.
+    pub measured: Vec<Measured>,
+    /// The variable layout.
+    pub syms: Symbols,
+    /// Symbolic rows (polynomials in λ and the known quantities).
+    pub rows: Vec<Row<Poly>>,
+    /// Numeric expressions of the true camera: `y`, `s`, `z` from (R, t, K, λ).
+    pub observe: Dag,
+    /// Roots in `observe`: the feature values `y_i`.
+    pub observe_y: Vec<NodeId>,
+    /// Roots in `observe`: the measured scalars.
+    pub observe_s: Vec<NodeId>,
+    /// Roots in `observe`: the generalized depths `z_i`.
+    pub observe_z: Vec<NodeId>,
+    /// Roots in `observe`: pixel coordinates and camera depth `(u, v, cz)`
+    /// of every point parameter, in parameter order (for field-of-view checks).
+    pub observe_points: Vec<[NodeId; 3]>,
+}
+
+fn split_output(e: &Expr) -> (&Expr, Option<&Expr>) {
+    match e {
+        Expr::Binary(b) if matches!(b.op, BinOp::Div(_)) => (&b.left, Some(&b.right)),
+        Expr::Paren(p) => split_output(&p.expr),
+        _ => (e, None),
+    }
+}
+
+/// How a pass binds the value of the i-th measured signal.
+type MeasuredFn<'f, 'e, A> =
+    dyn FnMut(&mut Env<'e, A>, usize, &Expr) -> Result<Val<<A as Algebra>::S>> + 'f;
+
+fn run_items<'e, A: Algebra>(
+    def: &FeatureDef,
+    env: &mut Env<'e, A>,
+    measured_vals: &mut MeasuredFn<'_, 'e, A>,
+) -> Result<Vec<Row<A::S>>> {
+    let mut rows = Vec::new();
+    let mut mi = 0;
+    for item in &def.items {
+        match item {
+            Item::Param { .. } => {}
+            Item::Measured { name, expr } => {
+                env.mode = Mode::Measured;
+                let v = measured_vals(env, mi, expr)?;
+                mi += 1;
+                env.mode = Mode::Model;
+                env.names.insert(name.to_string(), v);
+            }
+            Item::Let { name, expr } => {
+                let v = env.eval(expr)?;
+                env.names.insert(name.to_string(), v);
+            }
+            Item::Output { name, expr } => {
+                let (pe, ze) = split_output(expr);
+                let p = env.eval(pe)?;
+                let p = env.deparam(p);
+                let z = match ze {
+                    Some(ze) => {
+                        let z = env.eval(ze)?;
+                        Some((env.deparam(z), span_of(ze)))
+                    }
+                    None => None,
+                };
+                let ps: Vec<A::S> = match p {
+                    Val::Scalar(s) => vec![s],
+                    Val::Vector(v) => v,
+                    other => {
+                        return Err(Error::at(
+                            span_of(pe),
+                            format!(
+                                "an output must be a scalar or a vector, found {}",
+                                other.describe()
+                            ),
+                        ))
+                    }
+                };
+                let zs: Vec<A::S> = match z {
+                    None => vec![env.alg.constant(Rat::ONE); ps.len()],
+                    Some((Val::Scalar(s), _)) => vec![s; ps.len()],
+                    Some((Val::Vector(v), _)) if v.len() == ps.len() => v,
+                    Some((other, sp)) => {
+                        return Err(Error::at(
+                            sp,
+                            format!(
+                                "dimension mismatch: the depth of a {}-row output must be a scalar or a {}-vector, found {}",
+                                ps.len(),
+                                ps.len(),
+                                other.describe()
+                            ),
+                        ))
+                    }
+                };
+                let n = ps.len();
+                for (k, (p, z)) in ps.into_iter().zip(zs).enumerate() {
+                    let rname = if n == 1 {
+                        name.to_string()
+                    } else {
+                        format!("{name}[{k}]")
+                    };
+                    rows.push(Row {
+                        name: rname,
+                        p,
+                        z,
+                        span: name.span(),
+                    });
+                }
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Check the declarations and evaluate a feature into a [`Model`].
+pub fn build(def: &FeatureDef) -> Result<Model> {
+    let name = def.name.to_string();
+    if name.starts_with(char::is_uppercase) || name == "self" || name == "crate" {
+        return Err(Error::at(
+            def.name.span(),
+            format!("feature name `{name}` must be a lowercase identifier (it names a module)"),
+        ));
+    }
+    // declarations
+    let mut params: Vec<Param> = Vec::new();
+    let mut seen: BTreeMap<String, Span> = BTreeMap::new();
+    let reserved = ["K", "Kinv", "pi"];
+    for item in &def.items {
+        let id = match item {
+            Item::Param { name, .. }
+            | Item::Measured { name, .. }
+            | Item::Let { name, .. }
+            | Item::Output { name, .. } => name,
+        };
+        let s = id.to_string();
+        if reserved.contains(&s.as_str()) {
+            return Err(Error::at(
+                id.span(),
+                format!("`{s}` is a reserved name (the intrinsics)"),
+            )
+            .help("choose another name"));
+        }
+        if seen.insert(s.clone(), id.span()).is_some() {
+            return Err(Error::at(id.span(), format!("`{s}` is defined twice"))
+                .help("every param, measured, let and output needs its own name"));
+        }
+        if let Item::Param { name, kind } = item {
+            let offset = params.iter().map(|p| p.kind.len()).sum();
+            params.push(Param {
+                name: name.to_string(),
+                kind: *kind,
+                offset,
+            });
+        }
+    }
+    if params.is_empty() {
+        return Err(
+            Error::at(def.name.span(), "the feature declares no unknown geometry")
+                .help("add e.g. `param x: point;`"),
+        );
+    }
+    if !def.items.iter().any(|i| matches!(i, Item::Output { .. })) {
+        return Err(Error::at(def.name.span(), "the feature has no `output`")
+            .help("add `output y = P / Z;`"));
+    }
+    let nl = params.iter().map(|p| p.kind.len()).sum();
+
+    // pass 1: numeric (observe), also yields the measured shapes and m
+    let mut dalg = DagAlg {
+        syms: Symbols { nl, ns: 0, m: 0 },
+        dag: Dag::new(),
+    };
+    let mut measured: Vec<Measured> = Vec::new();
+    let mut observe_s = Vec::new();
+    let rows_num = {
+        let mut env = Env {
+            alg: &mut dalg,
+            params: &params,
+            names: BTreeMap::new(),
+            mode: Mode::Model,
+            frame: Frame::Numeric,
+        };
+        let mut mnames: Vec<String> = def
+            .items
+            .iter()
+            .filter_map(|i| match i {
+                Item::Measured { name, .. } => Some(name.to_string()),
+                _ => None,
+            })
+            .collect();
+        mnames.reverse();
+        run_items(def, &mut env, &mut |env, _i, expr| {
+            let v = env.eval(expr)?;
+            let v = env.deparam(v);
+            let (vals, scalar) = match &v {
+                Val::Scalar(s) => (vec![*s], true),
+                Val::Vector(v) => (v.clone(), false),
+                other => {
+                    return Err(Error::at(
+                        span_of(expr),
+                        format!(
+                            "a measured signal must be a scalar or a vector, found {}",
+                            other.describe()
+                        ),
+                    ))
+                }
+            };
+            let offset = measured.iter().map(|m| m.len).sum();
+            measured.push(Measured {
+                name: mnames.pop().unwrap_or_default(),
+                offset,
+                len: vals.len(),
+                scalar,
+            });
+            observe_s.extend(vals);
+            Ok(v)
+        })?
+    };
+    let ns = measured.iter().map(|m| m.len).sum();
+    let m = rows_num.len();
+    let syms = Symbols { nl, ns, m };
+
+    // pass 2: symbolic
+    let mut palg = PolyAlg { syms };
+    let rows = {
+        let mut env = Env {
+            alg: &mut palg,
+            params: &params,
+            names: BTreeMap::new(),
+            mode: Mode::Model,
+            frame: Frame::Symbolic,
+        };
+        let meas = measured.clone();
+        run_items(def, &mut env, &mut |env, i, _expr| {
+            let mm = &meas[i];
+            let vals: Vec<Poly> = (0..mm.len)
+                .map(|k| env.alg.sym(Sym::S(mm.offset + k)))
+                .collect();
+            Ok(if mm.scalar {
+                Val::Scalar(vals[0].clone())
+            } else {
+                Val::Vector(vals)
+            })
+        })?
+    };
+    for row in &rows {
+        let item_span = row.span;
+        for (what, poly) in [("p", &row.p), ("z", &row.z)] {
+            if poly.depends_on(|v| syms.is_lambda(v)) {
+                continue;
+            }
+            if what == "p" && row.z.depends_on(|v| syms.is_lambda(v)) {
+                continue;
+            }
+            return Err(Error::at(
+                item_span,
+                format!(
+                    "output `{}` does not depend on the unknown geometry",
+                    row.name
+                ),
+            )
+            .help("an output must involve at least one `param` (through `cam(...)`)"));
+        }
+        if row.z.is_zero() {
+            return Err(Error::at(
+                item_span,
+                format!("the depth of output `{}` is identically zero", row.name),
+            ));
+        }
+    }
+
+    // observe roots
+    let mut observe_y = Vec::new();
+    let mut observe_z = Vec::new();
+    for r in &rows_num {
+        let y = dalg.div(&r.p, &r.z, Span::call_site())?;
+        observe_y.push(y);
+        observe_z.push(r.z);
+    }
+    let mut observe_points = Vec::new();
+    {
+        let mut env = Env {
+            alg: &mut dalg,
+            params: &params,
+            names: BTreeMap::new(),
+            mode: Mode::Model,
+            frame: Frame::Numeric,
+        };
+        for (i, p) in params.iter().enumerate() {
+            if p.kind == ParamKind::Point {
+                let c = env.cam(i);
+                let p = env.proj(&c);
+                let u = env.alg.div(&p[0], &c[2], Span::call_site())?;
+                let v = env.alg.div(&p[1], &c[2], Span::call_site())?;
+                observe_points.push([u, v, c[2]]);
+            }
+        }
+    }
+    Ok(Model {
+        name,
+        doc: def.doc.clone(),
+        params,
+        measured,
+        syms,
+        rows,
+        observe: dalg.dag,
+        observe_y,
+        observe_s,
+        observe_z,
+        observe_points,
+    })
+}
