@@ -28,7 +28,7 @@ fn generated_code_and_summaries() {
     for (name, path) in fs {
         let src = std::fs::read_to_string(&path).unwrap();
         let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
-        let rt = vs_derive::codegen::module::parse_path("::vs_runtime");
+        let rt = Some(vs_derive::codegen::module::RuntimePath::vs_runtime());
         let code = vs_derive::codegen::module::format_file(
             vs_derive::codegen::module::module_tokens(&c, rt.as_ref()),
         );

@@ -8,6 +8,7 @@ use crate::features::{self, Values};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::io::Read;
+use vs_derive::compile::FunctionKind;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,25 +119,25 @@ pub fn eval_json(input: &str) -> Result<serde_json::Value, String> {
         b: case.b.clone(),
         ..Values::default()
     };
-    let obs = v.eval(&c, "observe");
+    let obs = v.eval(&c, FunctionKind::Observe);
     let ns = c.analysis.model.syms.ns;
     let y = obs[..m].to_vec();
     v.s = obs[m..m + ns].to_vec();
     let z = obs[m + ns..2 * m + ns].to_vec();
     v.y = y.clone();
     v.dy = y.iter().zip(&case.y_d).map(|(a, b)| a - b).collect();
-    v.theta = v.eval(&c, "theta_of");
+    v.theta = v.eval(&c, FunctionKind::ThetaOf);
     let theta = v.theta.clone();
-    let a_c = v.eval(&c, "a_c");
+    let a_c = v.eval(&c, FunctionKind::AC);
     let mut vh = v.clone();
     vh.lambda = lambda_hat;
-    vh.theta = vh.eval(&c, "theta_of");
+    vh.theta = vh.eval(&c, FunctionKind::ThetaOf);
     let theta_hat = vh.theta.clone();
-    let z_hat = vh.eval(&c, "z_hat");
-    let a_c_hat = vh.eval(&c, "a_c");
-    let dz_hat = vh.eval(&c, "dz_dxi");
-    let y_c = v.eval(&c, "y_c");
-    let wz = v.eval(&c, "w_zeta");
+    let z_hat = vh.eval(&c, FunctionKind::ZHat);
+    let a_c_hat = vh.eval(&c, FunctionKind::AC);
+    let dz_hat = vh.eval(&c, FunctionKind::DzDxi);
+    let y_c = v.eval(&c, FunctionKind::YC);
+    let wz = v.eval(&c, FunctionKind::WZeta);
     let rows6 = |x: &[f64]| x.chunks(6).map(<[f64]>::to_vec).collect::<Vec<_>>();
     let dtheta: Vec<f64> = theta_hat.iter().zip(&theta).map(|(a, b)| a - b).collect();
     let yc_dtheta: Vec<f64> = (0..6)

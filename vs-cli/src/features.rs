@@ -1,7 +1,7 @@
 //! Finding a feature by built-in name or file path, and evaluating its
 //! generated functions through the generator's own interpreter (so that a
 //! user's feature file works without compiling anything).
-use vs_derive::compile::Compiled;
+use vs_derive::compile::{Compiled, FunctionKind};
 use vs_derive::symbols::Sym;
 
 /// The built-in feature sources, embedded at compile time.
@@ -80,14 +80,12 @@ impl Values {
             [0.0, 0.0, 1.0],
         ]
     }
-    /// Evaluate function `name` of `c` at these values.
-    pub fn eval(&self, c: &Compiled, name: &str) -> Vec<f64> {
+    /// Evaluate function `kind` of `c` at these values.
+    pub fn eval(&self, c: &Compiled, kind: FunctionKind) -> Vec<f64> {
         let syms = c.analysis.model.syms;
         let cc = vs_runtime::feature::c_of(&self.r, &self.t);
         let ki = self.kinv();
-        let f = c
-            .function(name)
-            .expect("every compiled feature has all functions");
+        let f = c.function(kind);
         f.eval(&|v| match syms.sym(v) {
             Sym::Lambda(i) => self.lambda[i],
             Sym::R(i, j) => self.r[i][j],

@@ -17,7 +17,7 @@
 //! the rank counts those above [`TOL`], and the *gap* (smallest kept over
 //! largest dropped singular value) says how clear the cut is.
 use nalgebra::DMatrix;
-use vs_derive::compile::Compiled;
+use vs_derive::compile::{Compiled, FunctionKind};
 use vs_derive::identify::Sampler;
 
 /// Relative singular-value threshold of the numerical ranks.
@@ -90,10 +90,9 @@ fn num_rank(rows: &[f64], p: usize) -> (NumRank, Vec<Vec<f64>>) {
     )
 }
 
-/// Function `name` of `c` at a [`Sampler`] view (values of every variable below θ).
-fn eval_at(c: &Compiled, name: &str, view: &[f64]) -> Vec<f64> {
-    c.function(name)
-        .expect("every compiled feature has all functions")
+/// Function `kind` of `c` at a [`Sampler`] view (values of every variable below θ).
+fn eval_at(c: &Compiled, kind: FunctionKind, view: &[f64]) -> Vec<f64> {
+    c.function(kind)
         .eval(&|v| view.get(v as usize).copied().unwrap_or(f64::NAN))
 }
 
@@ -101,7 +100,7 @@ fn eval_at(c: &Compiled, name: &str, view: &[f64]) -> Vec<f64> {
 fn push_w_rows(c: &Compiled, view: &[f64], rows: &mut Vec<f64>) {
     let m = c.analysis.model.rows.len();
     let p = c.analysis.derived.theta.len();
-    let wz = eval_at(c, "w_zeta", view);
+    let wz = eval_at(c, FunctionKind::WZeta, view);
     for i in 0..m {
         push_unit(&wz[i * p..(i + 1) * p], rows);
     }
@@ -131,7 +130,7 @@ pub fn manifold_rank(c: &Compiled, samples: usize, seed: u64) -> (NumRank, Vec<V
             for i in 0..m {
                 v[syms.var(vs_derive::symbols::Sym::Y(i)) as usize] = y;
             }
-            eval_at(c, "w_zeta", &v)
+            eval_at(c, FunctionKind::WZeta, &v)
         };
         let (w0, w1) = (w_at(0.0), w_at(1.0));
         for i in 0..m {
@@ -201,8 +200,7 @@ pub fn generic(c: &Compiled, lambda: Option<&[f64]>, images: usize, seed: u64) -
         .map_or(n, |i| i + 1);
     // scale: W θ = 0 at every view, relative to ‖W‖‖θ‖
     let theta = c
-        .function("theta_of")
-        .expect("every compiled feature has theta_of")
+        .function(FunctionKind::ThetaOf)
         .eval(&|v| match model.syms.sym(v) {
             vs_derive::symbols::Sym::Lambda(i) => lambda[i],
             _ => f64::NAN,

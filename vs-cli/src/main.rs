@@ -145,7 +145,7 @@ fn main() -> ExitCode {
                 Ok(())
             }),
         Cmd::Gen { feature, raw } => features::load_with(&feature, param(raw)).map(|c| {
-            let rt = syn_path("::vs_runtime");
+            let rt = vs_derive::codegen::module::RuntimePath::vs_runtime();
             print!(
                 "{}",
                 vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(
@@ -162,10 +162,6 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-fn syn_path(p: &str) -> vs_derive::codegen::module::Path {
-    vs_derive::codegen::module::parse_path(p).expect("valid path")
 }
 
 fn param(raw: bool) -> vs_derive::Parameterization {
@@ -195,7 +191,7 @@ fn inspect(
             .iter()
             .map(|f| {
                 (
-                    f.name.to_string(),
+                    f.name().to_string(),
                     serde_json::json!({"add": f.ops.add, "mul": f.ops.mul, "div": f.ops.div, "sqrt": f.ops.sqrt}),
                 )
             })
@@ -281,7 +277,11 @@ fn inspect(
     for f in &c.functions {
         println!(
             "    {:<10} {:>7} {:>7} {:>5} {:>5}",
-            f.name, f.ops.add, f.ops.mul, f.ops.div, f.ops.sqrt
+            f.name(),
+            f.ops.add,
+            f.ops.mul,
+            f.ops.div,
+            f.ops.sqrt
         );
     }
     Ok(())

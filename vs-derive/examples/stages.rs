@@ -20,7 +20,7 @@ fn main() {
     let c = vs_derive::compile::compile(vs_derive::Analysis { model, derived });
     let t_simplify = t.elapsed();
     let t = Instant::now();
-    let rt = vs_derive::codegen::module::parse_path("::vs_runtime");
+    let rt = Some(vs_derive::codegen::module::RuntimePath::vs_runtime());
     let tokens = vs_derive::codegen::module::module_tokens(&c, rt.as_ref());
     let t_emit = t.elapsed();
     let t = Instant::now();

@@ -8,6 +8,7 @@
 //!     .compile_or_exit("features.rs");  // writes $OUT_DIR/features.rs
 //! ```
 //! and in `src/lib.rs`: `include!(concat!(env!("OUT_DIR"), "/features.rs"));`
+use crate::codegen::module::RuntimePath;
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -16,7 +17,9 @@ use std::path::{Path, PathBuf};
 pub struct Builder {
     dirs: Vec<PathBuf>,
     files: Vec<PathBuf>,
-    runtime: Option<String>,
+    /// The runtime crate path, parsed by [`Builder::runtime_crate`] (an invalid
+    /// one is reported by [`Builder::generate`]).
+    runtime: Option<Result<RuntimePath>>,
     rerun: bool,
     param: crate::reduce::Parameterization,
 }
@@ -68,8 +71,10 @@ impl Builder {
         self
     }
     /// Implement `<path>::feature::Feature` for each generated `Feature` struct.
+    /// The path is parsed here; if it is not a Rust path, [`Builder::generate`]
+    /// returns that error.
     pub fn runtime_crate(mut self, path: &str) -> Builder {
-        self.runtime = Some(path.to_string());
+        self.runtime = Some(RuntimePath::parse(path));
         self
     }
     /// Which θ the generated code uses: [`Parameterization::Reduced`](crate::Parameterization)
@@ -111,12 +116,7 @@ impl Builder {
 
     /// Run the generator and return the formatted source.
     pub fn generate(&self) -> Result<Generated> {
-        let runtime = match &self.runtime {
-            Some(p) => Some(syn::parse_str::<syn::Path>(p).map_err(|e| {
-                Error::plain(format!("runtime crate path `{p}` is not a Rust path: {e}"))
-            })?),
-            None => None,
-        };
+        let runtime = self.runtime.clone().transpose()?;
         let mut tokens = proc_macro2::TokenStream::new();
         let mut features = Vec::new();
         let mut files = Vec::new();

@@ -34,11 +34,69 @@ pub enum Input {
     Theta,
 }
 
+/// Which generated function: one per function of a generated feature module
+/// whose body is derived from the feature (`check_depth` and the `Feature`
+/// trait methods are fixed wrappers, not compiled).
+#[derive(Clone, Copy, PartialEq, Eq, Debug, Hash, PartialOrd, Ord)]
+pub enum FunctionKind {
+    /// `observe`: y, s, z and the point pixels of the true geometry (numeric).
+    Observe,
+    /// `theta_of`: θ of a geometry λ.
+    ThetaOf,
+    /// `z_hat`: ẑ = η θ + γ.
+    ZHat,
+    /// `a_c`: the depth-independent interaction matrix (m × 6).
+    AC,
+    /// `dz_dxi`: ∂ẑ/∂ξ (m × 6).
+    DzDxi,
+    /// `y_c`: the regressor, camera form (6 × dim θ).
+    YC,
+    /// `w_zeta`: W (m × dim θ) and ζ (m).
+    WZeta,
+}
+
+impl FunctionKind {
+    /// Every kind, in emission order.
+    pub const ALL: [FunctionKind; 7] = [
+        FunctionKind::Observe,
+        FunctionKind::ThetaOf,
+        FunctionKind::ZHat,
+        FunctionKind::AC,
+        FunctionKind::DzDxi,
+        FunctionKind::YC,
+        FunctionKind::WZeta,
+    ];
+
+    /// Its name in the generated module.
+    pub fn name(self) -> &'static str {
+        match self {
+            FunctionKind::Observe => "observe",
+            FunctionKind::ThetaOf => "theta_of",
+            FunctionKind::ZHat => "z_hat",
+            FunctionKind::AC => "a_c",
+            FunctionKind::DzDxi => "dz_dxi",
+            FunctionKind::YC => "y_c",
+            FunctionKind::WZeta => "w_zeta",
+        }
+    }
+
+    /// The kind named `name` in the generated module, if any.
+    pub fn from_name(name: &str) -> Option<FunctionKind> {
+        FunctionKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+impl std::fmt::Display for FunctionKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// One generated function.
 #[derive(Clone, Debug)]
 pub struct Function {
-    /// Its name in the generated module.
-    pub name: &'static str,
+    /// Which function it is.
+    pub kind: FunctionKind,
     /// Its inputs, in signature order.
     pub inputs: Vec<Input>,
     /// The expressions of all outputs, shared.
@@ -52,6 +110,10 @@ pub struct Function {
 }
 
 impl Function {
+    /// Its name in the generated module.
+    pub fn name(&self) -> &'static str {
+        self.kind.name()
+    }
     /// Evaluate with `val` giving each generator variable's value.
     pub fn eval(&self, val: &dyn Fn(Var) -> f64) -> Vec<f64> {
         self.dag.eval(&self.roots, val)
@@ -68,17 +130,18 @@ pub struct Compiled {
 }
 
 impl Compiled {
-    /// The function called `name`.
-    pub fn function(&self, name: &str) -> Option<&Function> {
-        self.functions.iter().find(|f| f.name == name)
+    /// The function of this kind ([`compile`] emits every kind once, in
+    /// [`FunctionKind::ALL`]'s order).
+    pub fn function(&self, kind: FunctionKind) -> &Function {
+        &self.functions[kind as usize]
     }
 }
 
-fn poly_function(name: &'static str, inputs: Vec<Input>, polys: Vec<Poly>) -> Function {
+fn poly_function(kind: FunctionKind, inputs: Vec<Input>, polys: Vec<Poly>) -> Function {
     let (dag, roots) = crate::simplify::simplify(&polys);
     let ops = dag.ops(&roots);
     Function {
-        name,
+        kind,
         inputs,
         dag,
         roots,
@@ -89,6 +152,7 @@ fn poly_function(name: &'static str, inputs: Vec<Input>, polys: Vec<Poly>) -> Fu
 
 /// Simplify every function of a feature.
 pub fn compile(analysis: Analysis) -> Compiled {
+    use FunctionKind as F;
     use Input::*;
     let m = &analysis.model;
     let d = &analysis.derived;
@@ -99,37 +163,37 @@ pub fn compile(analysis: Analysis) -> Compiled {
     obs_roots.extend(&m.observe_z);
     obs_roots.extend(m.observe_points.iter().flatten());
     functions.push(Function {
-        name: "observe",
+        kind: F::Observe,
         inputs: vec![R, T, K, Lambda],
         ops: m.observe.ops(&obs_roots),
         dag: m.observe.clone(),
         roots: obs_roots,
         polys: None,
     });
-    functions.push(poly_function("theta_of", vec![Lambda], d.theta_of.clone()));
+    functions.push(poly_function(F::ThetaOf, vec![Lambda], d.theta_of.clone()));
     functions.push(poly_function(
-        "z_hat",
+        F::ZHat,
         vec![R, C, K, S, Theta],
         d.z_hat.clone(),
     ));
     functions.push(poly_function(
-        "a_c",
+        F::AC,
         vec![R, C, K, S, Y, Theta],
         d.a_c.concat(),
     ));
     functions.push(poly_function(
-        "dz_dxi",
+        F::DzDxi,
         vec![R, C, K, S, Theta],
         d.dz.concat(),
     ));
     functions.push(poly_function(
-        "y_c",
+        F::YC,
         vec![R, C, K, S, Y, Dy, B],
         d.y_c.concat(),
     ));
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
-    functions.push(poly_function("w_zeta", vec![R, C, K, S, Y], wz));
+    functions.push(poly_function(F::WZeta, vec![R, C, K, S, Y], wz));
     // sanity: the layout assigns every variable of every function to one of its inputs
     for f in &functions {
         for &v in f.dag.nodes().iter().filter_map(|n| match n {
@@ -139,11 +203,15 @@ pub fn compile(analysis: Analysis) -> Compiled {
             debug_assert!(
                 input_of(m.syms.sym(v)).is_some_and(|i| f.inputs.contains(&i)),
                 "{}: variable {:?} is not an input",
-                f.name,
+                f.name(),
                 m.syms.sym(v)
             );
         }
     }
+    debug_assert!(functions
+        .iter()
+        .map(|f| f.kind)
+        .eq(FunctionKind::ALL.into_iter()));
     Compiled {
         analysis,
         functions,

@@ -93,9 +93,8 @@ pub fn generate_str(
 ) -> error::Result<String> {
     let c = compile_str(src, file)?;
     let rt = runtime
-        .map(syn::parse_str::<syn::Path>)
-        .transpose()
-        .map_err(|e| Error::plain(format!("bad runtime path: {e}")))?;
+        .map(codegen::module::RuntimePath::parse)
+        .transpose()?;
     Ok(codegen::module::format_file(
         codegen::module::module_tokens(&c, rt.as_ref()),
     ))

@@ -175,7 +175,7 @@ pub fn summary(c: &Compiled) -> String {
         let _ = writeln!(
             s,
             "  {:<9} {:>6} {:>6} {:>4} {:>4}{}",
-            f.name,
+            f.name(),
             f.ops.add,
             f.ops.mul,
             f.ops.div,

@@ -156,3 +156,37 @@ fn builder_reports_the_file_line_and_column() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_bad_runtime_path_is_reported_not_panicked() {
+    let e = vs_derive::Builder::new()
+        .quiet()
+        .runtime_crate("::vs runtime")
+        .generate()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("runtime crate path `::vs runtime` is not a Rust path"),
+        "{e}"
+    );
+    assert!(e.contains("help:"), "{e}");
+    let e = vs_derive::generate_str(
+        "feature p { param x: point; output y = cam(x).x / cam(x).z; }",
+        None,
+        Some("1x"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("runtime crate path `1x`"), "{e}");
+    let ok = vs_derive::codegen::module::RuntimePath::parse("::vs_runtime").unwrap();
+    assert_eq!(ok, vs_derive::codegen::module::RuntimePath::vs_runtime());
+}
+
+#[test]
+fn wrong_number_of_arguments_names_the_arity() {
+    let e = err("feature p {\n    param x: point;\n    output y = dot(cam(x)) / cam(x).z;\n}\n");
+    assert_at(&e, 3, 16, &["`dot` takes 2 argument(s), found 1"]);
+    let e =
+        err("feature p {\n    param x: point;\n    output y = sum() + cam(x).x / cam(x).z;\n}\n");
+    assert_at(&e, 3, 16, &["`sum` needs at least one argument"]);
+}

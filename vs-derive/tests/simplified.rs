@@ -41,7 +41,7 @@ fn simplified_equals_unsimplified_for_all_builtins() {
                         (got[k] - want).abs() <= 1e-12 * scale.max(1e-300) + 1e-300,
                         "{}::{} output {k}: {} vs {}",
                         c.analysis.model.name,
-                        func.name,
+                        func.name(),
                         got[k],
                         want
                     );

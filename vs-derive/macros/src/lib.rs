@@ -23,7 +23,9 @@ fn expand(input: TokenStream, runtime: Option<&str>) -> TokenStream {
     let input = proc_macro2::TokenStream::from(input);
     let result = vs_derive::dsl::parse_tokens(input).and_then(|def| {
         let c = vs_derive::compile::compile(vs_derive::analyze_def(&def)?);
-        let rt = runtime.map(|p| syn::parse_str::<syn::Path>(p).expect("valid runtime path"));
+        let rt = runtime
+            .map(vs_derive::codegen::module::RuntimePath::parse)
+            .transpose()?;
         Ok(vs_derive::codegen::module::module_tokens(&c, rt.as_ref()))
     });
     match result {

@@ -5,7 +5,7 @@
 //! finite input) and, when a runtime path is given, an implementation of the
 //! runtime's `Feature` trait on the unit struct `Feature`.
 use super::body;
-use crate::compile::{Compiled, Function, Input};
+use crate::compile::{Compiled, Function, FunctionKind, Input};
 use crate::poly::Var;
 use crate::symbols::{Sym, Symbols};
 use proc_macro2::{Ident, Span, TokenStream};
@@ -85,7 +85,7 @@ fn doc_attr(text: &str) -> TokenStream {
 ///
 /// `runtime` is the path of the runtime crate whose `feature::Feature` trait
 /// the module implements (e.g. `::vs_runtime`), or `None` for a standalone module.
-pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
+pub fn module_tokens(c: &Compiled, runtime: Option<&RuntimePath>) -> TokenStream {
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
     let syms = &model.syms;
@@ -163,9 +163,9 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
             " Operation count: {} add, {} mul, {} div, {} sqrt.",
             ops.add, ops.mul, ops.div, ops.sqrt
         );
-        let fname = format_ident!("{}", f.name);
-        let (doc, ret, value) = match f.name {
-            "observe" => {
+        let fname = format_ident!("{}", f.name());
+        let (doc, ret, value) = match f.kind {
+            FunctionKind::Observe => {
                 let y = &roots[..mr];
                 let s = &roots[mr..mr + syms.ns];
                 let z = &roots[mr + syms.ns..2 * mr + syms.ns];
@@ -183,21 +183,21 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                     quote! { Observation { y: [#(#y),*], s: [#(#s),*], z: [#(#z),*], points: [#(#pts),*] } },
                 )
             }
-            "theta_of" => (
+            FunctionKind::ThetaOf => (
                 "θ of a guess of λ: the monomial map, times `G` in the reduced form (θ's order is `THETA_NAMES`).",
                 quote! { [f64; THETA_DIM] },
                 quote! { [#(#roots),*] },
             ),
-            "z_hat" => (
+            FunctionKind::ZHat => (
                 "Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.",
                 quote! { [f64; M] },
                 quote! { [#(#roots),*] },
             ),
-            "a_c" | "dz_dxi" => {
+            FunctionKind::AC | FunctionKind::DzDxi => {
                 let rows: Vec<TokenStream> =
                     roots.chunks(6).map(|ch| quote! { [#(#ch),*] }).collect();
                 (
-                    if f.name == "a_c" {
+                    if f.kind == FunctionKind::AC {
                         "Depth-independent interaction matrix, camera form (m × 6): `Z ẏ = A_c ξ` with ξ = (v, ω) \
                          the camera twist in the camera frame, linear part first (eq. 10). Affine in θ; at θ̂ it is Â_c."
                     } else {
@@ -207,7 +207,7 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                     quote! { [#(#rows),*] },
                 )
             }
-            "y_c" => {
+            FunctionKind::YC => {
                 let rows: Vec<TokenStream> = roots
                     .chunks(pd.max(1))
                     .map(|ch| quote! { [#(#ch),*] })
@@ -224,7 +224,7 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                     quote! { [#(#rows),*] },
                 )
             }
-            "w_zeta" => {
+            FunctionKind::WZeta => {
                 let rows: Vec<TokenStream> = roots[..mr * pd]
                     .chunks(pd.max(1))
                     .map(|ch| quote! { [#(#ch),*] })
@@ -236,7 +236,6 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
                     quote! { ([#(#rows),*], [#(#z),*]) },
                 )
             }
-            other => unreachable!("unknown function {other}"),
         };
         let doc = doc_attr(&format!("{doc}\n\n{opsdoc}"));
         fns.push(quote! {
@@ -378,10 +377,44 @@ pub fn format_file(tokens: TokenStream) -> String {
     }
 }
 
-/// A Rust path (the runtime crate path given to [`module_tokens`]).
-pub type Path = syn::Path;
+/// The path of the runtime crate whose `feature::Feature` trait a generated
+/// module implements (e.g. `::vs_runtime`), parsed and checked once
+/// ([`RuntimePath::parse`]) wherever it comes from (builder, CLI, macro).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RuntimePath(syn::Path);
 
-/// Parse a Rust path such as `::vs_runtime`.
-pub fn parse_path(p: &str) -> Option<Path> {
-    syn::parse_str(p).ok()
+impl RuntimePath {
+    /// The workspace's runtime crate, `::vs_runtime`.
+    pub fn vs_runtime() -> RuntimePath {
+        RuntimePath(syn::parse_quote!(::vs_runtime))
+    }
+
+    /// Parse a Rust path such as `::vs_runtime` or `crate::rt`.
+    ///
+    /// # Errors
+    /// A located-less [`Error`](crate::Error) naming the text if it is not a Rust path.
+    pub fn parse(p: &str) -> crate::error::Result<RuntimePath> {
+        syn::parse_str::<syn::Path>(p).map(RuntimePath).map_err(|e| {
+            crate::Error::plain(format!("runtime crate path `{p}` is not a Rust path: {e}"))
+                .help("pass a path such as `::vs_runtime` (the crate that defines `feature::Feature`)")
+        })
+    }
+
+    /// The parsed path.
+    pub fn path(&self) -> &syn::Path {
+        &self.0
+    }
+}
+
+impl std::str::FromStr for RuntimePath {
+    type Err = crate::Error;
+    fn from_str(p: &str) -> crate::error::Result<RuntimePath> {
+        RuntimePath::parse(p)
+    }
+}
+
+impl quote::ToTokens for RuntimePath {
+    fn to_tokens(&self, tokens: &mut TokenStream) {
+        self.0.to_tokens(tokens);
+    }
 }

@@ -207,7 +207,7 @@ impl<A: Algebra> Env<'_, A> {
                     _ => None,
                 }
                 .ok_or_else(|| Error::at(span, "expected a built-in function name"))?;
-                let takes_param = matches!(name.as_str(), "image" | "image_line" | "image_dir" | "cam");
+                let takes_param = super::builtins::Builtin::named(&name).is_some_and(|b| b.takes_param());
                 let mut args = Vec::new();
                 for a in &c.args {
                     let direct = match a {
@@ -260,7 +260,7 @@ impl<A: Algebra> Env<'_, A> {
         }
         let mut known: Vec<&str> = self.names.keys().map(String::as_str).collect();
         known.extend(self.params.iter().map(|p| p.name.as_str()));
-        known.extend(["K", "Kinv"]);
+        known.extend(super::builtins::CONSTANTS);
         Err(Error::at(span, format!("unknown name `{name}`"))
             .help(format!("names in scope here: {}", known.join(", "))))
     }

@@ -33,6 +33,7 @@ mod builtins;
 mod env;
 
 pub use algebra::{Algebra, DagAlg, PolyAlg};
+pub use builtins::{Arity, Builtin, Where, CONSTANTS};
 pub use env::{parse_decimal, Val};
 
 use crate::dsl::{span_of, FeatureDef, Item, ParamKind};

@@ -474,7 +474,7 @@ fn measure_builtins() {
         };
         for func in &c.functions {
             let Some(polys) = &func.polys else { continue };
-            let name = format!("{}::{}", c.analysis.model.name, func.name);
+            let name = format!("{}::{}", c.analysis.model.name, func.name());
             let terms: usize = polys.iter().map(|p| p.len()).sum();
             let naive = naive_ops(polys).total();
             let (d, r) = lower_all_with(polys, S::SumOfProducts);
