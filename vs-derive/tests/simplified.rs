@@ -10,13 +10,10 @@ fn simplified_equals_unsimplified_for_all_builtins() {
         .map(|e| e.unwrap().path())
         .collect();
     files.sort();
-    let mut state = 0x1234_5678_u64;
-    let mut rnd = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    // the generator's one seeded RNG (SplitMix64), uniform in [-1, 1)
+    let mut rng = <rand_xoshiro::SplitMix64 as rand_core::SeedableRng>::seed_from_u64(0x1234_5678);
+    let mut rnd =
+        move || (rand_core::Rng::next_u64(&mut rng) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
     let mut checked = 0;
     for f in files {
         let src = std::fs::read_to_string(&f).unwrap();

@@ -6,6 +6,7 @@
 
 use super::sampler::Sampler;
 use crate::poly::{Poly, Rat};
+use nalgebra::DVector;
 
 /// Relations between the coefficient columns that hold on valid inputs only (R a
 /// rotation, measured signals computed from some geometry), found numerically and
@@ -111,7 +112,10 @@ pub fn on_rotations(
     let fresh = draw(&mut rng, 20);
     let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
     let mut kept: Vec<usize> = Vec::new();
-    let mut q: Vec<Vec<f64>> = Vec::new(); // orthonormal basis of the kept (scaled) columns
+    // orthonormal basis of the kept (scaled) columns: Gram–Schmidt, twice, one
+    // column at a time (the decision to keep a column needs the residual of
+    // each column against the kept ones before it, in θ's order)
+    let mut q: Vec<DVector<f64>> = Vec::new();
     let mut dependent: Vec<(usize, Vec<Rat>)> = Vec::new();
     let mut max_residual: f64 = 0.0;
     for k in 0..dim {
@@ -120,14 +124,14 @@ pub fn on_rotations(
             kept.push(k);
             continue;
         }
-        let mut x: Vec<f64> = cols[k].iter().map(|v| v / nk).collect();
+        let mut x = DVector::from_column_slice(&cols[k]) / nk;
         for _ in 0..2 {
             for qj in &q {
-                let c: f64 = qj.iter().zip(&x).map(|(a, b)| a * b).sum();
-                x.iter_mut().zip(qj).for_each(|(a, b)| *a -= c * b);
+                let c = qj.dot(&x);
+                x.axpy(-c, qj, 1.0);
             }
         }
-        let res = norm(&x);
+        let res = x.norm();
         if res < 1e-10 && !kept.is_empty() {
             if let Some((comb, r)) = relation(&cols, &fresh, &kept, k) {
                 max_residual = max_residual.max(r);
@@ -136,8 +140,7 @@ pub fn on_rotations(
             }
         }
         if res >= 1e-10 {
-            x.iter_mut().for_each(|v| *v /= res);
-            q.push(x);
+            q.push(x / res);
         }
         kept.push(k);
     }
@@ -171,11 +174,11 @@ fn relation(
     let nk = nrm(&cols[k]);
     let ns: Vec<f64> = kept.iter().map(|&c| nrm(&cols[c])).collect();
     // normal equations on the kept columns scaled to unit norm, solved by Cholesky
-    let mut a = vec![vec![0.0; n]; n];
-    let mut b = vec![0.0; n];
+    let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut b = nalgebra::DVector::<f64>::zeros(n);
     for (i, &ci) in kept.iter().enumerate() {
         for (j, &cj) in kept.iter().enumerate() {
-            a[i][j] = cols[ci]
+            a[(i, j)] = cols[ci]
                 .iter()
                 .zip(&cols[cj])
                 .map(|(x, y)| x * y)
@@ -189,7 +192,8 @@ fn relation(
             .sum::<f64>()
             / (ns[i] * nk);
     }
-    let beta: Vec<f64> = cholesky_solve(a, b)?
+    let beta: Vec<f64> = nalgebra::Cholesky::new(a)?
+        .solve(&b)
         .iter()
         .zip(&ns)
         .map(|(x, n)| x * nk / n)
@@ -220,41 +224,4 @@ fn relation(
         }
     }
     (worst <= 1e-9).then_some((comb, worst))
-}
-
-fn cholesky_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
-    let n = b.len();
-    for j in 0..n {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return None;
-        }
-        let d = d.sqrt();
-        a[j][j] = d;
-        for i in j + 1..n {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
-            }
-            a[i][j] = s / d;
-        }
-    }
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[i][k] * b[k];
-        }
-        b[i] = s / a[i][i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[k][i] * b[k];
-        }
-        b[i] = s / a[i][i];
-    }
-    Some(b)
 }

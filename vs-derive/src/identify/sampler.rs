@@ -1,16 +1,21 @@
 //! Random valid inputs of a feature (views), deterministic from a seed.
+use rand_core::{Rng, SeedableRng};
+use rand_xoshiro::SplitMix64;
 
-/// Deterministic uniform numbers in [0, 1) (SplitMix64; the generator cannot use
-/// the runtime's `NoiseRng`, and must not depend on a platform's `sin`/`cos`).
-struct Uniform(u64);
+/// Deterministic uniform numbers in [0, 1): SplitMix64 (`rand_xoshiro`) started
+/// from the state `seed`, each draw the top 53 bits of the next word times 2⁻⁵³
+/// (the generator cannot use the runtime's `NoiseRng`, and must not depend on a
+/// platform's `sin`/`cos`).
+struct Uniform(SplitMix64);
 
 impl Uniform {
+    fn new(seed: u64) -> Uniform {
+        // from_seed takes the state itself (seed_from_u64 does the same today,
+        // but that is the documented contract of from_seed)
+        Uniform(SplitMix64::from_seed(seed.to_le_bytes()))
+    }
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        (self.0.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
     fn sym(&mut self, a: f64) -> f64 {
         a * (2.0 * self.next() - 1.0)
@@ -30,7 +35,7 @@ pub struct Sampler(Uniform);
 impl Sampler {
     /// A sampler with its seed.
     pub fn new(seed: u64) -> Sampler {
-        Sampler(Uniform(seed))
+        Sampler(Uniform::new(seed))
     }
 
     fn unit(&mut self) -> [f64; 3] {
@@ -157,4 +162,27 @@ fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    /// The stream is SplitMix64 from the state `seed` (the reference values of
+    /// the hand-written generator this replaced), so views do not change.
+    #[test]
+    fn uniform_is_splitmix64_from_the_seed() {
+        fn reference(state: &mut u64) -> f64 {
+            *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = *state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        for seed in [0u64, 1, 0x005e_ed0f_1dea, u64::MAX] {
+            let mut u = super::Uniform::new(seed);
+            let mut s = seed;
+            for _ in 0..100 {
+                assert_eq!(u.next().to_bits(), reference(&mut s).to_bits());
+            }
+        }
+    }
 }

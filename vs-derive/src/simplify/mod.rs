@@ -56,7 +56,6 @@ pub use saturate::EggStats;
 use crate::expr::{Dag, NodeId, Ops};
 use crate::poly::Poly;
 use build::{Builder, Nodes};
-use std::fmt::Write as _;
 
 /// How [`lower_all_with`] lowers each polynomial.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -255,62 +254,62 @@ pub fn naive_ops(polys: &[Poly]) -> Ops {
     ops
 }
 
+/// One term `[coef_num, coef_den, [[var, exp], ...]]` (integers of up to 128 bits).
+#[derive(serde::Serialize)]
+struct JsonTerm<'a>(i128, i128, &'a [(crate::poly::Var, u32)]);
+
+fn json_outputs(polys: &[Poly]) -> Vec<Vec<JsonTerm<'_>>> {
+    polys
+        .iter()
+        .map(|p| {
+            p.terms()
+                .map(|(m, c)| JsonTerm(c.num(), c.den(), &m.0))
+                .collect()
+        })
+        .collect()
+}
+
 /// The polynomials as JSON: a list of outputs, each a list of terms
 /// `[coef_num, coef_den, [[var, exp], ...]]` (the input format of
 /// `bench/sympy_compare.py`). Numbers are written as integers, which may
 /// exceed 64 bits.
 pub fn to_json(polys: &[Poly]) -> String {
-    let mut s = String::from("[");
-    for (i, p) in polys.iter().enumerate() {
-        if i > 0 {
-            s.push(',');
-        }
-        s.push('[');
-        for (j, (m, c)) in p.terms().enumerate() {
-            if j > 0 {
-                s.push(',');
-            }
-            let _ = write!(s, "[{},{},[", c.num(), c.den());
-            for (k, &(v, e)) in m.0.iter().enumerate() {
-                if k > 0 {
-                    s.push(',');
-                }
-                let _ = write!(s, "[{v},{e}]");
-            }
-            s.push_str("]]");
-        }
-        s.push(']');
-    }
-    s.push(']');
-    s
+    serde_json::to_string(&json_outputs(polys)).unwrap_or_default()
+}
+
+/// Operation counts of [`function_json`].
+#[derive(serde::Serialize)]
+struct JsonOps {
+    add: usize,
+    mul: usize,
+    div: usize,
+    sqrt: usize,
+}
+
+#[derive(serde::Serialize)]
+struct JsonFunction<'a> {
+    name: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ops: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ops_detail: Option<JsonOps>,
+    outputs: Vec<Vec<JsonTerm<'a>>>,
 }
 
 /// One entry of the list that `bench/sympy_compare.py` reads:
 /// `{"name": ..., "ops": <our total>, "outputs": to_json(polys)}`.
 pub fn function_json(name: &str, polys: &[Poly], ops: Option<Ops>) -> String {
-    let mut s = String::from("{\"name\":\"");
-    for ch in name.chars() {
-        match ch {
-            '"' => s.push_str("\\\""),
-            '\\' => s.push_str("\\\\"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(s, "\\u{:04x}", c as u32);
-            }
-            c => s.push(c),
-        }
-    }
-    s.push('"');
-    if let Some(o) = ops {
-        let _ = write!(
-            s,
-            ",\"ops\":{},\"ops_detail\":{{\"add\":{},\"mul\":{},\"div\":{},\"sqrt\":{}}}",
-            o.total(),
-            o.add,
-            o.mul,
-            o.div,
-            o.sqrt
-        );
-    }
-    let _ = write!(s, ",\"outputs\":{}}}", to_json(polys));
-    s
+    let f = JsonFunction {
+        name,
+        ops: ops.map(|o| o.total()),
+        ops_detail: ops.map(|o| JsonOps {
+            add: o.add,
+            mul: o.mul,
+            div: o.div,
+            sqrt: o.sqrt,
+        }),
+        outputs: json_outputs(polys),
+    };
+    // serializing plain integers and strings cannot fail
+    serde_json::to_string(&f).unwrap_or_default()
 }

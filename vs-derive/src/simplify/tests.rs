@@ -3,14 +3,16 @@ use crate::expr::Node;
 use crate::poly::{Mono, Rat, Var};
 use proptest::prelude::{any, prop, prop_assert, proptest, ProptestConfig, Strategy};
 
-/// A small deterministic RNG (xorshift64*), for inputs without proptest.
-struct Rng(u64);
+/// A small deterministic RNG for inputs without proptest: SplitMix64 from the
+/// state given (the generator's one seeded RNG, `rand_xoshiro`).
+struct Rng(rand_xoshiro::SplitMix64);
 impl Rng {
+    fn new(seed: u64) -> Rng {
+        use rand_core::SeedableRng;
+        Rng(rand_xoshiro::SplitMix64::from_seed(seed.to_le_bytes()))
+    }
     fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        rand_core::Rng::next_u64(&mut self.0)
     }
     fn below(&mut self, n: u64) -> u64 {
         self.next() % n
@@ -37,7 +39,7 @@ fn random_poly(rng: &mut Rng, terms: usize, nvars: u32, maxdeg: u32) -> Poly {
 
 fn values(seed: u64) -> impl Fn(Var) -> f64 {
     move |v: Var| {
-        let mut r = Rng(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut r = Rng::new(seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         r.next();
         0.5 + r.f64() // in [0.5, 1.5): no catastrophic cancellation by sign
     }
@@ -110,7 +112,7 @@ proptest! {
 
 #[test]
 fn random_large_polynomials_evaluate_correctly() {
-    let mut rng = Rng(42);
+    let mut rng = Rng::new(42);
     let polys: Vec<Poly> = (0..8)
         .map(|k| random_poly(&mut rng, 50 + 100 * k, 30, 6))
         .collect();
@@ -140,7 +142,7 @@ fn workload_evaluates_correctly_and_egg_does_not_hurt() {
 
 #[test]
 fn deterministic() {
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let polys: Vec<Poly> = (0..6).map(|_| random_poly(&mut rng, 60, 10, 5)).collect();
     let work: Vec<Poly> = testdata::workload()
         .into_iter()
@@ -158,7 +160,7 @@ fn deterministic() {
 
 #[test]
 fn horner_beats_sum_of_products() {
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     let mut cases: Vec<Vec<Poly>> = (0..20)
         .map(|k| vec![random_poly(&mut rng, 5 + 10 * k, 8, 5)])
         .collect();
@@ -243,6 +245,11 @@ fn json_format() {
     assert_eq!(
         to_json(&[p.clone(), Poly::zero()]),
         "[[[5,1,[]],[-1,2,[[3,2]]]],[]]"
+    );
+    let big = Poly::var(0).scale(Rat::int(-(1i128 << 100)));
+    assert_eq!(
+        to_json(&[big]),
+        "[[[-1267650600228229401496703205376,1,[[0,1]]]]]"
     );
     let f = function_json("a\"b", &[p], None);
     assert_eq!(
@@ -344,7 +351,7 @@ fn measure() {
         t_all.elapsed().as_secs_f64()
     );
     // a big random input for timing: 300 polynomials, up to 10^4 terms
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let polys: Vec<Poly> = (0..300)
         .map(|k| random_poly(&mut rng, if k % 30 == 0 { 10_000 } else { 300 }, 150, 8))
         .collect();
