@@ -113,9 +113,33 @@ fn centroid_of_four_vertices() {
     }";
     let a = vs_derive::analyze_str(src, None).unwrap();
     assert_eq!(a.model.rows.len(), 2);
-    // monomials: products of one coordinate of each of the four points (3^4 = 81)
-    // plus those with one vertex absent (4 · 27 = 108) ... the generator counts them
-    assert!(a.derived.raw_dim() > 63, "{}", a.derived.raw_dim());
+    // z = Π c_i.z and every term of p multiply four affine forms, the i-th in point
+    // i's coordinates only (`cam(x).k` = Σ_a R[a][k] x_a − c_k), with generic
+    // coefficients in R, c, K: the monomials are the multilinear ones that take, from
+    // each point, either nothing or one of its three coordinates, so
+    // 4^4 − 1 = 255 of degree ≥ 1 (= Σ_k C(4,k) 3^k = 12 + 54 + 108 + 81).
+    // Enumerated independently here and compared as sets.
+    use vs_derive::poly::Mono;
+    use vs_derive::symbols::Sym;
+    let lam = |i: usize| Mono::var(a.model.syms.var(Sym::Lambda(i)));
+    let mut want: Vec<Mono> = Vec::new();
+    for choice in 1..4usize.pow(4) {
+        let mut m = Mono::one();
+        for point in 0..4 {
+            let coord = choice / 4usize.pow(point as u32) % 4;
+            if coord > 0 {
+                m = m.mul(&lam(3 * point + coord - 1));
+            }
+        }
+        want.push(m);
+    }
+    want.sort();
+    want.dedup();
+    assert_eq!(want.len(), 255);
+    let mut got = a.derived.raw_theta().to_vec();
+    got.sort();
+    assert_eq!(a.derived.raw_dim(), 255);
+    assert_eq!(got, want);
     // the vertices are interchangeable: the reduced form keeps symmetric combinations
     assert!(a.derived.theta.len() < a.derived.raw_dim());
 }
