@@ -14,10 +14,11 @@ fn main() {
     let model = vs_derive::model::build(&def).expect("valid feature");
     let t_model = t.elapsed();
     let t = Instant::now();
-    let derived = vs_derive::derive::derive(&model);
+    let derived = vs_derive::derive::derive(&model).expect("a small feature");
     let t_derive = t.elapsed();
     let t = Instant::now();
-    let c = vs_derive::compile::compile(vs_derive::Analysis { model, derived });
+    let c =
+        vs_derive::compile::compile(vs_derive::Analysis { model, derived }).expect("valid feature");
     let t_simplify = t.elapsed();
     let t = Instant::now();
     let rt = Some(vs_derive::codegen::module::RuntimePath::vs_runtime());

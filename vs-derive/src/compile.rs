@@ -4,6 +4,7 @@
 //! This is the one place that decides what each generated function computes;
 //! [`crate::codegen`] only renders it, and [`Function::eval`] interprets it
 //! (for `vs eval` on a user's feature file and for the generator's tests).
+use crate::error::{Error, Result};
 use crate::expr::{Dag, NodeId, Ops};
 use crate::poly::{Poly, Var};
 use crate::symbols::Sym;
@@ -137,25 +138,59 @@ impl Compiled {
     }
 }
 
-fn poly_function(kind: FunctionKind, inputs: Vec<Input>, polys: Vec<Poly>) -> Function {
+fn poly_function(
+    feature: &str,
+    kind: FunctionKind,
+    inputs: Vec<Input>,
+    polys: Vec<Poly>,
+) -> Result<Function> {
+    crate::progress::report(crate::progress::Stage::Simplify(kind));
     let (dag, roots) = crate::simplify::simplify(&polys);
+    if let Some(t) = crate::poly::take_trouble() {
+        return Err(Error::plain(format!(
+            "feature `{feature}`, function `{}`: while simplifying: {}",
+            kind.name(),
+            t.message()
+        ))
+        .help(t.help()));
+    }
+    if dag.nodes().len() > MAX_DAG_NODES {
+        return Err(Error::plain(format!(
+            "feature `{feature}`, function `{}`: the simplified code has {} nodes (the limit is {MAX_DAG_NODES})",
+            kind.name(),
+            dag.nodes().len()
+        ))
+        .help("lower the degree of p and z in the unknowns, or split the feature into several features"));
+    }
     let ops = dag.ops(&roots);
-    Function {
+    Ok(Function {
         kind,
         inputs,
         dag,
         roots,
         polys: Some(polys),
         ops,
-    }
+    })
 }
 
+/// Largest number of expression nodes of one simplified function. The built-in
+/// features need at most 2 945 (angle_persp's `y_c`; `limits_have_margin_on_the_builtins`
+/// in `tests/limits.rs`), over 300× less; a function this large would be a
+/// source file of tens of megabytes.
+pub const MAX_DAG_NODES: usize = 1_000_000;
+
 /// Simplify every function of a feature.
-pub fn compile(analysis: Analysis) -> Compiled {
+///
+/// # Errors
+/// The exact arithmetic overflowed or grew past [`crate::poly::MAX_TERMS`]
+/// while simplifying, or a function is larger than [`MAX_DAG_NODES`]: the
+/// error names the feature and the function.
+pub fn compile(analysis: Analysis) -> Result<Compiled> {
     use FunctionKind as F;
     use Input::*;
     let m = &analysis.model;
     let d = &analysis.derived;
+    let name = m.name.as_str();
     let mut functions = Vec::new();
     let mut obs_roots: Vec<NodeId> = Vec::new();
     obs_roots.extend(&m.observe_y);
@@ -170,30 +205,39 @@ pub fn compile(analysis: Analysis) -> Compiled {
         roots: obs_roots,
         polys: None,
     });
-    functions.push(poly_function(F::ThetaOf, vec![Lambda], d.theta_of.clone()));
     functions.push(poly_function(
+        name,
+        F::ThetaOf,
+        vec![Lambda],
+        d.theta_of.clone(),
+    )?);
+    functions.push(poly_function(
+        name,
         F::ZHat,
         vec![R, C, K, S, Theta],
         d.z_hat.clone(),
-    ));
+    )?);
     functions.push(poly_function(
+        name,
         F::AC,
         vec![R, C, K, S, Y, Theta],
         d.a_c.concat(),
-    ));
+    )?);
     functions.push(poly_function(
+        name,
         F::DzDxi,
         vec![R, C, K, S, Theta],
         d.dz.concat(),
-    ));
+    )?);
     functions.push(poly_function(
+        name,
         F::YC,
         vec![R, C, K, S, Y, Dy, B],
         d.y_c.concat(),
-    ));
+    )?);
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
-    functions.push(poly_function(F::WZeta, vec![R, C, K, S, Y], wz));
+    functions.push(poly_function(name, F::WZeta, vec![R, C, K, S, Y], wz)?);
     // sanity: the layout assigns every variable of every function to one of its inputs
     for f in &functions {
         for &v in f.dag.nodes().iter().filter_map(|n| match n {
@@ -212,10 +256,10 @@ pub fn compile(analysis: Analysis) -> Compiled {
         .iter()
         .map(|f| f.kind)
         .eq(FunctionKind::ALL.into_iter()));
-    Compiled {
+    Ok(Compiled {
         analysis,
         functions,
-    }
+    })
 }
 
 /// Which input array a symbol lives in (`Kinv` is derived from `K`).

@@ -229,19 +229,55 @@ fn theta_order(nl: usize, a: &Mono, b: &Mono) -> std::cmp::Ordering {
 }
 
 /// Run the whole derivation in the raw parameterization.
-pub fn derive(model: &Model) -> Derived {
-    match derive_with(model, Parameterization::Raw) {
-        Ok(d) => d,
-        Err(_) => unreachable!("the raw form does no exact reduction"),
+///
+/// # Errors
+/// [`DeriveError::TooManyMonomials`] past [`MAX_THETA`] (the raw form does no
+/// exact reduction, so never [`DeriveError::Overflow`]).
+pub fn derive(model: &Model) -> Result<Derived, DeriveError> {
+    derive_with(model, Parameterization::Raw)
+}
+
+/// Largest number of raw monomials (dim θ before reduction) the generator
+/// accepts: the built-in features have at most 159 (area_paper), and the
+/// regressor Y_c alone has 6 · dim θ entries.
+pub const MAX_THETA: usize = 1000;
+
+/// Why the derivation stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeriveError {
+    /// The exact reduction overflowed `i128` (use the raw parameterization).
+    Overflow(Overflow),
+    /// p and z have this many distinct λ-monomials (more than [`MAX_THETA`]).
+    TooManyMonomials(usize),
+}
+
+impl From<Overflow> for DeriveError {
+    fn from(o: Overflow) -> DeriveError {
+        DeriveError::Overflow(o)
     }
 }
+
+impl std::fmt::Display for DeriveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DeriveError::Overflow(o) => o.fmt(f),
+            DeriveError::TooManyMonomials(n) => write!(
+                f,
+                "p and z have {n} distinct monomials of the unknowns, so dim θ = {n} (the limit is {MAX_THETA})"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for DeriveError {}
 
 /// Run the whole derivation in the chosen parameterization.
 ///
 /// # Errors
-/// [`Overflow`] if the exact reduction overflows (the raw form never fails).
+/// [`DeriveError::Overflow`] if the exact reduction overflows (the raw form
+/// never does), [`DeriveError::TooManyMonomials`] past [`MAX_THETA`].
 #[allow(clippy::needless_range_loop)] // index algebra reads like the paper's formulas
-pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, Overflow> {
+pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, DeriveError> {
     let syms = model.syms;
     let m = model.rows.len();
     let is_l = |v| syms.is_lambda(v);
@@ -255,6 +291,9 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, Ov
     theta.sort_by(|a, b| theta_order(syms.nl, a, b));
     theta.dedup();
     let rawdim = theta.len();
+    if rawdim > MAX_THETA {
+        return Err(DeriveError::TooManyMonomials(rawdim));
+    }
     let coef = |g: &std::collections::BTreeMap<Mono, Poly>, k: &Mono| {
         g.get(k).cloned().unwrap_or_default()
     };

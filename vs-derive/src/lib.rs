@@ -12,8 +12,10 @@ pub mod dsl;
 pub mod error;
 pub mod expr;
 pub mod identify;
+pub mod limits;
 pub mod model;
 pub mod poly;
+pub mod progress;
 pub mod reduce;
 pub mod robot;
 pub mod simplify;
@@ -41,9 +43,12 @@ pub fn analyze_str_with(
     file: Option<&Path>,
     param: reduce::Parameterization,
 ) -> error::Result<Analysis> {
-    let wrap = |e: error::Error| e.in_source(file.map(Path::to_path_buf), src);
-    let def = dsl::parse_str(src).map_err(wrap)?;
-    analyze_def_with(&def, param).map_err(wrap)
+    limits::with_stack(|| {
+        let wrap = |e: error::Error| e.in_source(file.map(Path::to_path_buf), src);
+        progress::report(progress::Stage::Parse);
+        let def = dsl::parse_str(src).map_err(wrap)?;
+        analyze_def_with(&def, param).map_err(wrap)
+    })
 }
 
 /// Derive a parsed feature in the default (reduced) parameterization.
@@ -52,16 +57,39 @@ pub fn analyze_def(def: &dsl::FeatureDef) -> error::Result<Analysis> {
 }
 
 /// Derive a parsed feature in the given parameterization.
+///
+/// # Errors
+/// A located [`Error`] for a bad feature; an exact coefficient that overflows or
+/// an expansion past [`poly::MAX_TERMS`] is an error too (at the DSL item while
+/// evaluating, at the feature's name in the derivation), never a wrong result.
 pub fn analyze_def_with(
     def: &dsl::FeatureDef,
     param: reduce::Parameterization,
 ) -> error::Result<Analysis> {
-    let model = model::build(def)?;
-    let derived = derive::derive_with(&model, param).map_err(|e| {
-        Error::plain(format!("feature `{}`: {e}", model.name))
-            .help("generate it with Parameterization::Raw (vs … --raw)")
-    })?;
-    Ok(Analysis { model, derived })
+    limits::with_stack(|| {
+        limits::check_depth(def)?;
+        progress::report(progress::Stage::Model);
+        let model = model::build(def)?;
+        progress::report(progress::Stage::Derive);
+        let derived = derive::derive_with(&model, param).map_err(|e| match e {
+            derive::DeriveError::Overflow(_) => Error::plain(format!("feature `{}`: {e}", model.name))
+                .help("generate it with Parameterization::Raw (vs … --raw)"),
+            derive::DeriveError::TooManyMonomials(_) => Error::at(def.name.span(), format!("feature `{}`: {e}", model.name))
+                .help("lower the degree of p and z in the unknowns (fewer factors per product), or split the feature into several features"),
+        })?;
+        if let Some(t) = poly::take_trouble() {
+            return Err(Error::at(
+                def.name.span(),
+                format!(
+                    "feature `{}`: while deriving θ, A_c, Y_c, W: {}",
+                    model.name,
+                    t.message()
+                ),
+            )
+            .help(t.help()));
+        }
+        Ok(Analysis { model, derived })
+    })
 }
 
 pub mod builder;
@@ -82,7 +110,7 @@ pub fn compile_str_with(
     file: Option<&Path>,
     param: reduce::Parameterization,
 ) -> error::Result<compile::Compiled> {
-    Ok(compile::compile(analyze_str_with(src, file, param)?))
+    limits::with_stack(|| compile::compile(analyze_str_with(src, file, param)?))
 }
 
 /// Generate the formatted Rust module of one feature from source text.
@@ -91,11 +119,14 @@ pub fn generate_str(
     file: Option<&Path>,
     runtime: Option<&str>,
 ) -> error::Result<String> {
-    let c = compile_str(src, file)?;
     let rt = runtime
         .map(codegen::module::RuntimePath::parse)
         .transpose()?;
-    Ok(codegen::module::format_file(
-        codegen::module::module_tokens(&c, rt.as_ref()),
-    ))
+    limits::with_stack(|| {
+        let c = compile_str(src, file)?;
+        progress::report(progress::Stage::Codegen);
+        Ok(codegen::module::format_file(
+            codegen::module::module_tokens(&c, rt.as_ref()),
+        ))
+    })
 }

@@ -15,8 +15,97 @@
 //! assert_eq!(p.len(), 2);
 //! assert_eq!(p.diff(0), Poly::var(0).scale(Rat::int(2)));
 //! ```
+use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::fmt;
+
+/// Largest number of terms a product of two polynomials may have before the
+/// generator stops (the bound `len(a) · len(b)`, checked before multiplying;
+/// also the largest sum). The built-in features reach at most 1 684
+/// (angle_persp; `limits_have_margin_on_the_builtins` in `tests/limits.rs`
+/// prints them all), so 200 000 leaves a margin of over 100× and stops a
+/// runaway expansion within seconds.
+pub const MAX_TERMS: usize = 200_000;
+
+/// Why an exact computation could not be completed: recorded by the arithmetic
+/// itself (a sticky flag, like an IEEE overflow flag) and turned into a located
+/// [`crate::Error`] at the next stage boundary (after each DSL item, after the
+/// derivation, after each simplified function).
+///
+/// Why a flag and not `Result` on every `+` and `·`: the polynomial algebra is
+/// used through operator-like methods in hundreds of places (the interpreter's
+/// two algebras, the derivation's formulas, the simplifier); a flag keeps those
+/// formulas readable while guaranteeing that no stage hands on a wrong result:
+/// after a trouble the values are meaningless (zero) and the stage's check
+/// reports it before they are used. The flag is per thread, as each generation
+/// runs on one thread.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Trouble {
+    /// A numerator or denominator left `i128` (|x| ≥ 2¹²⁷).
+    Overflow,
+    /// A polynomial would have had this many terms (more than [`MAX_TERMS`]).
+    TooManyTerms(usize),
+}
+
+thread_local! {
+    static TROUBLE: Cell<Option<Trouble>> = const { Cell::new(None) };
+    static PEAK: Cell<usize> = const { Cell::new(0) };
+}
+
+/// The largest product bound `len(a) · len(b)` (or sum length) computed on this
+/// thread since the last call, and reset it: how close a feature comes to
+/// [`MAX_TERMS`] (for measuring the limits).
+pub fn take_peak_terms() -> usize {
+    PEAK.with(|c| c.take())
+}
+
+fn peak(n: usize) {
+    PEAK.with(|c| c.set(c.get().max(n)));
+}
+
+fn note(t: Trouble) {
+    TROUBLE.with(|c| {
+        if c.get().is_none() {
+            c.set(Some(t));
+        }
+    });
+}
+
+/// The first [`Trouble`] since the last call, and clear it.
+pub fn take_trouble() -> Option<Trouble> {
+    TROUBLE.with(|c| c.take())
+}
+
+impl Trouble {
+    /// What went wrong, for an error message.
+    pub fn message(self) -> String {
+        match self {
+            Trouble::Overflow => {
+                "an exact coefficient does not fit in 128-bit rationals (numerator or denominator of 2^127 or more)"
+                    .to_string()
+            }
+            Trouble::TooManyTerms(n) => format!(
+                "the expansion grew too large: a polynomial of up to {n} terms (the limit is {MAX_TERMS})"
+            ),
+        }
+    }
+    /// What to do about it.
+    pub fn help(self) -> &'static str {
+        match self {
+            Trouble::Overflow => {
+                "the generator computes exactly and the coefficients grew too large (large constants, or repeated doubling or squaring); scale them down: a constant factor common to p and z cancels in y = p / z"
+            }
+            Trouble::TooManyTerms(_) => {
+                "lower the degree of p and z in the unknowns (fewer factors per product, e.g. share factors between p and z or cancel them), or split the feature into several features"
+            }
+        }
+    }
+}
+
+fn overflow() -> Rat {
+    note(Trouble::Overflow);
+    Rat::ZERO
+}
 
 /// Index of a variable in the generator's symbol table.
 pub type Var = u32;
@@ -28,9 +117,7 @@ pub struct Rat {
     den: i128,
 }
 
-fn gcd(mut a: i128, mut b: i128) -> i128 {
-    a = a.abs();
-    b = b.abs();
+fn gcd(mut a: u128, mut b: u128) -> u128 {
     while b != 0 {
         let t = a % b;
         a = b;
@@ -46,14 +133,20 @@ impl Rat {
     /// One.
     pub const ONE: Rat = Rat { num: 1, den: 1 };
 
-    /// `num / den` in lowest terms. `den` must not be zero.
+    /// `num / den` in lowest terms. `den` must not be zero. A result that does
+    /// not fit (only `2^127 / 1`, from `i128::MIN / -1`) records
+    /// [`Trouble::Overflow`].
     pub fn new(num: i128, den: i128) -> Rat {
         assert!(den != 0, "zero denominator");
-        let g = gcd(num, den).max(1);
-        let s = if den < 0 { -1 } else { 1 };
+        let (a, b) = (num.unsigned_abs(), den.unsigned_abs());
+        let g = gcd(a, b).max(1);
+        let (n, d) = (a / g, b / g);
+        let (Ok(n), Ok(d)) = (i128::try_from(n), i128::try_from(d)) else {
+            return overflow();
+        };
         Rat {
-            num: s * num / g,
-            den: s * den / g,
+            num: if (num < 0) != (den < 0) { -n } else { n },
+            den: d,
         }
     }
     /// An integer.
@@ -80,30 +173,47 @@ impl Rat {
     pub fn to_f64(self) -> f64 {
         self.num as f64 / self.den as f64
     }
-    /// Sum.
+    /// Sum (checked: [`Trouble::Overflow`] instead of a wrong value).
     pub fn add(self, o: Rat) -> Rat {
-        Rat::new(self.num * o.den + o.num * self.den, self.den * o.den)
+        if self.den == 1 && o.den == 1 {
+            return self.num.checked_add(o.num).map_or_else(overflow, Rat::int);
+        }
+        let (Some(a), Some(b), Some(d)) = (
+            self.num.checked_mul(o.den),
+            o.num.checked_mul(self.den),
+            self.den.checked_mul(o.den),
+        ) else {
+            return overflow();
+        };
+        a.checked_add(b).map_or_else(overflow, |n| Rat::new(n, d))
     }
-    /// Product.
+    /// Product (checked: [`Trouble::Overflow`] instead of a wrong value).
     pub fn mul(self, o: Rat) -> Rat {
-        Rat::new(self.num * o.num, self.den * o.den)
+        let (Some(n), Some(d)) = (self.num.checked_mul(o.num), self.den.checked_mul(o.den)) else {
+            return overflow();
+        };
+        if d == 1 {
+            Rat::int(n)
+        } else {
+            Rat::new(n, d)
+        }
     }
-    /// Negation.
+    /// Negation (checked).
     pub fn neg(self) -> Rat {
-        Rat {
-            num: -self.num,
-            den: self.den,
+        match self.num.checked_neg() {
+            Some(num) => Rat { num, den: self.den },
+            None => overflow(),
         }
     }
     /// Reciprocal (`self` must not be zero).
     pub fn recip(self) -> Rat {
         Rat::new(self.den, self.num)
     }
-    /// Absolute value.
+    /// Absolute value (checked).
     pub fn abs(self) -> Rat {
-        Rat {
-            num: self.num.abs(),
-            den: self.den,
+        match self.num.checked_abs() {
+            Some(num) => Rat { num, den: self.den },
+            None => overflow(),
         }
     }
 }
@@ -290,9 +400,21 @@ impl Poly {
         for (m, c) in &o.terms {
             self.add_term(m.clone(), *c);
         }
+        peak(self.terms.len());
+        if self.terms.len() > MAX_TERMS {
+            note(Trouble::TooManyTerms(self.terms.len()));
+            self.terms.clear();
+        }
     }
-    /// Product.
+    /// Product. A product that could exceed [`MAX_TERMS`] terms is not computed:
+    /// it records [`Trouble::TooManyTerms`] and is zero.
     pub fn mul(&self, o: &Poly) -> Poly {
+        let bound = self.terms.len().saturating_mul(o.terms.len());
+        peak(bound);
+        if bound > MAX_TERMS {
+            note(Trouble::TooManyTerms(bound));
+            return Poly::zero();
+        }
         let mut out = Poly::zero();
         for (m1, c1) in &self.terms {
             for (m2, c2) in &o.terms {

@@ -22,7 +22,7 @@ use proc_macro::TokenStream;
 fn expand(input: TokenStream, runtime: Option<&str>) -> TokenStream {
     let input = proc_macro2::TokenStream::from(input);
     let result = vs_derive::dsl::parse_tokens(input).and_then(|def| {
-        let c = vs_derive::compile::compile(vs_derive::analyze_def(&def)?);
+        let c = vs_derive::compile::compile(vs_derive::analyze_def(&def)?)?;
         let rt = runtime
             .map(vs_derive::codegen::module::RuntimePath::parse)
             .transpose()?;

@@ -210,17 +210,26 @@ fn parse_binding(body: ParseStream) -> syn::Result<(Ident, Expr)> {
 /// Parse a feature from source text. Errors carry 1-based line and column
 /// relative to `src` (attach the file with [`Error::in_source`]).
 pub fn parse_str(src: &str) -> Result<FeatureDef> {
-    let tokens: TokenStream = src.parse().map_err(|e: proc_macro2::LexError| {
-        let span = e.span();
-        Error::at(span, format!("cannot tokenize the feature: {e}"))
-            .help("check for unbalanced brackets or quotes")
-    })?;
-    parse_tokens(tokens)
+    crate::limits::with_stack(|| {
+        let tokens: TokenStream = src.parse().map_err(|e: proc_macro2::LexError| {
+            let span = e.span();
+            Error::at(span, format!("cannot tokenize the feature: {e}"))
+                .help("check for unbalanced brackets or quotes")
+        })?;
+        parse_tokens(tokens)
+    })
 }
 
 /// Parse a feature from a token stream (the inline macro's input).
+///
+/// # Errors
+/// A located [`Error`] for bad syntax, and for brackets or operators nested
+/// beyond [`crate::limits`] (checked before `syn` recurses into them).
 pub fn parse_tokens(tokens: TokenStream) -> Result<FeatureDef> {
-    syn::parse2::<FeatureDef>(tokens).map_err(Error::from_syn)
+    crate::limits::with_stack(|| {
+        crate::limits::check_tokens(&tokens)?;
+        syn::parse2::<FeatureDef>(tokens).map_err(Error::from_syn)
+    })
 }
 
 /// The span of an expression, for error messages.

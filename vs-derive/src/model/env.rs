@@ -125,6 +125,32 @@ impl<A: Algebra> Env<'_, A> {
     }
 
     pub(super) fn eval(&mut self, e: &Expr) -> Result<Val<A::S>> {
+        crate::limits::recursion(|| self.eval_here(e))
+    }
+
+    /// A chain `a ∘ b ∘ c ∘ …` of binary operators (a left-deep tree) in a loop:
+    /// its length is not a recursion depth. Every node of the chain starts
+    /// where its leftmost operand does, so that one span locates them all.
+    fn eval_chain(&mut self, top: &syn::ExprBinary) -> Result<Val<A::S>> {
+        let mut spine = vec![top];
+        let mut first = &*top.left;
+        while let Expr::Binary(b) = first {
+            spine.push(b);
+            first = &*b.left;
+        }
+        let span = span_of(first);
+        let mut acc = self.eval(first)?;
+        for b in spine.into_iter().rev() {
+            let r = self.eval(&b.right)?;
+            acc = self.binary(&b.op, acc, r, span)?;
+        }
+        Ok(acc)
+    }
+
+    fn eval_here(&mut self, e: &Expr) -> Result<Val<A::S>> {
+        if let Expr::Binary(b) = e {
+            return self.eval_chain(b);
+        }
         let span = span_of(e);
         match e {
             Expr::Paren(p) => self.eval(&p.expr),
@@ -142,11 +168,6 @@ impl<A: Algebra> Env<'_, A> {
                     UnOp::Neg(_) => self.map(v, span, |alg, s| alg.neg(s)),
                     _ => Err(Error::at(span, "only unary minus is supported")),
                 }
-            }
-            Expr::Binary(b) => {
-                let l = self.eval(&b.left)?;
-                let r = self.eval(&b.right)?;
-                self.binary(&b.op, l, r, span)
             }
             Expr::Field(f) => {
                 let v = self.eval(&f.base)?;
@@ -400,7 +421,7 @@ pub fn parse_decimal(t: &str) -> Option<Rat> {
     }
     let p = 10i128.pow(e.unsigned_abs());
     Some(if e >= 0 {
-        Rat::int(n * p)
+        Rat::int(n.checked_mul(p)?)
     } else {
         Rat::new(n, p)
     })

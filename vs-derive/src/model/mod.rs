@@ -200,12 +200,35 @@ fn run_items<'e, A: Algebra>(
                 }
             }
         }
+        // the exact arithmetic's sticky flag (poly::Trouble), per item
+        if let Some(t) = crate::poly::take_trouble() {
+            return Err(trouble_at(item, t));
+        }
     }
     Ok(rows)
 }
 
+/// The located error of an exact-arithmetic [`Trouble`](crate::poly::Trouble)
+/// while evaluating `item`.
+fn trouble_at(item: &Item, t: crate::poly::Trouble) -> Error {
+    let name = match item {
+        Item::Param { name, .. }
+        | Item::Measured { name, .. }
+        | Item::Let { name, .. }
+        | Item::Output { name, .. } => name,
+    };
+    Error::at(name.span(), format!("`{name}`: {}", t.message())).help(t.help())
+}
+
 /// Check the declarations and evaluate a feature into a [`Model`].
+///
+/// # Errors
+/// A located [`Error`] for a bad declaration or expression, and for an exact
+/// coefficient that overflows or an expansion past
+/// [`MAX_TERMS`](crate::poly::MAX_TERMS) (at the item where it happened).
 pub fn build(def: &FeatureDef) -> Result<Model> {
+    // start with a clear flag: a trouble of an earlier, failed run is not ours
+    let _ = crate::poly::take_trouble();
     let name = def.name.to_string();
     if name.starts_with(char::is_uppercase) || name == "self" || name == "crate" {
         return Err(Error::at(

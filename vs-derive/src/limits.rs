@@ -1,0 +1,143 @@
+//! Bounds that keep generation finite and on the stack, whatever the input.
+//!
+//! * **Stack.** `syn` parses and drops expressions recursively and the
+//!   interpreter walks them recursively, so a deeply nested expression could
+//!   overflow the stack of a user's `build.rs` (a crash, not an error). Two
+//!   defences: (1) before `syn` sees the tokens, [`check_tokens`] rejects more
+//!   than [`MAX_NESTING`] nested brackets or a run of more than
+//!   [`MAX_PREFIX_RUN`] operator characters (`- - - x`), and after parsing
+//!   [`check_depth`] rejects expressions nested more than [`MAX_NESTING`] deep
+//!   (a chain `a + b + c + …` is *not* nesting: the interpreter folds it in a
+//!   loop, so a sum of any number of terms is fine); each with its location and
+//!   what to do. (2) Every entry point ([`crate::analyze_str`],
+//!   [`crate::compile_str`], [`crate::generate_str`], [`crate::Builder`]) runs
+//!   on a stack of at least [`STACK_SIZE`] ([`with_stack`], `stacker`), for
+//!   what stays recursive: `syn`'s parser and the drop of a long chain's
+//!   left-deep tree.
+//! * **Size.** A polynomial product that could exceed
+//!   [`crate::poly::MAX_TERMS`] terms, and a simplified function of more than
+//!   [`crate::compile::MAX_DAG_NODES`] nodes, stop generation with an error
+//!   naming the DSL item (or the feature and function) and the size reached.
+//! * **Exact arithmetic.** Coefficients are exact `i128` rationals, checked:
+//!   an overflow is an error at the DSL item (or stage) where it happened,
+//!   never a wrong coefficient ([`crate::poly::Trouble`]).
+use crate::dsl::span_of;
+use crate::error::{Error, Result};
+use proc_macro2::{TokenStream, TokenTree};
+use syn::Expr;
+
+/// Deepest bracket or expression nesting accepted (the built-in features nest
+/// at most 6 deep).
+pub const MAX_NESTING: usize = 256;
+
+/// Longest run of consecutive operator characters accepted (`- - - x`); the
+/// built-ins have at most 1.
+pub const MAX_PREFIX_RUN: usize = 64;
+
+/// Stack the generator runs on (bytes; reserved, used as needed).
+pub const STACK_SIZE: usize = 256 << 20;
+
+/// Run `f` with at least [`STACK_SIZE`] / 2 of stack left (on a fresh
+/// [`STACK_SIZE`] segment if the current stack has less).
+pub fn with_stack<T>(f: impl FnOnce() -> T) -> T {
+    stacker::maybe_grow(STACK_SIZE / 2, STACK_SIZE, f)
+}
+
+/// Run one recursive step of the interpreter with at least 1 MiB of stack,
+/// growing it by 64 MiB segments when needed.
+pub fn recursion<T>(f: impl FnOnce() -> T) -> T {
+    stacker::maybe_grow(1 << 20, 64 << 20, f)
+}
+
+/// Reject token streams `syn` would recurse too deeply on: more than
+/// [`MAX_NESTING`] nested brackets, or a run of more than [`MAX_PREFIX_RUN`]
+/// operator characters. Iterative (its own stack).
+pub fn check_tokens(tokens: &TokenStream) -> Result<()> {
+    let mut stack: Vec<proc_macro2::token_stream::IntoIter> = vec![tokens.clone().into_iter()];
+    let mut run = 0usize;
+    while let Some(top) = stack.last_mut() {
+        let Some(tt) = top.next() else {
+            stack.pop();
+            continue;
+        };
+        match tt {
+            TokenTree::Group(g) => {
+                run = 0;
+                if stack.len() > MAX_NESTING {
+                    return Err(Error::at(
+                        g.span_open(),
+                        format!("brackets nested more than {MAX_NESTING} deep"),
+                    )
+                    .help("split the expression into `let` items, each a few levels deep"));
+                }
+                stack.push(g.stream().into_iter());
+            }
+            TokenTree::Punct(p) => {
+                run += 1;
+                if run > MAX_PREFIX_RUN {
+                    return Err(Error::at(
+                        p.span(),
+                        format!("more than {MAX_PREFIX_RUN} operator characters in a row"),
+                    )
+                    .help("write the operators once (e.g. `-x` instead of `- - x`), or split the expression into `let` items"));
+                }
+            }
+            _ => run = 0,
+        }
+    }
+    Ok(())
+}
+
+/// Reject expressions nested more than [`MAX_NESTING`] deep (not counting the
+/// left operand of a binary operator: chains are evaluated in a loop).
+/// Iterative (its own stack).
+pub fn check_depth(def: &crate::dsl::FeatureDef) -> Result<()> {
+    use crate::dsl::Item;
+    for item in &def.items {
+        let e = match item {
+            Item::Param { .. } => continue,
+            Item::Measured { expr, .. } | Item::Let { expr, .. } | Item::Output { expr, .. } => {
+                expr
+            }
+        };
+        let mut stack: Vec<(&Expr, usize)> = vec![(e, 0)];
+        while let Some((e, d)) = stack.pop() {
+            if d > MAX_NESTING {
+                return Err(Error::at(
+                    span_of(e),
+                    format!("expression nested more than {MAX_NESTING} deep"),
+                )
+                .help("split the expression into `let` items, each a few levels deep"));
+            }
+            match e {
+                Expr::Binary(b) => {
+                    stack.push((&b.left, d));
+                    stack.push((&b.right, d + 1));
+                }
+                Expr::Paren(p) => stack.push((&p.expr, d + 1)),
+                Expr::Group(g) => stack.push((&g.expr, d + 1)),
+                Expr::Unary(u) => stack.push((&u.expr, d + 1)),
+                Expr::Field(f) => stack.push((&f.base, d + 1)),
+                Expr::Index(i) => {
+                    stack.push((&i.expr, d + 1));
+                    stack.push((&i.index, d + 1));
+                }
+                Expr::Array(a) => stack.extend(a.elems.iter().map(|x| (x, d + 1))),
+                Expr::Call(c) => {
+                    stack.push((&c.func, d + 1));
+                    stack.extend(c.args.iter().map(|x| (x, d + 1)));
+                }
+                Expr::MethodCall(m) => {
+                    stack.push((&m.receiver, d + 1));
+                    stack.extend(m.args.iter().map(|x| (x, d + 1)));
+                }
+                Expr::Range(r) => {
+                    stack.extend(r.start.iter().map(|x| (&**x, d + 1)));
+                    stack.extend(r.end.iter().map(|x| (&**x, d + 1)));
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
+}
