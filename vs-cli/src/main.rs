@@ -5,6 +5,7 @@
 mod eval;
 mod features;
 mod identify;
+mod progress;
 mod robot_gen;
 mod sim;
 mod sweep;
@@ -101,12 +102,15 @@ fn main() -> ExitCode {
             images,
             lambda,
             raw,
-        } => inspect(
-            &feature,
-            json,
-            identifiability.then_some((images, lambda)),
-            param(raw),
-        ),
+        } => {
+            let _progress = progress::Progress::start(&feature);
+            inspect(
+                &feature,
+                json,
+                identifiability.then_some((images, lambda)),
+                param(raw),
+            )
+        }
         Cmd::Eval => eval::run(),
         Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
         Cmd::Sweep(args) => sweep::run_sweep(&args),
@@ -144,16 +148,19 @@ fn main() -> ExitCode {
                 }
                 Ok(())
             }),
-        Cmd::Gen { feature, raw } => features::load_with(&feature, param(raw)).map(|c| {
-            let rt = vs_derive::codegen::module::RuntimePath::vs_runtime();
-            print!(
-                "{}",
-                vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(
-                    &c,
-                    Some(&rt)
-                ))
-            );
-        }),
+        Cmd::Gen { feature, raw } => {
+            let _progress = progress::Progress::start(&feature);
+            features::load_with(&feature, param(raw)).map(|c| {
+                let rt = vs_derive::codegen::module::RuntimePath::vs_runtime();
+                vs_derive::progress::report(vs_derive::progress::Stage::Codegen);
+                print!(
+                    "{}",
+                    vs_derive::codegen::module::format_file(
+                        vs_derive::codegen::module::module_tokens(&c, Some(&rt))
+                    )
+                );
+            })
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
