@@ -5,6 +5,7 @@
 mod eval;
 mod features;
 mod identify;
+mod progress;
 mod robot_gen;
 mod sim;
 mod sweep;
@@ -107,12 +108,15 @@ fn main() -> ExitCode {
             images,
             lambda,
             raw,
-        } => inspect(
-            &feature,
-            json,
-            identifiability.then_some((images, lambda)),
-            param(raw),
-        ),
+        } => {
+            let _progress = progress::Progress::start(&feature);
+            inspect(
+                &feature,
+                json,
+                identifiability.then_some((images, lambda)),
+                param(raw),
+            )
+        }
         Cmd::List { json } => features::list(json),
         Cmd::Eval => eval::run(),
         Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
@@ -151,16 +155,19 @@ fn main() -> ExitCode {
                 }
                 Ok(())
             }),
-        Cmd::Gen { feature, raw } => features::load_with(&feature, param(raw)).map(|c| {
-            let rt = syn_path("::vs_runtime");
-            print!(
-                "{}",
-                vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(
-                    &c,
-                    Some(&rt)
-                ))
-            );
-        }),
+        Cmd::Gen { feature, raw } => {
+            let _progress = progress::Progress::start(&feature);
+            features::load_with(&feature, param(raw)).map(|c| {
+                let rt = vs_derive::codegen::module::RuntimePath::vs_runtime();
+                vs_derive::progress::report(vs_derive::progress::Stage::Codegen);
+                print!(
+                    "{}",
+                    vs_derive::codegen::module::format_file(
+                        vs_derive::codegen::module::module_tokens(&c, Some(&rt))
+                    )
+                );
+            })
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -169,10 +176,6 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-fn syn_path(p: &str) -> vs_derive::codegen::module::Path {
-    vs_derive::codegen::module::parse_path(p).expect("valid path")
 }
 
 fn param(raw: bool) -> vs_derive::Parameterization {
@@ -202,7 +205,7 @@ fn inspect(
             .iter()
             .map(|f| {
                 (
-                    f.name.to_string(),
+                    f.name().to_string(),
                     serde_json::json!({"add": f.ops.add, "mul": f.ops.mul, "div": f.ops.div, "sqrt": f.ops.sqrt}),
                 )
             })
@@ -288,7 +291,11 @@ fn inspect(
     for f in &c.functions {
         println!(
             "    {:<10} {:>7} {:>7} {:>5} {:>5}",
-            f.name, f.ops.add, f.ops.mul, f.ops.div, f.ops.sqrt
+            f.name(),
+            f.ops.add,
+            f.ops.mul,
+            f.ops.div,
+            f.ops.sqrt
         );
     }
     Ok(())
