@@ -9,7 +9,7 @@ use std::hint::black_box;
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::Value;
 use vs_generated::robots::{arm3, ur5};
-use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
+use vs_runtime::robot::{GeneratedModel, Robot, RobotError, RowsPose};
 use vs_sim::log::Dynamics;
 use vs_sim::scenario::Scenario;
 use vs_tests::{allocations, Rng};
@@ -53,7 +53,8 @@ fn pose_rows(iso: &nalgebra::Isometry3<f64>) -> Vec<f64> {
         .collect()
 }
 
-fn gen_pose(r: &[[f64; 3]; 3], t: &[f64; 3]) -> Vec<f64> {
+fn gen_pose(p: &RowsPose) -> Vec<f64> {
+    let (r, t) = (&p.rotation, &p.translation);
     (0..3)
         .flat_map(|i| [r[i][0], r[i][1], r[i][2], t[i]])
         .collect()
@@ -83,9 +84,9 @@ fn against_generic<const N: usize>(name: &str, m: &GeneratedModel<N>, seed: u64)
         r.set_armature(a).unwrap();
         let (qv, qdv, tv) = (SVector::from(q), SVector::from(qd), SVector::from(tau));
         let (t, j) = r.camera_pose_jacobian(&qv);
-        let (gr, gt, gj) = (m.camera_pose_jacobian)(&q);
-        let (kr, kt, kj, kg) = (m.kinematics_and_gravity)(&q);
-        let (pr, pt) = (m.camera_pose)(&q);
+        let gen = (m.camera_pose_jacobian)(&q);
+        let kin = (m.kinematics_and_gravity)(&q);
+        let pose = (m.camera_pose)(&q);
         let g = r.gravity_torque(&qv);
         let errs = [
             rel_err(
@@ -100,11 +101,13 @@ fn against_generic<const N: usize>(name: &str, m: &GeneratedModel<N>, seed: u64)
                 &(m.nonlinear_effects)(&q, &qd),
                 r.nonlinear_effects(&qv, &qdv).as_slice(),
             ),
-            rel_err(&(m.gravity_torque)(&q), g.as_slice()).max(rel_err(&kg, g.as_slice())),
-            rel_err(&gen_pose(&gr, &gt), &pose_rows(&t))
-                .max(rel_err(&gen_pose(&kr, &kt), &pose_rows(&t)))
-                .max(rel_err(&gen_pose(&pr, &pt), &pose_rows(&t))),
-            rel_err(&gj.concat(), &rows(&j)).max(rel_err(&kj.concat(), &rows(&j))),
+            rel_err(&(m.gravity_torque)(&q), g.as_slice())
+                .max(rel_err(&kin.gravity_torque, g.as_slice())),
+            rel_err(&gen_pose(&gen.pose), &pose_rows(&t))
+                .max(rel_err(&gen_pose(&kin.pose), &pose_rows(&t)))
+                .max(rel_err(&gen_pose(&pose), &pose_rows(&t))),
+            rel_err(&gen.jacobian.concat(), &rows(&j))
+                .max(rel_err(&kin.jacobian.concat(), &rows(&j))),
             rel_err(
                 &[(m.kinetic_energy)(&q, &qd, &a)],
                 &[r.kinetic_energy(&qv, &qdv)],
@@ -232,7 +235,7 @@ fn check_golden<const N: usize>(json: &str, m: &GeneratedModel<N>) {
         let tau_gen: Vec<f64> = (0..N)
             .map(|i| (0..N).map(|j| h[i][j] * qdd[j]).sum::<f64>() + nle[i])
             .collect();
-        let (r, t, jac) = (m.camera_pose_jacobian)(&q);
+        let pj = (m.camera_pose_jacobian)(&q);
         let t_ref = nums(&s["T_base_camera"]);
         let errs = [
             ("H", golden_err(&h.concat(), &nums(&s["H"]))),
@@ -243,10 +246,13 @@ fn check_golden<const N: usize>(json: &str, m: &GeneratedModel<N>) {
                 "qdd",
                 golden_err(&(m.forward_dynamics)(&q, &qd, &tau, &[0.0; N]), &qdd),
             ),
-            ("T_base_camera", golden_err(&gen_pose(&r, &t), &t_ref[..12])),
+            (
+                "T_base_camera",
+                golden_err(&gen_pose(&pj.pose), &t_ref[..12]),
+            ),
             (
                 "J_camera_local",
-                golden_err(&jac.concat(), &nums(&s["J_camera_local"])),
+                golden_err(&pj.jacobian.concat(), &nums(&s["J_camera_local"])),
             ),
         ];
         for (what, e) in errs {
@@ -332,9 +338,9 @@ fn call_all<const N: usize>(m: &GeneratedModel<N>, r: &Robot<N>) -> f64 {
     acc += (m.mass_matrix)(black_box(&q), &qd)[0][0];
     acc += (m.nonlinear_effects)(black_box(&q), &qd)[0];
     acc += (m.gravity_torque)(black_box(&q))[0];
-    acc += (m.camera_pose)(black_box(&q)).1[0];
-    acc += (m.camera_pose_jacobian)(black_box(&q)).2[0][0];
-    acc += (m.kinematics_and_gravity)(black_box(&q)).3[0];
+    acc += (m.camera_pose)(black_box(&q)).translation[0];
+    acc += (m.camera_pose_jacobian)(black_box(&q)).jacobian[0][0];
+    acc += (m.kinematics_and_gravity)(black_box(&q)).gravity_torque[0];
     acc += (m.kinetic_energy)(black_box(&q), &qd, &qd);
     // Through the robot (generated model attached).
     acc += r.forward_dynamics(&qv, &qdv, &qdv)[0];

@@ -46,12 +46,29 @@ pub(crate) struct Args {
     pub armature: bool,
 }
 
+/// How a function with several parts returns them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Ret {
+    /// One part as itself, several as a tuple.
+    Plain,
+    /// `RowsPose { rotation, translation }` of the runtime crate (parts: `R`, `t`).
+    Pose,
+    /// `PoseJacobian { pose, jacobian }` (parts: `R`, `t`, `J`).
+    PoseJacobian,
+    /// `KinematicsAndGravity { pose, jacobian, gravity_torque }` (parts: `R`, `t`,
+    /// `J`, `g`).
+    KinematicsAndGravity,
+}
+
 /// A traced function ready to emit.
 pub(crate) struct Traced {
     pub name: &'static str,
     pub doc: String,
     pub args: Args,
     pub parts: Vec<Part>,
+    /// The named struct of the runtime crate the parts are returned in (a tuple
+    /// without a runtime crate path).
+    pub ret: Ret,
     pub tape: Tape,
     pub roots: Vec<X>,
 }
@@ -73,8 +90,15 @@ fn idx(i: usize) -> Literal {
     Literal::usize_unsuffixed(i)
 }
 
-/// The function's tokens and its operation counts (`Ops`, number of `sin_cos`).
-pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
+/// The function's tokens and its operation counts (`Ops`, number of `sin_cos`). With
+/// `runtime` (the runtime crate's path) a pose function returns the runtime's named
+/// struct ([`Traced::ret`]); without it, a tuple of the same parts in the same order.
+/// Either way the arithmetic is the same.
+pub(crate) fn function(
+    f: &Traced,
+    n: usize,
+    runtime: Option<&syn::Path>,
+) -> (TokenStream, Ops, usize) {
     let ops = f.tape.ops();
     // Live nodes.
     let mut live = vec![false; ops.len()];
@@ -228,12 +252,34 @@ pub(crate) fn function(f: &Traced, n: usize) -> (TokenStream, Ops, usize) {
         f.parts.iter().map(|p| p.len()).sum::<usize>(),
         f.roots.len()
     );
-    let (ret_ty, ret) = if parts_ts.len() == 1 {
-        (types.remove(0), parts_ts.remove(0))
-    } else {
-        (quote! { (#(#types),*) }, quote! { (#(#parts_ts),*) })
-    };
     let nn = idx(n);
+    let (ret_ty, ret) = match (runtime, f.ret, parts_ts.as_slice()) {
+        (_, Ret::Plain, [p]) => (types.remove(0), p.clone()),
+        (Some(rt), Ret::Pose, [r, t]) => (
+            quote! { #rt::robot::RowsPose },
+            quote! { #rt::robot::RowsPose { rotation: #r, translation: #t } },
+        ),
+        (Some(rt), Ret::PoseJacobian, [r, t, j]) => (
+            quote! { #rt::robot::PoseJacobian<#nn> },
+            quote! {
+                #rt::robot::PoseJacobian {
+                    pose: #rt::robot::RowsPose { rotation: #r, translation: #t },
+                    jacobian: #j,
+                }
+            },
+        ),
+        (Some(rt), Ret::KinematicsAndGravity, [r, t, j, g]) => (
+            quote! { #rt::robot::KinematicsAndGravity<#nn> },
+            quote! {
+                #rt::robot::KinematicsAndGravity {
+                    pose: #rt::robot::RowsPose { rotation: #r, translation: #t },
+                    jacobian: #j,
+                    gravity_torque: #g,
+                }
+            },
+        ),
+        _ => (quote! { (#(#types),*) }, quote! { (#(#parts_ts),*) }),
+    };
     let mut args = vec![quote! { q: &[f64; #nn] }];
     if f.args.qd {
         args.push(quote! { qd: &[f64; #nn] });

@@ -178,6 +178,24 @@ fn generation_is_deterministic_and_parses() {
     assert!(a
         .code
         .contains("pub const MODEL: ::vs_runtime::robot::GeneratedModel<2>"));
+    // With a runtime path the pose functions return its named structs, without one
+    // tuples of the same parts.
+    for sig in [
+        "pub fn camera_pose(q: &[f64; 2]) -> ::vs_runtime::robot::RowsPose {",
+        "pub fn camera_pose_jacobian(q: &[f64; 2]) -> ::vs_runtime::robot::PoseJacobian<2> {",
+        "-> ::vs_runtime::robot::KinematicsAndGravity<2> {",
+    ] {
+        assert!(a.code.contains(sig), "{sig}\n{}", a.code);
+    }
+    let plain = generate(&spec, "planar", None, "test").unwrap();
+    assert!(
+        plain
+            .code
+            .contains("pub fn camera_pose(q: &[f64; 2]) -> ([[f64; 3]; 3], [f64; 3]) {")
+            && !plain.code.contains("vs_runtime::robot::"),
+        "{}",
+        plain.code
+    );
     assert_eq!(a.ops.len(), FUNCTIONS.len());
     // The gravity torque of a z-axis planar arm has no trigonometry of... q1 only
     // through c0 and the sum angle; and no divisions anywhere but forward dynamics.

@@ -144,7 +144,7 @@ pub struct Simulation<
     failure: Option<(f64, Condition)>,
     /// Why an available generated model is not used (see [`Simulation::dynamics`]).
     dynamics_note: Option<String>,
-    /// The camera pose `(R rows, t)` of step `.0` (computed for the capture, reused by
+    /// The camera pose of step `.0` (computed for the capture, reused by
     /// that step's log row: same state).
     pose_at: Option<(usize, RowsPose)>,
 }
@@ -285,11 +285,16 @@ where
 
     /// [`Simulation::lyapunov`] for the estimate `theta`, also returning `‖θ̂ − θ‖`.
     fn lyapunov_at(&self, theta: &[f64; P]) -> ([f64; 4], [f64; M], [f64; M], f64) {
-        let (r, t) = match self.pose_at {
-            Some((n, rt)) if n == self.step => rt,
+        let pose = match self.pose_at {
+            Some((n, pose)) if n == self.step => pose,
             _ => self.plant.camera_rt(&self.q),
         };
-        let o = F::observe(&r, &t, self.camera.k(), &self.lambda);
+        let o = F::observe(
+            &pose.rotation,
+            &pose.translation,
+            self.camera.k(),
+            &self.lambda,
+        );
         let b = self.controller.b();
         let yd = self.controller.desired();
         let mut dy = [0.0; M];
@@ -341,12 +346,14 @@ where
             return false;
         }
         if n.is_multiple_of(cfg.camera_every) || self.frame.is_none() {
-            let (r, tt) = self.plant.camera_rt(&self.q);
-            self.pose_at = Some((n, (r, tt)));
-            match self
-                .camera
-                .capture::<F, M, P, L, S>(t, &r, &tt, &self.lambda)
-            {
+            let pose = self.plant.camera_rt(&self.q);
+            self.pose_at = Some((n, pose));
+            match self.camera.capture::<F, M, P, L, S>(
+                t,
+                &pose.rotation,
+                &pose.translation,
+                &self.lambda,
+            ) {
                 Ok(fr) => {
                     self.controller.offer_frame(&fr);
                     self.frame = Some(fr);

@@ -14,19 +14,46 @@ use super::error::RobotError;
 use super::Robot;
 use crate::camera::NoiseRng;
 
-/// Camera link pose `(R, t)` (rows of R; t in m), LOCAL Jacobian rows `[v; ω]` and
-/// gravity torque, as generated functions return them.
-pub type KinematicsAndGravity<const N: usize> = ([[f64; 3]; 3], [f64; 3], [[f64; N]; 6], [f64; N]);
-
-/// Rows of a rotation matrix and a translation (m), as generated functions return a pose.
-pub type RowsPose = ([[f64; 3]; 3], [f64; 3]);
+/// A frame's pose in the base frame B, `T_B_F = (R, t)`: `x_B = R x_F + t`, so the
+/// columns of `R` are F's axes in B (DESIGN §1). Generated functions return the
+/// camera **link**'s pose ([`GeneratedModel::camera_pose`]); [`Robot::camera_rt`]
+/// returns the camera frame's (the robot's camera offset applied).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RowsPose {
+    /// Rotation `R` (base ← frame) by rows: `rotation[i][j] = R[(i, j)]`.
+    pub rotation: [[f64; 3]; 3],
+    /// Origin of the frame in the base frame (m).
+    pub translation: [f64; 3],
+}
 
 /// Generated forward dynamics: `(q, q̇, τ, armature) ↦ q̈`.
 pub type ForwardDynamicsFn<const N: usize> =
     fn(&[f64; N], &[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
 
-/// Camera link pose `(R, t)` and LOCAL Jacobian, as generated functions return them.
-pub type PoseJacobian<const N: usize> = ([[f64; 3]; 3], [f64; 3], [[f64; N]; 6]);
+/// The camera link's pose and body Jacobian, as
+/// [`GeneratedModel::camera_pose_jacobian`] returns them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseJacobian<const N: usize> {
+    /// Camera link pose in the base frame.
+    pub pose: RowsPose,
+    /// Camera link body Jacobian (Pinocchio's LOCAL frame), by rows: `J q̇ = [v; ω]`,
+    /// linear rows first (`vx, vy, vz` in m/s, then `ωx, ωy, ωz` in rad/s, all in the
+    /// camera link's axes), one column per joint in joint order.
+    pub jacobian: [[f64; N]; 6],
+}
+
+/// The camera link's pose and body Jacobian and the gravity torque from one pass, as
+/// [`GeneratedModel::kinematics_and_gravity`] returns them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KinematicsAndGravity<const N: usize> {
+    /// Camera link pose in the base frame ([`PoseJacobian::pose`]).
+    pub pose: RowsPose,
+    /// Camera link body Jacobian, linear rows first ([`PoseJacobian::jacobian`]).
+    pub jacobian: [[f64; N]; 6],
+    /// Gravity torque `g(q)` (N·m / N, joint order): the torque that holds the robot
+    /// still ([`GeneratedModel::gravity_torque`]).
+    pub gravity_torque: [f64; N],
+}
 
 /// The functions of one generated robot module (`vs_robot_gen`), with what they
 /// were generated for. Frames, units and joint order are those of [`Robot`]; the
@@ -57,9 +84,9 @@ pub struct GeneratedModel<const N: usize> {
     pub nonlinear_effects: fn(&[f64; N], &[f64; N]) -> [f64; N],
     /// `g(q)`.
     pub gravity_torque: fn(&[f64; N]) -> [f64; N],
-    /// Camera link pose `(R, t)` in the base frame.
+    /// Camera link pose in the base frame.
     pub camera_pose: fn(&[f64; N]) -> RowsPose,
-    /// Camera link pose and LOCAL Jacobian.
+    /// Camera link pose and LOCAL (body) Jacobian.
     pub camera_pose_jacobian: fn(&[f64; N]) -> PoseJacobian<N>,
     /// Camera link pose, LOCAL Jacobian and `g(q)` from one pass.
     pub kinematics_and_gravity: fn(&[f64; N]) -> KinematicsAndGravity<N>,
@@ -242,9 +269,9 @@ impl<const N: usize> Robot<N> {
                 std::array::from_fn(|_| 0.5 * (1.0 + rnd()))
             };
             let (qv, qdv, tv) = (SVector::from(q), SVector::from(qd), SVector::from(tau));
-            let (r, t, jac) = (model.camera_pose_jacobian)(&q);
-            let (r2, t2, jac2, g2) = (model.kinematics_and_gravity)(&q);
-            let (r3, t3) = (model.camera_pose)(&q);
+            let pj = (model.camera_pose_jacobian)(&q);
+            let kg = (model.kinematics_and_gravity)(&q);
+            let pose = (model.camera_pose)(&q);
             let fr = self.frames(&qv);
             let link = fr.link_pose(self.tip);
             let jl = Self::local_jacobian(&fr, &link);
@@ -278,27 +305,23 @@ impl<const N: usize> Robot<N> {
                 ),
                 (
                     "kinematics_and_gravity's gravity torque",
-                    g2.to_vec(),
+                    kg.gravity_torque.to_vec(),
                     self.gravity_from(&fr).as_slice().to_vec(),
                 ),
                 (
                     "camera link pose",
-                    [
-                        r.concat(),
-                        t.to_vec(),
-                        r2.concat(),
-                        t2.to_vec(),
-                        r3.concat(),
-                        t3.to_vec(),
-                    ]
-                    .concat(),
+                    [pj.pose, kg.pose, pose]
+                        .iter()
+                        .flat_map(|p| [p.rotation.concat(), p.translation.to_vec()])
+                        .collect::<Vec<_>>()
+                        .concat(),
                     [rows(&link.r).concat(), arr(&link.p).to_vec()]
                         .concat()
                         .repeat(3),
                 ),
                 (
                     "camera Jacobian",
-                    [flat_j(&jac), flat_j(&jac2)].concat(),
+                    [flat_j(&pj.jacobian), flat_j(&kg.jacobian)].concat(),
                     (0..6 * N)
                         .map(|k| jl[(k / N, k % N)])
                         .collect::<Vec<_>>()

@@ -532,25 +532,27 @@ impl<const N: usize> Robot<N> {
     /// Camera pose in the base frame, `T_base_camera` (`x_base = R x_cam + t`, t in m).
     pub fn camera_pose(&self, q: &SVector<f64, N>) -> Isometry3<f64> {
         if let Some(m) = &self.generated {
-            let (r, t) = (m.camera_pose)(&q.data.0[0]);
-            return self.camera_of_link(&r, &t).to_isometry();
+            return self
+                .camera_of_link(&(m.camera_pose)(&q.data.0[0]))
+                .to_isometry();
         }
         let fr = self.frames(q);
         self.camera_world(&fr).to_isometry()
     }
 
-    /// [`Robot::camera_pose`] as the feature interface takes it: the rotation by rows
-    /// and the translation (m), without the unit quaternion of `Isometry3` in between
-    /// (which costs a conversion each way and rounds R).
+    /// [`Robot::camera_pose`] as the feature interface takes it: the camera frame's
+    /// rotation by rows and its origin in the base frame (m), without the unit
+    /// quaternion of `Isometry3` in between (which costs a conversion each way and
+    /// rounds R).
     pub fn camera_rt(&self, q: &SVector<f64, N>) -> RowsPose {
         let cam = match &self.generated {
-            Some(m) => {
-                let (r, t) = (m.camera_pose)(&q.data.0[0]);
-                self.camera_of_link(&r, &t)
-            }
+            Some(m) => self.camera_of_link(&(m.camera_pose)(&q.data.0[0])),
             None => self.camera_world(&self.frames(q)),
         };
-        (generated::rows(&cam.r), [cam.p.x, cam.p.y, cam.p.z])
+        RowsPose {
+            rotation: generated::rows(&cam.r),
+            translation: [cam.p.x, cam.p.y, cam.p.z],
+        }
     }
 
     /// Camera body Jacobian `J_c` (Pinocchio's LOCAL frame Jacobian): `J_c q̇ = [v; ω]`,
@@ -571,8 +573,8 @@ impl<const N: usize> Robot<N> {
         q: &SVector<f64, N>,
     ) -> (Isometry3<f64>, SMatrix<f64, 6, N>) {
         if let Some(m) = &self.generated {
-            let (r, t, j) = (m.camera_pose_jacobian)(&q.data.0[0]);
-            let (cam, j) = self.camera_of_link_jacobian(&r, &t, &j);
+            let pj = (m.camera_pose_jacobian)(&q.data.0[0]);
+            let (cam, j) = self.camera_of_link_jacobian(&pj.pose, &pj.jacobian);
             return (cam.to_isometry(), j);
         }
         let fr = self.frames(q);
@@ -592,9 +594,9 @@ impl<const N: usize> Robot<N> {
         q: &SVector<f64, N>,
     ) -> (Isometry3<f64>, SMatrix<f64, 6, N>, SVector<f64, N>) {
         if let Some(m) = &self.generated {
-            let (r, t, j, g) = (m.kinematics_and_gravity)(&q.data.0[0]);
-            let (cam, j) = self.camera_of_link_jacobian(&r, &t, &j);
-            return (cam.to_isometry(), j, SVector::from(g));
+            let kg = (m.kinematics_and_gravity)(&q.data.0[0]);
+            let (cam, j) = self.camera_of_link_jacobian(&kg.pose, &kg.jacobian);
+            return (cam.to_isometry(), j, SVector::from(kg.gravity_torque));
         }
         let fr = self.frames(q);
         let cam = self.camera_world(&fr);
@@ -793,13 +795,13 @@ impl<const N: usize> Robot<N> {
 
     // ----- internals -------------------------------------------------------------
 
-    /// The camera frame from a generated camera-link pose (rows of R, t): the offset
-    /// applied when it is not the identity.
+    /// The camera frame from a generated camera-link pose: the offset applied when it
+    /// is not the identity.
     #[inline(always)]
-    fn camera_of_link(&self, r: &[[f64; 3]; 3], t: &[f64; 3]) -> Pose {
+    fn camera_of_link(&self, link: &RowsPose) -> Pose {
         let link = Pose {
-            r: mat_of(r),
-            p: Vector3::from(*t),
+            r: mat_of(&link.rotation),
+            p: Vector3::from(link.translation),
         };
         if self.offset_identity {
             link
@@ -813,11 +815,10 @@ impl<const N: usize> Robot<N> {
     #[inline(always)]
     fn camera_of_link_jacobian(
         &self,
-        r: &[[f64; 3]; 3],
-        t: &[f64; 3],
+        link: &RowsPose,
         j: &[[f64; N]; 6],
     ) -> (Pose, SMatrix<f64, 6, N>) {
-        let cam = self.camera_of_link(r, t);
+        let cam = self.camera_of_link(link);
         let mut jac = mat_of(j);
         if !self.offset_identity {
             let (ro, po) = (&self.offset.r, &self.offset.p);
