@@ -380,7 +380,7 @@ impl<const N: usize> Robot<N> {
 
     /// The name of the attached generated model ([`Robot::attach_generated`]), if any.
     pub fn generated_model_name(&self) -> Option<&str> {
-        self.generated.as_ref().map(|m| m.name.as_ref())
+        self.generated.as_ref().map(|m| m.name)
     }
 
     /// Which dynamics the robot uses: `"generated <name>"` or `"generic"`.
