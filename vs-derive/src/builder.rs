@@ -19,6 +19,7 @@ pub struct Builder {
     runtime: Option<String>,
     rerun: bool,
     param: crate::derive::Parameterization,
+    math: crate::codegen::body::Math,
 }
 
 /// The result of a run: the formatted source and the features it holds.
@@ -77,6 +78,19 @@ impl Builder {
     /// are identifiable) or `Raw` (the paper's monomials).
     pub fn parameterization(mut self, param: crate::derive::Parameterization) -> Builder {
         self.param = param;
+        self
+    }
+    /// Where the generated code takes `sqrt` from (the only float function it calls):
+    /// [`Math::Std`](crate::Math) (the default, `f64::sqrt`, needs `std`) or
+    /// `Math::Libm` (`::libm::sqrt`, so the modules use `core` only and can be
+    /// `include!`d in a `#![no_std]` crate, which must then depend on the `libm`
+    /// crate). Nothing else in the output changes; both square roots are correctly
+    /// rounded, so the values are the same. A runtime trait impl
+    /// ([`Builder::runtime_crate`]) is still emitted if asked for; leave it out on
+    /// a microcontroller unless the runtime crate is `no_std` too.
+    /// See `examples/no_std_feature`.
+    pub fn math(mut self, math: crate::codegen::body::Math) -> Builder {
+        self.math = math;
         self
     }
     /// Do not print `cargo:rerun-if-changed` lines (when not run from a build script).
@@ -138,7 +152,11 @@ impl Builder {
                 ))
                 .help("feature names must be unique: they name the generated modules"));
             }
-            tokens.extend(crate::codegen::module::module_tokens(&c, runtime.as_ref()));
+            tokens.extend(crate::codegen::module::module_tokens_with(
+                &c,
+                runtime.as_ref(),
+                self.math,
+            ));
             features.push(c);
             files.push(f);
         }

@@ -66,6 +66,7 @@ pub mod builder;
 pub mod compile;
 pub mod report;
 pub use builder::{Builder, Generated};
+pub use codegen::body::Math;
 pub use derive::Parameterization;
 pub use error::Error;
 

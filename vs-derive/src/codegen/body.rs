@@ -55,11 +55,34 @@ impl E {
     }
 }
 
+/// Where the emitted code takes its float functions from (`sqrt`, the only one the
+/// generator emits; everything else is `+ - * /` and core's `f64::is_finite`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Math {
+    /// `f64::sqrt(x)`: needs `std` (the default).
+    #[default]
+    Std,
+    /// `::libm::sqrt(x)`: `core` only, for `#![no_std]` crates, which must depend on
+    /// the `libm` crate. Its `sqrt` is correctly rounded, as `f64::sqrt` is, so the
+    /// values are the same bits.
+    Libm,
+}
+
 /// Emit `let` statements and one expression per root (see the module docs).
 pub fn emit(
     dag: &Dag,
     roots: &[NodeId],
     input: &dyn Fn(Var) -> TokenStream,
+) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    emit_with(dag, roots, input, Math::Std)
+}
+
+/// [`emit`], taking float functions from `math`.
+pub fn emit_with(
+    dag: &Dag,
+    roots: &[NodeId],
+    input: &dyn Fn(Var) -> TokenStream,
+    math: Math,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
     let nodes = dag.nodes();
     let live = dag.reachable(roots);
@@ -100,6 +123,7 @@ pub fn emit(
         nodes,
         idents: vec![None; nodes.len()],
         input,
+        math,
     };
     let mut lets = Vec::new();
     let mut k = 0usize;
@@ -122,6 +146,7 @@ struct Emitter<'a> {
     nodes: &'a [Node],
     idents: Vec<Option<TokenStream>>,
     input: &'a dyn Fn(Var) -> TokenStream,
+    math: Math,
 }
 
 /// A constant as an `f64` literal that round-trips (`{:?}`), with its sign.
@@ -178,7 +203,10 @@ impl Emitter<'_> {
             }
             Node::Sqrt(a) => {
                 let a = self.operand(*a).ts;
-                E::atom(quote! { f64::sqrt(#a) })
+                E::atom(match self.math {
+                    Math::Std => quote! { f64::sqrt(#a) },
+                    Math::Libm => quote! { ::libm::sqrt(#a) },
+                })
             }
         }
     }
@@ -488,6 +516,18 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn libm_math_changes_only_the_sqrt_path() {
+        let mut d = Dag::new();
+        let a = d.input(0);
+        let s = d.add(Node::Sqrt(a));
+        let input = |_: Var| quote! { x };
+        let std = emit(&d, &[s], &input).1[0].to_string();
+        let libm = emit_with(&d, &[s], &input, Math::Libm).1[0].to_string();
+        assert_eq!(std, norm("f64::sqrt(x)"));
+        assert_eq!(libm, norm("::libm::sqrt(x)"));
     }
 
     #[test]

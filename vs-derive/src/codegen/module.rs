@@ -60,8 +60,8 @@ fn param_tokens(i: Input) -> TokenStream {
 }
 
 /// Statements computing `f`'s roots, and the root expressions.
-fn body_of(f: &Function, syms: &Symbols) -> (TokenStream, Vec<TokenStream>) {
-    let (stmts, roots) = body::emit(&f.dag, &f.roots, &render_var(syms));
+fn body_of(f: &Function, syms: &Symbols, math: body::Math) -> (TokenStream, Vec<TokenStream>) {
+    let (stmts, roots) = body::emit_with(&f.dag, &f.roots, &render_var(syms), math);
     let kinv = if uses_kinv(f, syms) {
         quote! { let ki = inv_k(k); }
     } else {
@@ -86,6 +86,16 @@ fn doc_attr(text: &str) -> TokenStream {
 /// `runtime` is the path of the runtime crate whose `feature::Feature` trait
 /// the module implements (e.g. `::vs_runtime`), or `None` for a standalone module.
 pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
+    module_tokens_with(c, runtime, body::Math::Std)
+}
+
+/// [`module_tokens`], taking float functions from `math` ([`body::Math::Libm`]: a
+/// `core`-only module for `#![no_std]` crates that depend on `libm`).
+pub fn module_tokens_with(
+    c: &Compiled,
+    runtime: Option<&syn::Path>,
+    math: body::Math,
+) -> TokenStream {
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
     let syms = &model.syms;
@@ -157,7 +167,7 @@ pub fn module_tokens(c: &Compiled, runtime: Option<&syn::Path>) -> TokenStream {
     let pd = d.theta.len();
     for f in &c.functions {
         let params = f.inputs.iter().map(|&i| param_tokens(i));
-        let (body, roots) = body_of(f, syms);
+        let (body, roots) = body_of(f, syms, math);
         let ops = &f.ops;
         let opsdoc = format!(
             " Operation count: {} add, {} mul, {} div, {} sqrt.",
