@@ -95,6 +95,7 @@ pub mod builder;
 pub mod compile;
 pub mod report;
 pub use builder::{Builder, Generated};
+pub use codegen::body::Math;
 pub use error::Error;
 pub use reduce::Parameterization;
 
