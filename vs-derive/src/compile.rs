@@ -175,7 +175,7 @@ fn poly_function(
 
 /// Largest number of expression nodes of one simplified function. The built-in
 /// features need at most 2 945 (angle_persp's `y_c`; `limits_have_margin_on_the_builtins`
-/// in `tests/limits.rs`), over 300× less; a function this large would be a
+/// in `tests/it/limits.rs`), over 300× less; a function this large would be a
 /// source file of tens of megabytes.
 pub const MAX_DAG_NODES: usize = 1_000_000;
 

@@ -88,7 +88,7 @@ proptest! {
 
     #[test]
     fn mutated_builtins_never_panic(pos in 0usize..400, len in 0usize..8, ins in 0usize..1000) {
-        let src = include_str!("../../features/distance.vs");
+        let src = include_str!("../../../features/distance.vs");
         let mut b: Vec<char> = src.chars().collect();
         let p = pos.min(b.len());
         let e = (p + len).min(b.len());

@@ -118,7 +118,11 @@ fn the_display_shows_the_source_line_and_a_caret() {
 fn builder_reports_the_file_line_and_column() {
     let dir = std::env::temp_dir().join(format!("vs-derive-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("good.vs"), include_str!("../../features/point.vs")).unwrap();
+    std::fs::write(
+        dir.join("good.vs"),
+        include_str!("../../../features/point.vs"),
+    )
+    .unwrap();
     std::fs::write(
         dir.join("zbad.vs"),
         "feature bad {\n    param x: point;\n    output y = cam(x).x / nope;\n}\n",
@@ -135,7 +139,11 @@ fn builder_reports_the_file_line_and_column() {
         "{text}"
     );
     // duplicate feature names across files are refused
-    std::fs::write(dir.join("zbad.vs"), include_str!("../../features/point.vs")).unwrap();
+    std::fs::write(
+        dir.join("zbad.vs"),
+        include_str!("../../../features/point.vs"),
+    )
+    .unwrap();
     let e = vs_derive::Builder::new()
         .quiet()
         .feature_dir(&dir)
