@@ -4,6 +4,11 @@
 use vs_derive::compile::{Compiled, FunctionKind};
 use vs_derive::symbols::Sym;
 
+/// The names of the built-in features (the registry of `vs_generated`), in its order.
+pub fn builtin_names() -> Vec<&'static str> {
+    vs_generated::FEATURES.iter().map(|f| f.name).collect()
+}
+
 /// Load and compile a built-in (by name) or a feature file (by path), in the
 /// default (reduced) parameterization.
 pub fn load(name_or_path: &str) -> Result<Compiled, String> {
@@ -22,10 +27,9 @@ pub fn load_with(
     }
     let path = std::path::Path::new(name_or_path);
     if !path.exists() {
-        let names: Vec<&str> = vs_generated::FEATURES.iter().map(|f| f.name).collect();
         return Err(format!(
             "error: `{name_or_path}` is neither a built-in feature nor an existing file\n  = help: built-ins: {}; or pass the path of a .vs feature file",
-            names.join(", ")
+            builtin_names().join(", ")
         ));
     }
     let src = std::fs::read_to_string(path)
@@ -38,22 +42,22 @@ pub fn load_with(
 /// # Errors
 /// Never in practice (JSON serialization of plain data).
 pub fn list(json: bool) -> Result<(), String> {
-    let rows: Vec<serde_json::Value> = vs_generated::FEATURES
-        .iter()
-        .map(|f| {
-            serde_json::json!({
-                "name": f.name,
-                "file": f.file,
-                "m": f.m,
-                "theta_dim": f.theta_dim,
-                "raw_theta_dim": f.raw_theta_dim,
-                "lambda_dim": f.lambda_dim,
-                "meas_dim": f.meas_dim,
-                "has_raw_module": f.has_raw_module,
-            })
-        })
-        .collect();
     if json {
+        let rows: Vec<serde_json::Value> = vs_generated::FEATURES
+            .iter()
+            .map(|f| {
+                serde_json::json!({
+                    "name": f.name,
+                    "file": f.file,
+                    "m": f.m,
+                    "theta_dim": f.theta_dim,
+                    "raw_theta_dim": f.raw_theta_dim,
+                    "lambda_dim": f.lambda_dim,
+                    "meas_dim": f.meas_dim,
+                    "has_raw_module": f.has_raw_module,
+                })
+            })
+            .collect();
         let text = serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?;
         println!("{text}");
         return Ok(());

@@ -61,17 +61,12 @@ pub fn run_scenario(
                 other => Err(format!(
                     "{}: feature.name: unknown feature `{other}`; the built-in features are {}",
                     scn.path.display(),
-                    builtin_names().join(", ")
+                    crate::features::builtin_names().join(", ")
                 )),
             }
         };
     }
     vs_generated::for_each_feature!(dispatch)
-}
-
-/// The names of the built-in features `vs sim` can run (the registry of `vs_generated`).
-pub fn builtin_names() -> Vec<&'static str> {
-    vs_generated::FEATURES.iter().map(|f| f.name).collect()
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).

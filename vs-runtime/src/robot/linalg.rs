@@ -23,7 +23,7 @@ pub(crate) fn solve_symmetric<const N: usize>(
 /// diagonal entry (`h` not clearly positive definite) or the solution is not finite:
 /// use [`solve_symmetric`] then.
 #[inline(always)]
-pub(crate) fn solve_ldlt<const N: usize>(
+pub(crate) fn solve_cholesky<const N: usize>(
     h: &SMatrix<f64, N, N>,
     b: &SVector<f64, N>,
 ) -> Option<SVector<f64, N>> {
@@ -98,18 +98,18 @@ mod tests {
     }
 
     #[test]
-    fn ldlt_solves_and_refuses_non_definite() {
+    fn cholesky_solves_and_refuses_non_definite() {
         let h = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
         let b = Vector3::new(1.0, -2.0, 0.5);
-        let x = solve_ldlt(&h, &b).unwrap();
+        let x = solve_cholesky(&h, &b).unwrap();
         assert!((h * x - b).norm() < 1e-14);
         assert!((x - solve_symmetric(&h, &b)).norm() < 1e-15);
         let indefinite = Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, -3.0);
-        assert!(solve_ldlt(&indefinite, &b).is_none());
+        assert!(solve_cholesky(&indefinite, &b).is_none());
         let singular = Matrix3::new(2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
-        assert!(solve_ldlt(&singular, &b).is_none());
-        assert!(solve_ldlt(&(h * f64::NAN), &b).is_none());
-        assert!(solve_ldlt(&h, &(b * f64::INFINITY)).is_none());
+        assert!(solve_cholesky(&singular, &b).is_none());
+        assert!(solve_cholesky(&(h * f64::NAN), &b).is_none());
+        assert!(solve_cholesky(&h, &(b * f64::INFINITY)).is_none());
     }
 
     #[test]

@@ -314,12 +314,13 @@ impl<const N: usize> Robot<N> {
             });
         }
         let invalid = |message: String| RobotError::InvalidModel { message };
-        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        fn finite<'a>(v: impl IntoIterator<Item = &'a f64>) -> bool {
+            v.into_iter().all(|x| x.is_finite())
+        }
         let rows = |m: &[[f64; 3]; 3]| Matrix3::from_fn(|i, j| m[i][j]);
         let mut joints = Vec::with_capacity(N);
         for j in &data.joints {
-            let flat: Vec<f64> = j.rotation.iter().flatten().copied().collect();
-            if !finite(&flat) || !finite(&j.translation) || !finite(&j.axis) {
+            if !finite(j.rotation.iter().flatten()) || !finite(&j.translation) || !finite(&j.axis) {
                 return Err(invalid(format!(
                     "joint '{}' has a non-finite placement or axis; use finite numbers",
                     j.name
@@ -353,8 +354,11 @@ impl<const N: usize> Robot<N> {
         }
         let mut bodies = Vec::with_capacity(N);
         for (k, b) in data.bodies.iter().enumerate() {
-            let flat: Vec<f64> = b.inertia.iter().flatten().copied().collect();
-            if !b.mass.is_finite() || !finite(&b.com) || !finite(&flat) || b.mass < 0.0 {
+            if !b.mass.is_finite()
+                || !finite(&b.com)
+                || !finite(b.inertia.iter().flatten())
+                || b.mass < 0.0
+            {
                 return Err(invalid(format!(
                     "body {k} (moved by joint '{}') has a non-finite or negative mass or \
                      inertia; use finite numbers and mass >= 0",
@@ -367,8 +371,7 @@ impl<const N: usize> Robot<N> {
                 rows(&b.inertia),
             ));
         }
-        let tip_flat: Vec<f64> = data.tip.0.iter().flatten().copied().collect();
-        if !finite(&tip_flat) || !finite(&data.tip.1) || !finite(&data.gravity) {
+        if !finite(data.tip.0.iter().flatten()) || !finite(&data.tip.1) || !finite(&data.gravity) {
             return Err(invalid(
                 "the camera tip or the gravity is not finite; use finite numbers".into(),
             ));
@@ -715,11 +718,11 @@ impl<const N: usize> Robot<N> {
     /// Forward dynamics `q̈ = H⁻¹ (τ − C q̇ − g)` (rad/s² / m/s²).
     ///
     /// `H` from the composite-rigid-body algorithm and `C q̇ + g` from RNEA, sharing
-    /// one kinematics pass and the base-frame body inertias, then an `L D Lᵀ` solve
-    /// (unrolled for the const `N`). `H` is positive definite for any model with
-    /// positive masses and inertias, but a URDF can describe a degenerate one (e.g. a
-    /// joint that moves only massless links): when a pivot is not above `1e-12` times
-    /// its diagonal entry, the solve is Cholesky factorization of `H` or, if that
+    /// one kinematics pass and the base-frame body inertias, then nalgebra's Cholesky
+    /// solve on the stack. `H` is positive definite for any model with positive
+    /// masses and inertias, but a URDF can describe a degenerate one (e.g. a joint
+    /// that moves only massless links): when a pivot is not above `1e-12` times its
+    /// diagonal entry, the solve is a plain Cholesky factorization of `H` or, if that
     /// fails, the pseudo-inverse (minimum-norm least-squares) solution from a
     /// symmetric eigendecomposition of `H`, which is the exact inverse when `H` is
     /// merely indefinite and leaves the accelerations of massless directions at zero.
@@ -757,7 +760,7 @@ impl<const N: usize> Robot<N> {
         let world = self.world_bodies(&fr);
         let h = Self::crba(&fr, &world) + SMatrix::from_diagonal(&SVector::from(*armature));
         let rhs = tau - self.rnea(&fr, &world, qd, None);
-        match linalg::solve_ldlt(&h, &rhs) {
+        match linalg::solve_cholesky(&h, &rhs) {
             Some(qdd) => qdd,
             None => linalg::solve_symmetric(&h, &rhs),
         }
@@ -1136,7 +1139,7 @@ mod tests {
         let (qd, tau) = (SVector::zeros(), SVector::<f64, 2>::new(0.09, 1.0));
         let fr = r.frames(&q);
         assert!(r.aba(&fr, &r.world_bodies(&fr), &qd, &tau).is_none());
-        assert!(linalg::solve_ldlt(&r.mass_matrix(&q), &tau).is_none());
+        assert!(linalg::solve_cholesky(&r.mass_matrix(&q), &tau).is_none());
         let qdd = r.forward_dynamics(&q, &qd, &tau);
         assert!((qdd[0] - 1.0).abs() < 1e-9 && qdd[1].abs() < 1e-9, "{qdd}");
     }
