@@ -76,6 +76,24 @@ impl std::fmt::Display for PlotError {
 
 impl std::error::Error for PlotError {}
 
+/// Plot size (pixels; the SVG's user units).
+const WIDTH: u32 = 1000;
+/// Plot size (pixels; the SVG's user units).
+const HEIGHT: u32 = 600;
+
+/// Encodes an 8-bit RGB buffer of `WIDTH × HEIGHT` as a PNG file. plotters draws into the
+/// buffer; the `png` crate encodes it (plotters' own encoder would pull in the whole
+/// `image` crate, about 25 s of a first build on 2 cores, for this one call).
+fn write_png(path: &Path, rgb: &[u8]) -> Result<(), String> {
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), WIDTH, HEIGHT);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().map_err(|e| e.to_string())?;
+    w.write_image_data(rgb).map_err(|e| e.to_string())?;
+    w.finish().map_err(|e| e.to_string())
+}
+
 impl LinePlot<'_> {
     /// Writes `<stem>.png` (1000 × 600) and `<stem>.svg`.
     ///
@@ -86,13 +104,18 @@ impl LinePlot<'_> {
         let png = stem.with_extension("png");
         let svg = stem.with_extension("svg");
         {
-            let root = BitMapBackend::new(&png, (1000, 600)).into_drawing_area();
-            self.draw(&root)?;
-            root.present()
-                .map_err(|e| PlotError(format!("{}: {e}", png.display())))?;
+            let mut rgb = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+            {
+                let root =
+                    BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT)).into_drawing_area();
+                self.draw(&root)?;
+                root.present()
+                    .map_err(|e| PlotError(format!("{}: {e}", png.display())))?;
+            }
+            write_png(&png, &rgb).map_err(|e| PlotError(format!("{}: {e}", png.display())))?;
         }
         {
-            let root = SVGBackend::new(&svg, (1000, 600)).into_drawing_area();
+            let root = SVGBackend::new(&svg, (WIDTH, HEIGHT)).into_drawing_area();
             self.draw(&root)?;
             root.present()
                 .map_err(|e| PlotError(format!("{}: {e}", svg.display())))?;
