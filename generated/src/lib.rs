@@ -65,3 +65,30 @@ pub mod raw {
 
 /// Robot-specific dynamics of the reference robots (`vs robot-gen`).
 pub mod robots;
+
+/// The built-in feature `name` as a run-time [`vs_runtime::feature::FeatureModel`]: its
+/// compiled functions behind [`vs_runtime::feature::Compiled`], for the controller and
+/// the simulator. `None` for a name that is not a built-in.
+///
+/// ```
+/// let f = vs_generated::model("points3").unwrap();
+/// assert_eq!(f.info().m, 6);
+/// assert!(vs_generated::model("nope").is_none());
+/// ```
+pub fn model(name: &str) -> Option<std::sync::Arc<dyn vs_runtime::feature::FeatureModel>> {
+    macro_rules! pick {
+        ($($n:ident),*) => {
+            match name {
+                $(stringify!($n) => Some(std::sync::Arc::new(vs_runtime::feature::Compiled::<
+                    $n::Feature,
+                    { $n::M },
+                    { $n::THETA_DIM },
+                    { $n::LAMBDA_DIM },
+                    { $n::MEAS_DIM },
+                >::new())),)*
+                _ => None,
+            }
+        };
+    }
+    for_each_feature!(pick)
+}

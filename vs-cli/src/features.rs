@@ -132,3 +132,14 @@ impl Values {
         })
     }
 }
+
+/// A feature file generated now, as a run-time model.
+///
+/// # Errors
+/// The file cannot be read or does not generate (the generator's located error).
+pub fn model_of_file(
+    path: &std::path::Path,
+) -> Result<std::sync::Arc<dyn vs_runtime::feature::FeatureModel>, String> {
+    let _compiled = load(&path.to_string_lossy())?;
+    Err("feature files in `vs sim` are not wired yet".to_string())
+}

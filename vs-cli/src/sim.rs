@@ -1,72 +1,73 @@
 //! `vs sim SCENARIO [--out DIR]`: run one scenario, write its log, plots and summary.
 //!
-//! The runtime's scenario runner is generic over the feature type and the robot DOF;
-//! this module dispatches a scenario's feature name (one of the built-ins of
-//! `vs_generated`) and its robot's DOF (3 or 6) to the concrete instantiation.
+//! The feature is a run-time [`FeatureModel`]: a built-in's compiled functions
+//! (`vs_generated::model`) or a `.vs` file generated at load time
+//! ([`crate::features::model_of_file`]). The robot's DOF is a compile-time constant of the
+//! robot model; this module dispatches the scenario's DOF to the instantiations 1 to
+//! [`MAX_DOF`].
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use vs_runtime::feature::Feature;
+use vs_runtime::feature::FeatureModel;
 use vs_sim::log::{SimLog, Summary};
-use vs_sim::scenario::Scenario;
+use vs_sim::scenario::{FeatureSource, Scenario};
 
-/// The robot DOFs `vs sim` is instantiated for.
-pub const SUPPORTED_DOFS: [usize; 2] = [3, 6];
+/// The largest robot DOF `vs sim` is instantiated for (every chain of 1 to 7 joints).
+pub const MAX_DOF: usize = 7;
 
-fn run_generic<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    scn: &Scenario,
-    progress: &dyn Fn(usize, usize),
-) -> Result<(Summary, SimLog), String>
-where
-    F: Feature<M, P, L, S>,
-{
-    // The robot-specific generated dynamics of the reference robots, when the scenario
-    // uses one of them (checked against the generic algorithm when attached).
-    let models = vs_generated::robots::models::<N>();
-    scn.run_with_models::<F, N, M, P, L, S>(&models, progress)
-        .map_err(|e| e.to_string())
-}
-
-/// Runs a loaded scenario: dispatches on the feature name and the robot DOF, calls
-/// `progress(step, steps)` during the run. Returns the summary (with which rigid-body
-/// dynamics ran, `Summary::dynamics`: the generated code of `vs_generated::robots`
-/// for the reference robots, else the generic algorithm) and the log.
+/// The scenario's feature as a run-time model: a built-in by name, or a feature file
+/// generated now.
 ///
 /// # Errors
-/// Scenario errors (naming the file and field), unknown features, unsupported DOFs.
+/// `[feature]` with both or neither of `name` and `file`, an unknown built-in, a file
+/// that cannot be read or does not generate (the generator's located error), each
+/// prefixed by the scenario's path and the field.
+pub fn feature_model(scn: &Scenario) -> Result<Arc<dyn FeatureModel>, String> {
+    match scn.feature_source().map_err(|e| e.to_string())? {
+        FeatureSource::Builtin(name) => vs_generated::model(&name).ok_or_else(|| {
+            format!(
+                "{}: feature.name: unknown feature `{name}`; the built-in features are {} \
+                 (or give `file = \"my_feature.vs\"`)",
+                scn.path.display(),
+                crate::features::builtin_names().join(", ")
+            )
+        }),
+        FeatureSource::File(path) => crate::features::model_of_file(&path)
+            .map_err(|e| format!("{}: feature.file: {}", scn.path.display(), e.trim_end())),
+    }
+}
+
+/// Runs a loaded scenario with `feature` (from [`feature_model`]): dispatches on the
+/// robot DOF, calls `progress(step, steps)` during the run. Returns the summary (with
+/// which rigid-body dynamics ran, `Summary::dynamics`: the generated code of
+/// `vs_generated::robots` for the reference robots, else the generic algorithm) and the
+/// log.
+///
+/// # Errors
+/// Scenario errors (naming the file and field), unsupported DOFs.
 pub fn run_scenario(
     scn: &Scenario,
+    feature: Arc<dyn FeatureModel>,
     progress: &dyn Fn(usize, usize),
 ) -> Result<(Summary, SimLog), String> {
     let dof = scn.robot_dof().map_err(|e| e.to_string())?;
     macro_rules! go {
-        ($m:ident) => {{
-            use vs_generated::$m as f;
+        ($($n:literal),*) => {
             match dof {
-                3 => run_generic::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(scn, progress),
-                6 => run_generic::<f::Feature, 6, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(scn, progress),
+                $($n => scn
+                    .run_with_models::<$n>(feature, &vs_generated::robots::models::<$n>(), progress)
+                    .map_err(|e| e.to_string()),)*
                 n => Err(format!(
-                    "{}: robot.urdf: the chain to the camera frame has {n} joints; `vs sim` is built for \
-                     {SUPPORTED_DOFS:?} (add the DOF to the dispatch in vs-cli/src/sim.rs)",
+                    "{}: robot.urdf: the chain to the camera frame has {n} joints; `vs sim` runs \
+                     chains of 1 to {MAX_DOF} joints",
                     scn.path.display()
-                )),
-            }
-        }};
-    }
-    macro_rules! dispatch {
-        ($($name:ident),*) => {
-            match scn.feature_name() {
-                $(stringify!($name) => go!($name),)*
-                other => Err(format!(
-                    "{}: feature.name: unknown feature `{other}`; the built-in features are {}",
-                    scn.path.display(),
-                    crate::features::builtin_names().join(", ")
                 )),
             }
         };
     }
-    vs_generated::for_each_feature!(dispatch)
+    go!(1, 2, 3, 4, 5, 6, 7)
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).
@@ -83,11 +84,13 @@ pub(crate) fn progress_bar(len: u64, template: &str) -> ProgressBar {
 /// `lyapunov`, `joints`, each `.png` and `.svg`) into `out` (default
 /// `out/<scenario name>` in the current directory) and prints a summary to stdout.
 /// A run that does not converge is not an error (see `converged` in the summary).
+/// Nothing is written when the scenario or its feature does not load.
 ///
 /// # Errors
 /// Scenario errors (naming the file and the field), I/O and plotting errors.
 pub fn run_sim(scenario: &Path, out: Option<&Path>) -> Result<(), String> {
     let scn = Scenario::load(scenario).map_err(|e| e.to_string())?;
+    let feature = feature_model(&scn)?;
     let dir: PathBuf = out
         .map(Path::to_path_buf)
         .unwrap_or_else(|| Path::new("out").join(&scn.name));
@@ -99,7 +102,7 @@ pub fn run_sim(scenario: &Path, out: Option<&Path>) -> Result<(), String> {
         "{msg} [{bar:40}] {percent:>3}% sim time, {elapsed} elapsed, eta {eta}",
     );
     pb.set_message(format!("simulating {}", scn.name));
-    let (summary, log) = run_scenario(&scn, &|s, _| pb.set_position(s as u64))?;
+    let (summary, log) = run_scenario(&scn, feature, &|s, _| pb.set_position(s as u64))?;
     pb.finish_and_clear();
     vs_sim::plot::write_run_outputs(&dir, &summary, &log)?;
     println!("{summary}");

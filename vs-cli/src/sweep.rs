@@ -18,7 +18,7 @@ use serde::Serialize;
 use vs_sim::plot::{LinePlot, Series};
 use vs_sim::scenario::{Scalars, Scenario};
 
-use crate::sim::{progress_bar, run_scenario};
+use crate::sim::{feature_model, progress_bar, run_scenario};
 
 /// Command-line arguments of `vs sweep` (flatten into the clap subcommand).
 #[derive(clap::Args, Debug, Clone)]
@@ -169,6 +169,8 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("out").join(format!("{}_sweep", base.name)));
+    // One model for every run (a feature file is generated once).
+    let feature = feature_model(&base)?;
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
 
     // Which rigid-body dynamics ran (the same for every point: same URDF and gravity).
@@ -211,7 +213,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                 if let Some(d) = args.duration {
                     scn.file.timing.duration = d;
                 }
-                let r = run_scenario(&scn, &|_, _| {}).map(|(s, _)| {
+                let r = run_scenario(&scn, feature.clone(), &|_, _| {}).map(|(s, _)| {
                     let _ = dynamics.set(s.dynamics.to_string());
                     SweepPoint {
                         b,

@@ -29,7 +29,7 @@
 // mirror the math.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::feature::{c_of, Feature, Mat3, Observation, Vec3};
+use crate::feature::{c_of, FeatureInfo, FeatureModel, Mat3, ObservationBuf, ParamKind, Vec3};
 
 /// Pinhole intrinsics (pixels).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,19 +94,66 @@ impl std::fmt::Display for ViewCondition {
 }
 
 /// One camera image: the (possibly noisy) feature value, the measured signals and the
-/// camera pose at capture time (known from the joint encoders).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Frame<const M: usize, const S: usize> {
+/// camera pose at capture time (known from the joint encoders). Its buffers are sized
+/// once for a feature ([`Frame::new`]) and refilled by [`Camera::capture`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
     /// Capture time (s).
     pub t: f64,
-    /// Measured feature value y (feature units, noise included).
-    pub y: [f64; M],
+    /// Measured feature value y (feature units, noise included; m values).
+    pub y: Vec<f64>,
     /// Measured signals s (noise-free, see the module docs).
-    pub s: [f64; S],
+    pub s: Vec<f64>,
     /// Camera rotation in the base frame at capture (columns are the camera axes).
     pub r: Mat3,
     /// `c = rᵀ t` at capture (m), t the camera origin in the base frame.
     pub c: Vec3,
+}
+
+impl Frame {
+    /// A zeroed frame for feature `info` (allocates; once, outside any loop).
+    pub fn new(info: &FeatureInfo) -> Self {
+        Self {
+            t: 0.0,
+            y: vec![0.0; info.m],
+            s: vec![0.0; info.s],
+            r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            c: [0.0; 3],
+        }
+    }
+}
+
+/// The buffers [`Camera::capture`] works in, sized once for a feature.
+#[derive(Clone, Debug)]
+pub struct CaptureBuffers {
+    obs: ObservationBuf,
+    noisy: ObservationBuf,
+    lambda: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl CaptureBuffers {
+    /// Buffers for `feature` (allocates; once, outside any loop).
+    pub fn new(feature: &dyn FeatureModel) -> Self {
+        Self {
+            obs: ObservationBuf::new(feature.info()),
+            noisy: ObservationBuf::new(feature.info()),
+            lambda: vec![0.0; feature.info().l],
+            scratch: vec![0.0; feature.scratch_len()],
+        }
+    }
+
+    /// The noise-free observation of the last [`Camera::capture`] (or
+    /// [`Camera::observe_into`]).
+    pub fn observation(&self) -> &ObservationBuf {
+        &self.obs
+    }
+
+    /// The observation buffer and the feature's evaluation scratch, to call
+    /// [`FeatureModel::observe`] directly (without the field-of-view check).
+    pub fn parts_mut(&mut self) -> (&mut ObservationBuf, &mut [f64]) {
+        (&mut self.obs, &mut self.scratch)
+    }
 }
 
 /// The project's one seeded generator: SplitMix64 from `rand_xoshiro` (the rand
@@ -206,10 +253,7 @@ impl Camera {
     ///
     /// # Errors
     /// The [`ViewCondition`] that makes the observation unusable.
-    pub fn check<const M: usize, const S: usize>(
-        &self,
-        o: &Observation<M, S>,
-    ) -> Result<(), ViewCondition> {
+    pub fn check(&self, o: &ObservationBuf) -> Result<(), ViewCondition> {
         if o.y
             .iter()
             .chain(o.s.iter())
@@ -234,41 +278,57 @@ impl Camera {
     }
 
     /// What the camera at pose `(r, t)` (rotation in the base frame, origin in m) sees of
-    /// the true geometry `lambda`, noise-free, with the field-of-view check.
+    /// the true geometry `lambda`, noise-free, with the field-of-view check, into
+    /// `buf` ([`CaptureBuffers::observation`]). Allocation-free.
     ///
     /// # Errors
     /// The [`ViewCondition`] when the feature is not fully visible.
-    pub fn observe<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+    pub fn observe_into(
         &self,
+        feature: &dyn FeatureModel,
         r: &Mat3,
         t: &Vec3,
-        lambda: &[f64; L],
-    ) -> Result<Observation<M, S>, ViewCondition>
-    where
-        F: Feature<M, P, L, S>,
-    {
-        let o = F::observe(r, t, &self.k, lambda);
-        self.check(&o)?;
-        Ok(o)
+        lambda: &[f64],
+        buf: &mut CaptureBuffers,
+    ) -> Result<(), ViewCondition> {
+        feature.observe(r, t, &self.k, lambda, &mut buf.obs, &mut buf.scratch);
+        self.check(&buf.obs)
+    }
+
+    /// [`Camera::observe_into`] into fresh buffers (allocates: for set-up code).
+    ///
+    /// # Errors
+    /// The [`ViewCondition`] when the feature is not fully visible.
+    pub fn observe(
+        &self,
+        feature: &dyn FeatureModel,
+        r: &Mat3,
+        t: &Vec3,
+        lambda: &[f64],
+    ) -> Result<ObservationBuf, ViewCondition> {
+        let mut buf = CaptureBuffers::new(feature);
+        self.observe_into(feature, r, t, lambda, &mut buf)?;
+        Ok(buf.obs)
     }
 
     /// `lambda` with every point parameter moved parallel to the image plane at its own
-    /// depth so that its image moves by `noise_std · (n_u, n_v)` pixels (n standard normal).
-    fn displace_points<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+    /// depth so that its image moves by `noise_std · (n_u, n_v)` pixels (n standard
+    /// normal), into `out`.
+    fn displace_points(
         &mut self,
+        info: &FeatureInfo,
         r: &Mat3,
         t: &Vec3,
-        lambda: &[f64; L],
-    ) -> [f64; L]
-    where
-        F: Feature<M, P, L, S>,
-    {
-        let mut out = *lambda;
+        lambda: &[f64],
+        out: &mut [f64],
+    ) {
+        out.copy_from_slice(lambda);
         let (fu, skew, fv) = (self.k[0][0], self.k[0][1], self.k[1][1]);
-        for &(_, kind, off, _) in F::PARAMS {
-            if kind != "point" {
+        for par in &info.params {
+            if par.kind != ParamKind::Point {
                 continue;
             }
+            let off = par.offset;
             // camera coordinates x_c = Rᵀ (x − t)
             let d = [
                 lambda[off] - t[0],
@@ -290,46 +350,44 @@ impl Camera {
                 out[off + i] = r[i][0] * xc[0] + r[i][1] * xc[1] + r[i][2] * xc[2] + t[i];
             }
         }
-        out
     }
 
-    /// Captures a frame at time `t_now` (s): observes, checks the field of view and adds
-    /// the noise to y. Allocation-free.
+    /// Captures a frame at time `t_now` (s) into `frame`: observes, checks the field of
+    /// view and adds the noise to y. Allocation-free; `frame` is unchanged on error.
     ///
     /// # Errors
     /// The [`ViewCondition`] when the feature is not fully visible.
-    pub fn capture<F, const M: usize, const P: usize, const L: usize, const S: usize>(
+    #[allow(clippy::too_many_arguments)]
+    pub fn capture(
         &mut self,
+        feature: &dyn FeatureModel,
         t_now: f64,
         r: &Mat3,
         t: &Vec3,
-        lambda: &[f64; L],
-    ) -> Result<Frame<M, S>, ViewCondition>
-    where
-        F: Feature<M, P, L, S>,
-    {
-        let o = self.observe::<F, M, P, L, S>(r, t, lambda)?;
-        let (mut y, mut sig) = (o.y, o.s);
+        lambda: &[f64],
+        buf: &mut CaptureBuffers,
+        frame: &mut Frame,
+    ) -> Result<(), ViewCondition> {
+        self.observe_into(feature, r, t, lambda, buf)?;
+        frame.y.copy_from_slice(&buf.obs.y);
+        frame.s.copy_from_slice(&buf.obs.s);
         if self.noise_std > 0.0 {
-            let has_points = F::PARAMS.iter().any(|p| p.1 == "point");
-            if has_points {
-                let noisy = self.displace_points::<F, M, P, L, S>(r, t, lambda);
-                let on = F::observe(r, t, &self.k, &noisy);
-                y = on.y;
-                sig = on.s;
+            let info = feature.info();
+            if info.has_points() {
+                self.displace_points(info, r, t, lambda, &mut buf.lambda);
+                feature.observe(r, t, &self.k, &buf.lambda, &mut buf.noisy, &mut buf.scratch);
+                frame.y.copy_from_slice(&buf.noisy.y);
+                frame.s.copy_from_slice(&buf.noisy.s);
             } else {
-                for yi in &mut y {
+                for yi in &mut frame.y {
                     *yi += self.noise_std * self.rng.normal();
                 }
             }
         }
-        Ok(Frame {
-            t: t_now,
-            y,
-            s: sig,
-            r: *r,
-            c: c_of(r, t),
-        })
+        frame.t = t_now;
+        frame.r = *r;
+        frame.c = c_of(r, t);
+        Ok(())
     }
 }
 
@@ -395,10 +453,10 @@ mod tests {
             0.0,
             1,
         );
-        let mut o = Observation::<1, 0> {
-            y: [0.0],
-            s: [],
-            z: [1.0],
+        let mut o = ObservationBuf {
+            y: vec![0.0],
+            s: vec![],
+            z: vec![1.0],
             min_depth: 1.0,
             bbox: [10.0, 10.0, 600.0, 400.0],
         };
@@ -413,10 +471,10 @@ mod tests {
             cam.check(&o),
             Err(ViewCondition::TooClose { min_depth: -0.5 })
         );
-        let o2 = Observation::<1, 0> {
-            y: [0.3],
-            s: [],
-            z: [1.0],
+        let o2 = ObservationBuf {
+            y: vec![0.3],
+            s: vec![],
+            z: vec![1.0],
             min_depth: f64::INFINITY,
             bbox: [
                 f64::INFINITY,
@@ -426,9 +484,9 @@ mod tests {
             ],
         };
         assert_eq!(cam.check(&o2), Ok(()));
-        let o3 = Observation::<1, 0> {
-            y: [f64::NAN],
-            ..o2
+        let o3 = ObservationBuf {
+            y: vec![f64::NAN],
+            ..o2.clone()
         };
         assert_eq!(cam.check(&o3), Err(ViewCondition::NonFinite));
         assert!((cam.period - 0.01).abs() < 1e-15);

@@ -1,5 +1,7 @@
-//! The adaptive image-based visual-servoing controller (paper §IV, DESIGN §3), generic
-//! over any generated [`Feature`] and any robot DOF `N`.
+//! The adaptive image-based visual-servoing controller (paper §IV, DESIGN §3), for any
+//! [`FeatureModel`] (a compiled feature, [`crate::feature::Compiled`], or one loaded from
+//! a file at run time) and any robot DOF `N`. The feature's sizes are run-time values; every
+//! buffer is allocated once, in [`Controller::new`].
 //!
 //! # Control law (eq. 14, camera form)
 //!
@@ -72,26 +74,26 @@
 // mirror the math.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
-use std::marker::PhantomData;
+use std::sync::Arc;
 
-use nalgebra::{SMatrix, SVector, Vector6};
+use nalgebra::{Cholesky, DMatrix, SVector, Vector6};
 
 use crate::camera::Frame;
-use crate::feature::{c_of, Feature, Mat3, Vec3};
+use crate::feature::{c_of, FeatureModel, Mat3, Vec3};
 use crate::history::{History, ImageMeta, SelectionPolicy};
 use crate::robot::Robot;
 
 /// Controller gains (all diagonal).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Gains<const N: usize, const M: usize, const P: usize> {
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gains<const N: usize> {
     /// Joint velocity feedback K1 (N·m·s/rad).
     pub k1: [f64; N],
-    /// Image error gain B, one per feature row (must be > 0).
-    pub b: [f64; M],
-    /// Adaptation gain Γ, one per θ component (must be > 0).
-    pub gamma: [f64; P],
-    /// Image-history gain K3, one per feature row (≥ 0).
-    pub k3: [f64; M],
+    /// Image error gain B, one per feature row (m values, each > 0).
+    pub b: Vec<f64>,
+    /// Adaptation gain Γ, one per θ component (dim θ values, each > 0).
+    pub gamma: Vec<f64>,
+    /// Image-history gain K3, one per feature row (m values, each ≥ 0).
+    pub k3: Vec<f64>,
 }
 
 /// A reportable condition of the controller or the camera.
@@ -147,105 +149,112 @@ impl std::fmt::Display for Condition {
     }
 }
 
-/// Output of one tick.
+/// Output of one tick. The image error and the estimated depths of the frame used are
+/// [`Controller::last_dy`] and [`Controller::last_z_hat`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Command<const N: usize, const M: usize> {
+pub struct Command<const N: usize> {
     /// Joint torques to hold until the next tick (N·m / N).
     pub tau: SVector<f64, N>,
-    /// Image error `Δy = y − y_d` of the frame used (feature units).
-    pub dy: [f64; M],
-    /// Estimated generalized depths ẑ at θ̂.
-    pub z_hat: [f64; M],
     /// A non-fatal condition (ẑ ≤ 0), if any.
     pub warning: Option<Condition>,
 }
 
-/// The adaptive controller for feature `F` on a robot with `N` joints. See the
+/// The controller's per-tick buffers (allocated in [`Controller::new`]).
+#[derive(Clone, Debug)]
+struct Work {
+    dy: Box<[f64]>,
+    bdy: Box<[f64]>,
+    z_hat: Box<[f64]>,
+    a: Box<[[f64; 6]]>,
+    dz: Box<[[f64; 6]]>,
+    /// `Y_c`, 6 × dim θ, row-major.
+    yc: Box<[f64]>,
+    /// `Y_cᵀ ξ`.
+    yxi: Box<[f64]>,
+    rhs: Box<[f64]>,
+    next: Box<[f64]>,
+    /// The feature's evaluation scratch ([`FeatureModel::scratch_len`]).
+    scratch: Box<[f64]>,
+}
+
+/// The adaptive controller for a feature on a robot with `N` joints. See the
 /// [module docs](self).
-#[derive(Debug)]
-pub struct Controller<
-    F,
-    const N: usize,
-    const M: usize,
-    const P: usize,
-    const L: usize,
-    const S: usize,
-> {
+#[derive(Clone)]
+pub struct Controller<const N: usize> {
+    feature: Arc<dyn FeatureModel>,
+    m: usize,
+    p: usize,
     robot: Robot<N>,
     k: Mat3,
     k1: SVector<f64, N>,
-    b: [f64; M],
-    gamma: [f64; P],
-    gamma_inv: [f64; P],
-    y_d: [f64; M],
-    theta: [f64; P],
-    history: History<M, P>,
+    b: Box<[f64]>,
+    gamma: Box<[f64]>,
+    gamma_inv: Box<[f64]>,
+    y_d: Box<[f64]>,
+    theta: Box<[f64]>,
+    history: History,
     /// `(Γ + T P)⁻¹`, by rows (dim θ × dim θ).
-    minv: Box<[[f64; P]]>,
+    minv: Box<[f64]>,
+    /// Buffers of the factorization of `Γ + T P` and of its inverse (dim θ × dim θ).
+    factor: Option<DMatrix<f64>>,
+    inverse: Option<DMatrix<f64>>,
     /// Scale normalization `cᵀθ̂ = κ` (homogeneous features): `c`, `κ`, `M⁻¹c`, `cᵀM⁻¹c`.
-    scale: Option<Box<Scale<P>>>,
+    scale: Option<Box<Scale>>,
     period: f64,
-    _feature: PhantomData<fn() -> F>,
+    work: Work,
+}
+
+impl<const N: usize> std::fmt::Debug for Controller<N> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Controller")
+            .field("feature", &self.feature.info().name)
+            .field("robot", &self.robot.name())
+            .field("theta", &self.theta)
+            .field("images", &self.history.len())
+            .field("period", &self.period)
+            .finish_non_exhaustive()
+    }
 }
 
 /// The scale normalization of a homogeneous feature (see the module docs).
 #[derive(Clone, Debug)]
-struct Scale<const P: usize> {
-    c: [f64; P],
+struct Scale {
+    c: Box<[f64]>,
     kappa: f64,
-    minv_c: [f64; P],
+    minv_c: Box<[f64]>,
     c_minv_c: f64,
-    ginv_c: [f64; P],
+    ginv_c: Box<[f64]>,
     c_ginv_c: f64,
 }
 
-// Manual impl: `F` is a marker type and need not be `Clone`.
-impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> Clone
-    for Controller<F, N, M, P, L, S>
-{
-    fn clone(&self) -> Self {
-        Self {
-            robot: self.robot.clone(),
-            k: self.k,
-            k1: self.k1,
-            b: self.b,
-            gamma: self.gamma,
-            gamma_inv: self.gamma_inv,
-            y_d: self.y_d,
-            theta: self.theta,
-            history: self.history.clone(),
-            minv: self.minv.clone(),
-            scale: self.scale.clone(),
-            period: self.period,
-            _feature: PhantomData,
-        }
-    }
-}
-
-impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>
-    Controller<F, N, M, P, L, S>
-where
-    F: Feature<M, P, L, S>,
-{
-    /// A controller for `robot` (the model used for `g(q)` and `J_c`), intrinsics `k`
-    /// (pixels), desired image `y_d`, initial estimate `theta0` (e.g.
-    /// `F::theta_of(&lambda_hat0)`), tick period `period` (s), gains and history.
-    /// Allocates the history buffers (`P` of dim θ × dim θ) once, here.
+impl<const N: usize> Controller<N> {
+    /// A controller for `feature` on `robot` (the model used for `g(q)` and `J_c`),
+    /// intrinsics `k` (pixels), desired image `y_d` (m values), initial estimate `theta0`
+    /// (dim θ values, e.g. `theta_of` of a guess λ̂), tick period `period` (s), gains
+    /// and history. Allocates every buffer (the history's `P` of dim θ × dim θ
+    /// among them) once, here.
     ///
     /// # Panics
-    /// If a gain of `B` or `Γ` is not positive and finite, `K1` or `K3` negative, or
-    /// `period` not positive.
+    /// If a length does not match the feature's sizes, a gain of `B` or `Γ` is not
+    /// positive and finite, `K1` or `K3` negative, or `period` not positive.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         robot: Robot<N>,
+        feature: Arc<dyn FeatureModel>,
         k: Mat3,
-        y_d: [f64; M],
-        theta0: [f64; P],
+        y_d: &[f64],
+        theta0: &[f64],
         period: f64,
-        gains: Gains<N, M, P>,
+        gains: Gains<N>,
         policy: SelectionPolicy,
         capacity: usize,
     ) -> Self {
+        let (m, p) = (feature.info().m, feature.info().p);
+        assert_eq!(y_d.len(), m, "y_d must have m = {m} values");
+        assert_eq!(theta0.len(), p, "θ̂(0) must have dim θ = {p} values");
+        assert_eq!(gains.b.len(), m, "B must have m = {m} values");
+        assert_eq!(gains.k3.len(), m, "K3 must have m = {m} values");
+        assert_eq!(gains.gamma.len(), p, "Γ must have dim θ = {p} values");
         assert!(
             period > 0.0 && period.is_finite(),
             "controller period must be > 0"
@@ -266,24 +275,42 @@ where
             gains.k3.iter().all(|k| *k >= 0.0 && k.is_finite()),
             "K3 must be ≥ 0"
         );
-        let mut minv = vec![[0.0; P]; P].into_boxed_slice();
-        for i in 0..P {
-            minv[i][i] = 1.0 / gains.gamma[i];
+        let zeros = |n: usize| vec![0.0; n].into_boxed_slice();
+        let mut minv = zeros(p * p);
+        for i in 0..p {
+            minv[i * p + i] = 1.0 / gains.gamma[i];
         }
+        let work = Work {
+            dy: zeros(m),
+            bdy: zeros(m),
+            z_hat: zeros(m),
+            a: vec![[0.0; 6]; m].into_boxed_slice(),
+            dz: vec![[0.0; 6]; m].into_boxed_slice(),
+            yc: zeros(6 * p),
+            yxi: zeros(p),
+            rhs: zeros(p),
+            next: zeros(p),
+            scratch: zeros(feature.scratch_len()),
+        };
         let mut ctrl = Self {
+            history: History::new(policy, capacity, &gains.k3, p),
+            feature,
+            m,
+            p,
             robot,
             k,
             minv,
+            factor: Some(DMatrix::zeros(p, p)),
+            inverse: Some(DMatrix::zeros(p, p)),
             k1: SVector::from(gains.k1),
-            b: gains.b,
-            gamma: gains.gamma,
-            gamma_inv: gains.gamma.map(|g| 1.0 / g),
-            y_d,
-            theta: theta0,
-            history: History::new(policy, capacity, gains.k3),
+            gamma_inv: gains.gamma.iter().map(|g| 1.0 / g).collect(),
+            b: gains.b.into(),
+            gamma: gains.gamma.into(),
+            y_d: y_d.into(),
+            theta: theta0.into(),
             scale: None,
             period,
-            _feature: PhantomData,
+            work,
         };
         ctrl.reset_scale();
         ctrl
@@ -292,55 +319,62 @@ where
     /// Sets the scale normalization to the hyperplane through the current θ̂
     /// (homogeneous features only) and its factors.
     fn reset_scale(&mut self) {
-        if !F::HOMOGENEOUS {
+        if !self.feature.info().homogeneous {
             return;
         }
-        let c = self.theta;
+        let c: Box<[f64]> = self.theta.clone();
         let kappa = dot(&c, &c);
         assert!(
             kappa > 0.0 && kappa.is_finite(),
             "θ̂ = 0 is not a valid estimate of a homogeneous feature (ẑ = 0)"
         );
-        let mut ginv_c = [0.0; P];
-        for k in 0..P {
-            ginv_c[k] = self.gamma_inv[k] * c[k];
-        }
+        let ginv_c: Box<[f64]> = c
+            .iter()
+            .zip(self.gamma_inv.iter())
+            .map(|(c, g)| g * c)
+            .collect();
         self.scale = Some(Box::new(Scale {
-            c,
             kappa,
-            minv_c: [0.0; P],
+            minv_c: vec![0.0; self.p].into_boxed_slice(),
             c_minv_c: 0.0,
             c_ginv_c: dot(&c, &ginv_c),
             ginv_c,
+            c,
         }));
         self.refresh_scale();
     }
 
     /// Recomputes `M⁻¹c` after `M = Γ + T P` changed.
     fn refresh_scale(&mut self) {
+        let p = self.p;
         if let Some(sc) = self.scale.as_deref_mut() {
-            for (o, row) in sc.minv_c.iter_mut().zip(self.minv.iter()) {
-                *o = dot(row, &sc.c);
+            for (i, o) in sc.minv_c.iter_mut().enumerate() {
+                *o = dot(&self.minv[i * p..(i + 1) * p], &sc.c);
             }
             sc.c_minv_c = dot(&sc.c, &sc.minv_c);
         }
     }
 
+    /// The feature.
+    pub fn feature(&self) -> &Arc<dyn FeatureModel> {
+        &self.feature
+    }
+
     /// The scale normalization `(c, κ)` with `cᵀθ̂ = κ` of a homogeneous feature
     /// ([module docs](self), "Scale"), `None` otherwise.
-    pub fn scale_constraint(&self) -> Option<(&[f64; P], f64)> {
-        self.scale.as_deref().map(|s| (&s.c, s.kappa))
+    pub fn scale_constraint(&self) -> Option<(&[f64], f64)> {
+        self.scale.as_deref().map(|s| (&s.c[..], s.kappa))
     }
 
     /// The representative of the true θ that the estimate converges to: θ itself, or
     /// for a homogeneous feature `θ* = s θ` on the normalization hyperplane, with `s`.
     /// `s ≤ 0` means the initial estimate is more than 90° from θ (see "Scale").
-    pub fn scaled_truth(&self, theta: &[f64; P]) -> ([f64; P], f64) {
+    pub fn scaled_truth(&self, theta: &[f64]) -> (Vec<f64>, f64) {
         match self.scale.as_deref() {
-            None => (*theta, 1.0),
+            None => (theta.to_vec(), 1.0),
             Some(sc) => {
                 let s = sc.kappa / dot(&sc.c, theta);
-                (theta.map(|x| s * x), s)
+                (theta.iter().map(|x| s * x).collect(), s)
             }
         }
     }
@@ -356,40 +390,59 @@ where
     }
 
     /// The current estimate θ̂.
-    pub fn theta_hat(&self) -> &[f64; P] {
+    pub fn theta_hat(&self) -> &[f64] {
         &self.theta
     }
 
     /// Replaces θ̂ (for a homogeneous feature this also re-centres the scale
     /// normalization on the new θ̂, see "Scale" in the module docs).
-    pub fn set_theta_hat(&mut self, theta: [f64; P]) {
-        self.theta = theta;
+    ///
+    /// # Panics
+    /// If `theta` does not have dim θ values.
+    pub fn set_theta_hat(&mut self, theta: &[f64]) {
+        self.theta.copy_from_slice(theta);
         self.reset_scale();
     }
 
     /// The desired image y_d.
-    pub fn desired(&self) -> &[f64; M] {
+    pub fn desired(&self) -> &[f64] {
         &self.y_d
     }
 
     /// Diagonal of B.
-    pub fn b(&self) -> &[f64; M] {
+    pub fn b(&self) -> &[f64] {
         &self.b
     }
 
     /// Diagonal of Γ.
-    pub fn gamma(&self) -> &[f64; P] {
+    pub fn gamma(&self) -> &[f64] {
         &self.gamma
     }
 
     /// Diagonal of Γ⁻¹.
-    pub fn gamma_inv(&self) -> &[f64; P] {
+    pub fn gamma_inv(&self) -> &[f64] {
         &self.gamma_inv
     }
 
     /// The image history.
-    pub fn history(&self) -> &History<M, P> {
+    pub fn history(&self) -> &History {
         &self.history
+    }
+
+    /// The image error `Δy = y − y_d` of the frame of the last [`Controller::evaluate`]
+    /// or [`Controller::tick`] (feature units).
+    pub fn last_dy(&self) -> &[f64] {
+        &self.work.dy
+    }
+
+    /// The estimated generalized depths ẑ at θ̂ of the last evaluation.
+    pub fn last_z_hat(&self) -> &[f64] {
+        &self.work.z_hat
+    }
+
+    /// The regressor term `Y_cᵀ ξ = Yᵀ q̇` of the adaptive law from the last evaluation.
+    pub fn last_regressor_term(&self) -> &[f64] {
+        &self.work.yxi
     }
 
     /// `T · λ_max(Γ^{-½} P Γ^{-½})`: how stiff the history term is at the tick period
@@ -402,16 +455,18 @@ where
 
     /// Offers a camera frame to the image history (computes `W`, `ζ` at the frame's pose
     /// if the policy needs them). Returns whether it was stored. Never allocates.
-    pub fn offer_frame(&mut self, frame: &Frame<M, S>) -> bool {
+    pub fn offer_frame(&mut self, frame: &Frame) -> bool {
         let meta = ImageMeta {
             t: frame.t,
             r: frame.r,
             position: mat_vec(&frame.r, &frame.c),
-            y: frame.y,
+            y: &frame.y,
         };
         let k = self.k;
-        let stored = self.history.offer(&meta, || {
-            F::w_zeta(&frame.r, &frame.c, &k, &frame.s, &frame.y)
+        let feature = &self.feature;
+        let scratch = &mut self.work.scratch;
+        let stored = self.history.offer(&meta, |w, zeta| {
+            feature.w_zeta(&frame.r, &frame.c, &k, &frame.s, &frame.y, w, zeta, scratch)
         });
         if stored {
             self.refactor();
@@ -420,45 +475,55 @@ where
         stored
     }
 
-    /// Recomputes `(Γ + T P)⁻¹` by nalgebra's Cholesky factorization (O(dim θ³), on the
-    /// stack, no allocation). `Γ + T P` is symmetric positive definite (Γ > 0, P ⪰ 0);
-    /// should rounding ever make the factorization fail, the previous inverse is kept
-    /// (it belongs to a subset of the stored images, so the law stays the paper's with
-    /// fewer images).
+    /// Recomputes `(Γ + T P)⁻¹` by nalgebra's Cholesky factorization (O(dim θ³), in
+    /// buffers allocated at construction). `Γ + T P` is symmetric positive definite
+    /// (Γ > 0, P ⪰ 0); should rounding ever make the factorization fail, the previous
+    /// inverse is kept (it belongs to a subset of the stored images, so the law stays the
+    /// paper's with fewer images).
     fn refactor(&mut self) {
-        let p = self.history.p_matrix();
-        let t = self.period;
-        let a = SMatrix::<f64, P, P>::from_fn(|i, j| {
-            t * 0.5 * (p[i][j] + p[j][i]) + if i == j { self.gamma[i] } else { 0.0 }
-        });
-        let Some(ch) = nalgebra::Cholesky::new(a) else {
+        let (Some(mut a), Some(mut inv)) = (self.factor.take(), self.inverse.take()) else {
             return;
         };
-        let inv = ch.inverse();
-        for (i, row) in self.minv.iter_mut().enumerate() {
-            for (j, x) in row.iter_mut().enumerate() {
-                // symmetrize: the two triangles of the computed inverse differ by rounding
-                *x = 0.5 * (inv[(i, j)] + inv[(j, i)]);
+        let p = self.p;
+        let pm = self.history.p_matrix();
+        let t = self.period;
+        for i in 0..p {
+            for j in 0..p {
+                a[(i, j)] = t * 0.5 * (pm[i * p + j] + pm[j * p + i])
+                    + if i == j { self.gamma[i] } else { 0.0 };
             }
         }
+        let ch = Cholesky::new_unchecked(a);
+        let l = ch.l_dirty();
+        if (0..p).all(|i| l[(i, i)] > 0.0 && l[(i, i)].is_finite()) {
+            inv.fill_with_identity();
+            ch.solve_mut(&mut inv);
+            for i in 0..p {
+                for j in 0..p {
+                    // symmetrize: the two triangles of the computed inverse differ by rounding
+                    self.minv[i * p + j] = 0.5 * (inv[(i, j)] + inv[(j, i)]);
+                }
+            }
+        }
+        self.factor = Some(ch.unpack_dirty());
+        self.inverse = Some(inv);
     }
 
     /// The continuous adaptive law `dθ̂/dt = −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r)` at the current θ̂,
-    /// given `Y_cᵀ ξ` (from [`Controller::evaluate`]). Cost O(dim θ²).
-    pub fn theta_rate(&self, yc_xi: &[f64; P]) -> [f64; P] {
-        let mut out = [0.0; P];
-        self.history.accumulated(&self.theta, &mut out);
-        for k in 0..P {
+    /// given `Y_cᵀ ξ` (from [`Controller::evaluate`], [`Controller::last_regressor_term`]),
+    /// into `out` (dim θ). Cost O(dim θ²).
+    pub fn theta_rate(&self, yc_xi: &[f64], out: &mut [f64]) {
+        self.history.accumulated(&self.theta, out);
+        for k in 0..self.p {
             out[k] = -self.gamma_inv[k] * (out[k] + yc_xi[k]);
         }
         if let Some(sc) = self.scale.as_deref() {
             // Γ-orthogonal projection onto cᵀ dθ̂ = 0
-            let mu = dot(&sc.c, &out) / sc.c_ginv_c;
-            for k in 0..P {
+            let mu = dot(&sc.c, out) / sc.c_ginv_c;
+            for k in 0..self.p {
                 out[k] -= mu * sc.ginv_c[k];
             }
         }
-        out
     }
 
     /// `g(q) − K1 q̇`: the torque to hold when no image is available (N·m).
@@ -466,18 +531,19 @@ where
         self.robot.gravity_torque(q) - self.k1.component_mul(qd)
     }
 
-    /// Computes the command at the current θ̂ without changing the state, and the
-    /// regressor term `Y_cᵀ ξ = Yᵀ q̇` of the adaptive law into `yc_xi`.
+    /// Computes the command at the current θ̂ without changing θ̂; the image error, ẑ and
+    /// the regressor term `Y_cᵀ ξ = Yᵀ q̇` of the adaptive law are then
+    /// [`Controller::last_dy`], [`Controller::last_z_hat`] and
+    /// [`Controller::last_regressor_term`]. Allocation-free.
     ///
     /// # Errors
     /// [`Condition::NonFiniteInput`], [`Condition::NonFiniteOutput`].
     pub fn evaluate(
-        &self,
+        &mut self,
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
-        frame: &Frame<M, S>,
-        yc_xi: &mut [f64; P],
-    ) -> Result<Command<N, M>, Condition> {
+        frame: &Frame,
+    ) -> Result<Command<N>, Condition> {
         if !(q
             .iter()
             .chain(qd.iter())
@@ -491,58 +557,53 @@ where
         let (pose, jc, g) = self.robot.kinematics_and_gravity(q);
         let (r, t) = rt_of(&pose);
         let c = c_of(&r, &t);
-        let y = &frame.y;
-        let s = &frame.s;
-        let theta = &self.theta;
+        let y = &frame.y[..];
+        let s = &frame.s[..];
+        let w = &mut self.work;
+        let f = &*self.feature;
 
-        let mut dy = [0.0; M];
-        let mut bdy = [0.0; M];
-        for i in 0..M {
-            dy[i] = y[i] - self.y_d[i];
-            bdy[i] = self.b[i] * dy[i];
+        for i in 0..self.m {
+            w.dy[i] = y[i] - self.y_d[i];
+            w.bdy[i] = self.b[i] * w.dy[i];
         }
-        let a = F::a_c(&r, &c, &self.k, s, y, theta);
-        let dz = F::dz_dxi(&r, &c, &self.k, s, theta);
-        let z_hat = F::z_hat(&r, &c, &self.k, s, theta);
+        f.a_c(&r, &c, &self.k, s, y, &self.theta, &mut w.a, &mut w.scratch);
+        f.dz_dxi(&r, &c, &self.k, s, &self.theta, &mut w.dz, &mut w.scratch);
+        f.z_hat(&r, &c, &self.k, s, &self.theta, &mut w.z_hat, &mut w.scratch);
 
         // Camera-frame wrench of the image terms: Â_cᵀ BΔy + ½ Σ Δy_i (BΔy)_i ∂ẑ_i/∂ξ.
-        let mut f = Vector6::zeros();
-        for i in 0..M {
-            let h = 0.5 * dy[i] * bdy[i];
+        let mut wrench = Vector6::zeros();
+        for i in 0..self.m {
+            let h = 0.5 * w.dy[i] * w.bdy[i];
             for j in 0..6 {
-                f[j] += a[i][j] * bdy[i] + h * dz[i][j];
+                wrench[j] += w.a[i][j] * w.bdy[i] + h * w.dz[i][j];
             }
         }
-        let tau = g - self.k1.component_mul(qd) - jc.tr_mul(&f);
+        let tau = g - self.k1.component_mul(qd) - jc.tr_mul(&wrench);
 
         // Regressor term of the adaptive law: Yᵀ q̇ = Y_cᵀ ξ.
         let xi = jc * qd;
-        let yc = F::y_c(&r, &c, &self.k, s, y, &dy, &self.b);
-        for (kk, o) in yc_xi.iter_mut().enumerate() {
+        f.y_c(&r, &c, &self.k, s, y, &w.dy, &self.b, &mut w.yc, &mut w.scratch);
+        let p = self.p;
+        for (kk, o) in w.yxi.iter_mut().enumerate() {
             let mut acc = 0.0;
             for row in 0..6 {
-                acc += yc[row][kk] * xi[row];
+                acc += w.yc[row * p + kk] * xi[row];
             }
             *o = acc;
         }
 
-        if !(tau.iter().all(|v| v.is_finite()) && yc_xi.iter().all(|v| v.is_finite())) {
+        if !(tau.iter().all(|v| v.is_finite()) && w.yxi.iter().all(|v| v.is_finite())) {
             return Err(Condition::NonFiniteOutput);
         }
         let warning =
-            z_hat
+            w.z_hat
                 .iter()
                 .position(|z| !(*z > 0.0))
                 .map(|row| Condition::NonPositiveDepthEstimate {
                     row,
-                    z_hat: z_hat[row],
+                    z_hat: w.z_hat[row],
                 });
-        Ok(Command {
-            tau,
-            dy,
-            z_hat,
-            warning,
-        })
+        Ok(Command { tau, warning })
     }
 
     /// One controller tick: the command at the current θ̂, then θ̂ advanced over one
@@ -555,33 +616,32 @@ where
         &mut self,
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
-        frame: &Frame<M, S>,
-    ) -> Result<Command<N, M>, Condition> {
-        let mut yxi = [0.0; P];
-        let cmd = self.evaluate(q, qd, frame, &mut yxi)?;
+        frame: &Frame,
+    ) -> Result<Command<N>, Condition> {
+        let cmd = self.evaluate(q, qd, frame)?;
         let t = self.period;
+        let p = self.p;
         let r = self.history.r_vector();
+        let w = &mut self.work;
         // θ̂⁺ = (Γ + T P)⁻¹ (Γ θ̂ − T (Y_cᵀ ξ + r)): a matrix–vector product with the
         // inverse kept from the last stored image (rows independent, no dependency chain).
-        let mut rhs = [0.0; P];
-        for i in 0..P {
-            rhs[i] = self.gamma[i] * self.theta[i] - t * (yxi[i] + r[i]);
+        for i in 0..p {
+            w.rhs[i] = self.gamma[i] * self.theta[i] - t * (w.yxi[i] + r[i]);
         }
-        let mut next = [0.0; P];
-        for (n, row) in next.iter_mut().zip(self.minv.iter()) {
-            *n = dot(row, &rhs);
+        for (i, n) in w.next.iter_mut().enumerate() {
+            *n = dot(&self.minv[i * p..(i + 1) * p], &w.rhs);
         }
         if let Some(sc) = self.scale.as_deref() {
             // the constrained implicit step: θ̂⁺ = θ̂_u − μ M⁻¹c with cᵀθ̂⁺ = κ
-            let mu = (dot(&sc.c, &next) - sc.kappa) / sc.c_minv_c;
-            for k in 0..P {
-                next[k] -= mu * sc.minv_c[k];
+            let mu = (dot(&sc.c, &w.next) - sc.kappa) / sc.c_minv_c;
+            for k in 0..p {
+                w.next[k] -= mu * sc.minv_c[k];
             }
         }
-        if !next.iter().all(|v| v.is_finite()) {
+        if !w.next.iter().all(|v| v.is_finite()) {
             return Err(Condition::NonFiniteOutput);
         }
-        self.theta = next;
+        self.theta.copy_from_slice(&w.next);
         Ok(cmd)
     }
 }

@@ -110,3 +110,397 @@ pub fn bbox_of(points: &[[f64; 3]]) -> (f64, [f64; 4]) {
     }
     (min_depth, bb)
 }
+
+/// The kind of an unknown geometric parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ParamKind {
+    /// A 3-D point `[x, y, z]` (m, base frame).
+    Point,
+    /// A direction `[u_x, u_y, u_z]` (unit vector, base frame).
+    Direction,
+    /// A Plücker line `[u; m]` (unit direction, moment m = p × u in m; DESIGN §1).
+    Line,
+}
+
+impl ParamKind {
+    /// The DSL's name of the kind (`point`, `direction`, `line`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ParamKind::Point => "point",
+            ParamKind::Direction => "direction",
+            ParamKind::Line => "line",
+        }
+    }
+
+    /// The kind named `name` in the DSL, if any.
+    pub fn from_name(name: &str) -> Option<ParamKind> {
+        match name {
+            "point" => Some(ParamKind::Point),
+            "direction" => Some(ParamKind::Direction),
+            "line" => Some(ParamKind::Line),
+            _ => None,
+        }
+    }
+}
+
+/// One unknown parameter of a feature: its slice `lambda[offset..offset + len]`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ParamInfo {
+    /// Name in the feature definition.
+    pub name: String,
+    /// Kind.
+    pub kind: ParamKind,
+    /// Offset in λ.
+    pub offset: usize,
+    /// Number of scalars (3 or 6).
+    pub len: usize,
+}
+
+/// What a feature is, independent of how its functions are evaluated: its name, sizes
+/// and the names of θ's and λ's components.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeatureInfo {
+    /// Feature name (the file name of its definition).
+    pub name: String,
+    /// Rows of y.
+    pub m: usize,
+    /// dim θ (in the generated parameterization).
+    pub p: usize,
+    /// dim λ.
+    pub l: usize,
+    /// Number of measured scalars s.
+    pub s: usize,
+    /// See [`Feature::HOMOGENEOUS`].
+    pub homogeneous: bool,
+    /// θ's component names, in θ's order.
+    pub theta_names: Vec<String>,
+    /// λ's component names, in λ's order.
+    pub lambda_names: Vec<String>,
+    /// The unknown parameters, in λ's order.
+    pub params: Vec<ParamInfo>,
+}
+
+impl FeatureInfo {
+    /// True when some parameter is a point (the camera then puts its pixel noise on the
+    /// points' images, [`crate::camera`]).
+    pub fn has_points(&self) -> bool {
+        self.params.iter().any(|p| p.kind == ParamKind::Point)
+    }
+}
+
+/// What the camera sees of a feature at one pose, in buffers sized once for the feature
+/// ([`ObservationBuf::new`]): the runtime-sized form of [`Observation`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObservationBuf {
+    /// Feature value y (m).
+    pub y: Vec<f64>,
+    /// Measured signals s.
+    pub s: Vec<f64>,
+    /// True generalized depths z (m).
+    pub z: Vec<f64>,
+    /// Smallest camera depth of the feature's points (m), +∞ if it has none.
+    pub min_depth: f64,
+    /// Pixel bounding box of the feature's points `[u_min, v_min, u_max, v_max]`.
+    pub bbox: [f64; 4],
+}
+
+impl ObservationBuf {
+    /// Zeroed buffers for feature `info` (allocates; once, outside any loop).
+    pub fn new(info: &FeatureInfo) -> Self {
+        Self {
+            y: vec![0.0; info.m],
+            s: vec![0.0; info.s],
+            z: vec![0.0; info.m],
+            min_depth: f64::INFINITY,
+            bbox: [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
+        }
+    }
+}
+
+/// A feature whose sizes are known at run time: what the controller, the camera and the
+/// simulator work with. It is object safe, so one controller type serves a feature
+/// compiled into the program ([`Compiled`], the generated module of `vs_generated` or of
+/// a user's build.rs) and one loaded from a `.vs` file at run time (an interpreted
+/// program, `vs_derive`), behind `Arc<dyn FeatureModel>`.
+///
+/// Slices have the lengths of [`FeatureModel::info`] (`m`, `p`, `l`, `s`); matrices are
+/// row-major (`a_c`, `dz_dxi`: m rows of 6; `y_c`: 6 × p; `w`: m × p). Every method takes a
+/// `scratch` buffer of at least [`FeatureModel::scratch_len`] numbers (the registers of an
+/// interpreted program; a compiled feature needs none), so evaluation never allocates and
+/// one model can be shared by threads, each with its own scratch.
+///
+/// # Panics
+/// Implementations may panic when a slice does not have its documented length (a
+/// programming error; the controller and the simulator size every buffer from `info`).
+pub trait FeatureModel: Send + Sync {
+    /// Name, sizes and component names.
+    fn info(&self) -> &FeatureInfo;
+    /// Length of the `scratch` buffer the methods need.
+    fn scratch_len(&self) -> usize {
+        0
+    }
+    /// True y, measured signals, depths and point pixels at camera pose (r, t), into `out`.
+    #[allow(clippy::too_many_arguments)]
+    fn observe(
+        &self,
+        r: &Mat3,
+        t: &Vec3,
+        k: &Mat3,
+        lambda: &[f64],
+        out: &mut ObservationBuf,
+        scratch: &mut [f64],
+    );
+    /// θ from a guess of λ (the monomial map), into `theta`.
+    fn theta_of(&self, lambda: &[f64], theta: &mut [f64], scratch: &mut [f64]);
+    /// Generalized depths `ẑ = η θ + γ`, into `out` (m).
+    #[allow(clippy::too_many_arguments)]
+    fn z_hat(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        theta: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    );
+    /// Depth-independent interaction matrix (camera form), `Z ẏ = A_c ξ`, into `out`.
+    #[allow(clippy::too_many_arguments)]
+    fn a_c(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        theta: &[f64],
+        out: &mut [[f64; 6]],
+        scratch: &mut [f64],
+    );
+    /// `∂ẑ_i/∂ξ`, into `out` (m rows of 6).
+    #[allow(clippy::too_many_arguments)]
+    fn dz_dxi(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        theta: &[f64],
+        out: &mut [[f64; 6]],
+        scratch: &mut [f64],
+    );
+    /// Regressor `Y_c` (6 × p, row-major) of eq. 16 in camera form, into `out`.
+    #[allow(clippy::too_many_arguments)]
+    fn y_c(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        dy: &[f64],
+        b: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    );
+    /// `W` (m × p, row-major) and `ζ` (m) of eq. 20–21, into `w` and `zeta`.
+    #[allow(clippy::too_many_arguments)]
+    fn w_zeta(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        w: &mut [f64],
+        zeta: &mut [f64],
+        scratch: &mut [f64],
+    );
+}
+
+/// A compiled [`Feature`] as a [`FeatureModel`]: the generated functions, called through
+/// fixed-size arrays (the slices are reinterpreted, not copied, on the way in; results are
+/// copied out). Build it with [`Compiled::new`], e.g.
+/// `Compiled::<angle::Feature, { angle::M }, { angle::THETA_DIM }, { angle::LAMBDA_DIM },
+/// { angle::MEAS_DIM }>::new()`, or with `vs_generated::model(name)`.
+pub struct Compiled<F, const M: usize, const P: usize, const L: usize, const S: usize> {
+    info: FeatureInfo,
+    _feature: core::marker::PhantomData<fn() -> F>,
+}
+
+impl<F, const M: usize, const P: usize, const L: usize, const S: usize> core::fmt::Debug
+    for Compiled<F, M, P, L, S>
+{
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "Compiled({})", self.info.name)
+    }
+}
+
+impl<F, const M: usize, const P: usize, const L: usize, const S: usize> Compiled<F, M, P, L, S>
+where
+    F: Feature<M, P, L, S>,
+{
+    /// The model of `F` (allocates its names once).
+    pub fn new() -> Self {
+        let params = F::PARAMS
+            .iter()
+            .map(|&(name, kind, offset, len)| ParamInfo {
+                name: name.to_string(),
+                // the generator emits only these three names (vs_derive's ParamKind)
+                kind: ParamKind::from_name(kind).unwrap_or(ParamKind::Point),
+                offset,
+                len,
+            })
+            .collect();
+        Self {
+            info: FeatureInfo {
+                name: F::NAME.to_string(),
+                m: M,
+                p: P,
+                l: L,
+                s: S,
+                homogeneous: F::HOMOGENEOUS,
+                theta_names: F::THETA_NAMES.iter().map(|s| s.to_string()).collect(),
+                lambda_names: F::LAMBDA_NAMES.iter().map(|s| s.to_string()).collect(),
+                params,
+            },
+            _feature: core::marker::PhantomData,
+        }
+    }
+}
+
+impl<F, const M: usize, const P: usize, const L: usize, const S: usize> Default
+    for Compiled<F, M, P, L, S>
+where
+    F: Feature<M, P, L, S>,
+{
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// `x` as a fixed-size array reference (no copy).
+#[inline(always)]
+fn arr<const K: usize>(x: &[f64]) -> &[f64; K] {
+    x.try_into()
+        .expect("FeatureModel: a slice does not have the feature's size")
+}
+
+impl<F, const M: usize, const P: usize, const L: usize, const S: usize> FeatureModel
+    for Compiled<F, M, P, L, S>
+where
+    F: Feature<M, P, L, S>,
+{
+    fn info(&self) -> &FeatureInfo {
+        &self.info
+    }
+
+    fn observe(
+        &self,
+        r: &Mat3,
+        t: &Vec3,
+        k: &Mat3,
+        lambda: &[f64],
+        out: &mut ObservationBuf,
+        _scratch: &mut [f64],
+    ) {
+        let o = F::observe(r, t, k, arr::<L>(lambda));
+        out.y.copy_from_slice(&o.y);
+        out.s.copy_from_slice(&o.s);
+        out.z.copy_from_slice(&o.z);
+        out.min_depth = o.min_depth;
+        out.bbox = o.bbox;
+    }
+
+    fn theta_of(&self, lambda: &[f64], theta: &mut [f64], _scratch: &mut [f64]) {
+        theta.copy_from_slice(&F::theta_of(arr::<L>(lambda)));
+    }
+
+    fn z_hat(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        theta: &[f64],
+        out: &mut [f64],
+        _scratch: &mut [f64],
+    ) {
+        out.copy_from_slice(&F::z_hat(r, c, k, arr::<S>(s), arr::<P>(theta)));
+    }
+
+    fn a_c(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        theta: &[f64],
+        out: &mut [[f64; 6]],
+        _scratch: &mut [f64],
+    ) {
+        out.copy_from_slice(&F::a_c(
+            r,
+            c,
+            k,
+            arr::<S>(s),
+            arr::<M>(y),
+            arr::<P>(theta),
+        ));
+    }
+
+    fn dz_dxi(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        theta: &[f64],
+        out: &mut [[f64; 6]],
+        _scratch: &mut [f64],
+    ) {
+        out.copy_from_slice(&F::dz_dxi(r, c, k, arr::<S>(s), arr::<P>(theta)));
+    }
+
+    fn y_c(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        dy: &[f64],
+        b: &[f64],
+        out: &mut [f64],
+        _scratch: &mut [f64],
+    ) {
+        let yc = F::y_c(r, c, k, arr::<S>(s), arr::<M>(y), arr::<M>(dy), arr::<M>(b));
+        for (o, row) in out.chunks_exact_mut(P.max(1)).zip(&yc) {
+            o.copy_from_slice(row);
+        }
+    }
+
+    fn w_zeta(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        w: &mut [f64],
+        zeta: &mut [f64],
+        _scratch: &mut [f64],
+    ) {
+        let (wm, z) = F::w_zeta(r, c, k, arr::<S>(s), arr::<M>(y));
+        for (o, row) in w.chunks_exact_mut(P.max(1)).zip(&wm) {
+            o.copy_from_slice(row);
+        }
+        zeta.copy_from_slice(&z);
+    }
+}

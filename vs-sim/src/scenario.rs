@@ -34,7 +34,8 @@
 //! seed = 1                         # optional
 //!
 //! [feature]
-//! name = "angle"                   # a built-in feature
+//! name = "angle"                   # a built-in feature ...
+//! # file = "my_feature.vs"         # ... or a feature definition (relative to this file)
 //! truth = { u1 = [1.0, 0.0, 0.0], u2 = [0.0, 0.0, 1.0] }     # true λ, by parameter
 //! initial = { u1 = [0.6, 0.6, 0.6], u2 = [0.8, 0.6, 0.1] }   # λ̂(0)
 //! # a line parameter is 6 Plücker numbers [u; m] or { point = [..], direction = [..] }
@@ -77,11 +78,13 @@ use nalgebra::{Isometry3, SVector, Translation3, UnitQuaternion};
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
+use std::sync::Arc;
+
 use crate::log::{SimLog, Summary};
 use crate::sim::{SimConfig, Simulation};
 use vs_runtime::camera::{Camera, Intrinsics};
 use vs_runtime::controller::{camera_rt, Controller, Gains};
-use vs_runtime::feature::Feature;
+use vs_runtime::feature::{FeatureInfo, FeatureModel, ParamInfo, ParamKind};
 use vs_runtime::history::SelectionPolicy;
 use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
 
@@ -185,12 +188,14 @@ fn default_min_depth() -> f64 {
     0.01
 }
 
-/// `[feature]`.
+/// `[feature]`: exactly one of `name` (a built-in) and `file` (a `.vs` definition).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FeatureSpec {
     /// Built-in feature name.
-    pub name: String,
+    pub name: Option<String>,
+    /// A feature definition (`.vs`), relative to the scenario file.
+    pub file: Option<PathBuf>,
     /// True λ by parameter name.
     pub truth: BTreeMap<String, ParamValue>,
     /// Initial estimate λ̂(0) by parameter name.
@@ -406,6 +411,15 @@ impl<'de> Deserialize<'de> for ParamValue {
     }
 }
 
+/// Where a scenario's feature comes from ([`Scenario::feature_source`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FeatureSource {
+    /// A built-in feature, by name.
+    Builtin(String),
+    /// A feature definition file (path resolved against the scenario's directory).
+    File(PathBuf),
+}
+
 /// An error in a scenario: the file and what is wrong (naming the field).
 #[derive(Debug)]
 pub struct ScenarioError {
@@ -478,9 +492,37 @@ impl Scenario {
         base.join(&self.file.robot.urdf)
     }
 
-    /// The built-in feature name.
-    pub fn feature_name(&self) -> &str {
-        &self.file.feature.name
+    /// Where the feature comes from: `[feature] name` or `file` (resolved against the
+    /// scenario file's directory).
+    ///
+    /// # Errors
+    /// Both or neither given (naming the fields).
+    pub fn feature_source(&self) -> Result<FeatureSource, ScenarioError> {
+        let f = &self.file.feature;
+        match (&f.name, &f.file) {
+            (Some(_), Some(_)) => Err(self.err(
+                "feature: give either `name` (a built-in feature) or `file` (a .vs definition), not both",
+            )),
+            (None, None) => Err(self.err(
+                "feature: missing `name` (a built-in feature, `vs list` lists them) or `file` (a .vs definition, relative to the scenario)",
+            )),
+            (Some(n), None) => Ok(FeatureSource::Builtin(n.clone())),
+            (None, Some(p)) => {
+                let base = self.path.parent().unwrap_or(Path::new("."));
+                Ok(FeatureSource::File(base.join(p)))
+            }
+        }
+    }
+
+    /// A short name of the feature for messages: the built-in name or the file's path
+    /// as written in the scenario.
+    pub fn feature_label(&self) -> String {
+        let f = &self.file.feature;
+        match (&f.name, &f.file) {
+            (Some(n), _) => n.clone(),
+            (None, Some(p)) => p.display().to_string(),
+            (None, None) => "?".to_string(),
+        }
     }
 
     /// Number of moving joints on the chain to the camera frame.
@@ -542,50 +584,56 @@ impl Scenario {
         Ok(SVector::from_column_slice(v))
     }
 
-    /// λ from a `truth` / `initial` table, using the feature's λ names (`param.component`).
-    fn lambda<const L: usize>(
+    /// λ from a `truth` / `initial` table, by the feature's parameters (in λ's order,
+    /// component names from its λ names `param.component`), each checked as a value of
+    /// its kind (see [`check_param`]).
+    fn lambda(
         &self,
         field: &str,
         table: &BTreeMap<String, ParamValue>,
-        names: &[&str; L],
-    ) -> Result<[f64; L], ScenarioError> {
-        // Parameters in λ order, with their component names.
-        let mut params: Vec<(&str, Vec<&str>)> = Vec::new();
-        for n in names {
-            let (p, c) = n.split_once('.').unwrap_or((n, ""));
-            match params.last_mut() {
-                Some((last, comps)) if *last == p => comps.push(c),
-                _ => params.push((p, vec![c])),
-            }
-        }
-        let listing = params
+        info: &FeatureInfo,
+    ) -> Result<Vec<f64>, ScenarioError> {
+        let comps_of = |par: &ParamInfo| -> Vec<&str> {
+            info.lambda_names[par.offset..par.offset + par.len]
+                .iter()
+                .map(|n| n.split_once('.').map_or(n.as_str(), |(_, c)| c))
+                .collect()
+        };
+        let listing = info
+            .params
             .iter()
-            .map(|(p, c)| format!("{p} ({} numbers: {})", c.len(), c.join(", ")))
+            .map(|p| format!("{} ({} numbers: {})", p.name, p.len, comps_of(p).join(", ")))
             .collect::<Vec<_>>()
             .join("; ");
         for key in table.keys() {
-            if !params.iter().any(|(p, _)| p == key) {
+            if !info.params.iter().any(|p| &p.name == key) {
                 return Err(self.err(format!(
                     "{field}.{key}: `{}` has no parameter `{key}`; its parameters are {listing}",
-                    self.feature_name()
+                    self.feature_label()
                 )));
             }
         }
-        let mut out = [0.0; L];
-        let mut off = 0;
-        for (p, comps) in &params {
-            let Some(v) = table.get(*p) else {
+        let mut out = vec![0.0; info.l];
+        for par in &info.params {
+            let p = &par.name;
+            let comps = comps_of(par);
+            let Some(v) = table.get(p) else {
                 return Err(self.err(format!("{field}: missing parameter `{p}` ({listing})")));
             };
             let vals: Vec<f64> = match v {
                 ParamValue::Components(c) => c.clone(),
                 ParamValue::Line { point, direction } => {
-                    if comps.len() != 6 {
+                    if par.kind != ParamKind::Line {
                         return Err(self.err(format!(
-                            "{field}.{p}: a {{ point, direction }} table is only for line parameters; give {} numbers ({})",
+                            "{field}.{p}: a {{ point, direction }} table is only for line parameters; `{p}` is a {}: give {} numbers ({})",
+                            par.kind.name(),
                             comps.len(),
                             comps.join(", ")
                         )));
+                    }
+                    if let Some(i) = point.iter().chain(direction).position(|x| !x.is_finite()) {
+                        let (what, k) = if i < 3 { ("point", i) } else { ("direction", i - 3) };
+                        return Err(self.err(format!("{field}.{p}.{what}[{k}]: not a finite number")));
                     }
                     let n =
                         (direction[0].powi(2) + direction[1].powi(2) + direction[2].powi(2)).sqrt();
@@ -611,17 +659,14 @@ impl Scenario {
                     vals.len()
                 )));
             }
-            if let Some(i) = vals.iter().position(|x| !x.is_finite()) {
-                return Err(self.err(format!("{field}.{p}[{i}]: not a finite number")));
-            }
-            out[off..off + vals.len()].copy_from_slice(&vals);
-            off += vals.len();
+            check_param(par.kind, &vals).map_err(|e| self.err(format!("{field}.{p}: {e}")))?;
+            out[par.offset..par.offset + vals.len()].copy_from_slice(&vals);
         }
         Ok(out)
     }
 
     /// Assumption 2 of the paper (z > 0) for the true geometry at a configuration.
-    fn check_depth<const M: usize>(&self, field: &str, z: &[f64; M]) -> Result<(), ScenarioError> {
+    fn check_depth(&self, field: &str, z: &[f64]) -> Result<(), ScenarioError> {
         match z.iter().position(|z| !(*z > 0.0)) {
             None => Ok(()),
             Some(i) => Err(self.err(format!(
@@ -634,25 +679,17 @@ impl Scenario {
         }
     }
 
-    /// Builds the simulation for feature `F` on a robot with `N` joints (the caller
-    /// dispatches on [`Scenario::feature_name`] and [`Scenario::robot_dof`]).
+    /// Builds the simulation of `feature` (the scenario's feature: the caller resolves
+    /// [`Scenario::feature_source`]) on a robot with `N` joints (the caller dispatches on
+    /// [`Scenario::robot_dof`]).
     ///
     /// # Errors
     /// Any inconsistency, naming the field.
-    pub fn build<
-        F,
-        const N: usize,
-        const M: usize,
-        const P: usize,
-        const L: usize,
-        const S: usize,
-    >(
+    pub fn build<const N: usize>(
         &self,
-    ) -> Result<Simulation<F, N, M, P, L, S>, ScenarioError>
-    where
-        F: Feature<M, P, L, S>,
-    {
-        self.build_with_models(&[])
+        feature: Arc<dyn FeatureModel>,
+    ) -> Result<Simulation<N>, ScenarioError> {
+        self.build_with_models(feature, &[])
     }
 
     /// As [`Scenario::build`], with robot-specific generated dynamics: the model of
@@ -664,33 +701,27 @@ impl Scenario {
     ///
     /// # Errors
     /// As [`Scenario::build`].
-    pub fn build_with_models<
-        F,
-        const N: usize,
-        const M: usize,
-        const P: usize,
-        const L: usize,
-        const S: usize,
-    >(
+    pub fn build_with_models<const N: usize>(
         &self,
+        feature: Arc<dyn FeatureModel>,
         models: &[GeneratedModel<N>],
-    ) -> Result<Simulation<F, N, M, P, L, S>, ScenarioError>
-    where
-        F: Feature<M, P, L, S>,
-    {
+    ) -> Result<Simulation<N>, ScenarioError> {
         let f = &self.file;
-        if F::NAME != f.feature.name {
-            return Err(self.err(format!(
-                "feature.name: `{}` dispatched to `{}`",
-                f.feature.name,
-                F::NAME
-            )));
+        let info = feature.info().clone();
+        let (m, p) = (info.m, info.p);
+        if let Some(name) = &f.feature.name {
+            if *name != info.name {
+                return Err(self.err(format!(
+                    "feature.name: `{name}` dispatched to `{}`",
+                    info.name
+                )));
+            }
         }
-        if M > N {
+        if m > N {
             return Err(self.err(format!(
-                "feature.name: `{}` has m = {M} image rows but the robot has only {N} joints; the \
+                "feature: `{}` has m = {m} image rows but the robot has only {N} joints; the \
                  controller needs m ≤ n (Theorem 1): use a robot with more joints or a smaller feature",
-                F::NAME
+                info.name
             )));
         }
         let mut robot = self.robot::<N>()?;
@@ -742,27 +773,27 @@ impl Scenario {
         );
 
         // Feature geometry.
-        let lambda = self.lambda::<L>("feature.truth", &f.feature.truth, &F::LAMBDA_NAMES)?;
-        let lambda_hat =
-            self.lambda::<L>("feature.initial", &f.feature.initial, &F::LAMBDA_NAMES)?;
+        let lambda = self.lambda("feature.truth", &f.feature.truth, &info)?;
+        let lambda_hat = self.lambda("feature.initial", &f.feature.initial, &info)?;
 
         // Desired image.
-        let y_d: [f64; M] = match (&f.desired.y, &f.desired.q) {
+        let y_d: Vec<f64> = match (&f.desired.y, &f.desired.q) {
             (Some(_), Some(_)) => return Err(self.err("desired: give either `y` or `q`, not both")),
             (None, None) => return Err(self.err("desired: missing `y` (the desired feature value) or `q` (a joint configuration whose image is the desired one)")),
             (Some(y), None) => {
-                if y.len() != M {
-                    return Err(self.err(format!("desired.y: expected {M} values (feature `{}` has m = {M}), got {}", F::NAME, y.len())));
+                if y.len() != m {
+                    return Err(self.err(format!("desired.y: expected {m} values (feature `{}` has m = {m}), got {}", info.name, y.len())));
                 }
-                let mut a = [0.0; M];
-                a.copy_from_slice(y);
-                a
+                if let Some(i) = y.iter().position(|x| !x.is_finite()) {
+                    return Err(self.err(format!("desired.y[{i}]: not a finite number")));
+                }
+                y.clone()
             }
             (None, Some(q)) => {
                 let qd = self.joint_vec::<N>("desired.q", q, &names)?;
                 let (r, t) = camera_rt(&robot, &qd);
                 let o = camera
-                    .observe::<F, M, P, L, S>(&r, &t, &lambda)
+                    .observe(&*feature, &r, &t, &lambda)
                     .map_err(|v| self.err(format!("desired.q: at this configuration {v}")))?;
                 self.check_depth("desired.q", &o.z)?;
                 o.y
@@ -771,7 +802,7 @@ impl Scenario {
         {
             let (r, t) = camera_rt(&robot, &q0);
             let o = camera
-                .observe::<F, M, P, L, S>(&r, &t, &lambda)
+                .observe(&*feature, &r, &t, &lambda)
                 .map_err(|v| self.err(format!("robot.q0: at the initial configuration {v}")))?;
             self.check_depth("robot.q0", &o.z)?;
         }
@@ -782,14 +813,14 @@ impl Scenario {
             g.k1.expand(N, "gains.k1", "one per joint")
                 .map_err(|e| self.err(e))?;
         let b =
-            g.b.expand(M, "gains.b", "one per feature row")
+            g.b.expand(m, "gains.b", "one per feature row")
                 .map_err(|e| self.err(e))?;
         let k3 =
-            g.k3.expand(M, "gains.k3", "one per feature row")
+            g.k3.expand(m, "gains.k3", "one per feature row")
                 .map_err(|e| self.err(e))?;
         let gamma = g
             .gamma
-            .expand(P, "gains.gamma", "one per θ component")
+            .expand(p, "gains.gamma", "one per θ component")
             .map_err(|e| self.err(e))?;
         let check = |name: &str, v: &[f64], strict: bool| -> Result<(), ScenarioError> {
             match v
@@ -808,11 +839,11 @@ impl Scenario {
         check("gains.b", &b, true)?;
         check("gains.k3", &k3, false)?;
         check("gains.gamma", &gamma, true)?;
-        let gains = Gains::<N, M, P> {
-            k1: to_array(&k1),
-            b: to_array(&b),
-            gamma: to_array(&gamma),
-            k3: to_array(&k3),
+        let gains = Gains::<N> {
+            k1: std::array::from_fn(|i| k1[i]),
+            b,
+            gamma,
+            k3,
         };
 
         // History.
@@ -857,17 +888,32 @@ impl Scenario {
         })?;
 
         let k = *camera.k();
-        let controller = Controller::<F, N, M, P, L, S>::new(
+        let mut theta0 = vec![0.0; p];
+        let mut scratch = vec![0.0; feature.scratch_len()];
+        feature.theta_of(&lambda_hat, &mut theta0, &mut scratch);
+        if let Some(i) = theta0.iter().position(|x| !x.is_finite()) {
+            return Err(self.err(format!(
+                "feature.initial: θ̂(0)[{i}] ({}) is not finite",
+                info.theta_names[i]
+            )));
+        }
+        if info.homogeneous && theta0.iter().all(|x| *x == 0.0) {
+            return Err(self.err(
+                "feature.initial: θ̂(0) = 0, which a homogeneous feature cannot use (every ẑ = 0); give a non-degenerate initial geometry",
+            ));
+        }
+        let controller = Controller::<N>::new(
             robot.clone(),
+            feature,
             k,
-            y_d,
-            F::theta_of(&lambda_hat),
+            &y_d,
+            &theta0,
             t.controller_period,
             gains,
             policy,
             a.capacity,
         );
-        let mut sim = Simulation::new(robot, camera, lambda, controller, config, q0, qd0);
+        let mut sim = Simulation::new(robot, camera, &lambda, controller, config, q0, qd0);
         if let Some(e) = refused {
             sim.set_dynamics_note(e.to_string());
         }
@@ -878,14 +924,12 @@ impl Scenario {
     ///
     /// # Errors
     /// As [`Scenario::build`].
-    pub fn run<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+    pub fn run<const N: usize>(
         &self,
+        feature: Arc<dyn FeatureModel>,
         progress: impl FnMut(usize, usize),
-    ) -> Result<(Summary, SimLog), ScenarioError>
-    where
-        F: Feature<M, P, L, S>,
-    {
-        self.run_with_models::<F, N, M, P, L, S>(&[], progress)
+    ) -> Result<(Summary, SimLog), ScenarioError> {
+        self.run_with_models::<N>(feature, &[], progress)
     }
 
     /// As [`Scenario::run`] with [`Scenario::build_with_models`]; which dynamics ran
@@ -893,31 +937,57 @@ impl Scenario {
     ///
     /// # Errors
     /// As [`Scenario::build`].
-    pub fn run_with_models<
-        F,
-        const N: usize,
-        const M: usize,
-        const P: usize,
-        const L: usize,
-        const S: usize,
-    >(
+    pub fn run_with_models<const N: usize>(
         &self,
+        feature: Arc<dyn FeatureModel>,
         models: &[GeneratedModel<N>],
         progress: impl FnMut(usize, usize),
-    ) -> Result<(Summary, SimLog), ScenarioError>
-    where
-        F: Feature<M, P, L, S>,
-    {
-        let mut sim = self.build_with_models::<F, N, M, P, L, S>(models)?;
+    ) -> Result<(Summary, SimLog), ScenarioError> {
+        let mut sim = self.build_with_models::<N>(feature, models)?;
         let summary = sim.run(&self.name, progress);
         Ok((summary, sim.into_log()))
     }
 }
 
-fn to_array<const K: usize>(v: &[f64]) -> [f64; K] {
-    let mut a = [0.0; K];
-    a.copy_from_slice(v);
-    a
+/// Checks a parameter value of kind `kind` (its λ components): finite numbers; a direction
+/// non-zero; a line `[u; m]` with `u ≠ 0` and `u · m = 0` (a Plücker line: the moment is
+/// orthogonal to the direction) within `1e-9 |u| |m|` plus round-off.
+///
+/// # Errors
+/// What is wrong and what to give instead.
+pub fn check_param(kind: ParamKind, v: &[f64]) -> Result<(), String> {
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(format!("component {i} is not a finite number ({})", v[i]));
+    }
+    let norm = |a: &[f64]| a.iter().map(|x| x * x).sum::<f64>().sqrt();
+    match kind {
+        ParamKind::Point => Ok(()),
+        ParamKind::Direction => {
+            if norm(&v[..3]) > 0.0 {
+                Ok(())
+            } else {
+                Err("a direction must be a non-zero vector".to_string())
+            }
+        }
+        ParamKind::Line => {
+            let (u, m) = (&v[..3], &v[3..6]);
+            let (nu, nm) = (norm(u), norm(m));
+            if !(nu > 0.0) {
+                return Err(
+                    "a line [u; m] needs a non-zero direction u (or give { point = [..], direction = [..] })"
+                        .to_string(),
+                );
+            }
+            let um = u[0] * m[0] + u[1] * m[1] + u[2] * m[2];
+            if um.abs() > 1e-9 * nu * nm + 4.0 * f64::EPSILON * nu * nm {
+                return Err(format!(
+                    "[u; m] = {v:?} is not a Plücker line: u · m = {um:.3e} must be 0 (m = p × u for a point p of \
+                     the line); give {{ point = [..], direction = [..] }} instead"
+                ));
+            }
+            Ok(())
+        }
+    }
 }
 
 #[cfg(test)]

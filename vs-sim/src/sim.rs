@@ -41,10 +41,12 @@ use std::time::Instant;
 
 use nalgebra::SVector;
 
+use std::sync::Arc;
+
 use crate::log::{Dynamics, Failure, RunFacts, SimLog, Summary};
-use vs_runtime::camera::{Camera, Frame};
+use vs_runtime::camera::{Camera, CaptureBuffers, Frame};
 use vs_runtime::controller::{Condition, Controller};
-use vs_runtime::feature::Feature;
+use vs_runtime::feature::FeatureModel;
 use vs_runtime::robot::{Robot, RowsPose};
 
 /// Step counts of the schedule (see the [module docs](self)).
@@ -128,28 +130,30 @@ impl SimConfig {
     }
 }
 
-/// A closed-loop simulation of feature `F` on a robot with `N` joints.
-pub struct Simulation<
-    F,
-    const N: usize,
-    const M: usize,
-    const P: usize,
-    const L: usize,
-    const S: usize,
-> {
+/// A closed-loop simulation of a feature on a robot with `N` joints.
+pub struct Simulation<const N: usize> {
     plant: Robot<N>,
     camera: Camera,
-    lambda: [f64; L],
-    theta_true: [f64; P],
+    feature: Arc<dyn FeatureModel>,
+    lambda: Box<[f64]>,
+    theta_true: Box<[f64]>,
     /// `s` of the scaled truth θ* = s θ (1 unless the feature is homogeneous).
     truth_scale: f64,
-    controller: Controller<F, N, M, P, L, S>,
+    controller: Controller<N>,
     config: SimConfig,
     q: SVector<f64, N>,
     qd: SVector<f64, N>,
     tau: SVector<f64, N>,
     step: usize,
-    frame: Option<Frame<M, S>>,
+    /// The latest frame (valid once `have_frame`).
+    frame: Frame,
+    have_frame: bool,
+    capture: CaptureBuffers,
+    /// Buffers of a log row: true y, Δy, θ̂ before the tick, and an observation.
+    row_y: Box<[f64]>,
+    row_dy: Box<[f64]>,
+    row_theta: Box<[f64]>,
+    row_obs: CaptureBuffers,
     log: SimLog,
     depth_warnings: usize,
     first_depth_warning: Option<f64>,
@@ -161,49 +165,63 @@ pub struct Simulation<
     pose_at: Option<(usize, RowsPose)>,
 }
 
-impl<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>
-    Simulation<F, N, M, P, L, S>
-where
-    F: Feature<M, P, L, S>,
-{
+impl<const N: usize> Simulation<N> {
     /// A simulation of `plant` (the true robot) seen by `camera`, the true geometry
-    /// `lambda`, under `controller`, from `(q0, qd0)`. Reserves the whole log.
+    /// `lambda` of the controller's feature, under `controller`, from `(q0, qd0)`.
+    /// Reserves the whole log and every buffer.
+    ///
+    /// # Panics
+    /// If `lambda` does not have the feature's dim λ values.
     pub fn new(
         plant: Robot<N>,
         camera: Camera,
-        lambda: [f64; L],
-        controller: Controller<F, N, M, P, L, S>,
+        lambda: &[f64],
+        controller: Controller<N>,
         config: SimConfig,
         q0: SVector<f64, N>,
         qd0: SVector<f64, N>,
     ) -> Self {
+        let feature = controller.feature().clone();
+        let info = feature.info();
+        assert_eq!(lambda.len(), info.l, "λ must have dim λ = {} values", info.l);
         let log = SimLog::new(
             plant.joint_names().to_vec(),
-            F::THETA_NAMES.iter().map(|s| s.to_string()).collect(),
-            M,
+            info.theta_names.clone(),
+            info.m,
             config.log_rows(),
         );
         // for a homogeneous feature, the representative of θ the estimator converges to
-        let (theta_true, truth_scale) = controller.scaled_truth(&F::theta_of(&lambda));
+        let mut theta = vec![0.0; info.p];
+        let mut scratch = vec![0.0; feature.scratch_len()];
+        feature.theta_of(lambda, &mut theta, &mut scratch);
+        let (theta_true, truth_scale) = controller.scaled_truth(&theta);
+        let zeros = |n: usize| vec![0.0; n].into_boxed_slice();
         Self {
-            theta_true,
+            theta_true: theta_true.into(),
             truth_scale,
+            frame: Frame::new(info),
+            have_frame: false,
+            capture: CaptureBuffers::new(&*feature),
+            row_y: zeros(info.m),
+            row_dy: zeros(info.m),
+            row_theta: zeros(info.p),
+            row_obs: CaptureBuffers::new(&*feature),
             plant,
             camera,
-            lambda,
+            lambda: lambda.into(),
             controller,
             config,
             q: q0,
             qd: qd0,
             tau: SVector::zeros(),
             step: 0,
-            frame: None,
             log,
             depth_warnings: 0,
             first_depth_warning: None,
             failure: None,
             dynamics_note: None,
             pose_at: None,
+            feature,
         }
     }
 
@@ -241,25 +259,30 @@ where
         (&self.q, &self.qd)
     }
 
+    /// The feature.
+    pub fn feature(&self) -> &Arc<dyn FeatureModel> {
+        &self.feature
+    }
+
     /// The controller.
-    pub fn controller(&self) -> &Controller<F, N, M, P, L, S> {
+    pub fn controller(&self) -> &Controller<N> {
         &self.controller
     }
 
     /// The controller, mutably: e.g. to offer it images from elsewhere before the run
     /// (persistent excitation from a prior exploration) or to change θ̂.
-    pub fn controller_mut(&mut self) -> &mut Controller<F, N, M, P, L, S> {
+    pub fn controller_mut(&mut self) -> &mut Controller<N> {
         &mut self.controller
     }
 
     /// The true θ; for a homogeneous feature the representative `θ* = s θ` on the
     /// controller's scale normalization (see [`Controller::scaled_truth`]).
-    pub fn theta_true(&self) -> &[f64; P] {
+    pub fn theta_true(&self) -> &[f64] {
         &self.theta_true
     }
 
     /// The true geometry λ.
-    pub fn lambda(&self) -> &[f64; L] {
+    pub fn lambda(&self) -> &[f64] {
         &self.lambda
     }
 
@@ -269,8 +292,8 @@ where
     }
 
     /// The latest camera frame (the one the controller uses), if any.
-    pub fn latest_frame(&self) -> Option<&Frame<M, S>> {
-        self.frame.as_ref()
+    pub fn latest_frame(&self) -> Option<&Frame> {
+        self.have_frame.then_some(&self.frame)
     }
 
     /// The log so far.
@@ -289,59 +312,62 @@ where
     }
 
     /// The Lyapunov function of eq. 24 at the current state, `[V, ½q̇ᵀHq̇, ½ΔyᵀZBΔy,
-    /// ½ΔθᵀΓΔθ]`, with the true y, depths and θ, and the true `Δy`.
-    pub fn lyapunov(&self) -> ([f64; 4], [f64; M], [f64; M]) {
-        let (v, y, dy, _) = self.lyapunov_at(self.controller.theta_hat());
-        (v, y, dy)
+    /// ½ΔθᵀΓΔθ]`, with the true y, depths and θ, and the true y and `Δy` (allocates the
+    /// last two).
+    pub fn lyapunov(&mut self) -> ([f64; 4], Vec<f64>, Vec<f64>) {
+        self.row_theta.copy_from_slice(self.controller.theta_hat());
+        let (v, _) = self.lyapunov_row();
+        (v, self.row_y.to_vec(), self.row_dy.to_vec())
     }
 
-    /// [`Simulation::lyapunov`] for the estimate `theta`, also returning `‖θ̂ − θ‖`.
-    fn lyapunov_at(&self, theta: &[f64; P]) -> ([f64; 4], [f64; M], [f64; M], f64) {
+    /// [`Simulation::lyapunov`] for the estimate in `row_theta`, into `row_y`, `row_dy`;
+    /// also returns `‖θ̂ − θ‖`. Allocation-free.
+    fn lyapunov_row(&mut self) -> ([f64; 4], f64) {
         let pose = match self.pose_at {
             Some((n, pose)) if n == self.step => pose,
             _ => self.plant.camera_rt(&self.q),
         };
-        let o = F::observe(
+        let (obs, scratch) = self.row_obs.parts_mut();
+        self.feature.observe(
             &pose.rotation,
             &pose.translation,
             self.camera.k(),
             &self.lambda,
+            obs,
+            scratch,
         );
+        let o = self.row_obs.observation();
         let b = self.controller.b();
         let yd = self.controller.desired();
-        let mut dy = [0.0; M];
         let mut v_img = 0.0;
-        for i in 0..M {
-            dy[i] = o.y[i] - yd[i];
-            v_img += 0.5 * self.truth_scale * o.z[i] * b[i] * dy[i] * dy[i];
+        for i in 0..o.y.len() {
+            self.row_y[i] = o.y[i];
+            self.row_dy[i] = o.y[i] - yd[i];
+            v_img += 0.5 * self.truth_scale * o.z[i] * b[i] * self.row_dy[i] * self.row_dy[i];
         }
         let g = self.controller.gamma();
         let (mut v_par, mut err2) = (0.0, 0.0);
-        for k in 0..P {
-            let d = theta[k] - self.theta_true[k];
+        for k in 0..self.theta_true.len() {
+            let d = self.row_theta[k] - self.theta_true[k];
             v_par += 0.5 * g[k] * d * d;
             err2 += d * d;
         }
         let v_kin = self.plant.kinetic_energy(&self.q, &self.qd);
-        (
-            [v_kin + v_img + v_par, v_kin, v_img, v_par],
-            o.y,
-            dy,
-            err2.sqrt(),
-        )
+        ([v_kin + v_img + v_par, v_kin, v_img, v_par], err2.sqrt())
     }
 
-    fn log_row(&mut self, t: f64, theta: &[f64; P]) {
-        let (v, y, dy, err) = self.lyapunov_at(theta);
+    /// A log row at time `t` with θ̂ = `row_theta`.
+    fn log_row(&mut self, t: f64) {
+        let (v, err) = self.lyapunov_row();
         let images = self.controller.history().len();
         self.log.push(
             t,
             self.q.as_slice(),
             self.qd.as_slice(),
             self.tau.as_slice(),
-            &y,
-            &dy,
-            theta,
+            &self.row_y,
+            &self.row_dy,
+            &self.row_theta,
             err,
             v,
             images,
@@ -357,18 +383,21 @@ where
         if n > cfg.steps || self.failure.is_some() {
             return false;
         }
-        if n.is_multiple_of(cfg.camera_every) || self.frame.is_none() {
+        if n.is_multiple_of(cfg.camera_every) || !self.have_frame {
             let pose = self.plant.camera_rt(&self.q);
             self.pose_at = Some((n, pose));
-            match self.camera.capture::<F, M, P, L, S>(
+            match self.camera.capture(
+                &*self.feature,
                 t,
                 &pose.rotation,
                 &pose.translation,
                 &self.lambda,
+                &mut self.capture,
+                &mut self.frame,
             ) {
-                Ok(fr) => {
-                    self.controller.offer_frame(&fr);
-                    self.frame = Some(fr);
+                Ok(()) => {
+                    self.have_frame = true;
+                    self.controller.offer_frame(&self.frame);
                 }
                 Err(v) => {
                     self.failure = Some((t, Condition::View(v)));
@@ -377,16 +406,14 @@ where
             }
         }
         let logging = n.is_multiple_of(cfg.log_every) || n == cfg.steps;
-        let theta_before = if logging {
-            *self.controller.theta_hat()
-        } else {
-            [0.0; P]
-        };
+        if logging {
+            self.row_theta.copy_from_slice(self.controller.theta_hat());
+        }
         if n.is_multiple_of(cfg.controller_every) {
-            let Some(frame) = self.frame else {
+            if !self.have_frame {
                 return false;
-            };
-            match self.controller.tick(&self.q, &self.qd, &frame) {
+            }
+            match self.controller.tick(&self.q, &self.qd, &self.frame) {
                 Ok(cmd) => {
                     self.tau = cmd.tau;
                     if cmd.warning.is_some() {
@@ -401,7 +428,7 @@ where
             }
         }
         if logging {
-            self.log_row(t, &theta_before);
+            self.log_row(t);
         }
         if n == cfg.steps {
             self.step += 1;
@@ -456,7 +483,7 @@ where
                 theta_true: self.theta_true.to_vec(),
                 dynamics: self.dynamics(),
                 scenario: scenario.to_string(),
-                feature: F::NAME.to_string(),
+                feature: self.feature.info().name.clone(),
                 adaptation_stiffness: self.controller.adaptation_stiffness(),
                 history_rank: self.controller.history().rank(1e-9),
                 depth_warnings: self.depth_warnings,
