@@ -1,7 +1,17 @@
 //! Pixel noise: for point features every image point moves by `noise_std`
 //! pixels (standard deviation per axis), and y and the measured signals come
 //! from the displaced points; features without points get noise on y.
-use vs_runtime::camera::{Camera, Intrinsics};
+use vs_runtime::camera::{Camera, CaptureBuffers, Frame, Intrinsics};
+
+/// One frame of the built-in feature `name` (through its run-time model).
+fn capture(cam: &mut Camera, name: &str, t: f64, lam: &[f64]) -> Frame {
+    let f = vs_generated::model(name).unwrap();
+    let mut buf = CaptureBuffers::new(&*f);
+    let mut frame = Frame::new(f.info());
+    cam.capture(&*f, t, &R, &T, lam, &mut buf, &mut frame)
+        .unwrap();
+    frame
+}
 
 const R: [[f64; 3]; 3] = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]; // looking along base +x
 const T: [f64; 3] = [0.0, 0.0, 0.3];
@@ -26,9 +36,7 @@ fn point_noise_is_in_pixels() {
     let n = 4000;
     let (mut s1, mut s2) = ([0.0; 2], [0.0; 2]);
     for i in 0..n {
-        let fr = cam
-            .capture::<f::Feature, 2, 3, 3, 0>(i as f64 * 0.01, &R, &T, &lam)
-            .unwrap();
+        let fr = capture(&mut cam, f::NAME, i as f64 * 0.01, &lam);
         for k in 0..2 {
             let d = fr.y[k] - truth[k];
             s1[k] += d;
@@ -51,9 +59,7 @@ fn distance_noise_moves_y_and_the_measured_direction_together() {
     let truth = f::observe(&R, &T, cam.k(), &lam);
     let mut changed_s = false;
     for i in 0..50 {
-        let fr = cam
-            .capture::<f::Feature, 1, 15, 6, 2>(i as f64 * 0.01, &R, &T, &lam)
-            .unwrap();
+        let fr = capture(&mut cam, f::NAME, i as f64 * 0.01, &lam);
         // the measured direction stays a unit vector and y stays a length
         let norm = (fr.s[0] * fr.s[0] + fr.s[1] * fr.s[1]).sqrt();
         assert!((norm - 1.0).abs() < 1e-12);
@@ -74,9 +80,7 @@ fn no_noise_is_exact() {
     let lam = [0.7, 0.7, 0.0, 0.7, 0.0, 0.7];
     let mut cam = camera(0.0);
     let truth = f::observe(&R, &T, cam.k(), &lam);
-    let fr = cam
-        .capture::<f::Feature, 1, 9, 6, 4>(0.0, &R, &T, &lam)
-        .unwrap();
-    assert_eq!(fr.y, truth.y);
-    assert_eq!(fr.s, truth.s);
+    let fr = capture(&mut cam, f::NAME, 0.0, &lam);
+    assert_eq!(fr.y, truth.y.to_vec());
+    assert_eq!(fr.s, truth.s.to_vec());
 }

@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-use crate::sim_support::{every_step, scenario, scenario_path};
+use crate::sim_support::{build, every_step, model, scenario, scenario_path};
 use nalgebra::SVector;
 use vs_runtime::camera::{Frame, NoiseRng, ViewCondition};
 use vs_runtime::controller::{camera_rt, Condition};
-use vs_runtime::feature::{c_of, Feature};
+use vs_runtime::feature::c_of;
 use vs_sim::scenario::Scenario;
 
 /// `uniform(a, b)` on the runtime's seeded generator.
@@ -17,13 +17,10 @@ fn range(rng: &mut NoiseRng, a: f64, b: f64) -> f64 {
 
 /// Random finite (and extreme) inputs: the tick returns a finite command or a typed
 /// error, never NaN; NaN inputs are `NonFiniteInput`.
-fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    name: &str,
-) where
-    F: Feature<M, P, L, S>,
-{
+fn fuzz<const N: usize>(name: &str) {
     let scn = scenario(name);
-    let sim = scn.build::<F, N, M, P, L, S>().unwrap();
+    let sim = build::<N>(&scn);
+    let info = sim.feature().info().clone();
     let base = sim.controller().clone();
     let mut rng = NoiseRng::new(7);
     let (mut ok, mut overflow) = (0, 0);
@@ -32,13 +29,13 @@ fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const
         let mag = [1.0, 1e3, 1e8, 1e150][case % 4];
         let q = SVector::<f64, N>::from_fn(|_, _| range(&mut rng, -3.2, 3.2));
         let qd = SVector::<f64, N>::from_fn(|_, _| range(&mut rng, -mag, mag));
-        let theta: [f64; P] = std::array::from_fn(|_| range(&mut rng, -mag, mag));
-        ctrl.set_theta_hat(theta);
+        let theta: Vec<f64> = (0..info.p).map(|_| range(&mut rng, -mag, mag)).collect();
+        ctrl.set_theta_hat(&theta);
         let (r, t) = camera_rt(ctrl.robot(), &q);
         let frame = Frame {
             t: 0.0,
-            y: std::array::from_fn(|_| range(&mut rng, -mag, mag)),
-            s: std::array::from_fn(|_| range(&mut rng, -1.0, 1.0)),
+            y: (0..info.m).map(|_| range(&mut rng, -mag, mag)).collect(),
+            s: (0..info.s).map(|_| range(&mut rng, -1.0, 1.0)).collect(),
             r,
             c: c_of(&r, &t),
         };
@@ -61,7 +58,7 @@ fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const
                 overflow += 1;
                 assert_eq!(
                     ctrl.theta_hat(),
-                    &theta,
+                    &theta[..],
                     "{name}: θ̂ changed by a failed tick"
                 );
             }
@@ -74,7 +71,7 @@ fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const
         let mut qdn = qd;
         qdn[0] = f64::INFINITY;
         assert_eq!(ctrl.tick(&q, &qdn, &frame), Err(Condition::NonFiniteInput));
-        let mut fr = frame;
+        let mut fr = frame.clone();
         fr.y[0] = f64::NAN;
         assert_eq!(ctrl.tick(&q, &qd, &fr), Err(Condition::NonFiniteInput));
     }
@@ -90,27 +87,17 @@ fn fuzz<F, const N: usize, const M: usize, const P: usize, const L: usize, const
 
 #[test]
 fn tick_never_returns_nan_on_finite_input() {
-    macro_rules! go {
-        ($m:ident, $n:literal, $name:expr) => {{
-            use vs_generated::$m as f;
-            fuzz::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-                $name,
-            )
-        }};
-    }
-    go!(angle, 3, "paper_angle");
-    go!(point, 3, "point_arm3");
-    go!(area_paper, 3, "area_paper_arm3");
-    go!(points3, 6, "points3_ur5");
+    fuzz::<3>("paper_angle");
+    fuzz::<3>("point_arm3");
+    fuzz::<3>("area_paper_arm3");
+    fuzz::<6>("points3_ur5");
 }
 
 #[test]
 fn non_positive_depth_estimate_is_reported() {
     use vs_generated::point as f;
     let scn = scenario("point_arm3");
-    let mut sim = scn
-        .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
-        .unwrap();
+    let mut sim = build::<3>(&scn);
     assert!(sim.advance());
     let mut ctrl = sim.controller().clone();
     let (q, qd) = sim.state();
@@ -118,13 +105,13 @@ fn non_positive_depth_estimate_is_reported() {
     let (r, t) = camera_rt(ctrl.robot(), &q);
     // An estimate of the point 1 m behind the camera: ẑ = its depth < 0.
     let behind = [t[0] - r[0][2], t[1] - r[1][2], t[2] - r[2][2]];
-    ctrl.set_theta_hat(f::Feature::theta_of(&behind));
+    ctrl.set_theta_hat(&f::theta_of(&behind));
     let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
-    let o = f::Feature::observe(&r, &t, &k, &[1.35, 0.08, -0.15]);
+    let o = f::observe(&r, &t, &k, &[1.35, 0.08, -0.15]);
     let frame = Frame {
         t: 0.0,
-        y: o.y,
-        s: o.s,
+        y: o.y.to_vec(),
+        s: o.s.to_vec(),
         r,
         c: c_of(&r, &t),
     };
@@ -157,9 +144,7 @@ fn leaving_the_view_stops_the_run_with_a_typed_condition() {
     every_step(&mut scn, 1e-3, 2.0, 10);
     scn.file.gains.b = vs_sim::scenario::Scalars(vec![3e-3]);
     scn.file.gains.k1 = vs_sim::scenario::Scalars(vec![0.0]);
-    let mut sim = scn
-        .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
-        .unwrap();
+    let mut sim = build::<3>(&scn);
     let s = sim.run("overshoot", |_, _| {});
     let (t, cond) = sim
         .failure()
@@ -191,13 +176,10 @@ fn scenario_error(name: &str, edit: impl Fn(&str) -> String) -> String {
         Err(e) => return e.to_string(),
         Ok(s) => s,
     };
-    let dof = scn.robot_dof();
-    let res = match (scn.feature_name(), dof) {
-        ("point", Ok(3)) => run_err::<vs_generated::point::Feature, 3, 2, 3, 3, 0>(&scn),
-        ("line", Ok(3)) => run_err::<vs_generated::line::Feature, 3, 2, 6, 6, 0>(&scn),
-        ("points3", Ok(3)) => run_err::<vs_generated::points3::Feature, 3, 6, 9, 9, 0>(&scn),
-        (_, Err(e)) => Err(e.to_string()),
-        (f, d) => panic!("unexpected {f} {d:?}"),
+    let res = match scn.robot_dof() {
+        Ok(3) => run_err::<3>(&scn),
+        Ok(d) => panic!("unexpected DOF {d}"),
+        Err(e) => Err(e.to_string()),
     };
     let e = res.expect_err("the edited scenario should be rejected");
     assert!(
@@ -207,13 +189,8 @@ fn scenario_error(name: &str, edit: impl Fn(&str) -> String) -> String {
     e
 }
 
-fn run_err<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    scn: &Scenario,
-) -> Result<(), String>
-where
-    F: Feature<M, P, L, S>,
-{
-    scn.build::<F, N, M, P, L, S>()
+fn run_err<const N: usize>(scn: &Scenario) -> Result<(), String> {
+    scn.build::<N>(model(scn))
         .map(|_| ())
         .map_err(|e| e.to_string())
 }
@@ -383,9 +360,7 @@ fn huge_durations_are_bounded_or_refused() {
     use vs_generated::point as f;
     let mut scn = scenario("point_arm3");
     scn.file.timing.duration = 1e9;
-    let sim = scn
-        .build::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>()
-        .unwrap();
+    let sim = build::<3>(&scn);
     let reserved = sim.log().reserved_bytes();
     assert!(
         reserved <= vs_sim::log::DEFAULT_LOG_BYTES + 4096,

@@ -6,25 +6,29 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use crate::sim_support::{every_step, scenario};
-use vs_runtime::feature::Feature;
+use std::sync::Arc;
+
+use crate::sim_support::{every_step, model, scenario};
+use vs_runtime::feature::FeatureModel;
 use vs_runtime::history::{History, ImageMeta, SelectionPolicy};
 use vs_sim::scenario::PolicyName;
 
-/// Runs a scenario for 1.5 s and checks the history identities on the stored images.
-fn check<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+/// Runs a scenario for 1.5 s with `feature` (its built-in, or another parameterization of
+/// it) and checks the history identities on the stored images.
+fn check<const N: usize>(
     name: &str,
     policy: PolicyName,
-) -> usize
-where
-    F: Feature<M, P, L, S>,
-{
+    feature: Option<Arc<dyn FeatureModel>>,
+) -> usize {
     let mut scn = scenario(name);
     let dt = scn.file.timing.dt;
     every_step(&mut scn, dt, 1.5, 10);
     scn.file.adaptation.policy = policy;
     scn.file.adaptation.capacity = 12;
-    let mut sim = scn.build::<F, N, M, P, L, S>().unwrap();
+    let feature = feature.unwrap_or_else(|| model(&scn));
+    let info = feature.info().clone();
+    let (m, p) = (info.m, info.p);
+    let mut sim = scn.build::<N>(feature).unwrap();
     let summary = sim.run(name, |_, _| {});
     assert_eq!(summary.failure, None);
     let h = sim.controller().history();
@@ -33,32 +37,33 @@ where
     assert!(l <= 12);
 
     // Accumulated vs plain, at the final estimate, at the truth and at a far-off θ.
-    let theta_hat = *sim.controller().theta_hat();
-    let truth = *sim.theta_true();
-    let mut far = truth;
+    let theta_hat = sim.controller().theta_hat().to_vec();
+    let truth = sim.theta_true().to_vec();
+    let mut far = truth.clone();
     for (k, v) in far.iter_mut().enumerate() {
         *v = 3.0 * *v - 0.7 + 0.01 * k as f64;
     }
-    for theta in [theta_hat, truth, far] {
-        let mut acc = [0.0; P];
-        h.accumulated(&theta, &mut acc);
-        let plain = h.plain_sum(&theta);
+    for theta in [&theta_hat, &truth, &far] {
+        let mut acc = vec![0.0; p];
+        h.accumulated(theta, &mut acc);
+        let plain = h.plain_sum(theta);
         // Rounding scale of component k: Σ_j Σ_i K3_i |W_ik| (Σ_a |W_ia θ_a| + |ζ_i|).
-        let mut scale = [0.0_f64; P];
+        let mut scale = vec![0.0_f64; p];
         for img in h.images() {
-            for i in 0..M {
-                let mag: f64 = img.w[i]
+            for i in 0..m {
+                let mag: f64 = img
+                    .w_row(i)
                     .iter()
-                    .zip(&theta)
+                    .zip(theta)
                     .map(|(w, t)| (w * t).abs())
                     .sum::<f64>()
                     + img.zeta[i].abs();
-                for k in 0..P {
-                    scale[k] += h.k3()[i] * img.w[i][k].abs() * mag;
+                for k in 0..p {
+                    scale[k] += h.k3()[i] * img.w_row(i)[k].abs() * mag;
                 }
             }
         }
-        for k in 0..P {
+        for k in 0..p {
             assert!(
                 (acc[k] - plain[k]).abs() <= 1e-12 * scale[k].max(1e-300),
                 "{name}: component {k}: accumulated {} vs plain {}",
@@ -71,25 +76,25 @@ where
     let mut ctrl = sim.controller().clone();
     let (q, qd) = sim.state();
     let (q, qd) = (*q, *qd);
-    let frame = *sim.latest_frame().unwrap();
-    let mut yxi = [0.0; P];
-    ctrl.evaluate(&q, &qd, &frame, &mut yxi).unwrap();
-    let th0 = *ctrl.theta_hat();
+    let frame = sim.latest_frame().unwrap().clone();
+    ctrl.evaluate(&q, &qd, &frame).unwrap();
+    let yxi = ctrl.last_regressor_term().to_vec();
+    let th0 = ctrl.theta_hat().to_vec();
     ctrl.tick(&q, &qd, &frame).unwrap();
-    let th1 = *ctrl.theta_hat();
+    let th1 = ctrl.theta_hat().to_vec();
     let t = ctrl.period();
-    let g = *ctrl.gamma();
+    let g = ctrl.gamma().to_vec();
     let r = h.r_vector();
     // (Γ + T P) θ̂⁺ = Γ θ̂ − T (Y_cᵀξ + r) − μ c: μ = 0 unless the feature is
     // homogeneous, where the step keeps cᵀθ̂⁺ = κ (controller docs, "Scale")
-    let mut res = [0.0; P];
-    let mut mags = [0.0; P];
-    for a in 0..P {
+    let mut res = vec![0.0; p];
+    let mut mags = vec![0.0; p];
+    for a in 0..p {
         let mut lhs = g[a] * th1[a];
         let mut mag = (g[a] * th1[a]).abs();
-        for b in 0..P {
-            lhs += t * p_row(h, a)[b] * th1[b];
-            mag += (t * p_row(h, a)[b] * th1[b]).abs();
+        for b in 0..p {
+            lhs += t * h.p_row(a)[b] * th1[b];
+            mag += (t * h.p_row(a)[b] * th1[b]).abs();
         }
         let rhs = g[a] * th0[a] - t * (yxi[a] + r[a]);
         mags[a] = mag + rhs.abs();
@@ -97,11 +102,11 @@ where
     }
     let mu = match ctrl.scale_constraint() {
         None => {
-            assert!(!F::HOMOGENEOUS);
-            [0.0; P]
+            assert!(!info.homogeneous);
+            vec![0.0; p]
         }
         Some((c, kappa)) => {
-            assert!(F::HOMOGENEOUS);
+            assert!(info.homogeneous);
             let ct: f64 = c.iter().zip(&th1).map(|(a, b)| a * b).sum();
             assert!(
                 (ct - kappa).abs() <= 1e-9 * kappa,
@@ -109,10 +114,10 @@ where
             );
             let cc: f64 = c.iter().map(|x| x * x).sum();
             let m = -res.iter().zip(c).map(|(a, b)| a * b).sum::<f64>() / cc;
-            c.map(|x| -m * x)
+            c.iter().map(|x| -m * x).collect()
         }
     };
-    for a in 0..P {
+    for a in 0..p {
         assert!(
             (res[a] - mu[a]).abs() <= 1e-9 * mags[a].max(1e-300),
             "{name}: implicit step residual {} (scale {})",
@@ -122,27 +127,28 @@ where
     }
     // The continuous law at θ̂ is the accumulated form: −Γ⁻¹ (Y_cᵀ ξ + P θ̂ + r),
     // projected Γ-orthogonally onto cᵀ dθ̂ = 0 for a homogeneous feature.
-    let rate = ctrl.theta_rate(&yxi);
-    let mut acc = [0.0; P];
+    let mut rate = vec![0.0; p];
+    ctrl.theta_rate(&yxi, &mut rate);
+    let mut acc = vec![0.0; p];
     h.accumulated(ctrl.theta_hat(), &mut acc);
-    let mut want = [0.0; P];
-    for a in 0..P {
+    let mut want = vec![0.0; p];
+    for a in 0..p {
         want[a] = -(yxi[a] + acc[a]) / g[a];
     }
     if let Some((c, _)) = ctrl.scale_constraint() {
-        let cw: f64 = (0..P).map(|a| c[a] * want[a]).sum();
-        let cgc: f64 = (0..P).map(|a| c[a] * c[a] / g[a]).sum();
-        for a in 0..P {
+        let cw: f64 = (0..p).map(|a| c[a] * want[a]).sum();
+        let cgc: f64 = (0..p).map(|a| c[a] * c[a] / g[a]).sum();
+        for a in 0..p {
             want[a] -= cw / cgc * c[a] / g[a];
         }
-        let crate_: f64 = (0..P).map(|a| c[a] * rate[a]).sum();
-        let scale: f64 = (0..P).map(|a| (c[a] * rate[a]).abs()).sum();
+        let crate_: f64 = (0..p).map(|a| c[a] * rate[a]).sum();
+        let scale: f64 = (0..p).map(|a| (c[a] * rate[a]).abs()).sum();
         assert!(
             crate_.abs() <= 1e-12 * scale.max(1e-300),
             "{name}: cᵀ dθ̂ = {crate_}"
         );
     }
-    for a in 0..P {
+    for a in 0..p {
         let tol = 1e-12 * (want[a].abs() + (yxi[a] + acc[a]).abs() / g[a]);
         assert!(
             (rate[a] - want[a]).abs() <= tol.max(1e-300),
@@ -154,10 +160,11 @@ where
     let mut e_true = 0.0;
     let mut e_far = 0.0;
     for img in h.images() {
-        for i in 0..M {
-            let wt: f64 = img.w[i].iter().zip(&truth).map(|(w, t)| w * t).sum();
-            let wf: f64 = img.w[i].iter().zip(&far).map(|(w, t)| w * t).sum();
-            let mag: f64 = img.w[i]
+        for i in 0..m {
+            let wt: f64 = img.w_row(i).iter().zip(&truth).map(|(w, t)| w * t).sum();
+            let wf: f64 = img.w_row(i).iter().zip(&far).map(|(w, t)| w * t).sum();
+            let mag: f64 = img
+                .w_row(i)
                 .iter()
                 .zip(&truth)
                 .map(|(w, t)| (w * t).abs())
@@ -176,37 +183,31 @@ where
         "{name}: e_j does not see a wrong θ ({e_far:e})"
     );
     // P is symmetric positive semi-definite: xᵀ P x ≥ 0 on a few vectors.
-    let p = h.p_matrix();
-    for a in 0..P {
-        for b in 0..P {
+    let pm = |a: usize, b: usize| h.p_row(a)[b];
+    for a in 0..p {
+        for b in 0..p {
             assert!(
-                (p[a][b] - p[b][a]).abs() <= 1e-12 * (p[a][a].abs() + p[b][b].abs()).max(1e-300)
+                (pm(a, b) - pm(b, a)).abs()
+                    <= 1e-12 * (pm(a, a).abs() + pm(b, b).abs()).max(1e-300)
             );
         }
     }
-    for x in [truth, far, theta_hat] {
+    for x in [&truth, &far, &theta_hat] {
         let mut acc = 0.0;
-        for a in 0..P {
-            for b in 0..P {
-                acc += x[a] * p[a][b] * x[b];
+        for a in 0..p {
+            for b in 0..p {
+                acc += x[a] * pm(a, b) * x[b];
             }
         }
-        let norm: f64 = (0..P).map(|a| p[a][a] * x[a] * x[a]).sum::<f64>().abs();
+        let norm: f64 = (0..p).map(|a| pm(a, a) * x[a] * x[a]).sum::<f64>().abs();
         assert!(acc >= -1e-9 * norm.max(1e-300), "{name}: xᵀPx = {acc}");
     }
     l
 }
 
-fn p_row<const M: usize, const P: usize>(h: &History<M, P>, a: usize) -> &[f64; P] {
-    &h.p_matrix()[a]
-}
-
 macro_rules! check_builtin {
     ($m:ident, $n:literal, $name:expr, $pol:expr) => {{
-        use vs_generated::$m as f;
-        check::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-            $name, $pol,
-        )
+        check::<$n>($name, $pol, None)
     }};
 }
 
@@ -214,9 +215,14 @@ macro_rules! check_builtin {
 macro_rules! check_raw {
     ($m:ident, $n:literal, $name:expr, $pol:expr) => {{
         use vs_generated::raw::$m as f;
-        check::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-            $name, $pol,
-        )
+        let raw: Arc<dyn FeatureModel> = Arc::new(vs_runtime::feature::Compiled::<
+            f::Feature,
+            { f::M },
+            { f::THETA_DIM },
+            { f::LAMBDA_DIM },
+            { f::MEAS_DIM },
+        >::new());
+        check::<$n>($name, $pol, Some(raw))
     }};
 }
 
@@ -235,12 +241,12 @@ fn accumulated_equals_plain_sum_large_theta() {
     check_builtin!(angle, 3, "paper_angle", PolicyName::Novelty);
 }
 
-fn meta(t: f64, x: f64) -> ImageMeta<1> {
+fn meta(t: f64, x: f64) -> ImageMeta<'static> {
     ImageMeta {
         t,
         r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         position: [x, 0.0, 0.0],
-        y: [0.0],
+        y: &[0.0],
     }
 }
 
@@ -254,36 +260,42 @@ fn novelty_policy_keeps_stacked_w_well_conditioned() {
         [0.1, 1.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.3],
     ];
-    let mut nov = History::<1, 4>::new(
+    let mut nov = History::new(
         SelectionPolicy::Novelty {
             min_gain: 1.5,
             regularization: 1e-3,
         },
         50,
-        [1.0],
+        &[1.0],
+        4,
     );
-    let mut fd = History::<1, 4>::new(
+    let mut fd = History::new(
         SelectionPolicy::FirstDistinct {
             min_translation: 0.01,
             min_rotation: 1.0,
             min_dy: f64::INFINITY,
         },
         50,
-        [1.0],
+        &[1.0],
+        4,
     );
     let mut rng = vs_tests::Rng::new(1);
     let mut noise = || rng.uniform(-0.5, 0.5) * 1e-4;
     for j in 0..201 {
         let d = if j == 200 { dirs[2] } else { dirs[j % 2] };
-        let w = [[
+        let w = [
             d[0] + noise(),
             d[1] + noise(),
             d[2] + noise(),
             d[3] + noise(),
-        ]];
+        ];
         let m = meta(j as f64, j as f64 * 0.02);
-        nov.offer(&m, || (w, [0.0]));
-        fd.offer(&m, || (w, [0.0]));
+        let wz = |wo: &mut [f64], z: &mut [f64]| {
+            wo.copy_from_slice(&w);
+            z[0] = 0.0;
+        };
+        nov.offer(&m, wz);
+        fd.offer(&m, wz);
     }
     assert_eq!(fd.len(), 50, "first-distinct fills its capacity");
     assert!(
@@ -294,7 +306,7 @@ fn novelty_policy_keeps_stacked_w_well_conditioned() {
     // The novelty history took the third direction (the last image).
     assert_eq!(nov.images().last().map(|i| i.t), Some(200.0));
     assert!(
-        fd.images().iter().all(|i| i.t < 200.0),
+        fd.images().all(|i| i.t < 200.0),
         "first-distinct was full before the new direction came"
     );
 }

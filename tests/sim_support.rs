@@ -4,9 +4,12 @@
 
 use std::path::PathBuf;
 
-use vs_runtime::feature::Feature;
+use std::sync::Arc;
+
+use vs_runtime::feature::FeatureModel;
 use vs_sim::log::{SimLog, Summary};
-use vs_sim::scenario::Scenario;
+use vs_sim::scenario::{FeatureSource, Scenario};
+use vs_sim::sim::Simulation;
 
 /// Path of a scenario shipped in `scenarios/`.
 pub fn scenario_path(name: &str) -> PathBuf {
@@ -31,29 +34,38 @@ pub fn every_step(scn: &mut Scenario, dt: f64, duration: f64, log_every: usize) 
     scn.file.camera.rate = 1.0 / dt;
 }
 
-/// Builds and runs a scenario for feature `F` on an `N`-joint robot.
-pub fn run<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    scn: &Scenario,
-) -> (Summary, SimLog)
-where
-    F: Feature<M, P, L, S>,
-{
-    scn.run::<F, N, M, P, L, S>(|_, _| {})
+/// The compiled built-in feature a scenario names (`[feature] name`).
+pub fn model(scn: &Scenario) -> Arc<dyn FeatureModel> {
+    match scn.feature_source().unwrap_or_else(|e| panic!("{e}")) {
+        FeatureSource::Builtin(n) => {
+            vs_generated::model(&n).unwrap_or_else(|| panic!("no built-in `{n}`"))
+        }
+        FeatureSource::File(p) => panic!("{}: a feature file, not a built-in", p.display()),
+    }
+}
+
+/// Builds a scenario's simulation of its built-in feature on an `N`-joint robot (generic
+/// dynamics).
+pub fn build<const N: usize>(scn: &Scenario) -> Simulation<N> {
+    scn.build::<N>(model(scn)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Builds and runs a scenario of its built-in feature on an `N`-joint robot.
+pub fn run<const N: usize>(scn: &Scenario) -> (Summary, SimLog) {
+    scn.run::<N>(model(scn), |_, _| {})
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// `run::<module::Feature, N, ...>` for a built-in feature module of `vs_generated`.
+/// `run::<N>` of a scenario of the built-in feature `$m` (checked against the scenario).
 macro_rules! run_builtin {
     ($m:ident, $n:literal, $scn:expr) => {{
-        use vs_generated::$m as f;
-        $crate::sim_support::run::<
-            f::Feature,
-            $n,
-            { f::M },
-            { f::THETA_DIM },
-            { f::LAMBDA_DIM },
-            { f::MEAS_DIM },
-        >($scn)
+        let scn: &vs_sim::scenario::Scenario = $scn;
+        assert_eq!(
+            scn.file.feature.name.as_deref(),
+            Some(stringify!($m)),
+            "the scenario's feature"
+        );
+        $crate::sim_support::run::<$n>(scn)
     }};
 }
 
