@@ -68,6 +68,55 @@ pub enum Math {
     Libm,
 }
 
+/// An emitted expression: exactly the operations, in the order and grouping, of the
+/// Rust that [`emit`] writes for it (so that an evaluator of these trees, such as
+/// [`super::program`], computes the same floating-point values as the compiled code).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Expr {
+    /// A generator variable (rendered by the caller's `input` callback).
+    Input(Var),
+    /// A constant literal: the magnitude is `c.abs().to_f64()` printed with `{:?}`, a
+    /// negative constant is that literal negated (see [`literal`]).
+    Const(Rat),
+    /// The temporary `tK` defined by the K-th statement.
+    Temp(usize),
+    /// `-a`.
+    Neg(Box<Expr>),
+    /// `a + b`.
+    Add(Box<Expr>, Box<Expr>),
+    /// `a - b`.
+    Sub(Box<Expr>, Box<Expr>),
+    /// `a * b`.
+    Mul(Box<Expr>, Box<Expr>),
+    /// `a / b`.
+    Div(Box<Expr>, Box<Expr>),
+    /// `sqrt(a)`.
+    Sqrt(Box<Expr>),
+}
+
+impl Expr {
+    /// The `f64` value of a constant literal, as the compiled code has it.
+    pub fn const_value(c: Rat) -> f64 {
+        let x = c.abs().to_f64();
+        if c.num() < 0 {
+            -x
+        } else {
+            x
+        }
+    }
+}
+
+/// The straight-line code of a DAG as expression trees: `lets[k]` defines the
+/// temporary `tK` (in order; it uses only earlier temporaries), `roots[i]` is the
+/// expression of root `i`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Body {
+    /// The temporaries' definitions, in evaluation order.
+    pub lets: Vec<Expr>,
+    /// One expression per root.
+    pub roots: Vec<Expr>,
+}
+
 /// Emit `let` statements and one expression per root (see the module docs).
 pub fn emit(
     dag: &Dag,
@@ -84,6 +133,24 @@ pub fn emit_with(
     input: &dyn Fn(Var) -> TokenStream,
     math: Math,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let body = lower(dag, roots);
+    let r = Renderer { input, math };
+    let lets = body
+        .lets
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            let t = format_ident!("t{}", k);
+            let ts = r.render(e).ts;
+            quote! { let #t = #ts; }
+        })
+        .collect();
+    let exprs = body.roots.iter().map(|e| r.render(e).ts).collect();
+    (lets, exprs)
+}
+
+/// The expression trees that [`emit`] renders (see the module docs for the rules).
+pub fn lower(dag: &Dag, roots: &[NodeId]) -> Body {
     let nodes = dag.nodes();
     let live = dag.reachable(roots);
     let mut uses = vec![0usize; nodes.len()];
@@ -121,32 +188,64 @@ pub fn emit_with(
     }
     let mut em = Emitter {
         nodes,
-        idents: vec![None; nodes.len()],
-        input,
-        math,
+        temps: vec![None; nodes.len()],
     };
     let mut lets = Vec::new();
-    let mut k = 0usize;
     for &id in &live {
         if !named[id] {
             continue;
         }
-        let e = em.render(id);
-        let t = format_ident!("t{}", k);
-        k += 1;
-        let ts = e.ts;
-        lets.push(quote! { let #t = #ts; });
-        em.idents[id] = Some(quote! { #t });
+        lets.push(em.render(id));
+        em.temps[id] = Some(lets.len() - 1);
     }
-    let exprs = roots.iter().map(|&r| em.operand(r).ts).collect();
-    (lets, exprs)
+    let roots = roots.iter().map(|&r| em.operand(r)).collect();
+    Body { lets, roots }
+}
+
+/// Renders [`Expr`]s as tokens, parenthesizing by precedence.
+struct Renderer<'a> {
+    input: &'a dyn Fn(Var) -> TokenStream,
+    math: Math,
+}
+
+impl Renderer<'_> {
+    fn render(&self, e: &Expr) -> E {
+        match e {
+            Expr::Input(v) => E::atom((self.input)(*v)),
+            Expr::Temp(k) => {
+                let t = format_ident!("t{}", *k);
+                E::atom(quote! { #t })
+            }
+            Expr::Const(c) => E {
+                prec: if c.num() < 0 { UNARY } else { ATOM },
+                ts: literal(*c),
+            },
+            Expr::Neg(a) => negate(self.render(a)),
+            Expr::Add(a, b) => add(&self.render(a), &self.render(b), false),
+            Expr::Sub(a, b) => add(&self.render(a), &self.render(b), true),
+            Expr::Mul(a, b) => mul(&self.render(a), &self.render(b)),
+            Expr::Div(a, b) => {
+                let (a, b) = (self.render(a), self.render(b));
+                let (a, b) = (a.at(PROD), b.at(UNARY));
+                E {
+                    prec: PROD,
+                    ts: quote! { #a / #b },
+                }
+            }
+            Expr::Sqrt(a) => {
+                let a = self.render(a).ts;
+                E::atom(match self.math {
+                    Math::Std => quote! { f64::sqrt(#a) },
+                    Math::Libm => quote! { ::libm::sqrt(#a) },
+                })
+            }
+        }
+    }
 }
 
 struct Emitter<'a> {
     nodes: &'a [Node],
-    idents: Vec<Option<TokenStream>>,
-    input: &'a dyn Fn(Var) -> TokenStream,
-    math: Math,
+    temps: Vec<Option<usize>>,
 }
 
 /// A constant as an `f64` literal that round-trips (`{:?}`), with its sign.
@@ -165,49 +264,33 @@ pub(crate) fn literal(c: Rat) -> TokenStream {
 impl Emitter<'_> {
     /// Is `id` written in place (not a temporary)?
     fn inline(&self, id: NodeId) -> bool {
-        self.idents[id].is_none()
+        self.temps[id].is_none()
     }
 
     /// `id` as an operand: its temporary, or its inlined expression.
-    fn operand(&self, id: NodeId) -> E {
-        if let Some(t) = &self.idents[id] {
-            return E::atom(t.clone());
+    fn operand(&self, id: NodeId) -> Expr {
+        if let Some(t) = self.temps[id] {
+            return Expr::Temp(t);
         }
         self.render(id)
     }
 
     /// The expression of node `id` itself (operands by [`Self::operand`]).
-    fn render(&self, id: NodeId) -> E {
+    fn render(&self, id: NodeId) -> Expr {
         match &self.nodes[id] {
-            Node::Input(v) => E::atom((self.input)(*v)),
-            Node::Const(c) => E {
-                prec: if c.num() < 0 { UNARY } else { ATOM },
-                ts: literal(*c),
-            },
+            Node::Input(v) => Expr::Input(*v),
+            Node::Const(c) => Expr::Const(*c),
             Node::Add(_) | Node::Sub(..) => self.sum(id, false),
             Node::Neg(a) => {
                 if self.inline(*a) && matches!(self.nodes[*a], Node::Add(_) | Node::Sub(..)) {
                     self.sum(*a, true)
                 } else {
-                    negate(self.operand(*a))
+                    Expr::Neg(Box::new(self.operand(*a)))
                 }
             }
             Node::Mul(_) => self.product(id),
-            Node::Div(a, b) => {
-                let (a, b) = (self.operand(*a), self.operand(*b));
-                let (a, b) = (a.at(PROD), b.at(UNARY));
-                E {
-                    prec: PROD,
-                    ts: quote! { #a / #b },
-                }
-            }
-            Node::Sqrt(a) => {
-                let a = self.operand(*a).ts;
-                E::atom(match self.math {
-                    Math::Std => quote! { f64::sqrt(#a) },
-                    Math::Libm => quote! { ::libm::sqrt(#a) },
-                })
-            }
+            Node::Div(a, b) => Expr::Div(Box::new(self.operand(*a)), Box::new(self.operand(*b))),
+            Node::Sqrt(a) => Expr::Sqrt(Box::new(self.operand(*a))),
         }
     }
 
@@ -234,16 +317,16 @@ impl Emitter<'_> {
         out.push((neg, o))
     }
 
-    fn sum(&self, id: NodeId, neg: bool) -> E {
+    fn sum(&self, id: NodeId, neg: bool) -> Expr {
         let mut terms = Vec::new();
         self.sum_terms(id, neg, &mut terms);
-        let terms: Vec<(bool, E)> = terms
+        let terms: Vec<(bool, Expr)> = terms
             .into_iter()
             .map(|(n, o)| {
                 // a negative constant term is a positive one subtracted
                 match &self.nodes[o] {
-                    Node::Const(c) if c.num() < 0 && self.idents[o].is_none() => {
-                        (!n, E::atom(literal(c.abs())))
+                    Node::Const(c) if c.num() < 0 && self.temps[o].is_none() => {
+                        (!n, Expr::Const(c.abs()))
                     }
                     _ => (n, self.operand(o)),
                 }
@@ -255,13 +338,13 @@ impl Emitter<'_> {
             balanced(terms)
         };
         if n {
-            negate(e)
+            Expr::Neg(Box::new(e))
         } else {
             e
         }
     }
 
-    fn product(&self, id: NodeId) -> E {
+    fn product(&self, id: NodeId) -> Expr {
         let mut factors = Vec::new();
         let mut neg = false;
         self.factors(id, &mut factors, &mut neg);
@@ -271,16 +354,16 @@ impl Emitter<'_> {
             Node::Input(_) => 1,
             _ => 2,
         });
-        let fs: Vec<E> = factors.into_iter().map(|o| self.operand(o)).collect();
+        let fs: Vec<Expr> = factors.into_iter().map(|o| self.operand(o)).collect();
         let e = if fs.len() <= MAX_CHAIN {
             let mut it = fs.into_iter();
             let first = it.next().expect("a product has operands");
-            it.fold(first, |acc, f| mul(&acc, &f))
+            it.fold(first, |acc, f| Expr::Mul(Box::new(acc), Box::new(f)))
         } else {
             balanced_product(fs)
         };
         if neg {
-            negate(e)
+            Expr::Neg(Box::new(e))
         } else {
             e
         }
@@ -343,21 +426,30 @@ fn add(a: &E, b: &E, minus: bool) -> E {
     }
 }
 
+/// `a ± b` as a tree.
+fn add_expr(a: Expr, b: Expr, minus: bool) -> Expr {
+    if minus {
+        Expr::Sub(Box::new(a), Box::new(b))
+    } else {
+        Expr::Add(Box::new(a), Box::new(b))
+    }
+}
+
 /// Left-to-right chain starting with the first positive term; the sign
 /// returned applies to the whole (all terms negative).
-fn chain(terms: Vec<(bool, E)>) -> (bool, E) {
+fn chain(terms: Vec<(bool, Expr)>) -> (bool, Expr) {
     let all_neg = terms.iter().all(|(n, _)| *n);
     let start = terms.iter().position(|(n, _)| !*n).unwrap_or(0);
-    let mut terms: Vec<Option<(bool, E)>> = terms.into_iter().map(Some).collect();
+    let mut terms: Vec<Option<(bool, Expr)>> = terms.into_iter().map(Some).collect();
     let (_, mut acc) = terms[start].take().expect("present");
     for (n, e) in terms.into_iter().flatten() {
-        acc = add(&acc, &e, n != all_neg);
+        acc = add_expr(acc, e, n != all_neg);
     }
     (all_neg, acc)
 }
 
 /// Balanced sum of signed terms: `(sign, magnitude)`.
-fn balanced(mut terms: Vec<(bool, E)>) -> (bool, E) {
+fn balanced(mut terms: Vec<(bool, Expr)>) -> (bool, Expr) {
     if terms.len() == 1 {
         return terms.pop().expect("one term");
     }
@@ -365,19 +457,22 @@ fn balanced(mut terms: Vec<(bool, E)>) -> (bool, E) {
     let (ln, l) = balanced(terms);
     let (rn, r) = balanced(right);
     match (ln, rn) {
-        (false, false) => (false, add(&l, &r, false)),
-        (false, true) => (false, add(&l, &r, true)),
-        (true, false) => (false, add(&r, &l, true)),
-        (true, true) => (true, add(&l, &r, false)),
+        (false, false) => (false, add_expr(l, r, false)),
+        (false, true) => (false, add_expr(l, r, true)),
+        (true, false) => (false, add_expr(r, l, true)),
+        (true, true) => (true, add_expr(l, r, false)),
     }
 }
 
-fn balanced_product(mut fs: Vec<E>) -> E {
+fn balanced_product(mut fs: Vec<Expr>) -> Expr {
     if fs.len() == 1 {
         return fs.pop().expect("one factor");
     }
     let right = fs.split_off(fs.len().div_ceil(2));
-    mul(&balanced_product(fs), &balanced_product(right))
+    Expr::Mul(
+        Box::new(balanced_product(fs)),
+        Box::new(balanced_product(right)),
+    )
 }
 
 #[cfg(test)]

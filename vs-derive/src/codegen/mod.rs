@@ -2,3 +2,4 @@
 pub mod module;
 
 pub mod body;
+pub mod program;

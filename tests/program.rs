@@ -1,0 +1,325 @@
+//! The register-machine evaluator (`vs_derive::codegen::program::Program`) computes the
+//! same bits as the compiled functions of `vs_generated`, for every function of every
+//! built-in feature, in both dispatch designs, alone and as one fused tick program, at
+//! random inputs (finite, and with NaN / ±∞ / ±0 / huge entries); it never allocates.
+use vs_derive::codegen::program::{Design, Program, ProgramError};
+use vs_derive::compile::{Compiled, FunctionKind, Input};
+use vs_tests::{allocations, Rng};
+
+/// One random input set, flat (matrices row-major), with every input of any function.
+struct Inputs {
+    r: [[f64; 3]; 3],
+    t: [f64; 3],
+    c: [f64; 3],
+    k: [[f64; 3]; 3],
+    lambda: Vec<f64>,
+    s: Vec<f64>,
+    y: Vec<f64>,
+    dy: Vec<f64>,
+    b: Vec<f64>,
+    theta: Vec<f64>,
+}
+
+impl Inputs {
+    fn flat(&self, i: Input) -> Vec<f64> {
+        match i {
+            Input::R => self.r.concat(),
+            Input::T => self.t.to_vec(),
+            Input::C => self.c.to_vec(),
+            Input::K => self.k.concat(),
+            Input::Lambda => self.lambda.clone(),
+            Input::S => self.s.clone(),
+            Input::Y => self.y.clone(),
+            Input::Dy => self.dy.clone(),
+            Input::B => self.b.clone(),
+            Input::Theta => self.theta.clone(),
+        }
+    }
+}
+
+/// An entry: mostly uniform in [-2, 2), sometimes (with `wild`) a special value.
+fn entry(rng: &mut Rng, wild: bool) -> f64 {
+    if wild && rng.uniform(0.0, 1.0) < 0.08 {
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            1e300,
+            -1e300,
+            1e-310,
+        ];
+        return specials[(rng.uniform(0.0, 8.0) as usize).min(7)];
+    }
+    rng.uniform(-2.0, 2.0)
+}
+
+fn random_inputs(
+    rng: &mut Rng,
+    dims: (usize, usize, usize, usize),
+    wild: bool,
+    s_of: &dyn Fn(&[[f64; 3]; 3], &[f64; 3], &[[f64; 3]; 3], &[f64]) -> Vec<f64>,
+) -> Inputs {
+    let (m, p, l, ns) = dims;
+    let mut v = |n: usize| (0..n).map(|_| entry(rng, wild)).collect::<Vec<f64>>();
+    let rr = v(9);
+    let r = [
+        [rr[0], rr[1], rr[2]],
+        [rr[3], rr[4], rr[5]],
+        [rr[6], rr[7], rr[8]],
+    ];
+    let t = [v(1)[0], v(1)[0], v(1)[0] + 3.0];
+    let c = [v(1)[0], v(1)[0], v(1)[0]];
+    let kk = v(5);
+    let k = [
+        [800.0 + 100.0 * kk[0], kk[1], 320.0 + kk[2]],
+        [0.0, 800.0 + 100.0 * kk[3], 240.0 + kk[4]],
+        [0.0, 0.0, 1.0],
+    ];
+    let lambda = v(l);
+    // measured signals: half the time as observed (realistic: unit vectors, pixels), else random
+    let s = if rng.uniform(0.0, 1.0) < 0.5 {
+        s_of(&r, &t, &k, &lambda)
+    } else {
+        (0..ns).map(|_| entry(rng, wild)).collect()
+    };
+    let mut v = |n: usize| (0..n).map(|_| entry(rng, wild)).collect::<Vec<f64>>();
+    Inputs {
+        r,
+        t,
+        c,
+        k,
+        lambda,
+        s,
+        y: v(m),
+        dy: v(m),
+        b: v(m),
+        theta: v(p),
+    }
+}
+
+/// Same bits, or both NaN (the sign and payload of a NaN are not specified).
+fn same(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+fn check(what: &str, got: &[f64], want: &[f64]) {
+    assert_eq!(got.len(), want.len(), "{what}: output count");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            same(*g, *w),
+            "{what}: output {i}: program {g:e} vs compiled {w:e}"
+        );
+    }
+}
+
+fn run(p: &Program, x: &Inputs, regs: &mut [f64]) -> Vec<f64> {
+    let flat: Vec<Vec<f64>> = p.inputs().iter().map(|&i| x.flat(i)).collect();
+    let slices: Vec<&[f64]> = flat.iter().map(|v| v.as_slice()).collect();
+    let mut out = vec![f64::NAN; p.outputs()];
+    p.eval(&slices, &mut out, regs).unwrap();
+    out
+}
+
+const TICK: [FunctionKind; 4] = [
+    FunctionKind::ZHat,
+    FunctionKind::AC,
+    FunctionKind::DzDxi,
+    FunctionKind::YC,
+];
+
+macro_rules! exact_tests {
+    ($($f:ident),*) => {
+        /// Per feature: (name, number of compared outputs).
+        fn compare_all(samples: usize, wild: bool) -> Vec<(&'static str, usize)> {
+            let mut counts = Vec::new();
+            $( {
+                use vs_generated::$f as f;
+                const M: usize = f::M;
+                const P: usize = f::THETA_DIM;
+                const L: usize = f::LAMBDA_DIM;
+                const NS: usize = f::MEAS_DIM;
+                let info = vs_generated::feature_info(f::NAME).unwrap();
+                let c: Compiled = vs_derive::compile_str(info.source, None).unwrap();
+                let compiled = |kind: FunctionKind, x: &Inputs| -> Vec<f64> {
+                    let lam: [f64; L] = x.lambda.clone().try_into().unwrap();
+                    let s: [f64; NS] = x.s.clone().try_into().unwrap();
+                    let y: [f64; M] = x.y.clone().try_into().unwrap();
+                    let dy: [f64; M] = x.dy.clone().try_into().unwrap();
+                    let b: [f64; M] = x.b.clone().try_into().unwrap();
+                    let th: [f64; P] = x.theta.clone().try_into().unwrap();
+                    let (r, t, cc, k) = (&x.r, &x.t, &x.c, &x.k);
+                    match kind {
+                        FunctionKind::Observe => {
+                            let o = f::observe(r, t, k, &lam);
+                            let mut v = o.y.to_vec();
+                            v.extend(o.s);
+                            v.extend(o.z);
+                            v.extend(o.points.iter().flatten());
+                            v
+                        }
+                        FunctionKind::ThetaOf => f::theta_of(&lam).to_vec(),
+                        FunctionKind::ZHat => f::z_hat(r, cc, k, &s, &th).to_vec(),
+                        FunctionKind::AC => f::a_c(r, cc, k, &s, &y, &th).concat(),
+                        FunctionKind::DzDxi => f::dz_dxi(r, cc, k, &s, &th).concat(),
+                        FunctionKind::YC => f::y_c(r, cc, k, &s, &y, &dy, &b).concat(),
+                        FunctionKind::WZeta => {
+                            let (w, z) = f::w_zeta(r, cc, k, &s, &y);
+                            let mut v = w.concat();
+                            v.extend(z);
+                            v
+                        }
+                    }
+                };
+                let s_of = |r: &[[f64; 3]; 3], t: &[f64; 3], k: &[[f64; 3]; 3], lam: &[f64]| {
+                    let lam: [f64; L] = lam.to_vec().try_into().unwrap();
+                    f::observe(r, t, k, &lam).s.to_vec()
+                };
+                let mut rng = Rng::new(0x5eed ^ (M * 1000 + P) as u64);
+                let mut n = 0;
+                for design in [Design::Match, Design::Runs] {
+                    let single: Vec<Program> = FunctionKind::ALL
+                        .iter()
+                        .map(|&k| Program::with_design(&c, &[k], design).unwrap())
+                        .collect();
+                    let tick = Program::with_design(&c, &TICK, design).unwrap();
+                    let all = Program::with_design(&c, &FunctionKind::ALL, design).unwrap();
+                    let mut regs = vec![0.0; all.regs_len().max(tick.regs_len()) + single.iter().map(|p| p.regs_len()).max().unwrap()];
+                    for _ in 0..samples {
+                        let x = random_inputs(&mut rng, (M, P, L, NS), wild, &s_of);
+                        for (p, &kind) in single.iter().zip(&FunctionKind::ALL) {
+                            let want = compiled(kind, &x);
+                            let got = run(p, &x, &mut regs);
+                            check(&format!("{}::{kind} ({design:?})", f::NAME), &got, &want);
+                            n += got.len();
+                        }
+                        for prog in [&tick, &all] {
+                            let got = run(prog, &x, &mut regs);
+                            for &kind in prog.kinds() {
+                                let want = compiled(kind, &x);
+                                let range = prog.output_range(kind).unwrap();
+                                check(&format!("{}::{kind} in {:?} ({design:?})", f::NAME, prog.kinds()), &got[range], &want);
+                            }
+                        }
+                    }
+                }
+                counts.push((f::NAME, n));
+            } )*
+            counts
+        }
+    };
+}
+
+vs_generated::for_each_feature!(exact_tests);
+
+#[test]
+fn program_equals_compiled_bit_for_bit() {
+    let counts = compare_all(60, false);
+    assert_eq!(counts.len(), vs_generated::FEATURES.len());
+    for (name, n) in counts {
+        assert!(n > 60 * 2 * 20, "{name}: only {n} outputs compared");
+    }
+}
+
+#[test]
+fn program_equals_compiled_on_non_finite_and_extreme_inputs() {
+    compare_all(40, true);
+}
+
+#[test]
+fn program_rejects_wrong_slices_without_panicking() {
+    let info = vs_generated::feature_info("point").unwrap();
+    let c = vs_derive::compile_str(info.source, None).unwrap();
+    let p = Program::new(&c, &[FunctionKind::ZHat]).unwrap();
+    assert_eq!(
+        p.inputs(),
+        &[Input::R, Input::C, Input::K, Input::S, Input::Theta]
+    );
+    let lens: Vec<usize> = p.input_lens().collect();
+    let bufs: Vec<Vec<f64>> = lens.iter().map(|&n| vec![1.0; n]).collect();
+    let ok: Vec<&[f64]> = bufs.iter().map(|v| v.as_slice()).collect();
+    let mut out = vec![7.0; p.outputs()];
+    let mut regs = p.regs();
+    assert_eq!(
+        p.eval(&ok[..4], &mut out, &mut regs),
+        Err(ProgramError::InputCount {
+            expected: 5,
+            got: 4
+        })
+    );
+    let short = vec![1.0; lens[3] + 1];
+    let mut bad = ok.clone();
+    bad[3] = &short;
+    assert!(matches!(
+        p.eval(&bad, &mut out, &mut regs),
+        Err(ProgramError::InputLen {
+            input: Input::S,
+            ..
+        })
+    ));
+    assert!(matches!(
+        p.eval(&ok, &mut out[1..], &mut regs),
+        Err(ProgramError::OutputLen { .. })
+    ));
+    let n = regs.len();
+    assert!(matches!(
+        p.eval(&ok, &mut out, &mut regs[..n - 1]),
+        Err(ProgramError::RegsLen { .. })
+    ));
+    assert!(out.iter().all(|&v| v == 7.0), "out untouched on error");
+    p.eval(&ok, &mut out, &mut regs).unwrap();
+    assert!(out.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn program_eval_does_not_allocate() {
+    let mut progs = Vec::new();
+    for info in vs_generated::FEATURES.iter() {
+        let c = vs_derive::compile_str(info.source, None).unwrap();
+        for design in [Design::Match, Design::Runs] {
+            for &k in &FunctionKind::ALL {
+                progs.push(Program::with_design(&c, &[k], design).unwrap());
+            }
+            progs.push(Program::with_design(&c, &TICK, design).unwrap());
+        }
+    }
+    let bufs: Vec<(Vec<Vec<f64>>, Vec<f64>, Vec<f64>)> = progs
+        .iter()
+        .map(|p| {
+            (
+                p.input_lens().map(|n| vec![0.5; n]).collect(),
+                vec![0.0; p.outputs()],
+                p.regs(),
+            )
+        })
+        .collect();
+    let mut bufs = bufs;
+    let mut slices: Vec<Vec<&[f64]>> = Vec::new();
+    let mut outs = Vec::new();
+    let mut regs = Vec::new();
+    for (ins, out, r) in bufs.iter_mut() {
+        slices.push(ins.iter().map(|v| v.as_slice()).collect());
+        outs.push(std::mem::take(out));
+        regs.push(std::mem::take(r));
+    }
+    let before = allocations();
+    for (((p, x), out), r) in progs
+        .iter()
+        .zip(&slices)
+        .zip(outs.iter_mut())
+        .zip(regs.iter_mut())
+    {
+        p.eval(x, out, r).unwrap();
+    }
+    let after = allocations();
+    assert_eq!(
+        after - before,
+        0,
+        "Program::eval allocated {} times",
+        after - before
+    );
+    std::hint::black_box(&outs);
+    let v: Vec<u8> = Vec::with_capacity(16);
+    assert!(allocations() > after, "{}", v.capacity());
+}
