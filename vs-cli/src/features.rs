@@ -140,6 +140,9 @@ impl Values {
 pub fn model_of_file(
     path: &std::path::Path,
 ) -> Result<std::sync::Arc<dyn vs_runtime::feature::FeatureModel>, String> {
-    let _compiled = load(&path.to_string_lossy())?;
-    Err("feature files in `vs sim` are not wired yet".to_string())
+    let src = std::fs::read_to_string(path)
+        .map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
+    let _progress = crate::progress::Progress::start(&path.to_string_lossy());
+    let f = vs_load::LoadedFeature::from_source(&src, Some(path))?;
+    Ok(std::sync::Arc::new(f))
 }

@@ -1,0 +1,417 @@
+//! A feature definition loaded at run time, as a [`FeatureModel`]: no Rust toolchain,
+//! no cargo invocation.
+//!
+//! [`LoadedFeature::from_source`] runs the generator (`vs_derive`: DSL → polynomials →
+//! derivatives → simplification, the same pipeline as a build.rs) and lowers every
+//! generated function to a register-machine [`Program`] (`vs_derive::codegen::program`):
+//! the same expression trees the Rust emitter prints, evaluated in the same order, so the
+//! values are the compiled code's, bit for bit (tested for every built-in in the
+//! workspace's tests). The controller and the simulator take it exactly like a compiled
+//! feature (`vs_runtime::feature::Compiled`); evaluation never allocates (the registers
+//! are the caller's `scratch`, [`FeatureModel::scratch_len`] long) and never panics: a
+//! buffer of the wrong length (a programming error) yields NaN outputs, which the
+//! controller reports as a non-finite output.
+//!
+//! ```
+//! use vs_runtime::feature::FeatureModel;
+//! let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../features/point.vs")).unwrap();
+//! let f = vs_load::LoadedFeature::from_source(&src, None).unwrap();
+//! let mut theta = vec![0.0; f.info().p];
+//! f.theta_of(&[0.1, 0.2, 2.0], &mut theta, &mut vec![0.0; f.scratch_len()]);
+//! assert_eq!(theta.len(), f.info().p);
+//! ```
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+use std::path::Path;
+
+use vs_derive::codegen::program::Program;
+use vs_derive::compile::{Compiled, FunctionKind, Input};
+use vs_runtime::feature::{
+    FeatureInfo, FeatureModel, Mat3, ObservationBuf, ParamInfo, ParamKind, Vec3,
+};
+
+/// A feature generated at run time from its definition, evaluated by register-machine
+/// programs. See the [crate docs](crate).
+#[derive(Clone, Debug)]
+pub struct LoadedFeature {
+    info: FeatureInfo,
+    observe: Program,
+    theta_of: Program,
+    z_hat: Program,
+    a_c: Program,
+    dz_dxi: Program,
+    y_c: Program,
+    w_zeta: Program,
+    /// Registers: the largest frame of the programs.
+    regs: usize,
+    /// Output staging for `observe` and `w_zeta` (copied out).
+    stage: usize,
+}
+
+/// The named input arrays of one call, by [`Input`].
+#[derive(Clone, Copy)]
+struct Args<'a> {
+    r: &'a [f64],
+    t: &'a [f64],
+    c: &'a [f64],
+    k: &'a [f64],
+    lambda: &'a [f64],
+    s: &'a [f64],
+    y: &'a [f64],
+    dy: &'a [f64],
+    b: &'a [f64],
+    theta: &'a [f64],
+}
+
+const NONE: &[f64] = &[];
+
+impl<'a> Args<'a> {
+    fn new() -> Self {
+        Args {
+            r: NONE,
+            t: NONE,
+            c: NONE,
+            k: NONE,
+            lambda: NONE,
+            s: NONE,
+            y: NONE,
+            dy: NONE,
+            b: NONE,
+            theta: NONE,
+        }
+    }
+
+    fn get(&self, i: Input) -> &'a [f64] {
+        match i {
+            Input::R => self.r,
+            Input::T => self.t,
+            Input::C => self.c,
+            Input::K => self.k,
+            Input::Lambda => self.lambda,
+            Input::S => self.s,
+            Input::Y => self.y,
+            Input::Dy => self.dy,
+            Input::B => self.b,
+            Input::Theta => self.theta,
+        }
+    }
+}
+
+/// Runs `p` on `args` into `out`, registers from `scratch`; NaN outputs on a length
+/// mismatch (never a panic).
+fn run(p: &Program, args: &Args<'_>, out: &mut [f64], scratch: &mut [f64]) {
+    let mut list: [&[f64]; 10] = [NONE; 10];
+    let inputs = p.inputs();
+    for (slot, &i) in list.iter_mut().zip(inputs) {
+        *slot = args.get(i);
+    }
+    let n = inputs.len().min(10);
+    if p.eval(&list[..n], out, scratch).is_err() {
+        out.fill(f64::NAN);
+    }
+}
+
+impl LoadedFeature {
+    /// Generates the feature defined by `src` (`file` names it in errors) in the default
+    /// (reduced) parameterization and builds its programs.
+    ///
+    /// # Errors
+    /// The generator's located error (file:line:col, what, what to do), or a program
+    /// that cannot be built (too large for 32-bit register indices).
+    pub fn from_source(src: &str, file: Option<&Path>) -> Result<Self, String> {
+        let c = vs_derive::compile_str(src, file).map_err(|e| e.to_string())?;
+        Self::from_compiled(&c)
+    }
+
+    /// Reads and generates a feature file.
+    ///
+    /// # Errors
+    /// I/O errors naming the file, and those of [`LoadedFeature::from_source`].
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let src = std::fs::read_to_string(path)
+            .map_err(|e| format!("error: cannot read {}: {e}", path.display()))?;
+        Self::from_source(&src, Some(path))
+    }
+
+    /// The programs of an already generated feature.
+    ///
+    /// # Errors
+    /// A program that cannot be built.
+    pub fn from_compiled(c: &Compiled) -> Result<Self, String> {
+        let prog = |k: FunctionKind| {
+            Program::new(c, &[k]).map_err(|e| format!("error: feature `{}`: {k}: {e:?}", c.analysis.model.name))
+        };
+        let model = &c.analysis.model;
+        let theta_names = vs_derive::derive::theta_names(model, &c.analysis.derived);
+        let mut lambda_names = Vec::new();
+        let mut params = Vec::new();
+        let mut offset = 0;
+        for p in &model.params {
+            let len = p.kind.len();
+            let kind = ParamKind::from_name(p.kind.name())
+                .ok_or_else(|| format!("error: parameter `{}`: unknown kind", p.name))?;
+            params.push(ParamInfo {
+                name: p.name.clone(),
+                kind,
+                offset,
+                len,
+            });
+            offset += len;
+        }
+        lambda_names.extend(vs_derive::derive::lambda_names(model));
+        let info = FeatureInfo {
+            name: model.name.clone(),
+            m: model.rows.len(),
+            p: theta_names.len(),
+            l: model.syms.nl,
+            s: model.syms.ns,
+            homogeneous: c.analysis.derived.homogeneous,
+            theta_names,
+            lambda_names,
+            params,
+        };
+        let f = LoadedFeature {
+            observe: prog(FunctionKind::Observe)?,
+            theta_of: prog(FunctionKind::ThetaOf)?,
+            z_hat: prog(FunctionKind::ZHat)?,
+            a_c: prog(FunctionKind::AC)?,
+            dz_dxi: prog(FunctionKind::DzDxi)?,
+            y_c: prog(FunctionKind::YC)?,
+            w_zeta: prog(FunctionKind::WZeta)?,
+            regs: 0,
+            stage: 0,
+            info,
+        };
+        let progs = [
+            &f.observe, &f.theta_of, &f.z_hat, &f.a_c, &f.dz_dxi, &f.y_c, &f.w_zeta,
+        ];
+        let regs = progs.iter().map(|p| p.regs_len()).max().unwrap_or(0);
+        let stage = f.observe.outputs().max(f.w_zeta.outputs());
+        Ok(LoadedFeature { regs, stage, ..f })
+    }
+
+    /// Splits `scratch` into the registers and the output staging area.
+    fn split<'s>(&self, scratch: &'s mut [f64]) -> Option<(&'s mut [f64], &'s mut [f64])> {
+        if scratch.len() < self.regs + self.stage {
+            return None;
+        }
+        let (regs, rest) = scratch.split_at_mut(self.regs);
+        Some((regs, &mut rest[..self.stage]))
+    }
+}
+
+impl FeatureModel for LoadedFeature {
+    fn info(&self) -> &FeatureInfo {
+        &self.info
+    }
+
+    fn scratch_len(&self) -> usize {
+        self.regs + self.stage
+    }
+
+    fn observe(
+        &self,
+        r: &Mat3,
+        t: &Vec3,
+        k: &Mat3,
+        lambda: &[f64],
+        out: &mut ObservationBuf,
+        scratch: &mut [f64],
+    ) {
+        let (m, s) = (self.info.m, self.info.s);
+        let Some((regs, stage)) = self.split(scratch) else {
+            out.y.fill(f64::NAN);
+            return;
+        };
+        let stage = &mut stage[..self.observe.outputs()];
+        let args = Args {
+            r: r.as_flattened(),
+            t,
+            k: k.as_flattened(),
+            lambda,
+            ..Args::new()
+        };
+        run(&self.observe, &args, stage, regs);
+        if out.y.len() != m || out.s.len() != s || out.z.len() != m {
+            return;
+        }
+        out.y.copy_from_slice(&stage[..m]);
+        out.s.copy_from_slice(&stage[m..m + s]);
+        out.z.copy_from_slice(&stage[m + s..2 * m + s]);
+        let pts = &stage[2 * m + s..];
+        // the same reduction as the generated `observe` (`bbox_of` over (u, v, depth))
+        let (mut md, mut bb) = (
+            f64::INFINITY,
+            [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
+        );
+        for p in pts.chunks_exact(3) {
+            md = md.min(p[2]);
+            bb[0] = bb[0].min(p[0]);
+            bb[1] = bb[1].min(p[1]);
+            bb[2] = bb[2].max(p[0]);
+            bb[3] = bb[3].max(p[1]);
+        }
+        out.min_depth = md;
+        out.bbox = bb;
+    }
+
+    fn theta_of(&self, lambda: &[f64], theta: &mut [f64], scratch: &mut [f64]) {
+        let Some((regs, _)) = self.split(scratch) else {
+            theta.fill(f64::NAN);
+            return;
+        };
+        let args = Args {
+            lambda,
+            ..Args::new()
+        };
+        run(&self.theta_of, &args, theta, regs);
+    }
+
+    fn z_hat(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        theta: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        let Some((regs, _)) = self.split(scratch) else {
+            out.fill(f64::NAN);
+            return;
+        };
+        let args = Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            theta,
+            ..Args::new()
+        };
+        run(&self.z_hat, &args, out, regs);
+    }
+
+    fn a_c(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        theta: &[f64],
+        out: &mut [[f64; 6]],
+        scratch: &mut [f64],
+    ) {
+        let out = out.as_flattened_mut();
+        let Some((regs, _)) = self.split(scratch) else {
+            out.fill(f64::NAN);
+            return;
+        };
+        let args = Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            y,
+            theta,
+            ..Args::new()
+        };
+        run(&self.a_c, &args, out, regs);
+    }
+
+    fn dz_dxi(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        theta: &[f64],
+        out: &mut [[f64; 6]],
+        scratch: &mut [f64],
+    ) {
+        let out = out.as_flattened_mut();
+        let Some((regs, _)) = self.split(scratch) else {
+            out.fill(f64::NAN);
+            return;
+        };
+        let args = Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            theta,
+            ..Args::new()
+        };
+        run(&self.dz_dxi, &args, out, regs);
+    }
+
+    fn y_c(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        dy: &[f64],
+        b: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        let Some((regs, _)) = self.split(scratch) else {
+            out.fill(f64::NAN);
+            return;
+        };
+        let args = Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            y,
+            dy,
+            b,
+            ..Args::new()
+        };
+        run(&self.y_c, &args, out, regs);
+    }
+
+    fn w_zeta(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        w: &mut [f64],
+        zeta: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        let Some((regs, stage)) = self.split(scratch) else {
+            w.fill(f64::NAN);
+            return;
+        };
+        let stage = &mut stage[..self.w_zeta.outputs()];
+        let args = Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            y,
+            ..Args::new()
+        };
+        run(&self.w_zeta, &args, stage, regs);
+        if w.len() + zeta.len() == stage.len() {
+            let (a, b) = stage.split_at(w.len());
+            w.copy_from_slice(a);
+            zeta.copy_from_slice(b);
+        } else {
+            w.fill(f64::NAN);
+        }
+    }
+}
