@@ -63,6 +63,17 @@ fn lambda_of(
                 p.kind.len()
             ));
         }
+        let kind = vs_runtime::feature::ParamKind::from_name(p.kind.name());
+        if let Some(kind) = kind {
+            vs_sim::scenario::check_param(kind, v).map_err(|e| {
+                format!(
+                    "error: `{field}.{}`: {e}\n  = help: give a valid {} ({} numbers)",
+                    p.name,
+                    p.kind.name(),
+                    p.kind.len()
+                )
+            })?;
+        }
         lambda[p.offset..p.offset + v.len()].copy_from_slice(v);
     }
     Ok(lambda)

@@ -193,6 +193,23 @@ fn bad_input_gets_a_clear_error_and_nonzero_exit() {
     let (ok, _, err) = vs(&["inspect", "vs-derive/Cargo.toml"], "");
     assert!(!ok);
     assert!(err.contains("Cargo.toml:"), "{err}");
+    // geometry that is not a value of its kind: a zero line, a non-Plücker line, a zero
+    // direction (each names the parameter; no `null` in the output)
+    for (feature, params, want) in [
+        ("line", r#"{"l": [0,0,0,0,0,0]}"#, "params.l"),
+        ("line", r#"{"l": [1,0,0,0.5,0.2,0]}"#, "Plücker"),
+        ("angle", r#"{"u1": [0,0,0], "u2": [0,1,0]}"#, "params.u1"),
+    ] {
+        let m = if feature == "line" { 2 } else { 1 };
+        let hat = if feature == "line" {
+            r#"{"l": [1,0,0,0,0,1]}"#
+        } else {
+            r#"{"u1": [1,0,0], "u2": [0,1,0]}"#
+        };
+        let (ok, out, err) = vs(&["eval"], &case(feature, params, hat, m));
+        assert!(!ok, "{feature} {params}: accepted: {out}");
+        assert!(err.contains(want), "{feature} {params}: {err}");
+    }
 }
 
 /// Condition iii) of §IV.C measured (DESIGN §4): exact structural rank, the generic
