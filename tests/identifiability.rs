@@ -18,12 +18,31 @@
 
 #![allow(clippy::needless_range_loop)]
 
+use std::sync::Arc;
+
 use crate::sim_support::scenario;
 use nalgebra::{DMatrix, SVector};
 use vs_runtime::camera::{Frame, NoiseRng};
 use vs_runtime::controller::camera_rt;
-use vs_runtime::feature::{c_of, Feature};
+use vs_runtime::feature::{c_of, FeatureModel, ObservationBuf};
 use vs_sim::scenario::{PolicyName, Scenario};
+use vs_sim::sim::Simulation;
+
+/// The compiled feature of a generated module (`vs_generated::x` or
+/// `vs_generated::raw::x`) as a run-time model.
+macro_rules! compiled {
+    ($f:path) => {{
+        use $f as f;
+        let m: Arc<dyn FeatureModel> = Arc::new(vs_runtime::feature::Compiled::<
+            f::Feature,
+            { f::M },
+            { f::THETA_DIM },
+            { f::LAMBDA_DIM },
+            { f::MEAS_DIM },
+        >::new());
+        m
+    }};
+}
 
 fn rel(a: f64, b: f64, scale: f64) -> bool {
     (a - b).abs() <= 1e-9 * scale.max(1e-300)
@@ -31,15 +50,15 @@ fn rel(a: f64, b: f64, scale: f64) -> bool {
 
 /// A noise-free frame of the scenario's true geometry seen from camera pose (r, t),
 /// if the feature is in view.
-fn frame_from<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
+fn frame_from<const N: usize>(
+    sim: &Simulation<N>,
     r: &[[f64; 3]; 3],
     t: &[f64; 3],
-) -> Option<Frame<M, S>>
-where
-    F: Feature<M, P, L, S>,
-{
-    let o = F::observe(r, t, sim.camera().k(), sim.lambda());
+) -> Option<Frame> {
+    let f = sim.feature();
+    let mut o = ObservationBuf::new(f.info());
+    let mut scratch = vec![0.0; f.scratch_len()];
+    f.observe(r, t, sim.camera().k(), sim.lambda(), &mut o, &mut scratch);
     let ok = o.min_depth > 0.05
         && o.y.iter().chain(o.s.iter()).all(|v| v.is_finite())
         && o.bbox[0] >= 0.0
@@ -56,28 +75,14 @@ where
 }
 
 /// A noise-free frame at robot configuration `q`.
-fn frame_at<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
-    q: &SVector<f64, N>,
-) -> Option<Frame<M, S>>
-where
-    F: Feature<M, P, L, S>,
-{
+fn frame_at<const N: usize>(sim: &Simulation<N>, q: &SVector<f64, N>) -> Option<Frame> {
     let (r, t) = camera_rt(sim.plant(), q);
     frame_from(sim, &r, &t)
 }
 
 /// `n` camera poses around the start pose: rotated by up to `rot` rad about a random
 /// axis, moved by up to `dist` m along each axis (6-DOF exploration images).
-fn poses_around<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
-    rot: f64,
-    dist: f64,
-    n: usize,
-) -> Vec<Frame<M, S>>
-where
-    F: Feature<M, P, L, S>,
-{
+fn poses_around<const N: usize>(sim: &Simulation<N>, rot: f64, dist: f64, n: usize) -> Vec<Frame> {
     let (r0, t0) = camera_rt(sim.plant(), sim.state().0);
     let r0 = nalgebra::Matrix3::from_fn(|i, j| r0[i][j]);
     let mut rng = NoiseRng::new(42);
@@ -114,36 +119,30 @@ fn configurations<const N: usize>(
 }
 
 /// Same images, same state: the raw and the reduced controllers (see the module docs).
-fn check_pair<
-    Fb,
-    Fr,
-    const N: usize,
-    const M: usize,
-    const PB: usize,
-    const PR: usize,
-    const L: usize,
-    const S: usize,
->(
+fn check_pair<const N: usize>(
     name: &str,
+    reduced: Arc<dyn FeatureModel>,
+    raw: Arc<dyn FeatureModel>,
     g: &[(usize, usize, f64)],
-) where
-    Fb: Feature<M, PB, L, S>,
-    Fr: Feature<M, PR, L, S>,
-{
+) {
+    let (ib, ir) = (reduced.info().clone(), raw.info().clone());
+    assert_eq!((ib.m, ib.l, ib.s), (ir.m, ir.l, ir.s), "{name}: sizes");
+    let (m, pb, pr) = (ib.m, ib.p, ir.p);
+    let raw_homogeneous = ir.homogeneous;
     let mut scn = scenario(name);
     scn.file.adaptation.policy = PolicyName::FirstDistinct;
-    let mut sb = scn.build::<Fb, N, M, PB, L, S>().unwrap();
-    let mut sr = scn.build::<Fr, N, M, PR, L, S>().unwrap();
+    let mut sb = scn.build::<N>(reduced).unwrap();
+    let mut sr = scn.build::<N>(raw).unwrap();
     let gm = {
-        let mut m = DMatrix::<f64>::zeros(PB, PR);
+        let mut m = DMatrix::<f64>::zeros(pb, pr);
         for &(j, k, v) in g {
             m[(j, k)] = v;
         }
         m
     };
     // θ̂_b = G θ̂_raw at the start, and the true θ too
-    let tb = DMatrix::from_column_slice(PB, 1, sb.controller().theta_hat());
-    let tr = DMatrix::from_column_slice(PR, 1, sr.controller().theta_hat());
+    let tb = DMatrix::from_column_slice(pb, 1, sb.controller().theta_hat());
+    let tr = DMatrix::from_column_slice(pr, 1, sr.controller().theta_hat());
     assert!(
         (&tb - &gm * &tr).amax() <= 1e-12 * tb.amax(),
         "{name}: θ̂_b ≠ G θ̂_raw"
@@ -171,9 +170,13 @@ fn check_pair<
             continue;
         };
         let qd: SVector<f64, N> = SVector::from_fn(|_, _| 0.3 * (2.0 * rng.uniform() - 1.0));
-        let (mut yb, mut yr) = ([0.0; PB], [0.0; PR]);
-        let cb = sb.controller().evaluate(q, &qd, &frame, &mut yb).unwrap();
-        let cr = sr.controller().evaluate(q, &qd, &frame, &mut yr).unwrap();
+        let cb = sb.controller_mut().evaluate(q, &qd, &frame).unwrap();
+        let cr = sr.controller_mut().evaluate(q, &qd, &frame).unwrap();
+        let (yb, yr) = (
+            sb.controller().last_regressor_term().to_vec(),
+            sr.controller().last_regressor_term().to_vec(),
+        );
+        let (zb, zr) = (sb.controller().last_z_hat(), sr.controller().last_z_hat());
         let tscale = cb.tau.amax();
         for i in 0..N {
             assert!(
@@ -183,22 +186,19 @@ fn check_pair<
                 cr.tau
             );
         }
-        for i in 0..M {
-            assert!(
-                rel(cb.z_hat[i], cr.z_hat[i], cb.z_hat[i].abs()),
-                "{name}: ẑ differs"
-            );
+        for i in 0..m {
+            assert!(rel(zb[i], zr[i], zb[i].abs()), "{name}: ẑ differs");
         }
         // Y_rawᵀξ = Gᵀ (Y_bᵀξ), and the history terms likewise: u_raw = Gᵀ u_b
-        let (mut ab, mut ar) = ([0.0; PB], [0.0; PR]);
+        let (mut ab, mut ar) = (vec![0.0; pb], vec![0.0; pr]);
         sb.controller()
             .history()
             .accumulated(sb.controller().theta_hat(), &mut ab);
         sr.controller()
             .history()
             .accumulated(sr.controller().theta_hat(), &mut ar);
-        let ub = DMatrix::from_fn(PB, 1, |j, _| yb[j] + ab[j]);
-        let ur = DMatrix::from_fn(PR, 1, |k, _| yr[k] + ar[k]);
+        let ub = DMatrix::from_fn(pb, 1, |j, _| yb[j] + ab[j]);
+        let ur = DMatrix::from_fn(pr, 1, |k, _| yr[k] + ar[k]);
         let gtub = gm.transpose() * &ub;
         let us = ur.amax().max(gtub.amax());
         assert!((&ur - &gtub).amax() <= 1e-9 * us, "{name}: u_raw ≠ Gᵀ u_b");
@@ -208,9 +208,10 @@ fn check_pair<
             sr.controller().gamma_inv(),
         ));
         let rate_r: Vec<f64> = (-(&ginv * &ur)).iter().copied().collect();
-        if !Fr::HOMOGENEOUS {
-            let law = sr.controller().theta_rate(&yr);
-            for k in 0..PR {
+        if !raw_homogeneous {
+            let mut law = vec![0.0; pr];
+            sr.controller().theta_rate(&yr, &mut law);
+            for k in 0..pr {
                 assert!(
                     rel(law[k], rate_r[k], rate_r[k].abs()),
                     "{name}: theta_rate"
@@ -219,7 +220,7 @@ fn check_pair<
         }
         let gamma_b_inv = &gm * &ginv * gm.transpose();
         let want = -(&gamma_b_inv * &ub);
-        let got = &gm * DMatrix::from_column_slice(PR, 1, &rate_r);
+        let got = &gm * DMatrix::from_column_slice(pr, 1, &rate_r);
         assert!(
             (&want - &got).amax() <= 1e-9 * want.amax().max(1e-300),
             "{name}: G dθ̂_raw ≠ dθ̂_b"
@@ -228,17 +229,18 @@ fn check_pair<
     }
     assert!(checked > 10, "{name}: only {checked} states");
     // and W, ζ directly: W_raw = W_b G, same ζ
-    for img in 0..sb.controller().history().len() {
-        let (wb, wr) = (
-            &sb.controller().history().images()[img],
-            &sr.controller().history().images()[img],
-        );
-        for i in 0..M {
-            let wbm = DMatrix::from_row_slice(1, PB, &wb.w[i]);
+    for (wb, wr) in sb
+        .controller()
+        .history()
+        .images()
+        .zip(sr.controller().history().images())
+    {
+        for i in 0..m {
+            let wbm = DMatrix::from_row_slice(1, pb, wb.w_row(i));
             let prod = &wbm * &gm;
-            for k in 0..PR {
+            for k in 0..pr {
                 assert!(
-                    rel(wr.w[i][k], prod[(0, k)], prod.amax()),
+                    rel(wr.w_row(i)[k], prod[(0, k)], prod.amax()),
                     "{name}: W_raw ≠ W_b G"
                 );
             }
@@ -255,16 +257,12 @@ macro_rules! pair {
         use vs_generated::raw::$m as r;
         use vs_generated::$m as b;
         assert_eq!(b::RAW_THETA_DIM, r::THETA_DIM);
-        check_pair::<
-            b::Feature,
-            r::Feature,
-            $n,
-            { b::M },
-            { b::THETA_DIM },
-            { r::THETA_DIM },
-            { b::LAMBDA_DIM },
-            { b::MEAS_DIM },
-        >($scn, &b::G_ENTRIES)
+        check_pair::<$n>(
+            $scn,
+            compiled!(vs_generated::$m),
+            compiled!(vs_generated::raw::$m),
+            &b::G_ENTRIES,
+        )
     }};
 }
 
@@ -293,24 +291,16 @@ struct Pe {
 
 /// Fills the history with images of random configurations, sets K3 so the slowest
 /// identifiable direction of the history term settles in ~50 ticks, runs.
-fn persistently_excited<
-    F,
-    const N: usize,
-    const M: usize,
-    const P: usize,
-    const L: usize,
-    const S: usize,
->(
+fn persistently_excited<const N: usize>(
     name: &str,
+    feature: Arc<dyn FeatureModel>,
     duration: f64,
-) -> Pe
-where
-    F: Feature<M, P, L, S>,
-{
-    let build = |k3_factor: f64| -> vs_sim::sim::Simulation<F, N, M, P, L, S> {
+) -> Pe {
+    let (m, p) = (feature.info().m, feature.info().p);
+    let build = |k3_factor: f64| -> Simulation<N> {
         let mut scn: Scenario = scenario(name);
         scn.file.adaptation.policy = PolicyName::FirstDistinct;
-        scn.file.adaptation.capacity = (4 * P / M).max(40);
+        scn.file.adaptation.capacity = (4 * p / m).max(40);
         scn.file.timing.duration = duration;
         for k in scn.file.gains.k3.0.iter_mut() {
             *k = if *k > 0.0 {
@@ -319,8 +309,8 @@ where
                 k3_factor * 1e-12
             };
         }
-        let mut sim = scn.build::<F, N, M, P, L, S>().unwrap();
-        for f in poses_around(&sim, 0.3, 0.15, 4 * P / M + 40) {
+        let mut sim = scn.build::<N>(feature.clone()).unwrap();
+        for f in poses_around(&sim, 0.3, 0.15, 4 * p / m + 40) {
             sim.controller_mut().offer_frame(&f);
         }
         sim
@@ -335,11 +325,11 @@ where
     let (_, null) = stacked_rank(&sim);
     let s = sim.run(name, |_, _| {});
     assert_eq!(s.failure, None, "{name}: {s}");
-    eprintln!("{name} (P = {P}): {s}");
+    eprintln!("{name} (P = {p}): {s}");
     // the error after removing its best fit by null directions (least squares)
-    let theta = *sim.theta_true();
-    let th = *sim.controller().theta_hat();
-    let d = DMatrix::from_fn(P, 1, |k, _| th[k] - theta[k]);
+    let theta = sim.theta_true();
+    let th = sim.controller().theta_hat();
+    let d = DMatrix::from_fn(p, 1, |k, _| th[k] - theta[k]);
     let resid = if null.ncols() == 0 {
         d.clone()
     } else {
@@ -366,27 +356,24 @@ where
 /// Rank of the stacked W of the stored images (rows and columns scaled to unit norm,
 /// singular values relative to the largest above 1e-9, as `vs inspect
 /// --identifiability`), and a basis of its null space in θ coordinates.
-fn stacked_rank<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
-) -> (usize, DMatrix<f64>)
-where
-    F: Feature<M, P, L, S>,
-{
+fn stacked_rank<const N: usize>(sim: &Simulation<N>) -> (usize, DMatrix<f64>) {
+    let (m, p) = (sim.feature().info().m, sim.feature().info().p);
     let imgs = sim.controller().history().images();
     let mut rows: Vec<f64> = Vec::new();
     for img in imgs {
-        for i in 0..M {
-            let n = img.w[i]
+        for i in 0..m {
+            let n = img
+                .w_row(i)
                 .iter()
                 .map(|x| x * x)
                 .sum::<f64>()
                 .sqrt()
                 .max(1e-300);
-            rows.extend(img.w[i].iter().map(|x| x / n));
+            rows.extend(img.w_row(i).iter().map(|x| x / n));
         }
     }
-    let mut w = DMatrix::from_row_slice(rows.len() / P, P, &rows);
-    let mut scale = vec![1.0; P];
+    let mut w = DMatrix::from_row_slice(rows.len() / p, p, &rows);
+    let mut scale = vec![1.0; p];
     for (k, mut col) in w.column_iter_mut().enumerate() {
         let n = col.norm();
         if n > 0.0 {
@@ -394,40 +381,28 @@ where
             scale[k] = n;
         }
     }
-    assert!(w.nrows() >= P, "too few stored rows for the rank");
+    assert!(w.nrows() >= p, "too few stored rows for the rank");
     let svd = w.svd(false, true);
     let vt = svd.v_t.unwrap();
     let top = svd.singular_values.max();
-    let null: Vec<usize> = (0..P)
+    let null: Vec<usize> = (0..p)
         .filter(|&i| svd.singular_values[i] <= 1e-9 * top)
         .collect();
-    let basis = DMatrix::from_fn(P, null.len(), |k, c| vt[(null[c], k)] / scale[k]);
-    (P - null.len(), basis)
+    let basis = DMatrix::from_fn(p, null.len(), |k, c| vt[(null[c], k)] / scale[k]);
+    (p - null.len(), basis)
 }
 
 /// Smallest Rayleigh quotient of `T Γ^{-½} P Γ^{-½}` on the complement of the null
 /// directions: the slowest rate of the history term in an identifiable direction.
-fn smallest_identifiable_rate<
-    F,
-    const N: usize,
-    const M: usize,
-    const P: usize,
-    const L: usize,
-    const S: usize,
->(
-    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
-    null: &DMatrix<f64>,
-) -> f64
-where
-    F: Feature<M, P, L, S>,
-{
+fn smallest_identifiable_rate<const N: usize>(sim: &Simulation<N>, null: &DMatrix<f64>) -> f64 {
+    let p = sim.feature().info().p;
     let (lam, vecs) = spectrum(sim);
     let g = sim.controller().gamma();
     // null directions in the Γ^{½}-scaled coordinates, orthonormalized
-    let nb = DMatrix::from_fn(P, null.ncols(), |k, c| null[(k, c)] * g[k].sqrt());
+    let nb = DMatrix::from_fn(p, null.ncols(), |k, c| null[(k, c)] * g[k].sqrt());
     let q = if nb.ncols() > 0 { nb.qr().q() } else { nb };
     let mut best = f64::INFINITY;
-    for i in 0..P {
+    for i in 0..p {
         let v = vecs.column(i).into_owned();
         let along = if q.ncols() > 0 {
             (q.transpose() * &v).norm()
@@ -442,18 +417,14 @@ where
 }
 
 /// Eigen-decomposition of `T Γ^{-½} P Γ^{-½}` of the controller's history.
-fn spectrum<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    sim: &vs_sim::sim::Simulation<F, N, M, P, L, S>,
-) -> (Vec<f64>, DMatrix<f64>)
-where
-    F: Feature<M, P, L, S>,
-{
+fn spectrum<const N: usize>(sim: &Simulation<N>) -> (Vec<f64>, DMatrix<f64>) {
     let c = sim.controller();
+    let n = sim.feature().info().p;
     let p = c.history().p_matrix();
     let gi = c.gamma_inv();
     let t = c.period();
-    let m = DMatrix::from_fn(P, P, |i, j| {
-        t * 0.5 * (p[i][j] + p[j][i]) * (gi[i] * gi[j]).sqrt()
+    let m = DMatrix::from_fn(n, n, |i, j| {
+        t * 0.5 * (p[i * n + j] + p[j * n + i]) * (gi[i] * gi[j]).sqrt()
     });
     let e = m.symmetric_eigen();
     (e.eigenvalues.iter().copied().collect(), e.eigenvectors)
@@ -464,9 +435,7 @@ macro_rules! pe_test {
         #[test]
         fn $test() {
             use $path as f;
-            let r = persistently_excited::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(
-                $scn, $dur,
-            );
+            let r = persistently_excited::<$n>($scn, compiled!($path), $dur);
             eprintln!(
                 "{}: |Δy| {:.3e} → {:.3e}, rel. θ error (identifiable part) {:.3e}, angle {:.3e} rad, null dim {}",
                 $scn, r.initial_abs_error, r.final_abs_error, r.rel_error, r.angle, r.null_dim
@@ -601,22 +570,9 @@ pe_test!(
 fn centroid_parameter_error_plot() {
     use vs_generated::centroid as b;
     use vs_generated::raw::centroid as r;
-    let red = persistently_excited::<
-        b::Feature,
-        3,
-        { b::M },
-        { b::THETA_DIM },
-        { b::LAMBDA_DIM },
-        { b::MEAS_DIM },
-    >("centroid_arm3", 3.0);
-    let raw = persistently_excited::<
-        r::Feature,
-        3,
-        { r::M },
-        { r::THETA_DIM },
-        { r::LAMBDA_DIM },
-        { r::MEAS_DIM },
-    >("centroid_arm3", 3.0);
+    let red = persistently_excited::<3>("centroid_arm3", compiled!(vs_generated::centroid), 3.0);
+    let raw =
+        persistently_excited::<3>("centroid_arm3", compiled!(vs_generated::raw::centroid), 3.0);
     let last = |p: &Pe| p.series.last().unwrap().1;
     assert!(last(&red) <= 1e-6, "reduced: {}", last(&red));
     assert!(last(&raw) >= 1e-2, "raw: {}", last(&raw));

@@ -455,27 +455,20 @@ fn the_camera_offset_is_applied_on_top_of_the_generated_kinematics() {
 
 #[test]
 fn scenarios_use_the_generated_dynamics_and_the_closed_loop_is_unchanged() {
-    use vs_generated::angle as f;
     let mut scn = Scenario::load(root("scenarios/paper_angle.toml")).unwrap();
     scn.file.timing.duration = 2.0;
-    type Sim = vs_sim::sim::Simulation<
-        f::Feature,
-        3,
-        { f::M },
-        { f::THETA_DIM },
-        { f::LAMBDA_DIM },
-        { f::MEAS_DIM },
-    >;
+    let feature = vs_generated::model("angle").unwrap();
+    type Sim = vs_sim::sim::Simulation<3>;
     let run = |mut s: Sim| {
         while s.advance() {}
         assert!(s.failure().is_none());
         let (q, qd) = s.state();
-        (*q, *qd, s.dynamics(), *s.controller().theta_hat())
+        (*q, *qd, s.dynamics(), s.controller().theta_hat().to_vec())
     };
     let models = vs_generated::robots::models::<3>();
     assert_eq!(models.len(), 1);
-    let (qg, qdg, dg, thg) = run(scn.build_with_models(&models).unwrap());
-    let (q0, qd0, d0, th0) = run(scn.build().unwrap());
+    let (qg, qdg, dg, thg) = run(scn.build_with_models(feature.clone(), &models).unwrap());
+    let (q0, qd0, d0, th0) = run(scn.build(feature.clone()).unwrap());
     assert_eq!(
         dg,
         Dynamics::Generated {
@@ -501,7 +494,7 @@ fn scenarios_use_the_generated_dynamics_and_the_closed_loop_is_unchanged() {
     let urdf = dir.join("arm3.urdf");
     std::fs::write(&urdf, xml).unwrap();
     scn.file.robot.urdf = urdf.clone();
-    let s: Sim = scn.build_with_models(&models).unwrap();
+    let s: Sim = scn.build_with_models(feature, &models).unwrap();
     let d = s.dynamics();
     match &d {
         Dynamics::Generic { note: Some(n) } => assert!(n.contains("`arm3` does not match"), "{d}"),

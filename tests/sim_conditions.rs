@@ -139,7 +139,6 @@ fn non_positive_depth_estimate_is_reported() {
 
 #[test]
 fn leaving_the_view_stops_the_run_with_a_typed_condition() {
-    use vs_generated::point as f;
     let mut scn = scenario("point_arm3");
     every_step(&mut scn, 1e-3, 2.0, 10);
     scn.file.gains.b = vs_sim::scenario::Scalars(vec![3e-3]);
@@ -357,7 +356,6 @@ fn camera_noise_is_seeded_and_reproducible() {
 /// whose step count cannot be represented is a clear error naming the field.
 #[test]
 fn huge_durations_are_bounded_or_refused() {
-    use vs_generated::point as f;
     let mut scn = scenario("point_arm3");
     scn.file.timing.duration = 1e9;
     let sim = build::<3>(&scn);

@@ -16,12 +16,13 @@
 //!   (θ̂ is left unchanged between iterations).
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use divan::{black_box, Bencher};
 use nalgebra::SVector;
 use vs_runtime::camera::Frame;
 use vs_runtime::controller::{camera_rt, Controller};
-use vs_runtime::feature::{c_of, Feature};
+use vs_runtime::feature::{c_of, FeatureModel, ObservationBuf};
 use vs_sim::scenario::{PolicyName, Scenario};
 
 fn main() {
@@ -35,22 +36,25 @@ fn load(name: &str) -> Scenario {
     Scenario::load(p).unwrap()
 }
 
-/// A controller, state and latest frame one simulated second into the scenario; or,
-/// with `stored`, 5 ms into it with the history filled to `stored` images.
-struct Setup<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> {
-    ctrl: Controller<F, N, M, P, L, S>,
-    q: SVector<f64, N>,
-    qd: SVector<f64, N>,
-    frame: Frame<M, S>,
+/// The built-in feature `name` (compiled).
+fn feature(name: &str) -> Arc<dyn FeatureModel> {
+    vs_generated::model(name).unwrap_or_else(|| panic!("no built-in `{name}`"))
 }
 
-fn setup<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+/// A controller, state and latest frame one simulated second into the scenario; or,
+/// with `stored`, 5 ms into it with the history filled to `stored` images.
+struct Setup<const N: usize> {
+    ctrl: Controller<N>,
+    q: SVector<f64, N>,
+    qd: SVector<f64, N>,
+    frame: Frame,
+}
+
+fn setup<const N: usize>(
     name: &str,
+    feature: Arc<dyn FeatureModel>,
     stored: Option<usize>,
-) -> Setup<F, N, M, P, L, S>
-where
-    F: Feature<M, P, L, S>,
-{
+) -> Setup<N> {
     let mut scn = load(name);
     if let Some(n) = stored {
         let a = &mut scn.file.adaptation;
@@ -60,7 +64,7 @@ where
         a.min_rotation = 0.0;
         a.min_dy = 0.0;
     }
-    let mut sim = scn.build::<F, N, M, P, L, S>().unwrap();
+    let mut sim = scn.build::<N>(feature).unwrap();
     // With a history size to fill: stop before the second camera frame, so that every
     // size starts from the same state with one stored image (the rest is topped up below).
     let warm = if stored.is_some() { 0.005 } else { 1.0 };
@@ -68,12 +72,15 @@ where
     assert!(sim.failure().is_none(), "{name}: warm-up failed");
     let (q, qd) = sim.state();
     let (q, qd) = (*q, *qd);
-    let frame = *sim.latest_frame().unwrap();
+    let frame = sim.latest_frame().unwrap().clone();
     let mut ctrl = sim.controller().clone();
     if let Some(n) = stored {
         // Top the history up with views near the current one.
         let k = *sim.camera().k();
-        let lambda = *sim.lambda();
+        let lambda = sim.lambda().to_vec();
+        let f = sim.feature().clone();
+        let mut o = ObservationBuf::new(f.info());
+        let mut scratch = vec![0.0; f.scratch_len()];
         let mut j = 0usize;
         while ctrl.history().len() < n {
             let mut qj = q;
@@ -81,11 +88,11 @@ where
                 *x += 0.02 * (((j * 7 + i * 3) % 11) as f64 - 5.0) / 5.0;
             }
             let (r, t) = camera_rt(ctrl.robot(), &qj);
-            let o = F::observe(&r, &t, &k, &lambda);
+            f.observe(&r, &t, &k, &lambda, &mut o, &mut scratch);
             let fr = Frame {
                 t: 1.0 + j as f64 * 1e-3,
-                y: o.y,
-                s: o.s,
+                y: o.y.clone(),
+                s: o.s.clone(),
                 r,
                 c: c_of(&r, &t),
             };
@@ -106,8 +113,7 @@ macro_rules! tick_per_feature {
             #[divan::bench]
             fn $fn(b: super::Bencher) {
                 use super::*;
-                use vs_generated::$m as f;
-                let mut s = setup::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>($scn, None);
+                let mut s = setup::<$n>($scn, feature(stringify!($m)), None);
                 b.bench_local(|| {
                     s.ctrl
                         .tick(black_box(&s.q), black_box(&s.qd), black_box(&s.frame))
@@ -139,8 +145,7 @@ macro_rules! stored_images {
                 #[divan::bench(args = super::super::STORED, sample_count = 200)]
                 fn $fn(b: super::super::Bencher, n: usize) {
                     use super::super::*;
-                    use vs_generated::$m as f;
-                    let mut s = setup::<f::Feature, $n, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>($scn, Some(n));
+                    let mut s = setup::<$n>($scn, feature(stringify!($m)), Some(n));
                     b.bench_local(|| {
                         s.ctrl
                             .tick(black_box(&s.q), black_box(&s.qd), black_box(&s.frame))
@@ -152,25 +157,25 @@ macro_rules! stored_images {
                 #[divan::bench(args = super::super::STORED, sample_count = 200)]
                 fn $fn(b: super::super::Bencher, n: usize) {
                     use super::super::*;
-                    use vs_generated::$m as f;
-                    const P: usize = f::THETA_DIM;
-                    let s = setup::<f::Feature, $n, { f::M }, P, { f::LAMBDA_DIM }, { f::MEAS_DIM }>($scn, Some(n));
+                    let mut s = setup::<$n>($scn, feature(stringify!($m)), Some(n));
                     let t = s.ctrl.period();
-                    let gamma_inv = *s.ctrl.gamma_inv();
+                    let gamma_inv = s.ctrl.gamma_inv().to_vec();
+                    let mut next = vec![0.0; gamma_inv.len()];
                     b.bench_local(|| {
-                        let mut yxi = [0.0; P];
                         let cmd = s
                             .ctrl
-                            .evaluate(black_box(&s.q), black_box(&s.qd), black_box(&s.frame), &mut yxi)
+                            .evaluate(black_box(&s.q), black_box(&s.qd), black_box(&s.frame))
                             .unwrap();
-                        let theta = *s.ctrl.theta_hat();
-                        let hist = s.ctrl.history().plain_sum(&theta);
-                        let mut next = theta;
-                        for k in 0..P {
-                            next[k] -= t * gamma_inv[k] * (yxi[k] + hist[k]);
+                        let yxi = s.ctrl.last_regressor_term();
+                        let theta = s.ctrl.theta_hat();
+                        let hist = s.ctrl.history().plain_sum(theta);
+                        next.copy_from_slice(theta);
+                        for (k, x) in next.iter_mut().enumerate() {
+                            *x -= t * gamma_inv[k] * (yxi[k] + hist[k]);
                         }
                         // not stored back: explicit Euler on the stiff history term diverges
-                        (cmd, black_box(next))
+                        black_box(&next);
+                        cmd
                     });
                 }
             )* }

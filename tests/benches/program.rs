@@ -233,7 +233,8 @@ fn lower_all_builtins(b: Bencher) {
         .iter()
         .map(|info| vs_derive::compile_str(info.source, None).unwrap())
         .collect();
-    b.bench(|| {
+    // `bench_local`: a compiled feature holds proc-macro2 spans, which are not `Sync`
+    b.bench_local(|| {
         for c in &cs {
             for design in [Design::Match, Design::Runs] {
                 for k in FunctionKind::ALL {

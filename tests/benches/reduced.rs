@@ -4,34 +4,43 @@
 //! run (built for that form), so the history holds the images that run stored.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use divan::{black_box, Bencher};
-use vs_runtime::feature::Feature;
+use vs_runtime::feature::FeatureModel;
 use vs_sim::scenario::Scenario;
 
 fn main() {
     divan::main();
 }
 
-/// Benches `Controller::tick` for feature `F` one second into scenario `name`.
-fn tick<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
-    b: Bencher,
-    name: &str,
-) where
-    F: Feature<M, P, L, S>,
-{
+/// The compiled feature of a generated module (`vs_generated::x` or
+/// `vs_generated::raw::x`) as a run-time model.
+macro_rules! compiled {
+    ($f:path) => {{
+        use $f as f;
+        let m: Arc<dyn FeatureModel> = Arc::new(vs_runtime::feature::Compiled::<
+            f::Feature,
+            { f::M },
+            { f::THETA_DIM },
+            { f::LAMBDA_DIM },
+            { f::MEAS_DIM },
+        >::new());
+        m
+    }};
+}
+
+/// Benches `Controller::tick` for `feature` one second into scenario `name`.
+fn tick<const N: usize>(b: Bencher, name: &str, feature: Arc<dyn FeatureModel>) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios")
         .join(format!("{name}.toml"));
-    let mut sim = Scenario::load(path)
-        .unwrap()
-        .build::<F, N, M, P, L, S>()
-        .unwrap();
+    let mut sim = Scenario::load(path).unwrap().build::<N>(feature).unwrap();
     while sim.time() < 1.0 && sim.advance() {}
     assert!(sim.failure().is_none(), "{name}: warm-up failed");
     let (q, qd) = sim.state();
     let (q, qd) = (*q, *qd);
-    let frame = *sim.latest_frame().unwrap();
+    let frame = sim.latest_frame().unwrap().clone();
     let mut ctrl = sim.controller().clone();
     b.bench_local(|| {
         ctrl.tick(black_box(&q), black_box(&qd), black_box(&frame))
@@ -44,15 +53,15 @@ macro_rules! forms {
         mod reduced { $(
             #[divan::bench]
             fn $m(b: super::Bencher) {
-                use vs_generated::$m as f;
-                super::tick::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(b, $scn);
+                use super::*;
+                tick::<3>(b, $scn, compiled!(vs_generated::$m));
             }
         )* }
         mod raw { $(
             #[divan::bench]
             fn $m(b: super::Bencher) {
-                use vs_generated::raw::$m as f;
-                super::tick::<f::Feature, 3, { f::M }, { f::THETA_DIM }, { f::LAMBDA_DIM }, { f::MEAS_DIM }>(b, $scn);
+                use super::*;
+                tick::<3>(b, $scn, compiled!(vs_generated::raw::$m));
             }
         )* }
     };

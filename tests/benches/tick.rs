@@ -18,12 +18,13 @@
 //! generic.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use divan::{black_box, Bencher};
 use nalgebra::SVector;
 use vs_runtime::camera::Frame;
 use vs_runtime::controller::Controller;
-use vs_runtime::feature::Feature;
+use vs_runtime::feature::FeatureModel;
 use vs_runtime::robot::Robot;
 use vs_sim::scenario::{Scalars, Scenario};
 use vs_sim::sim::Simulation;
@@ -39,23 +40,21 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(p).unwrap()
 }
 
-type TickInput<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize> = (
-    Controller<F, N, M, P, L, S>,
-    SVector<f64, N>,
-    SVector<f64, N>,
-    Frame<M, S>,
-);
+/// The built-in feature `name` (compiled).
+fn feature(name: &str) -> Arc<dyn FeatureModel> {
+    vs_generated::model(name).unwrap_or_else(|| panic!("no built-in `{name}`"))
+}
+
+type TickInput<const N: usize> = (Controller<N>, SVector<f64, N>, SVector<f64, N>, Frame);
 
 /// Controller, state and frame after `warm` seconds of the scenario.
-fn tick_input<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+fn tick_input<const N: usize>(
     name: &str,
+    feature: Arc<dyn FeatureModel>,
     warm: f64,
-) -> TickInput<F, N, M, P, L, S>
-where
-    F: Feature<M, P, L, S>,
-{
+) -> TickInput<N> {
     let scn = scenario(name);
-    let mut sim = build::<F, N, M, P, L, S>(&scn, true);
+    let mut sim = build::<N>(&scn, feature, true);
     while sim.time() < warm && sim.advance() {}
     assert!(sim.failure().is_none(), "{name}: warm-up failed");
     assert!(sim.controller().history().len() > 1);
@@ -64,7 +63,7 @@ where
         sim.controller().clone(),
         *q,
         *qd,
-        *sim.latest_frame().unwrap(),
+        sim.latest_frame().unwrap().clone(),
     )
 }
 
@@ -94,19 +93,17 @@ fn ur5_bare_at_1ms() -> Scenario {
 
 /// The simulation as `vs sim` builds it (`generated`: with the generated dynamics of
 /// `vs_generated::robots`, checked to be attached), or with the generic algorithm.
-fn build<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+fn build<const N: usize>(
     scn: &Scenario,
+    feature: Arc<dyn FeatureModel>,
     generated: bool,
-) -> Simulation<F, N, M, P, L, S>
-where
-    F: Feature<M, P, L, S>,
-{
+) -> Simulation<N> {
     let models = if generated {
         vs_generated::robots::models::<N>()
     } else {
         Vec::new()
     };
-    let sim = scn.build_with_models::<F, N, M, P, L, S>(&models).unwrap();
+    let sim = scn.build_with_models::<N>(feature, &models).unwrap();
     assert_eq!(
         sim.plant().generated().is_some(),
         generated,
@@ -116,21 +113,20 @@ where
     sim
 }
 
-fn bench_sim<F, const N: usize, const M: usize, const P: usize, const L: usize, const S: usize>(
+fn bench_sim<const N: usize>(
     b: Bencher,
     scn: Scenario,
+    feature: Arc<dyn FeatureModel>,
     generated: bool,
-) where
-    F: Feature<M, P, L, S>,
-{
-    let mut probe = build::<F, N, M, P, L, S>(&scn, generated);
+) {
+    let mut probe = build::<N>(&scn, feature.clone(), generated);
     while probe.advance() {}
     assert!(
         probe.failure().is_none(),
         "the benchmark run fails: {:?}",
         probe.failure()
     );
-    b.with_inputs(|| build::<F, N, M, P, L, S>(&scn, generated))
+    b.with_inputs(|| build::<N>(&scn, feature.clone(), generated))
         .bench_local_values(|mut sim| {
             while sim.advance() {}
             sim.time()
@@ -141,15 +137,7 @@ macro_rules! tick_bench {
     ($fn:ident, $m:ident, $n:literal, $scn:expr, $warm:expr) => {
         #[divan::bench]
         fn $fn(b: Bencher) {
-            use vs_generated::$m as f;
-            let (mut ctrl, q, qd, frame) = tick_input::<
-                f::Feature,
-                $n,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            >($scn, $warm);
+            let (mut ctrl, q, qd, frame) = tick_input::<$n>($scn, feature(stringify!($m)), $warm);
             b.bench_local(|| {
                 ctrl.tick(black_box(&q), black_box(&qd), black_box(&frame))
                     .unwrap()
@@ -170,23 +158,8 @@ macro_rules! parts_bench {
     ($m:ident, $n:literal, $scn:expr) => {
         mod $m {
             use super::super::*;
-            use vs_generated::$m as f;
-            fn input() -> TickInput<
-                f::Feature,
-                $n,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            > {
-                tick_input::<
-                    f::Feature,
-                    $n,
-                    { f::M },
-                    { f::THETA_DIM },
-                    { f::LAMBDA_DIM },
-                    { f::MEAS_DIM },
-                >($scn, 1.0)
+            fn input() -> TickInput<$n> {
+                tick_input::<$n>($scn, feature(stringify!($m)), 1.0)
             }
             #[divan::bench]
             fn camera_pose_jacobian(b: Bencher) {
@@ -231,10 +204,9 @@ macro_rules! parts_bench {
             }
             #[divan::bench]
             fn evaluate_without_adaptation_step(b: Bencher) {
-                let (c, q, qd, fr) = input();
-                let mut out = [0.0; { f::THETA_DIM }];
+                let (mut c, q, qd, fr) = input();
                 b.bench_local(|| {
-                    c.evaluate(black_box(&q), black_box(&qd), black_box(&fr), &mut out)
+                    c.evaluate(black_box(&q), black_box(&qd), black_box(&fr))
                         .unwrap()
                 });
             }
@@ -252,15 +224,7 @@ macro_rules! sim_bench {
     ($name:ident, $feature:ident, $n:literal, $scn:expr, $generated:expr) => {
         #[divan::bench(sample_count = 20)]
         fn $name(b: Bencher) {
-            use vs_generated::$feature as f;
-            bench_sim::<
-                f::Feature,
-                $n,
-                { f::M },
-                { f::THETA_DIM },
-                { f::LAMBDA_DIM },
-                { f::MEAS_DIM },
-            >(b, $scn, $generated);
+            bench_sim::<$n>(b, $scn, feature(stringify!($feature)), $generated);
         }
     };
 }

@@ -140,7 +140,8 @@ impl LoadedFeature {
     /// A program that cannot be built.
     pub fn from_compiled(c: &Compiled) -> Result<Self, String> {
         let prog = |k: FunctionKind| {
-            Program::new(c, &[k]).map_err(|e| format!("error: feature `{}`: {k}: {e:?}", c.analysis.model.name))
+            Program::new(c, &[k])
+                .map_err(|e| format!("error: feature `{}`: {k}: {e:?}", c.analysis.model.name))
         };
         let model = &c.analysis.model;
         let theta_names = vs_derive::derive::theta_names(model, &c.analysis.derived);
@@ -184,7 +185,13 @@ impl LoadedFeature {
             info,
         };
         let progs = [
-            &f.observe, &f.theta_of, &f.z_hat, &f.a_c, &f.dz_dxi, &f.y_c, &f.w_zeta,
+            &f.observe,
+            &f.theta_of,
+            &f.z_hat,
+            &f.a_c,
+            &f.dz_dxi,
+            &f.y_c,
+            &f.w_zeta,
         ];
         let regs = progs.iter().map(|p| p.regs_len()).max().unwrap_or(0);
         let stage = f.observe.outputs().max(f.w_zeta.outputs());

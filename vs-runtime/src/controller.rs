@@ -568,7 +568,15 @@ impl<const N: usize> Controller<N> {
         }
         f.a_c(&r, &c, &self.k, s, y, &self.theta, &mut w.a, &mut w.scratch);
         f.dz_dxi(&r, &c, &self.k, s, &self.theta, &mut w.dz, &mut w.scratch);
-        f.z_hat(&r, &c, &self.k, s, &self.theta, &mut w.z_hat, &mut w.scratch);
+        f.z_hat(
+            &r,
+            &c,
+            &self.k,
+            s,
+            &self.theta,
+            &mut w.z_hat,
+            &mut w.scratch,
+        );
 
         // Camera-frame wrench of the image terms: Â_cᵀ BΔy + ½ Σ Δy_i (BΔy)_i ∂ẑ_i/∂ξ.
         let mut wrench = Vector6::zeros();
@@ -582,7 +590,17 @@ impl<const N: usize> Controller<N> {
 
         // Regressor term of the adaptive law: Yᵀ q̇ = Y_cᵀ ξ.
         let xi = jc * qd;
-        f.y_c(&r, &c, &self.k, s, y, &w.dy, &self.b, &mut w.yc, &mut w.scratch);
+        f.y_c(
+            &r,
+            &c,
+            &self.k,
+            s,
+            y,
+            &w.dy,
+            &self.b,
+            &mut w.yc,
+            &mut w.scratch,
+        );
         let p = self.p;
         for (kk, o) in w.yxi.iter_mut().enumerate() {
             let mut acc = 0.0;
@@ -595,14 +613,12 @@ impl<const N: usize> Controller<N> {
         if !(tau.iter().all(|v| v.is_finite()) && w.yxi.iter().all(|v| v.is_finite())) {
             return Err(Condition::NonFiniteOutput);
         }
-        let warning =
-            w.z_hat
-                .iter()
-                .position(|z| !(*z > 0.0))
-                .map(|row| Condition::NonPositiveDepthEstimate {
-                    row,
-                    z_hat: w.z_hat[row],
-                });
+        let warning = w.z_hat.iter().position(|z| !(*z > 0.0)).map(|row| {
+            Condition::NonPositiveDepthEstimate {
+                row,
+                z_hat: w.z_hat[row],
+            }
+        });
         Ok(Command { tau, warning })
     }
 

@@ -445,14 +445,7 @@ where
         out: &mut [[f64; 6]],
         _scratch: &mut [f64],
     ) {
-        out.copy_from_slice(&F::a_c(
-            r,
-            c,
-            k,
-            arr::<S>(s),
-            arr::<M>(y),
-            arr::<P>(theta),
-        ));
+        out.copy_from_slice(&F::a_c(r, c, k, arr::<S>(s), arr::<M>(y), arr::<P>(theta)));
     }
 
     fn dz_dxi(

@@ -212,11 +212,14 @@ impl History {
     /// The stored images, oldest first.
     pub fn images(&self) -> impl ExactSizeIterator<Item = StoredImage<'_>> + '_ {
         let (m, d) = (self.m, self.dim);
-        self.times.iter().enumerate().map(move |(j, &t)| StoredImage {
-            t,
-            w: &self.w_store[j * m * d..(j + 1) * m * d],
-            zeta: &self.zeta_store[j * m..(j + 1) * m],
-        })
+        self.times
+            .iter()
+            .enumerate()
+            .map(move |(j, &t)| StoredImage {
+                t,
+                w: &self.w_store[j * m * d..(j + 1) * m * d],
+                zeta: &self.zeta_store[j * m..(j + 1) * m],
+            })
     }
 
     /// Number of stored images.

@@ -632,8 +632,14 @@ impl Scenario {
                         )));
                     }
                     if let Some(i) = point.iter().chain(direction).position(|x| !x.is_finite()) {
-                        let (what, k) = if i < 3 { ("point", i) } else { ("direction", i - 3) };
-                        return Err(self.err(format!("{field}.{p}.{what}[{k}]: not a finite number")));
+                        let (what, k) = if i < 3 {
+                            ("point", i)
+                        } else {
+                            ("direction", i - 3)
+                        };
+                        return Err(
+                            self.err(format!("{field}.{p}.{what}[{k}]: not a finite number"))
+                        );
                     }
                     let n =
                         (direction[0].powi(2) + direction[1].powi(2) + direction[2].powi(2)).sqrt();

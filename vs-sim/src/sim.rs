@@ -183,7 +183,12 @@ impl<const N: usize> Simulation<N> {
     ) -> Self {
         let feature = controller.feature().clone();
         let info = feature.info();
-        assert_eq!(lambda.len(), info.l, "λ must have dim λ = {} values", info.l);
+        assert_eq!(
+            lambda.len(),
+            info.l,
+            "λ must have dim λ = {} values",
+            info.l
+        );
         let log = SimLog::new(
             plant.joint_names().to_vec(),
             info.theta_names.clone(),

@@ -85,7 +85,10 @@ fn a_file_copy_of_a_builtin_runs_exactly_like_the_builtin() {
     let a = std::fs::read_to_string(dir.join("file/log.csv")).unwrap();
     let b = std::fs::read_to_string(dir.join("builtin/log.csv")).unwrap();
     assert!(a.lines().count() > 50);
-    assert_eq!(a, b, "the loaded feature's log differs from the compiled one's");
+    assert_eq!(
+        a, b,
+        "the loaded feature's log differs from the compiled one's"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -117,10 +120,18 @@ fn sim_error(tag: &str, edit: impl Fn(&str) -> String) -> String {
     let path = base.join(&name);
     std::fs::write(&path, edit(&text)).unwrap();
     let out = std::env::temp_dir().join(format!("vs-cli-err-{tag}-{}", std::process::id()));
-    let (ok, _, err) = vs(&["sim", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let (ok, _, err) = vs(&[
+        "sim",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     std::fs::remove_file(&path).unwrap();
     assert!(!ok, "{tag}: accepted");
-    assert!(err.contains(&name), "{tag}: does not name the scenario: {err}");
+    assert!(
+        err.contains(&name),
+        "{tag}: does not name the scenario: {err}"
+    );
     assert!(!out.exists(), "{tag}: wrote {}", out.display());
     assert!(!err.contains("panicked"), "{tag}: {err}");
     err
@@ -141,8 +152,13 @@ fn feature_table_errors() {
         e.contains("feature.file") && e.contains("no_such_feature.vs"),
         "{e}"
     );
-    let e = sim_error("unknown", |t| t.replace("name = \"point\"", "name = \"pointt\""));
-    assert!(e.contains("unknown feature `pointt`") && e.contains("points3"), "{e}");
+    let e = sim_error("unknown", |t| {
+        t.replace("name = \"point\"", "name = \"pointt\"")
+    });
+    assert!(
+        e.contains("unknown feature `pointt`") && e.contains("points3"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -187,7 +203,11 @@ fn geometry_that_is_not_a_value_of_its_kind_is_refused() {
     for (tag, value, want) in [
         ("pl", "[1.0, 0.0, 0.0, 0.5, 0.2, 0.0]", "not a Plücker line"),
         ("u0", "[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]", "non-zero direction"),
-        ("nan", "[1.0, 0.0, 0.0, 0.0, nan, 0.0]", "not a finite number"),
+        (
+            "nan",
+            "[1.0, 0.0, 0.0, 0.0, nan, 0.0]",
+            "not a finite number",
+        ),
     ] {
         let mut lines: Vec<String> = line.lines().map(str::to_string).collect();
         let param = lines[k]
@@ -200,7 +220,12 @@ fn geometry_that_is_not_a_value_of_its_kind_is_refused() {
         lines[k] = format!("truth = {{ {param} = {value} }}");
         let name = format!("_test_geo_{tag}_{}.toml", std::process::id());
         std::fs::write(base.join(&name), lines.join("\n")).unwrap();
-        let (ok, _, err) = vs(&["sim", base.join(&name).to_str().unwrap(), "--out", "/nonexistent/x"]);
+        let (ok, _, err) = vs(&[
+            "sim",
+            base.join(&name).to_str().unwrap(),
+            "--out",
+            "/nonexistent/x",
+        ]);
         std::fs::remove_file(base.join(&name)).unwrap();
         assert!(!ok, "{tag}");
         assert!(
@@ -215,5 +240,8 @@ fn geometry_that_is_not_a_value_of_its_kind_is_refused() {
             "truth = { u1 = [0.0, 0.0, 0.0], u2 = [0.0, 0.0, 1.0] }\ninitial = { u1 = [0.6, 0.6, 0.6], u2 = [0.8, 0.6, 0.1] }",
         )
     });
-    assert!(e.contains("feature.truth.u1") && e.contains("non-zero"), "{e}");
+    assert!(
+        e.contains("feature.truth.u1") && e.contains("non-zero"),
+        "{e}"
+    );
 }
