@@ -9,7 +9,7 @@ use std::hint::black_box;
 
 use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 use serde_json::Value;
-use vs_runtime::robot::{Robot, RobotError};
+use vs_runtime::robot::{InertiaProblem, Robot, RobotError, UrdfOptions};
 
 // ----- allocation counter ------------------------------------------------------------
 
@@ -64,6 +64,26 @@ const UR5_JSON: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../reference/ur5_dynamics.json"
 );
+const PANDA_URDF: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../reference/robots/panda.urdf"
+);
+const PANDA_JSON: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../reference/panda_dynamics.json"
+);
+
+/// The fingers locked as in `reference/make_panda_reference.py`.
+fn panda_fingers() -> UrdfOptions {
+    UrdfOptions::new()
+        .lock("panda_finger_joint1", 0.02)
+        .lock("panda_finger_joint2", 0.02)
+}
+
+fn panda() -> Robot<7> {
+    Robot::<7>::from_urdf_file_with_options(PANDA_URDF, "camera", &panda_fingers())
+        .expect("the Panda loads with its fingers locked")
+}
 
 fn load_json(path: &str) -> Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("read {path}: {e}"));
@@ -110,9 +130,8 @@ fn homogeneous(t: &Isometry3<f64>) -> SMatrix<f64, 4, 4> {
 
 const TOL: f64 = 1e-9;
 
-fn check_golden<const N: usize>(urdf: &str, json: &str) {
+fn check_golden<const N: usize>(robot: &Robot<N>, json: &str) {
     let data = load_json(json);
-    let robot = Robot::<N>::from_urdf_file(urdf, "camera").expect("reference URDF loads");
     let names: Vec<String> = data["joint_names"]
         .as_array()
         .unwrap()
@@ -166,14 +185,44 @@ fn check_golden<const N: usize>(urdf: &str, json: &str) {
     );
 }
 
+fn reference<const N: usize>(urdf: &str) -> Robot<N> {
+    Robot::<N>::from_urdf_file(urdf, "camera").expect("reference URDF loads")
+}
+
 #[test]
 fn golden_arm3() {
-    check_golden::<3>(ARM3_URDF, ARM3_JSON);
+    check_golden::<3>(&reference(ARM3_URDF), ARM3_JSON);
 }
 
 #[test]
 fn golden_ur5() {
-    check_golden::<6>(UR5_URDF, UR5_JSON);
+    check_golden::<6>(&reference(UR5_URDF), UR5_JSON);
+}
+
+/// The Panda with its fingers locked, against Pinocchio's `buildReducedModel`.
+#[test]
+fn golden_panda() {
+    let data = load_json(PANDA_JSON);
+    let locked = data["locked_joints"].as_object().unwrap();
+    let mut options = UrdfOptions::new();
+    for (name, v) in locked {
+        options = options.lock(name.clone(), num(v));
+    }
+    assert_eq!(options, panda_fingers());
+    check_golden::<7>(&panda(), PANDA_JSON);
+    // Forward dynamics inverts Pinocchio's inverse dynamics.
+    let robot = panda();
+    for s in data["samples"].as_array().unwrap() {
+        let (q, qd, qdd) = (
+            vec_of::<7>(&s["q"]),
+            vec_of::<7>(&s["qd"]),
+            vec_of(&s["qdd"]),
+        );
+        let fd = robot.forward_dynamics(&q, &qd, &vec_of::<7>(&s["tau"]));
+        assert!(max_err(&fd, &qdd) < 1e-9, "{fd} vs {qdd}");
+    }
+    // The joint limits are the URDF's.
+    assert_eq!(robot.joint_limits()[3], (-3.0718, -0.0698));
 }
 
 /// The comparison can fail: a perturbed model is caught.
@@ -202,7 +251,12 @@ fn samples<const N: usize>(json: &str) -> Vec<[SVector<f64, N>; 3]> {
 }
 
 fn check_consistency<const N: usize>(robot: &Robot<N>, json: &str) {
-    for (n, [q, qd, qdd]) in samples::<N>(json).into_iter().enumerate() {
+    check_identities(robot, &samples::<N>(json));
+}
+
+/// Dynamics identities at the states `samples` (`[q, q̇, q̈]`).
+fn check_identities<const N: usize>(robot: &Robot<N>, samples: &[[SVector<f64, N>; 3]]) {
+    for (n, &[q, qd, qdd]) in samples.iter().enumerate() {
         // Ḣ − 2C skew-symmetric (Ḣ by central difference along q̇).
         let eps = 1e-6;
         let hdot =
@@ -214,11 +268,20 @@ fn check_consistency<const N: usize>(robot: &Robot<N>, json: &str) {
             skew_res < 1e-7,
             "sample {n}: Hdot - 2C not skew ({skew_res:e})"
         );
+        // H symmetric positive definite, rnea(q, 0, 0) = g.
+        let h = robot.mass_matrix(&q);
+        assert_eq!(h, h.transpose(), "sample {n}: H not symmetric");
+        assert!(
+            h.cholesky().is_some(),
+            "sample {n}: H not positive definite: {h}"
+        );
+        let z = SVector::<f64, N>::zeros();
+        let g = robot.gravity_torque(&q);
+        assert!((robot.inverse_dynamics(&q, &z, &z) - g).amax() < 1e-12 * g.amax().max(1.0));
         // C q̇ + g = nle.
         let nle = robot.nonlinear_effects(&q, &qd);
         assert!((c * qd + robot.gravity_torque(&q) - nle).amax() < 1e-11);
         // τ = H q̈ + nle.
-        let h = robot.mass_matrix(&q);
         let tau = robot.inverse_dynamics(&q, &qd, &qdd);
         assert!((h * qdd + nle - tau).amax() < 1e-11);
         // Forward dynamics inverts inverse dynamics.
@@ -266,6 +329,11 @@ fn consistency_ur5() {
         &Robot::<6>::from_urdf_file(UR5_URDF, "camera").unwrap(),
         UR5_JSON,
     );
+}
+
+#[test]
+fn consistency_panda() {
+    check_consistency(&panda(), PANDA_JSON);
 }
 
 #[test]
@@ -604,6 +672,7 @@ fn error_branching_tree() {
         ref link,
         ref joint,
         ref chain_joint,
+        ..
     } = e
     else {
         panic!("wrong error {e:?}")
@@ -630,6 +699,7 @@ fn error_branching_tree() {
         ref link,
         ref joint,
         ref chain_joint,
+        ..
     } = e
     else {
         panic!("wrong error {e:?}")
@@ -779,4 +849,579 @@ fn a_bad_armature_is_refused_and_names_the_joint() {
         // unchanged
         assert_eq!(r.armature(), &[0.1; 6]);
     }
+}
+
+// ----- locked joints ------------------------------------------------------------------------
+
+/// The Panda URDF with the finger joints turned into fixed joints by hand at 0.02 m: the
+/// locked model must be the same robot.
+#[test]
+fn locking_equals_fixing_by_hand() {
+    let xml = std::fs::read_to_string(PANDA_URDF).unwrap();
+    let mut fixed = xml.clone();
+    for (joint, y) in [
+        ("panda_finger_joint1", "0.02"),
+        ("panda_finger_joint2", "-0.02"),
+    ] {
+        let start = fixed.find(&format!("<joint name=\"{joint}\"")).unwrap();
+        let end = start + fixed[start..].find("</joint>").unwrap();
+        let body = fixed[start..end]
+            .replace("type=\"prismatic\"", "type=\"fixed\"")
+            .replace("xyz=\"0 0 0.0584\"", &format!("xyz=\"0 {y} 0.0584\""));
+        fixed.replace_range(start..end, &body);
+    }
+    let by_hand = Robot::<7>::from_urdf_str(&fixed, "camera").unwrap();
+    let locked = Robot::<7>::from_urdf_str_with_options(&xml, "camera", &panda_fingers()).unwrap();
+    for [q, qd, qdd] in samples::<7>(PANDA_JSON) {
+        assert!(max_err(&locked.mass_matrix(&q), &by_hand.mass_matrix(&q)) < 1e-15);
+        let (a, b) = (
+            locked.inverse_dynamics(&q, &qd, &qdd),
+            by_hand.inverse_dynamics(&q, &qd, &qdd),
+        );
+        assert!(max_err(&a, &b) < 1e-14, "{a} {b}");
+        assert_eq!(locked.camera_pose(&q), by_hand.camera_pose(&q));
+    }
+    // The fingers' mass is in the model: it differs from one without them.
+    let without = fixed
+        .replace("<mass value=\"0.015\"/>", "<mass value=\"0\"/>")
+        .replace("2.3749999999999997e-06", "0")
+        .replace("7.5e-07", "0");
+    let light = Robot::<7>::from_urdf_str(&without, "camera").unwrap();
+    let q = samples::<7>(PANDA_JSON)[0][0];
+    assert!(max_err(&light.gravity_torque(&q), &locked.gravity_torque(&q)) > 1e-4);
+}
+
+/// A locked prismatic branch carrying a body with a rotational inertia off a pendulum:
+/// its mass moves by the locked displacement and its inertia adds about the pendulum
+/// axis by the parallel-axis theorem: `H = m (L + d)² + I_yy`, `g = −g₀ m (L + d) cos q`.
+/// A locked revolute joint rotates its subtree: a branch locked at angle `a` about z
+/// equals a fixed joint with `rpy = (0, 0, a)`.
+#[test]
+fn locked_branches_compose_inertias() {
+    let (m, l, d, iyy) = (1.5, 0.6, 0.15, 0.02);
+    let xml = urdf(&[
+        mk_link("base", 0.0, [0.0; 3]),
+        mk_link("arm", 0.0, [0.0; 3]),
+        format!(
+            "<link name=\"slider\"><inertial><origin xyz=\"0 0 0\"/><mass value=\"{m}\"/>\
+             <inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" iyy=\"{iyy}\" iyz=\"0\" izz=\"0.015\"/>\
+             </inertial></link>"
+        ),
+        mk_link("cam", 0.0, [0.0; 3]),
+        mk_joint("j", "continuous", "base", "arm", "0 0 0", "0 1 0"),
+        mk_joint(
+            "s",
+            "prismatic",
+            "arm",
+            "slider",
+            &format!("{l} 0 0"),
+            "2 0 0",
+        )
+        .replace(
+            "</joint>",
+            "<limit lower=\"-0.2\" upper=\"0.2\" effort=\"1\" velocity=\"1\"/></joint>",
+        ),
+        mk_joint("cj", "fixed", "arm", "cam", "0 0 0.1", "1 0 0"),
+    ]);
+    let e = Robot::<1>::from_urdf_str(&xml, "cam").unwrap_err();
+    assert!(matches!(e, RobotError::BranchingTree { .. }), "{e:?}");
+    let robot =
+        Robot::<1>::from_urdf_str_with_options(&xml, "cam", &UrdfOptions::new().lock("s", d))
+            .unwrap();
+    for qv in [-2.0, -0.3, 0.0, 0.8, 2.5] {
+        let q = SVector::<f64, 1>::new(qv);
+        let h = robot.mass_matrix(&q)[0];
+        assert!((h - (m * (l + d) * (l + d) + iyy)).abs() < 1e-14, "{h}");
+        let g = -9.81 * m * (l + d) * qv.cos();
+        assert!((robot.gravity_torque(&q)[0] - g).abs() < 1e-13, "q = {qv}");
+    }
+    assert_eq!(robot.joint_names(), ["j"]);
+
+    // Revolute: locked at a = 0.7 about z equals the fixed joint with rpy (0, 0, a).
+    let branch = |kind: &str, rpy: &str| {
+        urdf(&[
+            mk_link("base", 0.0, [0.0; 3]),
+            mk_link("arm", 1.0, [0.2, 0.0, 0.0]),
+            mk_link("blade", 2.0, [0.3, 0.1, 0.0]),
+            mk_link("cam", 0.0, [0.0; 3]),
+            mk_joint("j", "revolute", "base", "arm", "0 0 0", "0 1 0"),
+            mk_joint("b", kind, "arm", "blade", "0.4 0 0", "0 0 1").replace(
+                "<origin xyz=\"0.4 0 0\"/>",
+                &format!("<origin xyz=\"0.4 0 0\" rpy=\"{rpy}\"/>"),
+            ),
+            mk_joint("cj", "fixed", "blade", "cam", "0.1 0 0", "1 0 0"),
+        ])
+    };
+    let locked = Robot::<1>::from_urdf_str_with_options(
+        &branch("continuous", "0 0 0"),
+        "arm",
+        &UrdfOptions::new().lock("b", 0.7),
+    )
+    .unwrap();
+    let fixed = Robot::<1>::from_urdf_str(&branch("fixed", "0 0 0.7"), "arm").unwrap();
+    // The camera on the locked branch: the locked joint is on the chain.
+    let locked_cam = Robot::<1>::from_urdf_str_with_options(
+        &branch("continuous", "0 0 0"),
+        "cam",
+        &UrdfOptions::new().lock("b", 0.7),
+    )
+    .unwrap();
+    let fixed_cam = Robot::<1>::from_urdf_str(&branch("fixed", "0 0 0.7"), "cam").unwrap();
+    for qv in [-1.0, 0.2, 1.3] {
+        let q = SVector::<f64, 1>::new(qv);
+        assert!((locked.mass_matrix(&q) - fixed.mass_matrix(&q)).amax() < 1e-15);
+        assert!((locked.gravity_torque(&q) - fixed.gravity_torque(&q)).amax() < 1e-14);
+        let (a, b) = (locked_cam.camera_pose(&q), fixed_cam.camera_pose(&q));
+        assert!(max_err(&a.to_homogeneous(), &b.to_homogeneous()) < 1e-15);
+        assert!((locked_cam.camera_jacobian(&q) - fixed_cam.camera_jacobian(&q)).amax() < 1e-15);
+    }
+}
+
+/// A joint of the chain itself locked: the robot has one joint less, and its dynamics
+/// are the full robot's restricted to the other joints at the locked position.
+#[test]
+fn a_locked_chain_joint_removes_it_from_the_chain() {
+    let full = reference::<3>(ARM3_URDF);
+    let q2 = 0.3;
+    let opts = UrdfOptions::new().lock("joint2", q2);
+    let reduced = Robot::<2>::from_urdf_file_with_options(ARM3_URDF, "camera", &opts).unwrap();
+    assert_eq!(reduced.joint_names(), ["joint1", "joint3"]);
+    let e = Robot::<3>::from_urdf_file_with_options(ARM3_URDF, "camera", &opts).unwrap_err();
+    assert!(
+        matches!(
+            e.cause(),
+            RobotError::DofMismatch {
+                expected: 3,
+                found: 2,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    for [q, qd, _] in samples::<3>(ARM3_JSON).into_iter().take(8) {
+        let qf = SVector::<f64, 3>::new(q[0], q2, q[2]);
+        let qdf = SVector::<f64, 3>::new(qd[0], 0.0, qd[2]);
+        let (qr, qdr) = (
+            SVector::<f64, 2>::new(q[0], q[2]),
+            SVector::<f64, 2>::new(qd[0], qd[2]),
+        );
+        let hf = full.mass_matrix(&qf);
+        let hr = reduced.mass_matrix(&qr);
+        let idx = [0, 2];
+        for (a, &i) in idx.iter().enumerate() {
+            for (b, &k) in idx.iter().enumerate() {
+                assert!((hr[(a, b)] - hf[(i, k)]).abs() < 1e-14);
+            }
+            let nf = full.nonlinear_effects(&qf, &qdf);
+            assert!((reduced.nonlinear_effects(&qr, &qdr)[a] - nf[i]).abs() < 1e-13);
+        }
+        let (tf, jf) = full.camera_pose_jacobian(&qf);
+        let (tr, jr) = reduced.camera_pose_jacobian(&qr);
+        assert!(max_err(&tf.to_homogeneous(), &tr.to_homogeneous()) < 1e-14);
+        for r in 0..6 {
+            assert!((jr[(r, 0)] - jf[(r, 0)]).abs() < 1e-14);
+            assert!((jr[(r, 1)] - jf[(r, 2)]).abs() < 1e-14);
+        }
+    }
+}
+
+/// The camera on a locked finger: the finger joint is on the chain, locked.
+#[test]
+fn the_camera_frame_may_hang_off_a_locked_joint() {
+    let on_finger =
+        Robot::<7>::from_urdf_file_with_options(PANDA_URDF, "panda_leftfinger", &panda_fingers())
+            .unwrap();
+    let hand = Robot::<7>::from_urdf_file_with_options(PANDA_URDF, "panda_hand", &panda_fingers())
+        .unwrap();
+    let q = samples::<7>(PANDA_JSON)[5][0];
+    let expected = hand.camera_pose(&q) * Isometry3::translation(0.0, 0.02, 0.0584);
+    assert!(
+        max_err(
+            &on_finger.camera_pose(&q).to_homogeneous(),
+            &expected.to_homogeneous()
+        ) < 1e-15
+    );
+    assert_eq!(on_finger.mass_matrix(&q), hand.mass_matrix(&q));
+}
+
+#[test]
+fn error_an_unlocked_finger_names_the_option() {
+    let e = Robot::<7>::from_urdf_file(PANDA_URDF, "camera").unwrap_err();
+    let RobotError::BranchingTree {
+        ref link,
+        ref joint,
+        ref chain_joint,
+        suggested_position,
+    } = *e.cause()
+    else {
+        panic!("wrong error {e:?}")
+    };
+    assert_eq!(
+        (link.as_str(), joint.as_str(), chain_joint.as_deref()),
+        ("panda_hand", "panda_finger_joint1", None)
+    );
+    assert_eq!(suggested_position, Some(0.02));
+    let text = e.to_string();
+    assert!(
+        text.contains("panda.urdf")
+            && text.contains("[robot] locked_joints = { panda_finger_joint1 = 0.02 }")
+            && text.contains("UrdfOptions::lock(\"panda_finger_joint1\", 0.02)"),
+        "{text}"
+    );
+    // One finger locked: the other one is named.
+    let one = UrdfOptions::new().lock("panda_finger_joint1", 0.02);
+    let e = Robot::<7>::from_urdf_file_with_options(PANDA_URDF, "camera", &one).unwrap_err();
+    assert!(
+        matches!(e.cause(), RobotError::BranchingTree { joint, .. } if joint == "panda_finger_joint2"),
+        "{e:?}"
+    );
+    // A floating branch cannot be locked: the message says to make it fixed.
+    let xml = chain3(&[
+        mk_link("float", 0.5, [0.05, 0.0, 0.0]),
+        mk_joint("fl", "floating", "l1", "float", "0 0 0", "1 0 0"),
+    ]);
+    let e = err::<2>(&xml, "cam");
+    assert!(
+        matches!(
+            e,
+            RobotError::BranchingTree {
+                suggested_position: None,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("make 'fl' fixed") && !text.contains("locked_joints"),
+        "{text}"
+    );
+}
+
+fn lock_err(xml: &str, camera: &str, options: &UrdfOptions) -> RobotError {
+    match Robot::<2>::from_urdf_str_with_options(xml, camera, options) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn error_locking_a_joint_that_does_not_exist() {
+    let e = lock_err(&chain3(&[]), "cam", &UrdfOptions::new().lock("j7", 0.0));
+    let RobotError::LockedJointNotFound {
+        ref joint,
+        ref available,
+    } = e
+    else {
+        panic!("wrong error {e:?}")
+    };
+    assert_eq!(
+        (joint.as_str(), available.as_slice()),
+        ("j7", &["j1".to_string(), "j2".to_string()][..])
+    );
+    let text = e.to_string();
+    assert!(text.contains("'j7'") && text.contains("[j1, j2]"), "{text}");
+    // Through a file: wrapped, naming the file.
+    let e = Robot::<7>::from_urdf_file_with_options(
+        PANDA_URDF,
+        "camera",
+        &panda_fingers().lock("panda_finger_joint3", 0.01),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e.cause(), RobotError::LockedJointNotFound { .. }),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("panda.urdf")
+            && text.contains("panda_finger_joint3")
+            && text.contains("panda_joint7, panda_finger_joint1, panda_finger_joint2"),
+        "{text}"
+    );
+}
+
+#[test]
+fn error_locking_a_fixed_or_multi_dof_joint() {
+    let e = lock_err(&chain3(&[]), "cam", &UrdfOptions::new().lock("cj", 0.0));
+    assert!(
+        matches!(&e, RobotError::LockedJointNotLockable { joint, joint_type } if joint == "cj" && joint_type == "fixed"),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("'cj'") && text.contains("fixed joint already") && text.contains("remove it"),
+        "{text}"
+    );
+    let xml = chain3(&[
+        mk_link("float", 0.5, [0.05, 0.0, 0.0]),
+        mk_joint("fl", "planar", "l1", "float", "0 0 0", "1 0 0"),
+    ]);
+    let e = lock_err(&xml, "cam", &UrdfOptions::new().lock("fl", 0.0));
+    assert!(
+        matches!(e, RobotError::LockedJointNotLockable { .. }),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("'fl'") && text.contains("planar") && text.contains("fixed in the URDF"),
+        "{text}"
+    );
+}
+
+#[test]
+fn error_locking_outside_the_limits_or_at_a_non_finite_position() {
+    let xml = chain3(&[
+        mk_link("finger", 0.5, [0.05, 0.0, 0.0]),
+        mk_joint("fj", "prismatic", "l1", "finger", "0 0 0", "1 0 0").replace(
+            "</joint>",
+            "<limit lower=\"0\" upper=\"0.04\" effort=\"1\" velocity=\"1\"/></joint>",
+        ),
+    ]);
+    assert!(Robot::<2>::from_urdf_str_with_options(
+        &xml,
+        "cam",
+        &UrdfOptions::new().lock("fj", 0.04)
+    )
+    .is_ok());
+    assert!(Robot::<2>::from_urdf_str_with_options(
+        &xml,
+        "cam",
+        &UrdfOptions::new().lock("fj", 0.0)
+    )
+    .is_ok());
+    let e = lock_err(&xml, "cam", &UrdfOptions::new().lock("fj", 0.05));
+    assert!(
+        matches!(e, RobotError::LockedJointValue { ref joint, value, limits, prismatic: true } if joint == "fj" && value == 0.05 && limits == (0.0, 0.04)),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("'fj' at 0.05 m") && text.contains("[0, 0.04] m"),
+        "{text}"
+    );
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let e = lock_err(&xml, "cam", &UrdfOptions::new().lock("fj", bad));
+        assert!(matches!(e, RobotError::LockedJointValue { .. }), "{e:?}");
+        assert!(e.to_string().contains("finite number"), "{e}");
+    }
+    // A continuous joint has no limits, but the position must still be finite.
+    let cont = chain3(&[]).replace("type=\"revolute\"", "type=\"continuous\"");
+    let ok =
+        Robot::<1>::from_urdf_str_with_options(&cont, "cam", &UrdfOptions::new().lock("j2", 12.0));
+    assert!(ok.is_ok());
+    let e = Robot::<1>::from_urdf_str_with_options(
+        &cont,
+        "cam",
+        &UrdfOptions::new().lock("j2", f64::NAN),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("'j2'") && e.to_string().contains("rad"),
+        "{e}"
+    );
+    // Revolute with limits: in rad.
+    let arm3 = std::fs::read_to_string(ARM3_URDF).unwrap();
+    let e = Robot::<2>::from_urdf_str_with_options(
+        &arm3,
+        "camera",
+        &UrdfOptions::new().lock("joint2", 4.0),
+    )
+    .unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("'joint2' at 4 rad") && text.contains("[-3.14159"),
+        "{text}"
+    );
+}
+
+// ----- physically consistent inertias --------------------------------------------------------
+
+#[test]
+fn every_reference_urdf_loads() {
+    let _ = reference::<3>(ARM3_URDF);
+    let _ = reference::<6>(UR5_URDF);
+    let _ = reference::<6>(UR5_URDF);
+    let _ = panda();
+}
+
+#[test]
+fn error_a_non_physical_inertia_names_the_link() {
+    let arm3 = std::fs::read_to_string(ARM3_URDF).unwrap();
+    let start = arm3.find("<link name=\"link2\"").unwrap();
+    let at = start + arm3[start..].find("ixx=\"").unwrap();
+    let end = at + 5 + arm3[at + 5..].find('"').unwrap();
+    // Not positive semi-definite: ixx = −1.
+    let mut bad = arm3.clone();
+    bad.replace_range(at..=end, "ixx=\"-1.0\"");
+    let e = err::<3>(&bad, "camera");
+    let RobotError::InvalidInertia {
+        ref link,
+        inertia,
+        principal_moments,
+        problem,
+    } = e
+    else {
+        panic!("wrong error {e:?}")
+    };
+    assert_eq!(
+        (link.as_str(), problem),
+        ("link2", InertiaProblem::NotPositive)
+    );
+    assert_eq!(inertia[0], -1.0);
+    assert!(principal_moments[0] < 0.0);
+    let text = e.to_string();
+    assert!(
+        text.contains("'link2'")
+            && text.contains("ixx=-1")
+            && text.contains("negative")
+            && text.contains("<inertia>"),
+        "{text}"
+    );
+    // Positive moments that break the triangle inequality: 0.1 + 0.1 < 0.5.
+    let triangle = chain3(&[]).replacen(
+        "<inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"/>",
+        "<inertia ixx=\"0.1\" ixy=\"0\" ixz=\"0\" iyy=\"0.1\" iyz=\"0\" izz=\"0.5\"/>",
+        1,
+    );
+    let e = err::<2>(&triangle, "cam");
+    assert!(
+        matches!(&e, RobotError::InvalidInertia { link, problem: InertiaProblem::Triangle, .. } if link == "l1"),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("'l1'") && text.contains("triangle inequality") && text.contains("5e-1"),
+        "{text}"
+    );
+    // Not PSD through an off-diagonal entry (all diagonal entries positive).
+    let off = chain3(&[]).replacen(
+        "<inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"/>",
+        "<inertia ixx=\"0.1\" ixy=\"0.2\" ixz=\"0\" iyy=\"0.1\" iyz=\"0\" izz=\"0.1\"/>",
+        1,
+    );
+    let e = err::<2>(&off, "cam");
+    assert!(
+        matches!(
+            e,
+            RobotError::InvalidInertia {
+                problem: InertiaProblem::NotPositive,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    // A thin rod (I1 = 0, I2 = I3) and the equality case are fine, and so is rounding
+    // below the tolerance.
+    for ok in [
+        "<inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0.1\" iyz=\"0\" izz=\"0.1\"/>",
+        "<inertia ixx=\"0.2\" ixy=\"0\" ixz=\"0\" iyy=\"0.3\" iyz=\"0\" izz=\"0.5\"/>",
+        "<inertia ixx=\"0.2\" ixy=\"0\" ixz=\"0\" iyy=\"0.3\" iyz=\"0\" izz=\"0.5000001\"/>",
+    ] {
+        let xml = chain3(&[]).replacen(
+            "<inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"/>",
+            ok,
+            1,
+        );
+        assert!(Robot::<2>::from_urdf_str(&xml, "cam").is_ok(), "{ok}");
+    }
+}
+
+// ----- any serial chain of 1 to 7 joints ----------------------------------------------------
+
+/// A serial chain of `n` joints with varied axes (coordinate and general, revolute and
+/// prismatic), rotated joint frames and full, physically consistent inertias.
+fn chain_urdf(n: usize) -> String {
+    let mut parts = vec![mk_link("base", 0.0, [0.0; 3])];
+    for k in 0..n {
+        let f = k as f64;
+        // Principal moments satisfying the triangle inequality, rotated by the
+        // inertial frame's rpy.
+        let (a, b, c) = (0.01 + 0.002 * f, 0.012 + 0.001 * f, 0.015);
+        parts.push(format!(
+            "<link name=\"l{k}\"><inertial><origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/>\
+             <mass value=\"{}\"/><inertia ixx=\"{a}\" ixy=\"0\" ixz=\"0\" iyy=\"{b}\" \
+             iyz=\"0\" izz=\"{c}\"/></inertial></link>",
+            0.05 + 0.01 * f,
+            -0.02 * f,
+            0.1,
+            0.3 * f,
+            -0.2,
+            0.1 * f,
+            1.0 + 0.3 * f
+        ));
+        let parent = if k == 0 {
+            "base".to_string()
+        } else {
+            format!("l{}", k - 1)
+        };
+        let kind = if k == 2 { "prismatic" } else { "revolute" };
+        let axis = [
+            "0 0 1",
+            "0 1 0",
+            "1 0 0",
+            "0.3 -1 0.2",
+            "0 0 -1",
+            "1 1 0",
+            "0 1 0",
+        ][k % 7];
+        parts.push(format!(
+            "<joint name=\"j{k}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"l{k}\"/>\
+             <origin xyz=\"{} 0.05 {}\" rpy=\"{} {} 0\"/><axis xyz=\"{axis}\"/>\
+             <limit lower=\"-2\" upper=\"2\" effort=\"1\" velocity=\"1\"/></joint>",
+            0.1 + 0.02 * f,
+            0.2 - 0.01 * f,
+            0.5 * (f - 3.0),
+            0.2 * f
+        ));
+    }
+    parts.push(mk_link("cam", 0.0, [0.0; 3]));
+    parts.push(format!(
+        "<joint name=\"cj\" type=\"fixed\"><parent link=\"l{}\"/><child link=\"cam\"/>\
+             <origin xyz=\"0.05 -0.03 0.1\" rpy=\"0.3 -1.2 2.0\"/></joint>",
+        n - 1
+    ));
+    urdf(&parts)
+}
+
+fn chain_states<const N: usize>() -> Vec<[SVector<f64, N>; 3]> {
+    (0..12)
+        .map(|s| {
+            let s = f64::from(s);
+            [
+                SVector::from_fn(|i, _| (1.7 * s + 0.9 * i as f64).sin() * 1.5),
+                SVector::from_fn(|i, _| (0.3 * s - 1.1 * i as f64).cos()),
+                SVector::from_fn(|i, _| (2.3 * s + 0.4 * i as f64).sin() * 2.0),
+            ]
+        })
+        .collect()
+}
+
+fn check_chain<const N: usize>() {
+    let xml = chain_urdf(N);
+    let robot =
+        Robot::<N>::from_urdf_str(&xml, "cam").unwrap_or_else(|e| panic!("{N} joints: {e}"));
+    assert_eq!(robot.dof(), N);
+    assert_eq!(robot.joint_names().len(), N);
+    check_identities(&robot, &chain_states::<N>());
+    // The chain data round trip keeps the robot (to rounding: the export writes the
+    // inertias in joint-frame axes).
+    let back = Robot::<N>::from_chain_data(&robot.chain_data()).unwrap();
+    let [q, qd, tau] = chain_states::<N>()[3];
+    let (a, b) = (
+        back.forward_dynamics(&q, &qd, &tau),
+        robot.forward_dynamics(&q, &qd, &tau),
+    );
+    assert!(max_err(&a, &b) < 1e-12, "{a} {b}");
+}
+
+#[test]
+fn any_serial_chain_of_one_to_seven_joints_loads() {
+    check_chain::<1>();
+    check_chain::<2>();
+    check_chain::<3>();
+    check_chain::<4>();
+    check_chain::<5>();
+    check_chain::<6>();
+    check_chain::<7>();
 }

@@ -57,7 +57,8 @@ pub enum RobotError {
     },
     /// A moving joint that is not on the base-to-camera chain hangs off a link
     /// that moves with the chain and carries mass: the model is a tree, which a
-    /// serial-chain `Robot` cannot represent.
+    /// serial-chain `Robot` cannot represent unless the joint is locked
+    /// ([`UrdfOptions::locked_joints`](super::UrdfOptions::locked_joints)).
     BranchingTree {
         /// The chain link the branch hangs off.
         link: String,
@@ -66,6 +67,52 @@ pub enum RobotError {
         /// The moving joint of the chain that continues from `link` (`None`
         /// when `link` is past the last moving joint of the chain).
         chain_joint: Option<String>,
+        /// A position to lock `joint` at that the message suggests (the middle of its
+        /// limits, rad or m); `None` for a joint that cannot be locked (floating,
+        /// planar, spherical).
+        suggested_position: Option<f64>,
+    },
+    /// A link's rotational inertia is not physically consistent: not positive
+    /// semi-definite, or its principal moments break the triangle inequality
+    /// `I1 + I2 ≥ I3` (both up to a relative tolerance of 1e-6 of their sum).
+    InvalidInertia {
+        /// The link.
+        link: String,
+        /// The URDF values `[ixx, ixy, ixz, iyy, iyz, izz]` (kg·m², `<inertial>` frame).
+        inertia: [f64; 6],
+        /// The principal moments, ascending (kg·m²).
+        principal_moments: [f64; 3],
+        /// Which check failed.
+        problem: InertiaProblem,
+    },
+    /// A joint to lock ([`UrdfOptions::locked_joints`](super::UrdfOptions::locked_joints))
+    /// is not a joint of the URDF.
+    LockedJointNotFound {
+        /// The name given.
+        joint: String,
+        /// The URDF's moving joints (revolute, continuous, prismatic, ...), in file order.
+        available: Vec<String>,
+    },
+    /// A joint to lock is not a one-coordinate moving joint: a `fixed` joint (already
+    /// fixed; refused rather than ignored, since the position given for it would have no
+    /// effect and the entry is most likely a mistake), or a `floating`, `planar` or
+    /// `spherical` one (one position cannot lock it).
+    LockedJointNotLockable {
+        /// The joint.
+        joint: String,
+        /// Its URDF type.
+        joint_type: String,
+    },
+    /// A joint is to be locked at a non-finite position or one outside its limits.
+    LockedJointValue {
+        /// The joint.
+        joint: String,
+        /// The position given (rad, or m for a prismatic joint).
+        value: f64,
+        /// The joint's limits `(lower, upper)` (±∞ when absent).
+        limits: (f64, f64),
+        /// The joint is prismatic (positions in m, else rad).
+        prismatic: bool,
     },
     /// A joint on the chain has a type (or feature) this model does not support.
     UnsupportedJoint {
@@ -95,6 +142,15 @@ pub enum RobotError {
         /// What differs.
         reason: String,
     },
+}
+
+/// Which physical-consistency check a link inertia failed ([`RobotError::InvalidInertia`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InertiaProblem {
+    /// A principal moment is negative: the matrix is not positive semi-definite.
+    NotPositive,
+    /// Two principal moments sum to less than the third.
+    Triangle,
 }
 
 impl RobotError {
@@ -140,6 +196,7 @@ impl fmt::Display for RobotError {
                 link,
                 joint,
                 chain_joint,
+                suggested_position,
             } => {
                 write!(
                     f,
@@ -153,10 +210,95 @@ impl fmt::Display for RobotError {
                 }
                 write!(
                     f,
-                    ", and the branch carries mass; a serial-chain Robot cannot model it: make \
-                     '{joint}' fixed, remove the branch (or its mass), or pick a camera frame on that \
-                     branch"
+                    ", and the branch carries mass; a serial-chain Robot cannot model it: "
+                )?;
+                match suggested_position {
+                    Some(p) => write!(
+                        f,
+                        "lock the joint at a position, e.g. with [robot] locked_joints = {{ {joint} = \
+                         {p} }} in a scenario (UrdfOptions::lock(\"{joint}\", {p}) in Rust; rad, or \
+                         m for a prismatic joint), make it fixed in the URDF, remove the branch (or \
+                         its mass), or pick a camera frame on that branch"
+                    ),
+                    None => write!(
+                        f,
+                        "make '{joint}' fixed, remove the branch (or its mass), or pick a camera \
+                         frame on that branch"
+                    ),
+                }
+            }
+            RobotError::InvalidInertia {
+                link,
+                inertia: [ixx, ixy, ixz, iyy, iyz, izz],
+                principal_moments: [i1, i2, i3],
+                problem,
+            } => {
+                write!(
+                    f,
+                    "link '{link}' has a physically impossible rotational inertia (ixx={ixx}, \
+                     ixy={ixy}, ixz={ixz}, iyy={iyy}, iyz={iyz}, izz={izz} kg·m²; principal \
+                     moments {i1:e}, {i2:e}, {i3:e}): "
+                )?;
+                match problem {
+                    InertiaProblem::NotPositive => write!(
+                        f,
+                        "a principal moment is negative (the matrix is not positive \
+                         semi-definite)"
+                    )?,
+                    InertiaProblem::Triangle => write!(
+                        f,
+                        "the principal moments break the triangle inequality ({i1:e} + {i2:e} < \
+                         {i3:e}; every two must sum to at least the third)"
+                    )?,
+                }
+                write!(
+                    f,
+                    "; fix the <inertia> of that link (check signs and units, kg·m² about the \
+                     centre of mass)"
                 )
+            }
+            RobotError::LockedJointNotFound { joint, available } => write!(
+                f,
+                "cannot lock joint '{joint}': the URDF has no joint of that name; its moving \
+                 joints are [{}]",
+                available.join(", ")
+            ),
+            RobotError::LockedJointNotLockable { joint, joint_type } => {
+                if joint_type == "fixed" {
+                    write!(
+                        f,
+                        "cannot lock joint '{joint}': it is a fixed joint already; remove it \
+                         from locked_joints"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "cannot lock joint '{joint}': it is a {joint_type} joint, which one \
+                         position cannot lock; only revolute, continuous and prismatic joints \
+                         can be locked (make it fixed in the URDF instead)"
+                    )
+                }
+            }
+            RobotError::LockedJointValue {
+                joint,
+                value,
+                limits: (lo, hi),
+                prismatic,
+            } => {
+                let unit = if *prismatic { "m" } else { "rad" };
+                if value.is_finite() {
+                    write!(
+                        f,
+                        "cannot lock joint '{joint}' at {value} {unit}: outside its limits \
+                         [{lo}, {hi}] {unit}; give a position within them"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "cannot lock joint '{joint}' at {value}: the position must be a finite \
+                         number (within its limits [{lo}, {hi}] {unit})"
+                    )
+                }
             }
             RobotError::UnsupportedJoint { joint, joint_type } => {
                 if joint_type == "mimic" {

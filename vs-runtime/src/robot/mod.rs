@@ -31,7 +31,14 @@
 //! revolute. A moving joint off the chain is an error ([`RobotError::BranchingTree`])
 //! when it hangs off a moving body and its branch carries mass; a massless branch,
 //! or any branch hanging off the fixed ground (root link and links fixed to it),
-//! cannot affect the chain and is ignored. Joint limits are ±∞ when absent
+//! cannot affect the chain and is ignored. Real URDFs are trees (the Panda's two
+//! gripper fingers): such a branch is handled by locking its joint
+//! ([`UrdfOptions::locked_joints`], [`Robot::from_urdf_str_with_options`]), which makes
+//! it a fixed joint at the given position and merges its subtree into the parent's
+//! body, as Pinocchio's `buildReducedModel` does; a locked joint on the chain itself
+//! removes one joint from it. Link inertias must be physically consistent (positive
+//! semi-definite, principal moments satisfying the triangle inequality, as MuJoCo
+//! checks; [`RobotError::InvalidInertia`]). Joint limits are ±∞ when absent
 //! (urdf-rs reports an absent `<limit>` of URDF < 1.2 as `lower = upper = 0`,
 //! which is therefore read as "no limits").
 //!
@@ -110,6 +117,8 @@ mod linalg;
 mod spatial;
 #[cfg(feature = "urdf")]
 mod urdf;
+#[cfg(feature = "urdf")]
+pub use urdf::UrdfOptions;
 
 #[cfg(feature = "urdf")]
 use std::path::Path;
@@ -117,7 +126,7 @@ use std::path::Path;
 use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use chain::{Chain, ChainJoint, JointKind};
-pub use error::RobotError;
+pub use error::{InertiaProblem, RobotError};
 use generated::mat_of;
 pub use generated::relative_error;
 pub use generated::{
@@ -279,19 +288,51 @@ pub struct Robot<const N: usize> {
 
 impl<const N: usize> Robot<N> {
     /// Builds the chain from the URDF root link to the link `camera_frame` from URDF
-    /// text. The chain must have exactly `N` moving joints.
+    /// text. The chain must have exactly `N` moving joints. Nothing is locked: the
+    /// same as [`Robot::from_urdf_str_with_options`] with [`UrdfOptions::default`].
     ///
     /// # Errors
     /// [`RobotError::Parse`] (with the parser's message), [`RobotError::InvalidModel`],
-    /// [`RobotError::CameraFrameNotFound`] (lists the links),
-    /// [`RobotError::UnsupportedJoint`], [`RobotError::DofMismatch`],
+    /// [`RobotError::InvalidInertia`], [`RobotError::CameraFrameNotFound`] (lists the
+    /// links), [`RobotError::UnsupportedJoint`], [`RobotError::DofMismatch`],
     /// [`RobotError::BranchingTree`].
     #[cfg(feature = "urdf")]
     pub fn from_urdf_str(xml: &str, camera_frame: &str) -> Result<Self, RobotError> {
+        Self::from_urdf_str_with_options(xml, camera_frame, &UrdfOptions::default())
+    }
+
+    /// As [`Robot::from_urdf_str`], with the joints of `options.locked_joints` locked
+    /// (made fixed at the given positions, their subtrees merged into their parents'
+    /// bodies; see [`UrdfOptions::locked_joints`]). The chain must have exactly `N`
+    /// moving joints after locking: a locked joint on the base-to-camera chain is not
+    /// one of them. This is how a URDF tree such as the Panda with its two gripper
+    /// fingers becomes a serial chain:
+    ///
+    /// ```no_run
+    /// # use vs_runtime::robot::{Robot, UrdfOptions};
+    /// let xml = std::fs::read_to_string("reference/robots/panda.urdf").unwrap();
+    /// let fingers = UrdfOptions::new()
+    ///     .lock("panda_finger_joint1", 0.02)
+    ///     .lock("panda_finger_joint2", 0.02);
+    /// let panda = Robot::<7>::from_urdf_str_with_options(&xml, "camera", &fingers).unwrap();
+    /// # let _ = panda;
+    /// ```
+    ///
+    /// # Errors
+    /// Those of [`Robot::from_urdf_str`], and for a locked joint:
+    /// [`RobotError::LockedJointNotFound`] (lists the moving joints),
+    /// [`RobotError::LockedJointNotLockable`] (a fixed, floating, planar or spherical
+    /// joint), [`RobotError::LockedJointValue`] (non-finite or outside the limits).
+    #[cfg(feature = "urdf")]
+    pub fn from_urdf_str_with_options(
+        xml: &str,
+        camera_frame: &str,
+        options: &UrdfOptions,
+    ) -> Result<Self, RobotError> {
         let model = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
             message: e.to_string(),
         })?;
-        let chain = urdf::build_chain(&model, camera_frame, N)?;
+        let chain = urdf::build_chain(&model, camera_frame, N, options)?;
         Ok(Self::from_chain(model.name.clone(), camera_frame, chain))
     }
 
@@ -427,14 +468,31 @@ impl<const N: usize> Robot<N> {
     /// [`Robot::from_urdf_str`] wrapped in [`RobotError::InFile`]; both name the path.
     #[cfg(feature = "urdf")]
     pub fn from_urdf_file(path: impl AsRef<Path>, camera_frame: &str) -> Result<Self, RobotError> {
+        Self::from_urdf_file_with_options(path, camera_frame, &UrdfOptions::default())
+    }
+
+    /// As [`Robot::from_urdf_str_with_options`], reading the URDF file at `path`.
+    ///
+    /// # Errors
+    /// [`RobotError::Io`] if the file cannot be read, otherwise the errors of
+    /// [`Robot::from_urdf_str_with_options`] wrapped in [`RobotError::InFile`]; both
+    /// name the path.
+    #[cfg(feature = "urdf")]
+    pub fn from_urdf_file_with_options(
+        path: impl AsRef<Path>,
+        camera_frame: &str,
+        options: &UrdfOptions,
+    ) -> Result<Self, RobotError> {
         let path = path.as_ref();
         let xml = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_urdf_str(&xml, camera_frame).map_err(|e| RobotError::InFile {
-            path: path.to_path_buf(),
-            source: Box::new(e),
+        Self::from_urdf_str_with_options(&xml, camera_frame, options).map_err(|e| {
+            RobotError::InFile {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            }
         })
     }
 

@@ -1,13 +1,62 @@
 //! URDF → serial-chain model (construction time only; allocates freely).
+//!
+//! The URDF is a tree of links and joints. The chain is the path from the root link to
+//! the camera link; every other branch must be fixed, massless, hang off the fixed
+//! ground, or be locked ([`UrdfOptions::locked_joints`]): a locked joint is turned into
+//! a fixed joint at the given position, so that its subtree becomes part of its parent's
+//! rigid body (Pinocchio's `buildReducedModel`).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use urdf_rs::JointType;
 
 use super::chain::{Chain, ChainJoint, JointKind};
-use super::error::RobotError;
-use super::spatial::{ComInertia, Pose};
+use super::error::{InertiaProblem, RobotError};
+use super::spatial::{axis_angle_sc, ComInertia, Pose};
+
+/// Options of the URDF loader ([`Robot::from_urdf_str_with_options`],
+/// [`Robot::from_urdf_file_with_options`]); the default is the plain URDF, nothing locked.
+///
+/// [`Robot::from_urdf_str_with_options`]: super::Robot::from_urdf_str_with_options
+/// [`Robot::from_urdf_file_with_options`]: super::Robot::from_urdf_file_with_options
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UrdfOptions {
+    /// Joints locked at a fixed position, by URDF joint name: the angle in rad for a
+    /// `revolute` or `continuous` joint, the displacement along its axis in m for a
+    /// `prismatic` one (the URDF joint coordinate `q`). A locked joint becomes a fixed
+    /// joint whose transform is its `<origin>` followed by its motion at that position;
+    /// the links beyond it are merged into its parent's rigid body (masses, centres of
+    /// mass and rotational inertias composed with the parallel-axis theorem), as
+    /// Pinocchio's `buildReducedModel` does. Use it for the moving branches of a tree
+    /// (gripper fingers) and to freeze a joint of the chain itself (the robot then has
+    /// one joint less). The position must be finite and within the joint's limits.
+    /// Mimic relations are not applied to locked values: give each locked joint its
+    /// own position.
+    pub locked_joints: BTreeMap<String, f64>,
+}
+
+impl UrdfOptions {
+    /// No joint locked (the same as [`UrdfOptions::default`]).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// These options with the joint `joint` locked at `position` (rad or m, see
+    /// [`UrdfOptions::locked_joints`]); a second call for the same joint replaces
+    /// the position.
+    #[must_use]
+    pub fn lock(mut self, joint: impl Into<String>, position: f64) -> Self {
+        self.locked_joints.insert(joint.into(), position);
+        self
+    }
+}
+
+/// Relative tolerance of the inertia checks ([`link_inertia`]): a principal moment may be
+/// negative, and the triangle inequality `I1 + I2 ≥ I3` may fail, by at most this times
+/// the sum of the principal moments (rounding of printed values, e.g. a thin rod with
+/// `I1 ≈ 0`, `I2 = I3`).
+pub(crate) const INERTIA_TOLERANCE: f64 = 1e-6;
 
 fn invalid(message: String) -> RobotError {
     RobotError::InvalidModel { message }
@@ -27,7 +76,10 @@ fn origin_pose(o: &urdf_rs::Pose, what: &str) -> Result<Pose, RobotError> {
     Ok(Pose::from_xyz_rpy(o.xyz.0, o.rpy.0))
 }
 
-/// Inertia of a link in the link frame.
+/// Inertia of a link in the link frame. The rotational inertia must be physically
+/// consistent: positive semi-definite, and its principal moments must satisfy the
+/// triangle inequality `I1 + I2 ≥ I3` for every permutation (MuJoCo's check), both up to
+/// [`INERTIA_TOLERANCE`] relative to the sum of the moments.
 fn link_inertia(link: &urdf_rs::Link) -> Result<ComInertia, RobotError> {
     let inr = &link.inertial;
     let m = inr.mass.value;
@@ -55,8 +107,42 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<ComInertia, RobotError> {
         t.ixy, t.iyy, t.iyz,
         t.ixz, t.iyz, t.izz,
     );
+    check_inertia(&link.name, &i_frame)?;
     let ic = frame.r * i_frame * frame.r.transpose();
     Ok(ComInertia::new(m, frame.p, ic))
+}
+
+/// The physical-consistency checks of [`link_inertia`] on the symmetric matrix `i`.
+fn check_inertia(link: &str, i: &Matrix3<f64>) -> Result<(), RobotError> {
+    if i.iter().all(|x| *x == 0.0) {
+        return Ok(());
+    }
+    let mut p: [f64; 3] = SymmetricEigen::new(*i).eigenvalues.into();
+    p.sort_by(f64::total_cmp);
+    let tol = INERTIA_TOLERANCE * p.iter().map(|x| x.abs()).sum::<f64>();
+    let problem = if p[0] < -tol {
+        Some(InertiaProblem::NotPositive)
+    } else if p[0] + p[1] < p[2] - tol {
+        Some(InertiaProblem::Triangle)
+    } else {
+        None
+    };
+    match problem {
+        None => Ok(()),
+        Some(problem) => Err(RobotError::InvalidInertia {
+            link: link.to_string(),
+            inertia: [
+                i[(0, 0)],
+                i[(0, 1)],
+                i[(0, 2)],
+                i[(1, 1)],
+                i[(1, 2)],
+                i[(2, 2)],
+            ],
+            principal_moments: p,
+            problem,
+        }),
+    }
 }
 
 fn is_moving(t: &JointType) -> bool {
@@ -75,11 +161,68 @@ fn type_name(t: &JointType) -> &'static str {
     }
 }
 
-/// Extract the chain from the root link to `camera`, which must have `dof` moving joints.
+/// Position limits `(lower, upper)` of a revolute, continuous or prismatic joint, rad or
+/// m; ±∞ when absent.
+fn joint_limits(jt: &urdf_rs::Joint) -> (f64, f64) {
+    match jt.joint_type {
+        JointType::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+        // urdf-rs gives 0/0 for an absent <limit> (URDF < 1.2) and ±∞ for absent
+        // bounds (URDF ≥ 1.2); a zero range is read as "no limits".
+        _ if jt.limit.lower == 0.0 && jt.limit.upper == 0.0 => (f64::NEG_INFINITY, f64::INFINITY),
+        _ => (jt.limit.lower, jt.limit.upper),
+    }
+}
+
+/// The unit axis of a joint (its `<axis xyz>` normalized).
+fn unit_axis(jt: &urdf_rs::Joint) -> Result<Vector3<f64>, RobotError> {
+    let a = Vector3::from(jt.axis.xyz.0);
+    let norm = a.norm();
+    if !(norm.is_finite() && norm > 1e-12) {
+        return Err(invalid(format!(
+            "joint '{}' has the axis {:?}, which has no direction; give a non-zero <axis xyz>",
+            jt.name, jt.axis.xyz.0
+        )));
+    }
+    Ok(a / norm)
+}
+
+/// A position to suggest for locking `jt`: the middle of its limits, or 0 clamped into
+/// them when a bound is infinite.
+fn suggested_lock(jt: &urdf_rs::Joint) -> f64 {
+    let (lo, hi) = joint_limits(jt);
+    if lo.is_finite() && hi.is_finite() {
+        0.5 * (lo + hi)
+    } else {
+        0.0_f64.clamp(lo.min(hi), hi.max(lo))
+    }
+}
+
+/// The transform of the locked joint `jt` at `value`: its origin, then its motion.
+fn locked_transform(jt: &urdf_rs::Joint, value: f64) -> Result<Pose, RobotError> {
+    let origin = origin_pose(&jt.origin, &format!("joint '{}'", jt.name))?;
+    let a = unit_axis(jt)?;
+    let motion = if jt.joint_type == JointType::Prismatic {
+        Pose {
+            r: Matrix3::identity(),
+            p: a * value,
+        }
+    } else {
+        let (s, c) = value.sin_cos();
+        Pose {
+            r: axis_angle_sc(&a, s, c),
+            p: Vector3::zeros(),
+        }
+    };
+    Ok(origin.compose(&motion))
+}
+
+/// Extract the chain from the root link to `camera`, which must have `dof` moving
+/// joints once the joints of `options` are locked.
 pub(crate) fn build_chain(
     robot: &urdf_rs::Robot,
     camera: &str,
     dof: usize,
+    options: &UrdfOptions,
 ) -> Result<Chain, RobotError> {
     let links = &robot.links;
     let joints = &robot.joints;
@@ -102,6 +245,50 @@ pub(crate) fn build_chain(
             )));
         }
     }
+
+    // Locked joints: each must exist, move along one coordinate, and be locked at a
+    // finite position within its limits. `locked[j]` is its fixed transform.
+    let mut locked: Vec<Option<Pose>> = vec![None; joints.len()];
+    for (name, &value) in &options.locked_joints {
+        let j = *joint_names
+            .get(name.as_str())
+            .ok_or_else(|| RobotError::LockedJointNotFound {
+                joint: name.clone(),
+                available: joints
+                    .iter()
+                    .filter(|jt| is_moving(&jt.joint_type))
+                    .map(|jt| jt.name.clone())
+                    .collect(),
+            })?;
+        let jt = &joints[j];
+        match jt.joint_type {
+            JointType::Revolute | JointType::Continuous | JointType::Prismatic => {}
+            ref t => {
+                return Err(RobotError::LockedJointNotLockable {
+                    joint: name.clone(),
+                    joint_type: type_name(t).to_string(),
+                })
+            }
+        }
+        let limits = joint_limits(jt);
+        if !(value.is_finite() && limits.0 <= value && value <= limits.1) {
+            return Err(RobotError::LockedJointValue {
+                joint: name.clone(),
+                value,
+                limits,
+                prismatic: jt.joint_type == JointType::Prismatic,
+            });
+        }
+        locked[j] = Some(locked_transform(jt, value)?);
+    }
+    // Moving joints of the reduced model, and the transform of a fixed or locked joint.
+    let moves = |j: usize| is_moving(&joints[j].joint_type) && locked[j].is_none();
+    let fixed_transform = |j: usize| -> Result<Pose, RobotError> {
+        match locked[j] {
+            Some(p) => Ok(p),
+            None => origin_pose(&joints[j].origin, &format!("joint '{}'", joints[j].name)),
+        }
+    };
 
     // Tree structure: parent joint of each link, child joints of each link.
     let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
@@ -176,7 +363,7 @@ pub(crate) fn build_chain(
     }
     path.reverse();
 
-    for &j in &path {
+    for &j in path.iter().filter(|&&j| moves(j)) {
         let jt = &joints[j];
         match jt.joint_type {
             JointType::Revolute | JointType::Continuous | JointType::Prismatic => {
@@ -187,7 +374,6 @@ pub(crate) fn build_chain(
                     });
                 }
             }
-            JointType::Fixed => {}
             ref t => {
                 return Err(RobotError::UnsupportedJoint {
                     joint: jt.name.clone(),
@@ -197,11 +383,7 @@ pub(crate) fn build_chain(
         }
     }
 
-    let moving: Vec<usize> = path
-        .iter()
-        .copied()
-        .filter(|&j| is_moving(&joints[j].joint_type))
-        .collect();
+    let moving: Vec<usize> = path.iter().copied().filter(|&j| moves(j)).collect();
     if moving.len() != dof {
         return Err(RobotError::DofMismatch {
             expected: dof,
@@ -224,7 +406,7 @@ pub(crate) fn build_chain(
     };
 
     // Rigid bodies: body 0 is the ground (root and everything fixed to it), body b ≥ 1
-    // the child link of moving joint b−1 and everything fixed to it.
+    // the child link of moving joint b−1 and everything fixed or locked to it.
     let mut chain_joints = Vec::with_capacity(dof);
     let mut bodies = Vec::with_capacity(dof);
     let mut tip = None;
@@ -248,20 +430,23 @@ pub(crate) fn build_chain(
             }
             for &j in &children[l] {
                 let jt = &joints[j];
-                let what = format!("joint '{}'", jt.name);
                 if Some(j) == next {
-                    placement = Some(pose.compose(&origin_pose(&jt.origin, &what)?));
-                } else if !is_moving(&jt.joint_type) {
-                    stack.push((
-                        joint_child[j],
-                        pose.compose(&origin_pose(&jt.origin, &what)?),
-                    ));
+                    let origin = origin_pose(&jt.origin, &format!("joint '{}'", jt.name))?;
+                    placement = Some(pose.compose(&origin));
+                } else if !moves(j) {
+                    stack.push((joint_child[j], pose.compose(&fixed_transform(j)?)));
                 } else if !ground && subtree_has_mass(joint_child[j]) {
                     // A moving branch off a moving body couples into the chain's dynamics.
                     return Err(RobotError::BranchingTree {
                         link: links[l].name.clone(),
                         joint: jt.name.clone(),
                         chain_joint: next.map(|n| joints[n].name.clone()),
+                        suggested_position: match jt.joint_type {
+                            JointType::Revolute | JointType::Continuous | JointType::Prismatic => {
+                                Some(suggested_lock(jt))
+                            }
+                            _ => None,
+                        },
                     });
                 }
                 // Otherwise: a branch off the fixed ground, or a massless one, has no
@@ -279,23 +464,6 @@ pub(crate) fn build_chain(
                     jt.name
                 ))
             })?;
-            let a = Vector3::from(jt.axis.xyz.0);
-            let norm = a.norm();
-            if !(norm.is_finite() && norm > 1e-12) {
-                return Err(invalid(format!(
-                    "joint '{}' has the axis {:?}, which has no direction; give a non-zero <axis xyz>",
-                    jt.name, jt.axis.xyz.0
-                )));
-            }
-            let limits = match jt.joint_type {
-                JointType::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
-                // urdf-rs gives 0/0 for an absent <limit> (URDF < 1.2) and ±∞ for absent
-                // bounds (URDF ≥ 1.2); a zero range is read as "no limits".
-                _ if jt.limit.lower == 0.0 && jt.limit.upper == 0.0 => {
-                    (f64::NEG_INFINITY, f64::INFINITY)
-                }
-                _ => (jt.limit.lower, jt.limit.upper),
-            };
             chain_joints.push(ChainJoint {
                 name: jt.name.clone(),
                 kind: if jt.joint_type == JointType::Prismatic {
@@ -304,8 +472,8 @@ pub(crate) fn build_chain(
                     JointKind::Revolute
                 },
                 placement,
-                axis: a / norm,
-                limits,
+                axis: unit_axis(jt)?,
+                limits: joint_limits(jt),
             });
         }
     }
