@@ -8,8 +8,8 @@ use std::hint::black_box;
 
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::Value;
-use vs_generated::robots::{arm3, ur5};
-use vs_runtime::robot::{GeneratedModel, Robot, RobotError, RowsPose};
+use vs_generated::robots::{arm3, panda, ur5};
+use vs_runtime::robot::{GeneratedModel, Robot, RobotError, RowsPose, UrdfOptions};
 use vs_sim::log::Dynamics;
 use vs_sim::scenario::Scenario;
 use vs_tests::{allocations, Rng};
@@ -20,8 +20,21 @@ fn root(p: &str) -> String {
     format!("{}/../{p}", env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The loader's options of a reference robot: the Panda's fingers locked at 0.02 m
+/// (`reference/make_panda_reference.py`, `vs_robot_gen::reference::ROBOTS`).
+fn options(name: &str) -> UrdfOptions {
+    if name == "panda" {
+        UrdfOptions::new()
+            .lock("panda_finger_joint1", 0.02)
+            .lock("panda_finger_joint2", 0.02)
+    } else {
+        UrdfOptions::new()
+    }
+}
+
 fn robot<const N: usize>(name: &str) -> Robot<N> {
-    Robot::from_urdf_file(root(&format!("reference/robots/{name}.urdf")), "camera").unwrap()
+    let urdf = root(&format!("reference/robots/{name}.urdf"));
+    Robot::from_urdf_file_with_options(urdf, "camera", &options(name)).unwrap()
 }
 
 /// Largest `|a − b|` relative to the largest `|b|` of the quantity; a NaN difference is
@@ -162,6 +175,11 @@ fn ur5_matches_the_generic_algorithm() {
     check_generic::<6>("ur5", &ur5::MODEL);
 }
 
+#[test]
+fn panda_matches_the_generic_algorithm() {
+    check_generic::<7>("panda", &panda::MODEL);
+}
+
 /// The comparison can fail: a generated model of an edited URDF (one mass 1e-6
 /// relative heavier) is seen.
 #[test]
@@ -273,6 +291,35 @@ fn ur5_matches_pinocchio() {
     check_golden::<6>("reference/ur5_dynamics.json", &ur5::MODEL);
 }
 
+#[test]
+fn panda_matches_pinocchio() {
+    check_golden::<7>("reference/panda_dynamics.json", &panda::MODEL);
+}
+
+/// The Panda's module is the model with the fingers locked at 0.02 m: `models::<7>()`
+/// lists it, a robot with those locks accepts it, one with the fingers elsewhere (other
+/// dynamics of the hand's body) refuses it.
+#[test]
+fn the_panda_module_is_the_locked_model() {
+    let models = vs_generated::robots::models::<7>();
+    assert_eq!(models.len(), 1);
+    assert_eq!(models[0].name, "panda");
+    let mut r = robot::<7>("panda");
+    assert_eq!(r.attach_matching(&models).unwrap(), Some("panda"));
+    assert_eq!(r.dynamics_label(), "generated panda");
+    let open = UrdfOptions::new()
+        .lock("panda_finger_joint1", 0.04)
+        .lock("panda_finger_joint2", 0.04);
+    let mut other = Robot::<7>::from_urdf_file_with_options(
+        root("reference/robots/panda.urdf"),
+        "camera",
+        &open,
+    )
+    .unwrap();
+    let e = other.attach_generated(panda::MODEL).unwrap_err();
+    assert!(matches!(e, RobotError::GeneratedMismatch { .. }), "{e:?}");
+}
+
 /// The UR5 with joint armature against Pinocchio (`model.armature`;
 /// `reference/make_armature_reference.py`): the generated and the generic mass matrix,
 /// inverse dynamics and forward dynamics (both ways) of a robot with the armature set.
@@ -366,8 +413,13 @@ fn generated_functions_do_not_allocate() {
         Vector3::new(0.01, 0.02, 0.03),
         Vector3::new(0.1, -0.2, 0.3),
     ));
+    let mut p = robot::<7>("panda");
+    p.attach_generated(panda::MODEL).unwrap();
     let before = allocations();
-    let acc = call_all(&arm3::MODEL, &a) + call_all(&ur5::MODEL, &u) + call_all(&ur5::MODEL, &u2);
+    let acc = call_all(&arm3::MODEL, &a)
+        + call_all(&ur5::MODEL, &u)
+        + call_all(&ur5::MODEL, &u2)
+        + call_all(&panda::MODEL, &p);
     let n = allocations() - before;
     assert!(acc.is_finite());
     assert_eq!(n, 0, "the generated functions allocated {n} times");
@@ -523,6 +575,7 @@ fn the_generated_sin_cos_agrees_with_std() {
         let (s0, c0) = x.sin_cos();
         worst = worst.max((s - s0).abs()).max((c - c0).abs());
         assert_eq!((s, c), ur5::sin_cos(x));
+        assert_eq!((s, c), panda::sin_cos(x));
     }
     assert!(worst <= 2.3e-16, "worst absolute difference {worst:e}");
     for x in [0.0, -0.0, 1e-300, -1e-300, f64::MIN_POSITIVE] {

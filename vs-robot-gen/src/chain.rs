@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use nalgebra::Vector3;
-use vs_runtime::robot::{ChainData, Robot, RobotError};
+use vs_runtime::robot::{ChainData, Robot, RobotError, UrdfOptions};
 
 use crate::{generate, BodySpec, ChainSpec, Error, Generated, JointKind, JointSpec, Transform};
 
@@ -69,15 +69,17 @@ pub(crate) trait OnRobot {
     fn on<const N: usize>(self, robot: Robot<N>) -> Result<Self::Output, Error>;
 }
 
-/// Reads the chain of `urdf` to the link `camera`, sets `gravity` (m/s², base frame)
-/// and runs `f` on the robot, any DOF from 1 to [`MAX_DOF`].
+/// Reads the chain of `urdf` to the link `camera` with the joints of `options` locked,
+/// sets `gravity` (m/s², base frame) and runs `f` on the robot, any DOF from 1 to
+/// [`MAX_DOF`].
 pub(crate) fn with_robot<F: OnRobot>(
     urdf: &Path,
     camera: &str,
     gravity: [f64; 3],
+    options: &UrdfOptions,
     f: F,
 ) -> Result<F::Output, Error> {
-    let dof = match Robot::<0>::from_urdf_file(urdf, camera) {
+    let dof = match Robot::<0>::from_urdf_file_with_options(urdf, camera, options) {
         Ok(_) => 0,
         Err(e) => match e.cause() {
             RobotError::DofMismatch { found, .. } => *found,
@@ -88,15 +90,16 @@ pub(crate) fn with_robot<F: OnRobot>(
         urdf: &Path,
         camera: &str,
         gravity: [f64; 3],
+        options: &UrdfOptions,
     ) -> Result<Robot<N>, Error> {
-        let mut r = Robot::<N>::from_urdf_file(urdf, camera)?;
+        let mut r = Robot::<N>::from_urdf_file_with_options(urdf, camera, options)?;
         r.set_gravity(Vector3::from(gravity));
         Ok(r)
     }
     macro_rules! go {
         ($($n:literal)*) => {
             match dof {
-                $($n => f.on(load::<$n>(urdf, camera, gravity)?),)*
+                $($n => f.on(load::<$n>(urdf, camera, gravity, options)?),)*
                 n => Err(Error::Dof {
                     urdf: urdf.to_path_buf(),
                     camera: camera.to_string(),
@@ -115,6 +118,20 @@ pub(crate) fn with_robot<F: OnRobot>(
 /// The URDF errors of `Robot::from_urdf_file` ([`Error::Robot`]), or a DOF outside
 /// `1..=MAX_DOF` ([`Error::Dof`]).
 pub fn chain_data(urdf: &Path, camera: &str, gravity: [f64; 3]) -> Result<ChainData, Error> {
+    chain_data_with_options(urdf, camera, gravity, &UrdfOptions::default())
+}
+
+/// As [`chain_data`], with the joints of `options` locked
+/// (`vs_runtime::robot::UrdfOptions::locked_joints`): the chain of the reduced model.
+///
+/// # Errors
+/// As [`chain_data`] (the lock errors are [`Error::Robot`]).
+pub fn chain_data_with_options(
+    urdf: &Path,
+    camera: &str,
+    gravity: [f64; 3],
+    options: &UrdfOptions,
+) -> Result<ChainData, Error> {
     struct Data;
     impl OnRobot for Data {
         type Output = ChainData;
@@ -122,7 +139,7 @@ pub fn chain_data(urdf: &Path, camera: &str, gravity: [f64; 3]) -> Result<ChainD
             Ok(robot.chain_data())
         }
     }
-    with_robot(urdf, camera, gravity, Data)
+    with_robot(urdf, camera, gravity, options, Data)
 }
 
 /// Whether `name` can name a module (and its `NAME` constant): letters, digits and
@@ -147,28 +164,51 @@ pub fn generate_module(
     name: &str,
     gravity: Option<[f64; 3]>,
 ) -> Result<Generated, Error> {
-    generate_recorded(urdf, urdf, camera_frame, name, gravity)
+    generate_module_with_options(urdf, camera_frame, name, gravity, &UrdfOptions::default())
 }
 
-/// [`generate_module`] reading `urdf` but recording `shown` in the header's command
-/// (a path relative to the repository root for the checked-in modules).
+/// As [`generate_module`], generated from the reduced model with the joints of
+/// `options` locked (`vs_runtime::robot::UrdfOptions::locked_joints`; e.g. the Panda's
+/// gripper fingers): the module's chain is the chain after locking, and its header
+/// records each lock as `--lock JOINT=POSITION`. A `Robot` built with the same options
+/// accepts the module's `MODEL`.
+///
+/// # Errors
+/// As [`generate_module`] (the lock errors are [`Error::Robot`]).
+pub fn generate_module_with_options(
+    urdf: &Path,
+    camera_frame: &str,
+    name: &str,
+    gravity: Option<[f64; 3]>,
+    options: &UrdfOptions,
+) -> Result<Generated, Error> {
+    generate_recorded(urdf, urdf, camera_frame, name, gravity, options)
+}
+
+/// [`generate_module_with_options`] reading `urdf` but recording `shown` in the
+/// header's command (a path relative to the repository root for the checked-in
+/// modules).
 pub(crate) fn generate_recorded(
     urdf: &Path,
     shown: &Path,
     camera: &str,
     name: &str,
     gravity: Option<[f64; 3]>,
+    options: &UrdfOptions,
 ) -> Result<Generated, Error> {
     if !name_ok(name) {
         return Err(Error::Name(name.to_string()));
     }
-    let data = chain_data(urdf, camera, gravity.unwrap_or(DEFAULT_GRAVITY))?;
+    let data = chain_data_with_options(urdf, camera, gravity.unwrap_or(DEFAULT_GRAVITY), options)?;
     let mut command = format!(
         "vs robot-gen {} --camera {camera} --name {name}",
         shown.display()
     );
     if let Some([x, y, z]) = gravity {
         command.push_str(&format!(" --gravity {x:?},{y:?},{z:?}"));
+    }
+    for (joint, position) in &options.locked_joints {
+        command.push_str(&format!(" --lock {joint}={position:?}"));
     }
     generate(&spec_of(&data), name, Some(RUNTIME), &command).map_err(|error| Error::Spec {
         urdf: urdf.to_path_buf(),

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::SVector;
-use vs_runtime::robot::{relative_error, Robot};
+use vs_runtime::robot::{relative_error, Robot, UrdfOptions};
 
 use crate::chain::{spec_of, with_robot, OnRobot, DEFAULT_GRAVITY};
 use crate::{evaluate, Error};
@@ -77,6 +77,20 @@ pub fn check(
     camera_frame: &str,
     gravity: Option<[f64; 3]>,
 ) -> Result<CheckReport, Error> {
+    check_with_options(urdf, camera_frame, gravity, &UrdfOptions::default())
+}
+
+/// As [`check()`], on the reduced model with the joints of `options` locked
+/// (`vs_runtime::robot::UrdfOptions::locked_joints`).
+///
+/// # Errors
+/// As [`check()`] (the lock errors are [`Error::Robot`]).
+pub fn check_with_options(
+    urdf: &Path,
+    camera_frame: &str,
+    gravity: Option<[f64; 3]>,
+    options: &UrdfOptions,
+) -> Result<CheckReport, Error> {
     struct Check<'a>(&'a Path);
     impl OnRobot for Check<'_> {
         type Output = Vec<(&'static str, f64)>;
@@ -85,7 +99,7 @@ pub fn check(
         }
     }
     let g = gravity.unwrap_or(DEFAULT_GRAVITY);
-    let worst = with_robot(urdf, camera_frame, g, Check(urdf))?;
+    let worst = with_robot(urdf, camera_frame, g, options, Check(urdf))?;
     Ok(CheckReport {
         urdf: urdf.to_path_buf(),
         worst,

@@ -61,9 +61,14 @@ mod error;
 pub mod reference;
 pub mod trace;
 
-pub use chain::{chain_data, generate_module, spec_of, DEFAULT_GRAVITY, MAX_DOF};
-pub use check::{check, CheckReport, CHECK_TOLERANCE};
+pub use chain::{
+    chain_data, chain_data_with_options, generate_module, generate_module_with_options, spec_of,
+    DEFAULT_GRAVITY, MAX_DOF,
+};
+pub use check::{check, check_with_options, CheckReport, CHECK_TOLERANCE};
 pub use error::Error;
+/// The URDF loader's options (locked joints), re-exported from `vs_runtime::robot`.
+pub use vs_runtime::robot::UrdfOptions;
 
 use std::fmt;
 

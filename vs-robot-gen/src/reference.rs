@@ -9,15 +9,16 @@
 //!
 //! Paths are relative to the repository root; the header of each module records the
 //! equivalent `vs robot-gen` command with these relative paths, so the files do not
-//! depend on where the repository is. Default gravity ([`DEFAULT_GRAVITY`](crate::DEFAULT_GRAVITY)) is built in.
+//! depend on where the repository is; a robot with locked joints (the Panda's fingers)
+//! records them as `--lock JOINT=POSITION`. Default gravity ([`DEFAULT_GRAVITY`](crate::DEFAULT_GRAVITY)) is built in.
 
 use std::path::{Path, PathBuf};
 
 use crate::chain::generate_recorded;
-use crate::Error;
+use crate::{Error, UrdfOptions};
 
 /// A reference robot and its checked-in module.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReferenceRobot {
     /// Module name (`NAME` in the generated code, `vs_generated::robots::NAME`).
     pub name: &'static str,
@@ -27,21 +28,36 @@ pub struct ReferenceRobot {
     pub camera_frame: &'static str,
     /// The checked-in module, relative to the repository root.
     pub output: &'static str,
+    /// Joints locked at fixed positions (rad / m) before the chain is extracted
+    /// (`vs_runtime::robot::UrdfOptions::locked_joints`): the module is generated from
+    /// the reduced model, and a `Robot` must be built with the same locks
+    /// ([`ReferenceRobot::options`]) to accept it.
+    pub locked_joints: &'static [(&'static str, f64)],
 }
 
 /// The reference robots, in `generated/src/robots/mod.rs` order.
-pub const ROBOTS: [ReferenceRobot; 2] = [
+pub const ROBOTS: [ReferenceRobot; 3] = [
     ReferenceRobot {
         name: "arm3",
         urdf: "reference/robots/arm3.urdf",
         camera_frame: "camera",
         output: "generated/src/robots/arm3.rs",
+        locked_joints: &[],
     },
     ReferenceRobot {
         name: "ur5",
         urdf: "reference/robots/ur5.urdf",
         camera_frame: "camera",
         output: "generated/src/robots/ur5.rs",
+        locked_joints: &[],
+    },
+    // The Panda's gripper fingers locked as in `reference/make_panda_reference.py`.
+    ReferenceRobot {
+        name: "panda",
+        urdf: "reference/robots/panda.urdf",
+        camera_frame: "camera",
+        output: "generated/src/robots/panda.rs",
+        locked_joints: &[("panda_finger_joint1", 0.02), ("panda_finger_joint2", 0.02)],
     },
 ];
 
@@ -54,6 +70,15 @@ pub fn repo_root() -> PathBuf {
 }
 
 impl ReferenceRobot {
+    /// The URDF loader's options for this robot: its [`ReferenceRobot::locked_joints`].
+    pub fn options(&self) -> UrdfOptions {
+        self.locked_joints
+            .iter()
+            .fold(UrdfOptions::new(), |o, &(joint, position)| {
+                o.lock(joint, position)
+            })
+    }
+
     /// The module text this robot's checked-in file must hold, generated from the
     /// URDF under the repository root `root`.
     ///
@@ -61,8 +86,15 @@ impl ReferenceRobot {
     /// As [`generate_module`](crate::generate_module).
     pub fn generate(&self, root: &Path) -> Result<String, Error> {
         let urdf = Path::new(self.urdf);
-        generate_recorded(&root.join(urdf), urdf, self.camera_frame, self.name, None)
-            .map(|g| g.code)
+        generate_recorded(
+            &root.join(urdf),
+            urdf,
+            self.camera_frame,
+            self.name,
+            None,
+            &self.options(),
+        )
+        .map(|g| g.code)
     }
 
     /// Whether the checked-in file under `root` is byte-identical to a fresh

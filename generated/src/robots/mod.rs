@@ -11,7 +11,10 @@
 //! (`vs-robot-gen` does not depend on this crate, so this works even when a change
 //! of `GeneratedModel` makes the checked-in modules fail to compile.)
 //!
-//! Gravity `(0, 0, −9.81)` m/s² is built in. [`models`] lists them for
+//! `panda` is the Franka Emika Panda with its gripper fingers locked at 0.02 m (the
+//! chain after `vs_runtime::robot::UrdfOptions::lock`, as Pinocchio's `buildReducedModel`
+//! in `reference/make_panda_reference.py`): a `Robot<7>` built with those locks accepts
+//! it. Gravity `(0, 0, −9.81)` m/s² is built in. [`models`] lists them for
 //! `vs_sim::scenario::Scenario::build_with_models`, which attaches the one made
 //! for the scenario's URDF after checking it against the generic algorithm.
 
@@ -23,10 +26,12 @@ use vs_runtime::robot::GeneratedModel;
 pub mod arm3;
 #[rustfmt::skip]
 pub mod ur5;
+#[rustfmt::skip]
+pub mod panda;
 
 /// The generated models with `N` joints (empty for a DOF without one).
 pub fn models<const N: usize>() -> Vec<GeneratedModel<N>> {
-    let all: [&dyn Any; 2] = [&arm3::MODEL, &ur5::MODEL];
+    let all: [&dyn Any; 3] = [&arm3::MODEL, &ur5::MODEL, &panda::MODEL];
     all.iter()
         .filter_map(|m| m.downcast_ref::<GeneratedModel<N>>().copied())
         .collect()

@@ -35,9 +35,14 @@ fn ur5_module_is_up_to_date() {
 }
 
 #[test]
+fn panda_module_is_up_to_date() {
+    check_checked_in(&ROBOTS[2]);
+}
+
+#[test]
 fn the_reference_list_matches_the_checked_in_modules() {
     let names: Vec<&str> = ROBOTS.iter().map(|r| r.name).collect();
-    assert_eq!(names, ["arm3", "ur5"]);
+    assert_eq!(names, ["arm3", "ur5", "panda"]);
     for r in ROBOTS {
         assert_eq!(r.urdf, format!("reference/robots/{}.urdf", r.name));
         assert_eq!(r.output, format!("generated/src/robots/{}.rs", r.name));
@@ -49,6 +54,20 @@ fn the_reference_list_matches_the_checked_in_modules() {
         code.contains("`vs robot-gen reference/robots/arm3.urdf --camera camera --name arm3`"),
         "{}",
         &code[..400.min(code.len())]
+    );
+    // The Panda is generated from the reduced model: fingers locked, 7 joints.
+    assert_eq!(
+        ROBOTS[2].locked_joints,
+        [("panda_finger_joint1", 0.02), ("panda_finger_joint2", 0.02)]
+    );
+    let code = ROBOTS[2].generate(&reference::repo_root()).unwrap();
+    assert!(
+        code.contains(
+            "`vs robot-gen reference/robots/panda.urdf --camera camera --name panda \
+             --lock panda_finger_joint1=0.02 --lock panda_finger_joint2=0.02`"
+        ) && code.contains("pub const DOF: usize = 7;"),
+        "{}",
+        &code[..600.min(code.len())]
     );
 }
 
@@ -74,12 +93,15 @@ fn regenerate_rewrites_exactly_the_stale_files() {
     let dir = scratch("regen");
     let root: &Path = &dir;
     // Nothing generated yet: everything is stale, and a check writes nothing.
-    assert_eq!(names(&reference::stale(root).unwrap()), ["arm3", "ur5"]);
+    assert_eq!(
+        names(&reference::stale(root).unwrap()),
+        ["arm3", "ur5", "panda"]
+    );
     assert!(!reference::is_up_to_date(root).unwrap());
     assert!(!root.join(ROBOTS[0].output).exists());
     assert_eq!(
         names(&reference::regenerate(root).unwrap()),
-        ["arm3", "ur5"]
+        ["arm3", "ur5", "panda"]
     );
     assert!(reference::is_up_to_date(root).unwrap());
     // The files are those of the repository (paths in the header are relative).
