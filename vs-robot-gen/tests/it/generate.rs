@@ -143,3 +143,46 @@ fn errors_are_clear() {
         "{e}"
     );
 }
+
+/// A tree with locked joints: generated from the reduced model (the Panda with its
+/// fingers locked, a 7-joint chain), checked against the generic algorithm; without the
+/// locks the runtime's error (naming the finger and the option) comes through.
+#[test]
+fn locked_joints_reach_the_generator() {
+    use vs_robot_gen::{
+        chain_data_with_options, check_with_options, generate_module_with_options, UrdfOptions,
+    };
+    let panda = vs_robot_gen::reference::repo_root().join("reference/robots/panda.urdf");
+    let fingers = UrdfOptions::new()
+        .lock("panda_finger_joint1", 0.02)
+        .lock("panda_finger_joint2", 0.02);
+    let report =
+        check_with_options(&panda, "camera", None, &fingers).unwrap_or_else(|e| panic!("{e}"));
+    report.require().unwrap();
+    let d = chain_data_with_options(&panda, "camera", DEFAULT_GRAVITY, &fingers).unwrap();
+    assert_eq!(d.joints.len(), 7);
+    // The fingers' 2 × 15 g are in the last body.
+    let hand: f64 = d.bodies[6].mass;
+    assert!((hand - (0.735522 + 0.73 + 0.03)).abs() < 1e-12, "{hand}");
+    let g = generate_module_with_options(&panda, "camera", "panda7", None, &fingers).unwrap();
+    assert!(g
+        .code
+        .contains("--lock panda_finger_joint1=0.02 --lock panda_finger_joint2=0.02"));
+    for e in [
+        generate_module(&panda, "camera", "panda7", None).unwrap_err(),
+        check(&panda, "camera", None).unwrap_err(),
+    ] {
+        let text = e.to_string();
+        assert!(
+            matches!(&e, Error::Robot(r) if matches!(r.cause(), vs_runtime::robot::RobotError::BranchingTree { .. })),
+            "{e:?}"
+        );
+        assert!(
+            text.contains("locked_joints = { panda_finger_joint1 = 0.02 }"),
+            "{text}"
+        );
+    }
+    let bad = UrdfOptions::new().lock("panda_finger_joint9", 0.0);
+    let e = generate_module_with_options(&panda, "camera", "p", None, &bad).unwrap_err();
+    assert!(e.to_string().contains("panda_finger_joint9"), "{e}");
+}
