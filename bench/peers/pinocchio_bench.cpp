@@ -4,11 +4,16 @@
 // Built and run by bench/peers/run.py against the headers and libraries of the PyPI
 // package `pin` (its cmeel.prefix). Prints one JSON object: median ns per call.
 //
-// usage: pinocchio_bench URDF CAMERA_FRAME
+// usage: pinocchio_bench URDF CAMERA_FRAME [JOINT=POSITION ...]
+// Each JOINT=POSITION locks that joint (pin::buildReducedModel, the other joints at
+// their neutral position), as reference/make_panda_reference.py does for the Panda's
+// fingers and vs_runtime's UrdfOptions::lock.
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/model.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/parsers/urdf.hpp>
@@ -53,11 +58,28 @@ double median_ns(F&& f, int samples = 200) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s URDF CAMERA_FRAME\n", argv[0]);
+    std::fprintf(stderr, "usage: %s URDF CAMERA_FRAME [JOINT=POSITION ...]\n", argv[0]);
     return 2;
   }
   pin::Model model;
   pin::urdf::buildModel(std::string(argv[1]), model);
+  if (argc > 3) {
+    Eigen::VectorXd q_ref = pin::neutral(model);
+    std::vector<pin::JointIndex> locked;
+    for (int a = 3; a < argc; ++a) {
+      const std::string arg(argv[a]);
+      const auto eq = arg.find('=');
+      if (eq == std::string::npos || !model.existJointName(arg.substr(0, eq))) {
+        std::fprintf(stderr, "bad lock '%s': give JOINT=POSITION with a joint of the URDF\n",
+                     argv[a]);
+        return 2;
+      }
+      const auto jid = model.getJointId(arg.substr(0, eq));
+      q_ref[model.joints[jid].idx_q()] = std::stod(arg.substr(eq + 1));
+      locked.push_back(jid);
+    }
+    model = pin::buildReducedModel(model, locked, q_ref);
+  }
   model.gravity.linear(Eigen::Vector3d(0, 0, -9.81));
   pin::Data data(model);
   const auto frame = model.getFrameId(argv[2]);

@@ -276,6 +276,12 @@ def step_kernels():
     save("kernels", res)
 
 
+# The robots of step pinocchio with the joints locked (pin.buildReducedModel), as in
+# reference/*_dynamics.json and vs-runtime/benches/robot.rs.
+PIN_ROBOTS = [("arm3", {}), ("ur5", {}),
+              ("panda", {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})]
+
+
 def step_pinocchio():
     import pinocchio
 
@@ -295,9 +301,10 @@ def step_pinocchio():
              src, "-o", exe, f"-L{pre / 'lib'}", f"-Wl,-rpath,{pre / 'lib'}",
              "-lpinocchio_parsers", "-lpinocchio_default", "-lurdfdom_model", "-lconsole_bridge"])
     res = {"version": pinocchio.__version__, "compiler": run([cxx, "--version"]).splitlines()[0]}
-    for robot in ["arm3", "ur5"]:
+    for robot, locks in PIN_ROBOTS:
         urdf = ROOT / "reference" / "robots" / f"{robot}.urdf"
-        runs = [json.loads(run([exe, urdf, "camera"])) for _ in range(REPEAT)]
+        lock_args = [f"{j}={v}" for j, v in locks.items()]
+        runs = [json.loads(run([exe, urdf, "camera", *lock_args])) for _ in range(REPEAT)]
         res[robot] = {k: min(r[k] for r in runs) for k in runs[0]}
         # the same calls from Python (binding overhead included: an upper bound only)
         import timeit
@@ -305,6 +312,12 @@ def step_pinocchio():
         import numpy as np
 
         model = pinocchio.buildModelFromUrdf(str(urdf))
+        if locks:
+            q_ref = pinocchio.neutral(model)
+            for j, v in locks.items():
+                q_ref[model.joints[model.getJointId(j)].idx_q] = v
+            model = pinocchio.buildReducedModel(
+                model, [model.getJointId(j) for j in locks], q_ref)
         data = model.createData()
         n = model.nv
         q = np.array([0.3 * i - 0.7 for i in range(n)])
@@ -611,7 +624,7 @@ def report():
         L.append("| robot | quantity | ours | Pinocchio C++ [Python] | ours / Pinocchio |")
         L.append("|---|---|---:|---:|---:|")
         worst = 0.0
-        for robot in ["arm3", "ur5"]:
+        for robot in [r for r, _ in PIN_ROBOTS if r in pin]:
             p = pin[robot]
             for label, ours_key, pk in [("RNEA", "inverse_dynamics", "rnea"),
                                         ("mass matrix", "mass_matrix", "crba"),

@@ -325,8 +325,15 @@ mod robot {
             "{}/../reference/robots/{name}.urdf",
             env!("CARGO_MANIFEST_DIR")
         );
+        // The Panda's fingers locked as in its reference data and generated module.
+        let mut options = vs_runtime::robot::UrdfOptions::new();
+        if name == "panda" {
+            options = options
+                .lock("panda_finger_joint1", 0.02)
+                .lock("panda_finger_joint2", 0.02);
+        }
         Input {
-            robot: Robot::from_urdf_file(urdf, "camera").unwrap(),
+            robot: Robot::from_urdf_file_with_options(urdf, "camera", &options).unwrap(),
             q: std::array::from_fn(|s| {
                 std::array::from_fn(|i| 0.3 * i as f64 - 0.7 + 0.37 * s as f64)
             }),
@@ -421,4 +428,5 @@ mod robot {
 
     robot_benches!(arm3, 3);
     robot_benches!(ur5, 6);
+    robot_benches!(panda, 7);
 }

@@ -1,5 +1,7 @@
-//! Timing of the robot-model hot functions on the two reference models (arm3, N = 3;
-//! UR5, N = 6), with divan like the workspace's other benches:
+//! Timing of the robot-model hot functions on the three reference models (arm3, N = 3;
+//! UR5, N = 6; Panda, N = 7, fingers locked at 0.02 m), with divan like the workspace's
+//! other benches (the generated robot-specific code is timed in `tests/benches/tick.rs`,
+//! `robot::*`):
 //!
 //! `cargo bench -p vs-runtime --bench robot` (add `-- arm3` or `-- forward` to filter).
 //!
@@ -10,7 +12,7 @@
 
 use divan::{black_box, Bencher};
 use nalgebra::SVector;
-use vs_runtime::robot::Robot;
+use vs_runtime::robot::{Robot, UrdfOptions};
 
 fn main() {
     divan::main();
@@ -18,6 +20,21 @@ fn main() {
 
 const UR5: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/robots/ur5.urdf");
 const ARM3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/robots/arm3.urdf");
+const PANDA: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../reference/robots/panda.urdf"
+);
+
+/// The loader's options: the Panda's fingers locked as in its reference data.
+fn options(urdf: &str) -> UrdfOptions {
+    if urdf == PANDA {
+        UrdfOptions::new()
+            .lock("panda_finger_joint1", 0.02)
+            .lock("panda_finger_joint2", 0.02)
+    } else {
+        UrdfOptions::new()
+    }
+}
 
 /// Number of states cycled through.
 const STATES: usize = 16;
@@ -31,7 +48,8 @@ struct Input<const N: usize> {
 }
 
 fn input<const N: usize>(urdf: &str) -> Input<N> {
-    let robot = Robot::<N>::from_urdf_file(urdf, "camera").expect("reference URDF loads");
+    let robot = Robot::<N>::from_urdf_file_with_options(urdf, "camera", &options(urdf))
+        .expect("reference URDF loads");
     let q: [SVector<f64, N>; STATES] = std::array::from_fn(|s| {
         SVector::from_fn(|i, _| 0.3 * i as f64 - 0.7 + 0.37 * s as f64 - 0.05 * (s * i) as f64)
     });
@@ -118,3 +136,4 @@ macro_rules! robot_benches {
 
 robot_benches!(arm3, 3, ARM3);
 robot_benches!(ur5, 6, UR5);
+robot_benches!(panda, 7, PANDA);
