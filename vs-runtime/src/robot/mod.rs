@@ -19,8 +19,10 @@
 //!   matrix: `Ḣ = C + Cᵀ`, so `Ḣ − 2C` is skew-symmetric (DESIGN §3).
 //! * **Twists** are `[v; ω]` (linear first, as Pinocchio's LOCAL frame Jacobian).
 //!
-//! The model is checked against Pinocchio 4.1 golden data (`reference/`) for H, g,
-//! C, nle, τ, `T_base_camera` and the LOCAL camera Jacobian (`tests/robot_golden.rs`).
+//! The model is checked against Pinocchio 4.1 golden data (`reference/`: arm3, UR5, and
+//! the 7-joint Panda with its gripper fingers locked) for H, g, C, nle, τ, forward
+//! dynamics, `T_base_camera` and the LOCAL camera Jacobian (`tests/robot_golden.rs`);
+//! any serial chain of 1 to 7 joints (and more) is supported.
 //!
 //! # URDF handling
 //!
@@ -54,8 +56,8 @@
 //! is young, with API changes between its 0.x releases (0.3's workspace argument
 //! is gone in 0.5). For a
 //! fixed-base serial chain the algorithms are a few hundred lines, agree with
-//! Pinocchio to rounding (≤ 5e-15 on the golden data) and are fast; the price is
-//! that trees and floating bases are not modelled.
+//! Pinocchio to rounding (≤ 1e-14 on the golden data) and are fast; the price is
+//! that trees (other than through locked joints) and floating bases are not modelled.
 //!
 //! # Performance
 //!
@@ -88,8 +90,9 @@
 //! URDF --camera FRAME --name NAME` (crate `vs-robot-gen`) traces body-frame RNEA,
 //! CRBA, an unrolled `L D Lᵀ` solve, the camera kinematics and the kinetic energy with
 //! constant folding and shared subexpressions and prints a module of fixed-size,
-//! allocation-free functions (`vs_generated::robots::{arm3, ur5}` are the checked-in
-//! ones; gravity is built into the code). [`Robot::attach_generated`] attaches such a
+//! allocation-free functions (`vs_generated::robots::{arm3, ur5, panda}` are the
+//! checked-in ones, `panda` from the chain with the fingers locked; gravity is built into
+//! the code). [`Robot::attach_generated`] attaches such a
 //! module's [`GeneratedModel`] after checking its frames, joint names and gravity and
 //! comparing every function with the generic algorithm at [`ATTACH_STATES`]
 //! pseudo-random states ([`ATTACH_TOLERANCE`]): a model of another or an edited URDF
