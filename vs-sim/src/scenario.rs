@@ -19,6 +19,8 @@
 //! qd0 = [0.0, 0.0, 0.0]            # optional, rad/s
 //! armature = 0.1                   # optional, kg·m² (kg): reflected rotor inertia, a
 //!                                  # number (every joint) or one per joint; default 0
+//! locked_joints = { finger = 0.02 } # optional: joints fixed at a position (rad / m),
+//!                                  # their subtrees merged into the parent body
 //!
 //! [camera]
 //! fu = 800.0                       # pixels
@@ -86,7 +88,7 @@ use vs_runtime::camera::{Camera, Intrinsics};
 use vs_runtime::controller::{camera_rt, Controller, Gains};
 use vs_runtime::feature::{FeatureInfo, FeatureModel, ParamInfo, ParamKind};
 use vs_runtime::history::SelectionPolicy;
-use vs_runtime::robot::{GeneratedModel, Robot, RobotError};
+use vs_runtime::robot::{GeneratedModel, Robot, RobotError, UrdfOptions};
 
 /// The whole scenario file.
 #[derive(Clone, Debug, Deserialize)]
@@ -134,6 +136,11 @@ pub struct RobotSpec {
     /// kg; [`Robot::set_armature`]): one number for every joint or one per joint.
     /// Default zero (the bare URDF model).
     pub armature: Option<Scalars>,
+    /// Joints locked at fixed positions (rad / m), by URDF joint name: a locked joint's
+    /// subtree becomes part of its parent's rigid body ([`UrdfOptions::locked_joints`]),
+    /// e.g. the Panda's fingers, `{ panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02 }`.
+    #[serde(default)]
+    pub locked_joints: BTreeMap<String, f64>,
 }
 
 fn default_camera_frame() -> String {
@@ -530,7 +537,11 @@ impl Scenario {
     /// # Errors
     /// The URDF cannot be read or has no such chain (message names `robot.urdf`).
     pub fn robot_dof(&self) -> Result<usize, ScenarioError> {
-        match Robot::<0>::from_urdf_file(self.urdf_path(), &self.file.robot.camera_frame) {
+        match Robot::<0>::from_urdf_file_with_options(
+            self.urdf_path(),
+            &self.file.robot.camera_frame,
+            &self.urdf_options(),
+        ) {
             Ok(_) => Ok(0),
             Err(e) => match e.cause() {
                 RobotError::DofMismatch { found, .. } => Ok(*found),
@@ -539,10 +550,21 @@ impl Scenario {
         }
     }
 
+    /// The URDF options of `[robot]` (locked joints).
+    fn urdf_options(&self) -> UrdfOptions {
+        UrdfOptions {
+            locked_joints: self.file.robot.locked_joints.clone(),
+        }
+    }
+
     fn robot<const N: usize>(&self) -> Result<Robot<N>, ScenarioError> {
         let spec = &self.file.robot;
-        let mut robot = Robot::<N>::from_urdf_file(self.urdf_path(), &spec.camera_frame)
-            .map_err(|e| self.err(format!("robot.urdf: {e}")))?;
+        let mut robot = Robot::<N>::from_urdf_file_with_options(
+            self.urdf_path(),
+            &spec.camera_frame,
+            &self.urdf_options(),
+        )
+        .map_err(|e| self.err(format!("robot.urdf: {e}")))?;
         if let Some(off) = spec.camera_offset {
             let [r, p, y] = off.rpy;
             let iso = Isometry3::from_parts(

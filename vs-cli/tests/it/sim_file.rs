@@ -245,3 +245,149 @@ fn geometry_that_is_not_a_value_of_its_kind_is_refused() {
         "{e}"
     );
 }
+
+/// The Panda (7 joints, fingers locked by the scenario) with the built-in points3 and with
+/// the midpoint feature file: both converge, with the generated Panda dynamics.
+#[test]
+fn panda_runs_a_builtin_and_a_feature_file() {
+    let scn =
+        std::fs::read_to_string(Path::new(ROOT).join("scenarios/points3_panda.toml")).unwrap();
+    let file = scn
+        .replace(
+            "name = \"points3\"",
+            "file = \"../examples/user_feature/features/midpoint.vs\"",
+        )
+        .replace(
+            "truth = { x1 = [0.40, 0.03, 0.1], x2 = [0.33, -0.05, 0.1], x3 = [0.30, 0.06, 0.12] }",
+            "truth = { a = [0.40, 0.03, 0.1], b = [0.33, -0.05, 0.12] }",
+        )
+        .replace(
+            "initial = { x1 = [0.43, 0.05, 0.15], x2 = [0.30, -0.08, 0.05], x3 = [0.35, 0.1, 0.16] }",
+            "initial = { a = [0.43, 0.05, 0.15], b = [0.30, -0.08, 0.05] }",
+        );
+    assert_ne!(file, scn);
+    let base = Path::new(ROOT).join("scenarios");
+    let tmp_scn = base.join(format!("_test_panda_mid_{}.toml", std::process::id()));
+    std::fs::write(&tmp_scn, file).unwrap();
+    for (tag, path, feature) in [
+        ("builtin", base.join("points3_panda.toml"), "points3"),
+        ("file", tmp_scn.clone(), "midpoint"),
+    ] {
+        let out = tmp(&format!("panda-{tag}"));
+        let (ok, _, err) = vs(&[
+            "sim",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok, "{tag}: {err}");
+        let s = summary(&out);
+        assert_eq!(s["feature"], feature);
+        assert_eq!(s["converged"], true, "{tag}: {s}");
+        assert_eq!(s["dynamics"]["model"], "panda", "{tag}: {s}");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+    std::fs::remove_file(&tmp_scn).unwrap();
+    // without the locked fingers the tree is refused, naming a finger and the fix
+    let e = sim_error("unlocked", |_| {
+        scn.replace(
+            "locked_joints = { panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02 }\n",
+            "",
+        )
+        .replace("../reference", "../reference")
+    });
+    assert!(
+        e.contains("panda_finger_joint") && e.contains("locked_joints"),
+        "{e}"
+    );
+    // a locked joint that does not exist, or outside its limits
+    let e = sim_error("nosuchjoint", |_| {
+        scn.replace("panda_finger_joint2 = 0.02", "panda_finger_joint3 = 0.02")
+    });
+    assert!(e.contains("panda_finger_joint3"), "{e}");
+    let e = sim_error("limits", |_| {
+        scn.replace("panda_finger_joint2 = 0.02", "panda_finger_joint2 = 0.5")
+    });
+    assert!(
+        e.contains("panda_finger_joint2") && e.contains("limit"),
+        "{e}"
+    );
+}
+
+/// A 1-joint chain (a camera on a pan joint looking at a point 1 m ahead) with a 1-row
+/// feature file (the point's u): `vs sim` runs it (generic dynamics) and converges; a
+/// 2-row feature on it is refused (Theorem 1: m ≤ n).
+#[test]
+fn one_joint_chain_runs_and_checks_theorem_1() {
+    let dir = tmp("one");
+    let urdf = r#"<robot name="pan">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="head"><inertial><origin xyz="0.05 0 0"/><mass value="0.5"/><inertia ixx="0.001" iyy="0.002" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="camera"/>
+  <joint name="pan" type="revolute"><parent link="base"/><child link="head"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="3"/></joint>
+  <joint name="cam" type="fixed"><parent link="head"/><child link="camera"/><origin xyz="0.05 0 0" rpy="-1.5707963267948966 0 -1.5707963267948966"/></joint>
+</robot>"#;
+    std::fs::write(dir.join("pan.urdf"), urdf).unwrap();
+    // a 1-row feature of one point: its u coordinate
+    std::fs::write(
+        dir.join("u.vs"),
+        "/// Horizontal image coordinate of a point (pixels).\nfeature u {\n    param x: point;\n    let c = cam(x);\n    output u = proj(c).x / c.z;\n}\n",
+    )
+    .unwrap();
+    let scn = format!(
+        r#"[robot]
+urdf = "pan.urdf"
+q0 = [0.15]
+armature = 0.01
+[camera]
+fu = 800.0
+fv = 800.0
+u0 = 320.0
+v0 = 240.0
+width = 640
+height = 480
+rate = 100.0
+[feature]
+file = "u.vs"
+truth = {{ x = [1.0, 0.0, 0.0] }}
+initial = {{ x = [0.8, 0.1, 0.05] }}
+[desired]
+q = [0.0]
+[gains]
+k1 = 0.05
+b = 1e-5
+k3 = 1e-4
+gamma = 1.0
+[timing]
+dt = 0.001
+controller_period = 0.001
+duration = 6.0
+"#
+    );
+    std::fs::write(dir.join("one.toml"), &scn).unwrap();
+    let out = dir.join("out");
+    let (ok, _, err) = vs(&[
+        "sim",
+        dir.join("one.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let s = summary(&out);
+    assert_eq!(s["converged"], true, "{s}");
+    // a 2-row feature on 1 joint: m > n
+    std::fs::write(
+        dir.join("two.toml"),
+        scn.replace("file = \"u.vs\"", "name = \"point\""),
+    )
+    .unwrap();
+    let (ok, _, err) = vs(&[
+        "sim",
+        dir.join("two.toml").to_str().unwrap(),
+        "--out",
+        dir.join("o2").to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("m ≤ n"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
