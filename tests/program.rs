@@ -122,6 +122,15 @@ fn run(p: &Program, x: &Inputs, regs: &mut [f64]) -> Vec<f64> {
     out
 }
 
+/// Every dispatch design, with `u16` indices into the fixed frame and with `u32`
+/// (`wide`) bounds-checked ones.
+const DESIGNS: [(Design, bool); 4] = [
+    (Design::Match, false),
+    (Design::Runs, false),
+    (Design::Match, true),
+    (Design::Runs, true),
+];
+
 const TICK: [FunctionKind; 4] = [
     FunctionKind::ZHat,
     FunctionKind::AC,
@@ -178,20 +187,20 @@ macro_rules! exact_tests {
                 };
                 let mut rng = Rng::new(0x5eed ^ (M * 1000 + P) as u64);
                 let mut n = 0;
-                for design in [Design::Match, Design::Runs] {
+                for (design, wide) in DESIGNS {
                     let single: Vec<Program> = FunctionKind::ALL
                         .iter()
-                        .map(|&k| Program::with_design(&c, &[k], design).unwrap())
+                        .map(|&k| Program::with_options(&c, &[k], design, wide).unwrap())
                         .collect();
-                    let tick = Program::with_design(&c, &TICK, design).unwrap();
-                    let all = Program::with_design(&c, &FunctionKind::ALL, design).unwrap();
+                    let tick = Program::with_options(&c, &TICK, design, wide).unwrap();
+                    let all = Program::with_options(&c, &FunctionKind::ALL, design, wide).unwrap();
                     let mut regs = vec![0.0; all.regs_len().max(tick.regs_len()) + single.iter().map(|p| p.regs_len()).max().unwrap()];
                     for _ in 0..samples {
                         let x = random_inputs(&mut rng, (M, P, L, NS), wild, &s_of);
                         for (p, &kind) in single.iter().zip(&FunctionKind::ALL) {
                             let want = compiled(kind, &x);
                             let got = run(p, &x, &mut regs);
-                            check(&format!("{}::{kind} ({design:?})", f::NAME), &got, &want);
+                            check(&format!("{}::{kind} ({design:?}, wide {wide})", f::NAME), &got, &want);
                             n += got.len();
                         }
                         for prog in [&tick, &all] {
@@ -199,7 +208,7 @@ macro_rules! exact_tests {
                             for &kind in prog.kinds() {
                                 let want = compiled(kind, &x);
                                 let range = prog.output_range(kind).unwrap();
-                                check(&format!("{}::{kind} in {:?} ({design:?})", f::NAME, prog.kinds()), &got[range], &want);
+                                check(&format!("{}::{kind} in {:?} ({design:?}, wide {wide})", f::NAME, prog.kinds()), &got[range], &want);
                             }
                         }
                     }
@@ -218,7 +227,7 @@ fn program_equals_compiled_bit_for_bit() {
     let counts = compare_all(60, false);
     assert_eq!(counts.len(), vs_generated::FEATURES.len());
     for (name, n) in counts {
-        assert!(n > 60 * 2 * 20, "{name}: only {n} outputs compared");
+        assert!(n > 60 * 4 * 20, "{name}: only {n} outputs compared");
     }
 }
 
@@ -270,6 +279,18 @@ fn program_rejects_wrong_slices_without_panicking() {
     assert!(out.iter().all(|&v| v == 7.0), "out untouched on error");
     p.eval(&ok, &mut out, &mut regs).unwrap();
     assert!(out.iter().all(|v| v.is_finite()));
+    assert_eq!(p.regs_len(), vs_derive::codegen::program::FRAME16);
+    let w = Program::with_options(&c, &[FunctionKind::ZHat], Design::Runs, true).unwrap();
+    assert!(w.regs_len() < 100, "{}", w.regs_len());
+    let mut wregs = w.regs();
+    let mut wout = vec![0.0; w.outputs()];
+    let n = wregs.len();
+    assert!(matches!(
+        w.eval(&ok, &mut wout, &mut wregs[..n - 1]),
+        Err(ProgramError::RegsLen { .. })
+    ));
+    w.eval(&ok, &mut wout, &mut wregs).unwrap();
+    assert_eq!(wout, out);
 }
 
 #[test]
@@ -277,11 +298,11 @@ fn program_eval_does_not_allocate() {
     let mut progs = Vec::new();
     for info in vs_generated::FEATURES.iter() {
         let c = vs_derive::compile_str(info.source, None).unwrap();
-        for design in [Design::Match, Design::Runs] {
+        for (design, wide) in DESIGNS {
             for &k in &FunctionKind::ALL {
-                progs.push(Program::with_design(&c, &[k], design).unwrap());
+                progs.push(Program::with_options(&c, &[k], design, wide).unwrap());
             }
-            progs.push(Program::with_design(&c, &TICK, design).unwrap());
+            progs.push(Program::with_options(&c, &TICK, design, wide).unwrap());
         }
     }
     let bufs: Vec<(Vec<Vec<f64>>, Vec<f64>, Vec<f64>)> = progs
@@ -322,4 +343,81 @@ fn program_eval_does_not_allocate() {
     std::hint::black_box(&outs);
     let v: Vec<u8> = Vec::with_capacity(16);
     assert!(allocations() > after, "{}", v.capacity());
+}
+
+/// Instruction counts (printed with `--nocapture`, summarized in docs/program.md): fusion
+/// and the shared tick program do their job, and every frame is small.
+#[test]
+fn program_stats_of_the_builtins() {
+    println!(
+        "feature function instructions fused flops dispatches(match) dispatches(runs) consts frame"
+    );
+    for info in vs_generated::FEATURES.iter() {
+        let c = vs_derive::compile_str(info.source, None).unwrap();
+        let mut kinds: Vec<(String, Vec<FunctionKind>)> = FunctionKind::ALL
+            .iter()
+            .map(|&k| (k.to_string(), vec![k]))
+            .collect();
+        kinds.push(("tick".into(), TICK.to_vec()));
+        let mut tick_sum = 0;
+        for (name, ks) in kinds {
+            let m = Program::with_design(&c, &ks, Design::Match)
+                .unwrap()
+                .stats();
+            let r = Program::with_design(&c, &ks, Design::Runs).unwrap().stats();
+            assert_eq!(m.instructions, r.instructions);
+            assert!(
+                m.frame <= 1 << 16,
+                "{}::{name}: frame {}",
+                info.name,
+                m.frame
+            );
+            println!(
+                "{} {name} {} {} {} {} {} {} {}/{}",
+                info.name,
+                m.instructions,
+                m.fused,
+                m.flops,
+                m.dispatches,
+                r.dispatches,
+                m.constants,
+                m.frame,
+                r.frame
+            );
+            if TICK.iter().any(|k| k.to_string() == name) {
+                tick_sum += m.instructions;
+            }
+            if name == "tick" {
+                // one program for the four never needs more instructions than four
+                assert!(
+                    m.instructions <= tick_sum,
+                    "{}: {} > {tick_sum}",
+                    info.name,
+                    m.instructions
+                );
+            }
+        }
+    }
+}
+
+/// Loading a feature for the evaluator (`compile_str` and lowering its seven functions
+/// and the tick program) is fast in the profile `cargo run` and `cargo test` use
+/// (vs-derive at opt-level 2): the target is < 1 s for all nine built-ins (docs/program.md
+/// has the measurements); the bound here is loose so that a loaded machine does not fail it.
+#[test]
+fn loading_every_builtin_is_fast() {
+    let t = std::time::Instant::now();
+    let mut lowering = std::time::Duration::ZERO;
+    for info in vs_generated::FEATURES.iter() {
+        let c = vs_derive::compile_str(info.source, None).unwrap();
+        let t1 = std::time::Instant::now();
+        for &k in &FunctionKind::ALL {
+            std::hint::black_box(Program::new(&c, &[k]).unwrap());
+        }
+        std::hint::black_box(Program::new(&c, &TICK).unwrap());
+        lowering += t1.elapsed();
+    }
+    let dt = t.elapsed();
+    println!("compile_str + lowering, all built-ins: {dt:?}, of which lowering {lowering:?}");
+    assert!(dt.as_secs_f64() < 5.0, "{dt:?}");
 }

@@ -3,8 +3,9 @@
 //! `a_c`, `dz_dxi`, `y_c`, `w_zeta` compiled (`vs_generated`) and as a
 //! `vs_derive::codegen::program::Program` in both designs (`*_match`: one `match` per
 //! instruction; `*_runs`: runs of one opcode), and the four tick functions in a row
-//! (`tick_*`; `tick_runs_fused`: one program for the four, shared subexpressions
-//! computed once). Every input goes through `black_box` in both, so the compiled code
+//! (`tick_*`; `tick_*_fused`: one program for the four, shared subexpressions
+//! computed once; `*_wide`: `u32` bounds-checked frame indices instead of the unchecked
+//! `u16` frame). Every input goes through `black_box` in both, so the compiled code
 //! cannot fold the constant intrinsics. Numbers are in docs/program.md.
 use divan::{black_box, Bencher};
 use vs_derive::codegen::program::{Design, Program};
@@ -126,7 +127,7 @@ macro_rules! benches {
                 }
             }
 
-            fn progs(kinds: &[FunctionKind], design: Design, fused: bool) -> Vec<Bound> {
+            fn progs(kinds: &[FunctionKind], design: (Design, bool), fused: bool) -> Vec<Bound> {
                 if fused {
                     vec![bind(f::NAME, kinds, design, &flat)]
                 } else {
@@ -175,34 +176,38 @@ macro_rules! benches {
             }
 
             #[divan::bench]
-            fn z_hat_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::ZHat], Design::Match, true)) }
+            fn z_hat_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::ZHat], (Design::Match, false), true)) }
             #[divan::bench]
-            fn a_c_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::AC], Design::Match, true)) }
+            fn a_c_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::AC], (Design::Match, false), true)) }
             #[divan::bench]
-            fn dz_dxi_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::DzDxi], Design::Match, true)) }
+            fn dz_dxi_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::DzDxi], (Design::Match, false), true)) }
             #[divan::bench]
-            fn y_c_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::YC], Design::Match, true)) }
+            fn y_c_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::YC], (Design::Match, false), true)) }
             #[divan::bench]
-            fn w_zeta_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::WZeta], Design::Match, true)) }
+            fn w_zeta_match(b: Bencher) { bench_programs(b, progs(&[FunctionKind::WZeta], (Design::Match, false), true)) }
             #[divan::bench]
-            fn tick_match(b: Bencher) { bench_programs(b, progs(&TICK, Design::Match, false)) }
+            fn tick_match(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Match, false), false)) }
             #[divan::bench]
-            fn tick_match_fused(b: Bencher) { bench_programs(b, progs(&TICK, Design::Match, true)) }
+            fn tick_match_fused(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Match, false), true)) }
 
             #[divan::bench]
-            fn z_hat_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::ZHat], Design::Runs, true)) }
+            fn z_hat_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::ZHat], (Design::Runs, false), true)) }
             #[divan::bench]
-            fn a_c_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::AC], Design::Runs, true)) }
+            fn a_c_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::AC], (Design::Runs, false), true)) }
             #[divan::bench]
-            fn dz_dxi_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::DzDxi], Design::Runs, true)) }
+            fn dz_dxi_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::DzDxi], (Design::Runs, false), true)) }
             #[divan::bench]
-            fn y_c_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::YC], Design::Runs, true)) }
+            fn y_c_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::YC], (Design::Runs, false), true)) }
             #[divan::bench]
-            fn w_zeta_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::WZeta], Design::Runs, true)) }
+            fn w_zeta_runs(b: Bencher) { bench_programs(b, progs(&[FunctionKind::WZeta], (Design::Runs, false), true)) }
             #[divan::bench]
-            fn tick_runs(b: Bencher) { bench_programs(b, progs(&TICK, Design::Runs, false)) }
+            fn tick_runs(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, false), false)) }
             #[divan::bench]
-            fn tick_runs_fused(b: Bencher) { bench_programs(b, progs(&TICK, Design::Runs, true)) }
+            fn tick_runs_fused(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, false), true)) }
+            #[divan::bench]
+            fn tick_runs_fused_wide(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, true), true)) }
+            #[divan::bench]
+            fn tick_match_fused_wide(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Match, true), true)) }
         }
     )* };
 }
@@ -233,7 +238,7 @@ fn lower_all_builtins(b: Bencher) {
         .iter()
         .map(|info| vs_derive::compile_str(info.source, None).unwrap())
         .collect();
-    b.bench(|| {
+    b.bench_local(|| {
         for c in &cs {
             for design in [Design::Match, Design::Runs] {
                 for k in FunctionKind::ALL {

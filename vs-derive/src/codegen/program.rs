@@ -47,7 +47,7 @@ use crate::compile::{Compiled, FunctionKind, Input};
 use crate::poly::Var;
 use crate::symbols::Sym;
 use std::collections::HashMap;
-use std::ops::Range;
+use std::ops::{IndexMut, Range};
 
 /// How the instructions are dispatched (both compute the same bits; docs/program.md
 /// has the measured speed of each).
@@ -354,33 +354,50 @@ impl Lowering {
     }
 }
 
-/// The lowered code, in one of the [`Design`]s.
+/// The lowered code in one of the [`Design`]s, with frame indices of type `I`.
 #[derive(Clone, Debug)]
-enum Code {
-    Match(Vec<Ins>),
-    Runs {
-        runs: Vec<(Op, u32)>,
-        un: Vec<[u32; 2]>,
-        bin: Vec<[u32; 3]>,
-        tern: Vec<[u32; 4]>,
-        quad: Vec<[u32; 5]>,
-    },
+enum Code<I> {
+    Match(Vec<Ins<I>>),
+    Runs(Runs<I>),
 }
+
+/// [`Design::Runs`]: `(opcode, length)` runs and the operand lists by arity, `[d, a, …]`.
+#[derive(Clone, Debug)]
+struct Runs<I> {
+    runs: Vec<(Op, u32)>,
+    un: Vec<[I; 2]>,
+    bin: Vec<[I; 3]>,
+    tern: Vec<[I; 4]>,
+    quad: Vec<[I; 5]>,
+}
+
+/// The code of a program: `u16` frame indices into a fixed frame of [`FRAME16`]
+/// slots (indexing needs no bounds check: every `u16` is in range) when the frame fits,
+/// else `u32` indices into the caller's slice (bounds-checked).
+#[derive(Clone, Debug)]
+enum Coded {
+    Narrow(Code<u16>),
+    Wide(Code<u32>),
+}
+
+/// Frame length of a program whose frame fits `u16` indices (all built-ins: at most a
+/// few hundred slots are touched; the rest of the slice is never read or written).
+pub const FRAME16: usize = 1 << 16;
 
 /// One instruction of [`Design::Match`].
 #[derive(Clone, Copy, Debug)]
-enum Ins {
-    Add(u32, u32, u32),
-    Sub(u32, u32, u32),
-    Mul(u32, u32, u32),
-    Div(u32, u32, u32),
-    Neg(u32, u32),
-    Sqrt(u32, u32),
-    MulAdd(u32, u32, u32, u32),
-    MulSub(u32, u32, u32, u32),
-    SubMul(u32, u32, u32, u32),
-    MulMulAdd(u32, u32, u32, u32, u32),
-    MulMulSub(u32, u32, u32, u32, u32),
+enum Ins<I> {
+    Add(I, I, I),
+    Sub(I, I, I),
+    Mul(I, I, I),
+    Div(I, I, I),
+    Neg(I, I),
+    Sqrt(I, I),
+    MulAdd(I, I, I, I),
+    MulSub(I, I, I, I),
+    SubMul(I, I, I, I),
+    MulMulAdd(I, I, I, I, I),
+    MulMulSub(I, I, I, I, I),
 }
 
 /// Counts of a program's instructions and frame, for reports and tests.
@@ -412,7 +429,7 @@ pub struct Program {
     const_at: u32,
     consts: Vec<f64>,
     frame: u32,
-    code: Code,
+    code: Coded,
     outputs: Vec<u32>,
     /// Output range of each function, in `kinds` order.
     ranges: Vec<Range<usize>>,
@@ -451,6 +468,22 @@ impl Program {
         c: &Compiled,
         kinds: &[FunctionKind],
         design: Design,
+    ) -> Result<Program, ProgramError> {
+        Program::with_options(c, kinds, design, false)
+    }
+
+    /// [`Program::with_design`]; `wide`: `u32` frame indices into a frame of exactly
+    /// the size used, bounds-checked, even when the frame fits the unchecked `u16`
+    /// frame of [`FRAME16`] slots (the only form of a program whose frame does not fit;
+    /// for tests and for measuring what the unchecked frame gains).
+    ///
+    /// # Errors
+    /// As [`Program::new`].
+    pub fn with_options(
+        c: &Compiled,
+        kinds: &[FunctionKind],
+        design: Design,
+        wide: bool,
     ) -> Result<Program, ProgramError> {
         let syms = c.analysis.model.syms;
         let mut inputs: Vec<Input> = kinds
@@ -556,59 +589,22 @@ impl Program {
                 stats.fused += 1;
             }
         }
-        let code = match design {
-            Design::Match => {
-                let code: Vec<Ins> = order
-                    .iter()
-                    .map(|&i| {
-                        let (op, a) = ins[i as usize];
-                        let d = slot_of[i as usize];
-                        let [a, b, c, e] = a.map(|v| if v == NONE { 0 } else { map(v) });
-                        match op {
-                            Op::Add => Ins::Add(d, a, b),
-                            Op::Sub => Ins::Sub(d, a, b),
-                            Op::Mul => Ins::Mul(d, a, b),
-                            Op::Div => Ins::Div(d, a, b),
-                            Op::Neg => Ins::Neg(d, a),
-                            Op::Sqrt => Ins::Sqrt(d, a),
-                            Op::MulAdd => Ins::MulAdd(d, a, b, c),
-                            Op::MulSub => Ins::MulSub(d, a, b, c),
-                            Op::SubMul => Ins::SubMul(d, a, b, c),
-                            Op::MulMulAdd => Ins::MulMulAdd(d, a, b, c, e),
-                            Op::MulMulSub => Ins::MulMulSub(d, a, b, c, e),
-                        }
-                    })
-                    .collect();
-                stats.dispatches = code.len();
-                Code::Match(code)
-            }
-            Design::Runs => {
-                let mut runs: Vec<(Op, u32)> = Vec::new();
-                let (mut un, mut bin, mut tern, mut quad) = (vec![], vec![], vec![], vec![]);
-                for &i in &order {
-                    let (op, a) = ins[i as usize];
-                    let d = slot_of[i as usize];
-                    let [a, b, c, e] = a.map(|v| if v == NONE { 0 } else { map(v) });
-                    match op.arity() {
-                        1 => un.push([d, a]),
-                        2 => bin.push([d, a, b]),
-                        3 => tern.push([d, a, b, c]),
-                        _ => quad.push([d, a, b, c, e]),
-                    }
-                    match runs.last_mut() {
-                        Some((o, n)) if *o == op => *n += 1,
-                        _ => runs.push((op, 1)),
-                    }
-                }
-                stats.dispatches = runs.len();
-                Code::Runs {
-                    runs,
-                    un,
-                    bin,
-                    tern,
-                    quad,
-                }
-            }
+        let encoded: Vec<(Op, [u32; 5])> = order
+            .iter()
+            .map(|&i| {
+                let (op, a) = ins[i as usize];
+                let [a, b, c, e] = a.map(|v| if v == NONE { 0 } else { map(v) });
+                (op, [slot_of[i as usize], a, b, c, e])
+            })
+            .collect();
+        let code = if frame <= FRAME16 && !wide {
+            let narrow = encode(&encoded, design, |x| x as u16);
+            stats.dispatches = narrow.dispatches();
+            Coded::Narrow(narrow)
+        } else {
+            let wide = encode(&encoded, design, |x| x);
+            stats.dispatches = wide.dispatches();
+            Coded::Wide(wide)
         };
         let outputs = outs.iter().map(|&v| map(v)).collect();
         Ok(Program {
@@ -651,7 +647,10 @@ impl Program {
     }
     /// The least length of [`Program::eval`]'s `regs`.
     pub fn regs_len(&self) -> usize {
-        self.frame as usize
+        match self.code {
+            Coded::Narrow(_) => FRAME16,
+            Coded::Wide(_) => self.frame as usize,
+        }
     }
     /// A register slice for [`Program::eval`] (allocate once, reuse for every call).
     pub fn regs(&self) -> Vec<f64> {
@@ -688,37 +687,48 @@ impl Program {
                 got: out.len(),
             });
         }
-        let Some(r) = regs.get_mut(..self.frame as usize) else {
+        let need = self.regs_len();
+        let Some(r) = regs.get_mut(..need) else {
             return Err(ProgramError::RegsLen {
-                expected: self.frame as usize,
+                expected: need,
                 got: regs.len(),
             });
         };
         for ((x, &(o, n)), &input) in inputs.iter().zip(&self.input_at).zip(&self.inputs) {
-            let (o, n) = (o as usize, n as usize);
-            if x.len() != n {
+            if x.len() != n as usize {
                 return Err(ProgramError::InputLen {
                     input,
-                    expected: n,
+                    expected: n as usize,
                     got: x.len(),
                 });
             }
+            let _ = o;
+        }
+        for (x, &(o, n)) in inputs.iter().zip(&self.input_at) {
+            let (o, n) = (o as usize, n as usize);
             r[o..o + n].copy_from_slice(x);
         }
         let c = self.const_at as usize;
         r[c..c + self.consts.len()].copy_from_slice(&self.consts);
         match &self.code {
-            Code::Match(code) => run_match(code, r),
-            Code::Runs {
-                runs,
-                un,
-                bin,
-                tern,
-                quad,
-            } => run_runs(runs, un, bin, tern, quad, r),
-        }
-        for (o, &i) in out.iter_mut().zip(&self.outputs) {
-            *o = r[i as usize];
+            Coded::Narrow(code) => {
+                let Ok(r) = <&mut [f64; FRAME16]>::try_from(r) else {
+                    return Err(ProgramError::RegsLen {
+                        expected: need,
+                        got: need,
+                    });
+                };
+                code.run(r);
+                for (o, &i) in out.iter_mut().zip(&self.outputs) {
+                    *o = r[i as u16 as usize];
+                }
+            }
+            Coded::Wide(code) => {
+                code.run(r);
+                for (o, &i) in out.iter_mut().zip(&self.outputs) {
+                    *o = r.get(i as usize).copied().unwrap_or(f64::NAN);
+                }
+            }
         }
         Ok(())
     }
@@ -938,42 +948,126 @@ fn allocate(ins: &[(Op, [V; 4])], order: &[u32], outs: &[V], temp_at: usize) -> 
     (slot, next)
 }
 
-fn run_match(code: &[Ins], r: &mut [f64]) {
+/// The code of `encoded` (`(op, [d, a, b, c, e])` in order) in `design`, indices mapped by `ix`.
+fn encode<I: Copy>(encoded: &[(Op, [u32; 5])], design: Design, ix: impl Fn(u32) -> I) -> Code<I> {
+    match design {
+        Design::Match => Code::Match(
+            encoded
+                .iter()
+                .map(|&(op, x)| {
+                    let [d, a, b, c, e] = x.map(&ix);
+                    match op {
+                        Op::Add => Ins::Add(d, a, b),
+                        Op::Sub => Ins::Sub(d, a, b),
+                        Op::Mul => Ins::Mul(d, a, b),
+                        Op::Div => Ins::Div(d, a, b),
+                        Op::Neg => Ins::Neg(d, a),
+                        Op::Sqrt => Ins::Sqrt(d, a),
+                        Op::MulAdd => Ins::MulAdd(d, a, b, c),
+                        Op::MulSub => Ins::MulSub(d, a, b, c),
+                        Op::SubMul => Ins::SubMul(d, a, b, c),
+                        Op::MulMulAdd => Ins::MulMulAdd(d, a, b, c, e),
+                        Op::MulMulSub => Ins::MulMulSub(d, a, b, c, e),
+                    }
+                })
+                .collect(),
+        ),
+        Design::Runs => {
+            let mut r = Runs {
+                runs: Vec::new(),
+                un: Vec::new(),
+                bin: Vec::new(),
+                tern: Vec::new(),
+                quad: Vec::new(),
+            };
+            for &(op, x) in encoded {
+                let [d, a, b, c, e] = x.map(&ix);
+                match op.arity() {
+                    1 => r.un.push([d, a]),
+                    2 => r.bin.push([d, a, b]),
+                    3 => r.tern.push([d, a, b, c]),
+                    _ => r.quad.push([d, a, b, c, e]),
+                }
+                match r.runs.last_mut() {
+                    Some((o, n)) if *o == op => *n += 1,
+                    _ => r.runs.push((op, 1)),
+                }
+            }
+            Code::Runs(r)
+        }
+    }
+}
+
+/// A frame index type.
+trait Ix: Copy {
+    fn ix(self) -> usize;
+}
+
+impl Ix for u16 {
+    #[inline(always)]
+    fn ix(self) -> usize {
+        self as usize
+    }
+}
+
+impl Ix for u32 {
+    #[inline(always)]
+    fn ix(self) -> usize {
+        self as usize
+    }
+}
+
+impl<I: Ix> Code<I> {
+    fn dispatches(&self) -> usize {
+        match self {
+            Code::Match(c) => c.len(),
+            Code::Runs(r) => r.runs.len(),
+        }
+    }
+
+    /// Run on frame `r` (all indices are in range by construction: for `u16` indices and
+    /// a [`FRAME16`] array the compiler knows it and checks nothing).
+    #[inline]
+    fn run<R: IndexMut<usize, Output = f64> + ?Sized>(&self, r: &mut R) {
+        match self {
+            Code::Match(c) => run_match(c, r),
+            Code::Runs(c) => run_runs(c, r),
+        }
+    }
+}
+
+#[inline(always)]
+fn run_match<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(code: &[Ins<I>], r: &mut R) {
     for &ins in code {
         match ins {
-            Ins::Add(d, a, b) => r[d as usize] = r[a as usize] + r[b as usize],
-            Ins::Sub(d, a, b) => r[d as usize] = r[a as usize] - r[b as usize],
-            Ins::Mul(d, a, b) => r[d as usize] = r[a as usize] * r[b as usize],
-            Ins::Div(d, a, b) => r[d as usize] = r[a as usize] / r[b as usize],
-            Ins::Neg(d, a) => r[d as usize] = -r[a as usize],
-            Ins::Sqrt(d, a) => r[d as usize] = r[a as usize].sqrt(),
-            Ins::MulAdd(d, a, b, c) => {
-                r[d as usize] = r[a as usize] * r[b as usize] + r[c as usize]
-            }
-            Ins::MulSub(d, a, b, c) => {
-                r[d as usize] = r[a as usize] * r[b as usize] - r[c as usize]
-            }
-            Ins::SubMul(d, a, b, c) => {
-                r[d as usize] = r[c as usize] - r[a as usize] * r[b as usize]
-            }
+            Ins::Add(d, a, b) => r[d.ix()] = r[a.ix()] + r[b.ix()],
+            Ins::Sub(d, a, b) => r[d.ix()] = r[a.ix()] - r[b.ix()],
+            Ins::Mul(d, a, b) => r[d.ix()] = r[a.ix()] * r[b.ix()],
+            Ins::Div(d, a, b) => r[d.ix()] = r[a.ix()] / r[b.ix()],
+            Ins::Neg(d, a) => r[d.ix()] = -r[a.ix()],
+            Ins::Sqrt(d, a) => r[d.ix()] = r[a.ix()].sqrt(),
+            Ins::MulAdd(d, a, b, c) => r[d.ix()] = r[a.ix()] * r[b.ix()] + r[c.ix()],
+            Ins::MulSub(d, a, b, c) => r[d.ix()] = r[a.ix()] * r[b.ix()] - r[c.ix()],
+            Ins::SubMul(d, a, b, c) => r[d.ix()] = r[c.ix()] - r[a.ix()] * r[b.ix()],
             Ins::MulMulAdd(d, a, b, c, e) => {
-                r[d as usize] = r[a as usize] * r[b as usize] + r[c as usize] * r[e as usize]
+                r[d.ix()] = r[a.ix()] * r[b.ix()] + r[c.ix()] * r[e.ix()]
             }
             Ins::MulMulSub(d, a, b, c, e) => {
-                r[d as usize] = r[a as usize] * r[b as usize] - r[c as usize] * r[e as usize]
+                r[d.ix()] = r[a.ix()] * r[b.ix()] - r[c.ix()] * r[e.ix()]
             }
         }
     }
 }
 
-fn run_runs(
-    runs: &[(Op, u32)],
-    un: &[[u32; 2]],
-    bin: &[[u32; 3]],
-    tern: &[[u32; 4]],
-    quad: &[[u32; 5]],
-    r: &mut [f64],
-) {
+#[inline(always)]
+fn run_runs<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(code: &Runs<I>, r: &mut R) {
+    let Runs {
+        runs,
+        un,
+        bin,
+        tern,
+        quad,
+    } = code;
     let (mut i1, mut i2, mut i3, mut i4) = (0usize, 0usize, 0usize, 0usize);
     macro_rules! run {
         ($arr:ident, $i:ident, $n:expr, |$x:pat_param| $body:expr) => {{
@@ -986,26 +1080,22 @@ fn run_runs(
     }
     for &(op, n) in runs {
         match op {
-            Op::Add => run!(bin, i2, n, |&[d, a, b]| r[d as usize] =
-                r[a as usize] + r[b as usize]),
-            Op::Sub => run!(bin, i2, n, |&[d, a, b]| r[d as usize] =
-                r[a as usize] - r[b as usize]),
-            Op::Mul => run!(bin, i2, n, |&[d, a, b]| r[d as usize] =
-                r[a as usize] * r[b as usize]),
-            Op::Div => run!(bin, i2, n, |&[d, a, b]| r[d as usize] =
-                r[a as usize] / r[b as usize]),
-            Op::Neg => run!(un, i1, n, |&[d, a]| r[d as usize] = -r[a as usize]),
-            Op::Sqrt => run!(un, i1, n, |&[d, a]| r[d as usize] = r[a as usize].sqrt()),
-            Op::MulAdd => run!(tern, i3, n, |&[d, a, b, c]| r[d as usize] =
-                r[a as usize] * r[b as usize] + r[c as usize]),
-            Op::MulSub => run!(tern, i3, n, |&[d, a, b, c]| r[d as usize] =
-                r[a as usize] * r[b as usize] - r[c as usize]),
-            Op::SubMul => run!(tern, i3, n, |&[d, a, b, c]| r[d as usize] =
-                r[c as usize] - r[a as usize] * r[b as usize]),
-            Op::MulMulAdd => run!(quad, i4, n, |&[d, a, b, c, e]| r[d as usize] =
-                r[a as usize] * r[b as usize] + r[c as usize] * r[e as usize]),
-            Op::MulMulSub => run!(quad, i4, n, |&[d, a, b, c, e]| r[d as usize] =
-                r[a as usize] * r[b as usize] - r[c as usize] * r[e as usize]),
+            Op::Add => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] + r[b.ix()]),
+            Op::Sub => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] - r[b.ix()]),
+            Op::Mul => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] * r[b.ix()]),
+            Op::Div => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] / r[b.ix()]),
+            Op::Neg => run!(un, i1, n, |&[d, a]| r[d.ix()] = -r[a.ix()]),
+            Op::Sqrt => run!(un, i1, n, |&[d, a]| r[d.ix()] = r[a.ix()].sqrt()),
+            Op::MulAdd => run!(tern, i3, n, |&[d, a, b, c]| r[d.ix()] =
+                r[a.ix()] * r[b.ix()] + r[c.ix()]),
+            Op::MulSub => run!(tern, i3, n, |&[d, a, b, c]| r[d.ix()] =
+                r[a.ix()] * r[b.ix()] - r[c.ix()]),
+            Op::SubMul => run!(tern, i3, n, |&[d, a, b, c]| r[d.ix()] =
+                r[c.ix()] - r[a.ix()] * r[b.ix()]),
+            Op::MulMulAdd => run!(quad, i4, n, |&[d, a, b, c, e]| r[d.ix()] =
+                r[a.ix()] * r[b.ix()] + r[c.ix()] * r[e.ix()]),
+            Op::MulMulSub => run!(quad, i4, n, |&[d, a, b, c, e]| r[d.ix()] =
+                r[a.ix()] * r[b.ix()] - r[c.ix()] * r[e.ix()]),
         }
     }
 }
