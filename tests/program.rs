@@ -2,6 +2,7 @@
 //! same bits as the compiled functions of `vs_generated`, for every function of every
 //! built-in feature, in both dispatch designs, alone and as one fused tick program, at
 //! random inputs (finite, and with NaN / ±∞ / ±0 / huge entries); it never allocates.
+#![allow(clippy::type_complexity)] // test tables of closures and buffer tuples
 use vs_derive::codegen::program::{Design, Program, ProgramError};
 use vs_derive::compile::{Compiled, FunctionKind, Input};
 use vs_tests::{allocations, Rng};

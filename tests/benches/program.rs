@@ -37,12 +37,12 @@ struct Bound {
 fn bind(
     name: &str,
     kinds: &[FunctionKind],
-    design: Design,
+    (design, wide): (Design, bool),
     x: &dyn Fn(Input) -> Vec<f64>,
 ) -> Bound {
     let info = vs_generated::feature_info(name).unwrap();
     let c = vs_derive::compile_str(info.source, None).unwrap();
-    let p = Program::with_design(&c, kinds, design).unwrap();
+    let p = Program::with_options(&c, kinds, design, wide).unwrap();
     let inputs = p.inputs().iter().map(|&i| x(i)).collect();
     let out = vec![0.0; p.outputs()];
     let regs = p.regs();
@@ -238,7 +238,6 @@ fn lower_all_builtins(b: Bencher) {
         .iter()
         .map(|info| vs_derive::compile_str(info.source, None).unwrap())
         .collect();
-    // `bench_local`: a compiled feature holds proc-macro2 spans, which are not `Sync`
     b.bench_local(|| {
         for c in &cs {
             for design in [Design::Match, Design::Runs] {

@@ -294,7 +294,6 @@ fn panda_runs_a_builtin_and_a_feature_file() {
             "locked_joints = { panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02 }\n",
             "",
         )
-        .replace("../reference", "../reference")
     });
     assert!(
         e.contains("panda_finger_joint") && e.contains("locked_joints"),
@@ -334,7 +333,7 @@ fn one_joint_chain_runs_and_checks_theorem_1() {
         "/// Horizontal image coordinate of a point (pixels).\nfeature u {\n    param x: point;\n    let c = cam(x);\n    output u = proj(c).x / c.z;\n}\n",
     )
     .unwrap();
-    let scn = format!(
+    let scn = String::from(
         r#"[robot]
 urdf = "pan.urdf"
 q0 = [0.15]
@@ -349,8 +348,8 @@ height = 480
 rate = 100.0
 [feature]
 file = "u.vs"
-truth = {{ x = [1.0, 0.0, 0.0] }}
-initial = {{ x = [0.8, 0.1, 0.05] }}
+truth = { x = [1.0, 0.0, 0.0] }
+initial = { x = [0.8, 0.1, 0.05] }
 [desired]
 q = [0.0]
 [gains]
@@ -362,7 +361,7 @@ gamma = 1.0
 dt = 0.001
 controller_period = 0.001
 duration = 6.0
-"#
+"#,
     );
     std::fs::write(dir.join("one.toml"), &scn).unwrap();
     let out = dir.join("out");
