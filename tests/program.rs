@@ -55,11 +55,14 @@ fn entry(rng: &mut Rng, wild: bool) -> f64 {
     rng.uniform(-2.0, 2.0)
 }
 
+/// The measured signals of a pose and geometry: `(r, t, k, lambda) -> s`.
+type SOf = dyn Fn(&[[f64; 3]; 3], &[f64; 3], &[[f64; 3]; 3], &[f64]) -> Vec<f64>;
+
 fn random_inputs(
     rng: &mut Rng,
     dims: (usize, usize, usize, usize),
     wild: bool,
-    s_of: &dyn Fn(&[[f64; 3]; 3], &[f64; 3], &[[f64; 3]; 3], &[f64]) -> Vec<f64>,
+    s_of: &SOf,
 ) -> Inputs {
     let (m, p, l, ns) = dims;
     let mut v = |n: usize| (0..n).map(|_| entry(rng, wild)).collect::<Vec<f64>>();
@@ -124,9 +127,10 @@ fn run(p: &Program, x: &Inputs, regs: &mut [f64]) -> Vec<f64> {
 
 /// Every dispatch design, with `u16` indices into the fixed frame and with `u32`
 /// (`wide`) bounds-checked ones.
-const DESIGNS: [(Design, bool); 4] = [
+const DESIGNS: [(Design, bool); 5] = [
     (Design::Match, false),
     (Design::Runs, false),
+    (Design::Levels, false),
     (Design::Match, true),
     (Design::Runs, true),
 ];
@@ -227,7 +231,7 @@ fn program_equals_compiled_bit_for_bit() {
     let counts = compare_all(60, false);
     assert_eq!(counts.len(), vs_generated::FEATURES.len());
     for (name, n) in counts {
-        assert!(n > 60 * 4 * 20, "{name}: only {n} outputs compared");
+        assert!(n > 60 * 5 * 20, "{name}: only {n} outputs compared");
     }
 }
 
@@ -305,25 +309,16 @@ fn program_eval_does_not_allocate() {
             progs.push(Program::with_options(&c, &TICK, design, wide).unwrap());
         }
     }
-    let bufs: Vec<(Vec<Vec<f64>>, Vec<f64>, Vec<f64>)> = progs
+    let inputs: Vec<Vec<Vec<f64>>> = progs
         .iter()
-        .map(|p| {
-            (
-                p.input_lens().map(|n| vec![0.5; n]).collect(),
-                vec![0.0; p.outputs()],
-                p.regs(),
-            )
-        })
+        .map(|p| p.input_lens().map(|n| vec![0.5; n]).collect())
         .collect();
-    let mut bufs = bufs;
-    let mut slices: Vec<Vec<&[f64]>> = Vec::new();
-    let mut outs = Vec::new();
-    let mut regs = Vec::new();
-    for (ins, out, r) in bufs.iter_mut() {
-        slices.push(ins.iter().map(|v| v.as_slice()).collect());
-        outs.push(std::mem::take(out));
-        regs.push(std::mem::take(r));
-    }
+    let slices: Vec<Vec<&[f64]>> = inputs
+        .iter()
+        .map(|v| v.iter().map(|x| x.as_slice()).collect())
+        .collect();
+    let mut outs: Vec<Vec<f64>> = progs.iter().map(|p| vec![0.0; p.outputs()]).collect();
+    let mut regs: Vec<Vec<f64>> = progs.iter().map(|p| p.regs()).collect();
     let before = allocations();
     for (((p, x), out), r) in progs
         .iter()

@@ -37,12 +37,12 @@ struct Bound {
 fn bind(
     name: &str,
     kinds: &[FunctionKind],
-    design: Design,
+    (design, wide): (Design, bool),
     x: &dyn Fn(Input) -> Vec<f64>,
 ) -> Bound {
     let info = vs_generated::feature_info(name).unwrap();
     let c = vs_derive::compile_str(info.source, None).unwrap();
-    let p = Program::with_design(&c, kinds, design).unwrap();
+    let p = Program::with_options(&c, kinds, design, wide).unwrap();
     let inputs = p.inputs().iter().map(|&i| x(i)).collect();
     let out = vec![0.0; p.outputs()];
     let regs = p.regs();
@@ -204,6 +204,18 @@ macro_rules! benches {
             fn tick_runs(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, false), false)) }
             #[divan::bench]
             fn tick_runs_fused(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, false), true)) }
+            #[divan::bench]
+            fn z_hat_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::ZHat], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn a_c_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::AC], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn dz_dxi_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::DzDxi], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn y_c_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::YC], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn w_zeta_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::WZeta], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn tick_levels_fused(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Levels, false), true)) }
             #[divan::bench]
             fn tick_runs_fused_wide(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, true), true)) }
             #[divan::bench]

@@ -60,6 +60,11 @@ pub enum Design {
     /// each run a tight loop without dispatch: one `match` per run.
     #[default]
     Runs,
+    /// Runs as in [`Design::Runs`], scheduled by level instead: every instruction at its
+    /// depth in the DAG (1 + its deepest operand's), runs of one opcode within a level, so
+    /// that no instruction of a run depends on another of the same run (more
+    /// instruction-level parallelism, more runs).
+    Levels,
 }
 
 /// Why a program could not be built or run.
@@ -557,6 +562,7 @@ impl Program {
         let order = match design {
             Design::Match => live,
             Design::Runs => schedule_runs(&ins, &live),
+            Design::Levels => schedule_levels(&ins, &live),
         };
         // frame: inputs, constants, temporaries
         let const_at = n_in;
@@ -903,6 +909,21 @@ fn schedule_runs(ins: &[(Op, [V; 4])], live: &[u32]) -> Vec<u32> {
     order
 }
 
+/// `live` ordered by (depth, opcode, position): a topological order in which the runs of
+/// one opcode are independent instructions.
+fn schedule_levels(ins: &[(Op, [V; 4])], live: &[u32]) -> Vec<u32> {
+    let mut depth = vec![0u32; ins.len()];
+    for &i in live {
+        depth[i as usize] = 1 + operands(ins, i)
+            .map(|j| depth[j as usize])
+            .max()
+            .unwrap_or(0);
+    }
+    let mut order = live.to_vec();
+    order.sort_by_key(|&i| (depth[i as usize], ins[i as usize].0, i));
+    order
+}
+
 /// Registers for the instructions in `order`: a temporary's register is free again
 /// after its last use (outputs stay to the end). Returns each instruction's frame
 /// slot and the frame size.
@@ -972,7 +993,7 @@ fn encode<I: Copy>(encoded: &[(Op, [u32; 5])], design: Design, ix: impl Fn(u32) 
                 })
                 .collect(),
         ),
-        Design::Runs => {
+        Design::Runs | Design::Levels => {
             let mut r = Runs {
                 runs: Vec::new(),
                 un: Vec::new(),
