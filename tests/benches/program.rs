@@ -205,6 +205,18 @@ macro_rules! benches {
             #[divan::bench]
             fn tick_runs_fused(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, false), true)) }
             #[divan::bench]
+            fn z_hat_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::ZHat], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn a_c_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::AC], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn dz_dxi_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::DzDxi], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn y_c_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::YC], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn w_zeta_levels(b: Bencher) { bench_programs(b, progs(&[FunctionKind::WZeta], (Design::Levels, false), true)) }
+            #[divan::bench]
+            fn tick_levels_fused(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Levels, false), true)) }
+            #[divan::bench]
             fn tick_runs_fused_wide(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Runs, true), true)) }
             #[divan::bench]
             fn tick_match_fused_wide(b: Bencher) { bench_programs(b, progs(&TICK, (Design::Match, true), true)) }
