@@ -76,6 +76,51 @@ fn check(name: &str) {
         c.y_c(&r, &cc, &k, &s, &y, &dy, &b, &mut a, &mut sc);
         l.y_c(&r, &cc, &k, &s, &y, &dy, &b, &mut b2, &mut sl);
         assert!(same(&a, &b2), "{name}: y_c");
+        // the fused tick program gives the four functions' bits
+        let (mut a1, mut d1, mut z1, mut y1) = (
+            vec![[0.0; 6]; m],
+            vec![[0.0; 6]; m],
+            vec![0.0; m],
+            vec![0.0; 6 * p],
+        );
+        let (mut a2, mut d2, mut z2, mut y2) = (a1.clone(), d1.clone(), z1.clone(), y1.clone());
+        for (f, (a, d, z, yc), sc) in [
+            (
+                &*c as &dyn FeatureModel,
+                (&mut a1, &mut d1, &mut z1, &mut y1),
+                &mut sc,
+            ),
+            (
+                &l as &dyn FeatureModel,
+                (&mut a2, &mut d2, &mut z2, &mut y2),
+                &mut sl,
+            ),
+        ] {
+            f.tick_terms(
+                &r,
+                &cc,
+                &k,
+                &s,
+                &y,
+                &dy,
+                &b,
+                &theta,
+                vs_runtime::feature::TickTerms {
+                    a_c: a,
+                    dz_dxi: d,
+                    z_hat: z,
+                    y_c: yc,
+                },
+                sc,
+            );
+        }
+        assert!(
+            same(a1.as_flattened(), a2.as_flattened())
+                && same(d1.as_flattened(), d2.as_flattened())
+                && same(&z1, &z2)
+                && same(&y1, &y2),
+            "{name}: tick_terms"
+        );
         let (mut wa, mut wb, mut za, mut zb) = (
             vec![0.0; m * p],
             vec![0.0; m * p],

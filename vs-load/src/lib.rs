@@ -28,7 +28,7 @@ use std::path::Path;
 use vs_derive::codegen::program::Program;
 use vs_derive::compile::{Compiled, FunctionKind, Input};
 use vs_runtime::feature::{
-    FeatureInfo, FeatureModel, Mat3, ObservationBuf, ParamInfo, ParamKind, Vec3,
+    FeatureInfo, FeatureModel, Mat3, ObservationBuf, ParamInfo, ParamKind, TickTerms, Vec3,
 };
 
 /// A feature generated at run time from its definition, evaluated by register-machine
@@ -43,6 +43,10 @@ pub struct LoadedFeature {
     dz_dxi: Program,
     y_c: Program,
     w_zeta: Program,
+    /// `a_c`, `dz_dxi`, `z_hat`, `y_c` as one program (shared subexpressions, one call).
+    tick: Program,
+    /// Output ranges of `tick`, in that order.
+    tick_ranges: [std::ops::Range<usize>; 4],
     /// Registers: the largest frame of the programs.
     regs: usize,
     /// Output staging for `observe` and `w_zeta` (copied out).
@@ -172,6 +176,19 @@ impl LoadedFeature {
             lambda_names,
             params,
         };
+        const TICK: [FunctionKind; 4] = [
+            FunctionKind::AC,
+            FunctionKind::DzDxi,
+            FunctionKind::ZHat,
+            FunctionKind::YC,
+        ];
+        let tick = Program::new(c, &TICK).map_err(|e| {
+            format!(
+                "error: feature `{}`: tick program: {e:?}",
+                c.analysis.model.name
+            )
+        })?;
+        let tick_ranges = TICK.map(|k| tick.output_range(k).unwrap_or(0..0));
         let f = LoadedFeature {
             observe: prog(FunctionKind::Observe)?,
             theta_of: prog(FunctionKind::ThetaOf)?,
@@ -180,6 +197,8 @@ impl LoadedFeature {
             dz_dxi: prog(FunctionKind::DzDxi)?,
             y_c: prog(FunctionKind::YC)?,
             w_zeta: prog(FunctionKind::WZeta)?,
+            tick,
+            tick_ranges,
             regs: 0,
             stage: 0,
             info,
@@ -192,9 +211,14 @@ impl LoadedFeature {
             &f.dz_dxi,
             &f.y_c,
             &f.w_zeta,
+            &f.tick,
         ];
         let regs = progs.iter().map(|p| p.regs_len()).max().unwrap_or(0);
-        let stage = f.observe.outputs().max(f.w_zeta.outputs());
+        let stage = f
+            .observe
+            .outputs()
+            .max(f.w_zeta.outputs())
+            .max(f.tick.outputs());
         Ok(LoadedFeature { regs, stage, ..f })
     }
 
@@ -386,6 +410,50 @@ impl FeatureModel for LoadedFeature {
             ..Args::new()
         };
         run(&self.y_c, &args, out, regs);
+    }
+
+    fn tick_terms(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        dy: &[f64],
+        b: &[f64],
+        theta: &[f64],
+        out: TickTerms<'_>,
+        scratch: &mut [f64],
+    ) {
+        let Some((regs, stage)) = self.split(scratch) else {
+            out.z_hat.fill(f64::NAN);
+            return;
+        };
+        let stage = &mut stage[..self.tick.outputs()];
+        let args = Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            y,
+            dy,
+            b,
+            theta,
+            ..Args::new()
+        };
+        run(&self.tick, &args, stage, regs);
+        let dst: [&mut [f64]; 4] = [
+            out.a_c.as_flattened_mut(),
+            out.dz_dxi.as_flattened_mut(),
+            out.z_hat,
+            out.y_c,
+        ];
+        for (d, r) in dst.into_iter().zip(&self.tick_ranges) {
+            match stage.get(r.clone()) {
+                Some(src) if src.len() == d.len() => d.copy_from_slice(src),
+                _ => d.fill(f64::NAN),
+            }
+        }
     }
 
     fn w_zeta(

@@ -79,7 +79,7 @@ use std::sync::Arc;
 use nalgebra::{Cholesky, DMatrix, SVector, Vector6};
 
 use crate::camera::Frame;
-use crate::feature::{c_of, FeatureModel, Mat3, Vec3};
+use crate::feature::{c_of, FeatureModel, Mat3, TickTerms, Vec3};
 use crate::history::{History, ImageMeta, SelectionPolicy};
 use crate::robot::Robot;
 
@@ -566,15 +566,21 @@ impl<const N: usize> Controller<N> {
             w.dy[i] = y[i] - self.y_d[i];
             w.bdy[i] = self.b[i] * w.dy[i];
         }
-        f.a_c(&r, &c, &self.k, s, y, &self.theta, &mut w.a, &mut w.scratch);
-        f.dz_dxi(&r, &c, &self.k, s, &self.theta, &mut w.dz, &mut w.scratch);
-        f.z_hat(
+        f.tick_terms(
             &r,
             &c,
             &self.k,
             s,
+            y,
+            &w.dy,
+            &self.b,
             &self.theta,
-            &mut w.z_hat,
+            TickTerms {
+                a_c: &mut w.a,
+                dz_dxi: &mut w.dz,
+                z_hat: &mut w.z_hat,
+                y_c: &mut w.yc,
+            },
             &mut w.scratch,
         );
 
@@ -590,17 +596,6 @@ impl<const N: usize> Controller<N> {
 
         // Regressor term of the adaptive law: Yᵀ q̇ = Y_cᵀ ξ.
         let xi = jc * qd;
-        f.y_c(
-            &r,
-            &c,
-            &self.k,
-            s,
-            y,
-            &w.dy,
-            &self.b,
-            &mut w.yc,
-            &mut w.scratch,
-        );
         let p = self.p;
         for (kk, o) in w.yxi.iter_mut().enumerate() {
             let mut acc = 0.0;

@@ -222,6 +222,20 @@ impl ObservationBuf {
     }
 }
 
+/// The outputs of [`FeatureModel::tick_terms`]: `Â_c` (m rows of 6), `∂ẑ/∂ξ` (m rows of
+/// 6), ẑ (m) and `Y_c` (6 × p, row-major).
+#[derive(Debug)]
+pub struct TickTerms<'a> {
+    /// `Â_c`.
+    pub a_c: &'a mut [[f64; 6]],
+    /// `∂ẑ/∂ξ`.
+    pub dz_dxi: &'a mut [[f64; 6]],
+    /// ẑ.
+    pub z_hat: &'a mut [f64],
+    /// `Y_c`.
+    pub y_c: &'a mut [f64],
+}
+
 /// A feature whose sizes are known at run time: what the controller, the camera and the
 /// simulator work with. It is object safe, so one controller type serves a feature
 /// compiled into the program ([`Compiled`], the generated module of `vs_generated` or of
@@ -308,6 +322,30 @@ pub trait FeatureModel: Send + Sync {
         out: &mut [f64],
         scratch: &mut [f64],
     );
+    /// Everything one controller tick needs at once: [`FeatureModel::a_c`],
+    /// [`FeatureModel::dz_dxi`], [`FeatureModel::z_hat`] at θ̂ and [`FeatureModel::y_c`]
+    /// for the error `dy` and gains `b`, into `out`. The default calls the four methods;
+    /// an implementation may share their common subexpressions (a loaded feature runs
+    /// them as one program) but must give the same values.
+    #[allow(clippy::too_many_arguments)]
+    fn tick_terms(
+        &self,
+        r: &Mat3,
+        c: &Vec3,
+        k: &Mat3,
+        s: &[f64],
+        y: &[f64],
+        dy: &[f64],
+        b: &[f64],
+        theta: &[f64],
+        out: TickTerms<'_>,
+        scratch: &mut [f64],
+    ) {
+        self.a_c(r, c, k, s, y, theta, out.a_c, scratch);
+        self.dz_dxi(r, c, k, s, theta, out.dz_dxi, scratch);
+        self.z_hat(r, c, k, s, theta, out.z_hat, scratch);
+        self.y_c(r, c, k, s, y, dy, b, out.y_c, scratch);
+    }
     /// `W` (m × p, row-major) and `ζ` (m) of eq. 20–21, into `w` and `zeta`.
     #[allow(clippy::too_many_arguments)]
     fn w_zeta(
