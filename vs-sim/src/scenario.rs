@@ -711,6 +711,19 @@ impl Scenario {
     /// [`Scenario::feature_source`]) on a robot with `N` joints (the caller dispatches on
     /// [`Scenario::robot_dof`]).
     ///
+    /// ```
+    /// use vs_sim::scenario::Scenario;
+    /// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/point_arm3.toml");
+    /// let mut scn = Scenario::load(path).unwrap();
+    /// scn.file.timing.duration = 0.5;
+    /// // a compiled feature (or `vs_load::LoadedFeature` for a .vs file at run time)
+    /// let feature = vs_generated::model("point").unwrap();
+    /// let mut sim = scn.build::<3>(feature).unwrap();
+    /// let summary = sim.run(&scn.name, |_, _| {});
+    /// assert!(summary.failure.is_none());
+    /// assert!(sim.log().len() > 10);
+    /// ```
+    ///
     /// # Errors
     /// Any inconsistency, naming the field.
     pub fn build<const N: usize>(
