@@ -95,6 +95,10 @@ enum Cmd {
         /// Also check the traced functions against the generic algorithm at 20 random states.
         #[arg(long)]
         check: bool,
+        /// Lock a joint at a position (rad, or m for a prismatic joint), its subtree merged
+        /// into the parent body: JOINT=POSITION, repeatable (e.g. the Panda's fingers).
+        #[arg(long, value_name = "JOINT=POSITION")]
+        lock: Vec<String>,
     },
 }
 
@@ -129,11 +133,12 @@ fn main() -> ExitCode {
             ops,
             out,
             check,
+            lock,
         } => gravity
             .as_deref()
             .map(robot_gen::parse_gravity)
             .transpose()
-            .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, check))
+            .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, &lock, check))
             .and_then(|g| {
                 match &out {
                     Some(p) => std::fs::write(p, &g.code)

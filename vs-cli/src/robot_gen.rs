@@ -21,7 +21,7 @@
 
 use std::path::Path;
 
-use vs_robot_gen::{Error, Generated};
+use vs_robot_gen::{Error, Generated, UrdfOptions};
 
 /// Runs `vs robot-gen`: the module (printed by the caller) and its op counts; with
 /// `check`, the worst differences printed to stderr first.
@@ -34,15 +34,20 @@ pub fn run(
     camera: &str,
     name: &str,
     gravity: Option<[f64; 3]>,
+    locks: &[String],
     check: bool,
 ) -> Result<Generated, String> {
     let msg = |e: Error| match e {
         Error::Name(_) => format!("--name: {e}"),
         e => e.to_string(),
     };
-    let generated = vs_robot_gen::generate_module(urdf, camera, name, gravity).map_err(msg)?;
+    let options = parse_locks(locks)?;
+    let generated =
+        vs_robot_gen::generate_module_with_options(urdf, camera, name, gravity, &options)
+            .map_err(msg)?;
     if check {
-        let report = vs_robot_gen::check(urdf, camera, gravity).map_err(msg)?;
+        let report =
+            vs_robot_gen::check_with_options(urdf, camera, gravity, &options).map_err(msg)?;
         for (n, e) in &report.worst {
             eprintln!("check: {n:24} worst relative difference {e:.1e}");
         }
@@ -64,4 +69,19 @@ pub fn parse_gravity(s: &str) -> Result<[f64; 3], String> {
             "--gravity: `{s}`: give three finite numbers X,Y,Z (m/s²)"
         )),
     }
+}
+
+/// Parses `--lock JOINT=POSITION` flags (rad or m) into URDF options.
+pub fn parse_locks(locks: &[String]) -> Result<UrdfOptions, String> {
+    let mut o = UrdfOptions::default();
+    for l in locks {
+        let (j, v) = l.split_once('=').ok_or_else(|| {
+            format!("--lock: `{l}`: give JOINT=POSITION, e.g. --lock panda_finger_joint1=0.02")
+        })?;
+        let v: f64 = v.trim().parse().map_err(|e| {
+            format!("--lock: `{l}`: {e}; give a number (rad, or m for a prismatic joint)")
+        })?;
+        o.locked_joints.insert(j.trim().to_string(), v);
+    }
+    Ok(o)
 }

@@ -22,6 +22,46 @@ fn vs(args: &[&str]) -> (bool, String, String) {
 /// The command prints what the library generates (`vs_robot_gen::generate_module`,
 /// the checked-in modules' generator, whose own tests compare them with
 /// `generated/src/robots/*.rs`), and `--out` writes the same bytes.
+/// Every reference robot, the Panda with its fingers locked by `--lock`: `vs robot-gen`
+/// prints what the library generates (the checked-in module).
+#[test]
+fn prints_every_reference_module_with_locks() {
+    for r in vs_robot_gen::reference::ROBOTS {
+        let mut args: Vec<String> = [
+            "robot-gen",
+            r.urdf,
+            "--camera",
+            r.camera_frame,
+            "--name",
+            r.name,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for (j, v) in r.locked_joints {
+            args.push("--lock".into());
+            args.push(format!("{j}={v}"));
+        }
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (ok, code, err) = vs(&a);
+        assert!(ok, "{}: {err}", r.name);
+        assert!(
+            code == r.generate(std::path::Path::new(ROOT)).unwrap(),
+            "{}: vs robot-gen differs from the library",
+            r.name
+        );
+    }
+    let (ok, _, err) = vs(&[
+        "robot-gen",
+        "reference/robots/panda.urdf",
+        "--name",
+        "p",
+        "--lock",
+        "panda_finger_joint1",
+    ]);
+    assert!(!ok && err.contains("JOINT=POSITION"), "{err}");
+}
+
 #[test]
 fn prints_the_library_module() {
     let r = &vs_robot_gen::reference::ROBOTS[0];
