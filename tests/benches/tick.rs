@@ -260,6 +260,13 @@ macro_rules! sim_benches {
             ur5_bare_at_1ms(),
             $generated
         );
+        sim_bench!(
+            panda_points3_ctrl5ms_1s,
+            points3,
+            7,
+            at_1ms("points3_panda", 0.005),
+            $generated
+        );
     };
 }
 
