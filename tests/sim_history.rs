@@ -214,14 +214,7 @@ macro_rules! check_builtin {
 /// The same for the raw form (`vs_generated::raw`, dim θ = 159 for area_paper).
 macro_rules! check_raw {
     ($m:ident, $n:literal, $name:expr, $pol:expr) => {{
-        use vs_generated::raw::$m as f;
-        let raw: Arc<dyn FeatureModel> = Arc::new(vs_runtime::feature::Compiled::<
-            f::Feature,
-            { f::M },
-            { f::THETA_DIM },
-            { f::LAMBDA_DIM },
-            { f::MEAS_DIM },
-        >::new());
+        let raw: Arc<dyn FeatureModel> = Arc::new(vs_runtime::compiled!(vs_generated::raw::$m));
         check::<$n>($name, $pol, Some(raw))
     }};
 }

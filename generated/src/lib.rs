@@ -79,13 +79,7 @@ pub fn model(name: &str) -> Option<std::sync::Arc<dyn vs_runtime::feature::Featu
     macro_rules! pick {
         ($($n:ident),*) => {
             match name {
-                $(stringify!($n) => Some(std::sync::Arc::new(vs_runtime::feature::Compiled::<
-                    $n::Feature,
-                    { $n::M },
-                    { $n::THETA_DIM },
-                    { $n::LAMBDA_DIM },
-                    { $n::MEAS_DIM },
-                >::new())),)*
+                $(stringify!($n) => Some(std::sync::Arc::new(vs_runtime::compiled!($n))),)*
                 _ => None,
             }
         };

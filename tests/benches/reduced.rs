@@ -18,14 +18,7 @@ fn main() {
 /// `vs_generated::raw::x`) as a run-time model.
 macro_rules! compiled {
     ($f:path) => {{
-        use $f as f;
-        let m: Arc<dyn FeatureModel> = Arc::new(vs_runtime::feature::Compiled::<
-            f::Feature,
-            { f::M },
-            { f::THETA_DIM },
-            { f::LAMBDA_DIM },
-            { f::MEAS_DIM },
-        >::new());
+        let m: Arc<dyn FeatureModel> = Arc::new(vs_runtime::compiled!($f));
         m
     }};
 }

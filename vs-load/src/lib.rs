@@ -86,6 +86,21 @@ impl<'a> Args<'a> {
         }
     }
 
+    /// The camera-pose inputs `r`, `c`, `k` (matrices row-major) and the measured `s`.
+    fn pose(r: &'a Mat3, c: &'a Vec3, k: &'a Mat3, s: &'a [f64]) -> Self {
+        Args {
+            r: r.as_flattened(),
+            c,
+            k: k.as_flattened(),
+            s,
+            ..Args::new()
+        }
+    }
+
+    fn with_theta(self, theta: &'a [f64]) -> Self {
+        Args { theta, ..self }
+    }
+
     fn get(&self, i: Input) -> &'a [f64] {
         match i {
             Input::R => self.r,
@@ -143,28 +158,25 @@ impl LoadedFeature {
     /// # Errors
     /// A program that cannot be built.
     pub fn from_compiled(c: &Compiled) -> Result<Self, String> {
-        let prog = |k: FunctionKind| {
-            Program::new(c, &[k])
-                .map_err(|e| format!("error: feature `{}`: {k}: {e:?}", c.analysis.model.name))
-        };
         let model = &c.analysis.model;
+        let prog = |kinds: &[FunctionKind]| {
+            Program::new(c, kinds)
+                .map_err(|e| format!("error: feature `{}`: {kinds:?}: {e:?}", model.name))
+        };
         let theta_names = vs_derive::derive::theta_names(model, &c.analysis.derived);
-        let mut lambda_names = Vec::new();
-        let mut params = Vec::new();
-        let mut offset = 0;
-        for p in &model.params {
-            let len = p.kind.len();
-            let kind = ParamKind::from_name(p.kind.name())
-                .ok_or_else(|| format!("error: parameter `{}`: unknown kind", p.name))?;
-            params.push(ParamInfo {
-                name: p.name.clone(),
-                kind,
-                offset,
-                len,
-            });
-            offset += len;
-        }
-        lambda_names.extend(vs_derive::derive::lambda_names(model));
+        let params = model
+            .params
+            .iter()
+            .map(|p| {
+                Ok(ParamInfo {
+                    name: p.name.clone(),
+                    kind: ParamKind::from_name(p.kind.name())
+                        .ok_or_else(|| format!("error: parameter `{}`: unknown kind", p.name))?,
+                    offset: p.offset,
+                    len: p.kind.len(),
+                })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
         let info = FeatureInfo {
             name: model.name.clone(),
             m: model.rows.len(),
@@ -173,7 +185,7 @@ impl LoadedFeature {
             s: model.syms.ns,
             homogeneous: c.analysis.derived.homogeneous,
             theta_names,
-            lambda_names,
+            lambda_names: vs_derive::derive::lambda_names(model),
             params,
         };
         const TICK: [FunctionKind; 4] = [
@@ -182,53 +194,65 @@ impl LoadedFeature {
             FunctionKind::ZHat,
             FunctionKind::YC,
         ];
-        let tick = Program::new(c, &TICK).map_err(|e| {
-            format!(
-                "error: feature `{}`: tick program: {e:?}",
-                c.analysis.model.name
-            )
-        })?;
+        let tick = prog(&TICK)?;
         let tick_ranges = TICK.map(|k| tick.output_range(k).unwrap_or(0..0));
-        let f = LoadedFeature {
-            observe: prog(FunctionKind::Observe)?,
-            theta_of: prog(FunctionKind::ThetaOf)?,
-            z_hat: prog(FunctionKind::ZHat)?,
-            a_c: prog(FunctionKind::AC)?,
-            dz_dxi: prog(FunctionKind::DzDxi)?,
-            y_c: prog(FunctionKind::YC)?,
-            w_zeta: prog(FunctionKind::WZeta)?,
+        let observe = prog(&[FunctionKind::Observe])?;
+        let w_zeta = prog(&[FunctionKind::WZeta])?;
+        let theta_of = prog(&[FunctionKind::ThetaOf])?;
+        let z_hat = prog(&[FunctionKind::ZHat])?;
+        let a_c = prog(&[FunctionKind::AC])?;
+        let dz_dxi = prog(&[FunctionKind::DzDxi])?;
+        let y_c = prog(&[FunctionKind::YC])?;
+        let regs = [
+            &observe, &theta_of, &z_hat, &a_c, &dz_dxi, &y_c, &w_zeta, &tick,
+        ]
+        .iter()
+        .map(|p| p.regs_len())
+        .max()
+        .unwrap_or(0);
+        // outputs that are not one caller slice are staged, then copied out
+        let stage = observe.outputs().max(w_zeta.outputs()).max(tick.outputs());
+        Ok(LoadedFeature {
+            info,
+            observe,
+            theta_of,
+            z_hat,
+            a_c,
+            dz_dxi,
+            y_c,
+            w_zeta,
             tick,
             tick_ranges,
-            regs: 0,
-            stage: 0,
-            info,
-        };
-        let progs = [
-            &f.observe,
-            &f.theta_of,
-            &f.z_hat,
-            &f.a_c,
-            &f.dz_dxi,
-            &f.y_c,
-            &f.w_zeta,
-            &f.tick,
-        ];
-        let regs = progs.iter().map(|p| p.regs_len()).max().unwrap_or(0);
-        let stage = f
-            .observe
-            .outputs()
-            .max(f.w_zeta.outputs())
-            .max(f.tick.outputs());
-        Ok(LoadedFeature { regs, stage, ..f })
+            regs,
+            stage,
+        })
     }
 
-    /// Splits `scratch` into the registers and the output staging area.
-    fn split<'s>(&self, scratch: &'s mut [f64]) -> Option<(&'s mut [f64], &'s mut [f64])> {
+    /// Runs `p` on `args` into `out`; NaN outputs when `scratch` is shorter than
+    /// [`FeatureModel::scratch_len`].
+    fn eval(&self, p: &Program, args: &Args<'_>, out: &mut [f64], scratch: &mut [f64]) {
+        if scratch.len() < self.regs + self.stage {
+            out.fill(f64::NAN);
+            return;
+        }
+        run(p, args, out, &mut scratch[..self.regs]);
+    }
+
+    /// Runs `p` on `args` into the staging area of `scratch` and returns its outputs;
+    /// `None` when `scratch` is shorter than [`FeatureModel::scratch_len`].
+    fn eval_staged<'s>(
+        &self,
+        p: &Program,
+        args: &Args<'_>,
+        scratch: &'s mut [f64],
+    ) -> Option<&'s [f64]> {
         if scratch.len() < self.regs + self.stage {
             return None;
         }
         let (regs, rest) = scratch.split_at_mut(self.regs);
-        Some((regs, &mut rest[..self.stage]))
+        let stage = &mut rest[..p.outputs()];
+        run(p, args, stage, regs);
+        Some(stage)
     }
 }
 
@@ -251,11 +275,6 @@ impl FeatureModel for LoadedFeature {
         scratch: &mut [f64],
     ) {
         let (m, s) = (self.info.m, self.info.s);
-        let Some((regs, stage)) = self.split(scratch) else {
-            out.y.fill(f64::NAN);
-            return;
-        };
-        let stage = &mut stage[..self.observe.outputs()];
         let args = Args {
             r: r.as_flattened(),
             t,
@@ -263,14 +282,17 @@ impl FeatureModel for LoadedFeature {
             lambda,
             ..Args::new()
         };
-        run(&self.observe, &args, stage, regs);
+        let Some(stage) = self.eval_staged(&self.observe, &args, scratch) else {
+            out.y.fill(f64::NAN);
+            return;
+        };
         if out.y.len() != m || out.s.len() != s || out.z.len() != m {
+            out.y.fill(f64::NAN);
             return;
         }
         out.y.copy_from_slice(&stage[..m]);
         out.s.copy_from_slice(&stage[m..m + s]);
         out.z.copy_from_slice(&stage[m + s..2 * m + s]);
-        let pts = &stage[2 * m + s..];
         // the same reduction as the generated `observe` (`bbox_of` over (u, v, depth))
         let (mut md, mut bb) = (
             f64::INFINITY,
@@ -281,7 +303,7 @@ impl FeatureModel for LoadedFeature {
                 f64::NEG_INFINITY,
             ],
         );
-        for p in pts.chunks_exact(3) {
+        for p in stage[2 * m + s..].chunks_exact(3) {
             md = md.min(p[2]);
             bb[0] = bb[0].min(p[0]);
             bb[1] = bb[1].min(p[1]);
@@ -293,15 +315,11 @@ impl FeatureModel for LoadedFeature {
     }
 
     fn theta_of(&self, lambda: &[f64], theta: &mut [f64], scratch: &mut [f64]) {
-        let Some((regs, _)) = self.split(scratch) else {
-            theta.fill(f64::NAN);
-            return;
-        };
         let args = Args {
             lambda,
             ..Args::new()
         };
-        run(&self.theta_of, &args, theta, regs);
+        self.eval(&self.theta_of, &args, theta, scratch);
     }
 
     fn z_hat(
@@ -314,19 +332,8 @@ impl FeatureModel for LoadedFeature {
         out: &mut [f64],
         scratch: &mut [f64],
     ) {
-        let Some((regs, _)) = self.split(scratch) else {
-            out.fill(f64::NAN);
-            return;
-        };
-        let args = Args {
-            r: r.as_flattened(),
-            c,
-            k: k.as_flattened(),
-            s,
-            theta,
-            ..Args::new()
-        };
-        run(&self.z_hat, &args, out, regs);
+        let args = Args::pose(r, c, k, s).with_theta(theta);
+        self.eval(&self.z_hat, &args, out, scratch);
     }
 
     fn a_c(
@@ -340,21 +347,11 @@ impl FeatureModel for LoadedFeature {
         out: &mut [[f64; 6]],
         scratch: &mut [f64],
     ) {
-        let out = out.as_flattened_mut();
-        let Some((regs, _)) = self.split(scratch) else {
-            out.fill(f64::NAN);
-            return;
-        };
         let args = Args {
-            r: r.as_flattened(),
-            c,
-            k: k.as_flattened(),
-            s,
             y,
-            theta,
-            ..Args::new()
+            ..Args::pose(r, c, k, s).with_theta(theta)
         };
-        run(&self.a_c, &args, out, regs);
+        self.eval(&self.a_c, &args, out.as_flattened_mut(), scratch);
     }
 
     fn dz_dxi(
@@ -367,20 +364,8 @@ impl FeatureModel for LoadedFeature {
         out: &mut [[f64; 6]],
         scratch: &mut [f64],
     ) {
-        let out = out.as_flattened_mut();
-        let Some((regs, _)) = self.split(scratch) else {
-            out.fill(f64::NAN);
-            return;
-        };
-        let args = Args {
-            r: r.as_flattened(),
-            c,
-            k: k.as_flattened(),
-            s,
-            theta,
-            ..Args::new()
-        };
-        run(&self.dz_dxi, &args, out, regs);
+        let args = Args::pose(r, c, k, s).with_theta(theta);
+        self.eval(&self.dz_dxi, &args, out.as_flattened_mut(), scratch);
     }
 
     fn y_c(
@@ -395,21 +380,13 @@ impl FeatureModel for LoadedFeature {
         out: &mut [f64],
         scratch: &mut [f64],
     ) {
-        let Some((regs, _)) = self.split(scratch) else {
-            out.fill(f64::NAN);
-            return;
-        };
         let args = Args {
-            r: r.as_flattened(),
-            c,
-            k: k.as_flattened(),
-            s,
             y,
             dy,
             b,
-            ..Args::new()
+            ..Args::pose(r, c, k, s)
         };
-        run(&self.y_c, &args, out, regs);
+        self.eval(&self.y_c, &args, out, scratch);
     }
 
     fn tick_terms(
@@ -425,23 +402,13 @@ impl FeatureModel for LoadedFeature {
         out: TickTerms<'_>,
         scratch: &mut [f64],
     ) {
-        let Some((regs, stage)) = self.split(scratch) else {
-            out.z_hat.fill(f64::NAN);
-            return;
-        };
-        let stage = &mut stage[..self.tick.outputs()];
         let args = Args {
-            r: r.as_flattened(),
-            c,
-            k: k.as_flattened(),
-            s,
             y,
             dy,
             b,
-            theta,
-            ..Args::new()
+            ..Args::pose(r, c, k, s).with_theta(theta)
         };
-        run(&self.tick, &args, stage, regs);
+        let stage = self.eval_staged(&self.tick, &args, scratch);
         let dst: [&mut [f64]; 4] = [
             out.a_c.as_flattened_mut(),
             out.dz_dxi.as_flattened_mut(),
@@ -449,7 +416,7 @@ impl FeatureModel for LoadedFeature {
             out.y_c,
         ];
         for (d, r) in dst.into_iter().zip(&self.tick_ranges) {
-            match stage.get(r.clone()) {
+            match stage.and_then(|st| st.get(r.clone())) {
                 Some(src) if src.len() == d.len() => d.copy_from_slice(src),
                 _ => d.fill(f64::NAN),
             }
@@ -467,26 +434,17 @@ impl FeatureModel for LoadedFeature {
         zeta: &mut [f64],
         scratch: &mut [f64],
     ) {
-        let Some((regs, stage)) = self.split(scratch) else {
-            w.fill(f64::NAN);
-            return;
-        };
-        let stage = &mut stage[..self.w_zeta.outputs()];
         let args = Args {
-            r: r.as_flattened(),
-            c,
-            k: k.as_flattened(),
-            s,
             y,
-            ..Args::new()
+            ..Args::pose(r, c, k, s)
         };
-        run(&self.w_zeta, &args, stage, regs);
-        if w.len() + zeta.len() == stage.len() {
-            let (a, b) = stage.split_at(w.len());
-            w.copy_from_slice(a);
-            zeta.copy_from_slice(b);
-        } else {
-            w.fill(f64::NAN);
+        match self.eval_staged(&self.w_zeta, &args, scratch) {
+            Some(stage) if w.len() + zeta.len() == stage.len() => {
+                let (a, b) = stage.split_at(w.len());
+                w.copy_from_slice(a);
+                zeta.copy_from_slice(b);
+            }
+            _ => w.fill(f64::NAN),
         }
     }
 }

@@ -422,6 +422,27 @@ where
     }
 }
 
+/// [`Compiled::new`] of a generated feature module, by its path: the sizes are the
+/// module's constants (`M`, `THETA_DIM`, `LAMBDA_DIM`, `MEAS_DIM`).
+///
+/// ```text
+/// let f: std::sync::Arc<dyn vs_runtime::feature::FeatureModel> =
+///     std::sync::Arc::new(vs_runtime::compiled!(vs_generated::raw::area_paper));
+/// ```
+#[macro_export]
+macro_rules! compiled {
+    ($module:path) => {{
+        use $module as module;
+        $crate::feature::Compiled::<
+            module::Feature,
+            { module::M },
+            { module::THETA_DIM },
+            { module::LAMBDA_DIM },
+            { module::MEAS_DIM },
+        >::new()
+    }};
+}
+
 /// `x` as a fixed-size array reference (no copy).
 #[inline(always)]
 fn arr<const K: usize>(x: &[f64]) -> &[f64; K] {

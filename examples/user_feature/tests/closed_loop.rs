@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use user_feature_example::midpoint;
-use vs_runtime::feature::{Compiled, FeatureModel};
+use vs_runtime::feature::FeatureModel;
 use vs_sim::scenario::Scenario;
 
 #[test]
@@ -16,13 +16,7 @@ fn midpoint_converges_on_arm3() {
         "/../../scenarios/midpoint_arm3.toml"
     ))
     .unwrap();
-    let feature: Arc<dyn FeatureModel> = Arc::new(Compiled::<
-        midpoint::Feature,
-        { midpoint::M },
-        { midpoint::THETA_DIM },
-        { midpoint::LAMBDA_DIM },
-        { midpoint::MEAS_DIM },
-    >::new());
+    let feature: Arc<dyn FeatureModel> = Arc::new(vs_runtime::compiled!(midpoint));
     let (summary, log) = scn.run::<3>(feature, |_, _| {}).unwrap();
     assert!(summary.converged, "{summary}");
     assert!(summary.failure.is_none(), "{summary}");

@@ -2,22 +2,7 @@
 //! library's module, `--ops` and `--check` report on stderr, and bad input is a clear
 //! error naming the flag. (That the checked-in `generated/src/robots/*.rs` are up to
 //! date is tested by the generator crate, `vs-robot-gen/tests/reference.rs`.)
-use std::process::Command;
-
-const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
-
-fn vs(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_vs"))
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use crate::{vs_at_root as vs, ROOT};
 
 /// The command prints what the library generates (`vs_robot_gen::generate_module`,
 /// the checked-in modules' generator, whose own tests compare them with
