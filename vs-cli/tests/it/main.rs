@@ -1,4 +1,5 @@
 //! The `vs` command's tests (it runs the built binary) in one test binary.
+mod build;
 mod cli;
 mod robot_gen;
 mod sim_file;

@@ -26,10 +26,10 @@ pub enum RobotError {
         /// What is wrong with its content.
         source: Box<RobotError>,
     },
-    /// The text is not a URDF that `urdf-rs` can read (malformed XML, missing
-    /// required element or attribute, bad number, ...).
+    /// The text is not a URDF that can be read (malformed XML, missing required element
+    /// or attribute, bad number, unknown joint type, ...).
     Parse {
-        /// The parser's message.
+        /// The parser's message, starting with `line L, column C:`.
         message: String,
     },
     /// The URDF is well-formed but is not a valid kinematic tree, or holds a

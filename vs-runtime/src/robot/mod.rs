@@ -26,7 +26,8 @@
 //!
 //! # URDF handling
 //!
-//! Parsed with `urdf-rs`. The path from the root link to the camera link is the
+//! Parsed by our own reader over the `roxmltree` XML parser (errors give line and
+//! column; why not `urdf-rs`: its build cost, see `urdf_xml.rs`). The path from the root link to the camera link is the
 //! chain; fixed joints are merged into the transforms and the masses of links
 //! rigidly attached to a moving body (on the chain or hanging off it through fixed
 //! joints) are merged into that body, as Pinocchio does. `continuous` joints are
@@ -41,8 +42,8 @@
 //! removes one joint from it. Link inertias must be physically consistent (positive
 //! semi-definite, principal moments satisfying the triangle inequality, as MuJoCo
 //! checks; [`RobotError::InvalidInertia`]). Joint limits are ±∞ when absent
-//! (urdf-rs reports an absent `<limit>` of URDF < 1.2 as `lower = upper = 0`,
-//! which is therefore read as "no limits").
+//! (an absent `<limit>`, read as `lower = upper = 0`, is "no limits"; from URDF 1.2 on
+//! an absent bound is ±∞).
 //!
 //! # Implementation decision: own Featherstone code, no dynamics crate
 //!
@@ -120,6 +121,8 @@ mod linalg;
 mod spatial;
 #[cfg(feature = "urdf")]
 mod urdf;
+#[cfg(feature = "urdf")]
+mod urdf_xml;
 #[cfg(feature = "urdf")]
 pub use urdf::UrdfOptions;
 
@@ -332,9 +335,7 @@ impl<const N: usize> Robot<N> {
         camera_frame: &str,
         options: &UrdfOptions,
     ) -> Result<Self, RobotError> {
-        let model = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
-            message: e.to_string(),
-        })?;
+        let model = urdf_xml::parse(xml).map_err(|message| RobotError::Parse { message })?;
         let chain = urdf::build_chain(&model, camera_frame, N, options)?;
         Ok(Self::from_chain(model.name.clone(), camera_frame, chain))
     }

@@ -9,11 +9,11 @@
 use std::collections::{BTreeMap, HashMap};
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
-use urdf_rs::JointType;
 
 use super::chain::{Chain, ChainJoint, JointKind};
 use super::error::{InertiaProblem, RobotError};
 use super::spatial::{axis_angle_sc, ComInertia, Pose};
+use super::urdf_xml::{Joint, JointType, Link, Origin, Urdf};
 
 /// Options of the URDF loader ([`Robot::from_urdf_str_with_options`],
 /// [`Robot::from_urdf_file_with_options`]); the default is the plain URDF, nothing locked.
@@ -66,23 +66,23 @@ fn finite3(v: &[f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-fn origin_pose(o: &urdf_rs::Pose, what: &str) -> Result<Pose, RobotError> {
-    if !finite3(&o.xyz.0) || !finite3(&o.rpy.0) {
+fn origin_pose(o: &Origin, what: &str) -> Result<Pose, RobotError> {
+    if !finite3(&o.xyz) || !finite3(&o.rpy) {
         return Err(invalid(format!(
             "{what} has a non-finite <origin> (xyz {:?}, rpy {:?}); use finite numbers",
-            o.xyz.0, o.rpy.0
+            o.xyz, o.rpy
         )));
     }
-    Ok(Pose::from_xyz_rpy(o.xyz.0, o.rpy.0))
+    Ok(Pose::from_xyz_rpy(o.xyz, o.rpy))
 }
 
 /// Inertia of a link in the link frame. The rotational inertia must be physically
 /// consistent: positive semi-definite, and its principal moments must satisfy the
 /// triangle inequality `I1 + I2 ≥ I3` for every permutation (MuJoCo's check), both up to
 /// [`INERTIA_TOLERANCE`] relative to the sum of the moments.
-fn link_inertia(link: &urdf_rs::Link) -> Result<ComInertia, RobotError> {
+fn link_inertia(link: &Link) -> Result<ComInertia, RobotError> {
     let inr = &link.inertial;
-    let m = inr.mass.value;
+    let m = inr.mass;
     let t = &inr.inertia;
     let vals = [m, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
     if vals.iter().any(|x| !x.is_finite()) {
@@ -149,38 +149,25 @@ fn is_moving(t: &JointType) -> bool {
     !matches!(t, JointType::Fixed)
 }
 
-fn type_name(t: &JointType) -> &'static str {
-    match t {
-        JointType::Revolute => "revolute",
-        JointType::Continuous => "continuous",
-        JointType::Prismatic => "prismatic",
-        JointType::Fixed => "fixed",
-        JointType::Floating => "floating",
-        JointType::Planar => "planar",
-        JointType::Spherical => "spherical",
-    }
-}
-
 /// Position limits `(lower, upper)` of a revolute, continuous or prismatic joint, rad or
 /// m; ±∞ when absent.
-fn joint_limits(jt: &urdf_rs::Joint) -> (f64, f64) {
+fn joint_limits(jt: &Joint) -> (f64, f64) {
     match jt.joint_type {
         JointType::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
-        // urdf-rs gives 0/0 for an absent <limit> (URDF < 1.2) and ±∞ for absent
-        // bounds (URDF ≥ 1.2); a zero range is read as "no limits".
+        // An absent <limit> reads as 0/0 (urdf_xml); a zero range is "no limits".
         _ if jt.limit.lower == 0.0 && jt.limit.upper == 0.0 => (f64::NEG_INFINITY, f64::INFINITY),
         _ => (jt.limit.lower, jt.limit.upper),
     }
 }
 
 /// The unit axis of a joint (its `<axis xyz>` normalized).
-fn unit_axis(jt: &urdf_rs::Joint) -> Result<Vector3<f64>, RobotError> {
-    let a = Vector3::from(jt.axis.xyz.0);
+fn unit_axis(jt: &Joint) -> Result<Vector3<f64>, RobotError> {
+    let a = Vector3::from(jt.axis);
     let norm = a.norm();
     if !(norm.is_finite() && norm > 1e-12) {
         return Err(invalid(format!(
             "joint '{}' has the axis {:?}, which has no direction; give a non-zero <axis xyz>",
-            jt.name, jt.axis.xyz.0
+            jt.name, jt.axis
         )));
     }
     Ok(a / norm)
@@ -188,7 +175,7 @@ fn unit_axis(jt: &urdf_rs::Joint) -> Result<Vector3<f64>, RobotError> {
 
 /// A position to suggest for locking `jt`: the middle of its limits, or 0 clamped into
 /// them when a bound is infinite.
-fn suggested_lock(jt: &urdf_rs::Joint) -> f64 {
+fn suggested_lock(jt: &Joint) -> f64 {
     let (lo, hi) = joint_limits(jt);
     if lo.is_finite() && hi.is_finite() {
         0.5 * (lo + hi)
@@ -198,7 +185,7 @@ fn suggested_lock(jt: &urdf_rs::Joint) -> f64 {
 }
 
 /// The transform of the locked joint `jt` at `value`: its origin, then its motion.
-fn locked_transform(jt: &urdf_rs::Joint, value: f64) -> Result<Pose, RobotError> {
+fn locked_transform(jt: &Joint, value: f64) -> Result<Pose, RobotError> {
     let origin = origin_pose(&jt.origin, &format!("joint '{}'", jt.name))?;
     let a = unit_axis(jt)?;
     let motion = if jt.joint_type == JointType::Prismatic {
@@ -219,7 +206,7 @@ fn locked_transform(jt: &urdf_rs::Joint, value: f64) -> Result<Pose, RobotError>
 /// Extract the chain from the root link to `camera`, which must have `dof` moving
 /// joints once the joints of `options` are locked.
 pub(crate) fn build_chain(
-    robot: &urdf_rs::Robot,
+    robot: &Urdf,
     camera: &str,
     dof: usize,
     options: &UrdfOptions,
@@ -266,7 +253,7 @@ pub(crate) fn build_chain(
             ref t => {
                 return Err(RobotError::LockedJointNotLockable {
                     joint: name.clone(),
-                    joint_type: type_name(t).to_string(),
+                    joint_type: t.name().to_string(),
                 })
             }
         }
@@ -305,8 +292,8 @@ pub(crate) fn build_chain(
                 ))
             })
         };
-        let p = find(&jt.parent.link, "parent")?;
-        let c = find(&jt.child.link, "child")?;
+        let p = find(&jt.parent, "parent")?;
+        let c = find(&jt.child, "child")?;
         if let Some(other) = parent_joint[c] {
             return Err(invalid(format!(
                 "link '{}' is the child of two joints ('{}' and '{}'); a URDF must be a tree",
@@ -377,7 +364,7 @@ pub(crate) fn build_chain(
             ref t => {
                 return Err(RobotError::UnsupportedJoint {
                     joint: jt.name.clone(),
-                    joint_type: type_name(t).to_string(),
+                    joint_type: t.name().to_string(),
                 })
             }
         }
