@@ -10,159 +10,180 @@ mod robot_gen;
 mod sim;
 mod sweep;
 
-use clap::{Parser, Subcommand};
+use clap::{value_parser, Arg, ArgAction, ArgMatches, Command};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-#[derive(Parser)]
-#[command(
-    name = "vs",
-    version,
-    about = "Adaptive visual servoing with unknown feature geometry"
-)]
-struct Cli {
-    #[command(subcommand)]
-    cmd: Cmd,
+// The command line is declared with clap's builder API rather than its derive: the
+// derive's proc-macro crate cost ~31 s of a fresh clone's build on 2 cores (README,
+// "Build times") for 25 arguments.
+
+/// A positional, required argument shown as `<VALUE>`.
+fn positional(name: &'static str, value: &'static str, help: &'static str) -> Arg {
+    Arg::new(name).value_name(value).required(true).help(help)
 }
 
-#[derive(Subcommand)]
-enum Cmd {
-    /// Show a feature's sizes, θ's monomials, measured signals and the operation counts of its generated functions.
-    Inspect {
-        /// A built-in feature name (`vs list` lists them) or a .vs file.
-        feature: String,
-        /// Print one JSON object instead of text.
-        #[arg(long)]
-        json: bool,
-        /// Also analyse identifiability: exact structural rank and relations, the rank on the
-        /// constraint manifold, and the generic rank of the stacked W against the number of images.
-        #[arg(long)]
-        identifiability: bool,
-        /// Number of random views for the numerical ranks (with --identifiability).
-        #[arg(long, value_name = "N", default_value_t = 200)]
-        images: usize,
-        /// True geometry λ for the generic rank, comma-separated (default: a random one).
-        #[arg(long, value_name = "X,Y,...", allow_hyphen_values = true)]
-        lambda: Option<String>,
-        /// Use the raw monomials as θ instead of the reduced (base) parameters.
-        #[arg(long)]
-        raw: bool,
-    },
-    /// List the built-in features (the registry of vs_generated): name, file, m, dim θ, dim λ.
-    List {
-        /// Print a JSON array instead of a table.
-        #[arg(long)]
-        json: bool,
-    },
-    /// Evaluate a feature on one JSON case read from stdin; prints one JSON object.
-    Eval,
-    /// Run a simulation scenario (TOML): progress bar, CSV log, plots and summary.json in DIR.
-    Sim {
-        /// The scenario file.
-        scenario: std::path::PathBuf,
-        /// Output directory (default: out/<scenario name>).
-        #[arg(long)]
-        out: Option<std::path::PathBuf>,
-    },
-    /// Run a scenario over a grid of gains in parallel and plot settling times.
-    Sweep(sweep::SweepArgs),
-    /// Print the generated Rust module of a feature.
-    Gen {
-        /// A built-in feature name or a .vs file.
-        feature: String,
-        /// Generate with the raw monomials as θ instead of the reduced (base) parameters.
-        #[arg(long)]
-        raw: bool,
-    },
-    /// Print the robot-specific dynamics module (forward dynamics, H, nle, g, camera pose and Jacobian) of a URDF chain.
-    RobotGen {
-        /// The URDF file.
-        urdf: std::path::PathBuf,
-        /// The camera link that ends the chain.
-        #[arg(long, default_value = "camera")]
-        camera: String,
-        /// Module name (NAME in the generated code).
-        #[arg(long)]
-        name: String,
-        /// Gravity built into the code, m/s² in the base frame (default 0,0,-9.81).
-        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-        gravity: Option<String>,
-        /// Also print the operation counts of the generated functions to stderr.
-        #[arg(long)]
-        ops: bool,
-        /// Write the module to FILE (after a successful generation) instead of stdout.
-        #[arg(long, value_name = "FILE")]
-        out: Option<std::path::PathBuf>,
-        /// Also check the traced functions against the generic algorithm at 20 random states.
-        #[arg(long)]
-        check: bool,
-        /// Lock a joint at a position (rad, or m for a prismatic joint), its subtree merged
-        /// into the parent body: JOINT=POSITION, repeatable (e.g. the Panda's fingers).
-        #[arg(long, value_name = "JOINT=POSITION")]
-        lock: Vec<String>,
-    },
+/// A `--name` switch.
+fn flag(name: &'static str, help: &'static str) -> Arg {
+    Arg::new(name)
+        .long(name)
+        .action(ArgAction::SetTrue)
+        .help(help)
+}
+
+/// A `--name <VALUE>` option.
+fn option(name: &'static str, value: &'static str, help: &'static str) -> Arg {
+    Arg::new(name).long(name).value_name(value).help(help)
+}
+
+/// The `vs` command and its subcommands.
+fn cli() -> Command {
+    Command::new("vs")
+        .version(env!("CARGO_PKG_VERSION"))
+        .about("Adaptive visual servoing with unknown feature geometry")
+        .subcommand_required(true)
+        .arg_required_else_help(true)
+        .subcommand(
+            Command::new("inspect")
+                .about("Show a feature's sizes, θ's monomials, measured signals and the operation counts of its generated functions")
+                .arg(positional("feature", "FEATURE", "A built-in feature name (`vs list` lists them) or a .vs file"))
+                .arg(flag("json", "Print one JSON object instead of text"))
+                .arg(flag("identifiability", "Also analyse identifiability: exact structural rank and relations, the rank on the constraint manifold, and the generic rank of the stacked W against the number of images"))
+                .arg(
+                    option("images", "N", "Number of random views for the numerical ranks (with --identifiability)")
+                        .value_parser(value_parser!(usize))
+                        .default_value("200"),
+                )
+                .arg(
+                    option("lambda", "X,Y,...", "True geometry λ for the generic rank, comma-separated (default: a random one)")
+                        .allow_hyphen_values(true),
+                )
+                .arg(flag("raw", "Use the raw monomials as θ instead of the reduced (base) parameters")),
+        )
+        .subcommand(
+            Command::new("list")
+                .about("List the built-in features (the registry of vs_generated): name, file, m, dim θ, dim λ")
+                .arg(flag("json", "Print a JSON array instead of a table")),
+        )
+        .subcommand(Command::new("eval").about(
+            "Evaluate a feature on one JSON case read from stdin; prints one JSON object",
+        ))
+        .subcommand(
+            Command::new("sim")
+                .about("Run a simulation scenario (TOML): progress bar, CSV log, plots and summary.json in DIR")
+                .arg(positional("scenario", "SCENARIO", "The scenario file").value_parser(value_parser!(PathBuf)))
+                .arg(
+                    option("out", "OUT", "Output directory (default: out/<scenario name>)")
+                        .value_parser(value_parser!(PathBuf)),
+                ),
+        )
+        .subcommand(sweep::command())
+        .subcommand(
+            Command::new("gen")
+                .about("Print the generated Rust module of a feature")
+                .arg(positional("feature", "FEATURE", "A built-in feature name or a .vs file"))
+                .arg(flag("raw", "Generate with the raw monomials as θ instead of the reduced (base) parameters")),
+        )
+        .subcommand(
+            Command::new("robot-gen")
+                .about("Print the robot-specific dynamics module (forward dynamics, H, nle, g, camera pose and Jacobian) of a URDF chain")
+                .arg(positional("urdf", "URDF", "The URDF file").value_parser(value_parser!(PathBuf)))
+                .arg(option("camera", "CAMERA", "The camera link that ends the chain").default_value("camera"))
+                .arg(option("name", "NAME", "Module name (NAME in the generated code)").required(true))
+                .arg(
+                    option("gravity", "X,Y,Z", "Gravity built into the code, m/s² in the base frame (default 0,0,-9.81)")
+                        .allow_hyphen_values(true),
+                )
+                .arg(flag("ops", "Also print the operation counts of the generated functions to stderr"))
+                .arg(
+                    option("out", "FILE", "Write the module to FILE (after a successful generation) instead of stdout")
+                        .value_parser(value_parser!(PathBuf)),
+                )
+                .arg(flag("check", "Also check the traced functions against the generic algorithm at 20 random states"))
+                .arg(
+                    option("lock", "JOINT=POSITION", "Lock a joint at a position (rad, or m for a prismatic joint), its subtree merged into the parent body: JOINT=POSITION, repeatable (e.g. the Panda's fingers)")
+                        .action(ArgAction::Append),
+                ),
+        )
+}
+
+/// The value of a string argument (`None` when absent).
+fn string(m: &ArgMatches, name: &str) -> Option<String> {
+    m.get_one::<String>(name).cloned()
+}
+
+/// The value of a path argument (`None` when absent).
+fn path(m: &ArgMatches, name: &str) -> Option<PathBuf> {
+    m.get_one::<PathBuf>(name).cloned()
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.cmd {
-        Cmd::Inspect {
-            feature,
-            json,
-            identifiability,
-            images,
-            lambda,
-            raw,
-        } => {
+    let matches = cli().get_matches();
+    let (name, m) = matches.subcommand().expect("a subcommand is required");
+    let result = match name {
+        "inspect" => {
+            let feature = string(m, "feature").unwrap_or_default();
             let _progress = progress::Progress::start(&feature);
             inspect(
                 &feature,
-                json,
-                identifiability.then_some((images, lambda)),
-                param(raw),
+                m.get_flag("json"),
+                m.get_flag("identifiability").then(|| {
+                    (
+                        m.get_one::<usize>("images").copied().unwrap_or(200),
+                        string(m, "lambda"),
+                    )
+                }),
+                param(m.get_flag("raw")),
             )
         }
-        Cmd::List { json } => features::list(json),
-        Cmd::Eval => eval::run(),
-        Cmd::Sim { scenario, out } => sim::run_sim(&scenario, out.as_deref()),
-        Cmd::Sweep(args) => sweep::run_sweep(&args),
-        Cmd::RobotGen {
-            urdf,
-            camera,
-            name,
-            gravity,
-            ops,
-            out,
-            check,
-            lock,
-        } => gravity
-            .as_deref()
-            .map(robot_gen::parse_gravity)
-            .transpose()
-            .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, &lock, check))
-            .and_then(|g| {
-                match &out {
-                    Some(p) => std::fs::write(p, &g.code)
-                        .map_err(|e| format!("--out {}: {e}", p.display()))?,
-                    None => print!("{}", g.code),
-                }
-                if ops {
-                    for f in &g.ops {
-                        eprintln!(
-                            "{:24} {:5} add {:5} mul {:3} div {:2} sin_cos  ({} total)",
-                            f.name,
-                            f.ops.add,
-                            f.ops.mul,
-                            f.ops.div,
-                            f.sin_cos,
-                            f.ops.total()
-                        );
+        "list" => features::list(m.get_flag("json")),
+        "eval" => eval::run(),
+        "sim" => sim::run_sim(
+            &path(m, "scenario").unwrap_or_default(),
+            path(m, "out").as_deref(),
+        ),
+        "sweep" => sweep::run_sweep(&sweep::SweepArgs::from_matches(m)),
+        "robot-gen" => {
+            let urdf = path(m, "urdf").unwrap_or_default();
+            let camera = string(m, "camera").unwrap_or_default();
+            let name = string(m, "name").unwrap_or_default();
+            let lock: Vec<String> = m
+                .get_many::<String>("lock")
+                .map(|v| v.cloned().collect())
+                .unwrap_or_default();
+            let out = path(m, "out");
+            let (ops, check) = (m.get_flag("ops"), m.get_flag("check"));
+            string(m, "gravity")
+                .as_deref()
+                .map(robot_gen::parse_gravity)
+                .transpose()
+                .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, &lock, check))
+                .and_then(|g| {
+                    match &out {
+                        Some(p) => std::fs::write(p, &g.code)
+                            .map_err(|e| format!("--out {}: {e}", p.display()))?,
+                        None => print!("{}", g.code),
                     }
-                }
-                Ok(())
-            }),
-        Cmd::Gen { feature, raw } => {
+                    if ops {
+                        for f in &g.ops {
+                            eprintln!(
+                                "{:24} {:5} add {:5} mul {:3} div {:2} sin_cos  ({} total)",
+                                f.name,
+                                f.ops.add,
+                                f.ops.mul,
+                                f.ops.div,
+                                f.sin_cos,
+                                f.ops.total()
+                            );
+                        }
+                    }
+                    Ok(())
+                })
+        }
+        "gen" => {
+            let feature = string(m, "feature").unwrap_or_default();
             let _progress = progress::Progress::start(&feature);
-            features::load_with(&feature, param(raw)).map(|c| {
+            features::load_with(&feature, param(m.get_flag("raw"))).map(|c| {
                 let rt = vs_derive::codegen::module::RuntimePath::vs_runtime();
                 vs_derive::progress::report(vs_derive::progress::Stage::Codegen);
                 print!(
@@ -173,6 +194,7 @@ fn main() -> ExitCode {
                 );
             })
         }
+        other => Err(format!("unknown subcommand `{other}`")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -20,32 +20,113 @@ use vs_sim::scenario::{Scalars, Scenario};
 
 use crate::sim::{feature_model, progress_bar, run_scenario};
 
-/// Command-line arguments of `vs sweep` (flatten into the clap subcommand).
-#[derive(clap::Args, Debug, Clone)]
+/// Command-line arguments of `vs sweep` ([`command`]).
+#[derive(Debug, Clone)]
 pub struct SweepArgs {
     /// The scenario file to tune.
     pub scenario: PathBuf,
-    /// Values of B (image gain): comma-separated, or a:b:n for n log-spaced values.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    /// Values of B (image gain): each a number or a:b:n for n log-spaced values.
     pub b: Vec<String>,
     /// Values of Γ (adaptation gain), same syntax.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub gamma: Vec<String>,
     /// Values of K1 (velocity feedback, N·m·s/rad), same syntax.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub k1: Vec<String>,
     /// Values of K3 (image-history gain), same syntax.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub k3: Vec<String>,
     /// Override the scenario's duration (s).
-    #[arg(long)]
     pub duration: Option<f64>,
     /// Parallel runs (default: the number of CPUs).
-    #[arg(long)]
     pub jobs: Option<usize>,
     /// Output directory (default `out/<scenario name>_sweep`).
-    #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// The `vs sweep` subcommand.
+pub fn command() -> clap::Command {
+    use clap::{value_parser, Arg};
+    let values = |name: &'static str, value: &'static str, help: &'static str| {
+        Arg::new(name)
+            .long(name)
+            .value_name(value)
+            .value_delimiter(',')
+            .allow_hyphen_values(true)
+            .action(clap::ArgAction::Append)
+            .help(help)
+    };
+    clap::Command::new("sweep")
+        .about("Run a scenario over a grid of gains in parallel and plot settling times")
+        .arg(
+            Arg::new("scenario")
+                .value_name("SCENARIO")
+                .required(true)
+                .value_parser(value_parser!(PathBuf))
+                .help("The scenario file to tune"),
+        )
+        .arg(values(
+            "b",
+            "B",
+            "Values of B (image gain): comma-separated, or a:b:n for n log-spaced values",
+        ))
+        .arg(values(
+            "gamma",
+            "GAMMA",
+            "Values of Γ (adaptation gain), same syntax",
+        ))
+        .arg(values(
+            "k1",
+            "K1",
+            "Values of K1 (velocity feedback, N·m·s/rad), same syntax",
+        ))
+        .arg(values(
+            "k3",
+            "K3",
+            "Values of K3 (image-history gain), same syntax",
+        ))
+        .arg(
+            Arg::new("duration")
+                .long("duration")
+                .value_name("DURATION")
+                .value_parser(value_parser!(f64))
+                .help("Override the scenario's duration (s)"),
+        )
+        .arg(
+            Arg::new("jobs")
+                .long("jobs")
+                .value_name("JOBS")
+                .value_parser(value_parser!(usize))
+                .help("Parallel runs (default: the number of CPUs)"),
+        )
+        .arg(
+            Arg::new("out")
+                .long("out")
+                .value_name("OUT")
+                .value_parser(value_parser!(PathBuf))
+                .help("Output directory (default `out/<scenario name>_sweep`)"),
+        )
+}
+
+impl SweepArgs {
+    /// The arguments parsed by [`command`].
+    pub fn from_matches(m: &clap::ArgMatches) -> Self {
+        let strings = |name: &str| -> Vec<String> {
+            m.get_many::<String>(name)
+                .map(|v| v.cloned().collect())
+                .unwrap_or_default()
+        };
+        SweepArgs {
+            scenario: m
+                .get_one::<PathBuf>("scenario")
+                .cloned()
+                .unwrap_or_default(),
+            b: strings("b"),
+            gamma: strings("gamma"),
+            k1: strings("k1"),
+            k3: strings("k3"),
+            duration: m.get_one::<f64>("duration").copied(),
+            jobs: m.get_one::<usize>("jobs").copied(),
+            out: m.get_one::<PathBuf>("out").cloned(),
+        }
+    }
 }
 
 /// One run of the sweep.
