@@ -1080,6 +1080,54 @@ fn run_match<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(code: &[Ins<I>], 
     }
 }
 
+/// The loops of [`run_runs`], one function per opcode (kept out of line: inlined into
+/// one function, the eleven loops' state did not fit the registers and the frame
+/// pointer was reloaded from the stack at every instruction; measured on the controller
+/// tick, docs/program.md).
+#[inline(never)]
+fn loop1<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(
+    ops: &[[I; 2]],
+    r: &mut R,
+    f: impl Fn(f64) -> f64,
+) {
+    for &[d, a] in ops {
+        r[d.ix()] = f(r[a.ix()]);
+    }
+}
+
+#[inline(never)]
+fn loop2<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(
+    ops: &[[I; 3]],
+    r: &mut R,
+    f: impl Fn(f64, f64) -> f64,
+) {
+    for &[d, a, b] in ops {
+        r[d.ix()] = f(r[a.ix()], r[b.ix()]);
+    }
+}
+
+#[inline(never)]
+fn loop3<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(
+    ops: &[[I; 4]],
+    r: &mut R,
+    f: impl Fn(f64, f64, f64) -> f64,
+) {
+    for &[d, a, b, c] in ops {
+        r[d.ix()] = f(r[a.ix()], r[b.ix()], r[c.ix()]);
+    }
+}
+
+#[inline(never)]
+fn loop4<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(
+    ops: &[[I; 5]],
+    r: &mut R,
+    f: impl Fn(f64, f64, f64, f64) -> f64,
+) {
+    for &[d, a, b, c, e] in ops {
+        r[d.ix()] = f(r[a.ix()], r[b.ix()], r[c.ix()], r[e.ix()]);
+    }
+}
+
 #[inline(always)]
 fn run_runs<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(code: &Runs<I>, r: &mut R) {
     let Runs {
@@ -1091,32 +1139,26 @@ fn run_runs<I: Ix, R: IndexMut<usize, Output = f64> + ?Sized>(code: &Runs<I>, r:
     } = code;
     let (mut i1, mut i2, mut i3, mut i4) = (0usize, 0usize, 0usize, 0usize);
     macro_rules! run {
-        ($arr:ident, $i:ident, $n:expr, |$x:pat_param| $body:expr) => {{
+        ($looper:ident, $arr:ident, $i:ident, $n:expr, $f:expr) => {{
             let end = $i + $n as usize;
-            for $x in $arr.get($i..end).unwrap_or(&[]) {
-                $body;
-            }
+            $looper($arr.get($i..end).unwrap_or(&[]), r, $f);
             $i = end;
         }};
     }
+    // The same operations in the same order as the generated Rust (bit-identical).
     for &(op, n) in runs {
         match op {
-            Op::Add => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] + r[b.ix()]),
-            Op::Sub => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] - r[b.ix()]),
-            Op::Mul => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] * r[b.ix()]),
-            Op::Div => run!(bin, i2, n, |&[d, a, b]| r[d.ix()] = r[a.ix()] / r[b.ix()]),
-            Op::Neg => run!(un, i1, n, |&[d, a]| r[d.ix()] = -r[a.ix()]),
-            Op::Sqrt => run!(un, i1, n, |&[d, a]| r[d.ix()] = r[a.ix()].sqrt()),
-            Op::MulAdd => run!(tern, i3, n, |&[d, a, b, c]| r[d.ix()] =
-                r[a.ix()] * r[b.ix()] + r[c.ix()]),
-            Op::MulSub => run!(tern, i3, n, |&[d, a, b, c]| r[d.ix()] =
-                r[a.ix()] * r[b.ix()] - r[c.ix()]),
-            Op::SubMul => run!(tern, i3, n, |&[d, a, b, c]| r[d.ix()] =
-                r[c.ix()] - r[a.ix()] * r[b.ix()]),
-            Op::MulMulAdd => run!(quad, i4, n, |&[d, a, b, c, e]| r[d.ix()] =
-                r[a.ix()] * r[b.ix()] + r[c.ix()] * r[e.ix()]),
-            Op::MulMulSub => run!(quad, i4, n, |&[d, a, b, c, e]| r[d.ix()] =
-                r[a.ix()] * r[b.ix()] - r[c.ix()] * r[e.ix()]),
+            Op::Add => run!(loop2, bin, i2, n, |a, b| a + b),
+            Op::Sub => run!(loop2, bin, i2, n, |a, b| a - b),
+            Op::Mul => run!(loop2, bin, i2, n, |a, b| a * b),
+            Op::Div => run!(loop2, bin, i2, n, |a, b| a / b),
+            Op::Neg => run!(loop1, un, i1, n, |a: f64| -a),
+            Op::Sqrt => run!(loop1, un, i1, n, f64::sqrt),
+            Op::MulAdd => run!(loop3, tern, i3, n, |a, b, c| a * b + c),
+            Op::MulSub => run!(loop3, tern, i3, n, |a, b, c| a * b - c),
+            Op::SubMul => run!(loop3, tern, i3, n, |a, b, c| c - a * b),
+            Op::MulMulAdd => run!(loop4, quad, i4, n, |a, b, c, e| a * b + c * e),
+            Op::MulMulSub => run!(loop4, quad, i4, n, |a, b, c, e| a * b - c * e),
         }
     }
 }
