@@ -1,0 +1,157 @@
+//! Detection of image primitives. Dots: a threshold (Otsu's by default), 8-connected
+//! components of the pixels above it, and the grey-weighted centroid of each.
+//!
+//! The centroid weighs each pixel by its level above the background level (the mean of
+//! the pixels below the threshold), over the component grown by one pixel so that the
+//! anti-aliased rim, partly below the threshold, counts with its partial weight; that is
+//! what makes it sub-pixel. Each dot carries its quality: the number of pixels above the
+//! threshold, the total weight, and whether it touches the image border (then part of
+//! it may be cut off and its centroid is biased: the tracker treats it as unreliable).
+
+use crate::image::GrayImage;
+
+/// Settings of [`detect_dots`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct DotParams {
+    /// Grey level a dot's pixels exceed; `None`: Otsu's threshold of the image.
+    pub threshold: Option<u8>,
+    /// Fewest pixels above the threshold for a dot (smaller blobs are noise).
+    pub min_pixels: usize,
+    /// Most pixels above the threshold for a dot (larger blobs are not dots).
+    pub max_pixels: usize,
+}
+
+impl Default for DotParams {
+    /// Otsu's threshold, 3 to 100 000 pixels.
+    fn default() -> Self {
+        DotParams {
+            threshold: None,
+            min_pixels: 3,
+            max_pixels: 100_000,
+        }
+    }
+}
+
+/// A detected dot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dot {
+    /// Centroid column coordinate (pixels; pixel centres at integers).
+    pub u: f64,
+    /// Centroid row coordinate (pixels).
+    pub v: f64,
+    /// Pixels above the threshold.
+    pub pixels: usize,
+    /// Total weight (grey levels above the background, summed).
+    pub weight: f64,
+    /// The dot has a pixel on the image border (it may be cut off).
+    pub touches_border: bool,
+}
+
+/// Otsu's threshold: the level that maximizes the between-class variance of the
+/// histogram (pixels `> t` are the foreground); 255 (no foreground) for an image of one
+/// level.
+pub fn otsu_threshold(img: &GrayImage) -> u8 {
+    let mut hist = [0u64; 256];
+    for &p in &img.data {
+        hist[p as usize] += 1;
+    }
+    let total = img.data.len() as f64;
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
+    let (mut w0, mut sum0) = (0.0, 0.0);
+    let (mut best, mut best_t) = (-1.0, 255u8);
+    for (t, &c) in hist.iter().enumerate().take(255) {
+        w0 += c as f64;
+        sum0 += t as f64 * c as f64;
+        let w1 = total - w0;
+        if w0 == 0.0 || w1 == 0.0 {
+            continue;
+        }
+        let (m0, m1) = (sum0 / w0, (sum_all - sum0) / w1);
+        let between = w0 * w1 * (m0 - m1) * (m0 - m1);
+        if between > best {
+            best = between;
+            best_t = t as u8;
+        }
+    }
+    best_t
+}
+
+/// The dots of `img`, in raster order of their first pixel (see the module docs).
+pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
+    let (w, h) = (img.width, img.height);
+    let t = params.threshold.unwrap_or_else(|| otsu_threshold(img));
+    let (mut bg_sum, mut bg_n) = (0.0, 0usize);
+    for &p in &img.data {
+        if p <= t {
+            bg_sum += p as f64;
+            bg_n += 1;
+        }
+    }
+    let bg = if bg_n > 0 { bg_sum / bg_n as f64 } else { 0.0 };
+    let mut label = vec![0u32; w * h];
+    let mut dots = Vec::new();
+    let mut stack = Vec::new();
+    let mut members = Vec::new();
+    let mut next = 0u32;
+    for start in 0..w * h {
+        if img.data[start] <= t || label[start] != 0 {
+            continue;
+        }
+        next += 1;
+        label[start] = next;
+        stack.push(start);
+        members.clear();
+        while let Some(k) = stack.pop() {
+            members.push(k);
+            for n in block(k, w, h) {
+                if img.data[n] > t && label[n] == 0 {
+                    label[n] = next;
+                    stack.push(n);
+                }
+            }
+        }
+        let pixels = members.len();
+        if pixels < params.min_pixels || pixels > params.max_pixels {
+            continue;
+        }
+        // the component and its one-pixel rim (rim pixels not claimed by another blob)
+        let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+        let mut border = false;
+        let mut seen = std::collections::BTreeSet::new();
+        for &k in &members {
+            let (i, j) = (k % w, k / w);
+            border |= i == 0 || j == 0 || i == w - 1 || j == h - 1;
+            for n in block(k, w, h) {
+                if (label[n] == 0 || label[n] == next) && seen.insert(n) {
+                    let wt = (img.data[n] as f64 - bg).max(0.0);
+                    sw += wt;
+                    su += wt * (n % w) as f64;
+                    sv += wt * (n / w) as f64;
+                }
+            }
+        }
+        if sw > 0.0 {
+            dots.push(Dot {
+                u: su / sw,
+                v: sv / sw,
+                pixels,
+                weight: sw,
+                touches_border: border,
+            });
+        }
+    }
+    dots
+}
+
+/// The indices of the 3 × 3 block of pixels around pixel `k` (itself included) that lie
+/// in a `w × h` image.
+fn block(k: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (i, j) = (k % w, k / w);
+    let cols = i.saturating_sub(1)..(i + 2).min(w);
+    (j.saturating_sub(1)..(j + 2).min(h))
+        .flat_map(move |nj| cols.clone().map(move |ni| nj * w + ni))
+}

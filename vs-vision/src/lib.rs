@@ -1,0 +1,37 @@
+//! Image formation and measurement for visual servoing (issue 12, in progress).
+//!
+//! The pipeline of a camera in the loop, as the paper's experiment ran it (a 100 fps
+//! camera, image lines found by the Hough transform), in stages with one module each:
+//!
+//! 1. [`image`]: 8-bit grey images and the pixel convention of `docs/DESIGN.md` §7 (the
+//!    centre of the pixel in column i, row j is at `(i, j)`; pixel (i, j) covers
+//!    `[i − ½, i + ½] × [j − ½, j + ½]`).
+//! 2. [`render`]: a scene of visible primitives in the base frame (dots; segments of
+//!    3-D lines) imaged by a calibrated pinhole camera at a pose, anti-aliased by
+//!    supersampling, with optional Gaussian blur and seeded sensor noise.
+//! 3. [`detect`]: dots by thresholding, connected components and grey-weighted
+//!    centroids, each with its quality (pixels, weight, whether it touches the border).
+//!
+//! Not built yet (issue 12): image lines (edge map, Hough transform, sub-pixel fit),
+//! region moments, tracking and correspondence, and the generated measurement
+//! functions of each feature.
+//!
+//! ```
+//! use vs_vision::render::{Primitive, RenderSettings, View};
+//! use vs_vision::detect::{detect_dots, DotParams};
+//! // a camera at the origin looking along +z (rows of R are the camera axes)
+//! let view = View::new([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3],
+//!                      [800.0, 800.0, 320.0, 240.0, 0.0], 640, 480);
+//! let dot = Primitive::Dot { center: [0.01, -0.02, 1.0], radius: 0.005 };
+//! let img = vs_vision::render::render(&view, &[dot], &RenderSettings::default());
+//! let dots = detect_dots(&img, &DotParams::default());
+//! assert_eq!(dots.len(), 1);
+//! let (u, v) = (800.0 * 0.01 + 320.0, 800.0 * -0.02 + 240.0);
+//! assert!((dots[0].u - u).abs() < 0.02 && (dots[0].v - v).abs() < 0.02);
+//! ```
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+pub mod detect;
+pub mod image;
+pub mod render;
