@@ -80,18 +80,24 @@ pub fn otsu_threshold(img: &GrayImage) -> u8 {
     best_t
 }
 
+/// The threshold (`threshold`, or Otsu's when `None`) and the background level (the
+/// mean of the pixels at or below it; 0 when there are none) of `img`.
+pub fn foreground_split(img: &GrayImage, threshold: Option<u8>) -> (u8, f64) {
+    let t = threshold.unwrap_or_else(|| otsu_threshold(img));
+    let (mut sum, mut n) = (0.0, 0usize);
+    for &p in &img.data {
+        if p <= t {
+            sum += p as f64;
+            n += 1;
+        }
+    }
+    (t, if n > 0 { sum / n as f64 } else { 0.0 })
+}
+
 /// The dots of `img`, in raster order of their first pixel (see the module docs).
 pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
     let (w, h) = (img.width, img.height);
-    let t = params.threshold.unwrap_or_else(|| otsu_threshold(img));
-    let (mut bg_sum, mut bg_n) = (0.0, 0usize);
-    for &p in &img.data {
-        if p <= t {
-            bg_sum += p as f64;
-            bg_n += 1;
-        }
-    }
-    let bg = if bg_n > 0 { bg_sum / bg_n as f64 } else { 0.0 };
+    let (t, bg) = foreground_split(img, params.threshold);
     let mut label = vec![0u32; w * h];
     let mut dots = Vec::new();
     let mut stack = Vec::new();

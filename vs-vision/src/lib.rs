@@ -11,15 +11,16 @@
 //!    supersampling, with optional Gaussian blur and seeded sensor noise.
 //! 3. [`detect`]: dots by thresholding, connected components and grey-weighted
 //!    centroids, each with its quality (pixels, weight, whether it touches the border).
+//! 4. [`lines`]: image lines by a ridge map, the Hough transform and a weighted
+//!    total-least-squares fit to the pixels of each line.
 //!
-//! Not built yet (issue 12): image lines (edge map, Hough transform, sub-pixel fit),
-//! region moments, tracking and correspondence, and the generated measurement
-//! functions of each feature.
+//! Not built yet (issue 12): region moments, distractors and occluders in the scene,
+//! tracking and correspondence, and the generated measurement functions of each feature.
 //!
 //! ```
 //! use vs_vision::render::{Primitive, RenderSettings, View};
 //! use vs_vision::detect::{detect_dots, DotParams};
-//! // a camera at the origin looking along +z (rows of R are the camera axes)
+//! // a camera at the origin looking along +z (R = I: its columns are the camera axes)
 //! let view = View::new([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3],
 //!                      [800.0, 800.0, 320.0, 240.0, 0.0], 640, 480);
 //! let dot = Primitive::Dot { center: [0.01, -0.02, 1.0], radius: 0.005 };
@@ -34,4 +35,5 @@
 
 pub mod detect;
 pub mod image;
+pub mod lines;
 pub mod render;

@@ -3,17 +3,7 @@ use vs_vision::detect::{detect_dots, otsu_threshold, DotParams};
 use vs_vision::image::GrayImage;
 use vs_vision::render::{render, Primitive, RenderSettings, View};
 
-const K: [f64; 5] = [800.0, 800.0, 320.0, 240.0, 0.0];
-
-fn identity_view() -> View {
-    View::new(
-        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        [0.0; 3],
-        K,
-        640,
-        480,
-    )
-}
+use crate::{identity_view, K};
 
 /// A camera pose that is not the identity: rotated about a tilted axis, shifted.
 fn tilted_view() -> View {
