@@ -13,9 +13,11 @@
 //!    centroids, each with its quality (pixels, weight, whether it touches the border).
 //! 4. [`lines`]: image lines by a ridge map, the Hough transform and a weighted
 //!    total-least-squares fit to the pixels of each line.
+//! 5. [`track`]: identities from frame to frame (gates, lost and merged primitives
+//!    reported, not guessed) and a consistent orientation for image lines.
 //!
 //! Not built yet (issue 12): region moments, distractors and occluders in the scene,
-//! tracking and correspondence, and the generated measurement functions of each feature.
+//! scenario `[scene]` tables, and the generated measurement functions of each feature.
 //!
 //! ```
 //! use vs_vision::render::{Primitive, RenderSettings, View};
@@ -37,3 +39,4 @@ pub mod detect;
 pub mod image;
 pub mod lines;
 pub mod render;
+pub mod track;

@@ -1,0 +1,243 @@
+//! Tracking and correspondence: each image primitive of a feature keeps its identity
+//! from frame to frame.
+//!
+//! The user initializes each track at the first frame, as one clicks on a real image
+//! (the simulator uses the true projections at t = 0 for that, never afterwards). At
+//! every frame a track takes the detection nearest its last position within a gate; it
+//! is **lost**, not guessed, when:
+//! - no detection is within the gate ([`Lost::NotFound`]),
+//! - the detection it would take is also the nearest of another track: two primitives
+//!   merged into one blob or one line ([`Lost::Merged`], both tracks),
+//! - a dot touches the image border, so part of it may be cut off and its centroid is
+//!   biased ([`Lost::AtBorder`]).
+//!
+//! A lost track keeps its last good position and is looked for there (same gate) at the
+//! next frames: found again, it is [`TrackState::Tracked`] again and the caller sees the
+//! transition. Nothing is extrapolated.
+//!
+//! **Line orientation.** An image line from the Hough transform is undirected (φ ∈ [0, π):
+//! the normal flips sign when a line turns through the vertical). A tracked line carries
+//! a direction: each new detection is oriented so that its normal makes an acute angle
+//! with the previous one, so the direction (and with it, e.g., the cosine of the angle
+//! between two lines) is continuous across the wrap.
+
+use crate::detect::Dot;
+use crate::lines::ImageLine;
+
+/// Why a track has no measurement in this frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lost {
+    /// No detection within the gate.
+    NotFound,
+    /// The nearest detection is also the nearest of another track.
+    Merged,
+    /// The dot touches the image border (possibly cut off).
+    AtBorder,
+}
+
+/// The state of a track after a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TrackState<T> {
+    /// Measured in this frame.
+    Tracked(T),
+    /// Not measured in this frame; the last good value is kept for the search.
+    Lost(Lost),
+}
+
+/// Gates of the trackers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gates {
+    /// Largest motion of a dot between two frames (px).
+    pub dot_px: f64,
+    /// Largest change of a line's direction between two frames (rad).
+    pub line_angle: f64,
+    /// Largest change of a line's distance from its reference point (px).
+    pub line_px: f64,
+}
+
+impl Default for Gates {
+    /// 20 px for dots; 0.1 rad and 20 px for lines.
+    fn default() -> Self {
+        Gates {
+            dot_px: 20.0,
+            line_angle: 0.1,
+            line_px: 20.0,
+        }
+    }
+}
+
+/// Tracks dots: one track per dot of the scene, in the caller's order.
+#[derive(Clone, Debug)]
+pub struct DotTracker {
+    last: Vec<[f64; 2]>,
+    gates: Gates,
+}
+
+impl DotTracker {
+    /// Tracks starting at the image positions `initial` (px).
+    pub fn new(initial: &[[f64; 2]], gates: Gates) -> Self {
+        DotTracker {
+            last: initial.to_vec(),
+            gates,
+        }
+    }
+
+    /// The last good position of each track (px).
+    pub fn positions(&self) -> &[[f64; 2]] {
+        &self.last
+    }
+
+    /// Matches this frame's detections to the tracks; one state per track.
+    pub fn update(&mut self, dots: &[Dot]) -> Vec<TrackState<[f64; 2]>> {
+        let dist = |p: [f64; 2], d: &Dot| ((d.u - p[0]).powi(2) + (d.v - p[1]).powi(2)).sqrt();
+        let gate = self.gates.dot_px;
+        let last = &self.last;
+        assign(last.len(), dots.len(), |t, k| {
+            let e = dist(last[t], &dots[k]);
+            (e <= gate).then_some(e)
+        })
+        .into_iter()
+        .enumerate()
+        .map(|(t, a)| match a {
+            Err(lost) => TrackState::Lost(lost),
+            Ok(k) if dots[k].touches_border => TrackState::Lost(Lost::AtBorder),
+            Ok(k) => {
+                self.last[t] = [dots[k].u, dots[k].v];
+                TrackState::Tracked(self.last[t])
+            }
+        })
+        .collect()
+    }
+}
+
+/// A directed image line: unit normal `n` and `n · p = rho` (px); its direction is `n`
+/// turned by −90°, `(n_y, −n_x)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectedLine {
+    /// Unit normal.
+    pub normal: [f64; 2],
+    /// Signed distance from pixel (0, 0) along `normal` (px).
+    pub rho: f64,
+}
+
+impl DirectedLine {
+    /// The line through `a` and `b` (px), directed from `a` to `b`.
+    pub fn through(a: [f64; 2], b: [f64; 2]) -> Self {
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let len = (ex * ex + ey * ey).sqrt();
+        let normal = [-ey / len, ex / len];
+        DirectedLine {
+            normal,
+            rho: normal[0] * a[0] + normal[1] * a[1],
+        }
+    }
+
+    /// The unit direction `(n_y, −n_x)`.
+    pub fn direction(&self) -> [f64; 2] {
+        [self.normal[1], -self.normal[0]]
+    }
+
+    /// Signed distance of `p` (px) from the line.
+    pub fn signed_distance(&self, p: [f64; 2]) -> f64 {
+        self.normal[0] * p[0] + self.normal[1] * p[1] - self.rho
+    }
+
+    /// The point of the line nearest `p`.
+    pub fn foot(&self, p: [f64; 2]) -> [f64; 2] {
+        let d = self.signed_distance(p);
+        [p[0] - d * self.normal[0], p[1] - d * self.normal[1]]
+    }
+}
+
+/// Tracks image lines with a consistent orientation, one track per line of the scene.
+#[derive(Clone, Debug)]
+pub struct LineTracker {
+    last: Vec<DirectedLine>,
+    /// The image point each line's distance is measured at (its foot from the image
+    /// centre at the start, then the foot of that point on the last good line).
+    reference: Vec<[f64; 2]>,
+    gates: Gates,
+}
+
+impl LineTracker {
+    /// Tracks starting at the directed lines `initial`; `centre` is the image centre (px).
+    pub fn new(initial: &[DirectedLine], centre: [f64; 2], gates: Gates) -> Self {
+        LineTracker {
+            last: initial.to_vec(),
+            reference: initial.iter().map(|l| l.foot(centre)).collect(),
+            gates,
+        }
+    }
+
+    /// The last good line of each track.
+    pub fn lines(&self) -> &[DirectedLine] {
+        &self.last
+    }
+
+    /// Matches this frame's detections to the tracks; one state per track, each tracked
+    /// line oriented like its previous one.
+    pub fn update(&mut self, lines: &[ImageLine]) -> Vec<TrackState<DirectedLine>> {
+        // candidate k for track t: oriented like the track, within both gates
+        let score = |t: usize, l: &ImageLine| -> Option<f64> {
+            let prev = &self.last[t];
+            let c = orient(prev, l);
+            let cos = (c.normal[0] * prev.normal[0] + c.normal[1] * prev.normal[1]).min(1.0);
+            let ang = cos.acos();
+            let d = c.signed_distance(self.reference[t]).abs();
+            (ang <= self.gates.line_angle && d <= self.gates.line_px)
+                .then_some(ang / self.gates.line_angle + d / self.gates.line_px)
+        };
+        assign(self.last.len(), lines.len(), |t, k| score(t, &lines[k]))
+            .into_iter()
+            .enumerate()
+            .map(|(t, a)| match a {
+                Err(lost) => TrackState::Lost(lost),
+                Ok(k) => {
+                    let c = orient(&self.last[t], &lines[k]);
+                    self.reference[t] = c.foot(self.reference[t]);
+                    self.last[t] = c;
+                    TrackState::Tracked(c)
+                }
+            })
+            .collect()
+    }
+}
+
+/// `l` as a directed line whose normal makes an acute angle with `prev`'s.
+fn orient(prev: &DirectedLine, l: &ImageLine) -> DirectedLine {
+    let s = if prev.normal[0] * l.normal[0] + prev.normal[1] * l.normal[1] < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    DirectedLine {
+        normal: [s * l.normal[0], s * l.normal[1]],
+        rho: s * l.rho,
+    }
+}
+
+/// Each of `tracks` tracks' detection among `detections`: the one of least
+/// `score(track, detection)` (`None`: outside the gate), or why there is none (none in
+/// the gate, or also the choice of another track: merged).
+fn assign(
+    tracks: usize,
+    detections: usize,
+    score: impl Fn(usize, usize) -> Option<f64>,
+) -> Vec<Result<usize, Lost>> {
+    let nearest: Vec<Option<usize>> = (0..tracks)
+        .map(|t| {
+            (0..detections)
+                .filter_map(|k| score(t, k).map(|s| (k, s)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(k, _)| k)
+        })
+        .collect();
+    nearest
+        .iter()
+        .map(|n| match *n {
+            None => Err(Lost::NotFound),
+            Some(k) if nearest.iter().filter(|&&m| m == Some(k)).count() > 1 => Err(Lost::Merged),
+            Some(k) => Ok(k),
+        })
+        .collect()
+}

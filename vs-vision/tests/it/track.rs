@@ -1,0 +1,168 @@
+use crate::{identity_view, K};
+use vs_vision::detect::{detect_dots, DotParams};
+use vs_vision::lines::{detect_lines, LineParams};
+use vs_vision::render::{render, Primitive, RenderSettings, View};
+use vs_vision::track::{DirectedLine, DotTracker, Gates, LineTracker, Lost, TrackState};
+
+fn dot(x: f64, y: f64) -> Primitive {
+    Primitive::Dot {
+        center: [x, y, 1.0],
+        radius: 0.005,
+    }
+}
+
+fn frame(view: &View, scene: &[Primitive]) -> Vec<vs_vision::detect::Dot> {
+    detect_dots(
+        &render(view, scene, &RenderSettings::default()),
+        &DotParams::default(),
+    )
+}
+
+/// Three dots drift across the image; a fourth dot (a distractor) appears; one dot is
+/// occluded for a while, then two dots merge: every frame, each track is measured
+/// exactly when its own dot is visible and separate, and never takes another's.
+#[test]
+fn dot_tracks_keep_their_identity_and_report_loss() {
+    let view = identity_view();
+    let start = [[-0.1, -0.05], [0.05, 0.0], [0.1, 0.1]];
+    let px = |p: [f64; 2]| [K[0] * p[0] + K[2], K[1] * p[1] + K[3]];
+    let mut tracker = DotTracker::new(&start.map(px), Gates::default());
+    for f in 0..40 {
+        let s = f as f64 * 0.002; // 1.6 px per frame
+        let mut pos = start.map(|[x, y]| [x + s, y - 0.5 * s]);
+        let occluded = (10..15).contains(&f); // dot 1 hidden
+        if f >= 20 {
+            // dot 2 walks onto dot 1 (≤ 9 px per frame) and stays on it from frame 30
+            let a = ((f - 20) as f64 / 10.0).min(1.0);
+            let onto = [pos[1][0] + 0.0005, pos[1][1]];
+            pos[2] = [0, 1].map(|i| pos[2][i] + a * (onto[i] - pos[2][i]));
+        }
+        let gap = ((pos[2][0] - pos[1][0]).powi(2) + (pos[2][1] - pos[1][1]).powi(2)).sqrt();
+        if (0.009..0.012).contains(&gap) {
+            // the two discs (radius 5 mm = 4 px) and their anti-aliased rims just touch:
+            // one blob or two, both are right
+            tracker.update(&frame(&view, &pos.map(|p| dot(p[0], p[1]))));
+            continue;
+        }
+        let merged_now = gap < 0.009;
+        let mut scene: Vec<Primitive> = pos
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| !(occluded && k == 1))
+            .map(|(_, p)| dot(p[0], p[1]))
+            .collect();
+        if f >= 20 {
+            scene.push(dot(-0.3, 0.2)); // a distractor far from every track
+        }
+        let states = tracker.update(&frame(&view, &scene));
+        for (k, st) in states.iter().enumerate() {
+            let merged = merged_now && k >= 1;
+            match st {
+                TrackState::Tracked(p) => {
+                    assert!(
+                        !(merged || occluded && k == 1),
+                        "frame {f} track {k}: {st:?}"
+                    );
+                    let t = px(pos[k]);
+                    assert!((p[0] - t[0]).abs() < 0.05 && (p[1] - t[1]).abs() < 0.05);
+                }
+                TrackState::Lost(why) => {
+                    let want = if merged { Lost::Merged } else { Lost::NotFound };
+                    assert!(
+                        (occluded && k == 1 && *why == Lost::NotFound) || (merged && *why == want),
+                        "frame {f} track {k}: {st:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_dot_at_the_border_is_not_trusted() {
+    let view = identity_view();
+    let edge = [-320.0 / 800.0, 0.0];
+    let mut tracker = DotTracker::new(&[[0.0, 240.0]], Gates::default());
+    let states = tracker.update(&frame(&view, &[dot(edge[0], edge[1])]));
+    assert_eq!(states, [TrackState::Lost(Lost::AtBorder)]);
+}
+
+/// A line turning through the vertical, where the Hough normal flips sign: the tracked
+/// direction turns smoothly, with no jump.
+#[test]
+fn line_orientation_is_continuous_through_the_hough_wrap() {
+    let view = identity_view();
+    let seg = |ang: f64| {
+        let (c, s) = (ang.cos(), ang.sin());
+        ([-0.15 * c, -0.15 * s, 1.0], [0.15 * c, 0.15 * s, 1.0])
+    };
+    let project =
+        |(a, b): ([f64; 3], [f64; 3])| (view.project(&a).unwrap(), view.project(&b).unwrap());
+    // the segment's direction angle goes from 80° to 100° (the normal through 180°)
+    let a0 = 80f64.to_radians();
+    let (pa, pb) = project(seg(a0));
+    let mut tracker = LineTracker::new(
+        &[DirectedLine::through(pa, pb)],
+        [320.0, 240.0],
+        Gates::default(),
+    );
+    let mut flips_seen = 0;
+    let mut prev_dir = tracker.lines()[0].direction();
+    for f in 1..=20 {
+        let ang = a0 + (f as f64).to_radians();
+        let (a, b) = seg(ang);
+        let img = render(
+            &view,
+            &[Primitive::Segment { a, b, width: 3.0 }],
+            &RenderSettings::default(),
+        );
+        let lines = detect_lines(&img, &LineParams::default());
+        flips_seen += usize::from(lines[0].normal[0] > 0.0) ^ usize::from(ang < 90f64.to_radians());
+        let states = tracker.update(&lines);
+        let TrackState::Tracked(l) = states[0] else {
+            panic!("frame {f}: {states:?}")
+        };
+        let d = l.direction();
+        // the true direction from a to b, and continuity with the previous frame
+        let (pa, pb) = project((a, b));
+        let len = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2)).sqrt();
+        let truth = [(pb[0] - pa[0]) / len, (pb[1] - pa[1]) / len];
+        assert!(
+            d[0] * truth[0] + d[1] * truth[1] > 0.9999,
+            "frame {f}: {d:?} vs {truth:?}"
+        );
+        assert!(
+            d[0] * prev_dir[0] + d[1] * prev_dir[1] > 0.99,
+            "frame {f}: jump"
+        );
+        prev_dir = d;
+    }
+    // the detector's undirected normal did wrap in this run (the test covers the case)
+    assert!(flips_seen > 0);
+}
+
+/// Two lines crossing: each track keeps its own line; a line that disappears is lost.
+#[test]
+fn line_tracks_are_matched_and_lost_lines_reported() {
+    let view = identity_view();
+    let l1 = ([-0.15, -0.05, 1.0], [0.15, 0.05, 1.0]);
+    let l2 = ([-0.05, -0.12, 1.0], [0.06, 0.12, 1.0]);
+    let dl = |(a, b): ([f64; 3], [f64; 3])| {
+        DirectedLine::through(view.project(&a).unwrap(), view.project(&b).unwrap())
+    };
+    let mut tracker = LineTracker::new(&[dl(l1), dl(l2)], [320.0, 240.0], Gates::default());
+    let bar = |(a, b): ([f64; 3], [f64; 3])| Primitive::Segment { a, b, width: 3.0 };
+    let both = render(&view, &[bar(l1), bar(l2)], &RenderSettings::default());
+    let states = tracker.update(&detect_lines(&both, &LineParams::default()));
+    for (k, want) in [dl(l1), dl(l2)].iter().enumerate() {
+        let TrackState::Tracked(l) = states[k] else {
+            panic!("{states:?}")
+        };
+        assert!(l.normal[0] * want.normal[0] + l.normal[1] * want.normal[1] > 0.9999);
+        assert!((l.rho - want.rho).abs() < 0.1, "{l:?} vs {want:?}");
+    }
+    let one = render(&view, &[bar(l2)], &RenderSettings::default());
+    let states = tracker.update(&detect_lines(&one, &LineParams::default()));
+    assert_eq!(states[0], TrackState::Lost(Lost::NotFound));
+    assert!(matches!(states[1], TrackState::Tracked(_)));
+}
