@@ -6,7 +6,9 @@
 //! anti-aliased rim, partly below the threshold, counts with its partial weight; that is
 //! what makes it sub-pixel. Each dot carries its quality: the number of pixels above the
 //! threshold, the total weight, and whether it touches the image border (then part of
-//! it may be cut off and its centroid is biased: the tracker treats it as unreliable).
+//! it may be cut off and its centroid is biased: the tracker treats it as unreliable),
+//! and its shape: elongation and fill (blobs that are not filled discs, such as
+//! segments and crossings of lines, are not dots).
 
 use crate::image::GrayImage;
 
@@ -19,15 +21,23 @@ pub struct DotParams {
     pub min_pixels: usize,
     /// Most pixels above the threshold for a dot (larger blobs are not dots).
     pub max_pixels: usize,
+    /// Largest [`Dot::elongation`] of a dot (a segment or two crossing lines are blobs
+    /// too, but not round ones).
+    pub max_elongation: f64,
+    /// Smallest [`Dot::fill`] of a dot (two crossing lines have round moments but fill
+    /// little of the disc those moments describe).
+    pub min_fill: f64,
 }
 
 impl Default for DotParams {
-    /// Otsu's threshold, 3 to 100 000 pixels.
+    /// Otsu's threshold, 3 to 100 000 pixels, elongation at most 2, fill at least 0.5.
     fn default() -> Self {
         DotParams {
             threshold: None,
             min_pixels: 3,
             max_pixels: 100_000,
+            max_elongation: 2.0,
+            min_fill: 0.5,
         }
     }
 }
@@ -45,6 +55,11 @@ pub struct Dot {
     pub weight: f64,
     /// The dot has a pixel on the image border (it may be cut off).
     pub touches_border: bool,
+    /// √(λ_max / λ_min) of the weighted second moments: 1 for a disc, large for a bar.
+    pub elongation: f64,
+    /// Pixels above the threshold over the area `4π √(λ_max λ_min)` of the uniform
+    /// ellipse with the same second moments: about 1 for a dot.
+    pub fill: f64,
 }
 
 /// Otsu's threshold: the level that maximizes the between-class variance of the
@@ -126,6 +141,7 @@ pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
         }
         // the component and its one-pixel rim (rim pixels not claimed by another blob)
         let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+        let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
         let mut border = false;
         let mut seen = std::collections::BTreeSet::new();
         for &k in &members {
@@ -134,20 +150,35 @@ pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
             for n in block(k, w, h) {
                 if (label[n] == 0 || label[n] == next) && seen.insert(n) {
                     let wt = (img.data[n] as f64 - bg).max(0.0);
+                    let (u, v) = ((n % w) as f64, (n / w) as f64);
                     sw += wt;
-                    su += wt * (n % w) as f64;
-                    sv += wt * (n / w) as f64;
+                    su += wt * u;
+                    sv += wt * v;
+                    suu += wt * u * u;
+                    suv += wt * u * v;
+                    svv += wt * v * v;
                 }
             }
         }
         if sw > 0.0 {
-            dots.push(Dot {
-                u: su / sw,
-                v: sv / sw,
-                pixels,
-                weight: sw,
-                touches_border: border,
-            });
+            let (u, v) = (su / sw, sv / sw);
+            // central second moments and the ratio of their eigenvalues
+            let (a, b, c) = (suu / sw - u * u, suv / sw - u * v, svv / sw - v * v);
+            let (mean, dev) = (0.5 * (a + c), (0.25 * (a - c) * (a - c) + b * b).sqrt());
+            let (l1, l2) = (mean + dev, (mean - dev).max(1e-12));
+            let elongation = (l1 / l2).sqrt();
+            let fill = pixels as f64 / (4.0 * std::f64::consts::PI * (l1 * l2).sqrt());
+            if elongation <= params.max_elongation && fill >= params.min_fill {
+                dots.push(Dot {
+                    u,
+                    v,
+                    pixels,
+                    weight: sw,
+                    touches_border: border,
+                    elongation,
+                    fill,
+                });
+            }
         }
     }
     dots

@@ -8,7 +8,8 @@
 //!    `[i − ½, i + ½] × [j − ½, j + ½]`).
 //! 2. [`render`]: a scene of visible primitives in the base frame (dots; segments of
 //!    3-D lines) imaged by a calibrated pinhole camera at a pose, anti-aliased by
-//!    supersampling, with optional Gaussian blur and seeded sensor noise.
+//!    supersampling, with optional Gaussian blur and seeded sensor noise; [`scene`]: the
+//!    default scene of a feature (a dot per point, a segment per line or direction).
 //! 3. [`detect`]: dots by thresholding, connected components and grey-weighted
 //!    centroids, each with its quality (pixels, weight, whether it touches the border).
 //! 4. [`lines`]: image lines by a ridge map, the Hough transform and a weighted
@@ -39,4 +40,5 @@ pub mod detect;
 pub mod image;
 pub mod lines;
 pub mod render;
+pub mod scene;
 pub mod track;

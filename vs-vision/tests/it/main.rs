@@ -2,6 +2,7 @@
 //! dot detection against the rendered truth.
 mod dots;
 mod lines;
+mod scenes;
 mod track;
 
 use vs_vision::render::View;

@@ -1,0 +1,128 @@
+//! The default scene of a feature: one visible primitive per geometric parameter, so
+//! that every scenario renders without a `[scene]` table.
+//!
+//! - a **point** is a dot (a sphere of radius [`SceneDefaults::dot_radius`]);
+//! - a **line** `[u; m]` is a segment of it, ±[`SceneDefaults::half_length`] around its
+//!   point nearest the camera's optical axis at the initial pose (the part the camera
+//!   looks at);
+//! - a **direction** `u` is a segment along `u` through an anchor point: the anchors sit
+//!   on a row across the initial view, [`SceneDefaults::anchor_depth`] in front of the
+//!   camera and [`SceneDefaults::anchor_spacing`] apart along the camera's x axis (the
+//!   paper's two lines: two segments of the directions through two points in view).
+//!
+//! Segments are [`SceneDefaults::width`] pixels wide.
+
+use vs_runtime::feature::{FeatureInfo, ParamKind};
+
+use crate::render::{Primitive, View};
+
+/// Sizes of the default scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneDefaults {
+    /// Radius of a point's dot (m).
+    pub dot_radius: f64,
+    /// Half the length of a line's or direction's segment (m).
+    pub half_length: f64,
+    /// Width of segments on the image (px).
+    pub width: f64,
+    /// Distance of the directions' anchors in front of the initial camera (m).
+    pub anchor_depth: f64,
+    /// Spacing of the directions' anchors along the initial camera's x axis (m).
+    pub anchor_spacing: f64,
+}
+
+impl Default for SceneDefaults {
+    /// Dots of 5 mm radius, segments ±0.15 m long and 3 px wide, anchors 1 m in front of
+    /// the camera and 0.08 m apart.
+    fn default() -> Self {
+        SceneDefaults {
+            dot_radius: 0.005,
+            half_length: 0.15,
+            width: 3.0,
+            anchor_depth: 1.0,
+            anchor_spacing: 0.08,
+        }
+    }
+}
+
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn axpy(s: f64, a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [b[0] + s * a[0], b[1] + s * a[1], b[2] + s * a[2]]
+}
+
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let n = dot3(&v, &v).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
+}
+
+/// The primitives of `info`'s parameters with values `lambda` (base frame), seen first
+/// from `initial` (see the module docs), in the order of `info.params`.
+pub fn default_scene(
+    info: &FeatureInfo,
+    lambda: &[f64],
+    initial: &View,
+    d: &SceneDefaults,
+) -> Vec<Primitive> {
+    let col = |j: usize| [initial.r[0][j], initial.r[1][j], initial.r[2][j]];
+    let (x_axis, axis) = (col(0), col(2));
+    let t = initial.t;
+    let directions = info
+        .params
+        .iter()
+        .filter(|p| p.kind == ParamKind::Direction)
+        .count();
+    let mut k_dir = 0;
+    let mut out = Vec::new();
+    for p in &info.params {
+        let v = &lambda[p.offset..p.offset + p.len];
+        match p.kind {
+            ParamKind::Point => out.push(Primitive::Dot {
+                center: [v[0], v[1], v[2]],
+                radius: d.dot_radius,
+            }),
+            ParamKind::Line => {
+                let u = unit([v[0], v[1], v[2]]);
+                let m = [v[3], v[4], v[5]];
+                // foot of the origin on the line, then the point nearest the optical axis
+                let p0 = cross(&u, &m);
+                let w0 = [p0[0] - t[0], p0[1] - t[1], p0[2] - t[2]];
+                let (b, du, ea) = (dot3(&u, &axis), dot3(&u, &w0), dot3(&axis, &w0));
+                let denom = 1.0 - b * b;
+                let s = if denom > 1e-9 {
+                    (b * ea - du) / denom
+                } else {
+                    -du
+                };
+                let c = axpy(s, &u, &p0);
+                out.push(Primitive::Segment {
+                    a: axpy(-d.half_length, &u, &c),
+                    b: axpy(d.half_length, &u, &c),
+                    width: d.width,
+                });
+            }
+            ParamKind::Direction => {
+                let u = unit([v[0], v[1], v[2]]);
+                let shift = (k_dir as f64 - 0.5 * (directions as f64 - 1.0)) * d.anchor_spacing;
+                let anchor = axpy(shift, &x_axis, &axpy(d.anchor_depth, &axis, &t));
+                k_dir += 1;
+                out.push(Primitive::Segment {
+                    a: axpy(-d.half_length, &u, &anchor),
+                    b: axpy(d.half_length, &u, &anchor),
+                    width: d.width,
+                });
+            }
+        }
+    }
+    out
+}
