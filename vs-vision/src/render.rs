@@ -141,6 +141,9 @@ impl Default for RenderSettings {
     }
 }
 
+/// Half the diagonal of a pixel (px): the farthest a point of a pixel is from its centre.
+const HALF_DIAGONAL: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
 /// A primitive on the image: a disc or a thick 2-D segment (pixels).
 enum Shape {
     Disc { c: [f64; 2], rho: f64 },
@@ -148,13 +151,12 @@ enum Shape {
 }
 
 impl Shape {
-    /// Whether the image point `p` is inside.
-    fn contains(&self, p: [f64; 2]) -> bool {
+    /// Signed distance of the image point `p` from the shape's boundary (px; negative
+    /// inside). It is 1-Lipschitz, so a pixel whose centre is more than √2/2 from the
+    /// boundary is entirely inside or outside.
+    fn signed_distance(&self, p: [f64; 2]) -> f64 {
         match *self {
-            Shape::Disc { c, rho } => {
-                let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
-                dx * dx + dy * dy <= rho * rho
-            }
+            Shape::Disc { c, rho } => ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt() - rho,
             Shape::Bar { a, b, half } => {
                 let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
                 let (px, py) = (p[0] - a[0], p[1] - a[1]);
@@ -164,10 +166,14 @@ impl Shape {
                 } else {
                     0.0
                 };
-                let (dx, dy) = (px - s * ex, py - s * ey);
-                dx * dx + dy * dy <= half * half
+                ((px - s * ex).powi(2) + (py - s * ey).powi(2)).sqrt() - half
             }
         }
+    }
+
+    /// Whether the image point `p` is inside.
+    fn contains(&self, p: [f64; 2]) -> bool {
+        self.signed_distance(p) <= 0.0
     }
 
     /// Pixel bounds `[u_min, u_max] × [v_min, v_max]` (continuous coordinates).
@@ -244,16 +250,24 @@ pub fn render(view: &View, scene: &[Primitive], settings: &RenderSettings) -> Gr
         let (j0, j1) = (lo(v0, h), lo(v1, h.saturating_sub(1)) + 1);
         for j in j0..j1.min(h) {
             for i in i0..i1.min(w) {
-                let mut inside = 0usize;
-                for a in 0..n {
-                    for b in 0..n {
-                        let x = i as f64 - 0.5 + (b as f64 + 0.5) * step;
-                        let y = j as f64 - 0.5 + (a as f64 + 0.5) * step;
-                        inside += usize::from(sh.contains([x, y]));
+                // whole pixels in or out from the centre's distance; the rim supersampled
+                let d = sh.signed_distance([i as f64, j as f64]);
+                let cov = if d >= HALF_DIAGONAL {
+                    0.0
+                } else if d <= -HALF_DIAGONAL {
+                    1.0
+                } else {
+                    let mut inside = 0usize;
+                    for a in 0..n {
+                        for b in 0..n {
+                            let x = i as f64 - 0.5 + (b as f64 + 0.5) * step;
+                            let y = j as f64 - 0.5 + (a as f64 + 0.5) * step;
+                            inside += usize::from(sh.contains([x, y]));
+                        }
                     }
-                }
-                if inside > 0 {
-                    let cov = inside as f64 / (n * n) as f64;
+                    inside as f64 / (n * n) as f64
+                };
+                if cov > 0.0 {
                     let v = &mut acc[j * w + i];
                     *v += (settings.foreground - *v) * cov;
                 }

@@ -5,10 +5,14 @@
 //! - a **line** `[u; m]` is a segment of it, ±[`SceneDefaults::half_length`] around its
 //!   point nearest the camera's optical axis at the initial pose (the part the camera
 //!   looks at);
-//! - a **direction** `u` is a segment along `u` through an anchor point: the anchors sit
-//!   on a row across the initial view, [`SceneDefaults::anchor_depth`] in front of the
-//!   camera and [`SceneDefaults::anchor_spacing`] apart along the camera's x axis (the
-//!   paper's two lines: two segments of the directions through two points in view).
+//! - a **direction** `u` is a long segment along `u` (±[`SceneDefaults::direction_half_length`],
+//!   as the paper's lines) through an anchor point: the anchors sit
+//!   on a row around the mean, over the given views, of the point
+//!   [`SceneDefaults::anchor_depth`] in front of each camera, [`SceneDefaults::anchor_spacing`]
+//!   apart along the first camera's x axis (the paper's two lines: two segments of the
+//!   directions through two points in view). Pass the initial and the desired view so
+//!   that the segments stay in view along the way (a direction's segment seen only from
+//!   the start leaves the image when the camera moves much).
 //!
 //! Segments are [`SceneDefaults::width`] pixels wide.
 
@@ -21,8 +25,11 @@ use crate::render::{Primitive, View};
 pub struct SceneDefaults {
     /// Radius of a point's dot (m).
     pub dot_radius: f64,
-    /// Half the length of a line's or direction's segment (m).
+    /// Half the length of a line's segment (m).
     pub half_length: f64,
+    /// Half the length of a direction's segment (m): long, as the paper's lines (edges
+    /// across the whole view), so that it stays in view while the camera moves.
+    pub direction_half_length: f64,
     /// Width of segments on the image (px).
     pub width: f64,
     /// Distance of the directions' anchors in front of the initial camera (m).
@@ -32,12 +39,13 @@ pub struct SceneDefaults {
 }
 
 impl Default for SceneDefaults {
-    /// Dots of 5 mm radius, segments ±0.15 m long and 3 px wide, anchors 1 m in front of
-    /// the camera and 0.08 m apart.
+    /// Dots of 5 mm radius, line segments ±0.15 m and direction segments ±1 m long, 3 px
+    /// wide, anchors 1 m in front of the camera and 0.08 m apart.
     fn default() -> Self {
         SceneDefaults {
             dot_radius: 0.005,
             half_length: 0.15,
+            direction_half_length: 1.0,
             width: 3.0,
             anchor_depth: 1.0,
             anchor_spacing: 0.08,
@@ -66,17 +74,28 @@ fn unit(v: [f64; 3]) -> [f64; 3] {
     [v[0] / n, v[1] / n, v[2] / n]
 }
 
-/// The primitives of `info`'s parameters with values `lambda` (base frame), seen first
-/// from `initial` (see the module docs), in the order of `info.params`.
+/// The primitives of `info`'s parameters with values `lambda` (base frame), for the
+/// cameras `views` (the first is the initial view; see the module docs), in the order of
+/// `info.params`. An empty `views` gives an empty scene.
 pub fn default_scene(
     info: &FeatureInfo,
     lambda: &[f64],
-    initial: &View,
+    views: &[View],
     d: &SceneDefaults,
 ) -> Vec<Primitive> {
-    let col = |j: usize| [initial.r[0][j], initial.r[1][j], initial.r[2][j]];
-    let (x_axis, axis) = (col(0), col(2));
+    let Some(initial) = views.first() else {
+        return Vec::new();
+    };
+    let col = |v: &View, j: usize| [v.r[0][j], v.r[1][j], v.r[2][j]];
+    let (x_axis, axis) = (col(initial, 0), col(initial, 2));
     let t = initial.t;
+    let mut ahead = [0.0; 3];
+    for v in views {
+        let p = axpy(d.anchor_depth, &col(v, 2), &v.t);
+        for k in 0..3 {
+            ahead[k] += p[k] / views.len() as f64;
+        }
+    }
     let directions = info
         .params
         .iter()
@@ -114,11 +133,11 @@ pub fn default_scene(
             ParamKind::Direction => {
                 let u = unit([v[0], v[1], v[2]]);
                 let shift = (k_dir as f64 - 0.5 * (directions as f64 - 1.0)) * d.anchor_spacing;
-                let anchor = axpy(shift, &x_axis, &axpy(d.anchor_depth, &axis, &t));
+                let anchor = axpy(shift, &x_axis, &ahead);
                 k_dir += 1;
                 out.push(Primitive::Segment {
-                    a: axpy(-d.half_length, &u, &anchor),
-                    b: axpy(d.half_length, &u, &anchor),
+                    a: axpy(-d.direction_half_length, &u, &anchor),
+                    b: axpy(d.direction_half_length, &u, &anchor),
                     width: d.width,
                 });
             }

@@ -52,7 +52,12 @@ fn every_scenario_renders_and_is_detected() {
             n => panic!("{}: {n} joints", path.display()),
         };
         let info = feature.info();
-        let scene = default_scene(info, &lambda, &view, &SceneDefaults::default());
+        let scene = default_scene(
+            info,
+            &lambda,
+            std::slice::from_ref(&view),
+            &SceneDefaults::default(),
+        );
         assert_eq!(scene.len(), info.params.len());
         let img = render(&view, &scene, &RenderSettings::default());
         let dots = detect_dots(&img, &DotParams::default());
