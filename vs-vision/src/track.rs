@@ -3,7 +3,10 @@
 //!
 //! The user initializes each track at the first frame, as one clicks on a real image
 //! (the simulator uses the true projections at t = 0 for that, never afterwards). At
-//! every frame a track takes the detection nearest its last position within a gate; it
+//! every frame a track takes the detection nearest its predicted position within a gate
+//! (the last position moved by the last frame-to-frame motion, when the two frames before
+//! were both measured: a constant-velocity guess of where to look, never a
+//! measurement); it
 //! is **lost**, not guessed, when:
 //! - no detection is within the gate ([`Lost::NotFound`]),
 //! - the detection it would take is also the nearest of another track: two primitives
@@ -11,9 +14,10 @@
 //! - a dot touches the image border, so part of it may be cut off and its centroid is
 //!   biased ([`Lost::AtBorder`]).
 //!
-//! A lost track keeps its last good position and is looked for there (same gate) at the
-//! next frames: found again, it is [`TrackState::Tracked`] again and the caller sees the
-//! transition. Nothing is extrapolated.
+//! A lost track keeps its last good position and is looked for there (same gate, no
+//! motion carried over) at the next frames: found again, it is [`TrackState::Tracked`]
+//! again and the caller sees the transition. No value is ever extrapolated into a
+//! measurement.
 //!
 //! **Line orientation.** An image line from the Hough transform is undirected (φ ∈ [0, π):
 //! the normal flips sign when a line turns through the vertical). A tracked line carries
@@ -70,6 +74,10 @@ impl Default for Gates {
 #[derive(Clone, Debug)]
 pub struct DotTracker {
     last: Vec<[f64; 2]>,
+    /// Motion over the last frame (px), when the last two frames were both measured.
+    motion: Vec<Option<[f64; 2]>>,
+    /// The last frame measured the track (the initial position counts as measured).
+    fresh: Vec<bool>,
     gates: Gates,
 }
 
@@ -78,6 +86,8 @@ impl DotTracker {
     pub fn new(initial: &[[f64; 2]], gates: Gates) -> Self {
         DotTracker {
             last: initial.to_vec(),
+            motion: vec![None; initial.len()],
+            fresh: vec![true; initial.len()],
             gates,
         }
     }
@@ -91,19 +101,33 @@ impl DotTracker {
     pub fn update(&mut self, dots: &[Dot]) -> Vec<TrackState<[f64; 2]>> {
         let dist = |p: [f64; 2], d: &Dot| ((d.u - p[0]).powi(2) + (d.v - p[1]).powi(2)).sqrt();
         let gate = self.gates.dot_px;
-        let last = &self.last;
-        assign(last.len(), dots.len(), |t, k| {
-            let e = dist(last[t], &dots[k]);
+        let predicted: Vec<[f64; 2]> = self
+            .last
+            .iter()
+            .zip(&self.motion)
+            .map(|(p, m)| m.map_or(*p, |m| [p[0] + m[0], p[1] + m[1]]))
+            .collect();
+        assign(predicted.len(), dots.len(), |t, k| {
+            let e = dist(predicted[t], &dots[k]);
             (e <= gate).then_some(e)
         })
         .into_iter()
         .enumerate()
         .map(|(t, a)| match a {
-            Err(lost) => TrackState::Lost(lost),
-            Ok(k) if dots[k].touches_border => TrackState::Lost(Lost::AtBorder),
+            Err(lost) => {
+                (self.motion[t], self.fresh[t]) = (None, false);
+                TrackState::Lost(lost)
+            }
+            Ok(k) if dots[k].touches_border => {
+                (self.motion[t], self.fresh[t]) = (None, false);
+                TrackState::Lost(Lost::AtBorder)
+            }
             Ok(k) => {
-                self.last[t] = [dots[k].u, dots[k].v];
-                TrackState::Tracked(self.last[t])
+                let p = [dots[k].u, dots[k].v];
+                let last = self.last[t];
+                self.motion[t] = self.fresh[t].then(|| [p[0] - last[0], p[1] - last[1]]);
+                (self.last[t], self.fresh[t]) = (p, true);
+                TrackState::Tracked(p)
             }
         })
         .collect()

@@ -166,3 +166,35 @@ fn line_tracks_are_matched_and_lost_lines_reported() {
     assert_eq!(states[0], TrackState::Lost(Lost::NotFound));
     assert!(matches!(states[1], TrackState::Tracked(_)));
 }
+
+/// A dot that speeds up to 30 px per frame, beyond the 20 px gate: the constant-velocity
+/// prediction keeps it; after a loss the search restarts at the last position.
+#[test]
+fn a_fast_dot_is_followed_by_prediction() {
+    let view = identity_view();
+    let px = |x: f64| [K[0] * x + K[2], K[3]];
+    let mut x = -0.25;
+    let mut tracker = DotTracker::new(&[px(x)], Gates::default());
+    for f in 1..=15 {
+        let step = if f == 1 { 15.0 } else { 30.0 } / K[0];
+        x += step;
+        let states = tracker.update(&frame(&view, &[dot(x, 0.0)]));
+        let TrackState::Tracked(p) = states[0] else {
+            panic!("frame {f}: {states:?}")
+        };
+        assert!((p[0] - px(x)[0]).abs() < 0.05, "frame {f}: {p:?}");
+    }
+    // hidden for a frame, then back 10 px from where it was last seen: found, and the
+    // stale motion is not used (the next frame's 5 px step is found from there)
+    assert_eq!(tracker.update(&[]), [TrackState::Lost(Lost::NotFound)]);
+    x += 10.0 / K[0];
+    assert!(matches!(
+        tracker.update(&frame(&view, &[dot(x, 0.0)]))[0],
+        TrackState::Tracked(_)
+    ));
+    x += 5.0 / K[0];
+    assert!(matches!(
+        tracker.update(&frame(&view, &[dot(x, 0.0)]))[0],
+        TrackState::Tracked(_)
+    ));
+}
