@@ -180,6 +180,10 @@ pub struct LineTracker {
     /// The image point each line's distance is measured at (its foot from the image
     /// centre at the start, then the foot of that point on the last good line).
     reference: Vec<[f64; 2]>,
+    /// The line one frame before the last, when both frames were measured.
+    before: Vec<Option<DirectedLine>>,
+    /// The last frame measured the track (the initial line counts as measured).
+    fresh: Vec<bool>,
     gates: Gates,
 }
 
@@ -189,6 +193,8 @@ impl LineTracker {
         LineTracker {
             last: initial.to_vec(),
             reference: initial.iter().map(|l| l.foot(centre)).collect(),
+            before: vec![None; initial.len()],
+            fresh: vec![true; initial.len()],
             gates,
         }
     }
@@ -201,13 +207,20 @@ impl LineTracker {
     /// Matches this frame's detections to the tracks; one state per track, each tracked
     /// line oriented like its previous one.
     pub fn update(&mut self, lines: &[ImageLine]) -> Vec<TrackState<DirectedLine>> {
-        // candidate k for track t: oriented like the track, within both gates
+        // where each line is expected: the last one moved by the last frame's motion
+        let predicted: Vec<DirectedLine> = (0..self.last.len())
+            .map(|t| match self.before[t] {
+                Some(b) => extrapolate(&b, &self.last[t]),
+                None => self.last[t],
+            })
+            .collect();
+        // candidate k for track t: oriented like the prediction, within both gates
         let score = |t: usize, l: &ImageLine| -> Option<f64> {
-            let prev = &self.last[t];
-            let c = orient(prev, l);
-            let cos = (c.normal[0] * prev.normal[0] + c.normal[1] * prev.normal[1]).min(1.0);
+            let p = &predicted[t];
+            let c = orient(p, l);
+            let cos = (c.normal[0] * p.normal[0] + c.normal[1] * p.normal[1]).min(1.0);
             let ang = cos.acos();
-            let d = c.signed_distance(self.reference[t]).abs();
+            let d = c.signed_distance(p.foot(self.reference[t])).abs();
             (ang <= self.gates.line_angle && d <= self.gates.line_px)
                 .then_some(ang / self.gates.line_angle + d / self.gates.line_px)
         };
@@ -215,15 +228,31 @@ impl LineTracker {
             .into_iter()
             .enumerate()
             .map(|(t, a)| match a {
-                Err(lost) => TrackState::Lost(lost),
+                Err(lost) => {
+                    (self.before[t], self.fresh[t]) = (None, false);
+                    TrackState::Lost(lost)
+                }
                 Ok(k) => {
-                    let c = orient(&self.last[t], &lines[k]);
+                    let c = orient(&predicted[t], &lines[k]);
+                    self.before[t] = self.fresh[t].then_some(self.last[t]);
                     self.reference[t] = c.foot(self.reference[t]);
-                    self.last[t] = c;
+                    (self.last[t], self.fresh[t]) = (c, true);
                     TrackState::Tracked(c)
                 }
             })
             .collect()
+    }
+}
+
+/// The line after `last` if it moves as it did from `before` to `last`: the normal turned
+/// by the same angle, `rho` changed by the same amount.
+fn extrapolate(before: &DirectedLine, last: &DirectedLine) -> DirectedLine {
+    let (b, l) = (before.normal, last.normal);
+    let turn = (b[0] * l[1] - b[1] * l[0]).atan2(b[0] * l[0] + b[1] * l[1]);
+    let (s, c) = turn.sin_cos();
+    DirectedLine {
+        normal: [c * l[0] - s * l[1], s * l[0] + c * l[1]],
+        rho: 2.0 * last.rho - before.rho,
     }
 }
 

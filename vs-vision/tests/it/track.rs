@@ -198,3 +198,57 @@ fn a_fast_dot_is_followed_by_prediction() {
         TrackState::Tracked(_)
     ));
 }
+
+/// A line that moves 30 px per frame across the image (beyond the 20 px gate) and turns
+/// 2° per frame: followed by prediction, oriented as it started.
+#[test]
+fn a_fast_line_is_followed_by_prediction() {
+    let view = identity_view();
+    let seg = |f: usize| {
+        let shift = if f == 0 {
+            0.0
+        } else {
+            (15.0 + 30.0 * (f - 1) as f64) / K[0]
+        };
+        let ang = (30.0 + 2.0 * f as f64).to_radians();
+        let (c, s) = (ang.cos(), ang.sin());
+        // the line's normal in the image is (−s, c): move along it
+        let (x0, y0) = (-0.05 - shift * s, -0.1 + shift * c);
+        (
+            [x0 - 0.3 * c, y0 - 0.3 * s, 1.0],
+            [x0 + 0.3 * c, y0 + 0.3 * s, 1.0],
+        )
+    };
+    let ends =
+        |(a, b): ([f64; 3], [f64; 3])| (view.project(&a).unwrap(), view.project(&b).unwrap());
+    let (pa, pb) = ends(seg(0));
+    let mut tracker = LineTracker::new(
+        &[DirectedLine::through(pa, pb)],
+        [320.0, 240.0],
+        Gates::default(),
+    );
+    for f in 1..=8 {
+        let (a, b) = seg(f);
+        let img = render(
+            &view,
+            &[Primitive::Segment { a, b, width: 3.0 }],
+            &RenderSettings::default(),
+        );
+        let states = tracker.update(&detect_lines(&img, &LineParams::default()));
+        let TrackState::Tracked(l) = states[0] else {
+            panic!("frame {f}: {states:?}")
+        };
+        let want = {
+            let (pa, pb) = ends((a, b));
+            DirectedLine::through(pa, pb)
+        };
+        assert!(
+            l.normal[0] * want.normal[0] + l.normal[1] * want.normal[1] > 0.9999,
+            "frame {f}"
+        );
+        assert!(
+            (l.rho - want.rho).abs() < 0.2,
+            "frame {f}: {l:?} vs {want:?}"
+        );
+    }
+}
