@@ -16,6 +16,7 @@
 //!
 //! Segments are [`SceneDefaults::width`] pixels wide.
 
+use nalgebra::Vector3;
 use vs_runtime::feature::{FeatureInfo, ParamKind};
 
 use crate::render::{Primitive, View};
@@ -53,27 +54,6 @@ impl Default for SceneDefaults {
     }
 }
 
-fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn axpy(s: f64, a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [b[0] + s * a[0], b[1] + s * a[1], b[2] + s * a[2]]
-}
-
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let n = dot3(&v, &v).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
-}
-
 /// The primitives of `info`'s parameters with values `lambda` (base frame), for the
 /// cameras `views` (the first is the initial view; see the module docs), in the order of
 /// `info.params`. An empty `views` gives an empty scene.
@@ -86,16 +66,19 @@ pub fn default_scene(
     let Some(initial) = views.first() else {
         return Vec::new();
     };
-    let col = |v: &View, j: usize| [v.r[0][j], v.r[1][j], v.r[2][j]];
+    let col = |v: &View, j: usize| Vector3::new(v.r[0][j], v.r[1][j], v.r[2][j]);
     let (x_axis, axis) = (col(initial, 0), col(initial, 2));
-    let t = initial.t;
-    let mut ahead = [0.0; 3];
-    for v in views {
-        let p = axpy(d.anchor_depth, &col(v, 2), &v.t);
-        for k in 0..3 {
-            ahead[k] += p[k] / views.len() as f64;
-        }
-    }
+    let t = Vector3::from(initial.t);
+    let ahead = views
+        .iter()
+        .map(|v| Vector3::from(v.t) + d.anchor_depth * col(v, 2))
+        .sum::<Vector3<f64>>()
+        / views.len() as f64;
+    let segment = |c: Vector3<f64>, u: Vector3<f64>, half: f64| Primitive::Segment {
+        a: (c - half * u).into(),
+        b: (c + half * u).into(),
+        width: d.width,
+    };
     let directions = info
         .params
         .iter()
@@ -111,35 +94,25 @@ pub fn default_scene(
                 radius: d.dot_radius,
             }),
             ParamKind::Line => {
-                let u = unit([v[0], v[1], v[2]]);
-                let m = [v[3], v[4], v[5]];
+                let u = Vector3::new(v[0], v[1], v[2]).normalize();
+                let m = Vector3::new(v[3], v[4], v[5]);
                 // foot of the origin on the line, then the point nearest the optical axis
-                let p0 = cross(&u, &m);
-                let w0 = [p0[0] - t[0], p0[1] - t[1], p0[2] - t[2]];
-                let (b, du, ea) = (dot3(&u, &axis), dot3(&u, &w0), dot3(&axis, &w0));
+                let p0 = u.cross(&m);
+                let w0 = p0 - t;
+                let (b, du, ea) = (u.dot(&axis), u.dot(&w0), axis.dot(&w0));
                 let denom = 1.0 - b * b;
                 let s = if denom > 1e-9 {
                     (b * ea - du) / denom
                 } else {
                     -du
                 };
-                let c = axpy(s, &u, &p0);
-                out.push(Primitive::Segment {
-                    a: axpy(-d.half_length, &u, &c),
-                    b: axpy(d.half_length, &u, &c),
-                    width: d.width,
-                });
+                out.push(segment(p0 + s * u, u, d.half_length));
             }
             ParamKind::Direction => {
-                let u = unit([v[0], v[1], v[2]]);
+                let u = Vector3::new(v[0], v[1], v[2]).normalize();
                 let shift = (k_dir as f64 - 0.5 * (directions as f64 - 1.0)) * d.anchor_spacing;
-                let anchor = axpy(shift, &x_axis, &ahead);
                 k_dir += 1;
-                out.push(Primitive::Segment {
-                    a: axpy(-d.direction_half_length, &u, &anchor),
-                    b: axpy(d.direction_half_length, &u, &anchor),
-                    width: d.width,
-                });
+                out.push(segment(ahead + shift * x_axis, u, d.direction_half_length));
             }
         }
     }

@@ -700,7 +700,7 @@ impl Program {
                 got: regs.len(),
             });
         };
-        for ((x, &(o, n)), &input) in inputs.iter().zip(&self.input_at).zip(&self.inputs) {
+        for ((x, &(_, n)), &input) in inputs.iter().zip(&self.input_at).zip(&self.inputs) {
             if x.len() != n as usize {
                 return Err(ProgramError::InputLen {
                     input,
@@ -708,7 +708,6 @@ impl Program {
                     got: x.len(),
                 });
             }
-            let _ = o;
         }
         for (x, &(o, n)) in inputs.iter().zip(&self.input_at) {
             let (o, n) = (o as usize, n as usize);

@@ -124,17 +124,6 @@ pub(crate) fn parse(xml: &str) -> Result<Urdf, String> {
         format!("line {}, column {}: {e}", p.row, p.col)
     })?;
     let root = doc.root_element();
-    let at = |n: Node<'_, '_>| {
-        let p = doc.text_pos_at(n.range().start);
-        format!("line {}, column {}", p.row, p.col)
-    };
-    if root.tag_name().name() != "robot" {
-        return Err(format!(
-            "{}: the root element is <{}>; a URDF's root element is <robot>",
-            at(root),
-            root.tag_name().name()
-        ));
-    }
     let version = root.attribute("version").unwrap_or("1.0");
     let v12 = version
         .split_once('.')
@@ -144,6 +133,13 @@ pub(crate) fn parse(xml: &str) -> Result<Urdf, String> {
         doc: &doc,
         unbounded_default: v12,
     };
+    if root.tag_name().name() != "robot" {
+        return Err(format!(
+            "{}: the root element is <{}>; a URDF's root element is <robot>",
+            r.at(root),
+            root.tag_name().name()
+        ));
+    }
     let mut links = Vec::new();
     let mut joints = Vec::new();
     for n in root.children().filter(Node::is_element) {
