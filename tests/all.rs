@@ -15,6 +15,7 @@ mod camera_noise;
 mod dims;
 mod identifiability;
 mod identities;
+mod image;
 mod loaded;
 mod program;
 mod robot_generated;

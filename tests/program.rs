@@ -19,6 +19,7 @@ struct Inputs {
     dy: Vec<f64>,
     b: Vec<f64>,
     theta: Vec<f64>,
+    image: Vec<f64>,
 }
 
 impl Inputs {
@@ -34,6 +35,7 @@ impl Inputs {
             Input::Dy => self.dy.clone(),
             Input::B => self.b.clone(),
             Input::Theta => self.theta.clone(),
+            Input::Image => self.image.clone(),
         }
     }
 }
@@ -61,11 +63,11 @@ type SOf = dyn Fn(&[[f64; 3]; 3], &[f64; 3], &[[f64; 3]; 3], &[f64]) -> Vec<f64>
 
 fn random_inputs(
     rng: &mut Rng,
-    dims: (usize, usize, usize, usize),
+    dims: (usize, usize, usize, usize, usize),
     wild: bool,
     s_of: &SOf,
 ) -> Inputs {
-    let (m, p, l, ns) = dims;
+    let (m, p, l, ns, np) = dims;
     let mut v = |n: usize| (0..n).map(|_| entry(rng, wild)).collect::<Vec<f64>>();
     let rr = v(9);
     let r = [
@@ -100,6 +102,7 @@ fn random_inputs(
         dy: v(m),
         b: v(m),
         theta: v(p),
+        image: v(3 * np),
     }
 }
 
@@ -154,6 +157,7 @@ macro_rules! exact_tests {
                 const P: usize = f::THETA_DIM;
                 const L: usize = f::LAMBDA_DIM;
                 const NS: usize = f::MEAS_DIM;
+                const NP: usize = f::N_PARAMS;
                 let info = vs_generated::feature_info(f::NAME).unwrap();
                 let c: Compiled = vs_derive::compile_str(info.source, None).unwrap();
                 let compiled = |kind: FunctionKind, x: &Inputs| -> Vec<f64> {
@@ -184,6 +188,14 @@ macro_rules! exact_tests {
                             v.extend(z);
                             v
                         }
+                        // every built-in is an image quantity (tests/image.rs)
+                        FunctionKind::FromImage => {
+                            let g: [[f64; 3]; NP] = std::array::from_fn(|i| std::array::from_fn(|j| x.image[3 * i + j]));
+                            let (y, s) = f::from_image(k, &g);
+                            let mut v = y.to_vec();
+                            v.extend(s);
+                            v
+                        }
                     }
                 };
                 let s_of = |r: &[[f64; 3]; 3], t: &[f64; 3], k: &[[f64; 3]; 3], lam: &[f64]| {
@@ -193,7 +205,8 @@ macro_rules! exact_tests {
                 let mut rng = Rng::new(0x5eed ^ (M * 1000 + P) as u64);
                 let mut n = 0;
                 for (design, wide) in DESIGNS {
-                    let single: Vec<Program> = FunctionKind::ALL
+                    let kinds: Vec<FunctionKind> = FunctionKind::ALL.into_iter().chain([FunctionKind::FromImage]).collect();
+                    let single: Vec<Program> = kinds
                         .iter()
                         .map(|&k| Program::with_options(&c, &[k], design, wide).unwrap())
                         .collect();
@@ -201,8 +214,8 @@ macro_rules! exact_tests {
                     let all = Program::with_options(&c, &FunctionKind::ALL, design, wide).unwrap();
                     let mut regs = vec![0.0; all.regs_len().max(tick.regs_len()) + single.iter().map(|p| p.regs_len()).max().unwrap()];
                     for _ in 0..samples {
-                        let x = random_inputs(&mut rng, (M, P, L, NS), wild, &s_of);
-                        for (p, &kind) in single.iter().zip(&FunctionKind::ALL) {
+                        let x = random_inputs(&mut rng, (M, P, L, NS, NP), wild, &s_of);
+                        for (p, &kind) in single.iter().zip(&kinds) {
                             let want = compiled(kind, &x);
                             let got = run(p, &x, &mut regs);
                             check(&format!("{}::{kind} ({design:?}, wide {wide})", f::NAME), &got, &want);

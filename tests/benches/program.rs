@@ -124,6 +124,8 @@ macro_rules! benches {
                     Input::Dy => x.dy.to_vec(),
                     Input::B => x.b.to_vec(),
                     Input::Theta => x.th.to_vec(),
+                    // homogeneous pixels of the parameters (not benchmarked: no tick uses them)
+                    Input::Image => (0..3 * f::N_PARAMS).map(|i| 100.0 + i as f64).collect(),
                 }
             }
 

@@ -33,6 +33,9 @@ pub enum Input {
     B,
     /// `theta: &[f64; THETA_DIM]`, parameter estimate.
     Theta,
+    /// `image: &[[f64; 3]; N_PARAMS]`, the image of each parameter (homogeneous
+    /// pixels: a point's pixel, a line's image line, a direction's image direction).
+    Image,
 }
 
 /// Which generated function: one per function of a generated feature module
@@ -54,6 +57,10 @@ pub enum FunctionKind {
     YC,
     /// `w_zeta`: W (m × dim θ) and ζ (m).
     WZeta,
+    /// `from_image`: y and s from the images of the parameters. Only for a feature
+    /// that is an image quantity ([`Compiled::from_image`]), so not in
+    /// [`FunctionKind::ALL`].
+    FromImage,
 }
 
 impl FunctionKind {
@@ -78,12 +85,16 @@ impl FunctionKind {
             FunctionKind::DzDxi => "dz_dxi",
             FunctionKind::YC => "y_c",
             FunctionKind::WZeta => "w_zeta",
+            FunctionKind::FromImage => "from_image",
         }
     }
 
     /// The kind named `name` in the generated module, if any.
     pub fn from_name(name: &str) -> Option<FunctionKind> {
-        FunctionKind::ALL.into_iter().find(|k| k.name() == name)
+        FunctionKind::ALL
+            .into_iter()
+            .chain([FunctionKind::FromImage])
+            .find(|k| k.name() == name)
     }
 }
 
@@ -119,6 +130,26 @@ impl Function {
     pub fn eval(&self, val: &dyn Fn(Var) -> f64) -> Vec<f64> {
         self.dag.eval(&self.roots, val)
     }
+
+    /// The input array and index of variable `v` (`None` for `Kinv`, derived from
+    /// `K`, and for ξ): the model's layout, except that `from_image` reads its λ slots
+    /// as the images of the parameters ([`crate::model::ImageModel`]).
+    pub fn slot(&self, syms: &crate::symbols::Symbols, v: Var) -> Option<(Input, usize)> {
+        Some(match syms.sym(v) {
+            Sym::Lambda(i) if self.kind == FunctionKind::FromImage => (Input::Image, i),
+            Sym::Lambda(i) => (Input::Lambda, i),
+            Sym::R(i, j) => (Input::R, 3 * i + j),
+            Sym::C(i) => (Input::C, i),
+            Sym::T(i) => (Input::T, i),
+            Sym::K(i, j) => (Input::K, 3 * i + j),
+            Sym::S(i) => (Input::S, i),
+            Sym::Y(i) => (Input::Y, i),
+            Sym::Dy(i) => (Input::Dy, i),
+            Sym::B(i) => (Input::B, i),
+            Sym::Theta(i) => (Input::Theta, i),
+            Sym::Kinv(..) | Sym::Xi(_) => return None,
+        })
+    }
 }
 
 /// A feature ready for code generation.
@@ -126,15 +157,38 @@ impl Function {
 pub struct Compiled {
     /// The analysis it came from.
     pub analysis: Analysis,
-    /// Generated functions, in emission order.
+    /// Generated functions, in emission order ([`FunctionKind::ALL`]).
     pub functions: Vec<Function>,
+    /// `from_image` (y and s from the images of the parameters), or why the feature is
+    /// not an image quantity.
+    pub from_image: std::result::Result<Function, crate::model::NotImage>,
 }
 
 impl Compiled {
     /// The function of this kind ([`compile`] emits every kind once, in
     /// [`FunctionKind::ALL`]'s order).
+    ///
+    /// # Panics
+    /// For [`FunctionKind::FromImage`] of a feature that is not an image quantity (use
+    /// [`Compiled::get`]).
     pub fn function(&self, kind: FunctionKind) -> &Function {
-        &self.functions[kind as usize]
+        self.get(kind)
+            .expect("from_image of a feature that is not an image quantity")
+    }
+
+    /// The function of this kind, if the feature has it (every kind but
+    /// [`FunctionKind::FromImage`] always).
+    pub fn get(&self, kind: FunctionKind) -> Option<&Function> {
+        match kind {
+            FunctionKind::FromImage => self.from_image.as_ref().ok(),
+            k => self.functions.get(k as usize),
+        }
+    }
+
+    /// The functions of the generated module: [`Compiled::functions`], then
+    /// `from_image` when the feature has it.
+    pub fn all_functions(&self) -> impl Iterator<Item = &Function> {
+        self.functions.iter().chain(self.from_image.as_ref().ok())
     }
 }
 
@@ -238,14 +292,28 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
     functions.push(poly_function(name, F::WZeta, vec![R, C, K, S, Y], wz)?);
+    let from_image = m.image.clone().map(|im| {
+        let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
+        Function {
+            kind: F::FromImage,
+            inputs: vec![K, Image],
+            ops: im.dag.ops(&roots),
+            dag: im.dag,
+            roots,
+            polys: None,
+        }
+    });
     // sanity: the layout assigns every variable of every function to one of its inputs
-    for f in &functions {
+    for f in functions.iter().chain(from_image.as_ref().ok()) {
         for &v in f.dag.nodes().iter().filter_map(|n| match n {
             crate::expr::Node::Input(v) => Some(v),
             _ => None,
         }) {
             debug_assert!(
-                input_of(m.syms.sym(v)).is_some_and(|i| f.inputs.contains(&i)),
+                f.slot(&m.syms, v)
+                    .map(|s| s.0)
+                    .or(input_of(m.syms.sym(v)))
+                    .is_some_and(|i| f.inputs.contains(&i)),
                 "{}: variable {:?} is not an input",
                 f.name(),
                 m.syms.sym(v)
@@ -259,6 +327,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     Ok(Compiled {
         analysis,
         functions,
+        from_image,
     })
 }
 

@@ -28,7 +28,8 @@ use std::path::Path;
 use vs_derive::codegen::program::Program;
 use vs_derive::compile::{Compiled, FunctionKind, Input};
 use vs_runtime::feature::{
-    FeatureInfo, FeatureModel, Mat3, ObservationBuf, ParamInfo, ParamKind, TickTerms, Vec3,
+    FeatureInfo, FeatureModel, ImageError, Mat3, ObservationBuf, ParamInfo, ParamKind, TickTerms,
+    Vec3,
 };
 
 /// A feature generated at run time from its definition, evaluated by register-machine
@@ -43,6 +44,8 @@ pub struct LoadedFeature {
     dz_dxi: Program,
     y_c: Program,
     w_zeta: Program,
+    /// `from_image`, when the feature is an image quantity.
+    from_image: Option<Program>,
     /// `a_c`, `dz_dxi`, `z_hat`, `y_c` as one program (shared subexpressions, one call).
     tick: Program,
     /// Output ranges of `tick`, in that order.
@@ -66,6 +69,7 @@ struct Args<'a> {
     dy: &'a [f64],
     b: &'a [f64],
     theta: &'a [f64],
+    image: &'a [f64],
 }
 
 const NONE: &[f64] = &[];
@@ -83,6 +87,7 @@ impl<'a> Args<'a> {
             dy: NONE,
             b: NONE,
             theta: NONE,
+            image: NONE,
         }
     }
 
@@ -113,6 +118,7 @@ impl<'a> Args<'a> {
             Input::Dy => self.dy,
             Input::B => self.b,
             Input::Theta => self.theta,
+            Input::Image => self.image,
         }
     }
 }
@@ -187,6 +193,7 @@ impl LoadedFeature {
             theta_names,
             lambda_names: vs_derive::derive::lambda_names(model),
             params,
+            not_image: c.from_image.as_ref().err().map(|e| e.to_string()),
         };
         const TICK: [FunctionKind; 4] = [
             FunctionKind::AC,
@@ -203,15 +210,24 @@ impl LoadedFeature {
         let a_c = prog(&[FunctionKind::AC])?;
         let dz_dxi = prog(&[FunctionKind::DzDxi])?;
         let y_c = prog(&[FunctionKind::YC])?;
+        let from_image = match &c.from_image {
+            Ok(_) => Some(prog(&[FunctionKind::FromImage])?),
+            Err(_) => None,
+        };
         let regs = [
             &observe, &theta_of, &z_hat, &a_c, &dz_dxi, &y_c, &w_zeta, &tick,
         ]
-        .iter()
+        .into_iter()
+        .chain(&from_image)
         .map(|p| p.regs_len())
         .max()
         .unwrap_or(0);
         // outputs that are not one caller slice are staged, then copied out
-        let stage = observe.outputs().max(w_zeta.outputs()).max(tick.outputs());
+        let stage = observe
+            .outputs()
+            .max(w_zeta.outputs())
+            .max(tick.outputs())
+            .max(from_image.as_ref().map_or(0, |p| p.outputs()));
         Ok(LoadedFeature {
             info,
             observe,
@@ -221,6 +237,7 @@ impl LoadedFeature {
             dz_dxi,
             y_c,
             w_zeta,
+            from_image,
             tick,
             tick_ranges,
             regs,
@@ -446,5 +463,46 @@ impl FeatureModel for LoadedFeature {
             }
             _ => w.fill(f64::NAN),
         }
+    }
+
+    fn y_from_image(
+        &self,
+        k: &Mat3,
+        image: &[[f64; 3]],
+        y: &mut [f64],
+        s: &mut [f64],
+        scratch: &mut [f64],
+    ) -> Result<(), ImageError> {
+        let Some(p) = &self.from_image else {
+            return Err(ImageError::NotImage);
+        };
+        let n = self.info.params.len();
+        if image.len() != n {
+            return Err(ImageError::Count {
+                expected: n,
+                found: image.len(),
+            });
+        }
+        if y.len() != self.info.m || s.len() != self.info.s {
+            return Err(ImageError::BufferLen);
+        }
+        if !image.iter().flatten().all(|x| x.is_finite()) {
+            return Err(ImageError::NonFinite);
+        }
+        let args = Args {
+            k: k.as_flattened(),
+            image: image.as_flattened(),
+            ..Args::new()
+        };
+        let Some(stage) = self.eval_staged(p, &args, scratch) else {
+            return Err(ImageError::BufferLen);
+        };
+        if !stage.iter().all(|x| x.is_finite()) {
+            return Err(ImageError::NonFinite);
+        }
+        let (a, b) = stage.split_at(y.len());
+        y.copy_from_slice(a);
+        s.copy_from_slice(b);
+        Ok(())
     }
 }

@@ -81,6 +81,74 @@ pub trait Feature<const M: usize, const P: usize, const L: usize, const S: usize
         s: &[f64; S],
         y: &[f64; M],
     ) -> ([[f64; P]; M], [f64; M]);
+    /// `None` when y and s are image quantities ([`Feature::from_image`] works), else
+    /// the generator's reason: the output, the parameter and what of it the image does
+    /// not show.
+    const NOT_IMAGE: Option<&'static str>;
+    /// y and s from what a camera image shows of the parameters, `image[i]` the image
+    /// of parameter `i` ([`Feature::PARAMS`]' order) as a homogeneous 3-vector in pixels
+    /// ([`ImageError`]'s docs list the forms).
+    ///
+    /// # Errors
+    /// [`ImageError::NotImage`] for a feature that is not an image quantity,
+    /// [`ImageError::Count`] for a wrong number of images, [`ImageError::NonFinite`]
+    /// when an input or a result is not finite (a degenerate image).
+    fn from_image(k: &Mat3, image: &[[f64; 3]]) -> Result<([f64; M], [f64; S]), ImageError>;
+}
+
+/// Why [`Feature::from_image`] (or [`FeatureModel::y_from_image`]) gave no values.
+///
+/// The image of a parameter is a homogeneous 3-vector in pixels, any positive multiple:
+/// a point's pixel `(u, v, 1)`; a line's image line `g` (the pixels `p` with
+/// `g · (p, 1) = 0`, equal to `K⁻ᵀ m_c` up to scale); a direction's image direction
+/// `(du, dv, 0)` (the paper's orthographic model of a direction). Lines and directions
+/// are oriented as the model's: a tracker keeps the orientation from frame to frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImageError {
+    /// The feature is not an image quantity ([`Feature::NOT_IMAGE`],
+    /// [`FeatureInfo::not_image`] say why): it has no function from images.
+    NotImage,
+    /// `expected` images (one per parameter), `found` given.
+    Count {
+        /// Number of parameters.
+        expected: usize,
+        /// Number of images given.
+        found: usize,
+    },
+    /// An input or a result is not finite (e.g. a point at infinity, a zero line).
+    NonFinite,
+    /// The `y` or `s` buffer has not the feature's length (a programming error).
+    BufferLen,
+}
+
+impl core::fmt::Display for ImageError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ImageError::NotImage => f.write_str("the feature is not an image quantity"),
+            ImageError::Count { expected, found } => {
+                write!(
+                    f,
+                    "{found} images given, the feature has {expected} parameters"
+                )
+            }
+            ImageError::NonFinite => f.write_str("a degenerate image: non-finite value"),
+            ImageError::BufferLen => f.write_str("the y or s buffer has the wrong length"),
+        }
+    }
+}
+
+impl std::error::Error for ImageError {}
+
+/// `v` if every value is finite, else [`ImageError::NonFinite`] (what generated
+/// `from_image` wrappers return).
+pub fn finite_image<const M: usize, const S: usize>(
+    v: ([f64; M], [f64; S]),
+) -> Result<([f64; M], [f64; S]), ImageError> {
+    if v.0.iter().chain(&v.1).all(|x| x.is_finite()) {
+        Ok(v)
+    } else {
+        Err(ImageError::NonFinite)
+    }
 }
 
 /// `c = rᵀ t`.
@@ -90,6 +158,42 @@ pub fn c_of(r: &Mat3, t: &Vec3) -> Vec3 {
         *ci = r[0][i] * t[0] + r[1][i] * t[1] + r[2][i] * t[2];
     }
     c
+}
+
+/// The image of one parameter seen by a camera at pose (r, t) with intrinsics `k`, in
+/// the form [`Feature::from_image`] takes ([`ImageError`]'s docs): a point's
+/// homogeneous pixel `K Rᵀ (x − t)` (scaled by its depth), a line's image line
+/// `K⁻ᵀ Rᵀ (m − t × u)` (DESIGN §1), a direction's orthographic image direction
+/// `K (Rᵀu)_xy` with 0 as third component. `lambda` is the parameter's slice of λ
+/// (base frame); a slice too short for `kind` gives NaN.
+pub fn param_image(kind: ParamKind, r: &Mat3, t: &Vec3, k: &Mat3, lambda: &[f64]) -> [f64; 3] {
+    let rt = |v: [f64; 3]| -> [f64; 3] {
+        core::array::from_fn(|i| r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2])
+    };
+    let kv = |v: [f64; 3]| -> [f64; 3] {
+        core::array::from_fn(|i| k[i][0] * v[0] + k[i][1] * v[1] + k[i][2] * v[2])
+    };
+    let at = |i: usize| lambda.get(i).copied().unwrap_or(f64::NAN);
+    match kind {
+        ParamKind::Point => kv(rt([at(0) - t[0], at(1) - t[1], at(2) - t[2]])),
+        ParamKind::Direction => {
+            let u = rt([at(0), at(1), at(2)]);
+            kv([u[0], u[1], 0.0])
+        }
+        ParamKind::Line => {
+            let u = [at(0), at(1), at(2)];
+            let txu = [
+                t[1] * u[2] - t[2] * u[1],
+                t[2] * u[0] - t[0] * u[2],
+                t[0] * u[1] - t[1] * u[0],
+            ];
+            let m = rt([at(3) - txu[0], at(4) - txu[1], at(5) - txu[2]]);
+            // K⁻ᵀ m for K = [[fu, s, u0], [0, fv, v0], [0, 0, 1]]: solve Kᵀ g = m
+            let g0 = m[0] / k[0][0];
+            let g1 = (m[1] - k[0][1] * g0) / k[1][1];
+            [g0, g1, m[2] - k[0][2] * g0 - k[1][2] * g1]
+        }
+    }
 }
 
 /// Pixel bounding box and smallest depth of `(u, v, depth)` points.
@@ -178,6 +282,10 @@ pub struct FeatureInfo {
     pub lambda_names: Vec<String>,
     /// The unknown parameters, in λ's order.
     pub params: Vec<ParamInfo>,
+    /// `None` when the feature's y and s are image quantities (it can be measured from
+    /// images, [`FeatureModel::y_from_image`]), else the generator's reason
+    /// ([`Feature::NOT_IMAGE`]).
+    pub not_image: Option<String>,
 }
 
 impl FeatureInfo {
@@ -359,6 +467,20 @@ pub trait FeatureModel: Send + Sync {
         zeta: &mut [f64],
         scratch: &mut [f64],
     );
+    /// y (m) and s from the images of the parameters ([`Feature::from_image`]), into
+    /// `y` and `s`; on an error they are left as they were.
+    ///
+    /// # Errors
+    /// As [`Feature::from_image`]; also [`ImageError::BufferLen`] when `y` or `s` has
+    /// the wrong length.
+    fn y_from_image(
+        &self,
+        k: &Mat3,
+        image: &[[f64; 3]],
+        y: &mut [f64],
+        s: &mut [f64],
+        scratch: &mut [f64],
+    ) -> Result<(), ImageError>;
 }
 
 /// A compiled [`Feature`] as a [`FeatureModel`]: the generated functions, called through
@@ -406,6 +528,7 @@ where
                 theta_names: F::THETA_NAMES.iter().map(|s| s.to_string()).collect(),
                 lambda_names: F::LAMBDA_NAMES.iter().map(|s| s.to_string()).collect(),
                 params,
+                not_image: F::NOT_IMAGE.map(str::to_string),
             },
             _feature: core::marker::PhantomData,
         }
@@ -554,5 +677,23 @@ where
             o.copy_from_slice(row);
         }
         zeta.copy_from_slice(&z);
+    }
+
+    fn y_from_image(
+        &self,
+        k: &Mat3,
+        image: &[[f64; 3]],
+        y: &mut [f64],
+        s: &mut [f64],
+        _scratch: &mut [f64],
+    ) -> Result<(), ImageError> {
+        let (Ok(y), Ok(s)) = (<&mut [f64; M]>::try_from(y), <&mut [f64; S]>::try_from(s)) else {
+            return Err(ImageError::BufferLen);
+        };
+        if !image.iter().flatten().all(|x| x.is_finite()) {
+            return Err(ImageError::NonFinite);
+        }
+        (*y, *s) = F::from_image(k, image)?;
+        Ok(())
     }
 }

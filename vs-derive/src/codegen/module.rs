@@ -15,9 +15,11 @@ fn lit(n: usize) -> proc_macro2::Literal {
     proc_macro2::Literal::usize_unsuffixed(n)
 }
 
-fn render_var(syms: &Symbols) -> impl Fn(Var) -> TokenStream + '_ {
+fn render_var(syms: &Symbols, kind: FunctionKind) -> impl Fn(Var) -> TokenStream + '_ {
     move |v: Var| {
         let (name, idx): (&str, Vec<usize>) = match syms.sym(v) {
+            // `from_image` reads its λ slots as the images of the parameters
+            Sym::Lambda(i) if kind == FunctionKind::FromImage => ("image", vec![i / 3, i % 3]),
             Sym::Lambda(i) => ("lambda", vec![i]),
             Sym::R(i, j) => ("r", vec![i, j]),
             Sym::C(i) => ("c", vec![i]),
@@ -56,12 +58,13 @@ fn param_tokens(i: Input) -> TokenStream {
         Input::Dy => quote! { dy: &[f64; M] },
         Input::B => quote! { b: &[f64; M] },
         Input::Theta => quote! { theta: &[f64; THETA_DIM] },
+        Input::Image => quote! { image: &[[f64; 3]; N_PARAMS] },
     }
 }
 
 /// Statements computing `f`'s roots, and the root expressions.
 fn body_of(f: &Function, syms: &Symbols, math: body::Math) -> (TokenStream, Vec<TokenStream>) {
-    let (stmts, roots) = body::emit_with(&f.dag, &f.roots, &render_var(syms), math);
+    let (stmts, roots) = body::emit_with(&f.dag, &f.roots, &render_var(syms, f.kind), math);
     let kinv = if uses_kinv(f, syms) {
         quote! { let ki = inv_k(k); }
     } else {
@@ -159,13 +162,13 @@ pub fn module_tokens_with(
     ));
 
     let mut fns = Vec::new();
-    let any_kinv = c.functions.iter().any(|f| uses_kinv(f, syms))
+    let any_kinv = c.all_functions().any(|f| uses_kinv(f, syms))
         || model.observe.nodes().iter().any(
             |n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))),
         );
     let mr = model.rows.len();
     let pd = d.theta.len();
-    for f in &c.functions {
+    for f in c.all_functions() {
         let params = f.inputs.iter().map(|&i| param_tokens(i));
         let (body, roots) = body_of(f, syms, math);
         let ops = &f.ops;
@@ -234,6 +237,20 @@ pub fn module_tokens_with(
                     quote! { [#(#rows),*] },
                 )
             }
+            FunctionKind::FromImage => {
+                let (y, s) = roots.split_at(mr);
+                (
+                    "y and the measured signals (laid out as in `MEASURED`) from what a camera image shows: \
+                     `image[i]` is the image of parameter `i` (`PARAMS`' order), a homogeneous 3-vector in \
+                     pixels: a point's pixel `(u, v, 1)`, a line's image line `K⁻ᵀ m_c` (the line \
+                     `g · (u, v, 1) = 0`), a direction's image direction `(du, dv, 0)` (the paper's \
+                     orthographic model); each up to a positive factor, lines and directions oriented as \
+                     the model's. `k`: intrinsics (pixels). The generator checked that no output depends \
+                     on what the image does not show (depths, a line's direction in its plane of sight).",
+                    quote! { ([f64; M], [f64; MEAS_DIM]) },
+                    quote! { ([#(#y),*], [#(#s),*]) },
+                )
+            }
             FunctionKind::WZeta => {
                 let rows: Vec<TokenStream> = roots[..mr * pd]
                     .chunks(pd.max(1))
@@ -275,7 +292,24 @@ pub fn module_tokens_with(
     } else {
         quote! {}
     };
+    let not_image = match &c.from_image {
+        Ok(_) => quote! { None },
+        Err(e) => {
+            let e = e.to_string();
+            quote! { Some(#e) }
+        }
+    };
     let trait_impl = runtime.map(|rt| {
+        let from_image = if c.from_image.is_ok() {
+            quote! {
+                let Ok(image) = <&[[f64; 3]; N_PARAMS]>::try_from(image) else {
+                    return Err(#rt::feature::ImageError::Count { expected: N_PARAMS, found: image.len() });
+                };
+                #rt::feature::finite_image(from_image(k, image))
+            }
+        } else {
+            quote! { Err(#rt::feature::ImageError::NotImage) }
+        };
         quote! {
             impl #rt::feature::Feature<M, THETA_DIM, LAMBDA_DIM, MEAS_DIM> for Feature {
                 const NAME: &'static str = NAME;
@@ -294,6 +328,8 @@ pub fn module_tokens_with(
                 fn dz_dxi(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], theta: &[f64; THETA_DIM]) -> [[f64; 6]; M] { dz_dxi(r, c, k, s, theta) }
                 fn y_c(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], y: &[f64; M], dy: &[f64; M], b: &[f64; M]) -> [[f64; THETA_DIM]; 6] { y_c(r, c, k, s, y, dy, b) }
                 fn w_zeta(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], y: &[f64; M]) -> ([[f64; THETA_DIM]; M], [f64; M]) { w_zeta(r, c, k, s, y) }
+                const NOT_IMAGE: Option<&'static str> = NOT_IMAGE;
+                fn from_image(k: &[[f64; 3]; 3], image: &[[f64; 3]]) -> Result<([f64; M], [f64; MEAS_DIM]), #rt::feature::ImageError> { #from_image }
             }
         }
     });
@@ -344,6 +380,11 @@ pub fn module_tokens_with(
             pub const PARAMS: [(&str, &str, usize, usize); #nparams] = [#(#params),*];
             /// Measured signals: (name, offset in s, length).
             pub const MEASURED: [(&str, usize, usize); #nmeas] = [#(#meas),*];
+            /// Number of unknown parameters (the images `from_image` takes).
+            pub const N_PARAMS: usize = #nparams;
+            /// `None` when y and s are image quantities (the module has `from_image`), else
+            /// why not: the output, the parameter and what the image does not show of it.
+            pub const NOT_IMAGE: Option<&str> = #not_image;
 
             /// What the camera sees (see [`observe`]).
             #[derive(Clone, Copy, Debug, PartialEq)]

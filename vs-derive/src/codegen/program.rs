@@ -102,6 +102,9 @@ pub enum ProgramError {
     },
     /// The program would need more than `u32::MAX` frame slots.
     TooLarge,
+    /// The feature has no such function (`from_image` of a feature that is not an
+    /// image quantity).
+    Missing(FunctionKind),
 }
 
 impl std::fmt::Display for ProgramError {
@@ -125,6 +128,7 @@ impl std::fmt::Display for ProgramError {
                 )
             }
             ProgramError::TooLarge => f.write_str("program too large for u32 frame indices"),
+            ProgramError::Missing(k) => write!(f, "the feature has no `{k}`"),
         }
     }
 }
@@ -451,6 +455,7 @@ pub fn input_len(c: &Compiled, i: Input) -> usize {
         Input::S => m.syms.ns,
         Input::Y | Input::Dy | Input::B => m.rows.len(),
         Input::Theta => c.analysis.derived.theta.len(),
+        Input::Image => 3 * m.params.len(),
     }
 }
 
@@ -460,7 +465,9 @@ impl Program {
     /// its outputs theirs one after the other ([`Program::output_range`]).
     ///
     /// # Errors
-    /// [`ProgramError::TooLarge`] if the frame would not fit `u32` indices.
+    /// [`ProgramError::TooLarge`] if the frame would not fit `u32` indices;
+    /// [`ProgramError::Missing`] for `from_image` of a feature that is not an image
+    /// quantity.
     pub fn new(c: &Compiled, kinds: &[FunctionKind]) -> Result<Program, ProgramError> {
         Program::with_design(c, kinds, Design::default())
     }
@@ -491,9 +498,13 @@ impl Program {
         wide: bool,
     ) -> Result<Program, ProgramError> {
         let syms = c.analysis.model.syms;
-        let mut inputs: Vec<Input> = kinds
+        let funcs: Vec<&crate::compile::Function> = kinds
             .iter()
-            .flat_map(|&k| c.function(k).inputs.iter().copied())
+            .map(|&k| c.get(k).ok_or(ProgramError::Missing(k)))
+            .collect::<Result<_, _>>()?;
+        let mut inputs: Vec<Input> = funcs
+            .iter()
+            .flat_map(|f| f.inputs.iter().copied())
             .collect();
         inputs.sort_by_key(|&i| i as u8);
         inputs.dedup();
@@ -514,30 +525,20 @@ impl Program {
         let mut kinv: Option<[[S; 3]; 3]> = None;
         let mut out_s: Vec<S> = Vec::new();
         let mut ranges = Vec::new();
-        for &kind in kinds {
-            let f = c.function(kind);
+        for f in funcs {
             let b = body::lower(&f.dag, &f.roots);
             let mut var = |lo: &mut Lowering, v: Var| -> S {
-                let (input, k) = match syms.sym(v) {
-                    Sym::Lambda(i) => (Input::Lambda, i),
-                    Sym::R(i, j) => (Input::R, 3 * i + j),
-                    Sym::C(i) => (Input::C, i),
-                    Sym::T(i) => (Input::T, i),
-                    Sym::K(i, j) => (Input::K, 3 * i + j),
-                    Sym::Kinv(i, j) => {
+                let (input, k) = match (f.slot(&syms, v), syms.sym(v)) {
+                    (Some(slot), _) => slot,
+                    (None, Sym::Kinv(i, j)) => {
                         let ki = *kinv.get_or_insert_with(|| {
                             let k = |i: usize| S::pos(V::In(elem(Input::K, i).unwrap_or(0)));
                             inv_k(lo, [k(0), k(1), k(2), k(4), k(5)])
                         });
                         return ki[i][j];
                     }
-                    Sym::S(i) => (Input::S, i),
-                    Sym::Y(i) => (Input::Y, i),
-                    Sym::Dy(i) => (Input::Dy, i),
-                    Sym::B(i) => (Input::B, i),
-                    Sym::Theta(i) => (Input::Theta, i),
-                    // never in a generated function (compile checks it); NaN if it were
-                    Sym::Xi(_) => return lo.constant(f64::NAN),
+                    // ξ: never in a generated function (compile checks it); NaN if it were
+                    (None, _) => return lo.constant(f64::NAN),
                 };
                 match elem(input, k) {
                     Some(e) => S::pos(V::In(e)),

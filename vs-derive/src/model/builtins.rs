@@ -211,6 +211,9 @@ impl<A: Algebra> Env<'_, A> {
     /// Camera coordinates of a parameter.
     pub(super) fn cam(&mut self, i: usize) -> Vec<A::S> {
         let kind = self.params[i].kind;
+        if self.frame == Frame::Image {
+            return self.cam_from_image(i);
+        }
         let lam = self.param_vec(i);
         let syms_t: Vec<A::S> = (0..3).map(|k| self.alg.sym(Sym::T(k))).collect();
         match kind {
@@ -224,7 +227,7 @@ impl<A: Algebra> Env<'_, A> {
                         })
                         .collect()
                 }
-                Frame::Numeric => {
+                Frame::Numeric | Frame::Image => {
                     let d: Vec<A::S> = (0..3).map(|k| self.alg.sub(&lam[k], &syms_t[k])).collect();
                     self.rot_t_times(&d)
                 }
@@ -241,7 +244,7 @@ impl<A: Algebra> Env<'_, A> {
                             .map(|k| self.alg.sub(&rm[k], &cxu[k]))
                             .collect::<Vec<_>>()
                     }
-                    Frame::Numeric => {
+                    Frame::Numeric | Frame::Image => {
                         let txu = self.cross(&syms_t, &lam[..3]);
                         let d: Vec<A::S> =
                             (0..3).map(|k| self.alg.sub(&lam[3 + k], &txu[k])).collect();
@@ -251,6 +254,59 @@ impl<A: Algebra> Env<'_, A> {
                 uc.into_iter().chain(mc).collect()
             }
         }
+    }
+
+    /// Camera coordinates consistent with parameter `i`'s image `g` ([`Frame::Image`]),
+    /// with what the image does not show as the hidden quantities of
+    /// [`super::env::ImageLayout`]: a point `K⁻¹ g` (its depth is the scale of `g`); a
+    /// direction `K⁻¹ g + w e_z` (`g = (du, dv, 0)`, the paper's orthographic image
+    /// direction; `w` hidden); a line `[a × m; m]` with `m = Kᵀ g` (its moment is seen
+    /// up to scale, its direction only as lying in the plane `m`; `a` hidden).
+    fn cam_from_image(&mut self, i: usize) -> Vec<A::S> {
+        let kind = self.params[i].kind;
+        let n = kind.len();
+        let g: Vec<A::S> = (0..3).map(|k| self.image_in(i, k)).collect();
+        match kind {
+            ParamKind::Point => {
+                let ki = self.k_matrix(true);
+                self.matvec(&ki, &g)
+            }
+            ParamKind::Direction => {
+                let ki = self.k_matrix(true);
+                let mut c = self.matvec(&ki, &g);
+                let w = self.hidden(i, n);
+                c[2] = self.alg.add(&c[2], &w);
+                c
+            }
+            ParamKind::Line => {
+                let k = self.k_matrix(false);
+                let kt: Vec<Vec<A::S>> = (0..3)
+                    .map(|r| (0..3).map(|c| k[c][r].clone()).collect())
+                    .collect();
+                let m = self.matvec(&kt, &g);
+                let a: Vec<A::S> = (0..3).map(|k| self.hidden(i, n + k)).collect();
+                let u = self.cross(&a, &m);
+                u.into_iter().chain(m).collect()
+            }
+        }
+    }
+
+    /// What `image(x)`, `image_line(l)` and `image_dir(u)` measure of parameter `i` in
+    /// the image frame: the pixel `(g0 / g2, g1 / g2)`, the image line `g`, the
+    /// direction `(K⁻¹ g)[0..2]`.
+    fn measure_from_image(&mut self, i: usize, span: Span) -> Result<Vec<A::S>> {
+        let g: Vec<A::S> = (0..3).map(|k| self.image_in(i, k)).collect();
+        Ok(match self.params[i].kind {
+            ParamKind::Point => vec![
+                self.alg.div(&g[0], &g[2], span)?,
+                self.alg.div(&g[1], &g[2], span)?,
+            ],
+            ParamKind::Line => g,
+            ParamKind::Direction => {
+                let ki = self.k_matrix(true);
+                self.matvec(&ki[..2], &g)
+            }
+        })
     }
 
     pub(super) fn param_arg(
@@ -356,6 +412,9 @@ impl<A: Algebra> Env<'_, A> {
                     _ => ParamKind::Direction,
                 };
                 let i = self.param_arg(&args[0].0, args[0].1, f, &[kind])?;
+                if self.frame == Frame::Image {
+                    return Ok(Val::Vector(self.measure_from_image(i, span)?));
+                }
                 let c = self.cam(i);
                 Ok(Val::Vector(match kind {
                     ParamKind::Point => {

@@ -55,6 +55,21 @@ pub(super) enum Frame {
     Symbolic,
     /// `x_c = Rᵀ (x − t)` (what the simulated camera computes).
     Numeric,
+    /// `x_c` from the image of each parameter (its homogeneous pixel, image line or
+    /// image direction) and what the image does not show ([`ImageLayout`]).
+    Image,
+}
+
+/// Where the image frame ([`Frame::Image`]) finds its inputs, in the `λ` slots of its
+/// algebra: the image of parameter `i` at slots `3i..3i + 3`, then per parameter a block
+/// of what the image does not show (its base-frame coordinates, for a direct use of the
+/// parameter; a line's direction, a direction's depth component), at `hidden[i]`.
+pub(super) struct ImageLayout {
+    /// Offset of each parameter's hidden block.
+    pub(super) hidden: Vec<usize>,
+    /// Hidden quantities are the constant 0 (the emitted function) instead of inputs
+    /// (the invariance check).
+    pub(super) zero_hidden: bool,
 }
 
 pub(super) struct Env<'a, A: Algebra> {
@@ -63,6 +78,8 @@ pub(super) struct Env<'a, A: Algebra> {
     pub(super) names: BTreeMap<String, Val<A::S>>,
     pub(super) mode: Mode,
     pub(super) frame: Frame,
+    /// The inputs of [`Frame::Image`] (`None` in the other frames).
+    pub(super) image: Option<ImageLayout>,
 }
 
 pub(super) fn s_of<S: Clone>(v: &Val<S>, span: Span, what: &str) -> Result<S> {
@@ -114,10 +131,32 @@ impl<A: Algebra> Env<'_, A> {
     }
 
     pub(super) fn param_vec(&mut self, i: usize) -> Vec<A::S> {
+        if self.frame == Frame::Image {
+            // the base-frame coordinates are not in the image: unknowns of their own
+            return (0..self.params[i].kind.len())
+                .map(|k| self.hidden(i, k))
+                .collect();
+        }
         let p = &self.params[i];
         (0..p.kind.len())
             .map(|k| self.alg.sym(Sym::Lambda(p.offset + k)))
             .collect()
+    }
+
+    /// Component `k` of parameter `i`'s image (a homogeneous 3-vector, [`Frame::Image`]).
+    pub(super) fn image_in(&mut self, i: usize, k: usize) -> A::S {
+        self.alg.sym(Sym::Lambda(3 * i + k))
+    }
+
+    /// Hidden quantity `k` of parameter `i` ([`ImageLayout`]): an input, or 0.
+    pub(super) fn hidden(&mut self, i: usize, k: usize) -> A::S {
+        match &self.image {
+            Some(l) if !l.zero_hidden => {
+                let at = l.hidden[i] + k;
+                self.alg.sym(Sym::Lambda(at))
+            }
+            _ => self.zero(),
+        }
     }
 
     pub(super) fn zero(&mut self) -> A::S {

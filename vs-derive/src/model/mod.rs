@@ -31,10 +31,12 @@
 mod algebra;
 mod builtins;
 mod env;
+mod image;
 
 pub use algebra::{Algebra, DagAlg, PolyAlg};
 pub use builtins::{Arity, Builtin, Where, CONSTANTS};
 pub use env::{parse_decimal, Val};
+pub use image::{ImageModel, NotImage};
 
 use crate::dsl::{span_of, FeatureDef, Item, ParamKind};
 use crate::error::{Error, Result};
@@ -109,6 +111,9 @@ pub struct Model {
     /// Roots in `observe`: pixel coordinates and camera depth `(u, v, cz)`
     /// of every point parameter, in parameter order (for field-of-view checks).
     pub observe_points: Vec<[NodeId; 3]>,
+    /// y and the measured signals from the images of the parameters (the generated
+    /// `from_image`), or why the feature is not an image quantity ([`ImageModel`]).
+    pub image: std::result::Result<ImageModel, NotImage>,
 }
 
 fn split_output(e: &Expr) -> (&Expr, Option<&Expr>) {
@@ -294,6 +299,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
             names: BTreeMap::new(),
             mode: Mode::Model,
             frame: Frame::Numeric,
+            image: None,
         };
         let mut mnames: Vec<String> = def
             .items
@@ -344,6 +350,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
             names: BTreeMap::new(),
             mode: Mode::Model,
             frame: Frame::Symbolic,
+            image: None,
         };
         let meas = measured.clone();
         run_items(def, &mut env, &mut |env, i, _expr| {
@@ -400,6 +407,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
             names: BTreeMap::new(),
             mode: Mode::Model,
             frame: Frame::Numeric,
+            image: None,
         };
         for (i, p) in params.iter().enumerate() {
             if p.kind == ParamKind::Point {
@@ -411,6 +419,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
             }
         }
     }
+    let image = image::analyze(def, &params, syms);
     Ok(Model {
         name,
         doc: def.doc.clone(),
@@ -423,5 +432,6 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
         observe_s,
         observe_z,
         observe_points,
+        image,
     })
 }
