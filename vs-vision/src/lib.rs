@@ -17,8 +17,13 @@
 //! 5. [`track`]: identities from frame to frame (gates, lost and merged primitives
 //!    reported, not guessed) and a consistent orientation for image lines.
 //!
+//! 6. [`measure`]: one track per parameter of a feature, started from the true
+//!    projections at the first frame; per frame each parameter's image as a homogeneous
+//!    3-vector, and y and s from them through the feature's generated `from_image`
+//!    (`vs_runtime::feature::FeatureModel::y_from_image`); a lost parameter gives no y.
+//!
 //! Not built yet (issue 12): region moments, distractors and occluders in the scene,
-//! scenario `[scene]` tables, and the generated measurement functions of each feature.
+//! scenario `[scene]` tables, `vs camera`, the OpenCV comparison.
 //!
 //! ```
 //! use vs_vision::render::{Primitive, RenderSettings, View};
@@ -39,6 +44,7 @@
 pub mod detect;
 pub mod image;
 pub mod lines;
+pub mod measure;
 pub mod render;
 pub mod scene;
 pub mod track;

@@ -6,13 +6,18 @@
 //!   point nearest the camera's optical axis at the initial pose (the part the camera
 //!   looks at);
 //! - a **direction** `u` is a long segment along `u` (±[`SceneDefaults::direction_half_length`],
-//!   as the paper's lines) through an anchor point: the anchors sit
-//!   on a row around the mean, over the given views, of the point
-//!   [`SceneDefaults::anchor_depth`] in front of each camera, [`SceneDefaults::anchor_spacing`]
-//!   apart along the first camera's x axis (the paper's two lines: two segments of the
-//!   directions through two points in view). Pass the initial and the desired view so
-//!   that the segments stay in view along the way (a direction's segment seen only from
-//!   the start leaves the image when the camera moves much).
+//!   as the paper's lines) through an anchor point: the anchors sit on a row
+//!   [`SceneDefaults::anchor_spacing`] apart along the first camera's x axis, around a
+//!   centre chosen so that every segment stays in view from every given view: among the
+//!   points 0.5, 0.75, 1, 1.5 and 2 × [`SceneDefaults::anchor_depth`] in front of each
+//!   view's camera, among those the first view sees every segment of (the tracks start
+//!   there), the one from which most views see every segment over at least
+//!   [`MIN_VISIBLE`] pixels, then whose shortest visible segment is longest (the paper's
+//!   two lines: two segments across the image all along the motion; a motion that
+//!   sweeps the view over more than the segments cover loses them for a while, which the
+//!   tracker reports). Pass views sampled along the camera's trajectory (a
+//!   direction's segment placed for the start alone leaves the image when the camera
+//!   moves much).
 //!
 //! Segments are [`SceneDefaults::width`] pixels wide.
 
@@ -20,6 +25,10 @@ use nalgebra::Vector3;
 use vs_runtime::feature::{FeatureInfo, ParamKind};
 
 use crate::render::{Primitive, View};
+
+/// Shortest visible image length (px) of a direction's segment that counts as seen when
+/// the default scene places the anchors.
+pub const MIN_VISIBLE: f64 = 100.0;
 
 /// Sizes of the default scene.
 #[derive(Clone, Debug, PartialEq)]
@@ -69,21 +78,60 @@ pub fn default_scene(
     let col = |v: &View, j: usize| Vector3::new(v.r[0][j], v.r[1][j], v.r[2][j]);
     let (x_axis, axis) = (col(initial, 0), col(initial, 2));
     let t = Vector3::from(initial.t);
-    let ahead = views
-        .iter()
-        .map(|v| Vector3::from(v.t) + d.anchor_depth * col(v, 2))
-        .sum::<Vector3<f64>>()
-        / views.len() as f64;
     let segment = |c: Vector3<f64>, u: Vector3<f64>, half: f64| Primitive::Segment {
         a: (c - half * u).into(),
         b: (c + half * u).into(),
         width: d.width,
     };
-    let directions = info
+    let dirs: Vec<Vector3<f64>> = info
         .params
         .iter()
         .filter(|p| p.kind == ParamKind::Direction)
-        .count();
+        .map(|p| {
+            let v = &lambda[p.offset..p.offset + p.len];
+            Vector3::new(v[0], v[1], v[2]).normalize()
+        })
+        .collect();
+    let directions = dirs.len();
+    let shift = |k: usize| (k as f64 - 0.5 * (directions as f64 - 1.0)) * d.anchor_spacing;
+    // the anchors' centre: the candidate that most views see all segments of (at least
+    // MIN_VISIBLE px each), then whose shortest visible segment is longest
+    let score_in = |v: &View, c: Vector3<f64>| -> f64 {
+        let mut shortest = f64::INFINITY;
+        for (k, u) in dirs.iter().enumerate() {
+            let p = c + shift(k) * x_axis;
+            let (a, b) = (
+                p - d.direction_half_length * u,
+                p + d.direction_half_length * u,
+            );
+            shortest = shortest.min(visible_length(v, &a.into(), &b.into()));
+        }
+        shortest
+    };
+    let score = |c: Vector3<f64>| -> (usize, f64) {
+        let (mut seen, mut worst) = (0, f64::INFINITY);
+        for v in views {
+            let shortest = score_in(v, c);
+            seen += usize::from(shortest >= MIN_VISIBLE);
+            worst = worst.min(shortest);
+        }
+        (seen, worst)
+    };
+    let mut ahead = t + d.anchor_depth * axis;
+    if directions > 0 {
+        let mut best = score(ahead);
+        for v in views {
+            for f in [0.5, 0.75, 1.0, 1.5, 2.0] {
+                let c = Vector3::from(v.t) + f * d.anchor_depth * col(v, 2);
+                let sc = score(c);
+                // the tracks start at the first view: it must see every segment
+                let first = score_in(initial, c) >= MIN_VISIBLE;
+                if first && (sc.0 > best.0 || (sc.0 == best.0 && sc.1 > best.1)) {
+                    (ahead, best) = (c, sc);
+                }
+            }
+        }
+    }
     let mut k_dir = 0;
     let mut out = Vec::new();
     for p in &info.params {
@@ -109,12 +157,75 @@ pub fn default_scene(
                 out.push(segment(p0 + s * u, u, d.half_length));
             }
             ParamKind::Direction => {
-                let u = Vector3::new(v[0], v[1], v[2]).normalize();
-                let shift = (k_dir as f64 - 0.5 * (directions as f64 - 1.0)) * d.anchor_spacing;
+                let u = dirs[k_dir];
+                out.push(segment(
+                    ahead + shift(k_dir) * x_axis,
+                    u,
+                    d.direction_half_length,
+                ));
                 k_dir += 1;
-                out.push(segment(ahead + shift * x_axis, u, d.direction_half_length));
             }
         }
     }
     out
+}
+
+/// Length (px) of the part of the segment `a`–`b` (base frame) that `view` images inside
+/// its frame: the segment clipped to `min_depth` in front of the camera, projected, and
+/// clipped to the image rectangle `[−½, width − ½] × [−½, height − ½]`.
+pub fn visible_length(view: &View, a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let (ca, cb) = (view.to_camera(a), view.to_camera(b));
+    let z0 = view.min_depth;
+    // clip in depth: the parameter range [s0, s1] of a + s (b − a) with z ≥ z0
+    let (mut s0, mut s1) = (0.0_f64, 1.0_f64);
+    let dz = cb[2] - ca[2];
+    if dz.abs() < 1e-15 {
+        if ca[2] < z0 {
+            return 0.0;
+        }
+    } else {
+        let s = (z0 - ca[2]) / dz;
+        if dz > 0.0 {
+            s0 = s0.max(s);
+        } else {
+            s1 = s1.min(s);
+        }
+    }
+    if s0 >= s1 {
+        return 0.0;
+    }
+    let at = |s: f64| -> [f64; 3] { std::array::from_fn(|i| ca[i] + s * (cb[i] - ca[i])) };
+    let (p, q) = (view.pixel_of_camera(&at(s0)), view.pixel_of_camera(&at(s1)));
+    // Liang–Barsky against the image rectangle
+    let (x0, y0, x1, y1) = (
+        -0.5,
+        -0.5,
+        view.width as f64 - 0.5,
+        view.height as f64 - 0.5,
+    );
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (pk, qk) in [
+        (-dx, p[0] - x0),
+        (dx, x1 - p[0]),
+        (-dy, p[1] - y0),
+        (dy, y1 - p[1]),
+    ] {
+        if pk.abs() < 1e-15 {
+            if qk < 0.0 {
+                return 0.0;
+            }
+        } else {
+            let r = qk / pk;
+            if pk < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if t0 >= t1 {
+        return 0.0;
+    }
+    (t1 - t0) * (dx * dx + dy * dy).sqrt()
 }

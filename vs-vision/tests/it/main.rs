@@ -2,6 +2,7 @@
 //! dot detection against the rendered truth.
 mod dots;
 mod lines;
+mod measure;
 mod scenes;
 mod track;
 

@@ -83,7 +83,13 @@ fn every_scenario_renders_and_is_detected() {
                     assert!(e < 0.05, "{name}: dot at {p:?}, nearest detection {e} px");
                 }
                 Primitive::Segment { a, b, .. } => {
-                    let (pa, pb) = (view.project(a).unwrap(), view.project(b).unwrap());
+                    // two points of its middle (the ends may be behind the camera)
+                    let at =
+                        |t: f64| -> [f64; 3] { std::array::from_fn(|i| a[i] + t * (b[i] - a[i])) };
+                    let (pa, pb) = (
+                        view.project(&at(0.45)).unwrap(),
+                        view.project(&at(0.55)).unwrap(),
+                    );
                     let e = lines
                         .iter()
                         .map(|l| l.distance(pa).max(l.distance(pb)))
