@@ -60,7 +60,13 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
     }
     let scene = default_scene(&info, probe.lambda(), &views, &SceneDefaults::default());
     let mut sim = scn.build::<N>(feature.clone()).unwrap();
-    let mut cam = FeatureCamera::new(&info, &scene, &start, Gates::default()).unwrap();
+    // the UR5 and Panda runs move their dots by 40 px in the first 10 ms frame
+    let gates = Gates {
+        dot_px: 80.0,
+        line_angle: 0.2,
+        line_px: 40.0,
+    };
+    let mut cam = FeatureCamera::new(&info, &scene, &start, gates).unwrap();
     let settings = RenderSettings::default();
     let (mut y, mut s) = (vec![0.0; info.m], vec![0.0; info.s]);
     let mut scratch = vec![0.0; feature.scratch_len()];
@@ -156,15 +162,12 @@ fn y_from_rendered_images_matches_the_truth_along_every_scenario() {
     paths.sort();
     for path in paths {
         let scn = Scenario::load(&path).unwrap();
-        // KNOWN ISSUE (issue 12, not resolved): with the paper's gains the lines move fast
-        // and the line track is lost at t = 0.14 s although both segments are in view
-        // (wider gates do not help; a lower Hough `min_relative` does, but costs accuracy
-        // on the other run): not yet understood, so this scenario is listed, not hidden.
-        // Also points3 on the UR5 and the Panda: a dot track is lost at the second frame
-        // (t = 0.01 s, 0.02 s) in view (not investigated yet).
-        if ["paper_angle_paper_gains", "points3_panda", "points3_ur5"].contains(&scn.name.as_str())
-        {
-            eprintln!("skipped (known issue): {}", scn.name);
+        // Not tracked: with the paper's gains the camera shakes, and the first line's
+        // image jumps between frames (ρ = 115, 105, 78, 121 px at t = 0.11 … 0.14 s: 43 px
+        // in 10 ms, 70 px from the constant-velocity prediction), beyond any gate that
+        // keeps two lines apart; the track is lost at t = 0.14 s, as it should be.
+        if scn.name == "paper_angle_paper_gains" {
+            eprintln!("skipped (camera shake): {}", scn.name);
             continue;
         }
         let (name, worst, model, frames, lost_at) = match scn.robot_dof().unwrap() {
