@@ -2,6 +2,7 @@
 //! simulate and tune visual-servoing scenarios.
 #![forbid(unsafe_code)]
 
+mod camera;
 mod eval;
 mod features;
 mod identify;
@@ -79,6 +80,40 @@ fn cli() -> Command {
         )
         .subcommand(sweep::command())
         .subcommand(
+            Command::new("camera")
+                .about("Render the camera image of a scenario at time T, detect and track its primitives from t = 0, and write frame.png, overlay.png and detections.json (y from the detections beside the true y)")
+                .arg(positional("scenario", "SCENARIO", "The scenario file").value_parser(value_parser!(PathBuf)))
+                .arg(
+                    option("t", "T", "Time of the frame (s), within the run; default 0 (the initial state)")
+                        .value_parser(value_parser!(f64))
+                        .allow_hyphen_values(true)
+                        .default_value("0"),
+                )
+                .arg(
+                    option("out", "DIR", "Output directory")
+                        .value_parser(value_parser!(PathBuf))
+                        .required(true),
+                )
+                .arg(
+                    option("noise", "SIGMA", "Sensor noise, standard deviation in grey levels (default 0)")
+                        .value_parser(value_parser!(f64))
+                        .allow_hyphen_values(true)
+                        .default_value("0"),
+                )
+                .arg(
+                    option("blur", "SIGMA", "Gaussian blur of the optics, standard deviation in pixels (default 0)")
+                        .value_parser(value_parser!(f64))
+                        .allow_hyphen_values(true)
+                        .default_value("0"),
+                )
+                .arg(
+                    option("gate", "PX", "Tracking gate: how far (px) a dot may move from its predicted position between two frames; lines PX/2 and 0.2 rad")
+                        .value_parser(value_parser!(f64))
+                        .allow_hyphen_values(true)
+                        .default_value("80"),
+                ),
+        )
+        .subcommand(
             Command::new("gen")
                 .about("Print the generated Rust module of a feature")
                 .arg(positional("feature", "FEATURE", "A built-in feature name or a .vs file"))
@@ -143,6 +178,39 @@ fn main() -> ExitCode {
             path(m, "out").as_deref(),
         ),
         "sweep" => sweep::run_sweep(&sweep::SweepArgs::from_matches(m)),
+        "camera" => {
+            let get = |n: &str| m.get_one::<f64>(n).copied().unwrap_or(0.0);
+            let (noise, blur, gate) = (get("noise"), get("blur"), get("gate"));
+            if !(noise >= 0.0 && noise.is_finite() && blur >= 0.0 && blur.is_finite()) {
+                Err(format!(
+                    "--noise {noise} --blur {blur}: must be finite numbers ≥ 0"
+                ))
+            } else if !(gate > 0.0 && gate.is_finite()) {
+                Err(format!(
+                    "--gate {gate}: must be a positive number of pixels"
+                ))
+            } else {
+                let render = vs_vision::render::RenderSettings {
+                    noise_sigma: noise,
+                    blur_sigma: blur,
+                    ..Default::default()
+                };
+                let gates = vs_vision::track::Gates {
+                    dot_px: gate,
+                    line_px: gate / 2.0,
+                    line_angle: 0.2,
+                };
+                camera::run_camera(
+                    &path(m, "scenario").unwrap_or_default(),
+                    &path(m, "out").unwrap_or_default(),
+                    &camera::CameraArgs {
+                        t: get("t"),
+                        render,
+                        gates,
+                    },
+                )
+            }
+        }
         "robot-gen" => {
             let urdf = path(m, "urdf").unwrap_or_default();
             let camera = string(m, "camera").unwrap_or_default();

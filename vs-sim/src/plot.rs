@@ -85,12 +85,31 @@ const HEIGHT: u32 = 600;
 /// buffer; the `png` crate encodes it (plotters' own encoder would pull in the whole
 /// `image` crate, about 25 s of a first build on 2 cores, for this one call).
 fn write_png(path: &Path, rgb: &[u8]) -> Result<(), String> {
-    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), WIDTH, HEIGHT);
-    enc.set_color(png::ColorType::Rgb);
+    write_png_sized(path, WIDTH, HEIGHT, true, rgb)
+}
+
+/// Encodes an 8-bit image of `width × height` pixels, row-major, as a PNG file: RGB
+/// (3 bytes per pixel) when `rgb`, else grey (1 byte per pixel).
+///
+/// # Errors
+/// I/O and encoding errors (also a buffer of the wrong length), as text.
+pub fn write_png_sized(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rgb: bool,
+    data: &[u8],
+) -> Result<(), String> {
+    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    enc.set_color(if rgb {
+        png::ColorType::Rgb
+    } else {
+        png::ColorType::Grayscale
+    });
     enc.set_depth(png::BitDepth::Eight);
     let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(rgb).map_err(|e| e.to_string())?;
+    w.write_image_data(data).map_err(|e| e.to_string())?;
     w.finish().map_err(|e| e.to_string())
 }
 

@@ -60,6 +60,8 @@ pub struct ParamObservation {
     pub lost: Option<Lost>,
     /// The detection's quality, when tracked.
     pub quality: Option<Quality>,
+    /// A line's or a direction's tracked directed image line, when tracked.
+    pub line: Option<DirectedLine>,
 }
 
 /// Why a [`FeatureCamera`] cannot be set up.
@@ -237,6 +239,7 @@ impl FeatureCamera {
                                 pixels: d.pixels,
                                 weight: d.weight,
                             }),
+                        line: None,
                     },
                     TrackState::Lost(why) => lost(why),
                 },
@@ -260,6 +263,7 @@ impl FeatureCamera {
                                 pixels: x.pixels,
                                 residual: x.residual,
                             }),
+                        line: Some(l),
                     },
                     TrackState::Lost(why) => lost(why),
                 },
@@ -273,6 +277,7 @@ fn lost(why: Lost) -> ParamObservation {
         image: None,
         lost: Some(why),
         quality: None,
+        line: None,
     }
 }
 
@@ -314,19 +319,24 @@ pub fn y_from_image(
 }
 
 /// The true images of `info`'s parameters with values `lambda` seen from `view`
-/// ([`vs_runtime::feature::param_image`]), for comparison with the measured ones.
+/// ([`vs_runtime::feature::param_image`]; a point's as `(u, v, 1)`), for comparison with
+/// the measured ones.
 pub fn true_images(info: &FeatureInfo, lambda: &[f64], view: &View) -> Vec<[f64; 3]> {
     let k = intrinsics_matrix(view);
     info.params
         .iter()
         .map(|p| {
-            vs_runtime::feature::param_image(
+            let g = vs_runtime::feature::param_image(
                 p.kind,
                 &view.r,
                 &view.t,
                 &k,
                 &lambda[p.offset..p.offset + p.len],
-            )
+            );
+            match p.kind {
+                ParamKind::Point => [g[0] / g[2], g[1] / g[2], 1.0],
+                _ => g,
+            }
         })
         .collect()
 }
@@ -335,4 +345,27 @@ pub fn true_images(info: &FeatureInfo, lambda: &[f64], view: &View) -> Vec<[f64;
 pub fn intrinsics_matrix(view: &View) -> Mat3 {
     let [fu, fv, u0, v0, s] = view.intrinsics;
     [[fu, s, u0], [0.0, fv, v0], [0.0, 0.0, 1.0]]
+}
+
+/// What the camera truly sees of each parameter, in the form of [`FeatureCamera`]'s
+/// images: [`true_images`], except that a direction's image is the direction of its
+/// segment's true (perspective) image line in `view`, not the orthographic model's (the
+/// two differ by the model's error, e.g. for the paper's `angle`). A direction whose
+/// segment's middle is not in front of the camera keeps the model's image.
+pub fn seen_images(
+    info: &FeatureInfo,
+    lambda: &[f64],
+    scene: &[Primitive],
+    view: &View,
+) -> Vec<[f64; 3]> {
+    let mut g = true_images(info, lambda, view);
+    for (gi, (p, prim)) in g.iter_mut().zip(info.params.iter().zip(scene)) {
+        if let (ParamKind::Direction, Primitive::Segment { a, b, .. }) = (p.kind, prim) {
+            if let Some(l) = segment_line(view, a, b) {
+                let d = l.direction();
+                *gi = [d[0], d[1], 0.0];
+            }
+        }
+    }
+    g
 }

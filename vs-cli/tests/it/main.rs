@@ -1,5 +1,6 @@
 //! The `vs` command's tests (it runs the built binary) in one test binary.
 mod build;
+mod camera;
 mod cli;
 mod robot_gen;
 mod sim_file;

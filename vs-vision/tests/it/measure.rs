@@ -7,10 +7,10 @@
 use std::sync::Arc;
 
 use vs_runtime::controller::camera_rt;
-use vs_runtime::feature::{FeatureModel, ObservationBuf, ParamKind};
+use vs_runtime::feature::{FeatureModel, ObservationBuf};
 use vs_sim::scenario::{FeatureSource, Scenario};
 use vs_sim::sim::Simulation;
-use vs_vision::measure::{intrinsics_matrix, true_images, y_from_image, FeatureCamera, FrameError};
+use vs_vision::measure::{intrinsics_matrix, seen_images, y_from_image, FeatureCamera, FrameError};
 use vs_vision::render::{render, Primitive, RenderSettings, View};
 use vs_vision::scene::{default_scene, visible_length, SceneDefaults, MIN_VISIBLE};
 use vs_vision::track::Gates;
@@ -116,20 +116,8 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
                 Err(e) => panic!("{} at t = {}: {e}", scn.name, sim.time()),
             }
             feature.observe(&view.r, &view.t, &k, sim.lambda(), &mut obs, &mut scratch);
-            // what the camera truly sees: the true images, a direction's as the direction
-            // of its segment's true (perspective) image line
-            let mut g = true_images(&info, sim.lambda(), &view);
-            for (gi, (p, prim)) in g.iter_mut().zip(info.params.iter().zip(&scene)) {
-                if let (ParamKind::Direction, Primitive::Segment { a, b, .. }) = (p.kind, prim) {
-                    let at =
-                        |t: f64| -> [f64; 3] { std::array::from_fn(|i| a[i] + t * (b[i] - a[i])) };
-                    let (pa, pb) = (
-                        view.project(&at(0.49)).unwrap(),
-                        view.project(&at(0.51)).unwrap(),
-                    );
-                    *gi = [pb[0] - pa[0], pb[1] - pa[1], 0.0];
-                }
-            }
+            // what the camera truly sees (a direction: its perspective image line)
+            let g = seen_images(&info, sim.lambda(), &scene, &view);
             let (mut yt, mut st) = (vec![0.0; info.m], vec![0.0; info.s]);
             feature
                 .y_from_image(&k, &g, &mut yt, &mut st, &mut scratch)
