@@ -1,8 +1,9 @@
 //! `vs camera SCENARIO [--t T] --out DIR`: the camera image of a scenario at time T,
 //! what the vision front end detects in it, and y measured from those detections.
 //!
-//! The scene is the feature's default scene (`vs_vision::scene`), placed for the views of
-//! a full run of the scenario (sampled every 0.1 s) so that it stays in view. The
+//! The scene is the scenario's `[scene]` table or the feature's default scene
+//! (`vs_vision::scene`), placed for the views of a full run of the scenario (sampled
+//! every 0.1 s) so that it stays in view. The
 //! parameters' tracks start at the true projections at t = 0 (as one clicks on the first
 //! image) and follow every camera frame (`camera.rate`) of the closed-loop run up to T;
 //! the frame at T is written with (gates `--gate PX`: a dot may move PX pixels from its
@@ -35,7 +36,6 @@ use vs_vision::measure::{
     intrinsics_matrix, seen_images, y_from_image, FeatureCamera, ParamObservation, Quality,
 };
 use vs_vision::render::{render, Primitive, RenderSettings, View};
-use vs_vision::scene::{default_scene, SceneDefaults};
 use vs_vision::track::Gates;
 
 /// Settings of `vs camera`.
@@ -101,7 +101,13 @@ fn capture<const N: usize>(
         (q.len() == N).then(|| view_of(&probe, &nalgebra::SVector::<f64, N>::from_fn(|i, _| q[i])))
     });
     let lambda = probe.lambda().to_vec();
-    let scene = default_scene(&info, &lambda, &views, &SceneDefaults::default());
+    let spec = scn.file.scene.clone().unwrap_or_default();
+    let built = spec
+        .build(&info, &lambda, &views)
+        .map_err(|e| format!("{}: {e}", scn.path.display()))?;
+    let settings = built.settings(&args.render);
+    let scene = built.feature.clone();
+    let all = built.primitives();
     let mut sim = scn.build::<N>(feature.clone()).map_err(err)?;
     let mut cam = FeatureCamera::new(&info, &scene, &start, args.gates.clone())
         .map_err(|e| format!("{}: {e}", scn.path.display()))?;
@@ -113,7 +119,7 @@ fn capture<const N: usize>(
         if sim.time() + 1e-9 >= next {
             next += every;
             let view = view_of(&sim, &sim.state().0.clone());
-            let img = render(&view, &scene, &args.render);
+            let img = render(&view, &all, &settings);
             let obs = cam.measure(&img);
             frames += 1;
             for (l, o) in last.iter_mut().zip(&obs) {

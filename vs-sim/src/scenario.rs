@@ -113,6 +113,9 @@ pub struct ScenarioFile {
     pub adaptation: AdaptationSpec,
     /// `[timing]`.
     pub timing: TimingSpec,
+    /// `[scene]`: what camera images of the scenario show (`vs_vision::scene::SceneSpec`);
+    /// without it, the feature's default scene.
+    pub scene: Option<vs_vision::scene::SceneSpec>,
 }
 
 /// `[robot]`.

@@ -20,8 +20,28 @@
 //!   moves much).
 //!
 //! Segments are [`SceneDefaults::width`] pixels wide.
+//!
+//! A scenario's `[scene]` table ([`SceneSpec`]) changes these sizes, places the anchors
+//! of directions itself, and adds distractors (dots and segments that are not the
+//! feature's) and the grey levels of the background and the primitives:
+//!
+//! ```toml
+//! [scene]
+//! dot_radius = 0.006                 # m
+//! width = 4.0                        # px, segments
+//! anchors = { u1 = [1.2, 0.0, 0.4] } # m, base frame, one per direction (optional)
+//! background = 30.0                  # grey levels
+//! foreground = 220.0
+//! distractors = [
+//!   { dot = [1.3, 0.1, 0.3] },                                      # radius: dot_radius
+//!   { segment = [[1.2, -0.2, 0.2], [1.2, 0.2, 0.2]], width = 2.0 }, # px
+//! ]
+//! ```
+
+use std::collections::BTreeMap;
 
 use nalgebra::Vector3;
+use serde::Deserialize;
 use vs_runtime::feature::{FeatureInfo, ParamKind};
 
 use crate::render::{Primitive, View};
@@ -71,6 +91,18 @@ pub fn default_scene(
     lambda: &[f64],
     views: &[View],
     d: &SceneDefaults,
+) -> Vec<Primitive> {
+    scene_with_anchors(info, lambda, views, d, &BTreeMap::new())
+}
+
+/// [`default_scene`], with the anchor of each direction named in `anchors` (parameter
+/// name → base-frame point, m) instead of the chosen one.
+fn scene_with_anchors(
+    info: &FeatureInfo,
+    lambda: &[f64],
+    views: &[View],
+    d: &SceneDefaults,
+    anchors: &BTreeMap<String, [f64; 3]>,
 ) -> Vec<Primitive> {
     let Some(initial) = views.first() else {
         return Vec::new();
@@ -158,16 +190,221 @@ pub fn default_scene(
             }
             ParamKind::Direction => {
                 let u = dirs[k_dir];
-                out.push(segment(
-                    ahead + shift(k_dir) * x_axis,
-                    u,
-                    d.direction_half_length,
-                ));
+                let anchor = match anchors.get(&p.name) {
+                    Some(a) => Vector3::from(*a),
+                    None => ahead + shift(k_dir) * x_axis,
+                };
+                out.push(segment(anchor, u, d.direction_half_length));
                 k_dir += 1;
             }
         }
     }
     out
+}
+
+/// A scenario's `[scene]` table (module docs); every field is optional.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    /// [`SceneDefaults::dot_radius`] (m).
+    pub dot_radius: Option<f64>,
+    /// [`SceneDefaults::width`] (px).
+    pub width: Option<f64>,
+    /// [`SceneDefaults::half_length`] (m).
+    pub line_half_length: Option<f64>,
+    /// [`SceneDefaults::direction_half_length`] (m).
+    pub direction_half_length: Option<f64>,
+    /// The anchor point of a direction's segment, by parameter name (m, base frame).
+    #[serde(default)]
+    pub anchors: BTreeMap<String, [f64; 3]>,
+    /// Grey level of the background (0–255).
+    pub background: Option<f64>,
+    /// Grey level of the primitives (0–255).
+    pub foreground: Option<f64>,
+    /// Dots and segments that are not the feature's.
+    #[serde(default)]
+    pub distractors: Vec<DistractorSpec>,
+}
+
+/// A distractor of a `[scene]` table: a dot or a segment (base frame, m).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged, deny_unknown_fields)]
+pub enum DistractorSpec {
+    /// `{ dot = [x, y, z], radius = r }` (radius: the scene's dot radius by default).
+    Dot {
+        /// Centre (m).
+        dot: [f64; 3],
+        /// Radius (m).
+        radius: Option<f64>,
+    },
+    /// `{ segment = [[x, y, z], [x, y, z]], width = w }` (width: the scene's by default).
+    Segment {
+        /// End points (m).
+        segment: [[f64; 3]; 2],
+        /// Width (px).
+        width: Option<f64>,
+    },
+}
+
+/// A scene built from a [`SceneSpec`]: the feature's primitives (one per parameter, in
+/// the parameters' order), the distractors, and the grey levels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// One primitive per parameter of the feature.
+    pub feature: Vec<Primitive>,
+    /// The distractors.
+    pub distractors: Vec<Primitive>,
+    /// Background grey level.
+    pub background: f64,
+    /// Primitives' grey level.
+    pub foreground: f64,
+}
+
+impl Scene {
+    /// Every primitive to render: the feature's, then the distractors.
+    pub fn primitives(&self) -> Vec<Primitive> {
+        self.feature
+            .iter()
+            .chain(&self.distractors)
+            .cloned()
+            .collect()
+    }
+
+    /// `settings` with this scene's grey levels.
+    pub fn settings(
+        &self,
+        settings: &crate::render::RenderSettings,
+    ) -> crate::render::RenderSettings {
+        crate::render::RenderSettings {
+            background: self.background,
+            foreground: self.foreground,
+            ..settings.clone()
+        }
+    }
+}
+
+/// Checks a `[scene]` coordinate triple: finite numbers.
+fn finite(field: &str, v: &[f64; 3]) -> Result<(), String> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{field}: coordinates must be finite numbers (m), got {v:?}"
+        ))
+    }
+}
+
+/// Checks a `[scene]` size: a positive finite number.
+fn positive(field: &str, v: f64, unit: &str) -> Result<f64, String> {
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{field}: must be a positive number ({unit}), got {v}"
+        ))
+    }
+}
+
+impl SceneSpec {
+    /// The scene of `info`'s parameters with values `lambda`, for the `views` along the
+    /// camera's trajectory ([`default_scene`] with this table's sizes and anchors).
+    ///
+    /// # Errors
+    /// A field that is not valid, named as `scene.FIELD` with what to give instead: a size
+    /// that is not a positive number, a grey level outside 0–255 or a foreground no
+    /// brighter than the background, an anchor of a parameter that is not a direction of
+    /// the feature, a non-finite coordinate, a segment of zero length.
+    pub fn build(
+        &self,
+        info: &FeatureInfo,
+        lambda: &[f64],
+        views: &[View],
+    ) -> Result<Scene, String> {
+        let mut d = SceneDefaults::default();
+        if let Some(v) = self.dot_radius {
+            d.dot_radius = positive("scene.dot_radius", v, "m")?;
+        }
+        if let Some(v) = self.width {
+            d.width = positive("scene.width", v, "px")?;
+        }
+        if let Some(v) = self.line_half_length {
+            d.half_length = positive("scene.line_half_length", v, "m")?;
+        }
+        if let Some(v) = self.direction_half_length {
+            d.direction_half_length = positive("scene.direction_half_length", v, "m")?;
+        }
+        let level = |name: &str, v: Option<f64>, default: f64| -> Result<f64, String> {
+            match v {
+                None => Ok(default),
+                Some(v) if (0.0..=255.0).contains(&v) => Ok(v),
+                Some(v) => Err(format!("scene.{name}: a grey level is 0 to 255, got {v}")),
+            }
+        };
+        let settings = crate::render::RenderSettings::default();
+        let background = level("background", self.background, settings.background)?;
+        let foreground = level("foreground", self.foreground, settings.foreground)?;
+        if foreground <= background + 10.0 {
+            return Err(format!(
+                "scene.foreground: {foreground} is not brighter than the background {background} \
+                 by more than 10 grey levels: nothing could be detected"
+            ));
+        }
+        let directions: Vec<&str> = info
+            .params
+            .iter()
+            .filter(|p| p.kind == ParamKind::Direction)
+            .map(|p| p.name.as_str())
+            .collect();
+        for (name, a) in &self.anchors {
+            if !directions.contains(&name.as_str()) {
+                return Err(format!(
+                    "scene.anchors.{name}: `{}` has no direction parameter `{name}`; {}",
+                    info.name,
+                    if directions.is_empty() {
+                        "it has no directions, so remove `anchors`".to_string()
+                    } else {
+                        format!("its directions are {}", directions.join(", "))
+                    }
+                ));
+            }
+            finite(&format!("scene.anchors.{name}"), a)?;
+        }
+        let mut distractors = Vec::new();
+        for (i, x) in self.distractors.iter().enumerate() {
+            let field = format!("scene.distractors[{i}]");
+            distractors.push(match x {
+                DistractorSpec::Dot { dot, radius } => {
+                    finite(&format!("{field}.dot"), dot)?;
+                    Primitive::Dot {
+                        center: *dot,
+                        radius: positive(
+                            &format!("{field}.radius"),
+                            radius.unwrap_or(d.dot_radius),
+                            "m",
+                        )?,
+                    }
+                }
+                DistractorSpec::Segment { segment, width } => {
+                    finite(&format!("{field}.segment[0]"), &segment[0])?;
+                    finite(&format!("{field}.segment[1]"), &segment[1])?;
+                    if segment[0] == segment[1] {
+                        return Err(format!("{field}.segment: its two ends are the same point"));
+                    }
+                    Primitive::Segment {
+                        a: segment[0],
+                        b: segment[1],
+                        width: positive(&format!("{field}.width"), width.unwrap_or(d.width), "px")?,
+                    }
+                }
+            });
+        }
+        Ok(Scene {
+            feature: scene_with_anchors(info, lambda, views, &d, &self.anchors),
+            distractors,
+            background,
+            foreground,
+        })
+    }
 }
 
 /// Length (px) of the part of the segment `a`–`b` (base frame) that `view` images inside

@@ -105,3 +105,135 @@ fn every_scenario_renders_and_is_detected() {
     }
     assert!(checked >= 10, "{checked} scenarios");
 }
+
+/// `scenarios/point_arm3.toml` with `extra` appended (a `[scene]` table).
+fn point_scenario_with(extra: &str) -> Result<Scenario, String> {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios");
+    let path = std::path::Path::new(dir).join("point_arm3.toml");
+    let text = std::fs::read_to_string(&path).unwrap() + extra;
+    Scenario::from_str(&text, path).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_scene_table_adds_distractors_that_the_tracker_ignores() {
+    let scn = point_scenario_with(
+        "\n[scene]\ndot_radius = 0.006\nbackground = 30.0\nforeground = 200.0\n\
+         distractors = [ { dot = [0.0, 0.0, 0.0] }, { segment = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]] } ]\n",
+    );
+    // a zero-length segment is refused, naming it
+    let err = scn
+        .as_ref()
+        .map(|s| {
+            let (view, lambda, f) = initial::<3>(s);
+            s.file
+                .scene
+                .clone()
+                .unwrap()
+                .build(f.info(), &lambda, &[view])
+                .unwrap_err()
+        })
+        .unwrap();
+    assert!(err.contains("scene.distractors[1].segment"), "{err}");
+
+    // two distractor dots 60 px from the point (at its depth), and a segment across
+    let base = point_scenario_with("").unwrap();
+    let (view, lambda, feature) = initial::<3>(&base);
+    let c = view.to_camera(&[lambda[0], lambda[1], lambda[2]]);
+    let off = |du: f64, dv: f64| -> String {
+        // the base-frame point seen du, dv px from the point, at its depth
+        let xc = [c[0] + du * c[2] / 800.0, c[1] + dv * c[2] / 800.0, c[2]];
+        let r = &view.r;
+        let x: Vec<f64> = (0..3)
+            .map(|i| view.t[i] + r[i][0] * xc[0] + r[i][1] * xc[1] + r[i][2] * xc[2])
+            .collect();
+        format!("[{}, {}, {}]", x[0], x[1], x[2])
+    };
+    let extra = format!(
+        "\n[scene]\nbackground = 30.0\nforeground = 200.0\n\
+         distractors = [ {{ dot = {} }}, {{ dot = {}, radius = 0.003 }}, {{ segment = [{}, {}], width = 2.0 }} ]\n",
+        off(100.0, 0.0),
+        off(0.0, -100.0),
+        off(-200.0, 150.0),
+        off(200.0, 150.0)
+    );
+    let scn = point_scenario_with(&extra).unwrap();
+    let spec = scn.file.scene.clone().unwrap();
+    let scene = spec
+        .build(feature.info(), &lambda, std::slice::from_ref(&view))
+        .unwrap();
+    assert_eq!(scene.feature.len(), 1);
+    assert_eq!(scene.distractors.len(), 3);
+    let settings = scene.settings(&RenderSettings::default());
+    assert_eq!((settings.background, settings.foreground), (30.0, 200.0));
+    let img = render(&view, &scene.primitives(), &settings);
+    assert_eq!(detect_dots(&img, &DotParams::default()).len(), 3);
+    let mut cam = vs_vision::measure::FeatureCamera::new(
+        feature.info(),
+        &scene.feature,
+        &view,
+        vs_vision::track::Gates::default(),
+    )
+    .unwrap();
+    let obs = cam.measure(&img);
+    let g = obs[0].image.unwrap();
+    let p = view.project(&[lambda[0], lambda[1], lambda[2]]).unwrap();
+    assert!(
+        (g[0] - p[0]).abs() < 0.05 && (g[1] - p[1]).abs() < 0.05,
+        "{g:?} vs {p:?}"
+    );
+}
+
+#[test]
+fn a_bad_scene_table_is_an_error_naming_the_field() {
+    let build = |extra: &str| -> String {
+        match point_scenario_with(extra) {
+            Err(e) => e,
+            Ok(s) => {
+                let (view, lambda, f) = initial::<3>(&s);
+                s.file
+                    .scene
+                    .clone()
+                    .unwrap()
+                    .build(f.info(), &lambda, &[view])
+                    .err()
+                    .unwrap_or_default()
+            }
+        }
+    };
+    for (extra, want) in [
+        (
+            "\n[scene]\ndot_radius = -1.0\n",
+            "scene.dot_radius: must be a positive number",
+        ),
+        ("\n[scene]\nwidth = 0.0\n", "scene.width"),
+        (
+            "\n[scene]\nbackground = 300.0\n",
+            "scene.background: a grey level is 0 to 255",
+        ),
+        (
+            "\n[scene]\nbackground = 100.0\nforeground = 105.0\n",
+            "scene.foreground",
+        ),
+        (
+            "\n[scene]\nanchors = { u1 = [0.0, 0.0, 1.0] }\n",
+            "scene.anchors.u1: `point` has no direction parameter `u1`; it has no directions",
+        ),
+        (
+            "\n[scene]\ndistractors = [ { dot = [0.0, 0.0, nan] } ]\n",
+            "scene.distractors[0].dot",
+        ),
+        (
+            "\n[scene]\ndistractors = [ { dot = [0.0, 0.0, 1.0], radius = -0.1 } ]\n",
+            "scene.distractors[0].radius",
+        ),
+        // unknown keys: the TOML parser's located error
+        ("\n[scene]\ndot_size = 3.0\n", "dot_size"),
+        (
+            "\n[scene]\ndistractors = [ { ball = [0.0, 0.0, 1.0] } ]\n",
+            "distractors",
+        ),
+    ] {
+        let e = build(extra);
+        assert!(e.contains(want), "{extra}: {e}");
+    }
+}
