@@ -27,10 +27,14 @@ pub struct DotParams {
     /// Smallest [`Dot::fill`] of a dot (two crossing lines have round moments but fill
     /// little of the disc those moments describe).
     pub min_fill: f64,
+    /// Smallest level above the background level of Otsu's threshold (grey levels; see
+    /// [`foreground_split`]).
+    pub min_contrast: f64,
 }
 
 impl Default for DotParams {
-    /// Otsu's threshold, 3 to 100 000 pixels, elongation at most 2, fill at least 0.5.
+    /// Otsu's threshold (at least 50 grey levels above the background), 3 to 100 000
+    /// pixels, elongation at most 2, fill at least 0.5.
     fn default() -> Self {
         DotParams {
             threshold: None,
@@ -38,6 +42,7 @@ impl Default for DotParams {
             max_pixels: 100_000,
             max_elongation: 2.0,
             min_fill: 0.5,
+            min_contrast: 50.0,
         }
     }
 }
@@ -66,11 +71,23 @@ pub struct Dot {
 /// histogram (pixels `> t` are the foreground); 255 (no foreground) for an image of one
 /// level.
 pub fn otsu_threshold(img: &GrayImage) -> u8 {
-    let mut hist = [0u64; 256];
-    for &p in &img.data {
-        hist[p as usize] += 1;
+    otsu(&histogram(img.data.iter().copied()))
+}
+
+/// The histogram of grey levels.
+fn histogram(levels: impl Iterator<Item = u8>) -> [u64; 256] {
+    // four interleaved counts: runs of one level (the background) would otherwise make
+    // each increment wait for the one before
+    let mut part = [[0u64; 256]; 4];
+    for (k, p) in levels.enumerate() {
+        part[k & 3][p as usize] += 1;
     }
-    let total = img.data.len() as f64;
+    std::array::from_fn(|l| part.iter().map(|h| h[l]).sum())
+}
+
+/// Otsu's threshold of a histogram (see [`otsu_threshold`]).
+fn otsu(hist: &[u64; 256]) -> u8 {
+    let total: f64 = hist.iter().map(|&c| c as f64).sum();
     let sum_all: f64 = hist
         .iter()
         .enumerate()
@@ -95,24 +112,50 @@ pub fn otsu_threshold(img: &GrayImage) -> u8 {
     best_t
 }
 
-/// The threshold (`threshold`, or Otsu's when `None`) and the background level (the
-/// mean of the pixels at or below it; 0 when there are none) of `img`.
-pub fn foreground_split(img: &GrayImage, threshold: Option<u8>) -> (u8, f64) {
-    let t = threshold.unwrap_or_else(|| otsu_threshold(img));
-    let (mut sum, mut n) = (0.0, 0usize);
-    for &p in &img.data {
-        if p <= t {
-            sum += p as f64;
-            n += 1;
+/// The threshold and the background level of `img`: the threshold is `threshold`, or
+/// when `None` Otsu's, raised to `min_contrast` grey levels above the background level
+/// when it is lower (Otsu's threshold of an image that is nearly all noisy background
+/// splits the noise, not a small bright primitive from it); the background level is the
+/// mean of the pixels at or below the threshold (0 when there are none).
+pub fn foreground_split(img: &GrayImage, threshold: Option<u8>, min_contrast: f64) -> (u8, f64) {
+    foreground_split_of(img.data.iter().copied(), threshold, min_contrast)
+}
+
+/// [`foreground_split`] of some pixels' levels (a search window's).
+pub fn foreground_split_of(
+    levels: impl Iterator<Item = u8>,
+    threshold: Option<u8>,
+    min_contrast: f64,
+) -> (u8, f64) {
+    let hist = histogram(levels);
+    let mean_below = |t: u8| {
+        let (mut sum, mut n) = (0.0, 0u64);
+        for (l, &c) in hist.iter().enumerate().take(t as usize + 1) {
+            sum += l as f64 * c as f64;
+            n += c;
         }
-    }
-    (t, if n > 0 { sum / n as f64 } else { 0.0 })
+        if n > 0 {
+            sum / n as f64
+        } else {
+            0.0
+        }
+    };
+    let Some(t) = threshold else {
+        let t = otsu(&hist);
+        let bg = mean_below(t);
+        if f64::from(t) >= bg + min_contrast {
+            return (t, bg);
+        }
+        let t = (bg + min_contrast).ceil().clamp(0.0, 255.0) as u8;
+        return (t, mean_below(t));
+    };
+    (t, mean_below(t))
 }
 
 /// The dots of `img`, in raster order of their first pixel (see the module docs).
 pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
     let (w, h) = (img.width, img.height);
-    let (t, bg) = foreground_split(img, params.threshold);
+    let (t, bg) = foreground_split(img, params.threshold, params.min_contrast);
     let mut label = vec![0u32; w * h];
     let mut dots = Vec::new();
     let mut stack = Vec::new();
@@ -191,4 +234,38 @@ fn block(k: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
     let cols = i.saturating_sub(1)..(i + 2).min(w);
     (j.saturating_sub(1)..(j + 2).min(h))
         .flat_map(move |nj| cols.clone().map(move |ni| nj * w + ni))
+}
+
+/// Windowed detection (a search window around a predicted dot, as a tracker has it): the
+/// dots of the square of half-side `half` px around `centre` (px), detected as by
+/// [`detect_dots`] on that square alone (its own threshold), in image coordinates. A dot
+/// on the square's edge counts as touching the border (part of it may be outside the
+/// window). Only the square's pixels are read; none for a window off the image or a
+/// non-finite one.
+pub fn detect_dots_near(
+    img: &GrayImage,
+    centre: [f64; 2],
+    half: f64,
+    params: &DotParams,
+) -> Vec<Dot> {
+    let (lo_u, hi_u) = ((centre[0] - half).ceil(), (centre[0] + half).floor());
+    let (lo_v, hi_v) = ((centre[1] - half).ceil(), (centre[1] + half).floor());
+    if !(lo_u.is_finite() && hi_u.is_finite() && lo_v.is_finite() && hi_v.is_finite()) {
+        return Vec::new();
+    }
+    let clamp = |x: f64, n: usize| x.clamp(0.0, n as f64) as usize;
+    let (u0, u1) = (clamp(lo_u, img.width), clamp(hi_u + 1.0, img.width));
+    let (v0, v1) = (clamp(lo_v, img.height), clamp(hi_v + 1.0, img.height));
+    if u0 >= u1 || v0 >= v1 {
+        return Vec::new();
+    }
+    let window = img.crop(u0, v0, u1 - u0, v1 - v0);
+    detect_dots(&window, params)
+        .into_iter()
+        .map(|d| Dot {
+            u: d.u + u0 as f64,
+            v: d.v + v0 as f64,
+            ..d
+        })
+        .collect()
 }

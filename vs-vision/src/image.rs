@@ -35,3 +35,104 @@ impl GrayImage {
         out
     }
 }
+
+/// A run of pixels of one image row: columns `start..end` (`end` excluded) of row `row`.
+/// Lists of spans describe the regions of interest that windowed rendering and
+/// detection work on (search windows around the previous detections).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span {
+    /// Row (pixels).
+    pub row: usize,
+    /// First column (pixels).
+    pub start: usize,
+    /// One past the last column (pixels).
+    pub end: usize,
+}
+
+/// Every pixel of a `width × height` image, one span per row.
+pub fn full_spans(width: usize, height: usize) -> Vec<Span> {
+    (0..height)
+        .filter(|_| width > 0)
+        .map(|row| Span {
+            row,
+            start: 0,
+            end: width,
+        })
+        .collect()
+}
+
+/// The pixels of a `width × height` image whose centres `p` are within `half` px of the
+/// line `normal · p = rho` (`normal` need not be unit; it is normalized), row by row; none
+/// for a zero or non-finite normal, or a negative or non-finite `half`.
+pub fn band_spans(width: usize, height: usize, normal: [f64; 2], rho: f64, half: f64) -> Vec<Span> {
+    let len = normal[0].hypot(normal[1]);
+    if !(len > 0.0 && len.is_finite() && rho.is_finite() && half >= 0.0 && half.is_finite()) {
+        return Vec::new();
+    }
+    let (nx, ny, rho) = (normal[0] / len, normal[1] / len, rho / len);
+    let mut out = Vec::new();
+    for row in 0..height {
+        let c = rho - ny * row as f64; // nx · i = c ± half
+        let (lo, hi) = if nx.abs() < 1e-12 {
+            if c.abs() > half {
+                continue;
+            }
+            (0.0, width as f64 - 1.0)
+        } else {
+            let (a, b) = ((c - half) / nx, (c + half) / nx);
+            (a.min(b), a.max(b))
+        };
+        let start = lo.ceil().max(0.0);
+        let end = (hi.floor() + 1.0).min(width as f64);
+        if start < end {
+            out.push(Span {
+                row,
+                start: start as usize,
+                end: end as usize,
+            });
+        }
+    }
+    out
+}
+
+/// The pixels of the rectangle `[u0, u1] × [v0, v1]` (pixel centres, inclusive, clamped
+/// to a `width × height` image), row by row.
+pub fn rect_spans(width: usize, height: usize, u: [f64; 2], v: [f64; 2]) -> Vec<Span> {
+    let clamp = |x: f64, n: usize| x.clamp(0.0, n as f64);
+    let (i0, i1) = (clamp(u[0].ceil(), width), clamp(u[1].floor() + 1.0, width));
+    let (j0, j1) = (
+        clamp(v[0].ceil(), height),
+        clamp(v[1].floor() + 1.0, height),
+    );
+    if !(i0 < i1 && j0 < j1) {
+        return Vec::new();
+    }
+    (j0 as usize..j1 as usize)
+        .map(|row| Span {
+            row,
+            start: i0 as usize,
+            end: i1 as usize,
+        })
+        .collect()
+}
+
+impl GrayImage {
+    /// The `width × height` block whose top-left pixel is `(u0, v0)`, cut to the image
+    /// (empty when it misses the image).
+    pub fn crop(&self, u0: usize, v0: usize, width: usize, height: usize) -> GrayImage {
+        let (u1, v1) = (
+            u0.saturating_add(width).min(self.width),
+            v0.saturating_add(height).min(self.height),
+        );
+        let (w, h) = (u1.saturating_sub(u0), v1.saturating_sub(v0));
+        let mut data = Vec::with_capacity(w * h);
+        for j in v0..v0 + h {
+            data.extend_from_slice(&self.data[j * self.width + u0..j * self.width + u0 + w]);
+        }
+        GrayImage {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+}

@@ -13,24 +13,33 @@
 //! 3. **Peaks.** Bins that are the maximum of their neighbourhood (±`nms_phi` bins of
 //!    φ, ±`nms_rho` px of ρ, φ wrapping with ρ's sign) and hold at least `min_votes` and
 //!    `min_relative` of the strongest peak, strongest first, at most `max_lines`.
-//! 4. **Sub-pixel fit.** The ridge pixels within `fit_band` px of a peak's line are fitted
-//!    by weighted total least squares (the line through their weighted centroid along
-//!    the principal axis of their weighted scatter). Quality: the Hough votes, the pixels
-//!    used, and the weighted RMS distance of those pixels to the fitted line.
+//! 4. **Sub-pixel fit.** The pixels within `fit_band` px of a peak's line are fitted by
+//!    weighted total least squares (the line through their weighted centroid along the
+//!    principal axis of their weighted scatter), with weight = level − background level
+//!    for every pixel of the band, the anti-aliased rim below the threshold included
+//!    (dropping it biases each row by its sub-pixel phase); `fit_passes` passes, each
+//!    centred on the line of the one before. Quality: the Hough votes, the pixels above
+//!    the threshold in the band, and the weighted RMS distance of the band's pixels to
+//!    the fitted line. Peaks that refine to the same line (within 0.5° and `fit_band`
+//!    px) count once.
+//!
+//! [`detect_line_near`] is the windowed detection of a tracker: the same steps over a
+//! band around a predicted line only.
 //!
 //! An image line is undirected: `(n, ρ)` and `(−n, −ρ)` are the same line. The detector
 //! returns `φ ∈ [0, π)`; carrying a consistent orientation from frame to frame is the
 //! tracker's job.
 
-use crate::detect::foreground_split;
-use crate::image::GrayImage;
+use crate::detect::{foreground_split, foreground_split_of};
+use crate::image::{band_spans, GrayImage};
 
 /// Settings of [`detect_lines`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct LineParams {
     /// Ridge threshold (grey level); `None`: Otsu's threshold of the image.
     pub threshold: Option<u8>,
-    /// Number of φ bins over [0, π) (720: 0.25°).
+    /// Number of φ bins over [0, π) (180: 1°; the fit makes the line sub-pixel, the bins
+    /// only have to put it within the fit band).
     pub phi_bins: usize,
     /// Smallest accumulated weight of a peak (grey levels above background × pixels).
     pub min_votes: f64,
@@ -44,23 +53,32 @@ pub struct LineParams {
     pub nms_rho: usize,
     /// Most lines returned.
     pub max_lines: usize,
-    /// Half-width of the band around a peak's line whose ridge pixels are fitted (px).
+    /// Half-width of the band around a peak's line whose pixels are fitted (px).
     pub fit_band: f64,
+    /// Fits of the band, each centred on the line of the one before (the first on the
+    /// Hough peak's line); at least 1.
+    pub fit_passes: usize,
+    /// Smallest level above the background level of Otsu's threshold (grey levels; see
+    /// [`crate::detect::foreground_split`]): a window with no line in it has no ridge.
+    pub min_contrast: f64,
 }
 
 impl Default for LineParams {
-    /// Otsu, 720 φ bins, min votes 3000 (about 15 px of a bright line) and 25 % of the
-    /// strongest peak, NMS ±10 bins and ±8 px, 8 lines, fit band 3 px.
+    /// Otsu, 180 φ bins, min votes 3000 (about 15 px of a bright line) and 25 % of the
+    /// strongest peak, NMS ±3 bins and ±8 px, 8 lines, fit band 3 px, 3 fit passes,
+    /// Otsu's threshold at least 50 grey levels above the background.
     fn default() -> Self {
         LineParams {
             threshold: None,
-            phi_bins: 720,
+            phi_bins: 180,
             min_votes: 3000.0,
             min_relative: 0.25,
-            nms_phi: 10,
+            nms_phi: 3,
             nms_rho: 8,
             max_lines: 8,
             fit_band: 3.0,
+            fit_passes: 3,
+            min_contrast: 50.0,
         }
     }
 }
@@ -87,6 +105,12 @@ impl ImageLine {
         self.normal[1].atan2(self.normal[0])
     }
 
+    /// The point of the line nearest the image point `p` (px).
+    pub fn foot(&self, p: [f64; 2]) -> [f64; 2] {
+        let d = self.normal[0] * p[0] + self.normal[1] * p[1] - self.rho;
+        [p[0] - d * self.normal[0], p[1] - d * self.normal[1]]
+    }
+
     /// Distance of the image point `p` (px) from the line.
     pub fn distance(&self, p: [f64; 2]) -> f64 {
         (self.normal[0] * p[0] + self.normal[1] * p[1] - self.rho).abs()
@@ -96,13 +120,14 @@ impl ImageLine {
 /// The lines of `img`, strongest first (see the module docs).
 pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
     let (w, h) = (img.width, img.height);
-    let (t, bg) = foreground_split(img, params.threshold);
+    let (t, bg) = foreground_split(img, params.threshold, params.min_contrast);
+    let t = f64::from(t);
     // ridge pixels (u, v, weight)
     let ridge: Vec<(f64, f64, f64)> = img
         .data
         .iter()
         .enumerate()
-        .filter(|(_, &p)| p > t)
+        .filter(|(_, &p)| f64::from(p) > t)
         .map(|(k, &p)| ((k % w) as f64, (k / w) as f64, p as f64 - bg))
         .collect();
     let nphi = params.phi_bins.max(1);
@@ -111,11 +136,13 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
     let trig: Vec<(f64, f64)> = (0..nphi)
         .map(|k| (std::f64::consts::PI * k as f64 / nphi as f64).sin_cos())
         .collect();
-    let mut acc = vec![0.0f64; nphi * nrho];
-    for &(u, v, wt) in &ridge {
-        for (k, &(s, c)) in trig.iter().enumerate() {
-            let r = (c * u + s * v).round() as isize + rmax;
-            acc[k * nrho + r as usize] += wt;
+    // φ-major: one row of the accumulator at a time stays in the cache; ρ + rmax + ½ is
+    // positive, so truncation rounds it
+    let mut acc = vec![0.0f32; nphi * nrho];
+    for (row, &(s, c)) in acc.chunks_exact_mut(nrho).zip(&trig) {
+        for &(u, v, wt) in &ridge {
+            let r = (c * u + s * v + rmax as f64 + 0.5) as usize;
+            row[r] += wt as f32;
         }
     }
     // peaks: local maxima over the window, φ wrapping onto (φ − π, −ρ)
@@ -130,31 +157,24 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
         if r < 0 || r >= nrho as isize {
             return 0.0;
         }
-        acc[k as usize * nrho + r as usize]
+        f64::from(acc[k as usize * nrho + r as usize])
     };
     let mut peaks = Vec::new();
     for k in 0..nphi as isize {
         for r in 0..nrho as isize {
-            let a = acc[k as usize * nrho + r as usize];
+            let a = f64::from(acc[k as usize * nrho + r as usize]);
             if a < params.min_votes {
                 continue;
             }
             let (dp, dr) = (params.nms_phi as isize, params.nms_rho as isize);
-            let mut is_max = true;
-            'window: for dk in -dp..=dp {
-                for drr in -dr..=dr {
-                    if dk == 0 && drr == 0 {
-                        continue;
-                    }
-                    let b = at(k + dk, r + drr);
-                    // ties broken by index so a plateau yields one peak
-                    if b > a || (b == a && (dk, drr) < (0, 0)) {
-                        is_max = false;
-                        break 'window;
-                    }
-                }
-            }
-            if is_max {
+            // ties broken by index so a plateau yields one peak
+            let beaten = |dk: isize, drr: isize| {
+                let b = at(k + dk, r + drr);
+                (dk, drr) != (0, 0) && (b > a || (b == a && (dk, drr) < (0, 0)))
+            };
+            // the nearest neighbours first: most bins are beaten there
+            let near = (-1..=1).any(|dk| (-1..=1).any(|drr| beaten(dk, drr)));
+            if !near && !(-dp..=dp).any(|dk| (-dr..=dr).any(|drr| beaten(dk, drr))) {
                 peaks.push((a, k as usize, (r - rmax) as f64));
             }
         }
@@ -167,58 +187,228 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
         .into_iter()
         .filter_map(|(votes, k, rho)| {
             let (s, c) = trig[k];
-            fit(&ridge, [c, s], rho, params.fit_band, votes)
+            refine(img, (t, bg), [c, s], rho, params, votes)
         })
-        .collect()
+        .fold(Vec::new(), |mut out: Vec<ImageLine>, l| {
+            // two peaks of one line (side lobes of the bins) refine to the same line
+            let centre = [0.5 * w as f64, 0.5 * h as f64];
+            let foot = l.foot(centre);
+            let same = |e: &ImageLine| {
+                let cos = (e.normal[0] * l.normal[0] + e.normal[1] * l.normal[1]).abs();
+                cos > 0.5f64.to_radians().cos() && e.distance(foot) < params.fit_band
+            };
+            if !out.iter().any(same) {
+                out.push(l);
+            }
+            out
+        })
 }
 
-/// Weighted total-least-squares line through the ridge pixels within `band` of
-/// `n · p = rho`.
-fn fit(
-    ridge: &[(f64, f64, f64)],
+/// The sub-pixel fit of the module docs, step 4: `fit_passes` weighted total-least-squares
+/// fits to the pixels within `fit_band` of the line `n · p = rho`, each pass centred on
+/// the line of the one before. Every pixel of the band counts with weight = its level
+/// minus the background level `bg` (negative ones too, so that noise averages out
+/// instead of pulling towards the band's centre), including the anti-aliased rim below
+/// the threshold `t`; the quality counts the pixels above `t`.
+fn refine(
+    img: &GrayImage,
+    (t, bg): (f64, f64),
+    n: [f64; 2],
+    rho: f64,
+    params: &LineParams,
+    votes: f64,
+) -> Option<ImageLine> {
+    let (mut n, mut rho) = (n, rho);
+    let mut line = None;
+    for _ in 0..params.fit_passes.max(1) {
+        let l = fit_band(img, (t, bg), n, rho, params.fit_band, votes)?;
+        (n, rho) = (l.normal, l.rho);
+        line = Some(l);
+    }
+    line
+}
+
+/// One pass of [`refine`].
+fn fit_band(
+    img: &GrayImage,
+    (t, bg): (f64, f64),
     n: [f64; 2],
     rho: f64,
     band: f64,
     votes: f64,
 ) -> Option<ImageLine> {
-    let near: Vec<&(f64, f64, f64)> = ridge
-        .iter()
-        .filter(|(u, v, _)| (n[0] * u + n[1] * v - rho).abs() <= band)
-        .collect();
-    let sw: f64 = near.iter().map(|p| p.2).sum();
-    if near.len() < 2 || sw <= 0.0 {
+    let w = img.width;
+    let spans = band_spans(w, img.height, n, rho, band);
+    // moments about a point of the band, for precision
+    let Some(first) = spans.first() else {
+        return None;
+    };
+    let (cu, cv) = (first.start as f64, first.row as f64);
+    // the extent along the line of the pixels above the threshold, grown by the band:
+    // beyond it the band holds background only, whose noise would weigh with the
+    // square of its distance along the line
+    let along = |u: usize, v: usize| n[1] * u as f64 - n[0] * v as f64;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in &spans {
+        for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
+            .iter()
+            .enumerate()
+        {
+            if f64::from(p) > t {
+                let a = along(s.start + o, s.row);
+                (lo, hi) = (lo.min(a), hi.max(a));
+            }
+        }
+    }
+    let (lo, hi) = (lo - band, hi + band);
+    // weighted moments [Σw, Σwu, Σwv, Σwuu, Σwuv, Σwvv] of all the pixels and of those
+    // above the threshold (the quality)
+    let (mut all, mut ridge) = ([0.0; 6], [0.0; 6]);
+    let mut pixels = 0usize;
+    for s in &spans {
+        let v = s.row as f64 - cv;
+        for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
+            .iter()
+            .enumerate()
+        {
+            let a = along(s.start + o, s.row);
+            if a < lo || a > hi {
+                continue;
+            }
+            let u = (s.start + o) as f64 - cu;
+            let wt = f64::from(p) - bg;
+            let m = [wt, wt * u, wt * v, wt * u * u, wt * u * v, wt * v * v];
+            all.iter_mut().zip(&m).for_each(|(x, y)| *x += y);
+            if f64::from(p) > t {
+                pixels += 1;
+                ridge.iter_mut().zip(&m).for_each(|(x, y)| *x += y);
+            }
+        }
+    }
+    let sw = all[0];
+    if pixels < 2 || !(sw > 0.0) {
         return None;
     }
-    let mu = near.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
-    let mv = near.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
-    let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
-    for &&(u, v, wt) in &near {
-        let (du, dv) = (u - mu, v - mv);
-        suu += wt * du * du;
-        suv += wt * du * dv;
-        svv += wt * dv * dv;
-    }
+    let central = |m: &[f64; 6]| {
+        let (mu, mv) = (m[1] / m[0], m[2] / m[0]);
+        (
+            mu,
+            mv,
+            [
+                m[3] / m[0] - mu * mu,
+                m[4] / m[0] - mu * mv,
+                m[5] / m[0] - mv * mv,
+            ],
+        )
+    };
+    let (mu, mv, [a, b, c]) = central(&all);
     // the normal is the eigenvector of the smaller eigenvalue of the scatter matrix
-    let theta = 0.5 * (2.0 * suv).atan2(suu - svv); // principal (line) direction
+    let theta = 0.5 * (2.0 * b).atan2(a - c); // principal (line) direction
     let (sd, cd) = theta.sin_cos();
     let mut normal = [-sd, cd];
     if normal[1] < 0.0 || (normal[1] == 0.0 && normal[0] < 0.0) {
         normal = [-normal[0], -normal[1]];
     }
-    let rho = normal[0] * mu + normal[1] * mv;
-    let res2 = near
-        .iter()
-        .map(|&&(u, v, wt)| {
-            let d = normal[0] * u + normal[1] * v - rho;
-            wt * d * d
-        })
-        .sum::<f64>()
-        / sw;
+    let rho = normal[0] * (mu + cu) + normal[1] * (mv + cv);
+    // weighted mean square distance of the pixels above the threshold from the line
+    let (ru, rv, [ra, rb, rc]) = central(&ridge);
+    let off = normal[0] * (ru + cu) + normal[1] * (rv + cv) - rho;
+    let across = normal[0] * normal[0] * ra
+        + 2.0 * normal[0] * normal[1] * rb
+        + normal[1] * normal[1] * rc
+        + off * off;
     Some(ImageLine {
         normal,
         rho,
         votes,
-        pixels: near.len(),
-        residual: res2.sqrt(),
+        pixels,
+        residual: across.max(0.0).sqrt(),
     })
+}
+
+/// Windowed detection (a search window around a predicted line, as a tracker has it):
+/// the line within `gate_px` (px, measured at the foot of the image centre on the
+/// prediction) and `gate_angle` (rad) of the predicted line `normal · p = rho`, found by a
+/// Hough transform restricted to those offsets and angles over the pixels of the band
+/// `gate_px + fit_band` around the prediction (threshold and background level from that
+/// band's histogram, the same bins of φ as [`detect_lines`]), then refined as there.
+/// Only the band's pixels are read. `None` when no peak in the window reaches
+/// `min_votes` (the line left the window, or the window holds no line), or for a
+/// non-finite prediction.
+pub fn detect_line_near(
+    img: &GrayImage,
+    normal: [f64; 2],
+    rho: f64,
+    gate_px: f64,
+    gate_angle: f64,
+    params: &LineParams,
+) -> Option<ImageLine> {
+    let (w, h) = (img.width, img.height);
+    let len = normal[0].hypot(normal[1]);
+    if !(len > 0.0 && len.is_finite() && rho.is_finite() && gate_px >= 0.0 && gate_angle >= 0.0) {
+        return None;
+    }
+    let (n0, rho) = ([normal[0] / len, normal[1] / len], rho / len);
+    let spans = band_spans(w, h, n0, rho, gate_px + params.fit_band);
+    let levels = spans.iter().flat_map(|s| {
+        img.data[s.row * w + s.start..s.row * w + s.end]
+            .iter()
+            .copied()
+    });
+    let (t, bg) = foreground_split_of(levels, params.threshold, params.min_contrast);
+    let t = f64::from(t);
+    // the centre of rotation: the foot of the image centre on the prediction
+    let centre = [0.5 * (w as f64 - 1.0), 0.5 * (h as f64 - 1.0)];
+    let d0 = n0[0] * centre[0] + n0[1] * centre[1] - rho;
+    let c = [centre[0] - d0 * n0[0], centre[1] - d0 * n0[1]];
+    let step = std::f64::consts::PI / params.phi_bins.max(1) as f64;
+    let kmax = (gate_angle / step).ceil().min(params.phi_bins as f64) as isize;
+    let trig: Vec<[f64; 2]> = (-kmax..=kmax)
+        .map(|k| {
+            let (s, co) = (k as f64 * step).sin_cos();
+            [co * n0[0] - s * n0[1], s * n0[0] + co * n0[1]]
+        })
+        .collect();
+    let rmax = (gate_px + params.fit_band).ceil() as isize + 1;
+    let nr = (2 * rmax + 1) as usize;
+    let mut acc = vec![0.0f64; trig.len() * nr];
+    for s in &spans {
+        let dv = s.row as f64 - c[1];
+        for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
+            .iter()
+            .enumerate()
+        {
+            if f64::from(p) <= t {
+                continue;
+            }
+            let (du, wt) = ((s.start + o) as f64 - c[0], f64::from(p) - bg);
+            for (k, nk) in trig.iter().enumerate() {
+                // rounded by truncation where positive; out of range otherwise
+                let x = nk[0] * du + nk[1] * dv + rmax as f64 + 0.5;
+                if x >= 0.0 && (x as usize) < nr {
+                    acc[k * nr + x as usize] += wt;
+                }
+            }
+        }
+    }
+    // the strongest bin whose offset is within the gate
+    let gate_bins = gate_px.round() as isize;
+    let mut best: Option<(f64, usize, isize)> = None;
+    for k in 0..trig.len() {
+        for r in -gate_bins..=gate_bins {
+            let a = acc[k * nr + (r + rmax) as usize];
+            if a >= params.min_votes && best.is_none_or(|b| a > b.0) {
+                best = Some((a, k, r));
+            }
+        }
+    }
+    let (votes, k, r) = best?;
+    let nk = trig[k];
+    let rho_k = nk[0] * c[0] + nk[1] * c[1] + r as f64;
+    let line = refine(img, (t, bg), nk, rho_k, params, votes)?;
+    // the refined line must still be in the window it was searched in
+    let cos = (line.normal[0] * n0[0] + line.normal[1] * n0[1])
+        .abs()
+        .min(1.0);
+    (cos.acos() <= gate_angle + step && line.distance(c) <= gate_px + 1.0).then_some(line)
 }

@@ -8,11 +8,13 @@
 //! coordinates (§7).
 //!
 //! Each pixel's value is the area fraction of it that a primitive covers, estimated by
-//! `supersample × supersample` samples on a regular grid, composed over the background
+//! `supersample × supersample` samples on a regular grid (only for the pixels on a
+//! shape's rim; whole pixels inside or outside are 1 or 0), composed over the background
 //! (`v ← v + (foreground − v) · coverage`, primitives in order); then an optional Gaussian
 //! blur (σ in pixels, a lens's defocus) and sensor noise (Gaussian, σ in grey levels,
-//! from the seeded [`NoiseRng`]), rounded and clamped to 0..=255. The same inputs and seed
-//! give the same bytes.
+//! seeded, each pixel's from a hash of the seed and the pixel, so that a window renders
+//! as the whole frame does: [`render_spans`]), rounded and clamped to 0..=255. The same
+//! inputs and seed give the same bytes.
 //!
 //! **Approximation (stated):** a [`Primitive::Dot`] (a sphere of radius `radius`) is drawn
 //! as the disc of radius `fu · radius / z_c` around the image of its centre. A real
@@ -23,7 +25,7 @@
 
 use vs_runtime::camera::NoiseRng;
 
-use crate::image::GrayImage;
+use crate::image::{full_spans, GrayImage, Span};
 
 /// A calibrated camera at a pose, with its image size.
 #[derive(Clone, Debug, PartialEq)]
@@ -176,6 +178,58 @@ impl Shape {
         self.signed_distance(p) <= 0.0
     }
 
+    /// The interval of `u` where the row `v = y` meets the shape grown by `grow` px
+    /// (`None` where it does not meet it).
+    fn row_extent(&self, y: f64, grow: f64) -> Option<(f64, f64)> {
+        let disc = |c: [f64; 2], r: f64| {
+            let dy = y - c[1];
+            (dy.abs() <= r).then(|| {
+                let dx = (r * r - dy * dy).sqrt();
+                (c[0] - dx, c[0] + dx)
+            })
+        };
+        match *self {
+            Shape::Disc { c, rho } => disc(c, rho + grow),
+            Shape::Bar { a, b, half } => {
+                let r = half + grow;
+                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                let len = ex.hypot(ey);
+                // the capsule is convex: the union of its three parts' intervals
+                let mut slab = None;
+                if len > 0.0 {
+                    let (nx, ny) = (-ey / len * r, ex / len * r);
+                    let q = [
+                        [a[0] + nx, a[1] + ny],
+                        [b[0] + nx, b[1] + ny],
+                        [b[0] - nx, b[1] - ny],
+                        [a[0] - nx, a[1] - ny],
+                    ];
+                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                    for k in 0..4 {
+                        let (p, s) = (q[k], q[(k + 1) % 4]);
+                        if (p[1] - y) * (s[1] - y) > 0.0 {
+                            continue;
+                        }
+                        let xs = if p[1] == s[1] {
+                            [p[0], s[0]]
+                        } else {
+                            let x = p[0] + (y - p[1]) / (s[1] - p[1]) * (s[0] - p[0]);
+                            [x, x]
+                        };
+                        lo = lo.min(xs[0].min(xs[1]));
+                        hi = hi.max(xs[0].max(xs[1]));
+                    }
+                    slab = (lo <= hi).then_some((lo, hi));
+                }
+                let parts = [disc(a, r), disc(b, r), slab];
+                parts
+                    .into_iter()
+                    .flatten()
+                    .reduce(|x, y| (x.0.min(y.0), x.1.max(y.1)))
+            }
+        }
+    }
+
     /// Pixel bounds `[u_min, u_max] × [v_min, v_max]` (continuous coordinates).
     fn bounds(&self) -> [f64; 4] {
         match *self {
@@ -234,66 +288,152 @@ fn shape(view: &View, p: &Primitive) -> Option<Shape> {
 
 /// Renders `scene` as `view` sees it (see the module docs).
 pub fn render(view: &View, scene: &[Primitive], settings: &RenderSettings) -> GrayImage {
+    render_spans(view, scene, settings, &full_spans(view.width, view.height))
+}
+
+/// Renders only the pixels of `spans` (a search window: see [`crate::image::Span`]);
+/// every other pixel is the background level, without noise. Inside the spans the bytes
+/// are those of [`render`] (the noise of a pixel depends only on the seed and the pixel),
+/// so a detector that reads only the spans sees the same image. The work is that of the
+/// spans' pixels, except with blur, which is computed over the whole frame.
+pub fn render_spans(
+    view: &View,
+    scene: &[Primitive],
+    settings: &RenderSettings,
+    spans: &[Span],
+) -> GrayImage {
     let (w, h) = (view.width, view.height);
-    let mut acc = vec![settings.background; w * h];
+    let bg = settings.background.round().clamp(0.0, 255.0) as u8;
+    let mut img = GrayImage::filled(w, h, bg);
+    let shapes: Vec<Shape> = scene
+        .iter()
+        .filter_map(|p| shape(view, p))
+        .filter(|s| s.bounds().iter().all(|x| x.is_finite()))
+        .collect();
+    let noise = Noise::new(settings);
+    if settings.blur_sigma > 0.0 {
+        let mut acc = vec![settings.background; w * h];
+        for row in 0..h {
+            compose_row(&shapes, settings, row, 0, &mut acc[row * w..(row + 1) * w]);
+        }
+        blur(&mut acc, w, h, settings.blur_sigma);
+        for s in spans.iter().filter(|s| s.row < h) {
+            let end = s.end.min(w);
+            for k in s.row * w + s.start.min(end)..s.row * w + end {
+                img.data[k] = noise.level(acc[k], k);
+            }
+        }
+        return img;
+    }
+    let mut acc = Vec::with_capacity(w);
+    for s in spans.iter().filter(|s| s.row < h) {
+        let (start, end) = (s.start.min(w), s.end.min(w));
+        acc.clear();
+        acc.resize(end - start, settings.background);
+        compose_row(&shapes, settings, s.row, start, &mut acc);
+        let k0 = s.row * w + start;
+        for (o, &v) in acc.iter().enumerate() {
+            img.data[k0 + o] = noise.level(v, k0 + o);
+        }
+    }
+    img
+}
+
+/// Composes the shapes over the pixels `start..start + acc.len()` of row `row` (`acc`
+/// holds the levels so far); only the pixels a shape may touch are visited.
+fn compose_row(
+    shapes: &[Shape],
+    settings: &RenderSettings,
+    row: usize,
+    start: usize,
+    acc: &mut [f64],
+) {
     let n = settings.supersample.max(1);
     let step = 1.0 / n as f64;
-    for p in scene {
-        let Some(sh) = shape(view, p) else { continue };
-        let [u0, u1, v0, v1] = sh.bounds();
-        if !(u0.is_finite() && u1.is_finite() && v0.is_finite() && v1.is_finite()) {
+    let end = start + acc.len();
+    let j = row as f64;
+    for sh in shapes {
+        let Some((lo, hi)) = sh.row_extent(j, HALF_DIAGONAL + 1e-9) else {
+            continue;
+        };
+        let i0 = lo.ceil().max(start as f64);
+        let i1 = (hi.floor() + 1.0).min(end as f64);
+        if !(i0 < i1) {
             continue;
         }
-        // pixels whose square [i − ½, i + ½] × [j − ½, j + ½] meets the bounds
-        let lo = |x: f64, max: usize| (x + 0.5).floor().clamp(0.0, max as f64) as usize;
-        let (i0, i1) = (lo(u0, w), lo(u1, w.saturating_sub(1)) + 1);
-        let (j0, j1) = (lo(v0, h), lo(v1, h.saturating_sub(1)) + 1);
-        for j in j0..j1.min(h) {
-            for i in i0..i1.min(w) {
-                // whole pixels in or out from the centre's distance; the rim supersampled
-                let d = sh.signed_distance([i as f64, j as f64]);
-                let cov = if d >= HALF_DIAGONAL {
-                    0.0
-                } else if d <= -HALF_DIAGONAL {
-                    1.0
-                } else {
-                    let mut inside = 0usize;
-                    for a in 0..n {
-                        for b in 0..n {
-                            let x = i as f64 - 0.5 + (b as f64 + 0.5) * step;
-                            let y = j as f64 - 0.5 + (a as f64 + 0.5) * step;
-                            inside += usize::from(sh.contains([x, y]));
-                        }
+        for i in i0 as usize..i1 as usize {
+            // whole pixels in or out from the centre's distance; the rim supersampled
+            let d = sh.signed_distance([i as f64, j]);
+            let cov = if d >= HALF_DIAGONAL {
+                0.0
+            } else if d <= -HALF_DIAGONAL {
+                1.0
+            } else {
+                let mut inside = 0usize;
+                for a in 0..n {
+                    for b in 0..n {
+                        let x = i as f64 - 0.5 + (b as f64 + 0.5) * step;
+                        let y = j - 0.5 + (a as f64 + 0.5) * step;
+                        inside += usize::from(sh.contains([x, y]));
                     }
-                    inside as f64 / (n * n) as f64
-                };
-                if cov > 0.0 {
-                    let v = &mut acc[j * w + i];
-                    *v += (settings.foreground - *v) * cov;
                 }
+                inside as f64 / (n * n) as f64
+            };
+            if cov > 0.0 {
+                let v = &mut acc[i - start];
+                *v += (settings.foreground - *v) * cov;
             }
         }
     }
-    if settings.blur_sigma > 0.0 {
-        blur(&mut acc, w, h, settings.blur_sigma);
+}
+
+/// Number of fixed standard-normal draws the sensor noise picks from.
+const NOISE_TABLE: usize = 1 << 16;
+
+/// Sensor noise that depends only on the seed and the pixel: pixel `k`'s noise is one of
+/// [`NOISE_TABLE`] fixed standard-normal draws (from [`NoiseRng`], seed 0, made once),
+/// picked by a SplitMix64 hash of `(seed, k)`, times σ.
+struct Noise {
+    sigma: f64,
+    seed: u64,
+}
+
+impl Noise {
+    fn new(settings: &RenderSettings) -> Self {
+        Noise {
+            sigma: settings.noise_sigma,
+            seed: mix(settings.seed ^ 0x6A09_E667_F3BC_C909),
+        }
     }
-    let mut rng = NoiseRng::new(settings.seed);
-    let data = acc
-        .iter()
-        .map(|&v| {
-            let v = if settings.noise_sigma > 0.0 {
-                v + settings.noise_sigma * rng.normal()
-            } else {
-                v
-            };
-            v.round().clamp(0.0, 255.0) as u8
-        })
-        .collect();
-    GrayImage {
-        width: w,
-        height: h,
-        data,
+
+    /// The 8-bit level of pixel `k` whose noise-free level is `v`.
+    fn level(&self, v: f64, k: usize) -> u8 {
+        let v = if self.sigma > 0.0 {
+            let table = noise_table();
+            let i = mix(self.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)) as usize;
+            v + self.sigma * f64::from(table[i % NOISE_TABLE])
+        } else {
+            v
+        };
+        // rounded (half up) by truncation of a non-negative number
+        (v.clamp(0.0, 255.0) + 0.5) as u8
     }
+}
+
+/// SplitMix64's output function: a bijective mixing of 64 bits.
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The fixed standard-normal draws of [`Noise`].
+fn noise_table() -> &'static [f32] {
+    static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut rng = NoiseRng::new(0);
+        (0..NOISE_TABLE).map(|_| rng.normal() as f32).collect()
+    })
 }
 
 /// Separable Gaussian blur of σ pixels, kernel radius ⌈3σ⌉, edges replicated.

@@ -25,8 +25,9 @@
 //! with the previous one, so the direction (and with it, e.g., the cosine of the angle
 //! between two lines) is continuous across the wrap.
 
-use crate::detect::Dot;
-use crate::lines::ImageLine;
+use crate::detect::{detect_dots_near, Dot, DotParams};
+use crate::image::{band_spans, rect_spans, GrayImage, Span};
+use crate::lines::{detect_line_near, ImageLine, LineParams};
 
 /// Why a track has no measurement in this frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,15 +58,19 @@ pub struct Gates {
     pub line_angle: f64,
     /// Largest change of a line's distance from its reference point (px).
     pub line_px: f64,
+    /// Room for the dot itself around a dot's gate in windowed detection (px): the
+    /// largest dot radius plus its anti-aliased or blurred rim.
+    pub dot_margin: f64,
 }
 
 impl Default for Gates {
-    /// 20 px for dots; 0.1 rad and 20 px for lines.
+    /// 20 px for dots (windows 12 px wider); 0.1 rad and 20 px for lines.
     fn default() -> Self {
         Gates {
             dot_px: 20.0,
             line_angle: 0.1,
             line_px: 20.0,
+            dot_margin: 12.0,
         }
     }
 }
@@ -97,16 +102,60 @@ impl DotTracker {
         &self.last
     }
 
+    /// Where each track is looked for in the next frame (px): the last position moved by
+    /// the last frame's motion, if any.
+    pub fn predicted(&self) -> Vec<[f64; 2]> {
+        self.last
+            .iter()
+            .zip(&self.motion)
+            .map(|(p, m)| m.map_or(*p, |m| [p[0] + m[0], p[1] + m[1]]))
+            .collect()
+    }
+
+    /// The search windows of the next frame in a `width × height` image: the square of
+    /// half-side `dot_px + dot_margin` around each predicted position (what
+    /// [`DotTracker::update_image`] reads; render only these with
+    /// [`crate::render::render_spans`]). Overlapping windows repeat pixels.
+    pub fn windows(&self, width: usize, height: usize) -> Vec<Span> {
+        let half = self.gates.dot_px + self.gates.dot_margin;
+        self.predicted()
+            .iter()
+            .flat_map(|p| {
+                rect_spans(
+                    width,
+                    height,
+                    [p[0] - half, p[0] + half],
+                    [p[1] - half, p[1] + half],
+                )
+            })
+            .collect()
+    }
+
+    /// Windowed detection and matching: the dots of each track's window
+    /// ([`crate::detect::detect_dots_near`]; a dot seen in two windows counts once), matched
+    /// as by [`DotTracker::update`].
+    pub fn update_image(
+        &mut self,
+        img: &GrayImage,
+        params: &DotParams,
+    ) -> Vec<TrackState<[f64; 2]>> {
+        let half = self.gates.dot_px + self.gates.dot_margin;
+        let mut dots: Vec<Dot> = Vec::new();
+        for p in self.predicted() {
+            for d in detect_dots_near(img, p, half, params) {
+                if !dots.iter().any(|e| (e.u - d.u).hypot(e.v - d.v) < 1.0) {
+                    dots.push(d);
+                }
+            }
+        }
+        self.update(&dots)
+    }
+
     /// Matches this frame's detections to the tracks; one state per track.
     pub fn update(&mut self, dots: &[Dot]) -> Vec<TrackState<[f64; 2]>> {
         let dist = |p: [f64; 2], d: &Dot| ((d.u - p[0]).powi(2) + (d.v - p[1]).powi(2)).sqrt();
         let gate = self.gates.dot_px;
-        let predicted: Vec<[f64; 2]> = self
-            .last
-            .iter()
-            .zip(&self.motion)
-            .map(|(p, m)| m.map_or(*p, |m| [p[0] + m[0], p[1] + m[1]]))
-            .collect();
+        let predicted = self.predicted();
         assign(predicted.len(), dots.len(), |t, k| {
             let e = dist(predicted[t], &dots[k]);
             (e <= gate).then_some(e)
@@ -204,16 +253,67 @@ impl LineTracker {
         &self.last
     }
 
-    /// Matches this frame's detections to the tracks; one state per track, each tracked
-    /// line oriented like its previous one.
-    pub fn update(&mut self, lines: &[ImageLine]) -> Vec<TrackState<DirectedLine>> {
-        // where each line is expected: the last one moved by the last frame's motion
-        let predicted: Vec<DirectedLine> = (0..self.last.len())
+    /// Where each line is looked for in the next frame: the last one moved by the last
+    /// frame's motion, if any.
+    pub fn predicted(&self) -> Vec<DirectedLine> {
+        (0..self.last.len())
             .map(|t| match self.before[t] {
                 Some(b) => extrapolate(&b, &self.last[t]),
                 None => self.last[t],
             })
-            .collect();
+            .collect()
+    }
+
+    /// The search windows of the next frame in a `width × height` image: the band of
+    /// half-width `line_px + params.fit_band` around each predicted line (what
+    /// [`LineTracker::update_image`] reads; render only these with
+    /// [`crate::render::render_spans`]). Overlapping bands repeat pixels.
+    pub fn windows(&self, width: usize, height: usize, params: &LineParams) -> Vec<Span> {
+        self.predicted()
+            .iter()
+            .flat_map(|p| {
+                band_spans(
+                    width,
+                    height,
+                    p.normal,
+                    p.rho,
+                    self.gates.line_px + params.fit_band,
+                )
+            })
+            .collect()
+    }
+
+    /// Windowed detection and matching: the line in each track's window
+    /// ([`crate::lines::detect_line_near`] with the track's gates; one line found from two
+    /// windows counts once, so two tracks on it are merged), matched as by
+    /// [`LineTracker::update`].
+    pub fn update_image(
+        &mut self,
+        img: &GrayImage,
+        params: &LineParams,
+    ) -> Vec<TrackState<DirectedLine>> {
+        let mut lines: Vec<ImageLine> = Vec::new();
+        for p in self.predicted() {
+            let g = &self.gates;
+            let Some(l) = detect_line_near(img, p.normal, p.rho, g.line_px, g.line_angle, params)
+            else {
+                continue;
+            };
+            let same = |e: &ImageLine| {
+                let cos = e.normal[0] * l.normal[0] + e.normal[1] * l.normal[1];
+                cos.abs() > (1e-3f64).cos() && (cos.signum() * e.rho - l.rho).abs() < 0.5
+            };
+            if !lines.iter().any(same) {
+                lines.push(l);
+            }
+        }
+        self.update(&lines)
+    }
+
+    /// Matches this frame's detections to the tracks; one state per track, each tracked
+    /// line oriented like its previous one.
+    pub fn update(&mut self, lines: &[ImageLine]) -> Vec<TrackState<DirectedLine>> {
+        let predicted = self.predicted();
         // candidate k for track t: oriented like the prediction, within both gates
         let score = |t: usize, l: &ImageLine| -> Option<f64> {
             let p = &predicted[t];
