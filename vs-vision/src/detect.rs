@@ -10,7 +10,7 @@
 //! and its shape: elongation and fill (blobs that are not filled discs, such as
 //! segments and crossings of lines, are not dots).
 
-use crate::image::GrayImage;
+use crate::image::{GrayImage, Span};
 
 /// Settings of [`detect_dots`].
 #[derive(Clone, Debug, PartialEq)]
@@ -82,6 +82,11 @@ fn histogram(levels: impl Iterator<Item = u8>) -> [u64; 256] {
     for (k, p) in levels.enumerate() {
         part[k & 3][p as usize] += 1;
     }
+    sum_parts(&part)
+}
+
+/// The sum of partial histograms.
+fn sum_parts(part: &[[u64; 256]; 4]) -> [u64; 256] {
     std::array::from_fn(|l| part.iter().map(|h| h[l]).sum())
 }
 
@@ -118,16 +123,40 @@ fn otsu(hist: &[u64; 256]) -> u8 {
 /// splits the noise, not a small bright primitive from it); the background level is the
 /// mean of the pixels at or below the threshold (0 when there are none).
 pub fn foreground_split(img: &GrayImage, threshold: Option<u8>, min_contrast: f64) -> (u8, f64) {
-    foreground_split_of(img.data.iter().copied(), threshold, min_contrast)
+    split(
+        &histogram(img.data.iter().copied()),
+        threshold,
+        min_contrast,
+    )
 }
 
-/// [`foreground_split`] of some pixels' levels (a search window's).
-pub fn foreground_split_of(
-    levels: impl Iterator<Item = u8>,
+/// [`foreground_split`] of the pixels of `spans` (a search window's).
+pub fn foreground_split_spans(
+    img: &GrayImage,
+    spans: &[Span],
     threshold: Option<u8>,
     min_contrast: f64,
 ) -> (u8, f64) {
-    let hist = histogram(levels);
+    let w = img.width;
+    let mut part = [[0u64; 256]; 4];
+    for s in spans.iter().filter(|s| s.row < img.height) {
+        let end = s.end.min(w);
+        let row = &img.data[s.row * w + s.start.min(end)..s.row * w + end];
+        let mut chunks = row.chunks_exact(4);
+        for c in &mut chunks {
+            for (h, &p) in part.iter_mut().zip(c) {
+                h[p as usize] += 1;
+            }
+        }
+        for &p in chunks.remainder() {
+            part[0][p as usize] += 1;
+        }
+    }
+    split(&sum_parts(&part), threshold, min_contrast)
+}
+
+/// The threshold and background level of a histogram (see [`foreground_split`]).
+fn split(hist: &[u64; 256], threshold: Option<u8>, min_contrast: f64) -> (u8, f64) {
     let mean_below = |t: u8| {
         let (mut sum, mut n) = (0.0, 0u64);
         for (l, &c) in hist.iter().enumerate().take(t as usize + 1) {
@@ -141,7 +170,7 @@ pub fn foreground_split_of(
         }
     };
     let Some(t) = threshold else {
-        let t = otsu(&hist);
+        let t = otsu(hist);
         let bg = mean_below(t);
         if f64::from(t) >= bg + min_contrast {
             return (t, bg);

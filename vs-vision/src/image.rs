@@ -82,8 +82,8 @@ pub fn band_spans(width: usize, height: usize, normal: [f64; 2], rho: f64, half:
             let (a, b) = ((c - half) / nx, (c + half) / nx);
             (a.min(b), a.max(b))
         };
-        let start = lo.ceil().max(0.0);
-        let end = (hi.floor() + 1.0).min(width as f64);
+        let start = ceil(lo).max(0.0);
+        let end = (floor(hi) + 1.0).min(width as f64);
         if start < end {
             out.push(Span {
                 row,
@@ -135,4 +135,23 @@ impl GrayImage {
             data,
         }
     }
+}
+
+/// ⌊x⌋ by a conversion to an integer (the standard library's calls libm on targets
+/// without a rounding instruction, measurably slower in the per-row loops here).
+pub(crate) fn floor(x: f64) -> f64 {
+    if x.is_nan() || x.abs() >= 4.0e15 {
+        return x.floor(); // large, infinite or NaN
+    }
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// ⌈x⌉, as [`floor`].
+pub(crate) fn ceil(x: f64) -> f64 {
+    -floor(-x)
 }

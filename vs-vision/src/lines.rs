@@ -7,8 +7,9 @@
 //!    threshold (Otsu's by default), with weight = its level above the background level
 //!    (the mean of the pixels below the threshold).
 //! 2. **Hough transform.** A line is `n · p = ρ` with `n = (cos φ, sin φ)`, `φ ∈ [0, π)`,
-//!    `p = (u, v)` in pixels (centres at integers), `ρ` in pixels. Every ridge pixel adds
-//!    its weight to the bins `(φ_k, round(n_k · p))`; `phi_bins` bins of φ, 1-pixel bins
+//!    `p = (u, v)` in pixels (centres at integers), `ρ` in pixels. The ridge pixels of one
+//!    colour of a checkerboard (half of them, evenly spread along any line) add twice
+//!    their weight to the bins `(φ_k, round(n_k · p))`; `phi_bins` bins of φ, 1-pixel bins
 //!    of ρ.
 //! 3. **Peaks.** Bins that are the maximum of their neighbourhood (±`nms_phi` bins of
 //!    φ, ±`nms_rho` px of ρ, φ wrapping with ρ's sign) and hold at least `min_votes` and
@@ -30,8 +31,8 @@
 //! returns `φ ∈ [0, π)`; carrying a consistent orientation from frame to frame is the
 //! tracker's job.
 
-use crate::detect::{foreground_split, foreground_split_of};
-use crate::image::{band_spans, GrayImage};
+use crate::detect::{foreground_split, foreground_split_spans};
+use crate::image::{band_spans, full_spans, GrayImage, Span};
 
 /// Settings of [`detect_lines`].
 #[derive(Clone, Debug, PartialEq)]
@@ -122,29 +123,17 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
     let (w, h) = (img.width, img.height);
     let (t, bg) = foreground_split(img, params.threshold, params.min_contrast);
     let t = f64::from(t);
-    // ridge pixels (u, v, weight)
-    let ridge: Vec<(f64, f64, f64)> = img
-        .data
-        .iter()
-        .enumerate()
-        .filter(|(_, &p)| f64::from(p) > t)
-        .map(|(k, &p)| ((k % w) as f64, (k / w) as f64, p as f64 - bg))
-        .collect();
+    let ridge = checkerboard_ridge(img, &full_spans(w, h), t, bg, [0.0, 0.0]);
     let nphi = params.phi_bins.max(1);
     let rmax = ((w * w + h * h) as f64).sqrt().ceil() as isize + 1;
     let nrho = (2 * rmax + 1) as usize;
-    let trig: Vec<(f64, f64)> = (0..nphi)
-        .map(|k| (std::f64::consts::PI * k as f64 / nphi as f64).sin_cos())
+    let normals: Vec<[f64; 2]> = (0..nphi)
+        .map(|k| {
+            let (s, c) = (std::f64::consts::PI * k as f64 / nphi as f64).sin_cos();
+            [c, s]
+        })
         .collect();
-    // φ-major: one row of the accumulator at a time stays in the cache; ρ + rmax + ½ is
-    // positive, so truncation rounds it
-    let mut acc = vec![0.0f32; nphi * nrho];
-    for (row, &(s, c)) in acc.chunks_exact_mut(nrho).zip(&trig) {
-        for &(u, v, wt) in &ridge {
-            let r = (c * u + s * v + rmax as f64 + 0.5) as usize;
-            row[r] += wt as f32;
-        }
-    }
+    let acc = vote(&ridge, &normals, rmax as f64, nrho);
     // peaks: local maxima over the window, φ wrapping onto (φ − π, −ρ)
     let at = |k: isize, r: isize| -> f64 {
         let (k, r) = if k < 0 {
@@ -185,10 +174,7 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
     peaks.truncate(params.max_lines);
     peaks
         .into_iter()
-        .filter_map(|(votes, k, rho)| {
-            let (s, c) = trig[k];
-            refine(img, (t, bg), [c, s], rho, params, votes)
-        })
+        .filter_map(|(votes, k, rho)| refine(img, (t, bg), normals[k], rho, params, votes))
         .fold(Vec::new(), |mut out: Vec<ImageLine>, l| {
             // two peaks of one line (side lobes of the bins) refine to the same line
             let centre = [0.5 * w as f64, 0.5 * h as f64];
@@ -240,9 +226,7 @@ fn fit_band(
     let w = img.width;
     let spans = band_spans(w, img.height, n, rho, band);
     // moments about a point of the band, for precision
-    let Some(first) = spans.first() else {
-        return None;
-    };
+    let first = spans.first()?;
     let (cu, cv) = (first.start as f64, first.row as f64);
     // the extent along the line of the pixels above the threshold, grown by the band:
     // beyond it the band holds background only, whose noise would weigh with the
@@ -286,7 +270,7 @@ fn fit_band(
         }
     }
     let sw = all[0];
-    if pixels < 2 || !(sw > 0.0) {
+    if pixels < 2 || sw.is_nan() || sw <= 0.0 {
         return None;
     }
     let central = |m: &[f64; 6]| {
@@ -350,12 +334,7 @@ pub fn detect_line_near(
     }
     let (n0, rho) = ([normal[0] / len, normal[1] / len], rho / len);
     let spans = band_spans(w, h, n0, rho, gate_px + params.fit_band);
-    let levels = spans.iter().flat_map(|s| {
-        img.data[s.row * w + s.start..s.row * w + s.end]
-            .iter()
-            .copied()
-    });
-    let (t, bg) = foreground_split_of(levels, params.threshold, params.min_contrast);
+    let (t, bg) = foreground_split_spans(img, &spans, params.threshold, params.min_contrast);
     let t = f64::from(t);
     // the centre of rotation: the foot of the image centre on the prediction
     let centre = [0.5 * (w as f64 - 1.0), 0.5 * (h as f64 - 1.0)];
@@ -371,32 +350,14 @@ pub fn detect_line_near(
         .collect();
     let rmax = (gate_px + params.fit_band).ceil() as isize + 1;
     let nr = (2 * rmax + 1) as usize;
-    let mut acc = vec![0.0f64; trig.len() * nr];
-    for s in &spans {
-        let dv = s.row as f64 - c[1];
-        for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
-            .iter()
-            .enumerate()
-        {
-            if f64::from(p) <= t {
-                continue;
-            }
-            let (du, wt) = ((s.start + o) as f64 - c[0], f64::from(p) - bg);
-            for (k, nk) in trig.iter().enumerate() {
-                // rounded by truncation where positive; out of range otherwise
-                let x = nk[0] * du + nk[1] * dv + rmax as f64 + 0.5;
-                if x >= 0.0 && (x as usize) < nr {
-                    acc[k * nr + x as usize] += wt;
-                }
-            }
-        }
-    }
+    let ridge = checkerboard_ridge(img, &spans, t, bg, c);
+    let acc = vote(&ridge, &trig, rmax as f64, nr);
     // the strongest bin whose offset is within the gate
     let gate_bins = gate_px.round() as isize;
     let mut best: Option<(f64, usize, isize)> = None;
     for k in 0..trig.len() {
         for r in -gate_bins..=gate_bins {
-            let a = acc[k * nr + (r + rmax) as usize];
+            let a = f64::from(acc[k * nr + (r + rmax) as usize]);
             if a >= params.min_votes && best.is_none_or(|b| a > b.0) {
                 best = Some((a, k, r));
             }
@@ -411,4 +372,61 @@ pub fn detect_line_near(
         .abs()
         .min(1.0);
     (cos.acos() <= gate_angle + step && line.distance(c) <= gate_px + 1.0).then_some(line)
+}
+
+/// The pixels of `spans` above the level `t` on one colour of a checkerboard (half of
+/// them, evenly spread along any line), as `(u − origin_u, v − origin_v, weight)` with
+/// twice their level above `bg` for weight: the same votes on average at half the work
+/// (the fit uses every pixel).
+fn checkerboard_ridge(
+    img: &GrayImage,
+    spans: &[Span],
+    t: f64,
+    bg: f64,
+    origin: [f64; 2],
+) -> Vec<(f64, f64, f64)> {
+    let w = img.width;
+    let mut ridge = Vec::new();
+    for s in spans {
+        let first = s.start + (s.start + s.row) % 2;
+        let v = s.row as f64 - origin[1];
+        let row = &img.data[s.row * w..s.row * w + s.end];
+        for i in (first..s.end).step_by(2) {
+            let p = f64::from(row[i]);
+            if p > t {
+                ridge.push((i as f64 - origin[0], v, 2.0 * (p - bg)));
+            }
+        }
+    }
+    ridge
+}
+
+/// The Hough accumulator of `ridge` (`normals.len()` rows of `nr` bins of ρ): each pixel
+/// adds its weight to bin `round(n · p + offset)` of each normal's row, where that is in
+/// range. Row by row, so that one row stays in the cache, with two partial rows so
+/// that neighbouring pixels voting in one bin do not wait for each other.
+fn vote(ridge: &[(f64, f64, f64)], normals: &[[f64; 2]], offset: f64, nr: usize) -> Vec<f32> {
+    let mut acc = vec![0.0f32; normals.len() * nr];
+    let mut part = vec![0.0f32; 2 * nr];
+    let bin = |n: &[f64; 2], &(u, v, _): &(f64, f64, f64)| {
+        // rounded by truncation where non-negative; out of range otherwise
+        let x = n[0] * u + n[1] * v + offset + 0.5;
+        (x >= 0.0 && x < nr as f64).then_some(x as usize)
+    };
+    for (row, n) in acc.chunks_exact_mut(nr).zip(normals) {
+        part.iter_mut().for_each(|x| *x = 0.0);
+        let (even, odd) = part.split_at_mut(nr);
+        for pair in ridge.chunks(2) {
+            if let Some(r) = bin(n, &pair[0]) {
+                even[r] += pair[0].2 as f32;
+            }
+            if let Some(r) = pair.get(1).and_then(|p| bin(n, p)) {
+                odd[r] += pair[1].2 as f32;
+            }
+        }
+        for ((x, e), o) in row.iter_mut().zip(even.iter()).zip(odd.iter()) {
+            *x = e + o;
+        }
+    }
+    acc
 }

@@ -25,7 +25,7 @@
 
 use vs_runtime::camera::NoiseRng;
 
-use crate::image::{full_spans, GrayImage, Span};
+use crate::image::{ceil, floor, full_spans, GrayImage, Span};
 
 /// A calibrated camera at a pose, with its image size.
 #[derive(Clone, Debug, PartialEq)]
@@ -148,8 +148,19 @@ const HALF_DIAGONAL: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// A primitive on the image: a disc or a thick 2-D segment (pixels).
 enum Shape {
-    Disc { c: [f64; 2], rho: f64 },
-    Bar { a: [f64; 2], b: [f64; 2], half: f64 },
+    Disc {
+        c: [f64; 2],
+        rho: f64,
+    },
+    /// `dir` is the unit vector from `a` to `b` (`[1, 0]` when they coincide), `len` the
+    /// distance between them.
+    Bar {
+        a: [f64; 2],
+        b: [f64; 2],
+        half: f64,
+        dir: [f64; 2],
+        len: f64,
+    },
 }
 
 impl Shape {
@@ -159,18 +170,32 @@ impl Shape {
     fn signed_distance(&self, p: [f64; 2]) -> f64 {
         match *self {
             Shape::Disc { c, rho } => ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt() - rho,
-            Shape::Bar { a, b, half } => {
-                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            Shape::Bar {
+                a, half, dir, len, ..
+            } => {
                 let (px, py) = (p[0] - a[0], p[1] - a[1]);
-                let len2 = ex * ex + ey * ey;
-                let s = if len2 > 0.0 {
-                    ((px * ex + py * ey) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                ((px - s * ex).powi(2) + (py - s * ey).powi(2)).sqrt() - half
+                let s = px * dir[0] + py * dir[1];
+                if s > 0.0 && s < len {
+                    // beside the straight part: the distance across it
+                    return (py * dir[0] - px * dir[1]).abs() - half;
+                }
+                let s = s.clamp(0.0, len);
+                ((px - s * dir[0]).powi(2) + (py - s * dir[1]).powi(2)).sqrt() - half
             }
         }
+    }
+
+    /// The fraction of the `n × n` samples (spacing `step`, on a regular grid) of pixel
+    /// `(i, j)` inside the shape, counted one by one.
+    fn rim_coverage(&self, i: f64, j: f64, n: usize, step: f64) -> f64 {
+        let sample = |k: usize| k as f64 * step + 0.5 * step - 0.5;
+        let mut inside = 0usize;
+        for r in 0..n {
+            for k in 0..n {
+                inside += usize::from(self.contains([i + sample(k), j + sample(r)]));
+            }
+        }
+        inside as f64 / (n * n) as f64
     }
 
     /// Whether the image point `p` is inside.
@@ -190,14 +215,18 @@ impl Shape {
         };
         match *self {
             Shape::Disc { c, rho } => disc(c, rho + grow),
-            Shape::Bar { a, b, half } => {
+            Shape::Bar {
+                a,
+                b,
+                half,
+                dir,
+                len,
+            } => {
                 let r = half + grow;
-                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-                let len = ex.hypot(ey);
                 // the capsule is convex: the union of its three parts' intervals
                 let mut slab = None;
                 if len > 0.0 {
-                    let (nx, ny) = (-ey / len * r, ex / len * r);
+                    let (nx, ny) = (-dir[1] * r, dir[0] * r);
                     let q = [
                         [a[0] + nx, a[1] + ny],
                         [b[0] + nx, b[1] + ny],
@@ -234,7 +263,7 @@ impl Shape {
     fn bounds(&self) -> [f64; 4] {
         match *self {
             Shape::Disc { c, rho } => [c[0] - rho, c[0] + rho, c[1] - rho, c[1] + rho],
-            Shape::Bar { a, b, half } => [
+            Shape::Bar { a, b, half, .. } => [
                 a[0].min(b[0]) - half,
                 a[0].max(b[0]) + half,
                 a[1].min(b[1]) - half,
@@ -277,10 +306,19 @@ fn shape(view: &View, p: &Primitive) -> Option<Shape> {
                     bc = cut;
                 }
             }
+            let (a, b) = (view.pixel_of_camera(&ac), view.pixel_of_camera(&bc));
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let dir = if len > 0.0 {
+                [(b[0] - a[0]) / len, (b[1] - a[1]) / len]
+            } else {
+                [1.0, 0.0]
+            };
             Some(Shape::Bar {
-                a: view.pixel_of_camera(&ac),
-                b: view.pixel_of_camera(&bc),
+                a,
+                b,
                 half: 0.5 * width,
+                dir,
+                len,
             })
         }
     }
@@ -319,8 +357,9 @@ pub fn render_spans(
         blur(&mut acc, w, h, settings.blur_sigma);
         for s in spans.iter().filter(|s| s.row < h) {
             let end = s.end.min(w);
-            for k in s.row * w + s.start.min(end)..s.row * w + end {
-                img.data[k] = noise.level(acc[k], k);
+            let k0 = s.row * w + s.start.min(end);
+            for (o, &v) in acc[k0..s.row * w + end].iter().enumerate() {
+                img.data[k0 + o] = noise.level(v, k0 + o);
             }
         }
         return img;
@@ -337,6 +376,87 @@ pub fn render_spans(
         }
     }
     img
+}
+
+/// Most samples per pixel side counted row by row on a bar's straight part (more are
+/// counted one by one).
+const MAX_ROW_SAMPLES: usize = 16;
+
+/// The samples of the pixels of image row `j` inside a bar's straight part (where every
+/// sample of a pixel projects inside the segment): sample row `r` of pixel `i` has its
+/// samples `k` with `lo[r] − n i ≤ k ≤ hi[r] − n i` inside. Those are the samples `x` of
+/// that row with `|n̂ · (x − a)| ≤ half`; as `n i` is an integer, the bounds of one image
+/// row serve every pixel of it.
+struct BarRow {
+    lo: [i64; MAX_ROW_SAMPLES],
+    hi: [i64; MAX_ROW_SAMPLES],
+    /// The straight part: pixel centres whose projection on the segment is within
+    /// `[along_min, along_max]` (px from `a`).
+    along: [f64; 2],
+    a: [f64; 2],
+    dir: [f64; 2],
+}
+
+impl BarRow {
+    /// The bounds for row `j` of a bar, `n` samples per pixel side (`None` for a disc,
+    /// a bar too short to have a straight part, or more samples than
+    /// [`MAX_ROW_SAMPLES`]).
+    fn new(sh: &Shape, j: f64, n: usize) -> Option<BarRow> {
+        let Shape::Bar {
+            a, half, dir, len, ..
+        } = *sh
+        else {
+            return None;
+        };
+        if n > MAX_ROW_SAMPLES || len <= 2.0 * HALF_DIAGONAL || !len.is_finite() {
+            return None;
+        }
+        let (nx, ny) = (-dir[1], dir[0]);
+        let nf = n as f64;
+        let (mut lo, mut hi) = ([0i64; MAX_ROW_SAMPLES], [-1i64; MAX_ROW_SAMPLES]);
+        for r in 0..n {
+            let y = j - 0.5 + (r as f64 + 0.5) / nf;
+            let c = ny * (y - a[1]) - nx * a[0]; // n̂ · (x − a) = nx x + c
+                                                 // the samples x = i − ½ + (k + ½)/n with |nx x + c| ≤ half, as bounds on
+                                                 // k + n i
+            let (x0, x1) = if nx.abs() < 1e-12 {
+                if c.abs() <= half {
+                    (-1e15, 1e15)
+                } else {
+                    (1.0, -1.0)
+                }
+            } else {
+                let (p, q) = ((-half - c) / nx, (half - c) / nx);
+                (p.min(q), p.max(q))
+            };
+            lo[r] = ceil(((x0 + 0.5) * nf - 0.5).clamp(-1e15, 1e15)) as i64;
+            hi[r] = floor(((x1 + 0.5) * nf - 0.5).clamp(-1e15, 1e15)) as i64;
+        }
+        Some(BarRow {
+            lo,
+            hi,
+            along: [HALF_DIAGONAL, len - HALF_DIAGONAL],
+            a,
+            dir,
+        })
+    }
+
+    /// The coverage of pixel `(i, j)` if it is on the straight part (`None` otherwise).
+    fn coverage(&self, i: usize, j: f64, n: usize) -> Option<f64> {
+        let s = (i as f64 - self.a[0]) * self.dir[0] + (j - self.a[1]) * self.dir[1];
+        if s < self.along[0] || s > self.along[1] {
+            return None;
+        }
+        let base = (n * i) as i64;
+        let last = n as i64 - 1;
+        let inside: i64 = (0..n)
+            .map(|r| {
+                let (k0, k1) = ((self.lo[r] - base).max(0), (self.hi[r] - base).min(last));
+                (k1 - k0 + 1).max(0)
+            })
+            .sum();
+        Some(inside as f64 / (n * n) as f64)
+    }
 }
 
 /// Composes the shapes over the pixels `start..start + acc.len()` of row `row` (`acc`
@@ -356,11 +476,12 @@ fn compose_row(
         let Some((lo, hi)) = sh.row_extent(j, HALF_DIAGONAL + 1e-9) else {
             continue;
         };
-        let i0 = lo.ceil().max(start as f64);
-        let i1 = (hi.floor() + 1.0).min(end as f64);
-        if !(i0 < i1) {
+        let i0 = ceil(lo).max(start as f64);
+        let i1 = (floor(hi) + 1.0).min(end as f64);
+        if i0.is_nan() || i1.is_nan() || i0 >= i1 {
             continue;
         }
+        let bar_row = BarRow::new(sh, j, n);
         for i in i0 as usize..i1 as usize {
             // whole pixels in or out from the centre's distance; the rim supersampled
             let d = sh.signed_distance([i as f64, j]);
@@ -369,15 +490,10 @@ fn compose_row(
             } else if d <= -HALF_DIAGONAL {
                 1.0
             } else {
-                let mut inside = 0usize;
-                for a in 0..n {
-                    for b in 0..n {
-                        let x = i as f64 - 0.5 + (b as f64 + 0.5) * step;
-                        let y = j - 0.5 + (a as f64 + 0.5) * step;
-                        inside += usize::from(sh.contains([x, y]));
-                    }
-                }
-                inside as f64 / (n * n) as f64
+                bar_row
+                    .as_ref()
+                    .and_then(|b| b.coverage(i, j, n))
+                    .unwrap_or_else(|| sh.rim_coverage(i as f64, j, n, step))
             };
             if cov > 0.0 {
                 let v = &mut acc[i - start];

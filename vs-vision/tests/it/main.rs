@@ -4,6 +4,7 @@ mod dots;
 mod lines;
 mod scenes;
 mod track;
+mod windows;
 
 use vs_vision::render::View;
 
