@@ -13,7 +13,8 @@
 //!
 //! - `full_frame`: `render` + `detect_lines` of the whole image;
 //! - `tracked`: `render_spans` of the trackers' windows + `LineTracker::update_image`
-//!   (windowed detection, `Gates::default()`: ±20 px, ±0.1 rad);
+//!   (windowed detection, `Gates::default()`: ±20 px, ±0.1 rad); `tracked_gate8`: the
+//!   same with gates of ±8 px, ±0.05 rad;
 //! - `render_full`, `detect_full`, `render_windows`, `detect_windows`: the parts.
 //!
 //! On a shared machine read the median (and repeat the run).
@@ -137,8 +138,24 @@ fn tracker(view: &View) -> LineTracker {
 
 #[divan::bench(args = NOISE)]
 fn tracked(bencher: Bencher, noise: f64) {
+    tracked_with(bencher, noise, Gates::default());
+}
+
+/// Narrower gates (±8 px, ±0.05 rad; the frames move at most 1 px and 0.1° and the
+/// tracker predicts the motion): windows of ±11 px instead of ±23 px.
+#[divan::bench(args = NOISE)]
+fn tracked_gate8(bencher: Bencher, noise: f64) {
+    let gates = Gates {
+        line_px: 8.0,
+        line_angle: 0.05,
+        ..Gates::default()
+    };
+    tracked_with(bencher, noise, gates);
+}
+
+fn tracked_with(bencher: Bencher, noise: f64, gates: Gates) {
     let (view, params) = (view(), LineParams::default());
-    let mut tr = tracker(&view);
+    let mut tr = LineTracker::new(&initial_lines(&view), [320.0, 240.0], gates);
     let mut f = 0;
     bencher.bench_local(|| {
         f = (f + 1) % FRAMES;
