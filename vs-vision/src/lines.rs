@@ -7,10 +7,10 @@
 //!    threshold (Otsu's by default), with weight = its level above the background level
 //!    (the mean of the pixels below the threshold).
 //! 2. **Hough transform.** A line is `n · p = ρ` with `n = (cos φ, sin φ)`, `φ ∈ [0, π)`,
-//!    `p = (u, v)` in pixels (centres at integers), `ρ` in pixels. The ridge pixels of one
-//!    colour of a checkerboard (half of them, evenly spread along any line) add twice
-//!    their weight to the bins `(φ_k, round(n_k · p))`; `phi_bins` bins of φ, 1-pixel bins
-//!    of ρ.
+//!    `p = (u, v)` in pixels (centres at integers), `ρ` in pixels. The ridge pixels of a
+//!    lattice of one pixel in five (a knight's move apart, evenly spread along any line)
+//!    add five times their weight to the bins `(φ_k, round(n_k · p))`; `phi_bins` bins of φ, 1-pixel bins of
+//!    ρ (the windowed detection: one pixel in two, a checkerboard).
 //! 3. **Peaks.** Bins that are the maximum of their neighbourhood (±`nms_phi` bins of
 //!    φ, ±`nms_rho` px of ρ, φ wrapping with ρ's sign) and hold at least `min_votes` and
 //!    `min_relative` of the strongest peak, strongest first, at most `max_lines`.
@@ -123,7 +123,7 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
     let (w, h) = (img.width, img.height);
     let (t, bg) = foreground_split(img, params.threshold, params.min_contrast);
     let t = f64::from(t);
-    let ridge = checkerboard_ridge(img, &full_spans(w, h), t, bg, [0.0, 0.0]);
+    let ridge = sparse_ridge(img, &full_spans(w, h), (t, bg), [0.0, 0.0], 5);
     let nphi = params.phi_bins.max(1);
     let rmax = ((w * w + h * h) as f64).sqrt().ceil() as isize + 1;
     let nrho = (2 * rmax + 1) as usize;
@@ -148,11 +148,23 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
         }
         f64::from(acc[k as usize * nrho + r as usize])
     };
+    // a peak holds min_relative of the strongest, which is the largest bin
+    let largest = acc.iter().fold(0.0f32, |m, &x| m.max(x));
+    let floor = params
+        .min_votes
+        .max(params.min_relative * f64::from(largest));
     let mut peaks = Vec::new();
     for k in 0..nphi as isize {
+        let row = &acc[k as usize * nrho..(k as usize + 1) * nrho];
         for r in 0..nrho as isize {
-            let a = f64::from(acc[k as usize * nrho + r as usize]);
-            if a < params.min_votes {
+            let a = f64::from(row[r as usize]);
+            if a < floor {
+                continue;
+            }
+            // beaten by a neighbour in its row (ties broken by index, as below)
+            let (ru, n) = (r as usize, nrho);
+            if (ru > 0 && f64::from(row[ru - 1]) >= a) || (ru + 1 < n && f64::from(row[ru + 1]) > a)
+            {
                 continue;
             }
             let (dp, dr) = (params.nms_phi as isize, params.nms_rho as isize);
@@ -350,7 +362,7 @@ pub fn detect_line_near(
         .collect();
     let rmax = (gate_px + params.fit_band).ceil() as isize + 1;
     let nr = (2 * rmax + 1) as usize;
-    let ridge = checkerboard_ridge(img, &spans, t, bg, c);
+    let ridge = sparse_ridge(img, &spans, (t, bg), c, 2);
     let acc = vote(&ridge, &trig, rmax as f64, nr);
     // the strongest bin whose offset is within the gate
     let gate_bins = gate_px.round() as isize;
@@ -374,27 +386,31 @@ pub fn detect_line_near(
     (cos.acos() <= gate_angle + step && line.distance(c) <= gate_px + 1.0).then_some(line)
 }
 
-/// The pixels of `spans` above the level `t` on one colour of a checkerboard (half of
-/// them, evenly spread along any line), as `(u − origin_u, v − origin_v, weight)` with
-/// twice their level above `bg` for weight: the same votes on average at half the work
-/// (the fit uses every pixel).
-fn checkerboard_ridge(
+/// The pixels `(i, j)` of `spans` above the level `t` on a lattice of one pixel in `k`
+/// (`k` = 2: `i + j` even, a checkerboard; `k` = 5: `i + 2j` a multiple of 5, a knight's
+/// move apart, one pixel in five of every row and of every column; evenly spread along
+/// any line), as `(i − origin_u, j − origin_v, weight)` with `k` times their level above
+/// `bg` for weight: the same votes on average at `1/k` of the work (the fit uses every
+/// pixel). `k` is 2 or 5.
+fn sparse_ridge(
     img: &GrayImage,
     spans: &[Span],
-    t: f64,
-    bg: f64,
+    (t, bg): (f64, f64),
     origin: [f64; 2],
+    k: usize,
 ) -> Vec<(f64, f64, f64)> {
     let w = img.width;
+    let m = if k == 2 { 1 } else { 2 }; // i ≡ −m j (mod k)
     let mut ridge = Vec::new();
     for s in spans {
-        let first = s.start + (s.start + s.row) % 2;
+        let phase = (k - (m * s.row) % k) % k; // the first i ≡ phase (mod k)
+        let first = s.start + (phase + k - s.start % k) % k;
         let v = s.row as f64 - origin[1];
         let row = &img.data[s.row * w..s.row * w + s.end];
-        for i in (first..s.end).step_by(2) {
+        for i in (first..s.end).step_by(k) {
             let p = f64::from(row[i]);
             if p > t {
-                ridge.push((i as f64 - origin[0], v, 2.0 * (p - bg)));
+                ridge.push((i as f64 - origin[0], v, k as f64 * (p - bg)));
             }
         }
     }

@@ -358,9 +358,8 @@ pub fn render_spans(
         for s in spans.iter().filter(|s| s.row < h) {
             let end = s.end.min(w);
             let k0 = s.row * w + s.start.min(end);
-            for (o, &v) in acc[k0..s.row * w + end].iter().enumerate() {
-                img.data[k0 + o] = noise.level(v, k0 + o);
-            }
+            let k1 = s.row * w + end;
+            noise.levels(&acc[k0..k1], k0, &mut img.data[k0..k1]);
         }
         return img;
     }
@@ -371,9 +370,7 @@ pub fn render_spans(
         acc.resize(end - start, settings.background);
         compose_row(&shapes, settings, s.row, start, &mut acc);
         let k0 = s.row * w + start;
-        for (o, &v) in acc.iter().enumerate() {
-            img.data[k0 + o] = noise.level(v, k0 + o);
-        }
+        noise.levels(&acc, k0, &mut img.data[k0..k0 + acc.len()]);
     }
     img
 }
@@ -504,11 +501,12 @@ fn compose_row(
 }
 
 /// Number of fixed standard-normal draws the sensor noise picks from.
-const NOISE_TABLE: usize = 1 << 16;
+const NOISE_TABLE: usize = 1 << 16; // 16 bits of a hash pick one
 
 /// Sensor noise that depends only on the seed and the pixel: pixel `k`'s noise is one of
 /// [`NOISE_TABLE`] fixed standard-normal draws (from [`NoiseRng`], seed 0, made once),
-/// picked by a SplitMix64 hash of `(seed, k)`, times σ.
+/// times σ, picked by 16 bits of a SplitMix64 hash of `(seed, ⌊k / 4⌋)` (bits
+/// `16 (k mod 4)` and up: one hash serves four pixels).
 struct Noise {
     sigma: f64,
     seed: u64,
@@ -522,17 +520,26 @@ impl Noise {
         }
     }
 
-    /// The 8-bit level of pixel `k` whose noise-free level is `v`.
-    fn level(&self, v: f64, k: usize) -> u8 {
-        let v = if self.sigma > 0.0 {
-            let table = noise_table();
-            let i = mix(self.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)) as usize;
-            v + self.sigma * f64::from(table[i % NOISE_TABLE])
-        } else {
-            v
-        };
+    /// The 8-bit levels `out` of the pixels `k0, k0 + 1, …` whose noise-free levels are
+    /// `v`.
+    fn levels(&self, v: &[f64], k0: usize, out: &mut [u8]) {
         // rounded (half up) by truncation of a non-negative number
-        (v.clamp(0.0, 255.0) + 0.5) as u8
+        let byte = |x: f64| (x.clamp(0.0, 255.0) + 0.5) as u8;
+        if self.sigma <= 0.0 {
+            out.iter_mut().zip(v).for_each(|(o, &x)| *o = byte(x));
+            return;
+        }
+        let table = noise_table();
+        let (mut group, mut hash) = (usize::MAX, 0u64);
+        for (o, (out, &x)) in out.iter_mut().zip(v).enumerate() {
+            let k = k0 + o;
+            if k / 4 != group {
+                group = k / 4;
+                hash = mix(self.seed ^ (group as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            }
+            let i = (hash >> (16 * (k % 4))) as usize & (NOISE_TABLE - 1);
+            *out = byte(x + self.sigma * f64::from(table[i]));
+        }
     }
 }
 

@@ -216,8 +216,9 @@ fn windowed_tracking_follows_the_full_frame_tracking() {
     assert_eq!(st[1], TrackState::Lost(Lost::NotFound), "{st:?}");
 }
 
-/// Dots: the windowed centroid is the full frame's; a dot out of its window is not
-/// found, and one cut by the window's edge counts as at the border.
+/// Dots: the windowed centroid is the full frame's (to 0.001 px without noise, 0.02 px
+/// at σ = 10); a dot out of its window is not found, and one cut by the window's edge
+/// counts as at the border.
 #[test]
 fn windowed_dots() {
     let view = identity_view();
@@ -239,7 +240,11 @@ fn windowed_dots() {
         let near = detect_dots_near(&img, [u + 7.0, v - 5.0], 32.0, &params);
         assert_eq!((full.len(), near.len()), (1, 1), "dot {k}");
         let e = (full[0].u - near[0].u).hypot(full[0].v - near[0].v);
-        assert!(e < 0.01 && !near[0].touches_border, "dot {k}: {e} px");
+        // with noise the window's background level (from its 65 × 65 pixels, standard
+        // error 0.15 grey levels) differs from the full frame's, and with it the weights
+        // of the rim
+        let tol = if s.noise_sigma > 0.0 { 0.02 } else { 0.001 };
+        assert!(e < tol && !near[0].touches_border, "dot {k}: {e} px");
         assert!(detect_dots_near(&img, [u + 60.0, v], 32.0, &params).is_empty());
         let cut = detect_dots_near(&img, [u + 32.0, v], 32.0, &params);
         assert!(cut.iter().all(|d| d.touches_border), "dot {k}: {cut:?}");
