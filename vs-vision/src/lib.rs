@@ -17,6 +17,12 @@
 //! 5. [`track`]: identities from frame to frame (gates, lost and merged primitives
 //!    reported, not guessed) and a consistent orientation for image lines.
 //!
+//! Search windows for tracked frames: a tracker's windows ([`image::Span`]s around its
+//! predictions) are rendered alone by [`render::render_spans`] (the full frame's bytes
+//! there) and searched alone by [`lines::detect_line_near`] and
+//! [`detect::detect_dots_near`] (`update_image` of the trackers). Accuracy and speed
+//! against OpenCV: `docs/vision.md`.
+//!
 //! Not built yet (issue 12): region moments, distractors and occluders in the scene,
 //! scenario `[scene]` tables, and the generated measurement functions of each feature.
 //!
