@@ -223,35 +223,25 @@ impl Shape {
                 len,
             } => {
                 let r = half + grow;
-                // the capsule is convex: the union of its three parts' intervals
-                let mut slab = None;
-                if len > 0.0 {
-                    let (nx, ny) = (-dir[1] * r, dir[0] * r);
-                    let q = [
-                        [a[0] + nx, a[1] + ny],
-                        [b[0] + nx, b[1] + ny],
-                        [b[0] - nx, b[1] - ny],
-                        [a[0] - nx, a[1] - ny],
-                    ];
-                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                    for k in 0..4 {
-                        let (p, s) = (q[k], q[(k + 1) % 4]);
-                        if (p[1] - y) * (s[1] - y) > 0.0 {
-                            continue;
-                        }
-                        let xs = if p[1] == s[1] {
-                            [p[0], s[0]]
-                        } else {
-                            let x = p[0] + (y - p[1]) / (s[1] - p[1]) * (s[0] - p[0]);
-                            [x, x]
-                        };
-                        lo = lo.min(xs[0].min(xs[1]));
-                        hi = hi.max(xs[0].max(xs[1]));
+                // lo ≤ cx x + c0 ≤ hi as an interval of x
+                let interval = |cx: f64, c0: f64, lo: f64, hi: f64| {
+                    if cx.abs() < 1e-12 {
+                        return (c0 >= lo && c0 <= hi)
+                            .then_some((f64::NEG_INFINITY, f64::INFINITY));
                     }
-                    slab = (lo <= hi).then_some((lo, hi));
-                }
-                let parts = [disc(a, r), disc(b, r), slab];
-                parts
+                    let (p, q) = ((lo - c0) / cx, (hi - c0) / cx);
+                    Some((p.min(q), p.max(q)))
+                };
+                // the straight part: |n̂ · (p − a)| ≤ r and 0 ≤ dir · (p − a) ≤ len
+                let (nx, ny, dy) = (-dir[1], dir[0], y - a[1]);
+                let across = interval(nx, ny * dy - nx * a[0], -r, r);
+                let along = interval(dir[0], dir[1] * dy - dir[0] * a[0], 0.0, len);
+                let slab = across.zip(along).and_then(|(p, q)| {
+                    let (lo, hi) = (p.0.max(q.0), p.1.min(q.1));
+                    (lo <= hi).then_some((lo, hi))
+                });
+                // the capsule is convex: the union of its three parts' intervals
+                [disc(a, r), disc(b, r), slab]
                     .into_iter()
                     .flatten()
                     .reduce(|x, y| (x.0.min(y.0), x.1.max(y.1)))
@@ -411,23 +401,25 @@ impl BarRow {
         let (nx, ny) = (-dir[1], dir[0]);
         let nf = n as f64;
         let (mut lo, mut hi) = ([0i64; MAX_ROW_SAMPLES], [-1i64; MAX_ROW_SAMPLES]);
-        for r in 0..n {
-            let y = j - 0.5 + (r as f64 + 0.5) / nf;
-            let c = ny * (y - a[1]) - nx * a[0]; // n̂ · (x − a) = nx x + c
-                                                 // the samples x = i − ½ + (k + ½)/n with |nx x + c| ≤ half, as bounds on
-                                                 // k + n i
-            let (x0, x1) = if nx.abs() < 1e-12 {
-                if c.abs() <= half {
-                    (-1e15, 1e15)
-                } else {
-                    (1.0, -1.0)
+        // n̂ · (x − a) = nx x + c_r on sample row r, c_r = c_0 + r ny / n; the samples
+        // x = i − ½ + (k + ½)/n with |nx x + c_r| ≤ half, as bounds on k + n i
+        let c0 = ny * (j - 0.5 + 0.5 / nf - a[1]) - nx * a[0];
+        let dc = ny / nf;
+        let to_k = |x: f64| ((x + 0.5) * nf - 0.5).clamp(-1e15, 1e15);
+        if nx.abs() < 1e-12 {
+            for r in 0..n {
+                if (c0 + r as f64 * dc).abs() <= half {
+                    (lo[r], hi[r]) = (-1_000_000_000_000_000, 1_000_000_000_000_000);
                 }
-            } else {
-                let (p, q) = ((-half - c) / nx, (half - c) / nx);
-                (p.min(q), p.max(q))
-            };
-            lo[r] = ceil(((x0 + 0.5) * nf - 0.5).clamp(-1e15, 1e15)) as i64;
-            hi[r] = floor(((x1 + 0.5) * nf - 0.5).clamp(-1e15, 1e15)) as i64;
+            }
+        } else {
+            let inv = 1.0 / nx;
+            for r in 0..n {
+                let c = c0 + r as f64 * dc;
+                let (p, q) = ((-half - c) * inv, (half - c) * inv);
+                lo[r] = ceil(to_k(p.min(q))) as i64;
+                hi[r] = floor(to_k(p.max(q))) as i64;
+            }
         }
         Some(BarRow {
             lo,
