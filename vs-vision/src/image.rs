@@ -71,19 +71,26 @@ pub fn band_spans(width: usize, height: usize, normal: [f64; 2], rho: f64, half:
     }
     let (nx, ny, rho) = (normal[0] / len, normal[1] / len, rho / len);
     let mut out = Vec::new();
-    for row in 0..height {
-        let c = rho - ny * row as f64; // nx · i = c ± half
-        let (lo, hi) = if nx.abs() < 1e-12 {
-            if c.abs() > half {
-                continue;
+    if nx.abs() < 1e-12 {
+        // a horizontal band: whole rows
+        for row in 0..height {
+            if (rho - ny * row as f64).abs() <= half && width > 0 {
+                out.push(Span {
+                    row,
+                    start: 0,
+                    end: width,
+                });
             }
-            (0.0, width as f64 - 1.0)
-        } else {
-            let (a, b) = ((c - half) / nx, (c + half) / nx);
-            (a.min(b), a.max(b))
-        };
-        let start = ceil(lo).max(0.0);
-        let end = (floor(hi) + 1.0).min(width as f64);
+        }
+        return out;
+    }
+    // on row j the band is nx · i ∈ rho − ny j ± half: i between (rho ∓ half)/nx − j ny/nx
+    let inv = 1.0 / nx;
+    let (a0, b0, step) = ((rho - half) * inv, (rho + half) * inv, -ny * inv);
+    for row in 0..height {
+        let (a, b) = (a0 + row as f64 * step, b0 + row as f64 * step);
+        let start = ceil(a.min(b)).max(0.0);
+        let end = (floor(a.max(b)) + 1.0).min(width as f64);
         if start < end {
             out.push(Span {
                 row,
