@@ -66,9 +66,10 @@ pub struct LineParams {
 
 impl Default for LineParams {
     /// Otsu, 180 φ bins, min votes 3000 (about 15 px of a bright line) and 25 % of the
-    /// strongest peak, NMS ±3 bins and ±8 px, 8 lines, fit band 3 px, 2 fit passes (a
-    /// third changes the RMS errors of `examples/vision_accuracy.rs` by less than 1e-4 px
-    /// and 1e-4°), Otsu's threshold at least 50 grey levels above the background.
+    /// strongest peak, NMS ±3 bins and ±8 px, 8 lines, fit band 3 px, 3 fit passes (2
+    /// suffice without blur, not with blur σ = 1 px: `examples/vision_accuracy.rs --blur 1`
+    /// gives 0.014° RMS with 2, 0.0027° with 3), Otsu's threshold at least 50 grey levels
+    /// above the background.
     fn default() -> Self {
         LineParams {
             threshold: None,
@@ -79,7 +80,7 @@ impl Default for LineParams {
             nms_rho: 8,
             max_lines: 8,
             fit_band: 3.0,
-            fit_passes: 2,
+            fit_passes: 3,
             min_contrast: 50.0,
         }
     }
