@@ -199,6 +199,7 @@ fn main() -> ExitCode {
                     dot_px: gate,
                     line_px: gate / 2.0,
                     line_angle: 0.2,
+                    ..Default::default()
                 };
                 camera::run_camera(
                     &path(m, "scenario").unwrap_or_default(),

@@ -16,14 +16,18 @@
 //!    total-least-squares fit to the pixels of each line.
 //! 5. [`track`]: identities from frame to frame (gates, lost and merged primitives
 //!    reported, not guessed) and a consistent orientation for image lines.
-//!
 //! 6. [`measure`]: one track per parameter of a feature, started from the true
 //!    projections at the first frame; per frame each parameter's image as a homogeneous
 //!    3-vector, and y and s from them through the feature's generated `from_image`
 //!    (`vs_runtime::feature::FeatureModel::y_from_image`); a lost parameter gives no y.
 //!
-//! Not built yet (issue 12): region moments, distractors and occluders in the scene,
-//! scenario `[scene]` tables, `vs camera`, the OpenCV comparison.
+//! Search windows for tracked frames: a tracker's windows ([`image::Span`]s around its
+//! predictions) are rendered alone by [`render::render_spans`] (the full frame's bytes
+//! there) and searched alone by [`lines::detect_line_near`] and
+//! [`detect::detect_dots_near`] (`update_image` of the trackers). Accuracy and speed
+//! against OpenCV: `docs/vision.md`.
+//!
+//! Not built yet (issue 12): region moments, occluders in the scene.
 //!
 //! ```
 //! use vs_vision::render::{Primitive, RenderSettings, View};

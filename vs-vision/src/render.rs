@@ -8,11 +8,13 @@
 //! coordinates (§7).
 //!
 //! Each pixel's value is the area fraction of it that a primitive covers, estimated by
-//! `supersample × supersample` samples on a regular grid, composed over the background
+//! `supersample × supersample` samples on a regular grid (only for the pixels on a
+//! shape's rim; whole pixels inside or outside are 1 or 0), composed over the background
 //! (`v ← v + (foreground − v) · coverage`, primitives in order); then an optional Gaussian
 //! blur (σ in pixels, a lens's defocus) and sensor noise (Gaussian, σ in grey levels,
-//! from the seeded [`NoiseRng`]), rounded and clamped to 0..=255. The same inputs and seed
-//! give the same bytes.
+//! seeded, each pixel's from a hash of the seed and the pixel, so that a window renders
+//! as the whole frame does: [`render_spans`]), rounded and clamped to 0..=255. The same
+//! inputs and seed give the same bytes.
 //!
 //! **Approximation (stated):** a [`Primitive::Dot`] (a sphere of radius `radius`) is drawn
 //! as the disc of radius `fu · radius / z_c` around the image of its centre. A real
@@ -23,7 +25,7 @@
 
 use vs_runtime::camera::NoiseRng;
 
-use crate::image::GrayImage;
+use crate::image::{ceil, floor, full_spans, GrayImage, Span};
 
 /// A calibrated camera at a pose, with its image size.
 #[derive(Clone, Debug, PartialEq)]
@@ -146,8 +148,19 @@ const HALF_DIAGONAL: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// A primitive on the image: a disc or a thick 2-D segment (pixels).
 enum Shape {
-    Disc { c: [f64; 2], rho: f64 },
-    Bar { a: [f64; 2], b: [f64; 2], half: f64 },
+    Disc {
+        c: [f64; 2],
+        rho: f64,
+    },
+    /// `dir` is the unit vector from `a` to `b` (`[1, 0]` when they coincide), `len` the
+    /// distance between them.
+    Bar {
+        a: [f64; 2],
+        b: [f64; 2],
+        half: f64,
+        dir: [f64; 2],
+        len: f64,
+    },
 }
 
 impl Shape {
@@ -157,18 +170,32 @@ impl Shape {
     fn signed_distance(&self, p: [f64; 2]) -> f64 {
         match *self {
             Shape::Disc { c, rho } => ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt() - rho,
-            Shape::Bar { a, b, half } => {
-                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            Shape::Bar {
+                a, half, dir, len, ..
+            } => {
                 let (px, py) = (p[0] - a[0], p[1] - a[1]);
-                let len2 = ex * ex + ey * ey;
-                let s = if len2 > 0.0 {
-                    ((px * ex + py * ey) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                ((px - s * ex).powi(2) + (py - s * ey).powi(2)).sqrt() - half
+                let s = px * dir[0] + py * dir[1];
+                if s > 0.0 && s < len {
+                    // beside the straight part: the distance across it
+                    return (py * dir[0] - px * dir[1]).abs() - half;
+                }
+                let s = s.clamp(0.0, len);
+                ((px - s * dir[0]).powi(2) + (py - s * dir[1]).powi(2)).sqrt() - half
             }
         }
+    }
+
+    /// The fraction of the `n × n` samples (spacing `step`, on a regular grid) of pixel
+    /// `(i, j)` inside the shape, counted one by one.
+    fn rim_coverage(&self, i: f64, j: f64, n: usize, step: f64) -> f64 {
+        let sample = |k: usize| k as f64 * step + 0.5 * step - 0.5;
+        let mut inside = 0usize;
+        for r in 0..n {
+            for k in 0..n {
+                inside += usize::from(self.contains([i + sample(k), j + sample(r)]));
+            }
+        }
+        inside as f64 / (n * n) as f64
     }
 
     /// Whether the image point `p` is inside.
@@ -176,11 +203,57 @@ impl Shape {
         self.signed_distance(p) <= 0.0
     }
 
+    /// The interval of `u` where the row `v = y` meets the shape grown by `grow` px
+    /// (`None` where it does not meet it).
+    fn row_extent(&self, y: f64, grow: f64) -> Option<(f64, f64)> {
+        let disc = |c: [f64; 2], r: f64| {
+            let dy = y - c[1];
+            (dy.abs() <= r).then(|| {
+                let dx = (r * r - dy * dy).sqrt();
+                (c[0] - dx, c[0] + dx)
+            })
+        };
+        match *self {
+            Shape::Disc { c, rho } => disc(c, rho + grow),
+            Shape::Bar {
+                a,
+                b,
+                half,
+                dir,
+                len,
+            } => {
+                let r = half + grow;
+                // lo ≤ cx x + c0 ≤ hi as an interval of x
+                let interval = |cx: f64, c0: f64, lo: f64, hi: f64| {
+                    if cx.abs() < 1e-12 {
+                        return (c0 >= lo && c0 <= hi)
+                            .then_some((f64::NEG_INFINITY, f64::INFINITY));
+                    }
+                    let (p, q) = ((lo - c0) / cx, (hi - c0) / cx);
+                    Some((p.min(q), p.max(q)))
+                };
+                // the straight part: |n̂ · (p − a)| ≤ r and 0 ≤ dir · (p − a) ≤ len
+                let (nx, ny, dy) = (-dir[1], dir[0], y - a[1]);
+                let across = interval(nx, ny * dy - nx * a[0], -r, r);
+                let along = interval(dir[0], dir[1] * dy - dir[0] * a[0], 0.0, len);
+                let slab = across.zip(along).and_then(|(p, q)| {
+                    let (lo, hi) = (p.0.max(q.0), p.1.min(q.1));
+                    (lo <= hi).then_some((lo, hi))
+                });
+                // the capsule is convex: the union of its three parts' intervals
+                [disc(a, r), disc(b, r), slab]
+                    .into_iter()
+                    .flatten()
+                    .reduce(|x, y| (x.0.min(y.0), x.1.max(y.1)))
+            }
+        }
+    }
+
     /// Pixel bounds `[u_min, u_max] × [v_min, v_max]` (continuous coordinates).
     fn bounds(&self) -> [f64; 4] {
         match *self {
             Shape::Disc { c, rho } => [c[0] - rho, c[0] + rho, c[1] - rho, c[1] + rho],
-            Shape::Bar { a, b, half } => [
+            Shape::Bar { a, b, half, .. } => [
                 a[0].min(b[0]) - half,
                 a[0].max(b[0]) + half,
                 a[1].min(b[1]) - half,
@@ -223,10 +296,19 @@ fn shape(view: &View, p: &Primitive) -> Option<Shape> {
                     bc = cut;
                 }
             }
+            let (a, b) = (view.pixel_of_camera(&ac), view.pixel_of_camera(&bc));
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let dir = if len > 0.0 {
+                [(b[0] - a[0]) / len, (b[1] - a[1]) / len]
+            } else {
+                [1.0, 0.0]
+            };
             Some(Shape::Bar {
-                a: view.pixel_of_camera(&ac),
-                b: view.pixel_of_camera(&bc),
+                a,
+                b,
                 half: 0.5 * width,
+                dir,
+                len,
             })
         }
     }
@@ -234,66 +316,239 @@ fn shape(view: &View, p: &Primitive) -> Option<Shape> {
 
 /// Renders `scene` as `view` sees it (see the module docs).
 pub fn render(view: &View, scene: &[Primitive], settings: &RenderSettings) -> GrayImage {
+    render_spans(view, scene, settings, &full_spans(view.width, view.height))
+}
+
+/// Renders only the pixels of `spans` (a search window: see [`crate::image::Span`]);
+/// every other pixel is the background level, without noise. Inside the spans the bytes
+/// are those of [`render`] (the noise of a pixel depends only on the seed and the pixel),
+/// so a detector that reads only the spans sees the same image. The work is that of the
+/// spans' pixels, except with blur, which is computed over the whole frame.
+pub fn render_spans(
+    view: &View,
+    scene: &[Primitive],
+    settings: &RenderSettings,
+    spans: &[Span],
+) -> GrayImage {
     let (w, h) = (view.width, view.height);
-    let mut acc = vec![settings.background; w * h];
+    let bg = settings.background.round().clamp(0.0, 255.0) as u8;
+    let mut img = GrayImage::filled(w, h, bg);
+    let shapes: Vec<Shape> = scene
+        .iter()
+        .filter_map(|p| shape(view, p))
+        .filter(|s| s.bounds().iter().all(|x| x.is_finite()))
+        .collect();
+    let noise = Noise::new(settings);
+    if settings.blur_sigma > 0.0 {
+        let mut acc = vec![settings.background; w * h];
+        for row in 0..h {
+            compose_row(&shapes, settings, row, 0, &mut acc[row * w..(row + 1) * w]);
+        }
+        blur(&mut acc, w, h, settings.blur_sigma);
+        for s in spans.iter().filter(|s| s.row < h) {
+            let end = s.end.min(w);
+            let k0 = s.row * w + s.start.min(end);
+            let k1 = s.row * w + end;
+            noise.levels(&acc[k0..k1], k0, &mut img.data[k0..k1]);
+        }
+        return img;
+    }
+    let mut acc = Vec::with_capacity(w);
+    for s in spans.iter().filter(|s| s.row < h) {
+        let (start, end) = (s.start.min(w), s.end.min(w));
+        acc.clear();
+        acc.resize(end - start, settings.background);
+        compose_row(&shapes, settings, s.row, start, &mut acc);
+        let k0 = s.row * w + start;
+        noise.levels(&acc, k0, &mut img.data[k0..k0 + acc.len()]);
+    }
+    img
+}
+
+/// Most samples per pixel side counted row by row on a bar's straight part (more are
+/// counted one by one).
+const MAX_ROW_SAMPLES: usize = 16;
+
+/// The samples of the pixels of image row `j` inside a bar's straight part (where every
+/// sample of a pixel projects inside the segment): sample row `r` of pixel `i` has its
+/// samples `k` with `lo[r] − n i ≤ k ≤ hi[r] − n i` inside. Those are the samples `x` of
+/// that row with `|n̂ · (x − a)| ≤ half`; as `n i` is an integer, the bounds of one image
+/// row serve every pixel of it.
+struct BarRow {
+    lo: [i64; MAX_ROW_SAMPLES],
+    hi: [i64; MAX_ROW_SAMPLES],
+    /// The straight part: pixel centres whose projection on the segment is within
+    /// `[along_min, along_max]` (px from `a`).
+    along: [f64; 2],
+    a: [f64; 2],
+    dir: [f64; 2],
+}
+
+impl BarRow {
+    /// The bounds for row `j` of a bar, `n` samples per pixel side (`None` for a disc,
+    /// a bar too short to have a straight part, or more samples than
+    /// [`MAX_ROW_SAMPLES`]).
+    fn new(sh: &Shape, j: f64, n: usize) -> Option<BarRow> {
+        let Shape::Bar {
+            a, half, dir, len, ..
+        } = *sh
+        else {
+            return None;
+        };
+        if n > MAX_ROW_SAMPLES || len <= 2.0 * HALF_DIAGONAL || !len.is_finite() {
+            return None;
+        }
+        let (nx, ny) = (-dir[1], dir[0]);
+        let nf = n as f64;
+        let (mut lo, mut hi) = ([0i64; MAX_ROW_SAMPLES], [-1i64; MAX_ROW_SAMPLES]);
+        // n̂ · (x − a) = nx x + c_r on sample row r, c_r = c_0 + r ny / n; the samples
+        // x = i − ½ + (k + ½)/n with |nx x + c_r| ≤ half, as bounds on k + n i
+        let c0 = ny * (j - 0.5 + 0.5 / nf - a[1]) - nx * a[0];
+        let dc = ny / nf;
+        let to_k = |x: f64| ((x + 0.5) * nf - 0.5).clamp(-1e15, 1e15);
+        if nx.abs() < 1e-12 {
+            for r in 0..n {
+                if (c0 + r as f64 * dc).abs() <= half {
+                    (lo[r], hi[r]) = (-1_000_000_000_000_000, 1_000_000_000_000_000);
+                }
+            }
+        } else {
+            let inv = 1.0 / nx;
+            for r in 0..n {
+                let c = c0 + r as f64 * dc;
+                let (p, q) = ((-half - c) * inv, (half - c) * inv);
+                lo[r] = ceil(to_k(p.min(q))) as i64;
+                hi[r] = floor(to_k(p.max(q))) as i64;
+            }
+        }
+        Some(BarRow {
+            lo,
+            hi,
+            along: [HALF_DIAGONAL, len - HALF_DIAGONAL],
+            a,
+            dir,
+        })
+    }
+
+    /// The coverage of pixel `(i, j)` if it is on the straight part (`None` otherwise).
+    fn coverage(&self, i: usize, j: f64, n: usize) -> Option<f64> {
+        let s = (i as f64 - self.a[0]) * self.dir[0] + (j - self.a[1]) * self.dir[1];
+        if s < self.along[0] || s > self.along[1] {
+            return None;
+        }
+        let base = (n * i) as i64;
+        let last = n as i64 - 1;
+        let inside: i64 = (0..n)
+            .map(|r| {
+                let (k0, k1) = ((self.lo[r] - base).max(0), (self.hi[r] - base).min(last));
+                (k1 - k0 + 1).max(0)
+            })
+            .sum();
+        Some(inside as f64 / (n * n) as f64)
+    }
+}
+
+/// Composes the shapes over the pixels `start..start + acc.len()` of row `row` (`acc`
+/// holds the levels so far); only the pixels a shape may touch are visited.
+fn compose_row(
+    shapes: &[Shape],
+    settings: &RenderSettings,
+    row: usize,
+    start: usize,
+    acc: &mut [f64],
+) {
     let n = settings.supersample.max(1);
     let step = 1.0 / n as f64;
-    for p in scene {
-        let Some(sh) = shape(view, p) else { continue };
-        let [u0, u1, v0, v1] = sh.bounds();
-        if !(u0.is_finite() && u1.is_finite() && v0.is_finite() && v1.is_finite()) {
+    let end = start + acc.len();
+    let j = row as f64;
+    for sh in shapes {
+        let Some((lo, hi)) = sh.row_extent(j, HALF_DIAGONAL + 1e-9) else {
+            continue;
+        };
+        let i0 = ceil(lo).max(start as f64);
+        let i1 = (floor(hi) + 1.0).min(end as f64);
+        if i0.is_nan() || i1.is_nan() || i0 >= i1 {
             continue;
         }
-        // pixels whose square [i − ½, i + ½] × [j − ½, j + ½] meets the bounds
-        let lo = |x: f64, max: usize| (x + 0.5).floor().clamp(0.0, max as f64) as usize;
-        let (i0, i1) = (lo(u0, w), lo(u1, w.saturating_sub(1)) + 1);
-        let (j0, j1) = (lo(v0, h), lo(v1, h.saturating_sub(1)) + 1);
-        for j in j0..j1.min(h) {
-            for i in i0..i1.min(w) {
-                // whole pixels in or out from the centre's distance; the rim supersampled
-                let d = sh.signed_distance([i as f64, j as f64]);
-                let cov = if d >= HALF_DIAGONAL {
-                    0.0
-                } else if d <= -HALF_DIAGONAL {
-                    1.0
-                } else {
-                    let mut inside = 0usize;
-                    for a in 0..n {
-                        for b in 0..n {
-                            let x = i as f64 - 0.5 + (b as f64 + 0.5) * step;
-                            let y = j as f64 - 0.5 + (a as f64 + 0.5) * step;
-                            inside += usize::from(sh.contains([x, y]));
-                        }
-                    }
-                    inside as f64 / (n * n) as f64
-                };
-                if cov > 0.0 {
-                    let v = &mut acc[j * w + i];
-                    *v += (settings.foreground - *v) * cov;
-                }
+        let bar_row = BarRow::new(sh, j, n);
+        for i in i0 as usize..i1 as usize {
+            // whole pixels in or out from the centre's distance; the rim supersampled
+            let d = sh.signed_distance([i as f64, j]);
+            let cov = if d >= HALF_DIAGONAL {
+                0.0
+            } else if d <= -HALF_DIAGONAL {
+                1.0
+            } else {
+                bar_row
+                    .as_ref()
+                    .and_then(|b| b.coverage(i, j, n))
+                    .unwrap_or_else(|| sh.rim_coverage(i as f64, j, n, step))
+            };
+            if cov > 0.0 {
+                let v = &mut acc[i - start];
+                *v += (settings.foreground - *v) * cov;
             }
         }
     }
-    if settings.blur_sigma > 0.0 {
-        blur(&mut acc, w, h, settings.blur_sigma);
+}
+
+/// Number of fixed standard-normal draws the sensor noise picks from.
+const NOISE_TABLE: usize = 1 << 16; // 16 bits of a hash pick one
+
+/// Sensor noise that depends only on the seed and the pixel: pixel `k`'s noise is one of
+/// [`NOISE_TABLE`] fixed standard-normal draws (from [`NoiseRng`], seed 0, made once),
+/// times σ, picked by 16 bits of a SplitMix64 hash of `(seed, ⌊k / 4⌋)` (bits
+/// `16 (k mod 4)` and up: one hash serves four pixels).
+struct Noise {
+    sigma: f64,
+    seed: u64,
+}
+
+impl Noise {
+    fn new(settings: &RenderSettings) -> Self {
+        Noise {
+            sigma: settings.noise_sigma,
+            seed: mix(settings.seed ^ 0x6A09_E667_F3BC_C909),
+        }
     }
-    let mut rng = NoiseRng::new(settings.seed);
-    let data = acc
-        .iter()
-        .map(|&v| {
-            let v = if settings.noise_sigma > 0.0 {
-                v + settings.noise_sigma * rng.normal()
-            } else {
-                v
-            };
-            v.round().clamp(0.0, 255.0) as u8
-        })
-        .collect();
-    GrayImage {
-        width: w,
-        height: h,
-        data,
+
+    /// The 8-bit levels `out` of the pixels `k0, k0 + 1, …` whose noise-free levels are
+    /// `v`.
+    fn levels(&self, v: &[f64], k0: usize, out: &mut [u8]) {
+        // rounded (half up) by truncation of a non-negative number
+        let byte = |x: f64| (x.clamp(0.0, 255.0) + 0.5) as u8;
+        if self.sigma <= 0.0 {
+            out.iter_mut().zip(v).for_each(|(o, &x)| *o = byte(x));
+            return;
+        }
+        let table = noise_table();
+        let (mut group, mut hash) = (usize::MAX, 0u64);
+        for (o, (out, &x)) in out.iter_mut().zip(v).enumerate() {
+            let k = k0 + o;
+            if k / 4 != group {
+                group = k / 4;
+                hash = mix(self.seed ^ (group as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            }
+            let i = (hash >> (16 * (k % 4))) as usize & (NOISE_TABLE - 1);
+            *out = byte(x + self.sigma * f64::from(table[i]));
+        }
     }
+}
+
+/// SplitMix64's output function: a bijective mixing of 64 bits.
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The fixed standard-normal draws of [`Noise`].
+fn noise_table() -> &'static [f32] {
+    static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut rng = NoiseRng::new(0);
+        (0..NOISE_TABLE).map(|_| rng.normal() as f32).collect()
+    })
 }
 
 /// Separable Gaussian blur of σ pixels, kernel radius ⌈3σ⌉, edges replicated.

@@ -5,6 +5,7 @@ mod lines;
 mod measure;
 mod scenes;
 mod track;
+mod windows;
 
 use vs_vision::render::View;
 
