@@ -347,6 +347,8 @@ pub fn detect_line_near(
         return None;
     }
     let (n0, rho) = ([normal[0] / len, normal[1] / len], rho / len);
+    // no window is wider than the image
+    let gate_px = gate_px.min((w as f64).hypot(h as f64));
     let spans = band_spans(w, h, n0, rho, gate_px + params.fit_band);
     let (t, bg) = foreground_split_spans(img, &spans, params.threshold, params.min_contrast);
     let t = f64::from(t);

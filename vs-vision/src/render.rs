@@ -356,6 +356,9 @@ pub fn render_spans(
     let mut acc = Vec::with_capacity(w);
     for s in spans.iter().filter(|s| s.row < h) {
         let (start, end) = (s.start.min(w), s.end.min(w));
+        if start >= end {
+            continue;
+        }
         acc.clear();
         acc.resize(end - start, settings.background);
         compose_row(&shapes, settings, s.row, start, &mut acc);

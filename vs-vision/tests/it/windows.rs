@@ -89,6 +89,26 @@ fn windows_render_as_the_full_frame() {
             }
         }
         assert!(same > 20_000 && outside_bg, "{same}");
+        // spans off the image or empty are skipped
+        let odd = [
+            vs_vision::image::Span {
+                row: 900,
+                start: 0,
+                end: 10,
+            },
+            vs_vision::image::Span {
+                row: 3,
+                start: 50,
+                end: 10,
+            },
+            vs_vision::image::Span {
+                row: 4,
+                start: 600,
+                end: 9000,
+            },
+        ];
+        let part = render_spans(&view, &scene, &s, &odd);
+        assert_eq!(part.data[4 * 640 + 610], full.data[4 * 640 + 610]);
     }
 }
 
@@ -160,6 +180,8 @@ fn windowed_line_outside_the_window_is_not_found() {
         // bad input
         assert!(detect_line_near(&img, [0.0, 0.0], rho, 20.0, 0.1, &params).is_none());
         assert!(detect_line_near(&img, n, f64::NAN, 20.0, 0.1, &params).is_none());
+        assert!(detect_line_near(&img, n, rho, f64::INFINITY, 0.1, &params).is_some());
+        assert!(detect_line_near(&img, n, rho, 20.0, f64::NAN, &params).is_none());
     }
 }
 
