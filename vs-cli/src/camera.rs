@@ -374,6 +374,8 @@ fn draw_overlay(cap: &Capture) -> Result<Vec<u8>, String> {
                             }
                         }
                     }
+                    // the feature's primitives only: never an occluder
+                    Primitive::Occluder { .. } => {}
                 }
             }
         }

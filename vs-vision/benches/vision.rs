@@ -88,7 +88,7 @@ fn initial_lines(view: &View) -> Vec<DirectedLine> {
             Primitive::Segment { a, b, .. } => {
                 DirectedLine::through(view.project(a).unwrap(), view.project(b).unwrap())
             }
-            Primitive::Dot { .. } => unreachable!("the scene has segments only"),
+            _ => unreachable!("the scene has segments only"),
         })
         .collect()
 }

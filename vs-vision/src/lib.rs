@@ -27,7 +27,7 @@
 //! [`detect::detect_dots_near`] (`update_image` of the trackers). Accuracy and speed
 //! against OpenCV: `docs/vision.md`.
 //!
-//! Not built yet (issue 12): region moments, occluders in the scene.
+//! Not built yet (issue 12): region moments.
 //!
 //! ```
 //! use vs_vision::render::{Primitive, RenderSettings, View};

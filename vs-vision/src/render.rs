@@ -109,6 +109,18 @@ pub enum Primitive {
         /// Width on the image (pixels).
         width: f64,
     },
+    /// An opaque sphere drawn at grey level `level` over the primitives before it in the
+    /// scene (put it last to hide what is behind it: there is no depth test). A
+    /// primitive it covers is not detected; one it covers in part is detected with a
+    /// biased centroid or fit unless the detector's shape checks refuse it.
+    Occluder {
+        /// Centre (m, base frame).
+        center: [f64; 3],
+        /// Radius (m).
+        radius: f64,
+        /// Grey level (0–255).
+        level: f64,
+    },
 }
 
 /// How an image is formed.
@@ -263,19 +275,23 @@ impl Shape {
     }
 }
 
-/// The image shape of a primitive, `None` when nothing of it is in front of the camera.
-fn shape(view: &View, p: &Primitive) -> Option<Shape> {
+/// The image shape of a primitive and its grey level, `None` when nothing of it is in
+/// front of the camera.
+fn shape(view: &View, p: &Primitive, settings: &RenderSettings) -> Option<(Shape, f64)> {
+    let disc = |center: &[f64; 3], radius: f64| {
+        let xc = view.to_camera(center);
+        (xc[2] >= view.min_depth).then(|| Shape::Disc {
+            c: view.pixel_of_camera(&xc),
+            rho: view.intrinsics[0] * radius / xc[2],
+        })
+    };
     match p {
-        Primitive::Dot { center, radius } => {
-            let xc = view.to_camera(center);
-            if xc[2] < view.min_depth {
-                return None;
-            }
-            Some(Shape::Disc {
-                c: view.pixel_of_camera(&xc),
-                rho: view.intrinsics[0] * radius / xc[2],
-            })
-        }
+        Primitive::Dot { center, radius } => Some((disc(center, *radius)?, settings.foreground)),
+        Primitive::Occluder {
+            center,
+            radius,
+            level,
+        } => Some((disc(center, *radius)?, *level)),
         Primitive::Segment { a, b, width } => {
             let (mut ac, mut bc) = (view.to_camera(a), view.to_camera(b));
             let zmin = view.min_depth;
@@ -303,13 +319,16 @@ fn shape(view: &View, p: &Primitive) -> Option<Shape> {
             } else {
                 [1.0, 0.0]
             };
-            Some(Shape::Bar {
-                a,
-                b,
-                half: 0.5 * width,
-                dir,
-                len,
-            })
+            Some((
+                Shape::Bar {
+                    a,
+                    b,
+                    half: 0.5 * width,
+                    dir,
+                    len,
+                },
+                settings.foreground,
+            ))
         }
     }
 }
@@ -333,10 +352,10 @@ pub fn render_spans(
     let (w, h) = (view.width, view.height);
     let bg = settings.background.round().clamp(0.0, 255.0) as u8;
     let mut img = GrayImage::filled(w, h, bg);
-    let shapes: Vec<Shape> = scene
+    let shapes: Vec<(Shape, f64)> = scene
         .iter()
-        .filter_map(|p| shape(view, p))
-        .filter(|s| s.bounds().iter().all(|x| x.is_finite()))
+        .filter_map(|p| shape(view, p, settings))
+        .filter(|s| s.0.bounds().iter().all(|x| x.is_finite()))
         .collect();
     let noise = Noise::new(settings);
     if settings.blur_sigma > 0.0 {
@@ -454,7 +473,7 @@ impl BarRow {
 /// Composes the shapes over the pixels `start..start + acc.len()` of row `row` (`acc`
 /// holds the levels so far); only the pixels a shape may touch are visited.
 fn compose_row(
-    shapes: &[Shape],
+    shapes: &[(Shape, f64)],
     settings: &RenderSettings,
     row: usize,
     start: usize,
@@ -464,7 +483,7 @@ fn compose_row(
     let step = 1.0 / n as f64;
     let end = start + acc.len();
     let j = row as f64;
-    for sh in shapes {
+    for (sh, level) in shapes {
         let Some((lo, hi)) = sh.row_extent(j, HALF_DIAGONAL + 1e-9) else {
             continue;
         };
@@ -489,7 +508,7 @@ fn compose_row(
             };
             if cov > 0.0 {
                 let v = &mut acc[i - start];
-                *v += (settings.foreground - *v) * cov;
+                *v += (level - *v) * cov;
             }
         }
     }

@@ -36,6 +36,7 @@
 //!   { dot = [1.3, 0.1, 0.3] },                                      # radius: dot_radius
 //!   { segment = [[1.2, -0.2, 0.2], [1.2, 0.2, 0.2]], width = 2.0 }, # px
 //! ]
+//! occluders = [ { center = [1.0, 0.0, 0.3], radius = 0.05 } ]       # level: background
 //! ```
 
 use std::collections::BTreeMap;
@@ -224,6 +225,24 @@ pub struct SceneSpec {
     /// Dots and segments that are not the feature's.
     #[serde(default)]
     pub distractors: Vec<DistractorSpec>,
+    /// Opaque spheres drawn over everything (e.g. something passing between the camera
+    /// and the scene).
+    #[serde(default)]
+    pub occluders: Vec<OccluderSpec>,
+}
+
+/// An occluder of a `[scene]` table: `{ center = [x, y, z], radius = r, level = g }`, an
+/// opaque sphere (m, base frame) drawn at grey level `g` (the background's by default)
+/// over every other primitive ([`Primitive::Occluder`]).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OccluderSpec {
+    /// Centre (m).
+    pub center: [f64; 3],
+    /// Radius (m).
+    pub radius: f64,
+    /// Grey level (0–255).
+    pub level: Option<f64>,
 }
 
 /// A distractor of a `[scene]` table: a dot or a segment (base frame, m).
@@ -254,6 +273,8 @@ pub struct Scene {
     pub feature: Vec<Primitive>,
     /// The distractors.
     pub distractors: Vec<Primitive>,
+    /// The occluders, drawn last.
+    pub occluders: Vec<Primitive>,
     /// Background grey level.
     pub background: f64,
     /// Primitives' grey level.
@@ -261,11 +282,12 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Every primitive to render: the feature's, then the distractors.
+    /// Every primitive to render: the feature's, the distractors, then the occluders.
     pub fn primitives(&self) -> Vec<Primitive> {
         self.feature
             .iter()
             .chain(&self.distractors)
+            .chain(&self.occluders)
             .cloned()
             .collect()
     }
@@ -398,9 +420,20 @@ impl SceneSpec {
                 }
             });
         }
+        let mut occluders = Vec::new();
+        for (i, o) in self.occluders.iter().enumerate() {
+            let field = format!("scene.occluders[{i}]");
+            finite(&format!("{field}.center"), &o.center)?;
+            occluders.push(Primitive::Occluder {
+                center: o.center,
+                radius: positive(&format!("{field}.radius"), o.radius, "m")?,
+                level: level(&format!("occluders[{i}].level"), o.level, background)?,
+            });
+        }
         Ok(Scene {
             feature: scene_with_anchors(info, lambda, views, &d, &self.anchors),
             distractors,
+            occluders,
             background,
             foreground,
         })

@@ -59,6 +59,28 @@ fn camera_measures_y_from_the_image_at_t0_and_along_the_run() {
     assert!(d["primitives"][0]["quality"]["pixels"].as_u64().unwrap() > 20);
     std::fs::remove_dir_all(&out).unwrap();
 
+    // with sensor noise (σ = 10 grey levels) and blur, tracked for 2 s: no noise blob
+    // taken for the dot
+    let out = tmp("noisy");
+    let d = run(
+        &[
+            "scenarios/point_arm3.toml",
+            "--t",
+            "2",
+            "--noise",
+            "10",
+            "--blur",
+            "1",
+        ],
+        &out,
+    );
+    let (yi, yt) = (floats(&d["y_image"]), floats(&d["y_true"]));
+    assert!(
+        yi.iter().zip(&yt).all(|(a, b)| (a - b).abs() < 0.1),
+        "{yi:?} {yt:?}"
+    );
+    std::fs::remove_dir_all(&out).unwrap();
+
     // three points on the UR5 after half a second of tracking (51 frames at 100 fps)
     let out = tmp("points3");
     let d = run(&["scenarios/points3_ur5.toml", "--t", "0.5"], &out);

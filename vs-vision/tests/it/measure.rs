@@ -94,6 +94,7 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
                         Primitive::Segment { a, b, .. } => {
                             visible_length(&view, a, b) >= MIN_VISIBLE
                         }
+                        Primitive::Occluder { .. } => unreachable!("no occluders here"),
                         Primitive::Dot { center, radius } => {
                             view.project(center).is_some_and(|p| {
                                 let r =
@@ -129,7 +130,7 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
                 .iter()
                 .filter_map(|p| match p {
                     Primitive::Segment { a, b, .. } => Some(visible_length(&view, a, b)),
-                    Primitive::Dot { .. } => None,
+                    _ => None,
                 })
                 .fold(f64::INFINITY, f64::min);
             if shortest >= 150.0 {

@@ -74,6 +74,7 @@ fn every_scenario_renders_and_is_detected() {
         }
         for prim in &scene {
             match prim {
+                Primitive::Occluder { .. } => unreachable!("no occluders here"),
                 Primitive::Dot { center, .. } => {
                     let p = view.project(center).unwrap();
                     let e = dots
@@ -167,13 +168,7 @@ fn a_scene_table_adds_distractors_that_the_tracker_ignores() {
     assert_eq!((settings.background, settings.foreground), (30.0, 200.0));
     let img = render(&view, &scene.primitives(), &settings);
     assert_eq!(detect_dots(&img, &DotParams::default()).len(), 3);
-    let mut cam = vs_vision::measure::FeatureCamera::new(
-        feature.info(),
-        &scene.feature,
-        &view,
-        vs_vision::track::Gates::default(),
-    )
-    .unwrap();
+    let mut cam = tracks(&*feature, &scene, &view);
     let obs = cam.measure(&img);
     let g = obs[0].image.unwrap();
     let p = view.project(&[lambda[0], lambda[1], lambda[2]]).unwrap();
@@ -226,6 +221,8 @@ fn a_bad_scene_table_is_an_error_naming_the_field() {
             "\n[scene]\ndistractors = [ { dot = [0.0, 0.0, 1.0], radius = -0.1 } ]\n",
             "scene.distractors[0].radius",
         ),
+        ("\n[scene]\noccluders = [ { center = [0.0, 0.0, 1.0], radius = -1.0 } ]\n", "scene.occluders[0].radius"),
+        ("\n[scene]\noccluders = [ { center = [0.0, 0.0, 1.0], radius = 0.1, level = 256.0 } ]\n", "scene.occluders[0].level"),
         // unknown keys: the TOML parser's located error
         ("\n[scene]\ndot_size = 3.0\n", "dot_size"),
         (
@@ -236,4 +233,65 @@ fn a_bad_scene_table_is_an_error_naming_the_field() {
         let e = build(extra);
         assert!(e.contains(want), "{extra}: {e}");
     }
+}
+
+#[test]
+fn an_occluder_hides_a_point_which_is_then_lost_not_guessed() {
+    let base = point_scenario_with("").unwrap();
+    let (view, lambda, feature) = initial::<3>(&base);
+    // a sphere of 3 cm halfway between the camera and the point
+    let mid: Vec<f64> = (0..3).map(|i| 0.5 * (view.t[i] + lambda[i])).collect();
+    let extra = format!(
+        "\n[scene]\noccluders = [ {{ center = [{}, {}, {}], radius = 0.03 }} ]\n",
+        mid[0], mid[1], mid[2]
+    );
+    let scn = point_scenario_with(&extra).unwrap();
+    let scene = scn
+        .file
+        .scene
+        .clone()
+        .unwrap()
+        .build(feature.info(), &lambda, std::slice::from_ref(&view))
+        .unwrap();
+    assert_eq!(scene.occluders.len(), 1);
+    let settings = scene.settings(&RenderSettings::default());
+    // without the occluder the dot is there; with it, nothing is detected
+    let open = render(&view, &scene.feature, &settings);
+    assert_eq!(detect_dots(&open, &DotParams::default()).len(), 1);
+    let hidden = render(&view, &scene.primitives(), &settings);
+    assert!(detect_dots(&hidden, &DotParams::default()).is_empty());
+    let mut cam = tracks(&*feature, &scene, &view);
+    let obs = cam.measure(&hidden);
+    assert_eq!(obs[0].image, None);
+    assert_eq!(obs[0].lost, Some(vs_vision::track::Lost::NotFound));
+    let k = vs_vision::measure::intrinsics_matrix(&view);
+    let (mut y, mut s) = (vec![7.0; 2], vec![]);
+    let mut scratch = vec![0.0; feature.scratch_len()];
+    let r = vs_vision::measure::y_from_image(&*feature, &k, &obs, &mut y, &mut s, &mut scratch);
+    assert_eq!(
+        r,
+        Err(vs_vision::measure::FrameError::Lost {
+            param: 0,
+            why: vs_vision::track::Lost::NotFound
+        })
+    );
+    assert_eq!(y, [7.0, 7.0], "y untouched");
+    // and found again when the occluder is gone
+    let obs = cam.measure(&open);
+    assert!(obs[0].image.is_some());
+}
+
+/// Tracks of the feature's primitives of `scene`, started in `view`.
+fn tracks(
+    feature: &dyn FeatureModel,
+    scene: &vs_vision::scene::Scene,
+    view: &View,
+) -> vs_vision::measure::FeatureCamera {
+    vs_vision::measure::FeatureCamera::new(
+        feature.info(),
+        &scene.feature,
+        view,
+        vs_vision::track::Gates::default(),
+    )
+    .unwrap()
 }

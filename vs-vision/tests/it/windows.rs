@@ -32,7 +32,7 @@ fn segment(c: [f64; 2], deg: f64, half: f64) -> Primitive {
 fn ends(view: &View, p: &Primitive) -> [[f64; 2]; 2] {
     match p {
         Primitive::Segment { a, b, .. } => [view.project(a).unwrap(), view.project(b).unwrap()],
-        Primitive::Dot { .. } => unreachable!(),
+        _ => unreachable!(),
     }
 }
 
