@@ -8,7 +8,9 @@
 //! threshold, the total weight, and whether it touches the image border (then part of
 //! it may be cut off and its centroid is biased: the tracker treats it as unreliable),
 //! and its shape: elongation and fill (blobs that are not filled discs, such as
-//! segments and crossings of lines, are not dots).
+//! segments and crossings of lines, are not dots). With those shape checks relaxed the
+//! same detector measures any filled region: its area (px², the zeroth moment over the
+//! interior level) and centroid, and its central second moments (spread, orientation).
 
 use crate::image::{GrayImage, Span};
 
@@ -47,7 +49,9 @@ impl Default for DotParams {
     }
 }
 
-/// A detected dot.
+/// A detected dot, or filled region (a blob: with `max_elongation` and `min_fill` of
+/// [`DotParams`] relaxed, any bright filled region; its area and centroid are its image
+/// moments).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dot {
     /// Centroid column coordinate (pixels; pixel centres at integers).
@@ -58,6 +62,14 @@ pub struct Dot {
     pub pixels: usize,
     /// Total weight (grey levels above the background, summed).
     pub weight: f64,
+    /// Area (px²) from the zeroth moment: [`Dot::weight`] divided by the blob's interior
+    /// level above the background (the mean of its pixels whose 3 × 3 block is all
+    /// above the threshold; its brightest pixel when it has none), so anti-aliased rim
+    /// pixels count with their coverage.
+    pub area: f64,
+    /// Central second moments `[μ20, μ11, μ02]` (px², grey-weighted, normalized by the
+    /// weight): the region's spread and orientation.
+    pub moments: [f64; 3],
     /// The dot has a pixel on the image border (it may be cut off).
     pub touches_border: bool,
     /// √(λ_max / λ_min) of the weighted second moments: 1 for a disc, large for a bar.
@@ -216,9 +228,15 @@ pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
         let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
         let mut border = false;
         let mut seen = std::collections::BTreeSet::new();
+        let (mut inner_sum, mut inner_n, mut brightest) = (0.0, 0usize, 0u8);
         for &k in &members {
             let (i, j) = (k % w, k / w);
             border |= i == 0 || j == 0 || i == w - 1 || j == h - 1;
+            brightest = brightest.max(img.data[k]);
+            if block(k, w, h).count() == 9 && block(k, w, h).all(|n| img.data[n] > t) {
+                inner_sum += img.data[k] as f64;
+                inner_n += 1;
+            }
             for n in block(k, w, h) {
                 if (label[n] == 0 || label[n] == next) && seen.insert(n) {
                     let wt = (img.data[n] as f64 - bg).max(0.0);
@@ -240,12 +258,19 @@ pub fn detect_dots(img: &GrayImage, params: &DotParams) -> Vec<Dot> {
             let (l1, l2) = (mean + dev, (mean - dev).max(1e-12));
             let elongation = (l1 / l2).sqrt();
             let fill = pixels as f64 / (4.0 * std::f64::consts::PI * (l1 * l2).sqrt());
+            let level = if inner_n > 0 {
+                inner_sum / inner_n as f64
+            } else {
+                brightest as f64
+            };
             if elongation <= params.max_elongation && fill >= params.min_fill {
                 dots.push(Dot {
                     u,
                     v,
                     pixels,
                     weight: sw,
+                    area: sw / (level - bg).max(1e-9),
+                    moments: [a, b, c],
                     touches_border: border,
                     elongation,
                     fill,

@@ -11,7 +11,8 @@
 //!    supersampling, with optional Gaussian blur and seeded sensor noise; [`scene`]: the
 //!    default scene of a feature (a dot per point, a segment per line or direction).
 //! 3. [`detect`]: dots by thresholding, connected components and grey-weighted
-//!    centroids, each with its quality (pixels, weight, whether it touches the border).
+//!    centroids, each with its quality (pixels, weight, whether it touches the border);
+//!    filled regions' area, centroid and second moments by the same image moments.
 //! 4. [`lines`]: image lines by a ridge map, the Hough transform and a weighted
 //!    total-least-squares fit to the pixels of each line.
 //! 5. [`track`]: identities from frame to frame (gates, lost and merged primitives
@@ -26,8 +27,6 @@
 //! there) and searched alone by [`lines::detect_line_near`] and
 //! [`detect::detect_dots_near`] (`update_image` of the trackers). Accuracy and speed
 //! against OpenCV: `docs/vision.md`.
-//!
-//! Not built yet (issue 12): region moments.
 //!
 //! ```
 //! use vs_vision::render::{Primitive, RenderSettings, View};

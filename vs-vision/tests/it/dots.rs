@@ -224,3 +224,77 @@ fn otsu_separates_two_levels_and_small_blobs_are_rejected() {
     // a uniform image has no dots
     assert!(detect_dots(&GrayImage::filled(20, 20, 90), &DotParams::default()).is_empty());
 }
+
+/// A filled region's area and centroid by its image moments: a disc of 20 px radius and
+/// a capsule (a 12 px wide, 40 px long segment with round ends) at 30°.
+#[test]
+fn filled_regions_area_centroid_and_orientation_by_moments() {
+    let view = crate::identity_view();
+    let regions = DotParams {
+        max_elongation: f64::INFINITY,
+        min_fill: 0.0,
+        ..DotParams::default()
+    };
+    for (i, (u, v)) in [(200.3, 150.7), (401.55, 301.25), (320.0, 240.0)]
+        .into_iter()
+        .enumerate()
+    {
+        let (x, y) = ((u - 320.0) / 800.0, (v - 240.0) / 800.0);
+        let disc = Primitive::Dot {
+            center: [x, y, 1.0],
+            radius: 20.0 / 800.0,
+        };
+        let img = render(&view, &[disc], &RenderSettings::default());
+        let d = &detect_dots(&img, &regions)[0];
+        let area = std::f64::consts::PI * 400.0;
+        assert!(
+            (d.area - area).abs() < 0.005 * area,
+            "case {i}: area {} vs {area}",
+            d.area
+        );
+        assert!(
+            (d.u - u).abs() < 0.01 && (d.v - v).abs() < 0.01,
+            "case {i}: {d:?}"
+        );
+        // a uniform disc: μ20 = μ02 = r²/4, μ11 = 0
+        let [a, b, c] = d.moments;
+        assert!(
+            (a - 100.0).abs() < 2.0 && (c - 100.0).abs() < 2.0 && b.abs() < 0.5,
+            "{:?}",
+            d.moments
+        );
+    }
+    let (len, w, ang) = (40.0, 12.0, 30f64.to_radians());
+    let (cu, cv) = (310.4, 250.6);
+    let end = |s: f64| {
+        let (u, v) = (
+            cu + s * 0.5 * len * ang.cos(),
+            cv + s * 0.5 * len * ang.sin(),
+        );
+        [(u - 320.0) / 800.0, (v - 240.0) / 800.0, 1.0]
+    };
+    let bar = Primitive::Segment {
+        a: end(-1.0),
+        b: end(1.0),
+        width: w,
+    };
+    let img = render(&view, &[bar], &RenderSettings::default());
+    let found = detect_dots(&img, &regions);
+    assert_eq!(found.len(), 1);
+    let d = &found[0];
+    let area = len * w + std::f64::consts::PI * (w / 2.0) * (w / 2.0);
+    assert!(
+        (d.area - area).abs() < 0.01 * area,
+        "capsule area {} vs {area}",
+        d.area
+    );
+    assert!((d.u - cu).abs() < 0.01 && (d.v - cv).abs() < 0.01, "{d:?}");
+    let [a, b, c] = d.moments;
+    let orientation = 0.5 * (2.0 * b).atan2(a - c);
+    assert!(
+        (orientation - ang).abs() < 0.01,
+        "orientation {orientation} vs {ang}"
+    );
+    // as a dot it is refused (elongated)
+    assert!(detect_dots(&img, &DotParams::default()).is_empty());
+}
