@@ -76,7 +76,9 @@ pub enum SetupError {
         /// What is wrong.
         what: String,
     },
-    /// A parameter's primitive is not in front of the camera at the first frame.
+    /// A parameter's primitive is not in the image at the first frame (behind the
+    /// camera, outside the frame, or a segment seen over fewer than
+    /// [`crate::scene::MIN_VISIBLE`] pixels).
     NotInView {
         /// The parameter.
         param: String,
@@ -93,8 +95,10 @@ impl std::fmt::Display for SetupError {
             SetupError::Scene { param, what } => write!(f, "scene: parameter `{param}`: {what}"),
             SetupError::NotInView { param } => write!(
                 f,
-                "parameter `{param}`: its primitive is behind the camera (or nearer than its \
-                 min_depth) at the first frame, so its track cannot start"
+                "parameter `{param}`: its primitive is not in the image at the first frame \
+                 (behind the camera, outside the frame, or a segment seen over fewer than {} px), \
+                 so its track cannot start; move the primitive (`[scene]`) or the start pose",
+                crate::scene::MIN_VISIBLE
             ),
         }
     }
@@ -185,10 +189,21 @@ impl FeatureCamera {
             match (p.kind, scene.get(i)) {
                 (ParamKind::Point, Some(Primitive::Dot { center, .. })) => {
                     slots.push(Slot::Dot(dots.len()));
-                    dots.push(view.project(center).ok_or_else(not_in_view)?);
+                    let p = view.project(center).ok_or_else(not_in_view)?;
+                    let inside = p[0] >= 0.0
+                        && p[1] >= 0.0
+                        && p[0] <= view.width as f64 - 1.0
+                        && p[1] <= view.height as f64 - 1.0;
+                    if !inside {
+                        return Err(not_in_view());
+                    }
+                    dots.push(p);
                 }
                 (ParamKind::Line | ParamKind::Direction, Some(Primitive::Segment { a, b, .. })) => {
                     slots.push(Slot::Line(lines.len(), p.kind));
+                    if crate::scene::visible_length(view, a, b) < crate::scene::MIN_VISIBLE {
+                        return Err(not_in_view());
+                    }
                     lines.push(segment_line(view, a, b).ok_or_else(not_in_view)?);
                 }
                 (_, None) => return Err(scene_err("the scene has no primitive for it")),

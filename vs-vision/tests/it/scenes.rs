@@ -295,3 +295,72 @@ fn tracks(
     )
     .unwrap()
 }
+
+#[test]
+fn tracks_refuse_primitives_out_of_the_image_and_an_empty_frame_loses_every_one() {
+    let base = point_scenario_with("").unwrap();
+    let (view, lambda, feature) = initial::<3>(&base);
+    let info = feature.info();
+    let scene = default_scene(
+        info,
+        &lambda,
+        std::slice::from_ref(&view),
+        &SceneDefaults::default(),
+    );
+    let cam = |scene: &[Primitive]| {
+        vs_vision::measure::FeatureCamera::new(
+            info,
+            scene,
+            &view,
+            vs_vision::track::Gates::default(),
+        )
+    };
+    // behind the camera, and outside the frame (3 m to the side at 1 m depth)
+    let behind = [
+        view.t[0] - view.r[0][2],
+        view.t[1] - view.r[1][2],
+        view.t[2] - view.r[2][2],
+    ];
+    let aside = [
+        view.t[0] + view.r[0][2] + 3.0 * view.r[0][0],
+        view.t[1] + view.r[1][2] + 3.0 * view.r[1][0],
+        view.t[2] + view.r[2][2] + 3.0 * view.r[2][0],
+    ];
+    for center in [behind, aside] {
+        let e = cam(&[Primitive::Dot {
+            center,
+            radius: 0.005,
+        }])
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("not in the image at the first frame"),
+            "{e}"
+        );
+    }
+    // a segment where a dot should be: a scene that does not fit the feature
+    let e = cam(&[Primitive::Segment {
+        a: lambda[..3].try_into().unwrap(),
+        b: [0.0; 3],
+        width: 3.0,
+    }])
+    .unwrap_err();
+    assert!(e.to_string().contains("a point needs a dot"), "{e}");
+    assert!(cam(&[]).unwrap_err().to_string().contains("no primitive"));
+    // an empty frame: every parameter lost, no y
+    let mut c = cam(&scene).unwrap();
+    let empty = render(&view, &[], &RenderSettings::default());
+    let obs = c.measure(&empty);
+    assert!(obs.iter().all(|o| o.image.is_none() && o.lost.is_some()));
+    let k = vs_vision::measure::intrinsics_matrix(&view);
+    let mut scratch = vec![0.0; feature.scratch_len()];
+    let r =
+        vs_vision::measure::y_from_image(&*feature, &k, &obs, &mut [0.0; 2], &mut [], &mut scratch);
+    assert!(
+        matches!(
+            r,
+            Err(vs_vision::measure::FrameError::Lost { param: 0, .. })
+        ),
+        "{r:?}"
+    );
+}
