@@ -204,9 +204,12 @@ pub fn run_camera(scenario: &Path, out: &Path, args: &CameraArgs) -> Result<(), 
     let measured = y_from_image(&*feature, &k, &cap.obs, &mut y, &mut s, &mut scratch);
     let seen = seen_images(&info, &cap.lambda, &cap.scene, &cap.view);
     let (mut y_seen, mut s_seen) = (vec![0.0; info.m], vec![0.0; info.s]);
-    let seen_ok = feature
-        .y_from_image(&k, &seen, &mut y_seen, &mut s_seen, &mut scratch)
-        .is_ok();
+    // `null` when a primitive has no image (e.g. a direction's line behind the camera)
+    let seen_ok = seen.as_ref().is_some_and(|g| {
+        feature
+            .y_from_image(&k, g, &mut y_seen, &mut s_seen, &mut scratch)
+            .is_ok()
+    });
     let mut obs = ObservationBuf::new(&info);
     feature.observe(
         &cap.view.r,
@@ -221,8 +224,9 @@ pub fn run_camera(scenario: &Path, out: &Path, args: &CameraArgs) -> Result<(), 
         .params
         .iter()
         .zip(&cap.obs)
-        .zip(&seen)
-        .map(|((p, o), g)| {
+        .enumerate()
+        .map(|(i, (p, o))| {
+            let g = seen.as_ref().map(|g| g[i]);
             let quality = match o.quality {
                 Some(Quality::Dot { pixels, weight }) => {
                     json!({ "pixels": pixels, "weight": weight })

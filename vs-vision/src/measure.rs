@@ -365,22 +365,20 @@ pub fn intrinsics_matrix(view: &View) -> Mat3 {
 /// What the camera truly sees of each parameter, in the form of [`FeatureCamera`]'s
 /// images: [`true_images`], except that a direction's image is the direction of its
 /// segment's true (perspective) image line in `view`, not the orthographic model's (the
-/// two differ by the model's error, e.g. for the paper's `angle`). A direction whose
-/// segment's middle is not in front of the camera keeps the model's image.
+/// two differ by the model's error, e.g. for the paper's `angle`). `None` when a
+/// direction's segment has no image line (its middle is not in front of the camera).
 pub fn seen_images(
     info: &FeatureInfo,
     lambda: &[f64],
     scene: &[Primitive],
     view: &View,
-) -> Vec<[f64; 3]> {
+) -> Option<Vec<[f64; 3]>> {
     let mut g = true_images(info, lambda, view);
     for (gi, (p, prim)) in g.iter_mut().zip(info.params.iter().zip(scene)) {
         if let (ParamKind::Direction, Primitive::Segment { a, b, .. }) = (p.kind, prim) {
-            if let Some(l) = segment_line(view, a, b) {
-                let d = l.direction();
-                *gi = [d[0], d[1], 0.0];
-            }
+            let d = segment_line(view, a, b)?.direction();
+            *gi = [d[0], d[1], 0.0];
         }
     }
-    g
+    Some(g)
 }

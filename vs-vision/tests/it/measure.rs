@@ -119,7 +119,7 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
             }
             feature.observe(&view.r, &view.t, &k, sim.lambda(), &mut obs, &mut scratch);
             // what the camera truly sees (a direction: its perspective image line)
-            let g = seen_images(&info, sim.lambda(), &scene, &view);
+            let g = seen_images(&info, sim.lambda(), &scene, &view).unwrap();
             let (mut yt, mut st) = (vec![0.0; info.m], vec![0.0; info.s]);
             feature
                 .y_from_image(&k, &g, &mut yt, &mut st, &mut scratch)
