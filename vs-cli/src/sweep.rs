@@ -428,19 +428,45 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             p.failure.as_deref().unwrap_or("")
         );
     }
+    for (name, swept, own) in [
+        ("K1", &args.k1, &base.file.gains.k1),
+        ("B", &args.b, &base.file.gains.b),
+        ("K3", &args.k3, &base.file.gains.k3),
+        ("Γ", &args.gamma, &base.file.gains.gamma),
+    ] {
+        if swept.is_empty() && own.0.len() > 1 {
+            println!(
+                "({name} is not swept: the scenario's list of {} values ran; the table shows its first)",
+                own.0.len()
+            );
+        }
+    }
     let best = points.iter().filter(|p| p.converged).min_by(|a, b| {
         a.time_to_1pct
             .unwrap_or(f64::INFINITY)
             .total_cmp(&b.time_to_1pct.unwrap_or(f64::INFINITY))
     });
+    // the block a user copies: each gain as it ran, the swept value or the scenario's
+    // own (a per-joint or per-row list stays a list)
+    let g = &base.file.gains;
+    let gain = |swept: &[String], v: f64, own: &Scalars| -> String {
+        if !swept.is_empty() {
+            format!("{v:e}")
+        } else if own.0.len() == 1 {
+            format!("{:e}", own.0[0])
+        } else {
+            let items: Vec<String> = own.0.iter().map(|x| format!("{x:e}")).collect();
+            format!("[{}]", items.join(", "))
+        }
+    };
     match best {
         Some(p) => println!(
-            "fastest: settles to 1 % in {:.3} s with\n  [gains]\n  k1 = {}\n  b = {:e}\n  k3 = {:e}\n  gamma = {:e}",
+            "fastest: settles to 1 % in {:.3} s with\n  [gains]\n  k1 = {}\n  b = {}\n  k3 = {}\n  gamma = {}",
             p.time_to_1pct.unwrap_or(f64::NAN),
-            p.k1,
-            p.b,
-            p.k3,
-            p.gamma
+            gain(&args.k1, p.k1, &g.k1),
+            gain(&args.b, p.b, &g.b),
+            gain(&args.k3, p.k3, &g.k3),
+            gain(&args.gamma, p.gamma, &g.gamma),
         ),
         None => println!("no combination converged (error below 1 % of its initial value) within the duration"),
     }

@@ -96,6 +96,59 @@ fn sweep_runs_a_feature_file() {
     std::fs::remove_dir_all(&out).unwrap();
 }
 
+/// The suggested `[gains]` block is what ran: a per-joint K1 that was not swept is
+/// printed as the scenario's list, not as its first entry.
+#[test]
+fn sweep_suggests_the_gains_that_ran() {
+    let out = tmp("sweep-k1");
+    let (ok, stdout, err) = vs(&[
+        "sweep",
+        "scenarios/points3_ur5.toml",
+        "--gamma",
+        "100,50",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("fastest: settles"), "{stdout}");
+    assert!(
+        stdout.contains("k1 = [5e0, 5e0, 5e0, 2e1, 2e1, 2e1]"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("gamma = 1e2") && stdout.contains("b = 2e-3"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("K1 is not swept"), "{stdout}");
+    // and the block parses back as the scenario's gains
+    let block: String = stdout
+        .lines()
+        .skip_while(|l| !l.contains("[gains]"))
+        .take(5)
+        .map(|l| l.trim().to_string() + "\n")
+        .collect();
+    let v: toml_like::Gains = toml_like::parse(&block);
+    assert_eq!(v.k1, vec![5.0, 5.0, 5.0, 20.0, 20.0, 20.0]);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+/// A tiny reader of the printed `[gains]` block (`key = number` or `key = [numbers]`).
+mod toml_like {
+    pub struct Gains {
+        pub k1: Vec<f64>,
+    }
+    pub fn parse(block: &str) -> Gains {
+        let line = block.lines().find(|l| l.starts_with("k1 =")).unwrap();
+        let v = line
+            .trim_start_matches("k1 =")
+            .trim()
+            .trim_matches(['[', ']']);
+        Gains {
+            k1: v.split(',').map(|x| x.trim().parse().unwrap()).collect(),
+        }
+    }
+}
+
 /// Writes `scenarios/point_arm3.toml` edited by `edit` next to the real scenarios (so that
 /// relative paths resolve) under a unique name, runs `vs sim` on it, returns stderr and
 /// checks that it failed, named the file and wrote nothing.
