@@ -5,8 +5,11 @@
 //! to all rows / joints / θ components); an omitted gain keeps the scenario's own value
 //! (which may be a list; tables and plots then show its first entry).
 //! A list is comma-separated numbers, and `a:b:n` expands to n log-spaced values from
-//! a to b (`--b 1e-2:1e2:9`). Each run's summary (settling time `time_to_1pct`, final
-//! error, largest rise of V, failure) goes to `sweep.csv` and `sweep.json`; the plots
+//! a to b (`--b 1e-2:1e2:9`). Each run's summary (settling time `time_to_band` into the
+//! noise-aware band of `summary.json`'s `settling_band`, 1 % of the initial error without
+//! noise; `itae`; the RMS error over the last quarter; final error, largest rise of V,
+//! failure) goes to `sweep.csv` and `sweep.json`; the best runs are printed by settling
+//! time and by ITAE (which ranks noisy runs that settle alike); the plots
 //! `settling_time_k1_<K1>` and `final_error_k1_<K1>` (PNG and SVG) show them against
 //! log10 B, one line per Γ (and per K3 when several are given).
 
@@ -142,8 +145,14 @@ pub struct SweepPoint {
     pub k3: f64,
     /// Converged (see `summary.json`).
     pub converged: bool,
-    /// Settling time to 1 % (s); `None` unless converged.
-    pub time_to_1pct: Option<f64>,
+    /// Settling time into the band (s); `None` unless converged.
+    pub time_to_band: Option<f64>,
+    /// The settling band (feature units; see `summary.json`).
+    pub settling_band: f64,
+    /// `∫ t · max|Δy| dt` (feature units · s²).
+    pub itae: f64,
+    /// RMS of max|Δy| over the last quarter of the run (feature units).
+    pub rms_error_last_quarter: f64,
     /// Final max |Δy|.
     pub final_abs_error: f64,
     /// Largest rise of V between samples relative to V(0).
@@ -302,7 +311,10 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                         k1,
                         k3,
                         converged: s.converged,
-                        time_to_1pct: s.time_to_1pct.filter(|_| s.converged),
+                        time_to_band: s.time_to_band.filter(|_| s.converged),
+                        settling_band: s.settling_band,
+                        itae: s.itae,
+                        rms_error_last_quarter: s.rms_error_last_quarter,
                         final_abs_error: s.final_abs_error,
                         max_v_increase_rel: s.max_v_increase_rel,
                         failure: s.failure.map(|f| f.to_string()),
@@ -330,16 +342,19 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     }
 
     // Outputs.
-    let mut csv = String::from("b,gamma,k1,k3,converged,time_to_1pct,final_abs_error,max_v_increase_rel,failure,sim_seconds_per_wall_second\n");
+    let mut csv = String::from("b,gamma,k1,k3,converged,time_to_band,settling_band,itae,rms_error_last_quarter,final_abs_error,max_v_increase_rel,failure,sim_seconds_per_wall_second\n");
     for p in &points {
         csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             p.b,
             p.gamma,
             p.k1,
             p.k3,
             p.converged,
-            p.time_to_1pct.map(|t| t.to_string()).unwrap_or_default(),
+            p.time_to_band.map(|t| t.to_string()).unwrap_or_default(),
+            p.settling_band,
+            p.itae,
+            p.rms_error_last_quarter,
             p.final_abs_error,
             p.max_v_increase_rel,
             p.failure.as_deref().unwrap_or("").replace(',', ";"),
@@ -373,7 +388,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                     name: name.clone(),
                     points: sel
                         .iter()
-                        .filter_map(|p| p.time_to_1pct.map(|t| (p.b.log10(), t)))
+                        .filter_map(|p| p.time_to_band.map(|t| (p.b.log10(), t)))
                         .collect(),
                 });
                 fin.push(Series {
@@ -388,11 +403,11 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
         let tag = format!("{k1}").replace('.', "p");
         LinePlot {
             title: &format!(
-                "{}: settling time to 1 % (K1 = {k1}; missing = not settled)",
+                "{}: settling time into the band (K1 = {k1}; missing = not settled)",
                 base.name
             ),
             x_label: "log10 B",
-            y_label: "time to 1 % (s)",
+            y_label: "settling time (s)",
             log_y: false,
             series: settle,
         }
@@ -410,19 +425,21 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     }
 
     println!(
-        "{:>11} {:>11} {:>9} {:>9} {:>10} {:>12} {:>10}  failure",
-        "B", "Γ", "K1", "K3", "t_1% (s)", "final |Δy|", "ΔV+/V0"
+        "{:>11} {:>11} {:>9} {:>9} {:>10} {:>10} {:>12} {:>12} {:>10}  failure",
+        "B", "Γ", "K1", "K3", "band", "t_band (s)", "ITAE", "final |Δy|", "ΔV+/V0"
     );
     for p in &points {
         println!(
-            "{:>11.3e} {:>11.3e} {:>9.3} {:>9.3e} {:>10} {:>12.3e} {:>10.2e}  {}",
+            "{:>11.3e} {:>11.3e} {:>9.3} {:>9.3e} {:>10.3e} {:>10} {:>12.4e} {:>12.3e} {:>10.2e}  {}",
             p.b,
             p.gamma,
             p.k1,
             p.k3,
-            p.time_to_1pct
+            p.settling_band,
+            p.time_to_band
                 .map(|t| format!("{t:.3}"))
                 .unwrap_or_else(|| "-".into()),
+            p.itae,
             p.final_abs_error,
             p.max_v_increase_rel,
             p.failure.as_deref().unwrap_or("")
@@ -441,11 +458,6 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             );
         }
     }
-    let best = points.iter().filter(|p| p.converged).min_by(|a, b| {
-        a.time_to_1pct
-            .unwrap_or(f64::INFINITY)
-            .total_cmp(&b.time_to_1pct.unwrap_or(f64::INFINITY))
-    });
     // the block a user copies: each gain as it ran, the swept value or the scenario's
     // own (a per-joint or per-row list stays a list)
     let g = &base.file.gains;
@@ -459,16 +471,43 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             format!("[{}]", items.join(", "))
         }
     };
-    match best {
-        Some(p) => println!(
-            "fastest: settles to 1 % in {:.3} s with\n  [gains]\n  k1 = {}\n  b = {}\n  k3 = {}\n  gamma = {}",
-            p.time_to_1pct.unwrap_or(f64::NAN),
+    let block = |p: &SweepPoint| {
+        format!(
+            "  [gains]\n  k1 = {}\n  b = {}\n  k3 = {}\n  gamma = {}",
             gain(&args.k1, p.k1, &g.k1),
             gain(&args.b, p.b, &g.b),
             gain(&args.k3, p.k3, &g.k3),
             gain(&args.gamma, p.gamma, &g.gamma),
+        )
+    };
+    let fastest = points.iter().filter(|p| p.converged).min_by(|a, b| {
+        a.time_to_band
+            .unwrap_or(f64::INFINITY)
+            .total_cmp(&b.time_to_band.unwrap_or(f64::INFINITY))
+    });
+    match fastest {
+        Some(p) => println!(
+            "fastest: settles into its band ({:.3e}) in {:.3} s with\n{}",
+            p.settling_band,
+            p.time_to_band.unwrap_or(f64::NAN),
+            block(p)
         ),
-        None => println!("no combination converged (error below 1 % of its initial value) within the duration"),
+        None => println!(
+            "no combination converged (error within its settling band) within the duration"
+        ),
+    }
+    // ITAE ranks every run that was not stopped, settled or not
+    let smallest = points
+        .iter()
+        .filter(|p| p.failure.is_none() && p.itae.is_finite())
+        .min_by(|a, b| a.itae.total_cmp(&b.itae));
+    if let Some(p) = smallest {
+        println!(
+            "smallest ITAE: {:.4e} (RMS error over the last quarter {:.3e}) with\n{}",
+            p.itae,
+            p.rms_error_last_quarter,
+            block(p)
+        );
     }
     if let Some(d) = dynamics.get() {
         println!("dynamics: {d}");

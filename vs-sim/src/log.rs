@@ -322,12 +322,29 @@ pub struct Summary {
     pub dof: usize,
     /// dim θ.
     pub theta_dim: usize,
-    /// The image error fell below 1 % of its initial value and stayed there to the end,
-    /// and the run was not stopped by a failure.
+    /// The image error fell into the settling band ([`Summary::settling_band`]) and
+    /// stayed there to the end, and the run was not stopped by a failure.
     pub converged: bool,
     /// First logged time (s) after which `max_i |Δy_i| ≤ 1 %` of its initial value until
     /// the end; `null` if never.
     pub time_to_1pct: Option<f64>,
+    /// RMS over the camera frames of the measured y minus the true y, per row (feature
+    /// units): the measurement noise (0 without noise).
+    pub measurement_noise_rms: Vec<f64>,
+    /// The band the error must settle in (feature units): the larger of 1 % of the
+    /// initial `max_i |Δy_i|` and [`NOISE_BAND`] times the largest
+    /// [`Summary::measurement_noise_rms`] (no run can settle closer than its measurements:
+    /// under 0.5 px of noise, 1 % of a 2 px error is 0.02 px).
+    pub settling_band: f64,
+    /// First logged time (s) after which `max_i |Δy_i| ≤ settling_band` until the end;
+    /// `null` if never. Equal to `time_to_1pct` without noise.
+    pub time_to_band: Option<f64>,
+    /// Integral of time × absolute error, `∫ t · max_i |Δy_i| dt` over the logged samples
+    /// (trapezoids; feature units · s²): the sweep's ranking of noisy runs.
+    pub itae: f64,
+    /// RMS of `max_i |Δy_i|` over the last quarter of the logged samples (feature units):
+    /// the steady-state error under noise.
+    pub rms_error_last_quarter: f64,
     /// `max_i |Δy_i|` at the end (feature units).
     pub final_abs_error: f64,
     /// `max_i |Δy_i|` at t = 0 (feature units).
@@ -452,6 +469,14 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// The settling band in measurement-noise RMS ([`Summary::settling_band`]): an error
+/// within one RMS of the measurement noise cannot be told from zero in a frame. (The
+/// true error of the closed loop is the noise filtered by the loop, usually well inside
+/// it: on `distance_arm3` with 0.5 px of pixel noise, 0.72 px of noise on y, the true
+/// error's RMS over the last quarter is 0.08 px. Three RMS would be 2.15 px there,
+/// nearly the whole initial error of 2.33 px: no criterion.)
+pub const NOISE_BAND: f64 = 1.0;
+
 /// Run facts that the log does not hold.
 #[derive(Clone, Debug, Default)]
 pub struct RunFacts {
@@ -471,6 +496,8 @@ pub struct RunFacts {
     pub depth_warnings: usize,
     /// See [`Summary::first_depth_warning`].
     pub first_depth_warning: Option<f64>,
+    /// See [`Summary::measurement_noise_rms`] (empty: no noise known).
+    pub measurement_noise_rms: Vec<f64>,
     /// See [`Summary::failure`].
     pub failure: Option<Failure>,
     /// Simulated time (s).
@@ -488,15 +515,36 @@ impl Summary {
         } else {
             (0.0, 0.0)
         };
-        let thr = 0.01 * initial;
-        let mut time_to = None;
-        for i in (0..rows).rev() {
-            if log.max_abs_dy(i) <= thr {
-                time_to = Some(log.t(i));
-            } else {
-                break;
+        let settle = |thr: f64| {
+            let mut time_to = None;
+            for i in (0..rows).rev() {
+                if log.max_abs_dy(i) <= thr {
+                    time_to = Some(log.t(i));
+                } else {
+                    break;
+                }
             }
+            time_to
+        };
+        let time_to = settle(0.01 * initial);
+        let noise = facts
+            .measurement_noise_rms
+            .iter()
+            .fold(0.0_f64, |a, &b| a.max(b));
+        let band = (0.01 * initial).max(NOISE_BAND * noise);
+        let time_to_band = settle(band);
+        let mut itae = 0.0;
+        for i in 1..rows {
+            let (t0, t1) = (log.t(i - 1), log.t(i));
+            itae += 0.5 * (t1 - t0) * (t0 * log.max_abs_dy(i - 1) + t1 * log.max_abs_dy(i));
         }
+        let last = rows - rows.div_ceil(4).min(rows);
+        let rms_last = if rows > last {
+            ((last..rows).map(|i| log.max_abs_dy(i).powi(2)).sum::<f64>() / (rows - last) as f64)
+                .sqrt()
+        } else {
+            0.0
+        };
         let mut max_inc = 0.0_f64;
         let mut theta_max = 0.0_f64;
         for i in 0..rows {
@@ -520,7 +568,7 @@ impl Summary {
         } else {
             (None, None)
         };
-        let converged = facts.failure.is_none() && time_to.is_some() && rows > 0;
+        let converged = facts.failure.is_none() && time_to_band.is_some() && rows > 0;
         Summary {
             scenario: facts.scenario,
             feature: facts.feature,
@@ -528,6 +576,11 @@ impl Summary {
             theta_dim: log.p,
             converged,
             time_to_1pct: time_to,
+            measurement_noise_rms: facts.measurement_noise_rms,
+            settling_band: band,
+            time_to_band,
+            itae,
+            rms_error_last_quarter: rms_last,
             final_abs_error: fin,
             initial_abs_error: initial,
             max_v_increase: max_inc,
@@ -569,14 +622,24 @@ impl std::fmt::Display for Summary {
             "scenario {} — feature {} (dim θ = {}) on a {}-DOF robot",
             self.scenario, self.feature, self.theta_dim, self.dof
         )?;
-        match (self.converged, self.time_to_1pct) {
+        let band = if self.settling_band > 1.0001 * 0.01 * self.initial_abs_error {
+            format!(
+                "{:.3e} ({NOISE_BAND} × the measurement noise RMS {:.3e}; 1 % of the initial error is {:.3e})",
+                self.settling_band,
+                self.measurement_noise_rms.iter().fold(0.0_f64, |a, &b| a.max(b)),
+                0.01 * self.initial_abs_error
+            )
+        } else {
+            "1 % of its initial value".to_string()
+        };
+        match (self.converged, self.time_to_band) {
             (true, Some(t)) => writeln!(
                 f,
-                "  converged: image error below 1 % of its initial value from t = {t:.3} s"
+                "  converged: image error within {band} from t = {t:.3} s"
             )?,
             _ => writeln!(
                 f,
-                "  NOT converged (image error did not stay below 1 % of its initial value)"
+                "  NOT converged (image error did not stay within {band})"
             )?,
         }
         writeln!(
@@ -700,6 +763,51 @@ mod tests {
             "t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images\n"
         ));
         assert_eq!(text.lines().count(), 7);
+        // no noise: the band is 1 %, settling as to 1 %
+        assert_eq!(s.settling_band, 0.01);
+        assert_eq!(s.time_to_band, s.time_to_1pct);
+        // ITAE by trapezoids of t·|Δy| at t = 0, 0.1, …, 0.5
+        let f: Vec<f64> = dys
+            .iter()
+            .enumerate()
+            .map(|(i, d)| 0.1 * i as f64 * d)
+            .collect();
+        let itae: f64 = f.windows(2).map(|w| 0.05 * (w[0] + w[1])).sum();
+        assert!((s.itae - itae).abs() < 1e-15, "{} vs {itae}", s.itae);
+        // last quarter: the last 2 of 6 rows (ceil 6/4)
+        let rms = ((0.009_f64.powi(2) + 0.001_f64.powi(2)) / 2.0).sqrt();
+        assert!((s.rms_error_last_quarter - rms).abs() < 1e-15);
+
+        // noise of 0.03 RMS on y: the band widens to it, and the run settles into it at
+        // t = 0.2 although it never stays below 1 %
+        let mut noisy = log.clone();
+        noisy.push(
+            0.6,
+            &[0.0],
+            &[0.0],
+            &[0.0],
+            &[0.02],
+            &[0.02],
+            &[-3.0],
+            0.1,
+            [1.0, 0.0, 0.0, 0.0],
+            6,
+        );
+        let facts = |noise: Vec<f64>| RunFacts {
+            measurement_noise_rms: noise,
+            ..Default::default()
+        };
+        let quiet = Summary::from_log(&noisy, facts(vec![]));
+        assert!(!quiet.converged && quiet.time_to_1pct.is_none());
+        let s = Summary::from_log(&noisy, facts(vec![0.01, 0.03]));
+        assert_eq!(s.settling_band, 0.03);
+        assert_eq!(s.time_to_band, Some(0.2));
+        assert!(s.converged);
+        assert!(
+            s.to_string()
+                .contains("within 3.000e-2 (1 × the measurement noise RMS"),
+            "{s}"
+        );
     }
 
     fn push_t(log: &mut SimLog, t: f64) {

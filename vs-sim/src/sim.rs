@@ -157,6 +157,10 @@ pub struct Simulation<const N: usize> {
     log: SimLog,
     depth_warnings: usize,
     first_depth_warning: Option<f64>,
+    /// Σ over the frames of (measured y − true y)², per row, and the number of frames:
+    /// the measurement noise the summary's settling band accounts for.
+    noise_sq: Box<[f64]>,
+    frames: usize,
     failure: Option<(f64, Condition)>,
     /// Why an available generated model is not used (see [`Simulation::dynamics`]).
     dynamics_note: Option<String>,
@@ -223,6 +227,8 @@ impl<const N: usize> Simulation<N> {
             log,
             depth_warnings: 0,
             first_depth_warning: None,
+            noise_sq: zeros(info.m),
+            frames: 0,
             failure: None,
             dynamics_note: None,
             pose_at: None,
@@ -402,6 +408,11 @@ impl<const N: usize> Simulation<N> {
             ) {
                 Ok(()) => {
                     self.have_frame = true;
+                    let truth = &self.capture.observation().y;
+                    for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.frame.y).zip(truth) {
+                        *acc += (m - t) * (m - t);
+                    }
+                    self.frames += 1;
                     self.controller.offer_frame(&self.frame);
                 }
                 Err(v) => {
@@ -492,6 +503,11 @@ impl<const N: usize> Simulation<N> {
                 adaptation_stiffness: self.controller.adaptation_stiffness(),
                 history_rank: self.controller.history().rank(1e-9),
                 depth_warnings: self.depth_warnings,
+                measurement_noise_rms: self
+                    .noise_sq
+                    .iter()
+                    .map(|s| (s / self.frames.max(1) as f64).sqrt())
+                    .collect(),
                 first_depth_warning: self.first_depth_warning,
                 failure: self
                     .failure

@@ -132,6 +132,55 @@ fn sweep_suggests_the_gains_that_ran() {
     std::fs::remove_dir_all(&out).unwrap();
 }
 
+/// Under 0.5 px of pixel noise no run stays within 1 % of a 2.3 px error, so before the
+/// noise-aware band a noisy sweep reported nothing converged and could not rank gains:
+/// now runs settle into the band (the measurement noise's RMS, stated) and ITAE ranks
+/// them all.
+#[test]
+fn a_noisy_sweep_settles_into_the_noise_band_and_ranks_by_itae() {
+    let base = Path::new(ROOT).join("scenarios");
+    let text = std::fs::read_to_string(base.join("distance_arm3.toml"))
+        .unwrap()
+        .replacen("[camera]\n", "[camera]\nnoise_std = 0.5\n", 1);
+    let path = base.join(format!("_test_noisy_{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let out = tmp("sweep-noisy");
+    let (ok, stdout, err) = vs(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--gamma",
+        "0.1,1",
+        "--b",
+        "1e-3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    std::fs::remove_file(&path).unwrap();
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("fastest: settles into its band (7.1"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("smallest ITAE:"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert!(
+        csv.starts_with("b,gamma,k1,k3,converged,time_to_band,settling_band,itae,"),
+        "{csv}"
+    );
+    let js: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let runs = js.as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    assert!(runs.iter().any(|r| r["converged"] == true), "{js}");
+    for r in runs {
+        // the band is the noise on y (√2 × 0.5 px for a distance), not 1 % of 2.3 px
+        let band = r["settling_band"].as_f64().unwrap();
+        assert!((band - 0.707).abs() < 0.05, "{band}");
+        assert!(r["itae"].as_f64().unwrap() > 0.0);
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
 /// A tiny reader of the printed `[gains]` block (`key = number` or `key = [numbers]`).
 mod toml_like {
     pub struct Gains {
