@@ -24,4 +24,5 @@ mod sim_conditions;
 mod sim_features;
 mod sim_history;
 mod sim_paper;
+mod sim_robust;
 mod snapshots;

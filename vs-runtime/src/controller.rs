@@ -66,6 +66,31 @@
 //! the sign of that component and the second is not convex, which breaks the proof.
 //! [`Controller::scale_constraint`] returns `(c, κ)`.
 //!
+//! # Robustness (optional, [`Robust`])
+//!
+//! Measured images are noisy and late, and with them the paper's law lets θ̂ drift, and
+//! nothing keeps ẑ > 0. Two standard modifications, each keeping the Lyapunov argument of
+//! eq. 24, are selectable ([`Controller::set_robust`]):
+//!
+//! - **Depth projection** (`z_min`): after every update θ̂⁺ is projected Γ-orthogonally
+//!   onto `C = {θ : ẑ_i(θ) ≥ z_min_i for every row, at the current pose}` (and the scale
+//!   hyperplane for a homogeneous feature). ẑ is affine in θ (`ẑ = η θ + γ`), so `C` is an
+//!   intersection of half-spaces, convex; when `z_min_i` is below the true generalized depth
+//!   of row i along the run, the true θ is in `C`. The Γ-projection onto a convex set
+//!   containing θ is non-expansive towards θ: `‖P(x) − θ‖_Γ ≤ ‖x − θ‖_Γ`, so it never
+//!   increases `V_par = ½ Δθᵀ Γ Δθ` and every other term of V̇ is unchanged: the proof holds
+//!   and ẑ stays above `z_min` at the poses where the law acts. It is computed by cyclic
+//!   projections onto the violated half-spaces (each non-expansive, so their composition
+//!   is too), with `η_i` from the generated `z_hat` (exactly affine: one evaluation per θ
+//!   component, only in ticks where a bound is violated).
+//! - **Dead zone** (`dead_zone`): the update is frozen while `max_i |Δy_i|` is within the
+//!   dead zone (set it to the measurement noise). There the measured error cannot be told
+//!   from noise, so the cancellation of `Δθᵀ Yᵀ q̇` that the proof relies on does not hold;
+//!   freezing the update keeps θ̂ bounded and outside the zone the argument is the
+//!   paper's (Ioannou & Sun, *Robust Adaptive Control*, §8.5). The torque law keeps acting.
+//!
+//! [`Controller::robust_stats`] counts the ticks where each acted.
+//!
 //! A tick never allocates and never returns non-finite numbers: non-finite inputs or
 //! outputs are a [`Condition`] error, and a non-positive estimated depth ẑ_i (Assumption 2
 //! violated by the estimate) is reported as a [`Condition`] warning in the [`Command`].
@@ -149,6 +174,30 @@ impl std::fmt::Display for Condition {
     }
 }
 
+/// Robust modifications of the adaptive law (see the [module docs](self), "Robustness").
+/// The default applies none: the paper's law.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Robust {
+    /// Lower bounds of the true generalized depths, one per row (ẑ's units, e.g. metres
+    /// of depth for a point's row); empty: no projection.
+    pub z_min: Vec<f64>,
+    /// Dead zone of the image error (feature units, ≥ 0): the update is frozen while
+    /// `max_i |Δy_i| ≤ dead_zone`. 0: none.
+    pub dead_zone: f64,
+}
+
+/// How often the robust modifications acted ([`Controller::robust_stats`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RobustStats {
+    /// Ticks where θ̂ was projected to keep ẑ above `z_min`.
+    pub projected: usize,
+    /// Ticks where the projection could not reach every bound (θ̂ left where the cyclic
+    /// projections ended; [`Condition::NonPositiveDepthEstimate`] reports ẑ ≤ 0).
+    pub infeasible: usize,
+    /// Ticks with the update frozen by the dead zone.
+    pub dead_zone: usize,
+}
+
 /// Output of one tick. The image error and the estimated depths of the frame used are
 /// [`Controller::last_dy`] and [`Controller::last_z_hat`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -175,6 +224,18 @@ struct Work {
     next: Box<[f64]>,
     /// The feature's evaluation scratch ([`FeatureModel::scratch_len`]).
     scratch: Box<[f64]>,
+    /// The pose of the last [`Controller::evaluate`] (`r` by rows, `c = rᵀt`) and its
+    /// frame's measured signals: where the depth projection evaluates ẑ.
+    r: Mat3,
+    c: Vec3,
+    s: Box<[f64]>,
+    /// Depth projection: ẑ at θ̂⁺ (m), at a unit step (m), `η` (m × dim θ, by rows), a
+    /// θ probe (dim θ) and a direction (dim θ).
+    zn: Box<[f64]>,
+    zk: Box<[f64]>,
+    eta: Box<[f64]>,
+    probe: Box<[f64]>,
+    dir: Box<[f64]>,
 }
 
 /// The adaptive controller for a feature on a robot with `N` joints. See the
@@ -202,6 +263,8 @@ pub struct Controller<const N: usize> {
     scale: Option<Box<Scale>>,
     period: f64,
     work: Work,
+    robust: Robust,
+    robust_stats: RobustStats,
 }
 
 impl<const N: usize> std::fmt::Debug for Controller<N> {
@@ -291,6 +354,14 @@ impl<const N: usize> Controller<N> {
             rhs: zeros(p),
             next: zeros(p),
             scratch: zeros(feature.scratch_len()),
+            r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            c: [0.0; 3],
+            s: zeros(feature.info().s),
+            zn: zeros(m),
+            zk: zeros(m),
+            eta: zeros(m * p),
+            probe: zeros(p),
+            dir: zeros(p),
         };
         let mut ctrl = Self {
             history: History::new(policy, capacity, &gains.k3, p),
@@ -311,6 +382,8 @@ impl<const N: usize> Controller<N> {
             scale: None,
             period,
             work,
+            robust: Robust::default(),
+            robust_stats: RobustStats::default(),
         };
         ctrl.reset_scale();
         ctrl
@@ -560,6 +633,8 @@ impl<const N: usize> Controller<N> {
         let y = &frame.y[..];
         let s = &frame.s[..];
         let w = &mut self.work;
+        (w.r, w.c) = (r, c);
+        w.s.copy_from_slice(s);
         let f = &*self.feature;
 
         for i in 0..self.m {
@@ -630,6 +705,16 @@ impl<const N: usize> Controller<N> {
         frame: &Frame,
     ) -> Result<Command<N>, Condition> {
         let cmd = self.evaluate(q, qd, frame)?;
+        if self.robust.dead_zone > 0.0
+            && self
+                .work
+                .dy
+                .iter()
+                .all(|d| d.abs() <= self.robust.dead_zone)
+        {
+            self.robust_stats.dead_zone += 1;
+            return Ok(cmd);
+        }
         let t = self.period;
         let p = self.p;
         let r = self.history.r_vector();
@@ -652,8 +737,120 @@ impl<const N: usize> Controller<N> {
         if !w.next.iter().all(|v| v.is_finite()) {
             return Err(Condition::NonFiniteOutput);
         }
-        self.theta.copy_from_slice(&w.next);
+        if !self.robust.z_min.is_empty() {
+            self.project_depths();
+            if !self.work.next.iter().all(|v| v.is_finite()) {
+                return Err(Condition::NonFiniteOutput);
+            }
+        }
+        self.theta.copy_from_slice(&self.work.next);
         Ok(cmd)
+    }
+
+    /// Sets the robust modifications of the adaptive law ([`Robust`]).
+    ///
+    /// # Panics
+    /// If `z_min` is neither empty nor one value per row, or a value is not finite, or
+    /// `dead_zone` is negative or not finite.
+    pub fn set_robust(&mut self, robust: Robust) {
+        assert!(
+            robust.z_min.is_empty() || robust.z_min.len() == self.m,
+            "z_min must have m = {} values",
+            self.m
+        );
+        assert!(
+            robust.z_min.iter().all(|z| z.is_finite()),
+            "z_min must be finite"
+        );
+        assert!(
+            robust.dead_zone >= 0.0 && robust.dead_zone.is_finite(),
+            "the dead zone must be ≥ 0"
+        );
+        self.robust = robust;
+    }
+
+    /// The robust modifications in use.
+    pub fn robust(&self) -> &Robust {
+        &self.robust
+    }
+
+    /// How often they acted so far.
+    pub fn robust_stats(&self) -> RobustStats {
+        self.robust_stats
+    }
+
+    /// Projects `work.next` Γ-orthogonally onto `{θ : ẑ_i(θ) ≥ z_min_i}` at the pose of
+    /// the last evaluation (cyclic projections onto the violated half-spaces, within the
+    /// scale hyperplane of a homogeneous feature). Allocation-free.
+    fn project_depths(&mut self) {
+        const PASSES: usize = 8;
+        let (m, p) = (self.m, self.p);
+        let f = &*self.feature;
+        let w = &mut self.work;
+        let z_min = &self.robust.z_min;
+        let zhat = |w: &mut Work, theta_is_probe: bool| {
+            let (theta, out) = if theta_is_probe {
+                (&w.probe[..], &mut w.zk[..])
+            } else {
+                (&w.next[..], &mut w.zn[..])
+            };
+            f.z_hat(&w.r, &w.c, &self.k, &w.s, theta, out, &mut w.scratch);
+        };
+        zhat(w, false);
+        if (0..m).all(|i| w.zn[i] >= z_min[i]) {
+            return;
+        }
+        self.robust_stats.projected += 1;
+        // η = ∂ẑ/∂θ, exact for ẑ affine in θ: ẑ(θ̂⁺ + e_k) − ẑ(θ̂⁺)
+        for k in 0..p {
+            w.probe.copy_from_slice(&w.next);
+            w.probe[k] += 1.0;
+            zhat(w, true);
+            for i in 0..m {
+                w.eta[i * p + k] = w.zk[i] - w.zn[i];
+            }
+        }
+        for _ in 0..PASSES {
+            let mut moved = false;
+            // ẑ of the current iterate
+            zhat(w, false);
+            for i in 0..m {
+                if w.zn[i] >= z_min[i] {
+                    continue;
+                }
+                // direction Γ⁻¹ηᵢ, within the scale hyperplane when there is one
+                let eta = &w.eta[i * p..(i + 1) * p];
+                for k in 0..p {
+                    w.dir[k] = self.gamma_inv[k] * eta[k];
+                }
+                if let Some(sc) = self.scale.as_deref() {
+                    let mu = dot(&sc.c, &w.dir) / sc.c_ginv_c;
+                    for k in 0..p {
+                        w.dir[k] -= mu * sc.ginv_c[k];
+                    }
+                }
+                let gain = dot(eta, &w.dir);
+                if !(gain > 0.0) {
+                    continue;
+                }
+                let alpha = (z_min[i] - w.zn[i]) / gain;
+                for k in 0..p {
+                    w.next[k] += alpha * w.dir[k];
+                }
+                // the other rows' ẑ move too: update them from η
+                for j in 0..m {
+                    w.zn[j] += alpha * dot(&w.eta[j * p..(j + 1) * p], &w.dir);
+                }
+                moved = true;
+            }
+            if !moved {
+                break;
+            }
+        }
+        zhat(w, false);
+        if (0..m).any(|i| w.zn[i] < z_min[i] - 1e-9 * z_min[i].abs().max(1.0)) {
+            self.robust_stats.infeasible += 1;
+        }
     }
 }
 

@@ -380,6 +380,13 @@ pub struct Summary {
     pub depth_warnings: usize,
     /// Time of the first such tick (s).
     pub first_depth_warning: Option<f64>,
+    /// Robust law ([`vs_runtime::controller::Robust`]): ticks where θ̂ was projected to
+    /// keep ẑ above `adaptation.z_min`.
+    pub depth_projections: usize,
+    /// Of those, ticks where the projection could not reach every bound.
+    pub depth_projections_infeasible: usize,
+    /// Robust law: ticks with the update frozen by `adaptation.dead_zone`.
+    pub dead_zone_ticks: usize,
     /// Why and when the run stopped early, if it did.
     pub failure: Option<Failure>,
     /// Offered log rows per stored row: 1, or a power of 2 when a long run made the
@@ -498,6 +505,8 @@ pub struct RunFacts {
     pub first_depth_warning: Option<f64>,
     /// See [`Summary::measurement_noise_rms`] (empty: no noise known).
     pub measurement_noise_rms: Vec<f64>,
+    /// How often the robust modifications acted.
+    pub robust: vs_runtime::controller::RobustStats,
     /// See [`Summary::failure`].
     pub failure: Option<Failure>,
     /// Simulated time (s).
@@ -601,6 +610,9 @@ impl Summary {
             adaptation_stiffness: facts.adaptation_stiffness,
             depth_warnings: facts.depth_warnings,
             first_depth_warning: facts.first_depth_warning,
+            depth_projections: facts.robust.projected,
+            depth_projections_infeasible: facts.robust.infeasible,
+            dead_zone_ticks: facts.robust.dead_zone,
             failure: facts.failure,
             log_stride: log.stride(),
             dynamics: facts.dynamics,
@@ -677,6 +689,13 @@ impl std::fmt::Display for Summary {
                 "  warning: ẑ ≤ 0 at {} ticks (first at t = {:.3} s)",
                 self.depth_warnings,
                 self.first_depth_warning.unwrap_or(f64::NAN)
+            )?;
+        }
+        if self.depth_projections > 0 || self.dead_zone_ticks > 0 {
+            writeln!(
+                f,
+                "  robust law: θ̂ projected to keep ẑ ≥ z_min at {} ticks ({} infeasible); update frozen by the dead zone at {} ticks",
+                self.depth_projections, self.depth_projections_infeasible, self.dead_zone_ticks
             )?;
         }
         if let Some(fail) = &self.failure {

@@ -273,6 +273,15 @@ pub struct AdaptationSpec {
     /// FirstDistinct: feature units.
     #[serde(default = "default_min_dy")]
     pub min_dy: f64,
+    /// Robust law: lower bounds of the true generalized depths (ẑ units; a number or one
+    /// per row): θ̂ is projected to keep every ẑ above them
+    /// (`vs_runtime::controller::Robust`). Absent: no projection.
+    #[serde(default)]
+    pub z_min: Option<Scalars>,
+    /// Robust law: dead zone of the image error (feature units): the update is frozen
+    /// while `max_i |Δy_i|` is within it. 0: none.
+    #[serde(default)]
+    pub dead_zone: f64,
 }
 
 fn default_policy() -> PolicyName {
@@ -302,6 +311,8 @@ impl Default for AdaptationSpec {
         Self {
             policy: default_policy(),
             capacity: default_capacity(),
+            z_min: None,
+            dead_zone: 0.0,
             min_gain: default_min_gain(),
             regularization: default_regularization(),
             min_translation: default_min_translation(),
@@ -957,6 +968,29 @@ impl Scenario {
             policy,
             a.capacity,
         );
+        let z_min = match &a.z_min {
+            None => Vec::new(),
+            Some(z) => {
+                let z = z
+                    .expand(m, "adaptation.z_min", "one per feature row")
+                    .map_err(|e| self.err(e))?;
+                if let Some(i) = z.iter().position(|v| !v.is_finite()) {
+                    return Err(self.err(format!("adaptation.z_min[{i}]: not a finite number")));
+                }
+                z
+            }
+        };
+        if !(a.dead_zone >= 0.0 && a.dead_zone.is_finite()) {
+            return Err(self.err(format!(
+                "adaptation.dead_zone: must be ≥ 0 (feature units), got {}",
+                a.dead_zone
+            )));
+        }
+        let mut controller = controller;
+        controller.set_robust(vs_runtime::controller::Robust {
+            z_min,
+            dead_zone: a.dead_zone,
+        });
         let mut sim = Simulation::new(robot, camera, &lambda, controller, config, q0, qd0);
         if let Some(e) = refused {
             sim.set_dynamics_note(e.to_string());

@@ -503,6 +503,7 @@ impl<const N: usize> Simulation<N> {
                 adaptation_stiffness: self.controller.adaptation_stiffness(),
                 history_rank: self.controller.history().rank(1e-9),
                 depth_warnings: self.depth_warnings,
+                robust: self.controller.robust_stats(),
                 measurement_noise_rms: self
                     .noise_sq
                     .iter()
