@@ -83,3 +83,43 @@ fn ticks_and_simulation_steps_do_not_allocate() {
     check::<3>("area_paper_arm3");
     check::<6>("points3_ur5");
 }
+
+/// With the robust law on and its projection acting (a depth bound above the estimate's
+/// depths at every tick), a tick still allocates nothing.
+#[test]
+fn a_tick_with_the_depth_projection_does_not_allocate() {
+    use vs_runtime::controller::Robust;
+    let scn = scenario("points3_ur5");
+    let mut sim = build::<6>(&scn);
+    assert!(sim.advance());
+    let mut ctrl = sim.controller().clone();
+    let m = sim.feature().info().m;
+    ctrl.set_robust(Robust {
+        z_min: vec![0.5; m],
+        dead_zone: 0.0,
+    });
+    let (q, qd) = (*sim.state().0, *sim.state().1);
+    let (r, t) = camera_rt(ctrl.robot(), &q);
+    let feature = sim.feature().clone();
+    let mut cam = sim.camera().clone();
+    let mut buf = CaptureBuffers::new(&*feature);
+    let mut frame = Frame::new(feature.info());
+    cam.capture(&*feature, 0.0, &r, &t, sim.lambda(), &mut buf, &mut frame)
+        .unwrap();
+    let before = allocations();
+    for _ in 0..50 {
+        ctrl.tick(&q, &qd, &frame).unwrap();
+    }
+    let after = allocations();
+    assert!(
+        ctrl.robust_stats().projected > 0,
+        "{:?}",
+        ctrl.robust_stats()
+    );
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in 50 projected ticks",
+        after - before
+    );
+}
