@@ -297,8 +297,7 @@ fn inspect(
     let theta = vs_derive::derive::theta_names(model, d);
     if json {
         let ops: serde_json::Map<String, serde_json::Value> = c
-            .functions
-            .iter()
+            .all_functions()
             .map(|f| {
                 (
                     f.name().to_string(),
@@ -318,6 +317,7 @@ fn inspect(
             "measured": model.measured.iter().map(|m| serde_json::json!({"name": m.name, "len": m.len})).collect::<Vec<_>>(),
             "outputs": model.rows.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
             "ops": ops,
+            "not_image": c.from_image.as_ref().err().map(|e| e.to_string()),
         });
         if let Some(r) = &rk {
             v["identifiability"] = r.json(&c);
@@ -384,7 +384,7 @@ fn inspect(
         "    {:<10} {:>7} {:>7} {:>5} {:>5}",
         "function", "add", "mul", "div", "sqrt"
     );
-    for f in &c.functions {
+    for f in c.all_functions() {
         println!(
             "    {:<10} {:>7} {:>7} {:>5} {:>5}",
             f.name(),
@@ -393,6 +393,10 @@ fn inspect(
             f.ops.div,
             f.ops.sqrt
         );
+    }
+    match &c.from_image {
+        Ok(_) => println!("  measurable in images: yes (`from_image`; `vs camera`)"),
+        Err(e) => println!("  measurable in images: no: {e}"),
     }
     Ok(())
 }

@@ -37,13 +37,36 @@ fn inspect_json_has_the_documented_fields() {
     assert_eq!(v["theta"].as_array().unwrap().len(), 9);
     assert_eq!(v["measured"].as_array().unwrap().len(), 2);
     for f in [
-        "observe", "theta_of", "z_hat", "a_c", "dz_dxi", "y_c", "w_zeta",
+        "observe",
+        "theta_of",
+        "z_hat",
+        "a_c",
+        "dz_dxi",
+        "y_c",
+        "w_zeta",
+        "from_image",
     ] {
         assert!(v["ops"][f]["mul"].is_u64(), "{f} missing in {out}");
     }
+    assert!(v["not_image"].is_null(), "{out}");
     let (ok, out, _) = vs(&["inspect", "area_paper"], "");
     assert!(ok);
     assert!(out.contains("dim θ = 159 monomials"), "{out}");
+    assert!(out.contains("measurable in images: yes"), "{out}");
+    // a depth ratio is not measurable in images, and inspect says why
+    let path = std::env::temp_dir().join(format!("vs-cli-ratio-{}.vs", std::process::id()));
+    std::fs::write(
+        &path,
+        "feature ratio { param x1: point; param x2: point; output y = cam(x1).z / cam(x2).z; }\n",
+    )
+    .unwrap();
+    let (ok, out, err) = vs(&["inspect", path.to_str().unwrap()], "");
+    std::fs::remove_file(&path).unwrap();
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("measurable in images: no: `y` is not an image quantity: it changes with the depth of `x1`"),
+        "{out}"
+    );
 }
 
 const R: [[f64; 3]; 3] = [[0.0, -0.6, 0.8], [-1.0, 0.0, 0.0], [0.0, -0.8, -0.6]];
