@@ -25,4 +25,5 @@ mod sim_features;
 mod sim_history;
 mod sim_paper;
 mod sim_robust;
+mod sim_vision;
 mod snapshots;

@@ -139,6 +139,13 @@ pub enum Condition {
     NonFiniteInput,
     /// The computed τ or dθ̂/dt is not finite (overflow for extreme gains or inputs).
     NonFiniteOutput,
+    /// A measured image gave no y: parameter `param`'s primitive was lost by the tracker
+    /// (not found, merged with another, at the image border), or the images were
+    /// degenerate.
+    MeasurementLost {
+        /// Index of the parameter (in the feature's parameters).
+        param: usize,
+    },
 }
 
 impl Condition {
@@ -152,6 +159,7 @@ impl Condition {
             Condition::NonPositiveDepthEstimate { .. } => "non_positive_depth_estimate",
             Condition::NonFiniteInput => "non_finite_input",
             Condition::NonFiniteOutput => "non_finite_output",
+            Condition::MeasurementLost { .. } => "measurement_lost",
         }
     }
 }
@@ -170,6 +178,10 @@ impl std::fmt::Display for Condition {
                 write!(f, "non-finite controller input (q, q̇ or the image)")
             }
             Condition::NonFiniteOutput => write!(f, "non-finite controller output (τ or dθ̂/dt)"),
+            Condition::MeasurementLost { param } => write!(
+                f,
+                "the image measurement of parameter {param} was lost (the run stops: holding the robot until reacquisition is not built yet)"
+            ),
         }
     }
 }

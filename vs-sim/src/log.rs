@@ -329,8 +329,14 @@ pub struct Summary {
     /// the end; `null` if never.
     pub time_to_1pct: Option<f64>,
     /// RMS over the camera frames of the measured y minus the true y, per row (feature
-    /// units): the measurement noise (0 without noise).
+    /// units): the measurement noise (0 without noise); in the image pipeline, the RMS of
+    /// y from the detections against the true y.
     pub measurement_noise_rms: Vec<f64>,
+    /// How the camera measured y: `"analytic"` (the model's y plus noise) or `"image"`
+    /// (rendered, detected, tracked: `[vision]`).
+    pub pipeline: String,
+    /// Frames rendered and measured by the image pipeline (0 for the analytic one).
+    pub vision_frames: usize,
     /// The band the error must settle in (feature units): the larger of 1 % of the
     /// initial `max_i |Δy_i|` and [`NOISE_BAND`] times the largest
     /// [`Summary::measurement_noise_rms`] (no run can settle closer than its measurements:
@@ -505,6 +511,10 @@ pub struct RunFacts {
     pub first_depth_warning: Option<f64>,
     /// See [`Summary::measurement_noise_rms`] (empty: no noise known).
     pub measurement_noise_rms: Vec<f64>,
+    /// See [`Summary::pipeline`].
+    pub pipeline: String,
+    /// See [`Summary::vision_frames`].
+    pub vision_frames: usize,
     /// How often the robust modifications acted.
     pub robust: vs_runtime::controller::RobustStats,
     /// See [`Summary::failure`].
@@ -586,6 +596,12 @@ impl Summary {
             converged,
             time_to_1pct: time_to,
             measurement_noise_rms: facts.measurement_noise_rms,
+            pipeline: if facts.pipeline.is_empty() {
+                "analytic".into()
+            } else {
+                facts.pipeline
+            },
+            vision_frames: facts.vision_frames,
             settling_band: band,
             time_to_band,
             itae,
@@ -714,6 +730,13 @@ impl std::fmt::Display for Summary {
             self.sim_seconds, self.wall_seconds, self.sim_seconds_per_wall_second
         )?;
         write!(f, "\n  dynamics: {}", self.dynamics)?;
+        if self.pipeline != "analytic" {
+            write!(
+                f,
+                "\n  measured in images: {} frames rendered, detected and tracked",
+                self.vision_frames
+            )?;
+        }
         Ok(())
     }
 }

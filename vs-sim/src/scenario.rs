@@ -116,6 +116,63 @@ pub struct ScenarioFile {
     /// `[scene]`: what camera images of the scenario show (`vs_vision::scene::SceneSpec`);
     /// without it, the feature's default scene.
     pub scene: Option<vs_vision::scene::SceneSpec>,
+    /// `[vision]`: how the camera measures y.
+    #[serde(default)]
+    pub vision: VisionSpec,
+}
+
+/// `[vision]`: `pipeline = "analytic"` (the default: the model's y plus `camera.noise_std`)
+/// or `"image"` (each frame rendered, its primitives detected and tracked, y from them by
+/// the feature's generated `from_image`: `vs_vision`), with the rendering settings.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VisionSpec {
+    /// `"analytic"` or `"image"`.
+    #[serde(default = "default_pipeline")]
+    pub pipeline: Pipeline,
+    /// Sensor noise of the rendered images (grey levels).
+    #[serde(default)]
+    pub noise: f64,
+    /// Gaussian blur of the optics (px).
+    #[serde(default)]
+    pub blur: f64,
+    /// Tracking gate: how far (px) a dot may move from its prediction between two frames;
+    /// lines half of it and 0.2 rad.
+    #[serde(default = "default_gate")]
+    pub gate: f64,
+    /// Processing latency between exposure and the controller seeing the frame (s); only
+    /// 0 is supported yet.
+    #[serde(default)]
+    pub latency: f64,
+}
+
+/// How the camera measures y.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Pipeline {
+    /// The model's y of the true geometry, plus `camera.noise_std`.
+    Analytic,
+    /// Rendered, detected and tracked images.
+    Image,
+}
+
+fn default_pipeline() -> Pipeline {
+    Pipeline::Analytic
+}
+fn default_gate() -> f64 {
+    80.0
+}
+
+impl Default for VisionSpec {
+    fn default() -> Self {
+        VisionSpec {
+            pipeline: default_pipeline(),
+            noise: 0.0,
+            blur: 0.0,
+            gate: default_gate(),
+            latency: 0.0,
+        }
+    }
 }
 
 /// `[robot]`.
@@ -991,11 +1048,104 @@ impl Scenario {
             z_min,
             dead_zone: a.dead_zone,
         });
+        let vision = if f.vision.pipeline == Pipeline::Image {
+            let feature = controller.feature().clone();
+            Some(self.vision_loop(&*feature, &robot, &camera, &lambda, &q0, &names)?)
+        } else {
+            None
+        };
         let mut sim = Simulation::new(robot, camera, &lambda, controller, config, q0, qd0);
+        if let Some(v) = vision {
+            sim.set_vision(v);
+        }
         if let Some(e) = refused {
             sim.set_dynamics_note(e.to_string());
         }
         Ok(sim)
+    }
+
+    /// The image pipeline of `[vision] pipeline = "image"`: the scene (`[scene]` or the
+    /// default) placed for the initial view (and the desired one, when `desired.q` is
+    /// given), the tracks started at the true projections of the initial view.
+    fn vision_loop<const N: usize>(
+        &self,
+        feature: &dyn FeatureModel,
+        robot: &Robot<N>,
+        camera: &Camera,
+        lambda: &[f64],
+        q0: &SVector<f64, N>,
+        names: &[String],
+    ) -> Result<crate::sim::VisionLoop, ScenarioError> {
+        let v = &self.file.vision;
+        for (name, x) in [("noise", v.noise), ("blur", v.blur)] {
+            if !(x >= 0.0 && x.is_finite()) {
+                return Err(self.err(format!("vision.{name}: must be ≥ 0, got {x}")));
+            }
+        }
+        if !(v.gate > 0.0 && v.gate.is_finite()) {
+            return Err(self.err(format!(
+                "vision.gate: must be a positive number of pixels, got {}",
+                v.gate
+            )));
+        }
+        if v.latency != 0.0 {
+            return Err(self.err(format!(
+                "vision.latency: {} s given, but only 0 is supported yet (the frame reaches the controller when it is taken)",
+                v.latency
+            )));
+        }
+        let info = feature.info();
+        if let Some(why) = &info.not_image {
+            return Err(self.err(format!(
+                "vision.pipeline: \"image\" needs a feature measurable in images, and {why}"
+            )));
+        }
+        let i = &camera.intrinsics;
+        let view_at = |q: &SVector<f64, N>| {
+            let (r, t) = camera_rt(robot, q);
+            let mut view = vs_vision::render::View::new(
+                r,
+                t,
+                [i.fu, i.fv, i.u0, i.v0, i.skew],
+                camera.width as usize,
+                camera.height as usize,
+            );
+            view.min_depth = camera.min_depth.max(1e-3);
+            view
+        };
+        let start = view_at(q0);
+        let mut views = vec![start.clone()];
+        if let Some(q) = &self.file.desired.q {
+            views.push(view_at(&self.joint_vec::<N>("desired.q", q, names)?));
+        }
+        let scene = self
+            .file
+            .scene
+            .clone()
+            .unwrap_or_default()
+            .build(info, lambda, &views)
+            .map_err(|e| self.err(e))?;
+        let gates = vs_vision::track::Gates {
+            dot_px: v.gate,
+            line_px: v.gate / 2.0,
+            line_angle: 0.2,
+            ..Default::default()
+        };
+        let tracks = vs_vision::measure::FeatureCamera::new(info, &scene.feature, &start, gates)
+            .map_err(|e| self.err(format!("vision: {e}")))?;
+        let settings = scene.settings(&vs_vision::render::RenderSettings {
+            noise_sigma: v.noise,
+            blur_sigma: v.blur,
+            seed: self.file.camera.seed,
+            ..Default::default()
+        });
+        Ok(crate::sim::VisionLoop::new(
+            feature,
+            tracks,
+            scene.primitives(),
+            settings,
+            start,
+        ))
     }
 
     /// Builds and runs the scenario; `progress(step, steps)` is called during the run.

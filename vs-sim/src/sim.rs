@@ -157,6 +157,8 @@ pub struct Simulation<const N: usize> {
     log: SimLog,
     depth_warnings: usize,
     first_depth_warning: Option<f64>,
+    /// The image pipeline, when the measurement is made in rendered images.
+    vision: Option<Box<VisionLoop>>,
     /// Σ over the frames of (measured y − true y)², per row, and the number of frames:
     /// the measurement noise the summary's settling band accounts for.
     noise_sq: Box<[f64]>,
@@ -169,7 +171,98 @@ pub struct Simulation<const N: usize> {
     pose_at: Option<(usize, RowsPose)>,
 }
 
+/// The image pipeline of a simulation (`[vision] pipeline = "image"`): each camera
+/// frame is rendered, its primitives detected and tracked ([`vs_vision::measure`]), and
+/// y and s computed from them by the feature's generated `from_image`, in place of the
+/// model's y with noise. Unlike the analytic pipeline it allocates per frame (the image
+/// and the detectors' buffers).
+pub struct VisionLoop {
+    /// The tracks of the feature's parameters.
+    pub camera: vs_vision::measure::FeatureCamera,
+    /// Everything rendered: the feature's primitives, distractors, occluders.
+    pub scene: Vec<vs_vision::render::Primitive>,
+    /// Rendering settings (grey levels, blur, noise; the seed advances per frame).
+    pub settings: vs_vision::render::RenderSettings,
+    /// The camera's intrinsics `[fu, fv, u0, v0, s]`, image size and smallest depth.
+    pub view: vs_vision::render::View,
+    /// Frames measured.
+    pub frames: usize,
+    scratch: Vec<f64>,
+}
+
+impl VisionLoop {
+    /// A pipeline with these tracks, scene and settings; `view` gives the intrinsics and
+    /// size (its pose is replaced at every frame).
+    pub fn new(
+        feature: &dyn FeatureModel,
+        camera: vs_vision::measure::FeatureCamera,
+        scene: Vec<vs_vision::render::Primitive>,
+        settings: vs_vision::render::RenderSettings,
+        view: vs_vision::render::View,
+    ) -> Self {
+        VisionLoop {
+            camera,
+            scene,
+            settings,
+            view,
+            frames: 0,
+            scratch: vec![0.0; feature.scratch_len()],
+        }
+    }
+
+    /// Renders the frame at pose (r by rows, t), measures it and writes y and s into
+    /// `frame`; otherwise the condition (`frame` unchanged): a lost parameter, or
+    /// degenerate images.
+    fn measure(
+        &mut self,
+        feature: &dyn FeatureModel,
+        r: &crate::sim::Mat3Rows,
+        t: &[f64; 3],
+        frame: &mut Frame,
+    ) -> Result<(), Condition> {
+        self.view.r = *r;
+        self.view.t = *t;
+        self.settings.seed = self.settings.seed.wrapping_add(1);
+        // tracked frames: only the search windows are rendered and searched
+        let spans = self.camera.windows(self.view.width, self.view.height);
+        let img = vs_vision::render::render_spans(&self.view, &self.scene, &self.settings, &spans);
+        let obs = self.camera.measure_windowed(&img);
+        let k = vs_vision::measure::intrinsics_matrix(&self.view);
+        self.frames += 1;
+        vs_vision::measure::y_from_image(
+            feature,
+            &k,
+            &obs,
+            &mut frame.y,
+            &mut frame.s,
+            &mut self.scratch,
+        )
+        .map_err(|e| match e {
+            vs_vision::measure::FrameError::Lost { param, .. } => {
+                Condition::MeasurementLost { param }
+            }
+            vs_vision::measure::FrameError::Image(_) => {
+                Condition::View(vs_runtime::camera::ViewCondition::NonFinite)
+            }
+        })
+    }
+}
+
+/// A rotation by rows (`r[i][j] = R(i, j)`).
+pub type Mat3Rows = [[f64; 3]; 3];
+
 impl<const N: usize> Simulation<N> {
+    /// Measures y in rendered images instead of the model's y with noise (see
+    /// [`VisionLoop`]).
+    pub fn set_vision(&mut self, vision: VisionLoop) {
+        self.vision = Some(Box::new(vision));
+    }
+
+    /// The image pipeline, if one is set.
+    pub fn vision(&self) -> Option<&VisionLoop> {
+        self.vision.as_deref()
+    }
+
     /// A simulation of `plant` (the true robot) seen by `camera`, the true geometry
     /// `lambda` of the controller's feature, under `controller`, from `(q0, qd0)`.
     /// Reserves the whole log and every buffer.
@@ -229,6 +322,7 @@ impl<const N: usize> Simulation<N> {
             first_depth_warning: None,
             noise_sq: zeros(info.m),
             frames: 0,
+            vision: None,
             failure: None,
             dynamics_note: None,
             pose_at: None,
@@ -407,6 +501,18 @@ impl<const N: usize> Simulation<N> {
                 &mut self.frame,
             ) {
                 Ok(()) => {
+                    if let Some(v) = self.vision.as_deref_mut() {
+                        // y and s from the rendered image instead of the model's noise
+                        if let Err(c) = v.measure(
+                            &*self.feature,
+                            &pose.rotation,
+                            &pose.translation,
+                            &mut self.frame,
+                        ) {
+                            self.failure = Some((t, c));
+                            return false;
+                        }
+                    }
                     self.have_frame = true;
                     let truth = &self.capture.observation().y;
                     for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.frame.y).zip(truth) {
@@ -504,6 +610,13 @@ impl<const N: usize> Simulation<N> {
                 history_rank: self.controller.history().rank(1e-9),
                 depth_warnings: self.depth_warnings,
                 robust: self.controller.robust_stats(),
+                pipeline: if self.vision.is_some() {
+                    "image"
+                } else {
+                    "analytic"
+                }
+                .into(),
+                vision_frames: self.vision.as_ref().map_or(0, |v| v.frames),
                 measurement_noise_rms: self
                     .noise_sq
                     .iter()

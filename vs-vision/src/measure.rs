@@ -240,6 +240,35 @@ impl FeatureCamera {
         };
         let dot_states = self.dots.update(&found_dots);
         let line_states = self.lines.update(&found_lines);
+        self.observations(&dot_states, &line_states, &found_dots, &found_lines)
+    }
+
+    /// The pixels the next [`FeatureCamera::measure_windowed`] reads: every track's search
+    /// window (render only these with [`crate::render::render_spans`]).
+    pub fn windows(&self, width: usize, height: usize) -> Vec<crate::image::Span> {
+        let mut spans = self.dots.windows(width, height);
+        spans.extend(self.lines.windows(width, height, &self.line_params));
+        spans
+    }
+
+    /// [`FeatureCamera::measure`] within the tracks' search windows only (the trackers'
+    /// `update_image`: the same detectors on the windows, far less work than a full
+    /// frame). The detections' quality is not reported in this mode.
+    pub fn measure_windowed(&mut self, img: &GrayImage) -> Vec<ParamObservation> {
+        let dot_states = self.dots.update_image(img, &self.dot_params);
+        let line_states = self.lines.update_image(img, &self.line_params);
+        self.observations(&dot_states, &line_states, &[], &[])
+    }
+
+    /// Each parameter's observation from its track's state (and the quality of the
+    /// detection it took, found among `found_*`).
+    fn observations(
+        &self,
+        dot_states: &[TrackState<[f64; 2]>],
+        line_states: &[TrackState<DirectedLine>],
+        found_dots: &[Dot],
+        found_lines: &[ImageLine],
+    ) -> Vec<ParamObservation> {
         self.slots
             .iter()
             .map(|slot| match *slot {

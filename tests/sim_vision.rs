@@ -1,0 +1,102 @@
+//! The image pipeline in the loop (`[vision] pipeline = "image"`): every camera frame
+//! rendered, its primitives detected and tracked in their search windows, y from them by
+//! the generated `from_image`; a lost primitive stops the run with a typed condition.
+use crate::sim_support::{model, scenario_path};
+use vs_runtime::controller::Condition;
+use vs_sim::log::Summary;
+use vs_sim::scenario::Scenario;
+
+fn point(extra: &str) -> Result<Scenario, String> {
+    let path = scenario_path("point_arm3");
+    let text = std::fs::read_to_string(&path).unwrap() + extra;
+    Scenario::from_str(&text, path).map_err(|e| e.to_string())
+}
+
+fn run(scn: &Scenario) -> Summary {
+    scn.run::<3>(model(scn), |_, _| {})
+        .unwrap_or_else(|e| panic!("{e}"))
+        .0
+}
+
+#[test]
+fn point_arm3_converges_on_measured_images() {
+    let analytic = run(&point("").unwrap());
+    assert_eq!(analytic.pipeline, "analytic");
+    assert_eq!(analytic.vision_frames, 0);
+    let image = run(&point("\n[vision]\npipeline = \"image\"\n").unwrap());
+    assert_eq!(image.pipeline, "image");
+    assert!(image.converged, "{image}");
+    // every camera frame of the 8 s run at 100 fps
+    assert_eq!(image.vision_frames, 801, "{image}");
+    // y from the detections against the true y: sub-pixel
+    assert!(
+        image
+            .measurement_noise_rms
+            .iter()
+            .all(|e| *e > 0.0 && *e < 0.01),
+        "{:?}",
+        image.measurement_noise_rms
+    );
+    // the measurement error barely changes the run
+    let (ta, ti) = (analytic.time_to_band.unwrap(), image.time_to_band.unwrap());
+    assert!(
+        (ta - ti).abs() <= 0.1,
+        "settling {ta} s analytic, {ti} s on images"
+    );
+    assert!(image.final_abs_error < 0.05, "{image}");
+    // with sensor noise (σ = 10 grey levels) the loop still converges into its band
+    let mut scn = point("\n[vision]\npipeline = \"image\"\nnoise = 10.0\n").unwrap();
+    scn.file.timing.duration = 3.0;
+    let noisy = run(&scn);
+    assert!(noisy.converged, "{noisy}");
+    assert!(
+        noisy.measurement_noise_rms.iter().all(|e| *e < 0.1),
+        "{noisy}"
+    );
+}
+
+#[test]
+fn a_lost_primitive_stops_the_run_with_a_typed_condition() {
+    // an occluder between the camera and the point from the start: the dot is never found
+    let base = point("").unwrap();
+    let sim = base.build::<3>(model(&base)).unwrap();
+    let (r, t) = vs_runtime::controller::camera_rt(sim.plant(), sim.state().0);
+    let _ = r;
+    let mid: Vec<f64> = (0..3).map(|i| 0.5 * (t[i] + sim.lambda()[i])).collect();
+    let scn = point(&format!(
+        "\n[vision]\npipeline = \"image\"\n\n[scene]\noccluders = [ {{ center = [{}, {}, {}], radius = 0.03 }} ]\n",
+        mid[0], mid[1], mid[2]
+    ))
+    .unwrap();
+    let s = run(&scn);
+    let f = s.failure.expect("the run must stop");
+    assert_eq!(f.condition, Condition::MeasurementLost { param: 0 });
+    assert_eq!(f.condition.kind(), "measurement_lost");
+    assert!(!s.converged);
+}
+
+#[test]
+fn bad_vision_tables_name_the_field() {
+    for (extra, want) in [
+        (
+            "\n[vision]\npipeline = \"image\"\nlatency = 0.01\n",
+            "vision.latency",
+        ),
+        (
+            "\n[vision]\npipeline = \"image\"\ngate = 0.0\n",
+            "vision.gate",
+        ),
+        (
+            "\n[vision]\npipeline = \"image\"\nnoise = -1.0\n",
+            "vision.noise",
+        ),
+        ("\n[vision]\npipeline = \"camera\"\n", "pipeline"),
+        ("\n[vision]\npipelin = \"image\"\n", "pipelin"),
+    ] {
+        let e = match point(extra) {
+            Err(e) => e,
+            Ok(scn) => scn.build::<3>(model(&scn)).err().unwrap().to_string(),
+        };
+        assert!(e.contains(want), "{extra}: {e}");
+    }
+}
