@@ -79,8 +79,8 @@ fn a_lost_primitive_stops_the_run_with_a_typed_condition() {
 fn bad_vision_tables_name_the_field() {
     for (extra, want) in [
         (
-            "\n[vision]\npipeline = \"image\"\nlatency = 0.01\n",
-            "vision.latency",
+            "\n[vision]\npipeline = \"image\"\nlatency = -0.01\n",
+            "vision.latency: must be ≥ 0",
         ),
         (
             "\n[vision]\npipeline = \"image\"\ngate = 0.0\n",
@@ -99,4 +99,46 @@ fn bad_vision_tables_name_the_field() {
         };
         assert!(e.contains(want), "{extra}: {e}");
     }
+}
+
+/// Latency: each frame reaches the controller `latency` after its exposure, keeping its
+/// exposure time; before the first one the robot is held (no tick, no adaptation). The
+/// run still converges with 30 ms, settling no earlier than without.
+#[test]
+fn frames_arrive_late_with_their_exposure_time() {
+    let scn = point("\n[vision]\nlatency = 0.03\n").unwrap();
+    let mut sim = scn.build::<3>(model(&scn)).unwrap();
+    assert_eq!(sim.latency(), 0.03);
+    let theta0 = sim.controller().theta_hat().to_vec();
+    // until t = 0.03 no frame has arrived: θ̂ unchanged, the robot held
+    while sim.time() < 0.029 {
+        assert!(sim.advance());
+        assert!(
+            sim.latest_frame().is_none(),
+            "a frame before its time at t = {}",
+            sim.time()
+        );
+    }
+    assert_eq!(sim.controller().theta_hat(), &theta0[..]);
+    // from then on the frame the controller sees is 30 to 40 ms old (a 10 ms camera)
+    for _ in 0..500 {
+        assert!(sim.advance());
+        if let Some(f) = sim.latest_frame() {
+            let age = sim.time() - f.t;
+            assert!(
+                (0.03 - 1e-9..0.04 + 1e-9).contains(&age),
+                "frame age {age} at t = {}",
+                sim.time()
+            );
+        }
+    }
+    assert!(sim.latest_frame().is_some());
+    let late = run(&scn);
+    assert!(late.converged, "{late}");
+    assert_eq!(late.latency, 0.03);
+    let prompt = run(&point("").unwrap());
+    assert!(
+        late.time_to_band.unwrap() >= prompt.time_to_band.unwrap(),
+        "{late}"
+    );
 }

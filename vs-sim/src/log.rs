@@ -337,6 +337,8 @@ pub struct Summary {
     pub pipeline: String,
     /// Frames rendered and measured by the image pipeline (0 for the analytic one).
     pub vision_frames: usize,
+    /// Processing latency between a frame's exposure and the controller seeing it (s).
+    pub latency: f64,
     /// The band the error must settle in (feature units): the larger of 1 % of the
     /// initial `max_i |Δy_i|` and [`NOISE_BAND`] times the largest
     /// [`Summary::measurement_noise_rms`] (no run can settle closer than its measurements:
@@ -515,6 +517,8 @@ pub struct RunFacts {
     pub pipeline: String,
     /// See [`Summary::vision_frames`].
     pub vision_frames: usize,
+    /// See [`Summary::latency`].
+    pub latency: f64,
     /// How often the robust modifications acted.
     pub robust: vs_runtime::controller::RobustStats,
     /// See [`Summary::failure`].
@@ -602,6 +606,7 @@ impl Summary {
                 facts.pipeline
             },
             vision_frames: facts.vision_frames,
+            latency: facts.latency,
             settling_band: band,
             time_to_band,
             itae,

@@ -140,8 +140,10 @@ pub struct VisionSpec {
     /// lines half of it and 0.2 rad.
     #[serde(default = "default_gate")]
     pub gate: f64,
-    /// Processing latency between exposure and the controller seeing the frame (s); only
-    /// 0 is supported yet.
+    /// Processing latency between exposure and the controller seeing the frame (s), for
+    /// either pipeline: the frame arrives at the first step at or after exposure +
+    /// latency, with its exposure time and pose; until the first one arrives the
+    /// controller holds the robot (gravity compensation and damping, no adaptation).
     #[serde(default)]
     pub latency: f64,
 }
@@ -1048,6 +1050,12 @@ impl Scenario {
             z_min,
             dead_zone: a.dead_zone,
         });
+        if !(f.vision.latency >= 0.0 && f.vision.latency.is_finite()) {
+            return Err(self.err(format!(
+                "vision.latency: must be ≥ 0 s, got {}",
+                f.vision.latency
+            )));
+        }
         let vision = if f.vision.pipeline == Pipeline::Image {
             let feature = controller.feature().clone();
             Some(self.vision_loop(&*feature, &robot, &camera, &lambda, &q0, &names)?)
@@ -1058,6 +1066,7 @@ impl Scenario {
         if let Some(v) = vision {
             sim.set_vision(v);
         }
+        sim.set_latency(f.vision.latency);
         if let Some(e) = refused {
             sim.set_dynamics_note(e.to_string());
         }
@@ -1086,12 +1095,6 @@ impl Scenario {
             return Err(self.err(format!(
                 "vision.gate: must be a positive number of pixels, got {}",
                 v.gate
-            )));
-        }
-        if v.latency != 0.0 {
-            return Err(self.err(format!(
-                "vision.latency: {} s given, but only 0 is supported yet (the frame reaches the controller when it is taken)",
-                v.latency
             )));
         }
         let info = feature.info();

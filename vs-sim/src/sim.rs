@@ -159,6 +159,13 @@ pub struct Simulation<const N: usize> {
     first_depth_warning: Option<f64>,
     /// The image pipeline, when the measurement is made in rendered images.
     vision: Option<Box<VisionLoop>>,
+    /// Processing latency (s): a frame reaches the controller this long after its
+    /// exposure. Frames in flight wait in a ring of `pending` (oldest at `pending_start`).
+    latency: f64,
+    exposed: Frame,
+    pending: Box<[Frame]>,
+    pending_start: usize,
+    pending_len: usize,
     /// Σ over the frames of (measured y − true y)², per row, and the number of frames:
     /// the measurement noise the summary's settling band accounts for.
     noise_sq: Box<[f64]>,
@@ -248,6 +255,15 @@ impl VisionLoop {
     }
 }
 
+/// Copies `src` into `dst` (same feature: same lengths; no allocation).
+fn copy_frame(dst: &mut Frame, src: &Frame) {
+    dst.t = src.t;
+    dst.y.copy_from_slice(&src.y);
+    dst.s.copy_from_slice(&src.s);
+    dst.r = src.r;
+    dst.c = src.c;
+}
+
 /// A rotation by rows (`r[i][j] = R(i, j)`).
 pub type Mat3Rows = [[f64; 3]; 3];
 
@@ -261,6 +277,46 @@ impl<const N: usize> Simulation<N> {
     /// The image pipeline, if one is set.
     pub fn vision(&self) -> Option<&VisionLoop> {
         self.vision.as_deref()
+    }
+
+    /// Sets the processing latency (s, ≥ 0): each frame reaches the controller (its image
+    /// history and its ticks) `latency` after its exposure, at the first integration step
+    /// at or after that time; the frame keeps its exposure time and pose, so the
+    /// controller never takes it for a fresh one. Until the first frame arrives the
+    /// controller holds the robot (`g(q) − K1 q̇`, no adaptation). Allocates the frames in
+    /// flight once, here.
+    ///
+    /// # Panics
+    /// If `latency` is negative or not finite.
+    pub fn set_latency(&mut self, latency: f64) {
+        assert!(latency >= 0.0 && latency.is_finite(), "latency must be ≥ 0");
+        let period = self.config.camera_every as f64 * self.config.dt;
+        let cap = (latency / period).ceil() as usize + 2;
+        let info = self.feature.info();
+        self.pending = (0..cap).map(|_| Frame::new(info)).collect();
+        (self.pending_start, self.pending_len) = (0, 0);
+        self.latency = latency;
+    }
+
+    /// The processing latency (s).
+    pub fn latency(&self) -> f64 {
+        self.latency
+    }
+
+    /// Delivers the frames in flight whose exposure is at least the latency old at `t`:
+    /// each becomes the controller's frame and is offered to its image history.
+    fn deliver(&mut self, t: f64) {
+        while self.pending_len > 0 {
+            let f = &self.pending[self.pending_start];
+            if f.t + self.latency > t + 1e-9 * self.config.dt {
+                break;
+            }
+            copy_frame(&mut self.frame, f);
+            self.pending_start = (self.pending_start + 1) % self.pending.len();
+            self.pending_len -= 1;
+            self.have_frame = true;
+            self.controller.offer_frame(&self.frame);
+        }
     }
 
     /// A simulation of `plant` (the true robot) seen by `camera`, the true geometry
@@ -323,6 +379,11 @@ impl<const N: usize> Simulation<N> {
             noise_sq: zeros(info.m),
             frames: 0,
             vision: None,
+            latency: 0.0,
+            exposed: Frame::new(info),
+            pending: vec![Frame::new(info)].into_boxed_slice(),
+            pending_start: 0,
+            pending_len: 0,
             failure: None,
             dynamics_note: None,
             pose_at: None,
@@ -488,7 +549,7 @@ impl<const N: usize> Simulation<N> {
         if n > cfg.steps || self.failure.is_some() {
             return false;
         }
-        if n.is_multiple_of(cfg.camera_every) || !self.have_frame {
+        if n.is_multiple_of(cfg.camera_every) || (!self.have_frame && self.pending_len == 0) {
             let pose = self.plant.camera_rt(&self.q);
             self.pose_at = Some((n, pose));
             match self.camera.capture(
@@ -498,7 +559,7 @@ impl<const N: usize> Simulation<N> {
                 &pose.translation,
                 &self.lambda,
                 &mut self.capture,
-                &mut self.frame,
+                &mut self.exposed,
             ) {
                 Ok(()) => {
                     if let Some(v) = self.vision.as_deref_mut() {
@@ -507,19 +568,25 @@ impl<const N: usize> Simulation<N> {
                             &*self.feature,
                             &pose.rotation,
                             &pose.translation,
-                            &mut self.frame,
+                            &mut self.exposed,
                         ) {
                             self.failure = Some((t, c));
                             return false;
                         }
                     }
-                    self.have_frame = true;
                     let truth = &self.capture.observation().y;
-                    for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.frame.y).zip(truth) {
+                    for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.exposed.y).zip(truth) {
                         *acc += (m - t) * (m - t);
                     }
                     self.frames += 1;
-                    self.controller.offer_frame(&self.frame);
+                    // into flight (the ring is sized for the latency; were it full, the
+                    // oldest frame would be delivered first)
+                    if self.pending_len == self.pending.len() {
+                        self.deliver(f64::INFINITY);
+                    }
+                    let slot = (self.pending_start + self.pending_len) % self.pending.len();
+                    copy_frame(&mut self.pending[slot], &self.exposed);
+                    self.pending_len += 1;
                 }
                 Err(v) => {
                     self.failure = Some((t, Condition::View(v)));
@@ -527,14 +594,15 @@ impl<const N: usize> Simulation<N> {
                 }
             }
         }
+        self.deliver(t);
         let logging = n.is_multiple_of(cfg.log_every) || n == cfg.steps;
         if logging {
             self.row_theta.copy_from_slice(self.controller.theta_hat());
         }
-        if n.is_multiple_of(cfg.controller_every) {
-            if !self.have_frame {
-                return false;
-            }
+        if n.is_multiple_of(cfg.controller_every) && !self.have_frame {
+            // no frame has arrived yet (latency): hold the robot, do not adapt
+            self.tau = self.controller.hold_torque(&self.q, &self.qd);
+        } else if n.is_multiple_of(cfg.controller_every) {
             match self.controller.tick(&self.q, &self.qd, &self.frame) {
                 Ok(cmd) => {
                     self.tau = cmd.tau;
@@ -617,6 +685,7 @@ impl<const N: usize> Simulation<N> {
                 }
                 .into(),
                 vision_frames: self.vision.as_ref().map_or(0, |v| v.frames),
+                latency: self.latency,
                 measurement_noise_rms: self
                     .noise_sq
                     .iter()
