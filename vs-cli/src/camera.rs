@@ -27,10 +27,8 @@ use std::sync::Arc;
 
 use plotters::prelude::*;
 use serde_json::json;
-use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{FeatureModel, ObservationBuf};
 use vs_sim::scenario::Scenario;
-use vs_sim::sim::Simulation;
 use vs_vision::image::GrayImage;
 use vs_vision::measure::{
     intrinsics_matrix, seen_images, y_from_image, FeatureCamera, ParamObservation, Quality,
@@ -64,21 +62,6 @@ struct Capture {
     frames: usize,
 }
 
-fn view_of<const N: usize>(sim: &Simulation<N>, q: &nalgebra::SVector<f64, N>) -> View {
-    let (r, t) = camera_rt(sim.plant(), q);
-    let cam = sim.camera();
-    let i = &cam.intrinsics;
-    let mut v = View::new(
-        r,
-        t,
-        [i.fu, i.fv, i.u0, i.v0, i.skew],
-        cam.width as usize,
-        cam.height as usize,
-    );
-    v.min_depth = cam.min_depth.max(1e-3);
-    v
-}
-
 fn capture<const N: usize>(
     scn: &Scenario,
     feature: Arc<dyn FeatureModel>,
@@ -88,17 +71,11 @@ fn capture<const N: usize>(
     let err = |e: vs_sim::scenario::ScenarioError| e.to_string();
     // the views along a full run, for the scene
     let mut probe = scn.build::<N>(feature.clone()).map_err(err)?;
-    let start = view_of(&probe, probe.state().0);
-    let mut views = vec![start.clone()];
-    let mut next = 0.1;
-    while probe.advance() {
-        if probe.time() >= next {
-            next += 0.1;
-            views.push(view_of(&probe, &probe.state().0.clone()));
-        }
-    }
+    let views = probe.views_along(0.1);
+    let start = views[0].clone();
     let desired = scn.file.desired.q.as_ref().and_then(|q| {
-        (q.len() == N).then(|| view_of(&probe, &nalgebra::SVector::<f64, N>::from_fn(|i, _| q[i])))
+        (q.len() == N)
+            .then(|| probe.camera_view(&nalgebra::SVector::<f64, N>::from_fn(|i, _| q[i])))
     });
     let lambda = probe.lambda().to_vec();
     let spec = scn.file.scene.clone().unwrap_or_default();
@@ -118,7 +95,7 @@ fn capture<const N: usize>(
     loop {
         if sim.time() + 1e-9 >= next {
             next += every;
-            let view = view_of(&sim, &sim.state().0.clone());
+            let view = sim.camera_view(sim.state().0);
             let img = render(&view, &all, &settings);
             let obs = cam.measure(&img);
             frames += 1;

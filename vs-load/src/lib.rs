@@ -476,19 +476,7 @@ impl FeatureModel for LoadedFeature {
         let Some(p) = &self.from_image else {
             return Err(ImageError::NotImage);
         };
-        let n = self.info.params.len();
-        if image.len() != n {
-            return Err(ImageError::Count {
-                expected: n,
-                found: image.len(),
-            });
-        }
-        if y.len() != self.info.m || s.len() != self.info.s {
-            return Err(ImageError::BufferLen);
-        }
-        if !image.iter().flatten().all(|x| x.is_finite()) {
-            return Err(ImageError::NonFinite);
-        }
+        vs_runtime::feature::check_image_call(&self.info, image, y, s)?;
         let args = Args {
             k: k.as_flattened(),
             image: image.as_flattened(),

@@ -139,6 +139,34 @@ impl core::fmt::Display for ImageError {
 
 impl std::error::Error for ImageError {}
 
+/// The checks of a [`FeatureModel::y_from_image`] call that do not depend on how the
+/// feature is evaluated: one image per parameter of `info` ([`ImageError::Count`]),
+/// buffers of `m` and `s` values ([`ImageError::BufferLen`]), finite images
+/// ([`ImageError::NonFinite`]).
+///
+/// # Errors
+/// The first of those that fails.
+pub fn check_image_call(
+    info: &FeatureInfo,
+    image: &[[f64; 3]],
+    y: &[f64],
+    s: &[f64],
+) -> Result<(), ImageError> {
+    if image.len() != info.params.len() {
+        return Err(ImageError::Count {
+            expected: info.params.len(),
+            found: image.len(),
+        });
+    }
+    if y.len() != info.m || s.len() != info.s {
+        return Err(ImageError::BufferLen);
+    }
+    if !image.iter().flatten().all(|x| x.is_finite()) {
+        return Err(ImageError::NonFinite);
+    }
+    Ok(())
+}
+
 /// `v` if every value is finite, else [`ImageError::NonFinite`] (what generated
 /// `from_image` wrappers return).
 pub fn finite_image<const M: usize, const S: usize>(
@@ -687,12 +715,10 @@ where
         s: &mut [f64],
         _scratch: &mut [f64],
     ) -> Result<(), ImageError> {
+        check_image_call(&self.info, image, y, s)?;
         let (Ok(y), Ok(s)) = (<&mut [f64; M]>::try_from(y), <&mut [f64; S]>::try_from(s)) else {
             return Err(ImageError::BufferLen);
         };
-        if !image.iter().flatten().all(|x| x.is_finite()) {
-            return Err(ImageError::NonFinite);
-        }
         (*y, *s) = F::from_image(k, image)?;
         Ok(())
     }

@@ -1056,14 +1056,9 @@ impl Scenario {
                 f.vision.latency
             )));
         }
-        let vision = if f.vision.pipeline == Pipeline::Image {
-            let feature = controller.feature().clone();
-            Some(self.vision_loop(&*feature, &robot, &camera, &lambda, &q0, &names)?)
-        } else {
-            None
-        };
         let mut sim = Simulation::new(robot, camera, &lambda, controller, config, q0, qd0);
-        if let Some(v) = vision {
+        if f.vision.pipeline == Pipeline::Image {
+            let v = self.vision_loop(&sim, &q0, &names)?;
             sim.set_vision(v);
         }
         sim.set_latency(f.vision.latency);
@@ -1078,13 +1073,12 @@ impl Scenario {
     /// given), the tracks started at the true projections of the initial view.
     fn vision_loop<const N: usize>(
         &self,
-        feature: &dyn FeatureModel,
-        robot: &Robot<N>,
-        camera: &Camera,
-        lambda: &[f64],
+        sim: &Simulation<N>,
         q0: &SVector<f64, N>,
         names: &[String],
     ) -> Result<crate::sim::VisionLoop, ScenarioError> {
+        let feature = &**sim.feature();
+        let lambda = sim.lambda();
         let v = &self.file.vision;
         for (name, x) in [("noise", v.noise), ("blur", v.blur)] {
             if !(x >= 0.0 && x.is_finite()) {
@@ -1103,23 +1097,10 @@ impl Scenario {
                 "vision.pipeline: \"image\" needs a feature measurable in images, and {why}"
             )));
         }
-        let i = &camera.intrinsics;
-        let view_at = |q: &SVector<f64, N>| {
-            let (r, t) = camera_rt(robot, q);
-            let mut view = vs_vision::render::View::new(
-                r,
-                t,
-                [i.fu, i.fv, i.u0, i.v0, i.skew],
-                camera.width as usize,
-                camera.height as usize,
-            );
-            view.min_depth = camera.min_depth.max(1e-3);
-            view
-        };
-        let start = view_at(q0);
+        let start = sim.camera_view(q0);
         let mut views = vec![start.clone()];
         if let Some(q) = &self.file.desired.q {
-            views.push(view_at(&self.joint_vec::<N>("desired.q", q, names)?));
+            views.push(sim.camera_view(&self.joint_vec::<N>("desired.q", q, names)?));
         }
         let scene = self
             .file

@@ -457,6 +457,39 @@ impl<const N: usize> Simulation<N> {
         &self.camera
     }
 
+    /// What the simulated camera sees from joint positions `q`, as a
+    /// [`vs_vision::render::View`]: the plant's camera pose, the camera's intrinsics and
+    /// image size, and its `min_depth` (at least 1 mm) as the nearest depth drawn.
+    pub fn camera_view(&self, q: &SVector<f64, N>) -> vs_vision::render::View {
+        let pose = self.plant.camera_rt(q);
+        let cam = &self.camera;
+        let i = &cam.intrinsics;
+        let mut view = vs_vision::render::View::new(
+            pose.rotation,
+            pose.translation,
+            [i.fu, i.fv, i.u0, i.v0, i.skew],
+            cam.width as usize,
+            cam.height as usize,
+        );
+        view.min_depth = cam.min_depth.max(1e-3);
+        view
+    }
+
+    /// Runs to the end (or the first failure) and returns the camera's views along the
+    /// way, one at the start and one every `every` seconds: what a scene must stay
+    /// visible from ([`vs_vision::scene::default_scene`]).
+    pub fn views_along(&mut self, every: f64) -> Vec<vs_vision::render::View> {
+        let mut views = vec![self.camera_view(&self.q)];
+        let mut next = every;
+        while self.advance() {
+            if self.time() >= next {
+                next += every;
+                views.push(self.camera_view(&self.q));
+            }
+        }
+        views
+    }
+
     /// The latest camera frame (the one the controller uses), if any.
     pub fn latest_frame(&self) -> Option<&Frame> {
         self.have_frame.then_some(&self.frame)

@@ -106,13 +106,7 @@ impl Sampler {
         // R's columns are the camera axes
         let r = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
         let c = [0, 1, 2].map(|i| r[0][i] * t[0] + r[1][i] * t[1] + r[2][i] * t[2]);
-        let (ia, id) = (1.0 / k[0][0], 1.0 / k[1][1]);
-        let ib = -k[0][1] * ia * id;
-        let ki = [
-            [ia, ib, -(k[0][2] * ia + k[1][2] * ib)],
-            [0.0, id, -k[1][2] * id],
-            [0.0, 0.0, 1.0],
-        ];
+        let ki = crate::model::inv_k(k);
         let base_val = |s: Sym| -> f64 {
             match s {
                 Sym::Lambda(i) => lambda[i],

@@ -18,9 +18,9 @@
 //! the failure names the parameter. Then the hidden quantities are set to 0 and the
 //! result is the generated `from_image`. Orientation is not a hidden quantity: a line's
 //! and a direction's `g` must be oriented as the model's (the tracker keeps that).
-use super::env::{Env, Frame, ImageLayout, Mode, Val};
+use super::env::{Env, Frame, ImageLayout, Mode};
 use super::{run_items, Algebra, DagAlg, Param};
-use crate::dsl::{span_of, FeatureDef, Item, ParamKind};
+use crate::dsl::{FeatureDef, Item, ParamKind};
 use crate::error::{Error, Result};
 use crate::expr::{Dag, NodeId};
 use crate::symbols::{Sym, Symbols};
@@ -100,27 +100,13 @@ fn pass(def: &FeatureDef, params: &[Param], syms: Symbols, layout: ImageLayout) 
             let v = env.eval(expr)?;
             let v = env.deparam(v);
             let name = mnames.next().unwrap_or_default();
-            match &v {
-                Val::Scalar(s) => {
-                    s_roots.push(*s);
-                    names.push(name);
-                }
-                Val::Vector(v) => {
-                    for (k, s) in v.iter().enumerate() {
-                        s_roots.push(*s);
-                        names.push(format!("{name}[{k}]"));
-                    }
-                }
-                other => {
-                    return Err(Error::at(
-                        span_of(expr),
-                        format!(
-                            "a measured signal must be a scalar or a vector, found {}",
-                            other.describe()
-                        ),
-                    ))
-                }
+            let (vals, scalar) = super::measured_scalars(&v, expr)?;
+            if scalar {
+                names.push(name);
+            } else {
+                names.extend((0..vals.len()).map(|k| format!("{name}[{k}]")));
             }
+            s_roots.extend(vals);
             Ok(v)
         })?
     };
@@ -345,7 +331,7 @@ pub(super) fn analyze(
 }
 
 /// Inverse of an upper-triangular intrinsics matrix (`k[2] = [0, 0, 1]`).
-fn inv_k(k: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+pub(crate) fn inv_k(k: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let (a, d) = (1.0 / k[0][0], 1.0 / k[1][1]);
     let b = -k[0][1] * a * d;
     [

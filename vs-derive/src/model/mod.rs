@@ -36,6 +36,7 @@ mod image;
 pub use algebra::{Algebra, DagAlg, PolyAlg};
 pub use builtins::{Arity, Builtin, Where, CONSTANTS};
 pub use env::{parse_decimal, Val};
+pub(crate) use image::inv_k;
 pub use image::{ImageModel, NotImage};
 
 use crate::dsl::{span_of, FeatureDef, Item, ParamKind};
@@ -121,6 +122,25 @@ fn split_output(e: &Expr) -> (&Expr, Option<&Expr>) {
         Expr::Binary(b) if matches!(b.op, BinOp::Div(_)) => (&b.left, Some(&b.right)),
         Expr::Paren(p) => split_output(&p.expr),
         _ => (e, None),
+    }
+}
+
+/// The scalars of a measured signal's value and whether it is a scalar (not a vector of
+/// length 1).
+///
+/// # Errors
+/// A located error when the value is neither a scalar nor a vector.
+fn measured_scalars<S: Clone>(v: &Val<S>, expr: &Expr) -> Result<(Vec<S>, bool)> {
+    match v {
+        Val::Scalar(s) => Ok((vec![s.clone()], true)),
+        Val::Vector(v) => Ok((v.clone(), false)),
+        other => Err(Error::at(
+            span_of(expr),
+            format!(
+                "a measured signal must be a scalar or a vector, found {}",
+                other.describe()
+            ),
+        )),
     }
 }
 
@@ -313,19 +333,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
         run_items(def, &mut env, &mut |env, _i, expr| {
             let v = env.eval(expr)?;
             let v = env.deparam(v);
-            let (vals, scalar) = match &v {
-                Val::Scalar(s) => (vec![*s], true),
-                Val::Vector(v) => (v.clone(), false),
-                other => {
-                    return Err(Error::at(
-                        span_of(expr),
-                        format!(
-                            "a measured signal must be a scalar or a vector, found {}",
-                            other.describe()
-                        ),
-                    ))
-                }
-            };
+            let (vals, scalar) = measured_scalars(&v, expr)?;
             let offset = measured.iter().map(|m| m.len).sum();
             measured.push(Measured {
                 name: mnames.pop().unwrap_or_default(),

@@ -6,12 +6,10 @@
 
 use std::sync::Arc;
 
-use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{FeatureModel, ObservationBuf};
 use vs_sim::scenario::{FeatureSource, Scenario};
-use vs_sim::sim::Simulation;
 use vs_vision::measure::{intrinsics_matrix, seen_images, y_from_image, FeatureCamera, FrameError};
-use vs_vision::render::{render, Primitive, RenderSettings, View};
+use vs_vision::render::{render, Primitive, RenderSettings};
 use vs_vision::scene::{default_scene, visible_length, SceneDefaults, MIN_VISIBLE};
 use vs_vision::track::Gates;
 
@@ -20,19 +18,6 @@ fn model(scn: &Scenario) -> Arc<dyn FeatureModel> {
         FeatureSource::Builtin(name) => vs_generated::model(&name).unwrap(),
         FeatureSource::File(path) => Arc::new(vs_load::LoadedFeature::from_file(&path).unwrap()),
     }
-}
-
-fn view_of<const N: usize>(sim: &Simulation<N>, q: &nalgebra::SVector<f64, N>) -> View {
-    let (r, t) = camera_rt(sim.plant(), q);
-    let cam = sim.camera();
-    let i = &cam.intrinsics;
-    View::new(
-        r,
-        t,
-        [i.fu, i.fv, i.u0, i.v0, i.skew],
-        cam.width as usize,
-        cam.height as usize,
-    )
 }
 
 /// (feature, largest |y_image − y_seen| per row, largest |y_seen − y_model| per row,
@@ -49,15 +34,8 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
     let info = feature.info().clone();
     // the views the scene must stay visible from: every 0.1 s of a full run
     let mut probe = scn.build::<N>(feature.clone()).unwrap();
-    let start = view_of(&probe, probe.state().0);
-    let mut views = vec![start.clone()];
-    let mut next = 0.1;
-    while probe.advance() {
-        if probe.time() >= next {
-            next += 0.1;
-            views.push(view_of(&probe, &probe.state().0.clone()));
-        }
-    }
+    let views = probe.views_along(0.1);
+    let start = views[0].clone();
     let scene = default_scene(&info, probe.lambda(), &views, &SceneDefaults::default());
     let mut sim = scn.build::<N>(feature.clone()).unwrap();
     // the UR5 and Panda runs move their dots by 40 px in the first 10 ms frame
@@ -82,7 +60,7 @@ fn errors<const N: usize>(scn: &Scenario, seconds: f64) -> Errors {
     loop {
         if sim.time() + 1e-12 >= next {
             next += every;
-            let view = view_of(&sim, &sim.state().0.clone());
+            let view = sim.camera_view(sim.state().0);
             let img = render(&view, &scene, &settings);
             let o = cam.measure(&img);
             let k = intrinsics_matrix(&view);

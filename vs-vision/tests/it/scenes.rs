@@ -3,7 +3,6 @@
 
 use std::sync::Arc;
 
-use vs_runtime::controller::camera_rt;
 use vs_runtime::feature::{FeatureModel, ParamKind};
 use vs_sim::scenario::{FeatureSource, Scenario};
 use vs_vision::detect::{detect_dots, DotParams};
@@ -22,16 +21,7 @@ fn model(scn: &Scenario) -> Arc<dyn FeatureModel> {
 fn initial<const N: usize>(scn: &Scenario) -> (View, Vec<f64>, Arc<dyn FeatureModel>) {
     let feature = model(scn);
     let sim = scn.build::<N>(feature.clone()).unwrap();
-    let (r, t) = camera_rt(sim.plant(), sim.state().0);
-    let cam = sim.camera();
-    let i = &cam.intrinsics;
-    let view = View::new(
-        r,
-        t,
-        [i.fu, i.fv, i.u0, i.v0, 0.0],
-        cam.width as usize,
-        cam.height as usize,
-    );
+    let view = sim.camera_view(sim.state().0);
     (view, sim.lambda().to_vec(), feature)
 }
 
