@@ -171,6 +171,8 @@ pub struct Simulation<const N: usize> {
     noise_sq: Box<[f64]>,
     frames: usize,
     failure: Option<(f64, Condition)>,
+    /// Camera shots for pictures of the run, when recording.
+    shots: Option<ShotRecorder>,
     /// Why an available generated model is not used (see [`Simulation::dynamics`]).
     dynamics_note: Option<String>,
     /// The camera pose of step `.0` (computed for the capture, reused by
@@ -194,6 +196,8 @@ pub struct VisionLoop {
     pub view: vs_vision::render::View,
     /// Frames measured.
     pub frames: usize,
+    /// The observations of the last frame measured (one per parameter).
+    pub last: Vec<vs_vision::measure::ParamObservation>,
     scratch: Vec<f64>,
 }
 
@@ -213,6 +217,7 @@ impl VisionLoop {
             settings,
             view,
             frames: 0,
+            last: Vec::new(),
             scratch: vec![0.0; feature.scratch_len()],
         }
     }
@@ -233,13 +238,13 @@ impl VisionLoop {
         // tracked frames: only the search windows are rendered and searched
         let spans = self.camera.windows(self.view.width, self.view.height);
         let img = vs_vision::render::render_spans(&self.view, &self.scene, &self.settings, &spans);
-        let obs = self.camera.measure_windowed(&img);
+        self.last = self.camera.measure_windowed(&img);
         let k = vs_vision::measure::intrinsics_matrix(&self.view);
         self.frames += 1;
         vs_vision::measure::y_from_image(
             feature,
             &k,
-            &obs,
+            &self.last,
             &mut frame.y,
             &mut frame.s,
             &mut self.scratch,
@@ -253,6 +258,29 @@ impl VisionLoop {
             }
         })
     }
+}
+
+/// A camera frame kept for a picture of the run ([`Simulation::record_shots`]): what the
+/// camera saw and what was measured in it.
+#[derive(Clone, Debug)]
+pub struct CameraShot {
+    /// Exposure time (s).
+    pub t: f64,
+    /// Joint positions at the exposure (rad / m).
+    pub q: Vec<f64>,
+    /// The measured y of the frame (feature units), `None` when nothing was measured.
+    pub y: Option<Vec<f64>>,
+    /// The image pipeline's observations, one per parameter (`None`: analytic pipeline).
+    pub observations: Option<Vec<vs_vision::measure::ParamObservation>>,
+    /// The image pipeline's render settings of this frame (its noise seed among them).
+    pub render: Option<vs_vision::render::RenderSettings>,
+}
+
+/// Keeps a [`CameraShot`] every `every` seconds of exposure time.
+struct ShotRecorder {
+    every: f64,
+    next: f64,
+    shots: Vec<CameraShot>,
 }
 
 /// Copies `src` into `dst` (same feature: same lengths; no allocation).
@@ -272,6 +300,41 @@ impl<const N: usize> Simulation<N> {
     /// [`VisionLoop`]).
     pub fn set_vision(&mut self, vision: VisionLoop) {
         self.vision = Some(Box::new(vision));
+    }
+
+    /// Keeps a [`CameraShot`] of the first camera frame at or after every multiple of
+    /// `every` seconds (for an animation of the camera view); allocates per shot, so
+    /// recording is off by default (and in the allocation tests).
+    pub fn record_shots(&mut self, every: f64) {
+        self.shots = Some(ShotRecorder {
+            every: every.max(self.config.dt),
+            next: 0.0,
+            shots: Vec::new(),
+        });
+    }
+
+    /// The shots recorded so far ([`Simulation::record_shots`]).
+    pub fn shots(&self) -> &[CameraShot] {
+        self.shots.as_ref().map_or(&[], |r| &r.shots)
+    }
+
+    /// Records a shot of the exposure at `t` if one is due.
+    fn maybe_shoot(&mut self, t: f64, measured: bool) {
+        let Some(rec) = self.shots.as_mut() else {
+            return;
+        };
+        if t + 1e-9 < rec.next {
+            return;
+        }
+        rec.next += rec.every * ((t - rec.next) / rec.every).floor().max(0.0) + rec.every;
+        let v = self.vision.as_deref();
+        rec.shots.push(CameraShot {
+            t,
+            q: self.q.as_slice().to_vec(),
+            y: measured.then(|| self.exposed.y.to_vec()),
+            observations: v.map(|v| v.last.clone()),
+            render: v.map(|v| v.settings.clone()),
+        });
     }
 
     /// The image pipeline, if one is set.
@@ -385,6 +448,7 @@ impl<const N: usize> Simulation<N> {
             pending_start: 0,
             pending_len: 0,
             failure: None,
+            shots: None,
             dynamics_note: None,
             pose_at: None,
             feature,
@@ -603,10 +667,12 @@ impl<const N: usize> Simulation<N> {
                             &pose.translation,
                             &mut self.exposed,
                         ) {
+                            self.maybe_shoot(t, false);
                             self.failure = Some((t, c));
                             return false;
                         }
                     }
+                    self.maybe_shoot(t, true);
                     let truth = &self.capture.observation().y;
                     for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.exposed.y).zip(truth) {
                         *acc += (m - t) * (m - t);
