@@ -21,6 +21,7 @@ mod program;
 mod robot_generated;
 mod sim_alloc;
 mod sim_conditions;
+mod sim_faults;
 mod sim_features;
 mod sim_history;
 mod sim_paper;

@@ -123,3 +123,41 @@ fn a_tick_with_the_depth_projection_does_not_allocate() {
         after - before
     );
 }
+
+/// Simulation steps under every analytic fault (drops, jitter, an occlusion, outliers
+/// and the gate: holds, refusals, events) allocate nothing either.
+#[test]
+fn simulation_steps_under_faults_do_not_allocate() {
+    let mut scn = crate::sim_support::scenario_with(
+        "point_arm3",
+        "\n[vision]\nlatency = 0.01\n\n[faults]\ndrop_probability = 0.05\ndrop_burst = 3\n\
+         latency_jitter = 0.02\noutlier_probability = 0.1\ngate = 5.0\n\
+         occlusions = [{ param = \"x\", from = 0.1, to = 0.2 }]\n",
+    )
+    .unwrap();
+    scn.file.timing.duration = 1.0;
+    let mut sim = build::<3>(&scn);
+    assert!(sim.advance());
+    let before = allocations();
+    let mut steps = 0;
+    while sim.advance() {
+        steps += 1;
+    }
+    let after = allocations();
+    assert_eq!(steps, 999, "{:?}", sim.failure());
+    let sv = sim.supervision_summary();
+    assert!(
+        sv.dropped_frames > 0 && sv.rejected_frames > 0 && sv.out_of_order_frames > 0,
+        "{sv:?}"
+    );
+    assert!(
+        sv.missing_frames > sv.rejected_frames && sv.holds > 1,
+        "{sv:?}"
+    );
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in {steps} steps",
+        after - before
+    );
+}

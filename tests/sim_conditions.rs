@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use crate::sim_support::{build, every_step, model, scenario, scenario_path};
 use nalgebra::SVector;
-use vs_runtime::camera::{Frame, NoiseRng, ViewCondition};
+use vs_runtime::camera::{Frame, NoiseRng};
 use vs_runtime::controller::{camera_rt, Condition};
 use vs_runtime::feature::c_of;
 use vs_sim::scenario::Scenario;
@@ -137,35 +137,7 @@ fn non_positive_depth_estimate_is_reported() {
     assert_eq!(s.first_depth_warning, Some(0.0));
 }
 
-#[test]
-fn leaving_the_view_stops_the_run_with_a_typed_condition() {
-    let mut scn = scenario("point_arm3");
-    every_step(&mut scn, 1e-3, 2.0, 10);
-    scn.file.gains.b = vs_sim::scenario::Scalars(vec![3e-3]);
-    scn.file.gains.k1 = vs_sim::scenario::Scalars(vec![0.0]);
-    let mut sim = build::<3>(&scn);
-    let s = sim.run("overshoot", |_, _| {});
-    let (t, cond) = sim
-        .failure()
-        .expect("the undamped high-gain run should leave the view");
-    assert!(
-        matches!(cond, Condition::View(ViewCondition::OutOfView { .. })),
-        "{cond:?}"
-    );
-    // The run stops at the failure, long before its 2 s: the simulated time ends there.
-    assert!(t > 0.0 && t < 1.0, "left the view at {t} s");
-    assert!(
-        (s.sim_seconds - t).abs() <= 1e-3 + 1e-12,
-        "{} vs {t}",
-        s.sim_seconds
-    );
-    assert!(!s.converged);
-    let fail = s.failure.expect("a failure in the summary");
-    assert_eq!(fail.time, t);
-    assert_eq!(fail.condition, cond);
-    assert_eq!(fail.kind(), "out_of_view");
-    assert!(fail.to_string().contains("left the field of view"), "{s}");
-}
+// Leaving the view: tests/sim_faults.rs (the supervisor holds the robot).
 
 fn scenario_error(name: &str, edit: impl Fn(&str) -> String) -> String {
     let path = scenario_path(name);

@@ -83,3 +83,14 @@ pub fn lyapunov_stats(log: &SimLog) -> (f64, f64) {
     }
     (rise / v0, vpar / v0)
 }
+
+/// `scenarios/<name>.toml` with `extra` TOML appended (new tables), as a user would edit
+/// it.
+///
+/// # Errors
+/// The scenario's error, as text.
+pub fn scenario_with(name: &str, extra: &str) -> Result<Scenario, String> {
+    let path = scenario_path(name);
+    let text = std::fs::read_to_string(&path).unwrap() + extra;
+    Scenario::from_str(&text, path).map_err(|e| e.to_string())
+}

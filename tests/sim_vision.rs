@@ -1,15 +1,13 @@
 //! The image pipeline in the loop (`[vision] pipeline = "image"`): every camera frame
 //! rendered, its primitives detected and tracked in their search windows, y from them by
 //! the generated `from_image`; a lost primitive stops the run with a typed condition.
-use crate::sim_support::{model, scenario_path};
+use crate::sim_support::{model, scenario_with};
 use vs_runtime::controller::Condition;
-use vs_sim::log::Summary;
+use vs_sim::log::{EventKind, Summary};
 use vs_sim::scenario::Scenario;
 
 fn point(extra: &str) -> Result<Scenario, String> {
-    let path = scenario_path("point_arm3");
-    let text = std::fs::read_to_string(&path).unwrap() + extra;
-    Scenario::from_str(&text, path).map_err(|e| e.to_string())
+    scenario_with("point_arm3", extra)
 }
 
 fn run(scn: &Scenario) -> Summary {
@@ -56,23 +54,46 @@ fn point_arm3_converges_on_measured_images() {
 }
 
 #[test]
-fn a_lost_primitive_stops_the_run_with_a_typed_condition() {
+fn a_primitive_never_found_holds_the_robot_with_a_typed_condition() {
     // an occluder between the camera and the point from the start: the dot is never found
     let base = point("").unwrap();
     let sim = base.build::<3>(model(&base)).unwrap();
-    let (r, t) = vs_runtime::controller::camera_rt(sim.plant(), sim.state().0);
-    let _ = r;
+    let (_, t) = vs_runtime::controller::camera_rt(sim.plant(), sim.state().0);
     let mid: Vec<f64> = (0..3).map(|i| 0.5 * (t[i] + sim.lambda()[i])).collect();
-    let scn = point(&format!(
+    let mut scn = point(&format!(
         "\n[vision]\npipeline = \"image\"\n\n[scene]\noccluders = [ {{ center = [{}, {}, {}], radius = 0.03 }} ]\n",
         mid[0], mid[1], mid[2]
     ))
     .unwrap();
-    let s = run(&scn);
-    let f = s.failure.expect("the run must stop");
-    assert_eq!(f.condition, Condition::MeasurementLost { param: 0 });
-    assert_eq!(f.condition.kind(), "measurement_lost");
+    scn.file.timing.duration = 1.0;
+    let (s, log) = scn.run::<3>(model(&scn), |_, _| {}).unwrap();
+    // not a failure: the robot is held (gravity compensation and damping) all along
+    assert_eq!(s.failure, None, "{s}");
     assert!(!s.converged);
+    let sv = &s.supervision;
+    assert_eq!(sv.held_at_end.as_deref(), Some("measurement_lost"), "{s}");
+    assert_eq!(sv.missing_frames, 101, "{s}");
+    let hold = sv.first(EventKind::Hold).unwrap();
+    assert_eq!(
+        hold.condition,
+        Some(Condition::MeasurementLost { param: 0 })
+    );
+    assert!(
+        s.to_string().contains("held at the end: measurement_lost"),
+        "{s}"
+    );
+    // held at rest: the model is the plant, so g(q) holds it exactly; θ̂ never moves
+    let (q0, th0) = (log.q(0).to_vec(), log.theta(0).to_vec());
+    for i in 0..log.len() {
+        let dq = log
+            .q(i)
+            .iter()
+            .zip(&q0)
+            .fold(0.0_f64, |a, (x, y)| a.max((x - y).abs()));
+        assert!(dq < 1e-9, "row {i}: moved {dq} rad");
+        assert_eq!(log.theta(i), &th0[..]);
+        assert_eq!(log.beta(i), 0.0);
+    }
 }
 
 #[test]

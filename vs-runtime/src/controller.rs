@@ -146,6 +146,29 @@ pub enum Condition {
         /// Index of the parameter (in the feature's parameters).
         param: usize,
     },
+    /// The newest valid frame is `age` seconds old, more than the supervisor's `max_age`
+    /// (frames dropped or late): the robot is held ([`crate::supervisor`]).
+    MeasurementStale {
+        /// Age of the newest valid frame at the tick (s).
+        age: f64,
+    },
+    /// A frame was rejected as inconsistent: row `row` of its y is `residual` (feature
+    /// units) from the prediction of the frames before it, beyond the gate (an outlier,
+    /// e.g. a spurious detection), or not finite (`residual` NaN).
+    MeasurementRejected {
+        /// Feature row.
+        row: usize,
+        /// |y − prediction| (feature units).
+        residual: f64,
+    },
+    /// A frame arrived after a newer one (latency jitter) and was discarded: its exposure
+    /// is `behind` seconds older than the frame in use.
+    FrameOutOfOrder {
+        /// How much older than the frame in use (s).
+        behind: f64,
+    },
+    /// No frame has arrived yet (the pipeline's latency at the start of a run).
+    NoMeasurementYet,
 }
 
 impl Condition {
@@ -160,6 +183,10 @@ impl Condition {
             Condition::NonFiniteInput => "non_finite_input",
             Condition::NonFiniteOutput => "non_finite_output",
             Condition::MeasurementLost { .. } => "measurement_lost",
+            Condition::MeasurementStale { .. } => "measurement_stale",
+            Condition::MeasurementRejected { .. } => "measurement_rejected",
+            Condition::FrameOutOfOrder { .. } => "frame_out_of_order",
+            Condition::NoMeasurementYet => "no_measurement_yet",
         }
     }
 }
@@ -180,8 +207,25 @@ impl std::fmt::Display for Condition {
             Condition::NonFiniteOutput => write!(f, "non-finite controller output (τ or dθ̂/dt)"),
             Condition::MeasurementLost { param } => write!(
                 f,
-                "the image measurement of parameter {param} was lost (the run stops: holding the robot until reacquisition is not built yet)"
+                "the image measurement of parameter {param} was lost (not found, merged with \
+                 another primitive, ambiguous or at the image border)"
             ),
+            Condition::MeasurementStale { age } => write!(
+                f,
+                "the newest valid frame is {:.1} ms old, older than the supervisor's max_age",
+                age * 1e3
+            ),
+            Condition::MeasurementRejected { row, residual } => write!(
+                f,
+                "a frame was rejected: row {row} of y is {residual:.3e} from the prediction \
+                 of the frames before it, beyond the gate (an outlier), or not finite"
+            ),
+            Condition::FrameOutOfOrder { behind } => write!(
+                f,
+                "a frame arrived {:.1} ms older than the frame in use and was discarded",
+                behind * 1e3
+            ),
+            Condition::NoMeasurementYet => write!(f, "no camera frame has arrived yet"),
         }
     }
 }
@@ -248,6 +292,8 @@ struct Work {
     eta: Box<[f64]>,
     probe: Box<[f64]>,
     dir: Box<[f64]>,
+    /// The image term `−J_cᵀ(Â_cᵀBΔy + ½ΣΔy_i(BΔy)_i ∂ẑ_i/∂ξ)` of the last evaluation.
+    image_tau: Box<[f64]>,
 }
 
 /// The adaptive controller for a feature on a robot with `N` joints. See the
@@ -374,6 +420,7 @@ impl<const N: usize> Controller<N> {
             eta: zeros(m * p),
             probe: zeros(p),
             dir: zeros(p),
+            image_tau: zeros(N),
         };
         let mut ctrl = Self {
             history: History::new(policy, capacity, &gains.k3, p),
@@ -611,6 +658,13 @@ impl<const N: usize> Controller<N> {
         }
     }
 
+    /// The image term of the last [`Controller::evaluate`] (N·m / N):
+    /// `−J_cᵀ(Â_cᵀBΔy + ½ Σ_i Δy_i (BΔy)_i ∂ẑ_i/∂ξ)`, the part of τ that acts on the
+    /// measurement (τ = g − K1 q̇ + this).
+    pub fn last_image_torque(&self) -> SVector<f64, N> {
+        SVector::from_column_slice(&self.work.image_tau)
+    }
+
     /// `g(q) − K1 q̇`: the torque to hold when no image is available (N·m).
     pub fn hold_torque(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N> {
         self.robot.gravity_torque(q) - self.k1.component_mul(qd)
@@ -679,7 +733,9 @@ impl<const N: usize> Controller<N> {
                 wrench[j] += w.a[i][j] * w.bdy[i] + h * w.dz[i][j];
             }
         }
-        let tau = g - self.k1.component_mul(qd) - jc.tr_mul(&wrench);
+        let image_tau = -jc.tr_mul(&wrench);
+        w.image_tau.copy_from_slice(image_tau.as_slice());
+        let tau = g - self.k1.component_mul(qd) + image_tau;
 
         // Regressor term of the adaptive law: Yᵀ q̇ = Y_cᵀ ξ.
         let xi = jc * qd;

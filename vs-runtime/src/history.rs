@@ -130,7 +130,9 @@ pub struct History {
     /// `(P + ε I)⁻¹` for the novelty policy (empty otherwise), by rows.
     pinv: Box<[f64]>,
     eps: f64,
-    last: Option<LastImage>,
+    /// The last stored image (its buffer allocated at construction), once one is.
+    last: LastImage,
+    have_last: bool,
     offered: usize,
     /// Scratch: the offered image's `W` (m × dim) and `ζ`, `D W`, `U` (dim × m), and the
     /// m × m matrix of the novelty test (nalgebra, factored in place).
@@ -168,7 +170,12 @@ impl History {
             r: zeros(dim),
             pinv: zeros(if novelty { dim * dim } else { 0 }),
             eps: 0.0,
-            last: None,
+            last: LastImage {
+                r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                position: [0.0; 3],
+                y: zeros(m),
+            },
+            have_last: false,
             offered: 0,
             w_new: zeros(m * dim),
             zeta_new: zeros(m),
@@ -272,7 +279,8 @@ impl History {
                 min_rotation,
                 min_dy,
             } => {
-                if let Some(last) = &self.last {
+                if self.have_last {
+                    let last = &self.last;
                     let dt = dist3(&meta.position, &last.position);
                     let dr = rotation_angle(&meta.r, &last.r);
                     let dy = meta
@@ -402,21 +410,10 @@ impl History {
         self.w_store[j * m * d..(j + 1) * m * d].copy_from_slice(&self.w_new);
         self.zeta_store[j * m..(j + 1) * m].copy_from_slice(&self.zeta_new);
         self.times.push(meta.t);
-        match &mut self.last {
-            Some(last) if last.y.len() == meta.y.len() => {
-                last.r = meta.r;
-                last.position = meta.position;
-                last.y.copy_from_slice(meta.y);
-            }
-            // the first stored image (once per history)
-            _ => {
-                self.last = Some(LastImage {
-                    r: meta.r,
-                    position: meta.position,
-                    y: meta.y.into(),
-                })
-            }
-        }
+        self.last.r = meta.r;
+        self.last.position = meta.position;
+        self.last.y.copy_from_slice(meta.y);
+        self.have_last = true;
     }
 
     /// `out = P θ + r` (the accumulated `Σ_j W_jᵀ K3 e_j`). Cost O(dim θ²), independent

@@ -2,7 +2,8 @@
 //!
 //! Modules: [`robot`] (URDF, kinematics, camera Jacobian, dynamics), [`feature`] (the
 //! interface of generated features), [`camera`] (intrinsics, field of view, noise, rate),
-//! [`controller`] (the adaptive law of §IV), [`history`] (stored images, `P θ̂ + r`).
+//! [`controller`] (the adaptive law of §IV), [`history`] (stored images, `P θ̂ + r`), [`supervisor`] (what the controller does
+//! when the measurement is late, missing or inconsistent).
 //!
 //! Its only normal dependencies are nalgebra and, behind the default-on cargo feature
 //! `urdf`, the URDF parser: a robot program links it without the simulator. The
@@ -14,3 +15,4 @@ pub mod controller;
 pub mod feature;
 pub mod history;
 pub mod robot;
+pub mod supervisor;

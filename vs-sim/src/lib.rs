@@ -2,7 +2,8 @@
 //! controller crate [`vs_runtime`].
 //!
 //! Modules: [`sim`] (RK4 closed-loop simulator: rigid-body robot, camera, adaptive
-//! controller), [`scenario`] (TOML scenarios, generic runner), [`log`] (CSV log,
+//! controller), [`faults`] (seeded camera faults: dropped frames, jitter, occlusions,
+//! outliers), [`scenario`] (TOML scenarios, generic runner), [`log`] (CSV log,
 //! summary), [`plot`] (PNG/SVG plots).
 //!
 //! What runs on a robot (the `Feature` interface, the controller, the image history, the
@@ -11,6 +12,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod faults;
 pub mod log;
 pub mod plot;
 pub mod scenario;

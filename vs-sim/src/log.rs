@@ -15,6 +15,8 @@
 //! | `V`, `V_kin`, `V_img`, `V_par` | Lyapunov function of eq. 24 and its three terms: `½ q̇ᵀ H q̇`, `½ Δyᵀ Z B Δy`, `½ Δθᵀ Γ Δθ` |
 //! | `max_abs_dy` | `max_i |Δy_i|` |
 //! | `images` | number of stored images |
+//! | `beta` | weight of the image term in τ at the last tick: 1 servoing, 0 held, between while fading ([`vs_runtime::supervisor`]) |
+//! | `frame_age` | age of the frame the law acted on at the last tick (s); NaN while held |
 
 use std::fmt;
 use std::fmt::Write as _;
@@ -67,7 +69,7 @@ pub struct SimLog {
 }
 
 /// Column offsets of the named scalar columns after θ̂ (relative to the θ̂ block end).
-const TAIL: [&str; 7] = [
+const TAIL: [&str; 9] = [
     "theta_err",
     "V",
     "V_kin",
@@ -75,6 +77,8 @@ const TAIL: [&str; 7] = [
     "V_par",
     "max_abs_dy",
     "images",
+    "beta",
+    "frame_age",
 ];
 
 impl SimLog {
@@ -169,6 +173,7 @@ impl SimLog {
         theta_err: f64,
         v: [f64; 4],
         images: usize,
+        supervision: [f64; 2],
     ) {
         let max_abs_dy = dy.iter().fold(0.0_f64, |a, d| a.max(d.abs()));
         if self.provisional {
@@ -193,6 +198,7 @@ impl SimLog {
         self.data.extend_from_slice(&v);
         self.data.push(max_abs_dy);
         self.data.push(images as f64);
+        self.data.extend_from_slice(&supervision);
     }
 
     /// Number of rows.
@@ -275,6 +281,16 @@ impl SimLog {
     /// Stored images at row `i`.
     pub fn images(&self, i: usize) -> usize {
         self.tail(i, 6) as usize
+    }
+
+    /// Weight β of the image term at row `i` (1: servoing, 0: held).
+    pub fn beta(&self, i: usize) -> f64 {
+        self.tail(i, 7)
+    }
+
+    /// Age of the frame the law acted on at row `i` (s; NaN while held).
+    pub fn frame_age(&self, i: usize) -> f64 {
+        self.tail(i, 8)
     }
 
     /// Writes the log as CSV with the `csv` crate (RFC 4180: a header line, then one
@@ -397,6 +413,9 @@ pub struct Summary {
     pub dead_zone_ticks: usize,
     /// Why and when the run stopped early, if it did.
     pub failure: Option<Failure>,
+    /// What the measurement supervisor did: faults, holds, refused frames and every
+    /// event ([`vs_runtime::supervisor`], `[faults]`).
+    pub supervision: SupervisionSummary,
     /// Offered log rows per stored row: 1, or a power of 2 when a long run made the
     /// bounded log decimate ([`SimLog`]); the log-based figures (time to 1 %, largest
     /// rise of V) are then at that coarser spacing.
@@ -410,6 +429,90 @@ pub struct Summary {
     /// The plant's rigid-body dynamics: generated code of a model, or the generic
     /// algorithm (with the reason when a generated model was refused).
     pub dynamics: Dynamics,
+}
+
+/// What happened to the measurement along a run (`summary.json`'s `supervision`).
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct SupervisionSummary {
+    /// The supervisor's oldest usable frame (s).
+    pub max_age: f64,
+    /// The supervisor's fade time of the image term (s).
+    pub ramp: f64,
+    /// Frames dropped by `[faults]` (never delivered).
+    pub dropped_frames: usize,
+    /// Outliers injected by `[faults]`.
+    pub outliers_injected: usize,
+    /// Exposures the pipeline gave no measurement for (a primitive lost, the feature out
+    /// of view), or rejected by the gate.
+    pub missing_frames: usize,
+    /// Frames rejected by the consistency gate.
+    pub rejected_frames: usize,
+    /// Frames discarded for arriving after a newer one.
+    pub out_of_order_frames: usize,
+    /// Number of holds (transitions from acting to holding; the wait for the first
+    /// frame counts when there is one).
+    pub holds: usize,
+    /// Controller ticks held.
+    pub held_ticks: usize,
+    /// Held time (s): held ticks × controller period.
+    pub held_seconds: f64,
+    /// Why the robot was held at the end of the run, if it was.
+    pub held_at_end: Option<String>,
+    /// The events, in time order (at most [`MAX_EVENTS`]).
+    pub events: Vec<Event>,
+    /// Events beyond [`MAX_EVENTS`], counted but not recorded.
+    pub events_not_recorded: usize,
+}
+
+impl SupervisionSummary {
+    /// The first recorded event of kind `event`.
+    pub fn first(&self, event: EventKind) -> Option<&Event> {
+        self.events.iter().find(|e| e.event == event)
+    }
+}
+
+/// Most events a run records ([`SupervisionSummary::events`]); the event buffer is
+/// reserved up front so that recording does not allocate.
+pub const MAX_EVENTS: usize = 4096;
+
+/// What a measurement event was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The robot starts being held (the condition says why).
+    Hold,
+    /// The law acts again after a hold.
+    Resume,
+    /// A frame was dropped (`[faults]`).
+    Dropped,
+    /// An exposure had no measurement (lost primitive, out of view).
+    Missing,
+    /// A frame was refused (rejected by the gate, or out of order).
+    Refused,
+}
+
+/// One measurement event. In `summary.json`:
+/// `{"time": 1.02, "event": "hold", "kind": "measurement_lost", "message": "..."}`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Event {
+    /// Simulated time (s): the tick for holds and resumptions, the exposure for frames.
+    pub time: f64,
+    /// What happened.
+    pub event: EventKind,
+    /// The condition (for a resumption: the one that caused the hold).
+    pub condition: Option<Condition>,
+}
+
+impl Serialize for Event {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("Event", 4)?;
+        st.serialize_field("time", &self.time)?;
+        st.serialize_field("event", &self.event)?;
+        st.serialize_field("kind", &self.condition.map(|c| c.kind()))?;
+        st.serialize_field("message", &self.condition.map(|c| c.to_string()))?;
+        st.end()
+    }
 }
 
 /// Which rigid-body dynamics the simulated plant used. In `summary.json`:
@@ -499,6 +602,8 @@ pub struct RunFacts {
     pub theta_true: Vec<f64>,
     /// See [`Summary::dynamics`].
     pub dynamics: Dynamics,
+    /// See [`Summary::supervision`].
+    pub supervision: SupervisionSummary,
     /// Scenario name.
     pub scenario: String,
     /// Feature name.
@@ -591,7 +696,10 @@ impl Summary {
         } else {
             (None, None)
         };
-        let converged = facts.failure.is_none() && time_to_band.is_some() && rows > 0;
+        let converged = facts.failure.is_none()
+            && facts.supervision.held_at_end.is_none()
+            && time_to_band.is_some()
+            && rows > 0;
         Summary {
             scenario: facts.scenario,
             feature: facts.feature,
@@ -635,6 +743,7 @@ impl Summary {
             depth_projections_infeasible: facts.robust.infeasible,
             dead_zone_ticks: facts.robust.dead_zone,
             failure: facts.failure,
+            supervision: facts.supervision,
             log_stride: log.stride(),
             dynamics: facts.dynamics,
             sim_seconds: facts.sim_seconds,
@@ -742,6 +851,24 @@ impl std::fmt::Display for Summary {
                 self.vision_frames
             )?;
         }
+        let sv = &self.supervision;
+        if sv.holds > 0 || sv.missing_frames + sv.dropped_frames + sv.out_of_order_frames > 0 {
+            write!(
+                f,
+                "\n  measurement: {} dropped, {} missing, {} rejected, {} out of order; held {} \
+                 time(s), {:.3} s in all{}",
+                sv.dropped_frames,
+                sv.missing_frames,
+                sv.rejected_frames,
+                sv.out_of_order_frames,
+                sv.holds,
+                sv.held_seconds,
+                match &sv.held_at_end {
+                    Some(k) => format!(" (held at the end: {k})"),
+                    None => String::new(),
+                }
+            )?;
+        }
         Ok(())
     }
 }
@@ -767,6 +894,7 @@ mod tests {
                 0.1,
                 [*v, 0.0, 0.0, 0.0],
                 i,
+                [1.0, 0.0],
             );
         }
         let s = Summary::from_log(
@@ -807,7 +935,7 @@ mod tests {
         log.write_csv(&mut csv).unwrap();
         let text = String::from_utf8(csv).unwrap();
         assert!(text.starts_with(
-            "t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images\n"
+            "t,q.j,qd.j,tau.j,y0,dy0,theta.a,theta_err,V,V_kin,V_img,V_par,max_abs_dy,images,beta,frame_age\n"
         ));
         assert_eq!(text.lines().count(), 7);
         // no noise: the band is 1 %, settling as to 1 %
@@ -839,6 +967,7 @@ mod tests {
             0.1,
             [1.0, 0.0, 0.0, 0.0],
             6,
+            [1.0, 0.0],
         );
         let facts = |noise: Vec<f64>| RunFacts {
             measurement_noise_rms: noise,
@@ -869,6 +998,7 @@ mod tests {
             0.0,
             [t, 0.0, 0.0, 0.0],
             0,
+            [1.0, 0.0],
         );
     }
 

@@ -89,6 +89,7 @@ use vs_runtime::controller::{camera_rt, Controller, Gains};
 use vs_runtime::feature::{FeatureInfo, FeatureModel, ParamInfo, ParamKind};
 use vs_runtime::history::SelectionPolicy;
 use vs_runtime::robot::{GeneratedModel, Robot, RobotError, UrdfOptions};
+use vs_runtime::supervisor::SupervisorConfig;
 
 /// The whole scenario file.
 #[derive(Clone, Debug, Deserialize)]
@@ -119,6 +120,9 @@ pub struct ScenarioFile {
     /// `[vision]`: how the camera measures y.
     #[serde(default)]
     pub vision: VisionSpec,
+    /// `[faults]`: seeded camera faults and the measurement supervisor's settings
+    /// ([`crate::faults`]).
+    pub faults: Option<crate::faults::FaultSpec>,
 }
 
 /// `[vision]`: `pipeline = "analytic"` (the default: the model's y plus `camera.noise_std`)
@@ -1062,10 +1066,104 @@ impl Scenario {
             sim.set_vision(v);
         }
         sim.set_latency(f.vision.latency);
+        if let Some(spec) = &f.faults {
+            let period = sim.config().camera_every as f64 * sim.config().dt;
+            let (faults, sup) =
+                self.faults(spec, &*sim.feature().clone(), f.vision.latency, period)?;
+            sim.set_faults(faults, Some(sup));
+        }
         if let Some(e) = refused {
             sim.set_dynamics_note(e.to_string());
         }
         Ok(sim)
+    }
+
+    /// `[faults]`, checked: the faults and the supervisor's settings.
+    fn faults(
+        &self,
+        spec: &crate::faults::FaultSpec,
+        feature: &dyn vs_runtime::feature::FeatureModel,
+        latency: f64,
+        period: f64,
+    ) -> Result<(crate::faults::Faults, SupervisorConfig), ScenarioError> {
+        use crate::faults::{Faults, Occlusion};
+        let info = feature.info();
+        let prob = |name: &str, p: f64| {
+            if (0.0..=1.0).contains(&p) {
+                Ok(p)
+            } else {
+                Err(self.err(format!(
+                    "faults.{name}: must be a probability in [0, 1], got {p}"
+                )))
+            }
+        };
+        let nonneg = |name: &str, x: f64| {
+            if x >= 0.0 && x.is_finite() {
+                Ok(x)
+            } else {
+                Err(self.err(format!("faults.{name}: must be ≥ 0 and finite, got {x}")))
+            }
+        };
+        let burst = spec.drop_burst.unwrap_or(1);
+        if burst == 0 {
+            return Err(self.err("faults.drop_burst: must be at least 1 frame"));
+        }
+        let mut occlusions = Vec::new();
+        for (i, o) in spec.occlusions.iter().enumerate() {
+            let Some(param) = info.params.iter().position(|p| p.name == o.param) else {
+                return Err(self.err(format!(
+                    "faults.occlusions[{i}].param: the feature `{}` has no parameter `{}`; its \
+                     parameters are {}",
+                    info.name,
+                    o.param,
+                    info.params
+                        .iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            };
+            if !(o.from.is_finite() && o.to.is_finite() && o.from >= 0.0 && o.to > o.from) {
+                return Err(self.err(format!(
+                    "faults.occlusions[{i}]: needs 0 ≤ from < to (s), got from = {}, to = {}",
+                    o.from, o.to
+                )));
+            }
+            occlusions.push(Occlusion {
+                param,
+                from: o.from,
+                to: o.to,
+            });
+        }
+        let faults = Faults {
+            seed: spec.seed.unwrap_or(self.file.camera.seed.wrapping_add(1)),
+            drop_probability: prob("drop_probability", spec.drop_probability)?,
+            drop_burst: burst,
+            latency_jitter: nonneg("latency_jitter", spec.latency_jitter)?,
+            occlusions,
+            outlier_probability: prob("outlier_probability", spec.outlier_probability)?,
+            outlier_size: nonneg("outlier_size", spec.outlier_size.unwrap_or(30.0))?,
+        };
+        let mut sup = SupervisorConfig::for_camera(period, latency + faults.latency_jitter);
+        if let Some(a) = spec.max_age {
+            sup.max_age = nonneg("max_age", a)?;
+        }
+        if let Some(r) = spec.ramp {
+            sup.ramp = nonneg("ramp", r)?;
+        }
+        if let Some(g) = &spec.gate {
+            let g = g
+                .expand(info.m, "faults.gate", "one per feature row")
+                .map_err(|e| self.err(e))?;
+            if let Some(i) = g.iter().position(|v| !(*v > 0.0 && v.is_finite())) {
+                return Err(self.err(format!(
+                    "faults.gate[{i}]: must be a positive number (feature units), got {}",
+                    g[i]
+                )));
+            }
+            sup.gate = g;
+        }
+        Ok((faults, sup))
     }
 
     /// The image pipeline of `[vision] pipeline = "image"`: the scene (`[scene]` or the

@@ -43,11 +43,15 @@ use nalgebra::SVector;
 
 use std::sync::Arc;
 
-use crate::log::{Dynamics, Failure, RunFacts, SimLog, Summary};
+use crate::faults::{Faults, Injector};
+use crate::log::{
+    Dynamics, Event, EventKind, Failure, RunFacts, SimLog, Summary, SupervisionSummary, MAX_EVENTS,
+};
 use vs_runtime::camera::{Camera, CaptureBuffers, Frame};
 use vs_runtime::controller::{Condition, Controller};
 use vs_runtime::feature::FeatureModel;
 use vs_runtime::robot::{Robot, RowsPose};
+use vs_runtime::supervisor::{Supervisor, SupervisorConfig, Verdict};
 
 /// Step counts of the schedule (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -145,9 +149,15 @@ pub struct Simulation<const N: usize> {
     qd: SVector<f64, N>,
     tau: SVector<f64, N>,
     step: usize,
-    /// The latest frame (valid once `have_frame`).
-    frame: Frame,
-    have_frame: bool,
+    /// Decides at every tick whether the law may act on the newest frame.
+    supervisor: Supervisor<N>,
+    /// Seeded camera faults.
+    injector: Injector,
+    /// The last tick's β and frame age (log columns).
+    supervision: [f64; 2],
+    /// Measurement events, reserved up front ([`MAX_EVENTS`]).
+    events: Vec<Event>,
+    events_not_recorded: usize,
     capture: CaptureBuffers,
     /// Buffers of a log row: true y, Δy, θ̂ before the tick, and an observation.
     row_y: Box<[f64]>,
@@ -160,12 +170,10 @@ pub struct Simulation<const N: usize> {
     /// The image pipeline, when the measurement is made in rendered images.
     vision: Option<Box<VisionLoop>>,
     /// Processing latency (s): a frame reaches the controller this long after its
-    /// exposure. Frames in flight wait in a ring of `pending` (oldest at `pending_start`).
+    /// exposure (plus the faults' jitter). Frames in flight wait in `pending`.
     latency: f64,
     exposed: Frame,
-    pending: Box<[Frame]>,
-    pending_start: usize,
-    pending_len: usize,
+    pending: Box<[InFlight]>,
     /// Σ over the frames of (measured y − true y)², per row, and the number of frames:
     /// the measurement noise the summary's settling band accounts for.
     noise_sq: Box<[f64]>,
@@ -222,14 +230,18 @@ impl VisionLoop {
         }
     }
 
-    /// Renders the frame at pose (r by rows, t), measures it and writes y and s into
-    /// `frame`; otherwise the condition (`frame` unchanged): a lost parameter, or
-    /// degenerate images.
+    /// Renders the frame exposed at `frame.t` at pose (r by rows, t), measures it and
+    /// writes y and s into `frame`; otherwise the condition (`frame` unchanged): a lost
+    /// parameter, or degenerate images. The parameters `faults` occludes at `frame.t` are
+    /// not rendered; `spurious = Some((u, offset))` adds a spurious primitive next to the
+    /// parameter `⌊u · params⌋`, `offset` px beside it.
     fn measure(
         &mut self,
         feature: &dyn FeatureModel,
         r: &crate::sim::Mat3Rows,
         t: &[f64; 3],
+        faults: &Injector,
+        spurious: Option<(f64, f64)>,
         frame: &mut Frame,
     ) -> Result<(), Condition> {
         self.view.r = *r;
@@ -237,7 +249,23 @@ impl VisionLoop {
         self.settings.seed = self.settings.seed.wrapping_add(1);
         // tracked frames: only the search windows are rendered and searched
         let spans = self.camera.windows(self.view.width, self.view.height);
-        let img = vs_vision::render::render_spans(&self.view, &self.scene, &self.settings, &spans);
+        let params = feature.info().params.len();
+        let hidden = |k: usize| k < params && faults.is_occluded(k, frame.t);
+        let img = if spurious.is_some() || (0..params).any(hidden) {
+            let mut scene: Vec<_> = (0..self.scene.len())
+                .filter(|&k| !hidden(k))
+                .map(|k| self.scene[k].clone())
+                .collect();
+            if let Some((u, offset)) = spurious {
+                let k = ((u * params as f64) as usize).min(params.saturating_sub(1));
+                if let Some(x) = spurious_near(&self.scene[k], &self.view, offset) {
+                    scene.push(x);
+                }
+            }
+            vs_vision::render::render_spans(&self.view, &scene, &self.settings, &spans)
+        } else {
+            vs_vision::render::render_spans(&self.view, &self.scene, &self.settings, &spans)
+        };
         self.last = self.camera.measure_windowed(&img);
         let k = vs_vision::measure::intrinsics_matrix(&self.view);
         self.frames += 1;
@@ -257,6 +285,68 @@ impl VisionLoop {
                 Condition::View(vs_runtime::camera::ViewCondition::NonFinite)
             }
         })
+    }
+}
+
+/// A primitive like `p`, moved `offset` px sideways on the image of `view` (along the
+/// camera's x axis for a dot; across a segment's image): a spurious detection next to
+/// it. `None` for an occluder, or a primitive behind the camera.
+fn spurious_near(
+    p: &vs_vision::render::Primitive,
+    view: &vs_vision::render::View,
+    offset: f64,
+) -> Option<vs_vision::render::Primitive> {
+    use vs_vision::render::Primitive;
+    let axis = |j: usize| [view.r[0][j], view.r[1][j], view.r[2][j]];
+    let fu = view.intrinsics[0];
+    let shift = |x: &[f64; 3], a: &[f64; 3]| -> Option<[f64; 3]> {
+        let z = view.to_camera(x)[2];
+        (z > view.min_depth).then(|| {
+            let d = offset * z / fu;
+            [x[0] + d * a[0], x[1] + d * a[1], x[2] + d * a[2]]
+        })
+    };
+    match p {
+        Primitive::Dot { center, radius } => Some(Primitive::Dot {
+            center: shift(center, &axis(0))?,
+            radius: *radius,
+        }),
+        Primitive::Segment { a, b, width } => {
+            let (pa, pb) = (view.project(a)?, view.project(b)?);
+            // across the image segment: the camera axis more perpendicular to it
+            let ax = if (pb[0] - pa[0]).abs() > (pb[1] - pa[1]).abs() {
+                axis(1)
+            } else {
+                axis(0)
+            };
+            Some(Primitive::Segment {
+                a: shift(a, &ax)?,
+                b: shift(b, &ax)?,
+                width: *width,
+            })
+        }
+        Primitive::Occluder { .. } => None,
+    }
+}
+
+/// A frame between its exposure and its arrival at the controller.
+struct InFlight {
+    frame: Frame,
+    /// Arrival time (s).
+    arrival: f64,
+    /// The pipeline had no measurement for this exposure, and why.
+    missing: Option<Condition>,
+    used: bool,
+}
+
+impl InFlight {
+    fn new(info: &vs_runtime::feature::FeatureInfo) -> Self {
+        InFlight {
+            frame: Frame::new(info),
+            arrival: 0.0,
+            missing: None,
+            used: false,
+        }
     }
 }
 
@@ -353,12 +443,57 @@ impl<const N: usize> Simulation<N> {
     /// If `latency` is negative or not finite.
     pub fn set_latency(&mut self, latency: f64) {
         assert!(latency >= 0.0 && latency.is_finite(), "latency must be ≥ 0");
-        let period = self.config.camera_every as f64 * self.config.dt;
-        let cap = (latency / period).ceil() as usize + 2;
-        let info = self.feature.info();
-        self.pending = (0..cap).map(|_| Frame::new(info)).collect();
-        (self.pending_start, self.pending_len) = (0, 0);
         self.latency = latency;
+        self.size_flight();
+        let period = self.config.camera_every as f64 * self.config.dt;
+        let sup =
+            SupervisorConfig::for_camera(period, latency + self.injector.faults.latency_jitter);
+        self.supervisor = Supervisor::new(self.feature.info(), sup);
+    }
+
+    /// Sizes the frames in flight for the latency and the jitter (allocates, once).
+    fn size_flight(&mut self) {
+        let period = self.config.camera_every as f64 * self.config.dt;
+        let most = self.latency + self.injector.faults.latency_jitter;
+        let cap = (most / period).ceil() as usize + 2;
+        let info = self.feature.info();
+        self.pending = (0..cap).map(|_| InFlight::new(info)).collect();
+    }
+
+    /// Sets the camera faults (allocates the frames in flight for their jitter) and the
+    /// measurement supervisor's settings (`supervisor`; `None`: the defaults for this
+    /// camera, latency and jitter, [`SupervisorConfig::for_camera`]).
+    pub fn set_faults(&mut self, faults: Faults, supervisor: Option<SupervisorConfig>) {
+        self.injector = Injector::new(faults);
+        self.size_flight();
+        let period = self.config.camera_every as f64 * self.config.dt;
+        let sup = supervisor.unwrap_or_else(|| {
+            SupervisorConfig::for_camera(period, self.latency + self.injector.faults.latency_jitter)
+        });
+        self.supervisor = Supervisor::new(self.feature.info(), sup);
+    }
+
+    /// The measurement supervisor.
+    pub fn supervisor(&self) -> &Supervisor<N> {
+        &self.supervisor
+    }
+
+    /// The measurement events so far.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// Records an event (counted beyond [`MAX_EVENTS`]; never allocates).
+    fn event(&mut self, time: f64, event: EventKind, condition: Option<Condition>) {
+        if self.events.len() < MAX_EVENTS {
+            self.events.push(Event {
+                time,
+                event,
+                condition,
+            });
+        } else {
+            self.events_not_recorded += 1;
+        }
     }
 
     /// The processing latency (s).
@@ -366,20 +501,54 @@ impl<const N: usize> Simulation<N> {
         self.latency
     }
 
-    /// Delivers the frames in flight whose exposure is at least the latency old at `t`:
-    /// each becomes the controller's frame and is offered to its image history.
+    /// Delivers the frames in flight that have arrived by `t`, in arrival order, to the
+    /// supervisor (which accepts a frame, offering it to the image history, or refuses
+    /// it), and the reports of exposures without a measurement.
     fn deliver(&mut self, t: f64) {
-        while self.pending_len > 0 {
-            let f = &self.pending[self.pending_start];
-            if f.t + self.latency > t + 1e-9 * self.config.dt {
+        loop {
+            let due = t + 1e-9 * self.config.dt;
+            let Some(k) = (0..self.pending.len())
+                .filter(|&k| self.pending[k].used && self.pending[k].arrival <= due)
+                .min_by(|&a, &b| self.pending[a].arrival.total_cmp(&self.pending[b].arrival))
+            else {
                 break;
+            };
+            self.pending[k].used = false;
+            let exposure = self.pending[k].frame.t;
+            if let Some(c) = self.pending[k].missing {
+                self.supervisor.report_missing(exposure, c);
+                self.event(exposure, EventKind::Missing, Some(c));
+                continue;
             }
-            copy_frame(&mut self.frame, f);
-            self.pending_start = (self.pending_start + 1) % self.pending.len();
-            self.pending_len -= 1;
-            self.have_frame = true;
-            self.controller.offer_frame(&self.frame);
+            let verdict = self
+                .supervisor
+                .receive(&mut self.controller, &self.pending[k].frame);
+            if let Verdict::Refused(c) = verdict {
+                self.event(exposure, EventKind::Refused, Some(c));
+            }
         }
+    }
+
+    /// Puts the exposure in `exposed` (or only its time, for a missing measurement) into
+    /// flight, arriving at `arrival`. When every slot is taken, the earliest arrival is
+    /// delivered first.
+    fn send(&mut self, arrival: f64, missing: Option<Condition>) {
+        let k = match self.pending.iter().position(|f| !f.used) {
+            Some(k) => k,
+            None => {
+                let first = (0..self.pending.len())
+                    .min_by(|&a, &b| self.pending[a].arrival.total_cmp(&self.pending[b].arrival))
+                    .unwrap_or(0);
+                let at = self.pending[first].arrival;
+                self.deliver(at);
+                first
+            }
+        };
+        let slot = &mut self.pending[k];
+        copy_frame(&mut slot.frame, &self.exposed);
+        slot.arrival = arrival;
+        slot.missing = missing;
+        slot.used = true;
     }
 
     /// A simulation of `plant` (the true robot) seen by `camera`, the true geometry
@@ -420,8 +589,14 @@ impl<const N: usize> Simulation<N> {
         Self {
             theta_true: theta_true.into(),
             truth_scale,
-            frame: Frame::new(info),
-            have_frame: false,
+            supervisor: Supervisor::new(
+                info,
+                SupervisorConfig::for_camera(config.camera_every as f64 * config.dt, 0.0),
+            ),
+            injector: Injector::new(Faults::none()),
+            supervision: [0.0, f64::NAN],
+            events: Vec::with_capacity(MAX_EVENTS),
+            events_not_recorded: 0,
             capture: CaptureBuffers::new(&*feature),
             row_y: zeros(info.m),
             row_dy: zeros(info.m),
@@ -444,9 +619,7 @@ impl<const N: usize> Simulation<N> {
             vision: None,
             latency: 0.0,
             exposed: Frame::new(info),
-            pending: vec![Frame::new(info)].into_boxed_slice(),
-            pending_start: 0,
-            pending_len: 0,
+            pending: (0..2).map(|_| InFlight::new(info)).collect(),
             failure: None,
             shots: None,
             dynamics_note: None,
@@ -554,9 +727,10 @@ impl<const N: usize> Simulation<N> {
         views
     }
 
-    /// The latest camera frame (the one the controller uses), if any.
+    /// The newest accepted camera frame (the one the law acts on unless the supervisor
+    /// holds), if any.
     pub fn latest_frame(&self) -> Option<&Frame> {
-        self.have_frame.then_some(&self.frame)
+        self.supervisor.frame()
     }
 
     /// The log so far.
@@ -634,6 +808,7 @@ impl<const N: usize> Simulation<N> {
             err,
             v,
             images,
+            self.supervision,
         );
     }
 
@@ -646,68 +821,31 @@ impl<const N: usize> Simulation<N> {
         if n > cfg.steps || self.failure.is_some() {
             return false;
         }
-        if n.is_multiple_of(cfg.camera_every) || (!self.have_frame && self.pending_len == 0) {
-            let pose = self.plant.camera_rt(&self.q);
-            self.pose_at = Some((n, pose));
-            match self.camera.capture(
-                &*self.feature,
-                t,
-                &pose.rotation,
-                &pose.translation,
-                &self.lambda,
-                &mut self.capture,
-                &mut self.exposed,
-            ) {
-                Ok(()) => {
-                    if let Some(v) = self.vision.as_deref_mut() {
-                        // y and s from the rendered image instead of the model's noise
-                        if let Err(c) = v.measure(
-                            &*self.feature,
-                            &pose.rotation,
-                            &pose.translation,
-                            &mut self.exposed,
-                        ) {
-                            self.maybe_shoot(t, false);
-                            self.failure = Some((t, c));
-                            return false;
-                        }
-                    }
-                    self.maybe_shoot(t, true);
-                    let truth = &self.capture.observation().y;
-                    for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.exposed.y).zip(truth) {
-                        *acc += (m - t) * (m - t);
-                    }
-                    self.frames += 1;
-                    // into flight (the ring is sized for the latency; were it full, the
-                    // oldest frame would be delivered first)
-                    if self.pending_len == self.pending.len() {
-                        self.deliver(f64::INFINITY);
-                    }
-                    let slot = (self.pending_start + self.pending_len) % self.pending.len();
-                    copy_frame(&mut self.pending[slot], &self.exposed);
-                    self.pending_len += 1;
-                }
-                Err(v) => {
-                    self.failure = Some((t, Condition::View(v)));
-                    return false;
-                }
-            }
+        if n.is_multiple_of(cfg.camera_every) {
+            self.expose(t);
         }
         self.deliver(t);
         let logging = n.is_multiple_of(cfg.log_every) || n == cfg.steps;
         if logging {
             self.row_theta.copy_from_slice(self.controller.theta_hat());
         }
-        if n.is_multiple_of(cfg.controller_every) && !self.have_frame {
-            // no frame has arrived yet (latency): hold the robot, do not adapt
-            self.tau = self.controller.hold_torque(&self.q, &self.qd);
-        } else if n.is_multiple_of(cfg.controller_every) {
-            match self.controller.tick(&self.q, &self.qd, &self.frame) {
+        if n.is_multiple_of(cfg.controller_every) {
+            let was_held = self.supervisor.held();
+            match self
+                .supervisor
+                .tick(&mut self.controller, t, &self.q, &self.qd)
+            {
                 Ok(cmd) => {
                     self.tau = cmd.tau;
+                    self.supervision = [cmd.beta, cmd.frame_age.unwrap_or(f64::NAN)];
                     if cmd.warning.is_some() {
                         self.depth_warnings += 1;
                         self.first_depth_warning.get_or_insert(t);
+                    }
+                    match (was_held, cmd.held) {
+                        (None, Some(c)) => self.event(t, EventKind::Hold, Some(c)),
+                        (Some(c), None) => self.event(t, EventKind::Resume, Some(c)),
+                        _ => {}
                     }
                 }
                 Err(c) => {
@@ -726,6 +864,76 @@ impl<const N: usize> Simulation<N> {
         self.rk4(cfg.dt);
         self.step += 1;
         true
+    }
+
+    /// The camera exposure at time `t`: faults drawn, the frame captured (and measured in
+    /// the image pipeline) and put into flight, or the missing measurement reported.
+    fn expose(&mut self, t: f64) {
+        let faults = self.injector.exposure();
+        if faults.dropped {
+            self.event(t, EventKind::Dropped, None);
+            return;
+        }
+        let arrival = t + self.latency + faults.jitter;
+        let pose = self.plant.camera_rt(&self.q);
+        self.pose_at = Some((self.step, pose));
+        self.exposed.t = t;
+        if let Err(v) = self.camera.capture(
+            &*self.feature,
+            t,
+            &pose.rotation,
+            &pose.translation,
+            &self.lambda,
+            &mut self.capture,
+            &mut self.exposed,
+        ) {
+            self.exposed.t = t;
+            self.maybe_shoot(t, false);
+            self.send(arrival, Some(Condition::View(v)));
+            return;
+        }
+        let occluded = self.injector.occluded(t);
+        if let Some(v) = self.vision.as_deref_mut() {
+            // y and s from the rendered image instead of the model's noise
+            // a spurious primitive a fifth of the tracker's gate away: ambiguous
+            let spurious = faults
+                .outlier
+                .map(|(u, sign)| (u, sign * 0.2 * v.camera.gates().dot_px));
+            if let Err(c) = v.measure(
+                &*self.feature,
+                &pose.rotation,
+                &pose.translation,
+                &self.injector,
+                spurious,
+                &mut self.exposed,
+            ) {
+                self.maybe_shoot(t, false);
+                self.send(arrival, Some(c));
+                return;
+            }
+        } else {
+            if let Some(param) = occluded {
+                self.maybe_shoot(t, false);
+                self.send(arrival, Some(Condition::MeasurementLost { param }));
+                return;
+            }
+        }
+        // the measurement noise, before any outlier (which the settling band must not
+        // take for noise)
+        let truth = &self.capture.observation().y;
+        for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.exposed.y).zip(truth) {
+            *acc += (m - t) * (m - t);
+        }
+        if self.vision.is_none() {
+            if let Some((u, sign)) = faults.outlier {
+                let m = self.exposed.y.len();
+                let row = ((u * m as f64) as usize).min(m - 1);
+                self.exposed.y[row] += sign * self.injector.faults.outlier_size;
+            }
+        }
+        self.maybe_shoot(t, true);
+        self.frames += 1;
+        self.send(arrival, None);
     }
 
     /// One classical RK4 step of `(q, q̇)` with the held τ.
@@ -791,6 +999,7 @@ impl<const N: usize> Simulation<N> {
                     .map(|s| (s / self.frames.max(1) as f64).sqrt())
                     .collect(),
                 first_depth_warning: self.first_depth_warning,
+                supervision: self.supervision_summary(),
                 failure: self
                     .failure
                     .map(|(time, condition)| Failure { time, condition }),
@@ -798,6 +1007,27 @@ impl<const N: usize> Simulation<N> {
                 wall_seconds,
             },
         )
+    }
+
+    /// What the supervisor and the faults did so far.
+    pub fn supervision_summary(&self) -> SupervisionSummary {
+        let st = self.supervisor.stats();
+        let cfg = self.supervisor.config();
+        SupervisionSummary {
+            max_age: cfg.max_age,
+            ramp: cfg.ramp,
+            dropped_frames: self.injector.dropped,
+            outliers_injected: self.injector.outliers,
+            missing_frames: st.missing,
+            rejected_frames: st.rejected,
+            out_of_order_frames: st.out_of_order,
+            holds: st.holds,
+            held_ticks: st.held_ticks,
+            held_seconds: st.held_ticks as f64 * self.controller.period(),
+            held_at_end: self.supervisor.held().map(|c| c.kind().to_string()),
+            events: self.events.clone(),
+            events_not_recorded: self.events_not_recorded,
+        }
     }
 
     /// Consumes the simulation, returning its log.

@@ -224,6 +224,11 @@ impl FeatureCamera {
         })
     }
 
+    /// The trackers' gates.
+    pub fn gates(&self) -> &Gates {
+        self.dots.gates()
+    }
+
     /// Detects, matches and returns each parameter's observation in this frame.
     pub fn measure(&mut self, img: &GrayImage) -> Vec<ParamObservation> {
         let any_dot = self.slots.iter().any(|s| matches!(s, Slot::Dot(_)));

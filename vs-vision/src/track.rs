@@ -11,6 +11,10 @@
 //! - no detection is within the gate ([`Lost::NotFound`]),
 //! - the detection it would take is also the nearest of another track: two primitives
 //!   merged into one blob or one line ([`Lost::Merged`], both tracks),
+//! - another detection that no other track takes is almost as near the prediction as
+//!   the nearest one (its score, the distance in gates, within [`AMBIGUITY`] of the
+//!   best): a spurious detection next to the primitive, which nearest-neighbour
+//!   association could take for it ([`Lost::Ambiguous`]),
 //! - a dot touches the image border, so part of it may be cut off and its centroid is
 //!   biased ([`Lost::AtBorder`]).
 //!
@@ -36,6 +40,9 @@ pub enum Lost {
     NotFound,
     /// The nearest detection is also the nearest of another track.
     Merged,
+    /// A second detection, taken by no other track, is within [`AMBIGUITY`] of the
+    /// nearest one's score: which one is the primitive cannot be told.
+    Ambiguous,
     /// The dot touches the image border (possibly cut off).
     AtBorder,
 }
@@ -48,6 +55,11 @@ pub enum TrackState<T> {
     /// Not measured in this frame; the last good value is kept for the search.
     Lost(Lost),
 }
+
+/// How much farther than the best candidate (in gates: a dot's distance over its gate,
+/// a line's angle and offset over theirs) a second candidate must be for the match to be
+/// unambiguous: 0.25 (20 px for the default 80 px dot gate of a scenario).
+pub const AMBIGUITY: f64 = 0.25;
 
 /// Gates of the trackers.
 #[derive(Clone, Debug, PartialEq)]
@@ -95,6 +107,11 @@ impl DotTracker {
             fresh: vec![true; initial.len()],
             gates,
         }
+    }
+
+    /// The gates.
+    pub fn gates(&self) -> &Gates {
+        &self.gates
     }
 
     /// The last good position of each track (px).
@@ -158,7 +175,7 @@ impl DotTracker {
         let predicted = self.predicted();
         assign(predicted.len(), dots.len(), |t, k| {
             let e = dist(predicted[t], &dots[k]);
-            (e <= gate).then_some(e)
+            (e <= gate).then_some(e / gate)
         })
         .into_iter()
         .enumerate()
@@ -385,11 +402,23 @@ fn assign(
                 .map(|(k, _)| k)
         })
         .collect();
+    let ambiguous = |t: usize, k: usize| {
+        let Some(best) = score(t, k) else {
+            return false;
+        };
+        (0..detections).any(|k2| {
+            k2 != k
+                && !nearest.contains(&Some(k2))
+                && score(t, k2).is_some_and(|s| s - best < AMBIGUITY)
+        })
+    };
     nearest
         .iter()
-        .map(|n| match *n {
+        .enumerate()
+        .map(|(t, n)| match *n {
             None => Err(Lost::NotFound),
             Some(k) if nearest.iter().filter(|&&m| m == Some(k)).count() > 1 => Err(Lost::Merged),
+            Some(k) if ambiguous(t, k) => Err(Lost::Ambiguous),
             Some(k) => Ok(k),
         })
         .collect()
