@@ -541,6 +541,17 @@ impl<const N: usize> Controller<N> {
         &self.y_d
     }
 
+    /// Sets the desired image y_d (feature units), e.g. to what the camera measures at a
+    /// taught pose.
+    ///
+    /// # Panics
+    /// If `y_d` does not have m values or is not finite.
+    pub fn set_desired(&mut self, y_d: &[f64]) {
+        assert_eq!(y_d.len(), self.m, "y_d must have m = {} values", self.m);
+        assert!(y_d.iter().all(|v| v.is_finite()), "y_d must be finite");
+        self.y_d.copy_from_slice(y_d);
+    }
+
     /// Diagonal of B.
     pub fn b(&self) -> &[f64] {
         &self.b

@@ -1062,7 +1062,18 @@ impl Scenario {
         }
         let mut sim = Simulation::new(robot, camera, &lambda, controller, config, q0, qd0);
         if f.vision.pipeline == Pipeline::Image {
-            let v = self.vision_loop(&sim, &q0, &names)?;
+            let mut v = self.vision_loop(&sim, &q0, &names)?;
+            if let Some(q) = &f.desired.q {
+                // the desired image is what the camera measures at the taught pose (for
+                // `angle` the perspective cosine, not the orthographic model's)
+                let view = sim.camera_view(&self.joint_vec::<N>("desired.q", q, &names)?);
+                let y = v
+                    .seen_y(&**sim.feature(), sim.lambda(), &view)
+                    .ok_or_else(|| {
+                        self.err("desired.q: the scene's primitives are not measurable from there")
+                    })?;
+                sim.controller_mut().set_desired(&y);
+            }
             sim.set_vision(v);
         }
         sim.set_latency(f.vision.latency);

@@ -288,6 +288,31 @@ impl VisionLoop {
     }
 }
 
+impl VisionLoop {
+    /// y as a perfect detector would measure it from `view`: the feature's `from_image`
+    /// of the images of its primitives in this scene (a direction's image is that of its
+    /// segment through the anchor, not the orthographic one of the model), noise-free.
+    /// For a feature whose model is exact in the image this is the model's y; for
+    /// `angle` (the paper's orthographic model) it is the cosine the camera sees. `None`
+    /// when a primitive is not in front of the camera or the images are degenerate.
+    /// Allocates.
+    pub fn seen_y(
+        &mut self,
+        feature: &dyn FeatureModel,
+        lambda: &[f64],
+        view: &vs_vision::render::View,
+    ) -> Option<Vec<f64>> {
+        let info = feature.info();
+        let g = vs_vision::measure::seen_images(info, lambda, &self.scene, view)?;
+        let k = vs_vision::measure::intrinsics_matrix(view);
+        let (mut y, mut s) = (vec![0.0; info.m], vec![0.0; info.s]);
+        feature
+            .y_from_image(&k, &g, &mut y, &mut s, &mut self.scratch)
+            .ok()?;
+        Some(y)
+    }
+}
+
 /// A primitive like `p`, moved `offset` px sideways on the image of `view` (along the
 /// camera's x axis for a dot; across a segment's image): a spurious detection next to
 /// it. `None` for an occluder, or a primitive behind the camera.
@@ -773,13 +798,22 @@ impl<const N: usize> Simulation<N> {
             obs,
             scratch,
         );
+        // the image pipeline's true y: what a perfect detector sees (VisionLoop::seen_y)
+        let seen = match self.vision.as_deref_mut() {
+            Some(v) => {
+                let mut view = v.view.clone();
+                (view.r, view.t) = (pose.rotation, pose.translation);
+                v.seen_y(&*self.feature, &self.lambda, &view)
+            }
+            None => None,
+        };
         let o = self.row_obs.observation();
         let b = self.controller.b();
         let yd = self.controller.desired();
         let mut v_img = 0.0;
         for i in 0..o.y.len() {
-            self.row_y[i] = o.y[i];
-            self.row_dy[i] = o.y[i] - yd[i];
+            self.row_y[i] = seen.as_ref().map_or(o.y[i], |y| y[i]);
+            self.row_dy[i] = self.row_y[i] - yd[i];
             v_img += 0.5 * self.truth_scale * o.z[i] * b[i] * self.row_dy[i] * self.row_dy[i];
         }
         let g = self.controller.gamma();
@@ -919,8 +953,16 @@ impl<const N: usize> Simulation<N> {
             }
         }
         // the measurement noise, before any outlier (which the settling band must not
-        // take for noise)
-        let truth = &self.capture.observation().y;
+        // take for noise); in the image pipeline against what a perfect detector sees
+        let seen = match self.vision.as_deref_mut() {
+            Some(v) => {
+                // the view of this exposure (set by `measure`)
+                let view = v.view.clone();
+                v.seen_y(&*self.feature, &self.lambda, &view)
+            }
+            None => None,
+        };
+        let truth = seen.as_deref().unwrap_or(&self.capture.observation().y);
         for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.exposed.y).zip(truth) {
             *acc += (m - t) * (m - t);
         }
