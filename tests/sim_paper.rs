@@ -60,3 +60,68 @@ fn paper_gains_fail_in_our_model() {
     assert_eq!(s.failure, None);
     assert!(s.final_abs_error > 0.99 * s.initial_abs_error, "{s}");
 }
+
+/// The paper's experiment on camera images (`scenarios/paper_angle_camera.toml`): two
+/// lines rendered at 640 × 480 and 100 fps, found by the Hough transform and tracked, the
+/// 27 ms controller acting on the measured cosine (perspective model, `angle_persp`). It
+/// converges, as the same scenario does on the model's y.
+#[test]
+fn paper_experiment_converges_on_camera_images() {
+    let scn = scenario("paper_angle_camera");
+    assert_eq!(scn.file.timing.controller_period, 0.027);
+    assert_eq!(scn.file.camera.rate, 100.0);
+    assert_eq!(
+        (scn.file.camera.width, scn.file.camera.height),
+        (640.0, 480.0)
+    );
+    assert_eq!(scn.file.vision.pipeline, vs_sim::scenario::Pipeline::Image);
+    let (image, _) = run_builtin!(angle_persp, 3, &scn);
+    eprintln!("{image}");
+    assert_eq!(image.pipeline, "image");
+    assert_eq!(image.vision_frames, 1001);
+    assert!(image.converged, "{image}");
+    assert_eq!(image.supervision.missing_frames, 0, "{image}");
+    // the detector's error on the cosine: well below the initial error
+    let noise = image.measurement_noise_rms[0];
+    assert!(noise > 0.0 && noise < 1e-3, "{noise}");
+    let mut analytic_scn = scn.clone();
+    analytic_scn.file.vision.pipeline = vs_sim::scenario::Pipeline::Analytic;
+    let (analytic, _) = run_builtin!(angle_persp, 3, &analytic_scn);
+    eprintln!("{analytic}");
+    assert!(analytic.converged);
+    let (ti, ta) = (image.time_to_band.unwrap(), analytic.time_to_band.unwrap());
+    eprintln!("settled in {ti} s on images, {ta} s on the model");
+    assert!(ti < 6.0 && ta < 6.0);
+}
+
+/// The paper's own model on images: `angle` (orthographic) servoing on the cosine the
+/// camera measures (`paper_angle` with `[vision] pipeline = "image"`). The orthographic
+/// interaction matrix does not describe the perspective cosine of these lines, and the law
+/// drives the measured error up until a line leaves the view; the supervisor then holds
+/// the robot.
+#[test]
+fn the_orthographic_model_does_not_servo_on_images() {
+    let mut scn = scenario("paper_angle");
+    scn.file.vision.pipeline = vs_sim::scenario::Pipeline::Image;
+    scn.file.timing.duration = 2.0;
+    let (s, log) = run_builtin!(angle, 3, &scn);
+    eprintln!("{s}");
+    assert!(!s.converged);
+    assert_eq!(
+        s.supervision.held_at_end.as_deref(),
+        Some("measurement_lost")
+    );
+    // the measured error grows from its start while the lines are tracked
+    let lost = s
+        .supervision
+        .first(vs_sim::log::EventKind::Hold)
+        .map(|e| e.time)
+        .unwrap();
+    let before = (0..log.len()).filter(|&i| log.t(i) < lost).last().unwrap();
+    assert!(
+        log.max_abs_dy(before) > 1.5 * log.max_abs_dy(0),
+        "{} → {}",
+        log.max_abs_dy(0),
+        log.max_abs_dy(before)
+    );
+}

@@ -272,6 +272,35 @@ macro_rules! sim_benches {
 
 mod sim {
     sim_benches!(true);
+
+    /// Two lines like the paper's experiment, measured in rendered 640 × 480 images at
+    /// 100 fps (`[vision] pipeline = "image"`: render the search windows, Hough, track,
+    /// `from_image`), 27 ms controller; `angle_persp` (the perspective model, exact in the
+    /// image: `angle`'s orthographic model does not servo on images, README) with the
+    /// gains that converge at 27 ms. The peer is the same run on the analytic pipeline.
+    fn two_lines_27ms(image: bool) -> Scenario {
+        let mut scn = at_1ms("angle_persp_arm3", 0.027);
+        scn.file.gains.k1 = Scalars(vec![0.5]);
+        scn.file.gains.b = Scalars(vec![3e8]);
+        if image {
+            scn.file.vision.pipeline = vs_sim::scenario::Pipeline::Image;
+        }
+        scn
+    }
+    sim_bench!(
+        arm3_two_lines_image_ctrl27ms_1s,
+        angle_persp,
+        3,
+        two_lines_27ms(true),
+        true
+    );
+    sim_bench!(
+        arm3_two_lines_analytic_ctrl27ms_1s,
+        angle_persp,
+        3,
+        two_lines_27ms(false),
+        true
+    );
 }
 
 mod sim_generic {

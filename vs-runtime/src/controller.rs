@@ -169,6 +169,9 @@ pub enum Condition {
     },
     /// No frame has arrived yet (the pipeline's latency at the start of a run).
     NoMeasurementYet,
+    /// The simulated plant's state stopped being finite (the integration diverged, e.g.
+    /// under unstable gains); the simulator keeps the last finite state.
+    PlantDiverged,
 }
 
 impl Condition {
@@ -187,6 +190,7 @@ impl Condition {
             Condition::MeasurementRejected { .. } => "measurement_rejected",
             Condition::FrameOutOfOrder { .. } => "frame_out_of_order",
             Condition::NoMeasurementYet => "no_measurement_yet",
+            Condition::PlantDiverged => "plant_diverged",
         }
     }
 }
@@ -226,6 +230,11 @@ impl std::fmt::Display for Condition {
                 behind * 1e3
             ),
             Condition::NoMeasurementYet => write!(f, "no camera frame has arrived yet"),
+            Condition::PlantDiverged => write!(
+                f,
+                "the simulated robot's state diverged (not finite after an integration step): \
+                 unstable gains or a too large step"
+            ),
         }
     }
 }

@@ -315,6 +315,49 @@ pub fn write_run_plots(dir: &Path, log: &SimLog, title: &str) -> Result<(), Plot
     Ok(())
 }
 
+/// Writes `pipelines.png`/`.svg` into `dir`: the image error `max_i |Δy_i|` of the same
+/// scenario measured on camera images (`image`) and by the model (`analytic`), against
+/// time, log scale, with each run's settling band as a dashed level.
+///
+/// # Errors
+/// Drawing or I/O errors.
+pub fn write_pipeline_comparison(
+    dir: &Path,
+    title: &str,
+    image: (&SimLog, f64),
+    analytic: (&SimLog, f64),
+) -> Result<(), PlotError> {
+    let trace = |name: &str, log: &SimLog| Series {
+        name: name.into(),
+        points: rows(log).map(|i| (log.t(i), log.max_abs_dy(i))).collect(),
+    };
+    let band = |name: String, log: &SimLog, b: f64| Series {
+        name,
+        points: vec![(0.0, b), (log.t(log.len().saturating_sub(1)), b)],
+    };
+    LinePlot {
+        title: &format!("{title}: image error, measured on camera images vs by the model"),
+        x_label: "t (s)",
+        y_label: "max |Δy|",
+        log_y: true,
+        series: vec![
+            trace("image pipeline", image.0),
+            trace("analytic pipeline", analytic.0),
+            band(
+                format!("image settling band {:.1e}", image.1),
+                image.0,
+                image.1,
+            ),
+            band(
+                format!("analytic settling band {:.1e}", analytic.1),
+                analytic.0,
+                analytic.1,
+            ),
+        ],
+    }
+    .write(&dir.join("pipelines"))
+}
+
 /// Writes a run's outputs into `dir` (created if needed): `log.csv`, `summary.json` and
 /// the plots of [`write_run_plots`].
 ///

@@ -895,7 +895,10 @@ impl<const N: usize> Simulation<N> {
             self.step += 1;
             return false;
         }
-        self.rk4(cfg.dt);
+        if !self.rk4(cfg.dt) {
+            self.failure = Some((t + cfg.dt, Condition::PlantDiverged));
+            return false;
+        }
         self.step += 1;
         true
     }
@@ -978,8 +981,9 @@ impl<const N: usize> Simulation<N> {
         self.send(arrival, None);
     }
 
-    /// One classical RK4 step of `(q, q̇)` with the held τ.
-    fn rk4(&mut self, h: f64) {
+    /// One classical RK4 step of `(q, q̇)` with the held τ; `false` (state unchanged)
+    /// when the step is not finite.
+    fn rk4(&mut self, h: f64) -> bool {
         let (q, qd, tau) = (self.q, self.qd, self.tau);
         let fd =
             |q: &SVector<f64, N>, qd: &SVector<f64, N>| self.plant.forward_dynamics(q, qd, &tau);
@@ -991,8 +995,17 @@ impl<const N: usize> Simulation<N> {
         let a3 = fd(&(q + v2 * (0.5 * h)), &v3);
         let v4 = qd + a3 * h;
         let a4 = fd(&(q + v3 * h), &v4);
-        self.q = q + (v1 + (v2 + v3) * 2.0 + v4) * (h / 6.0);
-        self.qd = qd + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0);
+        let (q1, qd1) = (
+            q + (v1 + (v2 + v3) * 2.0 + v4) * (h / 6.0),
+            qd + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0),
+        );
+        if q1.iter().chain(qd1.iter()).all(|v| v.is_finite()) {
+            (self.q, self.qd) = (q1, qd1);
+            true
+        } else {
+            // the plant diverged (e.g. unstable gains): keep the last finite state
+            false
+        }
     }
 
     /// Runs to the end (or the first failure); `progress(step, steps)` is called every
