@@ -117,7 +117,7 @@ fn the_orthographic_model_does_not_servo_on_images() {
         .first(vs_sim::log::EventKind::Hold)
         .map(|e| e.time)
         .unwrap();
-    let before = (0..log.len()).filter(|&i| log.t(i) < lost).last().unwrap();
+    let before = (0..log.len()).rfind(|&i| log.t(i) < lost).unwrap();
     assert!(
         log.max_abs_dy(before) > 1.5 * log.max_abs_dy(0),
         "{} → {}",
