@@ -97,6 +97,7 @@ fn a_tick_with_the_depth_projection_does_not_allocate() {
     ctrl.set_robust(Robust {
         z_min: vec![0.5; m],
         dead_zone: 0.0,
+        sigma: 0.0,
     });
     let (q, qd) = (*sim.state().0, *sim.state().1);
     let (r, t) = camera_rt(ctrl.robot(), &q);

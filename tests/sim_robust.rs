@@ -75,12 +75,44 @@ fn the_dead_zone_keeps_theta_hat_from_following_noise() {
     assert!(frozen.failure.is_none());
 }
 
+/// The far start under 0.5 px of pixel noise: the paper's law lets θ̂ drift from 8° to
+/// about 29° off θ with ẑ ≤ 0 at hundreds of ticks and does not settle in 10 s; with the
+/// three modifications (depth bound, σ-modification, a dead zone of 3 noise σ) ẑ stays
+/// positive, θ̂ stays within 10° of θ and the error settles.
+#[test]
+fn the_robust_law_keeps_theta_hat_bounded_on_a_noisy_far_start() {
+    let far_noisy = [
+        ("q0 =", "q0 = [0.06, -1.52, 1.48, -1.62, -1.52, 0.25]"),
+        ("min_depth", "min_depth = 0.05\nnoise_std = 0.5"),
+    ];
+    let plain = run(&ur5(&far_noisy, ""));
+    eprintln!("{plain}");
+    let deg = |a: Option<f64>| a.unwrap().to_degrees();
+    assert!(!plain.converged, "{plain}");
+    assert!(plain.depth_warnings > 100, "{plain}");
+    assert!(deg(plain.theta_angle_final) > 20.0, "{plain}");
+    let robust = run(&ur5(
+        &far_noisy,
+        "z_min = 0.05\nsigma = 0.5\ndead_zone = 1.5",
+    ));
+    eprintln!("{robust}");
+    assert!(robust.converged, "{robust}");
+    assert_eq!(robust.depth_warnings, 0, "{robust}");
+    assert!(deg(robust.theta_angle_final) < 10.0, "{robust}");
+    assert!(robust.theta_hat_max_abs <= plain.theta_hat_max_abs + 1e-12);
+    // σ alone already stops most of the drift (ẑ ≤ 0 at a few ticks only)
+    let sigma = run(&ur5(&far_noisy, "sigma = 0.5"));
+    assert!(deg(sigma.theta_angle_final) < 10.0, "{sigma}");
+    assert!(sigma.depth_warnings < plain.depth_warnings / 5, "{sigma}");
+}
+
 /// Bad robust settings are scenario errors naming the field.
 #[test]
 fn bad_robust_settings_name_the_field() {
     for (extra, want) in [
         ("z_min = [0.1, 0.1]", "adaptation.z_min"),
         ("dead_zone = -1.0", "adaptation.dead_zone: must be ≥ 0"),
+        ("sigma = -0.1", "adaptation.sigma: must be ≥ 0"),
     ] {
         let scn = ur5(&[], extra);
         let e = scn.build::<6>(model(&scn)).err().unwrap().to_string();
@@ -148,6 +180,7 @@ fn the_projection_meets_the_bounds_and_does_not_move_away_from_theta() {
         robust.set_robust(Robust {
             z_min: z_min.clone(),
             dead_zone: 0.0,
+            sigma: 0.0,
         });
         plain.tick(&q, &qd, &frame).unwrap();
         robust.tick(&q, &qd, &frame).unwrap();
@@ -194,4 +227,55 @@ fn the_projection_meets_the_bounds_and_does_not_move_away_from_theta() {
         );
     }
     assert!(checked >= 2, "{checked} cases violated the bound");
+}
+
+/// The σ-modified implicit step solves its equation:
+/// `Γ(θ̂⁺ − θ̂)/T + Pθ̂⁺ + r + Y_cᵀξ + σΓ(θ̂⁺ − θ₀) = 0`, with θ₀ the estimate when σ was set.
+#[test]
+fn the_sigma_step_solves_its_equation() {
+    use vs_runtime::controller::Robust;
+    let scn = ur5(&[], "");
+    let mut sim = scn.build::<6>(model(&scn)).unwrap();
+    for _ in 0..300 {
+        assert!(sim.advance());
+    }
+    let frame = sim.latest_frame().unwrap().clone();
+    let (q, qd) = (*sim.state().0, *sim.state().1);
+    let mut ctrl = sim.controller().clone();
+    assert!(ctrl.history().len() > 1);
+    let theta0 = ctrl.theta_hat().to_vec();
+    let sigma = 2.0;
+    ctrl.set_robust(Robust {
+        sigma,
+        ..Default::default()
+    });
+    // move θ̂ away from θ₀ first, so that the leakage term is not zero
+    let moved: Vec<f64> = theta0.iter().map(|x| x * 1.1 + 0.01).collect();
+    ctrl.set_theta_hat(&moved);
+    ctrl.tick(&q, &qd, &frame).unwrap();
+    let (t, p) = (ctrl.period(), moved.len());
+    let (pm, r, g) = (
+        ctrl.history().p_matrix(),
+        ctrl.history().r_vector(),
+        ctrl.gamma(),
+    );
+    let yxi = ctrl.last_regressor_term();
+    let th1 = ctrl.theta_hat();
+    for a in 0..p {
+        let pth: f64 = (0..p).map(|b| pm[a * p + b] * th1[b]).sum();
+        let terms = [
+            g[a] * (th1[a] - moved[a]) / t,
+            pth,
+            r[a],
+            yxi[a],
+            sigma * g[a] * (th1[a] - theta0[a]),
+        ];
+        let res: f64 = terms.iter().sum();
+        let mag: f64 = terms.iter().map(|x| x.abs()).sum();
+        assert!(res.abs() <= 1e-9 * mag, "row {a}: residual {res} of {mag}");
+        assert!(
+            terms[4].abs() > 1e-6 * mag,
+            "the leakage term is not exercised"
+        );
+    }
 }

@@ -89,6 +89,15 @@
 //!   freezing the update keeps θ̂ bounded and outside the zone the argument is the
 //!   paper's (Ioannou & Sun, *Robust Adaptive Control*, §8.5). The torque law keeps acting.
 //!
+//! - **σ-modification** (`sigma`, 1/s): the law gains a leakage towards the initial
+//!   estimate θ₀, `dθ̂/dt = −Γ⁻¹(Y_cᵀξ + Pθ̂ + r) − σ(θ̂ − θ₀)` (implicit in the step:
+//!   `((1 + Tσ)Γ + TP) θ̂⁺ = Γ(θ̂ + Tσθ₀) − T(Y_cᵀξ + r)`). In V̇ it adds
+//!   `−σ Δθᵀ Γ (θ̂ − θ₀) ≤ −σ/2 ‖Δθ‖²_Γ + σ/2 ‖θ − θ₀‖²_Γ`, so the parameter term
+//!   decreases whenever `‖Δθ‖_Γ > ‖θ − θ₀‖_Γ` plus what the noise injects: θ̂ stays in a
+//!   ball around θ whatever the (bounded) noise, at the price of a bias towards θ₀ that
+//!   grows with σ (Ioannou & Kokotović 1983; Ioannou & Sun, *Robust Adaptive Control*,
+//!   §8.4). Without excitation the estimate relaxes to θ₀ with time constant 1/σ.
+//!
 //! [`Controller::robust_stats`] counts the ticks where each acted.
 //!
 //! A tick never allocates and never returns non-finite numbers: non-finite inputs or
@@ -249,6 +258,9 @@ pub struct Robust {
     /// Dead zone of the image error (feature units, ≥ 0): the update is frozen while
     /// `max_i |Δy_i| ≤ dead_zone`. 0: none.
     pub dead_zone: f64,
+    /// σ-modification (leakage) rate (1/s, ≥ 0): the law gains `−σ (θ̂ − θ₀)`, θ₀ the
+    /// estimate when it is set (the initial estimate in a scenario). 0: none.
+    pub sigma: f64,
 }
 
 /// How often the robust modifications acted ([`Controller::robust_stats`]).
@@ -332,6 +344,8 @@ pub struct Controller<const N: usize> {
     work: Work,
     robust: Robust,
     robust_stats: RobustStats,
+    /// θ₀ of the σ-modification.
+    prior: Box<[f64]>,
 }
 
 impl<const N: usize> std::fmt::Debug for Controller<N> {
@@ -452,6 +466,7 @@ impl<const N: usize> Controller<N> {
             work,
             robust: Robust::default(),
             robust_stats: RobustStats::default(),
+            prior: theta0.into(),
         };
         ctrl.reset_scale();
         ctrl
@@ -642,7 +657,12 @@ impl<const N: usize> Controller<N> {
         for i in 0..p {
             for j in 0..p {
                 a[(i, j)] = t * 0.5 * (pm[i * p + j] + pm[j * p + i])
-                    + if i == j { self.gamma[i] } else { 0.0 };
+                    + if i == j {
+                        // σ-modification: (1 + Tσ)Γ + TP
+                        (1.0 + t * self.robust.sigma) * self.gamma[i]
+                    } else {
+                        0.0
+                    };
             }
         }
         let ch = Cholesky::new_unchecked(a);
@@ -667,7 +687,8 @@ impl<const N: usize> Controller<N> {
     pub fn theta_rate(&self, yc_xi: &[f64], out: &mut [f64]) {
         self.history.accumulated(&self.theta, out);
         for k in 0..self.p {
-            out[k] = -self.gamma_inv[k] * (out[k] + yc_xi[k]);
+            out[k] = -self.gamma_inv[k] * (out[k] + yc_xi[k])
+                - self.robust.sigma * (self.theta[k] - self.prior[k]);
         }
         if let Some(sc) = self.scale.as_deref() {
             // Γ-orthogonal projection onto cᵀ dθ̂ = 0
@@ -809,8 +830,9 @@ impl<const N: usize> Controller<N> {
         let w = &mut self.work;
         // θ̂⁺ = (Γ + T P)⁻¹ (Γ θ̂ − T (Y_cᵀ ξ + r)): a matrix–vector product with the
         // inverse kept from the last stored image (rows independent, no dependency chain).
+        let ts = t * self.robust.sigma;
         for i in 0..p {
-            w.rhs[i] = self.gamma[i] * self.theta[i] - t * (w.yxi[i] + r[i]);
+            w.rhs[i] = self.gamma[i] * (self.theta[i] + ts * self.prior[i]) - t * (w.yxi[i] + r[i]);
         }
         for (i, n) in w.next.iter_mut().enumerate() {
             *n = dot(&self.minv[i * p..(i + 1) * p], &w.rhs);
@@ -854,7 +876,18 @@ impl<const N: usize> Controller<N> {
             robust.dead_zone >= 0.0 && robust.dead_zone.is_finite(),
             "the dead zone must be ≥ 0"
         );
+        assert!(
+            robust.sigma >= 0.0 && robust.sigma.is_finite(),
+            "σ must be ≥ 0"
+        );
+        let leak = robust.sigma != self.robust.sigma;
         self.robust = robust;
+        if leak {
+            // θ₀ = the estimate now; M = (1 + Tσ)Γ + TP
+            self.prior.copy_from_slice(&self.theta);
+            self.refactor();
+            self.refresh_scale();
+        }
     }
 
     /// The robust modifications in use.

@@ -345,6 +345,10 @@ pub struct AdaptationSpec {
     /// while `max_i |Δy_i|` is within it. 0: none.
     #[serde(default)]
     pub dead_zone: f64,
+    /// Robust law: σ-modification rate (1/s): a leakage `−σ (θ̂ − θ̂(0))` in the
+    /// adaptive law. 0: none.
+    #[serde(default)]
+    pub sigma: f64,
 }
 
 fn default_policy() -> PolicyName {
@@ -376,6 +380,7 @@ impl Default for AdaptationSpec {
             capacity: default_capacity(),
             z_min: None,
             dead_zone: 0.0,
+            sigma: 0.0,
             min_gain: default_min_gain(),
             regularization: default_regularization(),
             min_translation: default_min_translation(),
@@ -1049,10 +1054,17 @@ impl Scenario {
                 a.dead_zone
             )));
         }
+        if !(a.sigma >= 0.0 && a.sigma.is_finite()) {
+            return Err(self.err(format!(
+                "adaptation.sigma: must be ≥ 0 (1/s), got {}",
+                a.sigma
+            )));
+        }
         let mut controller = controller;
         controller.set_robust(vs_runtime::controller::Robust {
             z_min,
             dead_zone: a.dead_zone,
+            sigma: a.sigma,
         });
         if !(f.vision.latency >= 0.0 && f.vision.latency.is_finite()) {
             return Err(self.err(format!(
