@@ -159,6 +159,14 @@ pub struct SweepPoint {
     pub max_v_increase_rel: f64,
     /// Failure, if any.
     pub failure: Option<String>,
+    /// How the camera measured y (`"analytic"` or `"image"`).
+    pub pipeline: String,
+    /// Exposures without a measurement (lost primitives, out of view, rejected).
+    pub missing_frames: usize,
+    /// Time the robot was held by the measurement supervisor (s).
+    pub held_seconds: f64,
+    /// Why the robot was held at the end, if it was (the run did not converge).
+    pub held_at_end: Option<String>,
     /// Simulated seconds per wall second of this run.
     pub sim_seconds_per_wall_second: f64,
 }
@@ -318,6 +326,10 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
                         final_abs_error: s.final_abs_error,
                         max_v_increase_rel: s.max_v_increase_rel,
                         failure: s.failure.map(|f| f.to_string()),
+                        pipeline: s.pipeline.clone(),
+                        missing_frames: s.supervision.missing_frames,
+                        held_seconds: s.supervision.held_seconds,
+                        held_at_end: s.supervision.held_at_end.clone(),
                         sim_seconds_per_wall_second: s.sim_seconds_per_wall_second,
                     }
                 });
@@ -342,10 +354,10 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     }
 
     // Outputs.
-    let mut csv = String::from("b,gamma,k1,k3,converged,time_to_band,settling_band,itae,rms_error_last_quarter,final_abs_error,max_v_increase_rel,failure,sim_seconds_per_wall_second\n");
+    let mut csv = String::from("b,gamma,k1,k3,converged,time_to_band,settling_band,itae,rms_error_last_quarter,final_abs_error,max_v_increase_rel,failure,pipeline,missing_frames,held_seconds,held_at_end,sim_seconds_per_wall_second\n");
     for p in &points {
         csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             p.b,
             p.gamma,
             p.k1,
@@ -358,6 +370,10 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             p.final_abs_error,
             p.max_v_increase_rel,
             p.failure.as_deref().unwrap_or("").replace(',', ";"),
+            p.pipeline,
+            p.missing_frames,
+            p.held_seconds,
+            p.held_at_end.as_deref().unwrap_or(""),
             p.sim_seconds_per_wall_second
         ));
     }
@@ -425,7 +441,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
     }
 
     println!(
-        "{:>11} {:>11} {:>9} {:>9} {:>10} {:>10} {:>12} {:>12} {:>10}  failure",
+        "{:>11} {:>11} {:>9} {:>9} {:>10} {:>10} {:>12} {:>12} {:>10}  failure or hold",
         "B", "Γ", "K1", "K3", "band", "t_band (s)", "ITAE", "final |Δy|", "ΔV+/V0"
     );
     for p in &points {
@@ -442,7 +458,12 @@ pub fn run_sweep(args: &SweepArgs) -> Result<(), String> {
             p.itae,
             p.final_abs_error,
             p.max_v_increase_rel,
-            p.failure.as_deref().unwrap_or("")
+            match (&p.failure, &p.held_at_end) {
+                (Some(f), _) => f.clone(),
+                (None, Some(h)) => format!("held at the end: {h}"),
+                (None, None) if p.held_seconds > 0.0 => format!("held {:.3} s", p.held_seconds),
+                _ => String::new(),
+            }
         );
     }
     for (name, swept, own) in [

@@ -478,3 +478,49 @@ duration = 6.0
     assert!(err.contains("m ≤ n"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `vs sweep` on the image pipeline (the paper's experiment on camera images), with
+/// dropped frames: the sweep's table and files say which pipeline ran, how many frames
+/// had no measurement and how long the robot was held.
+#[test]
+fn a_sweep_runs_the_image_pipeline_under_faults() {
+    let base = Path::new(ROOT).join("scenarios");
+    let text = std::fs::read_to_string(base.join("paper_angle_camera.toml")).unwrap()
+        + "\n[faults]\ndrop_probability = 0.05\ndrop_burst = 3\n";
+    let path = base.join(format!("_test_faults_{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let out = tmp("sweep-image");
+    let (ok, stdout, err) = vs(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--k1",
+        "0.7",
+        "--b",
+        "2e8,3e8",
+        "--duration",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    std::fs::remove_file(&path).unwrap();
+    assert!(ok, "{err}");
+    assert!(stdout.contains("held "), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert!(
+        csv.lines()
+            .next()
+            .unwrap()
+            .contains(",pipeline,missing_frames,held_seconds,held_at_end,"),
+        "{csv}"
+    );
+    let js: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let runs = js.as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in runs {
+        assert_eq!(r["pipeline"], "image", "{r}");
+        assert!(r["held_seconds"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    assert!(runs.iter().any(|r| r["converged"] == true), "{js}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
