@@ -25,10 +25,10 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use plotters::prelude::*;
 use serde_json::json;
 use vs_runtime::feature::{FeatureModel, ObservationBuf};
 use vs_sim::scenario::Scenario;
+use vs_vision::draw::{detections, Mark, RgbImage};
 use vs_vision::image::GrayImage;
 use vs_vision::measure::{
     intrinsics_matrix, seen_images, y_from_image, FeatureCamera, ParamObservation, Quality,
@@ -245,7 +245,7 @@ pub fn run_camera(scenario: &Path, out: &Path, args: &CameraArgs) -> Result<(), 
     std::fs::create_dir_all(out).map_err(|e| format!("--out {}: {e}", out.display()))?;
     let (w, h) = (cap.img.width as u32, cap.img.height as u32);
     vs_sim::plot::write_png_sized(&out.join("frame.png"), w, h, false, &cap.img.data)?;
-    let overlay = draw_overlay(&cap)?;
+    let overlay = draw_overlay(&cap);
     vs_sim::plot::write_png_sized(&out.join("overlay.png"), w, h, true, &overlay)?;
     let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
     std::fs::write(out.join("detections.json"), text + "\n")
@@ -268,99 +268,20 @@ pub fn run_camera(scenario: &Path, out: &Path, args: &CameraArgs) -> Result<(), 
     Ok(())
 }
 
-/// The frame in RGB with the detections and the desired features drawn on it.
-fn draw_overlay(cap: &Capture) -> Result<Vec<u8>, String> {
-    let (w, h) = (cap.img.width, cap.img.height);
-    let mut rgb: Vec<u8> = cap.img.data.iter().flat_map(|&g| [g, g, g]).collect();
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w as u32, h as u32)).into_drawing_area();
-        let e = |e: DrawingAreaErrorKind<_>| format!("overlay: {e:?}");
-        let green = RGBColor(40, 220, 40).stroke_width(1);
-        let red = RGBColor(230, 40, 40).stroke_width(1);
-        let blue = RGBColor(60, 120, 255).stroke_width(1);
-        let px = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
-        // the part of the line g·(p, 1) = 0 inside the image (its crossings of the
-        // borders; plotters does not clip long paths correctly)
-        let across = |g: [f64; 3]| -> Option<[(i32, i32); 2]> {
-            let (wf, hf) = (w as f64 - 1.0, h as f64 - 1.0);
-            let mut pts: Vec<(f64, f64)> = Vec::new();
-            if g[1].abs() > 1e-12 {
-                for x in [0.0, wf] {
-                    let y = -(g[0] * x + g[2]) / g[1];
-                    if (0.0..=hf).contains(&y) {
-                        pts.push((x, y));
-                    }
-                }
-            }
-            if g[0].abs() > 1e-12 {
-                for y in [0.0, hf] {
-                    let x = -(g[1] * y + g[2]) / g[0];
-                    if (0.0..=wf).contains(&x) {
-                        pts.push((x, y));
-                    }
-                }
-            }
-            let (a, b) = (pts.first()?, pts.last()?);
-            Some([px(a.0, a.1), px(b.0, b.1)])
-        };
-        for ((o, last), prim) in cap.obs.iter().zip(&cap.last).zip(&cap.scene) {
-            let (o, style) = match (o.image, last) {
-                (Some(_), _) => (o, green),
-                (None, Some(l)) => (l, red),
-                (None, None) => continue,
-            };
-            match (prim, o.image, o.line) {
-                (Primitive::Dot { .. }, Some(g), _) => {
-                    let c = px(g[0] / g[2], g[1] / g[2]);
-                    root.draw(&Circle::new(c, 6, style)).map_err(e)?;
-                    root.draw(&PathElement::new(
-                        vec![(c.0 - 9, c.1), (c.0 + 9, c.1)],
-                        style,
-                    ))
-                    .map_err(e)?;
-                    root.draw(&PathElement::new(
-                        vec![(c.0, c.1 - 9), (c.0, c.1 + 9)],
-                        style,
-                    ))
-                    .map_err(e)?;
-                }
-                (Primitive::Segment { .. }, _, Some(l)) => {
-                    if let Some(seg) = across([l.normal[0], l.normal[1], -l.rho]) {
-                        root.draw(&PathElement::new(seg.to_vec(), style))
-                            .map_err(e)?;
-                    }
-                }
-                _ => {}
-            }
-        }
-        if let Some(dv) = &cap.desired {
-            for prim in &cap.scene {
-                match prim {
-                    Primitive::Dot { center, .. } => {
-                        if let Some(p) = dv.project(center) {
-                            root.draw(&Circle::new(px(p[0], p[1]), 8, blue))
-                                .map_err(e)?;
-                        }
-                    }
-                    Primitive::Segment { a, b, .. } => {
-                        let at = |t: f64| -> [f64; 3] {
-                            std::array::from_fn(|i| a[i] + t * (b[i] - a[i]))
-                        };
-                        if let (Some(pa), Some(pb)) = (dv.project(&at(0.49)), dv.project(&at(0.51)))
-                        {
-                            let l = vs_vision::track::DirectedLine::through(pa, pb);
-                            if let Some(seg) = across([l.normal[0], l.normal[1], -l.rho]) {
-                                root.draw(&PathElement::new(seg.to_vec(), blue))
-                                    .map_err(e)?;
-                            }
-                        }
-                    }
-                    // the feature's primitives only: never an occluder
-                    Primitive::Occluder { .. } => {}
-                }
-            }
-        }
-        root.present().map_err(e)?;
-    }
-    Ok(rgb)
+/// The frame in RGB with the detections and the desired features drawn on it
+/// (`vs_vision::draw`).
+fn draw_overlay(cap: &Capture) -> Vec<u8> {
+    let mut pic = RgbImage::from_gray(&cap.img, 1);
+    let desired: Vec<Mark> = cap
+        .desired
+        .as_ref()
+        .map(|dv| {
+            cap.scene
+                .iter()
+                .filter_map(|p| Mark::of_primitive(dv, p))
+                .collect()
+        })
+        .unwrap_or_default();
+    pic.overlay(&detections(&cap.obs, &cap.last), &desired);
+    pic.data
 }

@@ -22,6 +22,9 @@
 //!    3-vector, and y and s from them through the feature's generated `from_image`
 //!    (`vs_runtime::feature::FeatureModel::y_from_image`); a lost parameter gives no y.
 //!
+//! [`draw`] makes pictures of the frames: the grey image in RGB (optionally shrunk) with
+//! the detections and the desired features drawn over it.
+//!
 //! Search windows for tracked frames: a tracker's windows ([`image::Span`]s around its
 //! predictions) are rendered alone by [`render::render_spans`] (the full frame's bytes
 //! there) and searched alone by [`lines::detect_line_near`] and
@@ -45,6 +48,7 @@
 #![forbid(unsafe_code)]
 
 pub mod detect;
+pub mod draw;
 pub mod image;
 pub mod lines;
 pub mod measure;

@@ -151,7 +151,7 @@ pub struct FeatureCamera {
 
 /// The directed image line of the segment `a`–`b` near its middle, seen from `view`
 /// (directed from `a` to `b`), `None` when that part is not in front of the camera.
-fn segment_line(view: &View, a: &[f64; 3], b: &[f64; 3]) -> Option<DirectedLine> {
+pub fn segment_line(view: &View, a: &[f64; 3], b: &[f64; 3]) -> Option<DirectedLine> {
     let at = |s: f64| -> [f64; 3] { std::array::from_fn(|i| a[i] + s * (b[i] - a[i])) };
     let (p, q) = (view.project(&at(0.49))?, view.project(&at(0.51))?);
     let l = DirectedLine::through(p, q);

@@ -466,36 +466,11 @@ pub fn visible_length(view: &View, a: &[f64; 3], b: &[f64; 3]) -> f64 {
     }
     let at = |s: f64| -> [f64; 3] { std::array::from_fn(|i| ca[i] + s * (cb[i] - ca[i])) };
     let (p, q) = (view.pixel_of_camera(&at(s0)), view.pixel_of_camera(&at(s1)));
-    // Liang–Barsky against the image rectangle
-    let (x0, y0, x1, y1) = (
+    let rect = [
         -0.5,
         -0.5,
         view.width as f64 - 0.5,
         view.height as f64 - 0.5,
-    );
-    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
-    for (pk, qk) in [
-        (-dx, p[0] - x0),
-        (dx, x1 - p[0]),
-        (-dy, p[1] - y0),
-        (dy, y1 - p[1]),
-    ] {
-        if pk.abs() < 1e-15 {
-            if qk < 0.0 {
-                return 0.0;
-            }
-        } else {
-            let r = qk / pk;
-            if pk < 0.0 {
-                t0 = t0.max(r);
-            } else {
-                t1 = t1.min(r);
-            }
-        }
-    }
-    if t0 >= t1 {
-        return 0.0;
-    }
-    (t1 - t0) * (dx * dx + dy * dy).sqrt()
+    ];
+    crate::image::clip_segment(p, q, rect).map_or(0.0, |(a, b)| (b[0] - a[0]).hypot(b[1] - a[1]))
 }
