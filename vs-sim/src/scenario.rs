@@ -1058,7 +1058,7 @@ impl Scenario {
         }
         let mut sim = Simulation::new(robot, camera, &lambda, controller, config, q0, qd0);
         if f.vision.pipeline == Pipeline::Image {
-            let v = self.vision_loop(&sim, &q0, &names)?;
+            let v = self.vision_loop(&sim, &q0)?;
             sim.set_vision(v);
         }
         sim.set_latency(f.vision.latency);
@@ -1068,17 +1068,40 @@ impl Scenario {
         Ok(sim)
     }
 
-    /// The image pipeline of `[vision] pipeline = "image"`: the scene (`[scene]` or the
-    /// default) placed for the initial view (and the desired one, when `desired.q` is
-    /// given), the tracks started at the true projections of the initial view.
+    /// What camera images of the scenario's simulation `sim` show (`[scene]` or the
+    /// feature's default scene, `vs_vision::scene`), placed for the camera's view at
+    /// `robot.q0` and, when `desired.q` is given, the desired view: the scene the image
+    /// pipeline renders, and the one pictures of an analytic run draw.
+    ///
+    /// # Errors
+    /// A wrong `robot.q0`, `desired.q` or `[scene]` table, naming the field.
+    pub fn scene<const N: usize>(
+        &self,
+        sim: &Simulation<N>,
+    ) -> Result<vs_vision::scene::Scene, ScenarioError> {
+        let names = sim.plant().joint_names();
+        let q0 = self.joint_vec::<N>("robot.q0", &self.file.robot.q0, names)?;
+        let mut views = vec![sim.camera_view(&q0)];
+        if let Some(q) = &self.file.desired.q {
+            views.push(sim.camera_view(&self.joint_vec::<N>("desired.q", q, names)?));
+        }
+        self.file
+            .scene
+            .clone()
+            .unwrap_or_default()
+            .build(sim.feature().info(), sim.lambda(), &views)
+            .map_err(|e| self.err(e))
+    }
+
+    /// The image pipeline of `[vision] pipeline = "image"`: the scene
+    /// ([`Scenario::scene`]), the tracks started at the true projections of the initial
+    /// view.
     fn vision_loop<const N: usize>(
         &self,
         sim: &Simulation<N>,
         q0: &SVector<f64, N>,
-        names: &[String],
     ) -> Result<crate::sim::VisionLoop, ScenarioError> {
         let feature = &**sim.feature();
-        let lambda = sim.lambda();
         let v = &self.file.vision;
         for (name, x) in [("noise", v.noise), ("blur", v.blur)] {
             if !(x >= 0.0 && x.is_finite()) {
@@ -1098,17 +1121,7 @@ impl Scenario {
             )));
         }
         let start = sim.camera_view(q0);
-        let mut views = vec![start.clone()];
-        if let Some(q) = &self.file.desired.q {
-            views.push(sim.camera_view(&self.joint_vec::<N>("desired.q", q, names)?));
-        }
-        let scene = self
-            .file
-            .scene
-            .clone()
-            .unwrap_or_default()
-            .build(info, lambda, &views)
-            .map_err(|e| self.err(e))?;
+        let scene = self.scene(sim)?;
         let gates = vs_vision::track::Gates {
             dot_px: v.gate,
             line_px: v.gate / 2.0,
