@@ -3,7 +3,8 @@
 //!
 //! Modules: [`sim`] (RK4 closed-loop simulator: rigid-body robot, camera, adaptive
 //! controller), [`scenario`] (TOML scenarios, generic runner), [`log`] (CSV log,
-//! summary), [`plot`] (PNG/SVG plots).
+//! summary), [`plot`] (PNG/SVG plots), [`anim`] (pictures of the camera view of a run: an
+//! animated PNG and single frames).
 //!
 //! What runs on a robot (the `Feature` interface, the controller, the image history, the
 //! camera and robot models) is in `vs_runtime`, which a robot program links without this
@@ -11,6 +12,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod anim;
 pub mod log;
 pub mod plot;
 pub mod scenario;

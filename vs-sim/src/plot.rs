@@ -20,7 +20,8 @@ use crate::log::SimLog;
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+/// Registers the embedded font as `sans-serif` (once).
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         // The embedded font is valid; a failure would only leave labels unrendered.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
