@@ -71,11 +71,19 @@ fn cli() -> Command {
         ))
         .subcommand(
             Command::new("sim")
-                .about("Run a simulation scenario (TOML): progress bar, CSV log, plots and summary.json in DIR")
+                .about("Run a simulation scenario (TOML): progress bar, CSV log, plots, summary.json and the camera view (camera.png: an animation at 10 fps, half size, with the detections in green, lost parameters in red, the desired features in blue and the image error under it; camera_t<T>.png: single frames) in DIR")
                 .arg(positional("scenario", "SCENARIO", "The scenario file").value_parser(value_parser!(PathBuf)))
                 .arg(
                     option("out", "OUT", "Output directory (default: out/<scenario name>)")
                         .value_parser(value_parser!(PathBuf)),
+                )
+                .arg(
+                    option("frames", "T,T,...", "Times (s, within the run) of the single frames of the camera view, camera_t<T>.png (default: the start, 25 %, 50 % and the end), written with the animation camera.png")
+                        .allow_hyphen_values(true),
+                )
+                .arg(
+                    flag("no-anim", "Write no pictures of the camera view (camera.png, camera_t<T>.png)")
+                        .conflicts_with("frames"),
                 ),
         )
         .subcommand(sweep::command())
@@ -173,10 +181,14 @@ fn main() -> ExitCode {
         }
         "list" => features::list(m.get_flag("json")),
         "eval" => eval::run(),
-        "sim" => sim::run_sim(
-            &path(m, "scenario").unwrap_or_default(),
-            path(m, "out").as_deref(),
-        ),
+        "sim" => {
+            let frames = string(m, "frames");
+            sim::run_sim(
+                &path(m, "scenario").unwrap_or_default(),
+                path(m, "out").as_deref(),
+                (!m.get_flag("no-anim")).then_some(frames.as_deref()),
+            )
+        }
         "sweep" => sweep::run_sweep(&sweep::SweepArgs::from_matches(m)),
         "camera" => {
             let get = |n: &str| m.get_one::<f64>(n).copied().unwrap_or(0.0);

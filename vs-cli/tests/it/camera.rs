@@ -23,7 +23,7 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 }
 
 /// Width and height from a PNG's IHDR chunk.
-fn png_size(path: &Path) -> (u32, u32) {
+pub(crate) fn png_size(path: &Path) -> (u32, u32) {
     let b = std::fs::read(path).unwrap();
     assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
     let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);

@@ -3,6 +3,7 @@ mod build;
 mod camera;
 mod cli;
 mod robot_gen;
+mod sim_camera;
 mod sim_file;
 
 /// The repository root (the CLI's working directory in these tests).
