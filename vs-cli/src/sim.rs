@@ -145,7 +145,8 @@ pub type Pictures<'a> = Option<Option<&'a str>>;
 
 /// `vs sim SCENARIO [--out DIR] [--frames T,T,...] [--no-anim]`: runs the scenario with a
 /// progress bar, writes `log.csv`, `summary.json`, the plots (`image_error`,
-/// `parameter_error`, `lyapunov`, `joints`, each `.png` and `.svg`) and, unless
+/// `parameter_error`, `lyapunov`, `joints`, each `.png` and `.svg`; for the image pipeline
+/// also `pipelines`, the image error beside the same scenario's analytic run) and, unless
 /// `pictures` is `None`, the camera's pictures (`camera.png`, an animation, and
 /// `camera_t<T>.png`: `vs_sim::anim`) into `out` (default `out/<scenario name>` in the
 /// current directory) and prints a summary to stdout. A run that does not converge is
@@ -172,14 +173,33 @@ pub fn run_sim(scenario: &Path, out: Option<&Path>, pictures: Pictures) -> Resul
     pb.set_message(format!("simulating {}", scn.name));
     let (summary, log, film) = run_filmed(
         &scn,
-        feature,
+        feature.clone(),
         &|s, _| pb.set_position(s as u64),
         times.is_some(),
     )?;
+    // on images, the same scenario on the model's y too (a few % of the image run), to
+    // show what measuring in images changes
+    let analytic = if scn.file.vision.pipeline == vs_sim::scenario::Pipeline::Image {
+        let mut a = scn.clone();
+        a.file.vision.pipeline = vs_sim::scenario::Pipeline::Analytic;
+        Some(run_scenario(&a, feature, &|_, _| {})?)
+    } else {
+        None
+    };
     pb.finish_and_clear();
     vs_sim::plot::write_run_outputs(&dir, &summary, &log)?;
     let mut wrote =
         "log.csv, summary.json, image_error/parameter_error/lyapunov/joints .png/.svg".to_string();
+    if let Some((a_summary, a_log)) = &analytic {
+        vs_sim::plot::write_pipeline_comparison(
+            &dir,
+            &scn.name,
+            (&log, summary.settling_band),
+            (a_log, a_summary.settling_band),
+        )
+        .map_err(|e| e.to_string())?;
+        wrote += ", pipelines.png/.svg (the image error on images and on the model's y)";
+    }
     if let (Some(film), Some(times)) = (film, times) {
         let w = film.write(&dir, &log, &times, &FilmSettings::default())?;
         let name = |p: &PathBuf| {
@@ -197,6 +217,23 @@ pub fn run_sim(scenario: &Path, out: Option<&Path>, pictures: Pictures) -> Resul
         );
     }
     println!("{summary}");
+    if let Some((a, _)) = &analytic {
+        let t = |s: &Summary| {
+            s.time_to_band
+                .filter(|_| s.converged)
+                .map_or("not settled".to_string(), |t| {
+                    format!("settled in {t:.2} s")
+                })
+        };
+        println!(
+            "  the same on the model's y (analytic pipeline): {}, final max |Δy| {:.3e} \
+             (on images: {}, {:.3e})",
+            t(a),
+            a.final_abs_error,
+            t(&summary),
+            summary.final_abs_error
+        );
+    }
     println!("  wrote {} ({wrote})", dir.display());
     Ok(())
 }

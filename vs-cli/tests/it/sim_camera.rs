@@ -92,6 +92,14 @@ fn sim_writes_the_camera_animation_and_frames_for_both_pipelines() {
             summary.contains(&format!("\"pipeline\": \"{tag}\"")),
             "{summary}"
         );
+        // an image run is compared with the same scenario on the model's y
+        let compared = out.join("pipelines.png").exists();
+        assert_eq!(compared, tag == "image", "{tag}");
+        assert_eq!(
+            stdout.contains("the same on the model's y (analytic pipeline): settled in"),
+            tag == "image",
+            "{tag}: {stdout}"
+        );
         std::fs::remove_dir_all(&out).unwrap();
     }
 }
