@@ -66,6 +66,13 @@
 //! controller_period = 0.027        # s, multiple of dt
 //! duration = 10.0                  # s
 //! log_period = 0.01                # optional, s, multiple of dt (default ≈ 10 ms)
+//!
+//! [vision]                         # optional
+//! pipeline = "analytic"            # or "image": rendered, detected, tracked frames
+//! latency = 0.0                    # s between exposure and the controller
+//!
+//! [faults]                         # optional: seeded faults, supervisor (crate::faults)
+//! drop_probability = 0.0
 //! ```
 
 // NaN-aware comparisons (`!(x > 0.0)` is true for NaN) are deliberate; index loops
