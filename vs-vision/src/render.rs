@@ -373,8 +373,25 @@ pub fn render_spans(
         return img;
     }
     let mut acc = Vec::with_capacity(w);
+    let noiseless = settings.noise_sigma <= 0.0;
     for s in spans.iter().filter(|s| s.row < h) {
-        let (start, end) = (s.start.min(w), s.end.min(w));
+        let (mut start, mut end) = (s.start.min(w), s.end.min(w));
+        if noiseless {
+            // without noise a pixel no shape touches is the background the image was
+            // filled with (the same byte): compose only where the shapes reach
+            let j = s.row as f64;
+            let (lo, hi) = shapes
+                .iter()
+                .filter_map(|(sh, _)| sh.row_extent(j, HALF_DIAGONAL + 1e-9))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (l, r)| {
+                    (a.min(l), b.max(r))
+                });
+            if !(lo <= hi) {
+                continue;
+            }
+            start = start.max(ceil(lo).max(0.0) as usize);
+            end = end.min((floor(hi) + 1.0).max(0.0) as usize);
+        }
         if start >= end {
             continue;
         }

@@ -112,6 +112,40 @@ fn windows_render_as_the_full_frame() {
     }
 }
 
+/// Without sensor noise only the pixels a shape reaches are composed (the rest is the
+/// background the image is filled with): the same bytes as composing every pixel (a
+/// noise of 1e-300 grey levels takes that path and changes no level).
+#[test]
+fn noiseless_rendering_composes_only_where_the_shapes_reach() {
+    let view = identity_view();
+    let scene = [
+        segment([300.0, 200.0], 20.0, 500.0),
+        segment([340.0, 260.0], 80.0, 500.0),
+        segment([100.0, 400.0], 0.0, 300.0),
+        Primitive::Dot {
+            center: [0.05, 0.03, 1.0],
+            radius: 0.0075,
+        },
+    ];
+    let settings = |noise_sigma: f64| RenderSettings {
+        noise_sigma,
+        seed: 7,
+        ..RenderSettings::default()
+    };
+    let mut spans = band_spans(640, 480, [0.3, -0.9], -150.0, 23.0);
+    spans.extend(rect_spans(640, 480, [330.0, 400.0], [230.0, 300.0]));
+    for spans in [None, Some(&spans)] {
+        let draw = |s: &RenderSettings| match spans {
+            None => render(&view, &scene, s),
+            Some(sp) => render_spans(&view, &scene, s, sp),
+        };
+        let (fast, full) = (draw(&settings(0.0)), draw(&settings(1e-300)));
+        assert!(fast.data == full.data, "windowed: {}", spans.is_some());
+        let bright = fast.data.iter().filter(|&&p| p > 100).count();
+        assert!(bright > 300, "{bright} bright pixels");
+    }
+}
+
 /// Random segments, 150–600 px long, with and without noise: the line found in a window
 /// around a prediction 6 px and 1° off is the full frame's line to 0.01 px over the
 /// segment and 0.001°.
