@@ -28,3 +28,4 @@ mod sim_paper;
 mod sim_robust;
 mod sim_vision;
 mod snapshots;
+mod supervisor;
