@@ -386,7 +386,7 @@ pub fn render_spans(
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (l, r)| {
                     (a.min(l), b.max(r))
                 });
-            if !(lo <= hi) {
+            if lo.partial_cmp(&hi).is_none_or(|o| o.is_gt()) {
                 continue;
             }
             start = start.max(ceil(lo).max(0.0) as usize);
