@@ -265,3 +265,34 @@ fn bad_fault_tables_name_the_field() {
         assert!(err.contains("point_arm3.toml"), "{err}");
     }
 }
+
+/// The same for a line (`line_arm3` on images): a spurious segment 16 px beside the
+/// tracked line makes its window hold two lines of equal weight, and the track reports
+/// it ambiguous (lost for that frame) instead of fitting either.
+#[test]
+fn a_spurious_segment_next_to_a_line_is_not_taken_for_it() {
+    let mut scn = scenario_with(
+        "line_arm3",
+        "\n[vision]\npipeline = \"image\"\n\n[faults]\noutlier_probability = 0.05\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    scn.file.timing.duration = 3.0;
+    scn.file.timing.log_period = Some(scn.file.timing.controller_period);
+    let (s, _) = run(&scn);
+    eprintln!("{s}");
+    let sv = &s.supervision;
+    assert!(sv.outliers_injected > 5, "{s}");
+    assert_eq!(sv.missing_frames, sv.outliers_injected, "{s}");
+    assert!(sv
+        .events
+        .iter()
+        .filter(|e| e.event == EventKind::Missing)
+        .all(|e| e.condition == Some(Condition::MeasurementLost { param: 0 })));
+    // without the spurious segments, no frame is lost: the check does not fire on a
+    // single line
+    let mut clean = scn.clone();
+    clean.file.faults = None;
+    let (c, _) = run(&clean);
+    assert_eq!(c.supervision.missing_frames, 0, "{c}");
+    assert!(c.converged, "{c}");
+}

@@ -100,6 +100,12 @@ pub struct ImageLine {
     /// Weighted RMS distance of those pixels to the fitted line (px); about
     /// width / √12 for a clean bar of that width.
     pub residual: f64,
+    /// Windowed detection ([`detect_line_near`]): the weight of the strongest other Hough
+    /// peak of the window (a bin that is the maximum of its ±`nms_phi` × ±`nms_rho`
+    /// neighbourhood, outside the best peak's): a second line near the predicted one (a
+    /// spurious edge, a parallel line) makes it comparable to [`ImageLine::votes`]. 0 from
+    /// [`detect_lines`], whose other peaks are other lines.
+    pub rival: f64,
 }
 
 impl ImageLine {
@@ -321,6 +327,7 @@ fn fit_band(
         votes,
         pixels,
         residual: across.max(0.0).sqrt(),
+        rival: 0.0,
     })
 }
 
@@ -380,9 +387,33 @@ pub fn detect_line_near(
         }
     }
     let (votes, k, r) = best?;
+    // the strongest other peak (a bin that is the maximum of its own neighbourhood,
+    // outside the best one's): another line in the window. The spread of one short
+    // segment's votes over φ has no such peak.
+    let (dk, dr) = (params.nms_phi as isize, params.nms_rho as isize);
+    let nk_bins = trig.len() as isize;
+    let at = |k2: isize, r2: isize| f64::from(acc[k2 as usize * nr + (r2 + rmax) as usize]);
+    let mut rival = 0.0_f64;
+    for k2 in 0..nk_bins {
+        for r2 in -gate_bins..=gate_bins {
+            if (k2 - k as isize).abs() <= dk && (r2 - r).abs() <= dr {
+                continue;
+            }
+            let a = at(k2, r2);
+            if a <= rival {
+                continue;
+            }
+            let peak = ((k2 - dk).max(0)..=(k2 + dk).min(nk_bins - 1))
+                .all(|k3| ((r2 - dr).max(-rmax)..=(r2 + dr).min(rmax)).all(|r3| at(k3, r3) <= a));
+            if peak {
+                rival = a;
+            }
+        }
+    }
     let nk = trig[k];
     let rho_k = nk[0] * c[0] + nk[1] * c[1] + r as f64;
-    let line = refine(img, (t, bg), nk, rho_k, params, votes)?;
+    let mut line = refine(img, (t, bg), nk, rho_k, params, votes)?;
+    line.rival = rival;
     // the refined line must still be in the window it was searched in
     let cos = (line.normal[0] * n0[0] + line.normal[1] * n0[1])
         .abs()

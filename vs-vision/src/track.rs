@@ -14,7 +14,9 @@
 //! - another detection that no other track takes is almost as near the prediction as
 //!   the nearest one (its score, the distance in gates, within [`AMBIGUITY`] of the
 //!   best): a spurious detection next to the primitive, which nearest-neighbour
-//!   association could take for it ([`Lost::Ambiguous`]),
+//!   association could take for it ([`Lost::Ambiguous`]); for a line in windowed
+//!   detection, a second line in its window with at least [`LINE_AMBIGUITY`] of its
+//!   Hough votes,
 //! - a dot touches the image border, so part of it may be cut off and its centroid is
 //!   biased ([`Lost::AtBorder`]).
 //!
@@ -60,6 +62,10 @@ pub enum TrackState<T> {
 /// a line's angle and offset over theirs) a second candidate must be for the match to be
 /// unambiguous: 0.25 (20 px for the default 80 px dot gate of a scenario).
 pub const AMBIGUITY: f64 = 0.25;
+
+/// A windowed line detection is ambiguous when the strongest other line in its window
+/// ([`crate::lines::ImageLine::rival`]) has at least this fraction of its votes: 0.5.
+pub const LINE_AMBIGUITY: f64 = 0.5;
 
 /// Gates of the trackers.
 #[derive(Clone, Debug, PartialEq)]
@@ -310,12 +316,18 @@ impl LineTracker {
         params: &LineParams,
     ) -> Vec<TrackState<DirectedLine>> {
         let mut lines: Vec<ImageLine> = Vec::new();
-        for p in self.predicted() {
+        let mut ambiguous = vec![false; self.last.len()];
+        for (t, p) in self.predicted().into_iter().enumerate() {
             let g = &self.gates;
             let Some(l) = detect_line_near(img, p.normal, p.rho, g.line_px, g.line_angle, params)
             else {
                 continue;
             };
+            if l.rival >= LINE_AMBIGUITY * l.votes {
+                // a second line in the window, almost as strong: not this track's to take
+                ambiguous[t] = true;
+                continue;
+            }
             let same = |e: &ImageLine| {
                 let cos = e.normal[0] * l.normal[0] + e.normal[1] * l.normal[1];
                 cos.abs() > (1e-3f64).cos() && (cos.signum() * e.rho - l.rho).abs() < 0.5
@@ -324,7 +336,13 @@ impl LineTracker {
                 lines.push(l);
             }
         }
-        self.update(&lines)
+        let mut states = self.update(&lines);
+        for (s, a) in states.iter_mut().zip(ambiguous) {
+            if a && *s == TrackState::Lost(Lost::NotFound) {
+                *s = TrackState::Lost(Lost::Ambiguous);
+            }
+        }
+        states
     }
 
     /// Matches this frame's detections to the tracks; one state per track, each tracked

@@ -322,3 +322,45 @@ fn windowed_dots() {
         TrackState::Lost(Lost::NotFound)
     );
 }
+
+/// A second line in a window shows as a rival Hough peak of comparable weight, and the
+/// tracker reports the track ambiguous; one line alone, long or short (whose votes
+/// spread over φ), has no rival of half its weight.
+#[test]
+fn a_second_line_in_the_window_makes_the_track_ambiguous() {
+    use vs_vision::track::LINE_AMBIGUITY;
+    let view = identity_view();
+    let s = RenderSettings::default();
+    let params = LineParams::default();
+    let line_of = |p: &Primitive| {
+        let [a, b] = ends(&view, p);
+        DirectedLine::through(a, b)
+    };
+    for half in [300.0, 40.0] {
+        let one = segment([320.0, 240.0], 20.0, half);
+        let pred = line_of(&one);
+        let img = render(&view, std::slice::from_ref(&one), &s);
+        let l = detect_line_near(&img, pred.normal, pred.rho, 20.0, 0.1, &params).unwrap();
+        assert!(
+            l.rival < LINE_AMBIGUITY * l.votes,
+            "half length {half}: rival {} of {}",
+            l.rival,
+            l.votes
+        );
+        // a parallel segment 12 px beside it, inside the ±20 px window
+        let beside = segment([320.0 - 12.0 * 0.342, 240.0 + 12.0 * 0.940], 20.0, half);
+        let img = render(&view, &[one.clone(), beside], &s);
+        let l = detect_line_near(&img, pred.normal, pred.rho, 20.0, 0.1, &params).unwrap();
+        assert!(
+            l.rival >= LINE_AMBIGUITY * l.votes,
+            "half length {half}: rival {} of {}",
+            l.rival,
+            l.votes
+        );
+        let mut tr = LineTracker::new(&[pred], [320.0, 240.0], Gates::default());
+        assert_eq!(
+            tr.update_image(&img, &params),
+            vec![TrackState::Lost(Lost::Ambiguous)]
+        );
+    }
+}
