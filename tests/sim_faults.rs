@@ -3,7 +3,7 @@
 //! supervisor promises: no NaN, no stale frame acted on, θ̂ frozen while held, no jump in
 //! τ, every event typed in the summary, recovery after reacquisition.
 use crate::sim_support::{model, scenario_with};
-use vs_runtime::controller::Condition;
+use vs_runtime::controller::{Condition, LossReason};
 use vs_sim::log::{EventKind, SimLog, Summary};
 use vs_sim::scenario::Scenario;
 
@@ -146,9 +146,15 @@ fn an_occluded_point_freezes_adaptation_and_is_reacquired() {
         let sv = &s.supervision;
         assert_eq!(sv.holds, 1, "{pipeline}: {s}");
         let hold = sv.first(EventKind::Hold).unwrap();
+        // the analytic pipeline knows the point is occluded; the tracker does not find it
+        let why = if pipeline == "image" {
+            LossReason::NotFound
+        } else {
+            LossReason::Occluded
+        };
         assert_eq!(
             hold.condition,
-            Some(Condition::MeasurementLost { param: 0 })
+            Some(Condition::MeasurementLost { param: 0, why })
         );
         assert!((0.5..0.52).contains(&hold.time), "{pipeline}: {hold:?}");
         let resume = sv.first(EventKind::Resume).unwrap();
@@ -196,6 +202,17 @@ fn a_spurious_dot_next_to_the_point_is_not_taken_for_it() {
     assert!(sv.outliers_injected > 5, "{s}");
     // each spurious dot makes the track ambiguous for that frame: reported lost
     assert_eq!(sv.missing_frames, sv.outliers_injected, "{s}");
+    assert!(sv
+        .events
+        .iter()
+        .filter(|e| e.event == EventKind::Missing)
+        .all(|e| matches!(
+            e.condition,
+            Some(Condition::MeasurementLost {
+                why: LossReason::Ambiguous,
+                ..
+            })
+        )));
     // and no y computed from the wrong dot (16 px away) reached the measurement
     assert!(s.measurement_noise_rms[0] < 0.01, "{s}");
     assert!(s.converged, "{s}");
@@ -287,7 +304,11 @@ fn a_spurious_segment_next_to_a_line_is_not_taken_for_it() {
         .events
         .iter()
         .filter(|e| e.event == EventKind::Missing)
-        .all(|e| e.condition == Some(Condition::MeasurementLost { param: 0 })));
+        .all(|e| e.condition
+            == Some(Condition::MeasurementLost {
+                param: 0,
+                why: LossReason::Ambiguous
+            })));
     // without the spurious segments, no frame is lost: the check does not fire on a
     // single line
     let mut clean = scn.clone();

@@ -76,7 +76,10 @@ fn a_primitive_never_found_holds_the_robot_with_a_typed_condition() {
     let hold = sv.first(EventKind::Hold).unwrap();
     assert_eq!(
         hold.condition,
-        Some(Condition::MeasurementLost { param: 0 })
+        Some(Condition::MeasurementLost {
+            param: 0,
+            why: vs_runtime::controller::LossReason::NotFound
+        })
     );
     assert!(
         s.to_string().contains("held at the end: measurement_lost"),

@@ -91,7 +91,10 @@ fn the_supervisor_refuses_holds_and_fades_as_documented() {
     let mut sup2 = Supervisor::<3>::new(&info, SupervisorConfig::for_camera(0.01, 0.0));
     let mut c2 = sim.controller().clone();
     sup2.receive(&mut c2, &at(0.0, 0.0));
-    let lost = Condition::MeasurementLost { param: 0 };
+    let lost = Condition::MeasurementLost {
+        param: 0,
+        why: vs_runtime::controller::LossReason::NotFound,
+    };
     sup2.report_missing(0.01, lost);
     assert_eq!(sup2.tick(&mut c2, 0.011, &q, &qd).unwrap().held, Some(lost));
     // a frame exposed before the loss does not clear it

@@ -154,6 +154,8 @@ pub enum Condition {
     MeasurementLost {
         /// Index of the parameter (in the feature's parameters).
         param: usize,
+        /// Why.
+        why: LossReason,
     },
     /// The newest valid frame is `age` seconds old, more than the supervisor's `max_age`
     /// (frames dropped or late): the robot is held ([`crate::supervisor`]).
@@ -218,11 +220,12 @@ impl std::fmt::Display for Condition {
                 write!(f, "non-finite controller input (q, q̇ or the image)")
             }
             Condition::NonFiniteOutput => write!(f, "non-finite controller output (τ or dθ̂/dt)"),
-            Condition::MeasurementLost { param } => write!(
-                f,
-                "the image measurement of parameter {param} was lost (not found, merged with \
-                 another primitive, ambiguous or at the image border)"
-            ),
+            Condition::MeasurementLost { param, why } => {
+                write!(
+                    f,
+                    "the image measurement of parameter {param} was lost: {why}"
+                )
+            }
             Condition::MeasurementStale { age } => write!(
                 f,
                 "the newest valid frame is {:.1} ms old, older than the supervisor's max_age",
@@ -245,6 +248,34 @@ impl std::fmt::Display for Condition {
                  unstable gains or a too large step"
             ),
         }
+    }
+}
+
+/// Why a parameter's primitive has no measurement in a frame
+/// ([`Condition::MeasurementLost`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossReason {
+    /// No detection within the tracker's gate.
+    NotFound,
+    /// The detection is also another track's: two primitives merged.
+    Merged,
+    /// A second candidate as near as the first: which one is the primitive cannot be told.
+    Ambiguous,
+    /// The primitive touches the image border (possibly cut off).
+    AtBorder,
+    /// Hidden by an occlusion (the simulator's `[faults] occlusions`, analytic pipeline).
+    Occluded,
+}
+
+impl std::fmt::Display for LossReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LossReason::NotFound => "not found within the tracker's gate",
+            LossReason::Merged => "merged with another primitive",
+            LossReason::Ambiguous => "ambiguous (a second candidate as near)",
+            LossReason::AtBorder => "at the image border",
+            LossReason::Occluded => "occluded",
+        })
     }
 }
 

@@ -278,8 +278,16 @@ impl VisionLoop {
             &mut self.scratch,
         )
         .map_err(|e| match e {
-            vs_vision::measure::FrameError::Lost { param, .. } => {
-                Condition::MeasurementLost { param }
+            vs_vision::measure::FrameError::Lost { param, why } => {
+                use vs_runtime::controller::LossReason;
+                use vs_vision::track::Lost;
+                let why = match why {
+                    Lost::NotFound => LossReason::NotFound,
+                    Lost::Merged => LossReason::Merged,
+                    Lost::Ambiguous => LossReason::Ambiguous,
+                    Lost::AtBorder => LossReason::AtBorder,
+                };
+                Condition::MeasurementLost { param, why }
             }
             vs_vision::measure::FrameError::Image(_) => {
                 Condition::View(vs_runtime::camera::ViewCondition::NonFinite)
@@ -951,7 +959,8 @@ impl<const N: usize> Simulation<N> {
         } else {
             if let Some(param) = occluded {
                 self.maybe_shoot(t, false);
-                self.send(arrival, Some(Condition::MeasurementLost { param }));
+                let why = vs_runtime::controller::LossReason::Occluded;
+                self.send(arrival, Some(Condition::MeasurementLost { param, why }));
                 return;
             }
         }
