@@ -283,9 +283,11 @@ fn bad_fault_tables_name_the_field() {
     }
 }
 
-/// The same for a line (`line_arm3` on images): a spurious segment 16 px beside the
-/// tracked line makes its window hold two lines of equal weight, and the track reports
-/// it ambiguous (lost for that frame) instead of fitting either.
+/// A spurious segment 16 px beside `line_arm3`'s line on images. The tracker's update
+/// at 100 fps is the fit alone over ±6 px of the prediction, which the spurious segment
+/// does not reach: the line is measured as if it were not there (y the same as without
+/// it to 1e-9). When the fit alone fails, the Hough window sees both lines and reports
+/// the track ambiguous (`vs-vision` tests, `a_second_line_in_the_window_...`).
 #[test]
 fn a_spurious_segment_next_to_a_line_is_not_taken_for_it() {
     let mut scn = scenario_with(
@@ -295,25 +297,22 @@ fn a_spurious_segment_next_to_a_line_is_not_taken_for_it() {
     .unwrap_or_else(|e| panic!("{e}"));
     scn.file.timing.duration = 3.0;
     scn.file.timing.log_period = Some(scn.file.timing.controller_period);
-    let (s, _) = run(&scn);
+    let (s, log) = run(&scn);
     eprintln!("{s}");
     let sv = &s.supervision;
     assert!(sv.outliers_injected > 5, "{s}");
-    assert_eq!(sv.missing_frames, sv.outliers_injected, "{s}");
-    assert!(sv
-        .events
-        .iter()
-        .filter(|e| e.event == EventKind::Missing)
-        .all(|e| e.condition
-            == Some(Condition::MeasurementLost {
-                param: 0,
-                why: LossReason::Ambiguous
-            })));
-    // without the spurious segments, no frame is lost: the check does not fire on a
-    // single line
+    assert_eq!(sv.missing_frames, 0, "{s}");
+    // without the spurious segments: no frame lost either, and the same trajectory
     let mut clean = scn.clone();
     clean.file.faults = None;
-    let (c, _) = run(&clean);
+    let (c, clean_log) = run(&clean);
     assert_eq!(c.supervision.missing_frames, 0, "{c}");
-    assert!(c.converged, "{c}");
+    assert!(c.converged && s.converged, "{c}");
+    // the same run: the spurious segments changed no measured value
+    assert_eq!(log.len(), clean_log.len());
+    for i in 0..log.len() {
+        for (a, b) in log.q(i).iter().zip(clean_log.q(i)) {
+            assert!((a - b).abs() <= 1e-9, "row {i}: q {a} vs {b}");
+        }
+    }
 }

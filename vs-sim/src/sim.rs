@@ -247,12 +247,14 @@ impl VisionLoop {
         self.view.r = *r;
         self.view.t = *t;
         self.settings.seed = self.settings.seed.wrapping_add(1);
-        // tracked frames: only the search windows are rendered and searched
-        let spans = self.camera.windows(self.view.width, self.view.height);
+        // tracked frames: only what the trackers read is rendered (the fit-only bands,
+        // then the Hough windows of the lines whose fit-only update failed)
         let params = feature.info().params.len();
         let hidden = |k: usize| k < params && faults.is_occluded(k, frame.t);
-        let img = if spurious.is_some() || (0..params).any(hidden) {
-            let mut scene: Vec<_> = (0..self.scene.len())
+        let faulty = spurious.is_some() || (0..params).any(hidden);
+        let mut scene: Vec<vs_vision::render::Primitive> = Vec::new();
+        if faulty {
+            scene = (0..self.scene.len())
                 .filter(|&k| !hidden(k))
                 .map(|k| self.scene[k].clone())
                 .collect();
@@ -262,11 +264,13 @@ impl VisionLoop {
                     scene.push(x);
                 }
             }
-            vs_vision::render::render_spans(&self.view, &scene, &self.settings, &spans)
-        } else {
-            vs_vision::render::render_spans(&self.view, &self.scene, &self.settings, &spans)
-        };
-        self.last = self.camera.measure_windowed(&img);
+        }
+        let (view, settings) = (&self.view, &self.settings);
+        let drawn = if faulty { &scene } else { &self.scene };
+        let (w, h) = (view.width, view.height);
+        self.last = self.camera.measure_tracked(w, h, &mut |spans| {
+            vs_vision::render::render_spans(view, drawn, settings, spans)
+        });
         let k = vs_vision::measure::intrinsics_matrix(&self.view);
         self.frames += 1;
         vs_vision::measure::y_from_image(

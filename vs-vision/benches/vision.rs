@@ -167,6 +167,34 @@ fn tracked_with(bencher: Bencher, noise: f64, gates: Gates) {
     });
 }
 
+/// The two-stage tracked frame (`LineTracker::update_lazy`, what the simulator's image
+/// pipeline runs): render the fit-only bands (±6 px), fit each line from its prediction;
+/// the Hough window only for a line the fit alone does not find.
+#[divan::bench(args = NOISE)]
+fn tracked_fit_first(bencher: Bencher, noise: f64) {
+    let (view, params) = (view(), LineParams::default());
+    let mut tr = tracker(&view);
+    // the first frame (no detection to compare with yet) takes the Hough window
+    let img0 = vs_vision::render::render(&view, &scene(0), &settings(noise, 0));
+    tr.update_image(&img0, &params);
+    let mut f = 0;
+    bencher.bench_local(|| {
+        f = (f + 1) % FRAMES;
+        let (sc, st) = (scene(f), settings(noise, f));
+        let img = render_spans(
+            &view,
+            &sc,
+            &st,
+            &tr.fit_windows(view.width, view.height, &params),
+        );
+        let states = tr.update_lazy(black_box(&img), &params, &mut |spans| {
+            render_spans(&view, &sc, &st, spans)
+        });
+        assert!(states.iter().all(|s| matches!(s, TrackState::Tracked(_))));
+        states
+    });
+}
+
 #[divan::bench(args = NOISE)]
 fn render_windows(bencher: Bencher, noise: f64) {
     let (view, params) = (view(), LineParams::default());

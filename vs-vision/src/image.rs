@@ -87,7 +87,22 @@ pub fn band_spans(width: usize, height: usize, normal: [f64; 2], rho: f64, half:
     // on row j the band is nx · i ∈ rho − ny j ± half: i between (rho ∓ half)/nx − j ny/nx
     let inv = 1.0 / nx;
     let (a0, b0, step) = ((rho - half) * inv, (rho + half) * inv, -ny * inv);
-    for row in 0..height {
+    // only the rows where the band can meet the image (a row more each side; each row is
+    // still checked below): lo + j step ≤ width and hi + j step ≥ −1
+    let (lo0, hi0) = (a0.min(b0), a0.max(b0));
+    let (mut first, mut last) = (0.0, height as f64);
+    if step.abs() > 1e-12 {
+        let (p, q) = ((width as f64 - lo0) / step, (-1.0 - hi0) / step);
+        let (j0, j1) = if step > 0.0 { (q, p) } else { (p, q) };
+        first = (floor(j0) - 1.0).max(0.0);
+        last = (ceil(j1) + 2.0).min(height as f64);
+    } else if lo0 > width as f64 || hi0 < -1.0 {
+        return out;
+    }
+    if first.partial_cmp(&last) != Some(std::cmp::Ordering::Less) {
+        return out;
+    }
+    for row in first as usize..last as usize {
         let (a, b) = (a0 + row as f64 * step, b0 + row as f64 * step);
         let start = ceil(a.min(b)).max(0.0);
         let end = (floor(a.max(b)) + 1.0).min(width as f64);

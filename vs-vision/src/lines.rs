@@ -331,6 +331,28 @@ fn fit_band(
     })
 }
 
+/// The sub-pixel fit alone ([`LineParams::fit_passes`] weighted total-least-squares
+/// passes) started on the line `normal · p = rho`, with the threshold and background of
+/// the band of half-width `band` px around it: a tracker's cheap update when its
+/// prediction is within a few pixels (no Hough transform; `votes` and `rival` are 0).
+/// `None` when the band holds no pixel above the threshold, or for a non-finite line.
+pub fn fit_line_near(
+    img: &GrayImage,
+    normal: [f64; 2],
+    rho: f64,
+    band: f64,
+    params: &LineParams,
+) -> Option<ImageLine> {
+    let len = normal[0].hypot(normal[1]);
+    if !(len > 0.0 && len.is_finite() && rho.is_finite() && band > 0.0) {
+        return None;
+    }
+    let (n, rho) = ([normal[0] / len, normal[1] / len], rho / len);
+    let spans = band_spans(img.width, img.height, n, rho, band);
+    let (t, bg) = foreground_split_spans(img, &spans, params.threshold, params.min_contrast);
+    refine(img, (f64::from(t), bg), n, rho, params, 0.0)
+}
+
 /// Windowed detection (a search window around a predicted line, as a tracker has it):
 /// the line within `gate_px` (px, measured at the foot of the image centre on the
 /// prediction) and `gate_angle` (rad) of the predicted line `normal · p = rho`, found by a

@@ -265,6 +265,26 @@ impl FeatureCamera {
         self.observations(&dot_states, &line_states, &[], &[])
     }
 
+    /// [`FeatureCamera::measure_windowed`] rendering only what it reads, in two stages:
+    /// `render(spans)` is asked first for the dots' windows and the lines' fit-only bands
+    /// ([`LineTracker::fit_windows`]), then, only for the lines whose fit-only update
+    /// fails, for their Hough windows ([`LineTracker::update_lazy`]). `render` must give
+    /// the same pixel the same value in both calls (a deterministic renderer, or crops of
+    /// one camera image). The cheap path of a tracker at a high frame rate.
+    pub fn measure_tracked(
+        &mut self,
+        width: usize,
+        height: usize,
+        render: &mut dyn FnMut(&[crate::image::Span]) -> GrayImage,
+    ) -> Vec<ParamObservation> {
+        let mut spans = self.dots.windows(width, height);
+        spans.extend(self.lines.fit_windows(width, height, &self.line_params));
+        let first = render(&spans);
+        let dot_states = self.dots.update_image(&first, &self.dot_params);
+        let line_states = self.lines.update_lazy(&first, &self.line_params, render);
+        self.observations(&dot_states, &line_states, &[], &[])
+    }
+
     /// Each parameter's observation from its track's state (and the quality of the
     /// detection it took, found among `found_*`).
     fn observations(

@@ -33,7 +33,7 @@
 
 use crate::detect::{detect_dots_near, Dot, DotParams};
 use crate::image::{band_spans, rect_spans, GrayImage, Span};
-use crate::lines::{detect_line_near, ImageLine, LineParams};
+use crate::lines::{detect_line_near, fit_line_near, ImageLine, LineParams};
 
 /// Why a track has no measurement in this frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -256,8 +256,16 @@ pub struct LineTracker {
     before: Vec<Option<DirectedLine>>,
     /// The last frame measured the track (the initial line counts as measured).
     fresh: Vec<bool>,
+    /// Pixels above the threshold and fit residual (px) of the last detection, 0 and
+    /// NaN before the first: what a fit-only update must match ([`LineTracker::update_lazy`]).
+    pixels: Vec<usize>,
+    residual: Vec<f64>,
     gates: Gates,
 }
+
+/// Half-width of a fit-only update's band beyond [`LineParams::fit_band`] (px): how far
+/// the line may be from its prediction for the fit alone to find it.
+pub const FIT_ONLY_MARGIN: f64 = 3.0;
 
 impl LineTracker {
     /// Tracks starting at the directed lines `initial`; `centre` is the image centre (px).
@@ -267,6 +275,8 @@ impl LineTracker {
             reference: initial.iter().map(|l| l.foot(centre)).collect(),
             before: vec![None; initial.len()],
             fresh: vec![true; initial.len()],
+            pixels: vec![0; initial.len()],
+            residual: vec![f64::NAN; initial.len()],
             gates,
         }
     }
@@ -292,18 +302,124 @@ impl LineTracker {
     /// [`LineTracker::update_image`] reads; render only these with
     /// [`crate::render::render_spans`]). Overlapping bands repeat pixels.
     pub fn windows(&self, width: usize, height: usize, params: &LineParams) -> Vec<Span> {
+        self.bands(width, height, self.gates.line_px + params.fit_band)
+    }
+
+    /// The bands of half-width `half` px around each predicted line.
+    fn bands(&self, width: usize, height: usize, half: f64) -> Vec<Span> {
         self.predicted()
             .iter()
-            .flat_map(|p| {
-                band_spans(
-                    width,
-                    height,
-                    p.normal,
-                    p.rho,
-                    self.gates.line_px + params.fit_band,
-                )
-            })
+            .flat_map(|p| band_spans(width, height, p.normal, p.rho, half))
             .collect()
+    }
+
+    /// The bands a fit-only update reads ([`LineTracker::update_lazy`]): half-width
+    /// `fit_band + FIT_ONLY_MARGIN` around each prediction.
+    pub fn fit_windows(&self, width: usize, height: usize, params: &LineParams) -> Vec<Span> {
+        self.bands(width, height, params.fit_band + FIT_ONLY_MARGIN)
+    }
+
+    /// Tracked detection in two stages, the way a tracker at a high frame rate is cheap:
+    /// first the sub-pixel fit alone, started on each prediction over `first` (an image
+    /// holding at least [`LineTracker::fit_windows`]); it is kept when the fitted line
+    /// is within [`FIT_ONLY_MARGIN`] px and the angle gate of the prediction, has at
+    /// least 70 % of the last detection's pixels and a residual at most 1.5 × the last
+    /// one plus 0.3 px (the same bar, where it was predicted). The tracks that fail (and
+    /// every track at its first frame) get the windowed Hough search of
+    /// [`LineTracker::update_image`], with its ambiguity check, over the image that
+    /// `more` returns for their windows. Matching as by [`LineTracker::update`].
+    pub fn update_lazy(
+        &mut self,
+        first: &GrayImage,
+        params: &LineParams,
+        more: &mut dyn FnMut(&[Span]) -> GrayImage,
+    ) -> Vec<TrackState<DirectedLine>> {
+        let pred = self.predicted();
+        let n = pred.len();
+        let mut found: Vec<Option<ImageLine>> = vec![None; n];
+        for t in 0..n {
+            if self.pixels[t] == 0 {
+                continue;
+            }
+            let p = &pred[t];
+            let band = params.fit_band + FIT_ONLY_MARGIN;
+            let Some(l) = fit_line_near(first, p.normal, p.rho, band, params) else {
+                continue;
+            };
+            let cos = (l.normal[0] * p.normal[0] + l.normal[1] * p.normal[1])
+                .abs()
+                .min(1.0);
+            let foot = p.foot(self.reference[t]);
+            let near = l.distance(foot) <= FIT_ONLY_MARGIN && cos.acos() <= self.gates.line_angle;
+            let same_bar = l.pixels as f64 >= 0.7 * self.pixels[t] as f64
+                && l.residual <= 1.5 * self.residual[t] + 0.3;
+            if near && same_bar {
+                found[t] = Some(l);
+            }
+        }
+        let mut ambiguous = vec![false; n];
+        let failed: Vec<usize> = (0..n).filter(|&t| found[t].is_none()).collect();
+        if !failed.is_empty() {
+            let (w, h) = (first.width, first.height);
+            let g = &self.gates;
+            let spans: Vec<Span> = failed
+                .iter()
+                .flat_map(|&t| {
+                    band_spans(
+                        w,
+                        h,
+                        pred[t].normal,
+                        pred[t].rho,
+                        g.line_px + params.fit_band,
+                    )
+                })
+                .collect();
+            let img = more(&spans);
+            for &t in &failed {
+                let p = &pred[t];
+                if let Some(l) =
+                    detect_line_near(&img, p.normal, p.rho, g.line_px, g.line_angle, params)
+                {
+                    if l.rival >= LINE_AMBIGUITY * l.votes {
+                        ambiguous[t] = true;
+                    } else {
+                        found[t] = Some(l);
+                    }
+                }
+            }
+        }
+        self.match_found(found, ambiguous)
+    }
+
+    /// The detections of each track's own search (`found`, `ambiguous`), counted once when
+    /// two tracks found the same line, matched by [`LineTracker::update`]; an ambiguous
+    /// track that matched nothing is [`Lost::Ambiguous`]. Records the pixels and residual
+    /// of each track's detection.
+    fn match_found(
+        &mut self,
+        found: Vec<Option<ImageLine>>,
+        ambiguous: Vec<bool>,
+    ) -> Vec<TrackState<DirectedLine>> {
+        let mut lines: Vec<ImageLine> = Vec::new();
+        for l in found.iter().flatten() {
+            let same = |e: &ImageLine| {
+                let cos = e.normal[0] * l.normal[0] + e.normal[1] * l.normal[1];
+                cos.abs() > (1e-3f64).cos() && (cos.signum() * e.rho - l.rho).abs() < 0.5
+            };
+            if !lines.iter().any(same) {
+                lines.push(l.clone());
+            }
+        }
+        let mut states = self.update(&lines);
+        for (t, (s, a)) in states.iter_mut().zip(ambiguous).enumerate() {
+            if a && *s == TrackState::Lost(Lost::NotFound) {
+                *s = TrackState::Lost(Lost::Ambiguous);
+            }
+            if let (TrackState::Tracked(_), Some(l)) = (&*s, &found[t]) {
+                (self.pixels[t], self.residual[t]) = (l.pixels, l.residual);
+            }
+        }
+        states
     }
 
     /// Windowed detection and matching: the line in each track's window
@@ -315,9 +431,10 @@ impl LineTracker {
         img: &GrayImage,
         params: &LineParams,
     ) -> Vec<TrackState<DirectedLine>> {
-        let mut lines: Vec<ImageLine> = Vec::new();
-        let mut ambiguous = vec![false; self.last.len()];
-        for (t, p) in self.predicted().into_iter().enumerate() {
+        let pred = self.predicted();
+        let mut found: Vec<Option<ImageLine>> = vec![None; pred.len()];
+        let mut ambiguous = vec![false; pred.len()];
+        for (t, p) in pred.iter().enumerate() {
             let g = &self.gates;
             let Some(l) = detect_line_near(img, p.normal, p.rho, g.line_px, g.line_angle, params)
             else {
@@ -326,23 +443,11 @@ impl LineTracker {
             if l.rival >= LINE_AMBIGUITY * l.votes {
                 // a second line in the window, almost as strong: not this track's to take
                 ambiguous[t] = true;
-                continue;
-            }
-            let same = |e: &ImageLine| {
-                let cos = e.normal[0] * l.normal[0] + e.normal[1] * l.normal[1];
-                cos.abs() > (1e-3f64).cos() && (cos.signum() * e.rho - l.rho).abs() < 0.5
-            };
-            if !lines.iter().any(same) {
-                lines.push(l);
+            } else {
+                found[t] = Some(l);
             }
         }
-        let mut states = self.update(&lines);
-        for (s, a) in states.iter_mut().zip(ambiguous) {
-            if a && *s == TrackState::Lost(Lost::NotFound) {
-                *s = TrackState::Lost(Lost::Ambiguous);
-            }
-        }
-        states
+        self.match_found(found, ambiguous)
     }
 
     /// Matches this frame's detections to the tracks; one state per track, each tracked

@@ -364,3 +364,77 @@ fn a_second_line_in_the_window_makes_the_track_ambiguous() {
         );
     }
 }
+
+/// The two-stage tracked update (`LineTracker::update_lazy`): the first frame and a line
+/// farther than the fit-only band from its prediction take the Hough window (`more` is
+/// called); a line where predicted takes the fit alone, and gives the Hough path's line
+/// to 0.01 px.
+#[test]
+fn a_tracked_line_is_updated_by_the_fit_alone_when_it_is_where_predicted() {
+    let view = identity_view();
+    let s = RenderSettings::default();
+    let params = LineParams::default();
+    let at = |dv: f64| segment([320.0, 240.0 + dv], 20.0, 250.0);
+    let [a, b] = ends(&view, &at(0.0));
+    let start = DirectedLine::through(a, b);
+    let mut lazy = LineTracker::new(&[start], [320.0, 240.0], Gates::default());
+    let mut full = lazy.clone();
+    for (k, dv) in [0.0, 1.0, 2.0, 14.0, 15.0, 16.0].into_iter().enumerate() {
+        let scene = [at(dv)];
+        let img = render(&view, &scene, &s);
+        let mut asked = 0;
+        let got = lazy.update_lazy(&img, &params, &mut |spans| {
+            asked += 1;
+            render_spans(&view, &scene, &s, spans)
+        });
+        let want = full.update_image(&img, &params);
+        // the first frame has no detection to compare with; the jump to 14 px is beyond
+        // ±6 px, and so is the next prediction (14 + 12 px of motion, at 15)
+        let hough = matches!(k, 0 | 3 | 4);
+        assert_eq!(asked, usize::from(hough), "frame {k} (dv {dv})");
+        match (got[0], want[0]) {
+            (TrackState::Tracked(g), TrackState::Tracked(w)) => {
+                let cos = g.normal[0] * w.normal[0] + g.normal[1] * w.normal[1];
+                assert!(cos > (1e-5f64).cos(), "frame {k}: angle");
+                assert!(
+                    (g.rho - w.rho).abs() < 0.01,
+                    "frame {k}: {} vs {}",
+                    g.rho,
+                    w.rho
+                );
+            }
+            other => panic!("frame {k}: {other:?}"),
+        }
+    }
+}
+
+/// `band_spans` (which visits only the rows the band can meet) holds exactly the pixels
+/// within `half` of the line, for random lines of every slope, inside and outside the
+/// image.
+#[test]
+fn band_spans_are_the_pixels_within_the_band() {
+    let mut rng = vs_runtime::camera::NoiseRng::new(3);
+    let (w, h) = (64usize, 48usize);
+    for case in 0..400 {
+        let phi = std::f64::consts::PI * rng.uniform();
+        let n = [phi.cos(), phi.sin()];
+        let rho = -40.0 + 140.0 * rng.uniform();
+        let half = 0.2 + 8.0 * rng.uniform();
+        let spans = band_spans(w, h, n, rho, half);
+        let mut got = vec![false; w * h];
+        for s in &spans {
+            for i in s.start..s.end {
+                assert!(!got[s.row * w + i], "case {case}: pixel twice");
+                got[s.row * w + i] = true;
+            }
+        }
+        for j in 0..h {
+            for i in 0..w {
+                let d = (n[0] * i as f64 + n[1] * j as f64 - rho).abs();
+                if (d - half).abs() > 1e-9 {
+                    assert_eq!(got[j * w + i], d <= half, "case {case}: pixel ({i}, {j})");
+                }
+            }
+        }
+    }
+}
