@@ -1097,7 +1097,7 @@ impl Scenario {
         }
         sim.set_latency(f.vision.latency);
         if let Some(spec) = &f.faults {
-            let period = sim.config().camera_every as f64 * sim.config().dt;
+            let period = sim.config().camera_period();
             let (faults, sup) =
                 self.faults(spec, &*sim.feature().clone(), f.vision.latency, period)?;
             sim.set_faults(faults, Some(sup));

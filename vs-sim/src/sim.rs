@@ -128,6 +128,11 @@ impl SimConfig {
         })
     }
 
+    /// The camera's frame period (s).
+    pub fn camera_period(&self) -> f64 {
+        self.camera_every as f64 * self.dt
+    }
+
     /// Number of log rows a full run writes.
     pub fn log_rows(&self) -> usize {
         self.steps / self.log_every + 2
@@ -151,6 +156,8 @@ pub struct Simulation<const N: usize> {
     step: usize,
     /// Decides at every tick whether the law may act on the newest frame.
     supervisor: Supervisor<N>,
+    /// The supervisor's settings when given ([`Simulation::set_faults`]), else defaults.
+    supervisor_config: Option<SupervisorConfig>,
     /// Seeded camera faults.
     injector: Injector,
     /// The last tick's β and frame age (log columns).
@@ -179,6 +186,8 @@ pub struct Simulation<const N: usize> {
     noise_sq: Box<[f64]>,
     frames: usize,
     failure: Option<(f64, Condition)>,
+    /// The seen y of the image pipeline's exposure at step `.0` (for that step's log row).
+    seen_at: Option<(usize, Vec<f64>)>,
     /// Camera shots for pictures of the run, when recording.
     shots: Option<ShotRecorder>,
     /// Why an available generated model is not used (see [`Simulation::dynamics`]).
@@ -481,33 +490,32 @@ impl<const N: usize> Simulation<N> {
     pub fn set_latency(&mut self, latency: f64) {
         assert!(latency >= 0.0 && latency.is_finite(), "latency must be ≥ 0");
         self.latency = latency;
-        self.size_flight();
-        let period = self.config.camera_every as f64 * self.config.dt;
-        let sup =
-            SupervisorConfig::for_camera(period, latency + self.injector.faults.latency_jitter);
-        self.supervisor = Supervisor::new(self.feature.info(), sup);
-    }
-
-    /// Sizes the frames in flight for the latency and the jitter (allocates, once).
-    fn size_flight(&mut self) {
-        let period = self.config.camera_every as f64 * self.config.dt;
-        let most = self.latency + self.injector.faults.latency_jitter;
-        let cap = (most / period).ceil() as usize + 2;
-        let info = self.feature.info();
-        self.pending = (0..cap).map(|_| InFlight::new(info)).collect();
+        self.reconfigure();
     }
 
     /// Sets the camera faults (allocates the frames in flight for their jitter) and the
     /// measurement supervisor's settings (`supervisor`; `None`: the defaults for this
-    /// camera, latency and jitter, [`SupervisorConfig::for_camera`]).
+    /// camera, latency and jitter, [`SupervisorConfig::for_camera`]; kept when the
+    /// latency changes afterwards).
     pub fn set_faults(&mut self, faults: Faults, supervisor: Option<SupervisorConfig>) {
         self.injector = Injector::new(faults);
-        self.size_flight();
-        let period = self.config.camera_every as f64 * self.config.dt;
-        let sup = supervisor.unwrap_or_else(|| {
-            SupervisorConfig::for_camera(period, self.latency + self.injector.faults.latency_jitter)
-        });
-        self.supervisor = Supervisor::new(self.feature.info(), sup);
+        self.supervisor_config = supervisor;
+        self.reconfigure();
+    }
+
+    /// Sizes the frames in flight for the latency and the jitter and builds the
+    /// supervisor (the given settings, or the defaults for them). Allocates, once.
+    fn reconfigure(&mut self) {
+        let period = self.config.camera_period();
+        let most = self.latency + self.injector.faults.latency_jitter;
+        let cap = (most / period).ceil() as usize + 2;
+        let info = self.feature.info();
+        self.pending = (0..cap).map(|_| InFlight::new(info)).collect();
+        let sup = self
+            .supervisor_config
+            .clone()
+            .unwrap_or_else(|| SupervisorConfig::for_camera(period, most));
+        self.supervisor = Supervisor::new(info, sup);
     }
 
     /// The measurement supervisor.
@@ -542,14 +550,8 @@ impl<const N: usize> Simulation<N> {
     /// supervisor (which accepts a frame, offering it to the image history, or refuses
     /// it), and the reports of exposures without a measurement.
     fn deliver(&mut self, t: f64) {
-        loop {
-            let due = t + 1e-9 * self.config.dt;
-            let Some(k) = (0..self.pending.len())
-                .filter(|&k| self.pending[k].used && self.pending[k].arrival <= due)
-                .min_by(|&a, &b| self.pending[a].arrival.total_cmp(&self.pending[b].arrival))
-            else {
-                break;
-            };
+        let due = t + 1e-9 * self.config.dt;
+        while let Some(k) = self.earliest().filter(|&k| self.pending[k].arrival <= due) {
             self.pending[k].used = false;
             let exposure = self.pending[k].frame.t;
             if let Some(c) = self.pending[k].missing {
@@ -566,18 +568,22 @@ impl<const N: usize> Simulation<N> {
         }
     }
 
+    /// The frame in flight that arrives first, if any.
+    fn earliest(&self) -> Option<usize> {
+        (0..self.pending.len())
+            .filter(|&k| self.pending[k].used)
+            .min_by(|&a, &b| self.pending[a].arrival.total_cmp(&self.pending[b].arrival))
+    }
+
     /// Puts the exposure in `exposed` (or only its time, for a missing measurement) into
     /// flight, arriving at `arrival`. When every slot is taken, the earliest arrival is
     /// delivered first.
     fn send(&mut self, arrival: f64, missing: Option<Condition>) {
-        let k = match self.pending.iter().position(|f| !f.used) {
-            Some(k) => k,
-            None => {
-                let first = (0..self.pending.len())
-                    .min_by(|&a, &b| self.pending[a].arrival.total_cmp(&self.pending[b].arrival))
-                    .unwrap_or(0);
-                let at = self.pending[first].arrival;
-                self.deliver(at);
+        let k = match (self.pending.iter().position(|f| !f.used), self.earliest()) {
+            (Some(k), _) => k,
+            (None, first) => {
+                let first = first.unwrap_or(0);
+                self.deliver(self.pending[first].arrival);
                 first
             }
         };
@@ -628,8 +634,9 @@ impl<const N: usize> Simulation<N> {
             truth_scale,
             supervisor: Supervisor::new(
                 info,
-                SupervisorConfig::for_camera(config.camera_every as f64 * config.dt, 0.0),
+                SupervisorConfig::for_camera(config.camera_period(), 0.0),
             ),
+            supervisor_config: None,
             injector: Injector::new(Faults::none()),
             supervision: [0.0, f64::NAN],
             events: Vec::with_capacity(MAX_EVENTS),
@@ -659,6 +666,7 @@ impl<const N: usize> Simulation<N> {
             pending: (0..2).map(|_| InFlight::new(info)).collect(),
             failure: None,
             shots: None,
+            seen_at: None,
             dynamics_note: None,
             pose_at: None,
             feature,
@@ -810,8 +818,13 @@ impl<const N: usize> Simulation<N> {
             obs,
             scratch,
         );
-        // the image pipeline's true y: what a perfect detector sees (VisionLoop::seen_y)
+        // the image pipeline's true y: what a perfect detector sees (VisionLoop::seen_y),
+        // computed by this step's exposure when there was one
+        let step = self.step;
         let seen = match self.vision.as_deref_mut() {
+            Some(_) if self.seen_at.as_ref().is_some_and(|(n, _)| *n == step) => {
+                self.seen_at.take().map(|(_, y)| y)
+            }
             Some(v) => {
                 let mut view = v.view.clone();
                 (view.r, view.t) = (pose.rotation, pose.translation);
@@ -936,7 +949,6 @@ impl<const N: usize> Simulation<N> {
             &mut self.capture,
             &mut self.exposed,
         ) {
-            self.exposed.t = t;
             self.maybe_shoot(t, false);
             self.send(arrival, Some(Condition::View(v)));
             return;
@@ -982,6 +994,8 @@ impl<const N: usize> Simulation<N> {
         for ((acc, m), t) in self.noise_sq.iter_mut().zip(&self.exposed.y).zip(truth) {
             *acc += (m - t) * (m - t);
         }
+        // this step's log row sees the same pose: it reuses the seen y
+        self.seen_at = seen.map(|y| (self.step, y));
         if self.vision.is_none() {
             if let Some((u, sign)) = faults.outlier {
                 let m = self.exposed.y.len();

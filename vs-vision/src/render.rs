@@ -360,8 +360,17 @@ pub fn render_spans(
     let noise = Noise::new(settings);
     if settings.blur_sigma > 0.0 {
         let mut acc = vec![settings.background; w * h];
+        let mut ext = Vec::with_capacity(shapes.len());
         for row in 0..h {
-            compose_row(&shapes, settings, row, 0, &mut acc[row * w..(row + 1) * w]);
+            row_extents(&shapes, row, &mut ext);
+            compose_row(
+                &shapes,
+                &ext,
+                settings,
+                row,
+                0,
+                &mut acc[row * w..(row + 1) * w],
+            );
         }
         blur(&mut acc, w, h, settings.blur_sigma);
         for s in spans.iter().filter(|s| s.row < h) {
@@ -373,17 +382,18 @@ pub fn render_spans(
         return img;
     }
     let mut acc = Vec::with_capacity(w);
+    let mut ext = Vec::with_capacity(shapes.len());
     let noiseless = settings.noise_sigma <= 0.0;
     for s in spans.iter().filter(|s| s.row < h) {
         let (mut start, mut end) = (s.start.min(w), s.end.min(w));
+        row_extents(&shapes, s.row, &mut ext);
         if noiseless {
             // without noise a pixel no shape touches is the background the image was
             // filled with (the same byte): compose only where the shapes reach
-            let j = s.row as f64;
-            let (lo, hi) = shapes
+            let (lo, hi) = ext
                 .iter()
-                .filter_map(|(sh, _)| sh.row_extent(j, HALF_DIAGONAL + 1e-9))
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (l, r)| {
+                .flatten()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(l, r)| {
                     (a.min(l), b.max(r))
                 });
             if lo.partial_cmp(&hi).is_none_or(|o| o.is_gt()) {
@@ -397,7 +407,7 @@ pub fn render_spans(
         }
         acc.clear();
         acc.resize(end - start, settings.background);
-        compose_row(&shapes, settings, s.row, start, &mut acc);
+        compose_row(&shapes, &ext, settings, s.row, start, &mut acc);
         let k0 = s.row * w + start;
         noise.levels(&acc, k0, &mut img.data[k0..k0 + acc.len()]);
     }
@@ -487,10 +497,23 @@ impl BarRow {
     }
 }
 
+/// Where row `row` meets each shape, grown by half a pixel diagonal
+/// ([`Shape::row_extent`]), into `out` (one entry per shape).
+fn row_extents(shapes: &[(Shape, f64)], row: usize, out: &mut Vec<Option<(f64, f64)>>) {
+    out.clear();
+    out.extend(
+        shapes
+            .iter()
+            .map(|(sh, _)| sh.row_extent(row as f64, HALF_DIAGONAL + 1e-9)),
+    );
+}
+
 /// Composes the shapes over the pixels `start..start + acc.len()` of row `row` (`acc`
-/// holds the levels so far); only the pixels a shape may touch are visited.
+/// holds the levels so far); only the pixels a shape may touch (`extents`, from
+/// [`row_extents`]) are visited.
 fn compose_row(
     shapes: &[(Shape, f64)],
+    extents: &[Option<(f64, f64)>],
     settings: &RenderSettings,
     row: usize,
     start: usize,
@@ -500,8 +523,8 @@ fn compose_row(
     let step = 1.0 / n as f64;
     let end = start + acc.len();
     let j = row as f64;
-    for (sh, level) in shapes {
-        let Some((lo, hi)) = sh.row_extent(j, HALF_DIAGONAL + 1e-9) else {
+    for ((sh, level), ext) in shapes.iter().zip(extents) {
+        let Some((lo, hi)) = *ext else {
             continue;
         };
         let i0 = ceil(lo).max(start as f64);

@@ -376,16 +376,7 @@ impl LineTracker {
                 .collect();
             let img = more(&spans);
             for &t in &failed {
-                let p = &pred[t];
-                if let Some(l) =
-                    detect_line_near(&img, p.normal, p.rho, g.line_px, g.line_angle, params)
-                {
-                    if l.rival >= LINE_AMBIGUITY * l.votes {
-                        ambiguous[t] = true;
-                    } else {
-                        found[t] = Some(l);
-                    }
-                }
+                self.search(&img, &pred[t], params, &mut found[t], &mut ambiguous[t]);
             }
         }
         self.match_found(found, ambiguous)
@@ -435,19 +426,30 @@ impl LineTracker {
         let mut found: Vec<Option<ImageLine>> = vec![None; pred.len()];
         let mut ambiguous = vec![false; pred.len()];
         for (t, p) in pred.iter().enumerate() {
-            let g = &self.gates;
-            let Some(l) = detect_line_near(img, p.normal, p.rho, g.line_px, g.line_angle, params)
-            else {
-                continue;
-            };
-            if l.rival >= LINE_AMBIGUITY * l.votes {
-                // a second line in the window, almost as strong: not this track's to take
-                ambiguous[t] = true;
-            } else {
-                found[t] = Some(l);
-            }
+            self.search(img, p, params, &mut found[t], &mut ambiguous[t]);
         }
         self.match_found(found, ambiguous)
+    }
+
+    /// The windowed Hough search around the prediction `p`: the line found, or
+    /// `ambiguous` when a second line in the window is almost as strong (not this track's
+    /// to take).
+    fn search(
+        &self,
+        img: &GrayImage,
+        p: &DirectedLine,
+        params: &LineParams,
+        found: &mut Option<ImageLine>,
+        ambiguous: &mut bool,
+    ) {
+        let g = &self.gates;
+        if let Some(l) = detect_line_near(img, p.normal, p.rho, g.line_px, g.line_angle, params) {
+            if l.rival >= LINE_AMBIGUITY * l.votes {
+                *ambiguous = true;
+            } else {
+                *found = Some(l);
+            }
+        }
     }
 
     /// Matches this frame's detections to the tracks; one state per track, each tracked
