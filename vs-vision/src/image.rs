@@ -102,10 +102,24 @@ pub fn band_spans(width: usize, height: usize, normal: [f64; 2], rho: f64, half:
     if first.partial_cmp(&last) != Some(std::cmp::Ordering::Less) {
         return out;
     }
+    out.reserve(last as usize - first as usize);
+    // the bounds clamped to [−1, width + 1] first: ⌈⌉ and ⌊⌋ of small numbers by an
+    // integer conversion (`as` saturates, and the clamp keeps NaN out of reach: none here)
+    let clamp = |x: f64| x.clamp(-1.0, width as f64 + 1.0);
+    let (fl, ce) = (
+        |x: f64| {
+            let t = x as i64;
+            t - i64::from(t as f64 > x)
+        },
+        |x: f64| {
+            let t = x as i64;
+            t + i64::from((t as f64) < x)
+        },
+    );
     for row in first as usize..last as usize {
         let (a, b) = (a0 + row as f64 * step, b0 + row as f64 * step);
-        let start = ceil(a.min(b)).max(0.0);
-        let end = (floor(a.max(b)) + 1.0).min(width as f64);
+        let start = ce(clamp(a.min(b))).max(0);
+        let end = (fl(clamp(a.max(b))) + 1).min(width as i64);
         if start < end {
             out.push(Span {
                 row,

@@ -32,7 +32,7 @@
 //! tracker's job.
 
 use crate::detect::{foreground_split, foreground_split_spans};
-use crate::image::{band_spans, full_spans, GrayImage, Span};
+use crate::image::{band_spans, floor, full_spans, GrayImage, Span};
 
 /// Settings of [`detect_lines`].
 #[derive(Clone, Debug, PartialEq)]
@@ -215,7 +215,8 @@ pub fn detect_lines(img: &GrayImage, params: &LineParams) -> Vec<ImageLine> {
 /// the line of the one before. Every pixel of the band counts with weight = its level
 /// minus the background level `bg` (negative ones too, so that noise averages out
 /// instead of pulling towards the band's centre), including the anti-aliased rim below
-/// the threshold `t`; the quality counts the pixels above `t`.
+/// the threshold `t`; the quality counts the pixels above `t`. A pass whose pixels are
+/// those of the pass before would give its line again: the passes stop there.
 fn refine(
     img: &GrayImage,
     (t, bg): (f64, f64),
@@ -224,71 +225,161 @@ fn refine(
     params: &LineParams,
     votes: f64,
 ) -> Option<ImageLine> {
+    let above = level_above(t)?;
     let (mut n, mut rho) = (n, rho);
     let mut line = None;
+    let (mut runs, mut last) = (Vec::new(), Vec::new());
     for _ in 0..params.fit_passes.max(1) {
-        let l = fit_band(img, (t, bg), n, rho, params.fit_band, votes)?;
+        band_runs(img, above, n, rho, params.fit_band, &mut runs);
+        if line.is_some() && runs == last {
+            break;
+        }
+        let l = fit_runs(img, above, bg, &runs, votes)?;
         (n, rho) = (l.normal, l.rho);
         line = Some(l);
+        std::mem::swap(&mut runs, &mut last);
     }
     line
 }
 
-/// One pass of [`refine`].
-fn fit_band(
-    img: &GrayImage,
-    (t, bg): (f64, f64),
-    n: [f64; 2],
-    rho: f64,
-    band: f64,
-    votes: f64,
-) -> Option<ImageLine> {
+/// The lowest 8-bit level above the threshold `t` (`None` when no level is).
+fn level_above(t: f64) -> Option<u8> {
+    if t < 0.0 {
+        Some(0)
+    } else if t < 255.0 {
+        Some((floor(t) + 1.0) as u8)
+    } else {
+        None // 255 or more, or NaN
+    }
+}
+
+/// A row's run of pixels `start..end` (`row`, `start`, `end`) in an image.
+type Run = (usize, usize, usize);
+
+/// The pixels one pass of [`refine`] fits, into `runs` (cleared first): those within
+/// `band` px of the line `n · p = rho` and, along it, within `band` of the pixels there
+/// at or above the level `above` (beyond them the band holds background only, whose
+/// noise would weigh with the square of its distance along the line). On each row they
+/// form one run, since the distance along the line is monotonic in `u` there.
+fn band_runs(img: &GrayImage, above: u8, n: [f64; 2], rho: f64, band: f64, runs: &mut Vec<Run>) {
+    runs.clear();
     let w = img.width;
     let spans = band_spans(w, img.height, n, rho, band);
-    // moments about a point of the band, for precision
-    let first = spans.first()?;
-    let (cu, cv) = (first.start as f64, first.row as f64);
-    // the extent along the line of the pixels above the threshold, grown by the band:
-    // beyond it the band holds background only, whose noise would weigh with the
-    // square of its distance along the line
+    let row_of = |s: &Span| &img.data[s.row * w + s.start..s.row * w + s.end];
+    // a row's extreme values along the line are at its first and last pixel above
     let along = |u: usize, v: usize| n[1] * u as f64 - n[0] * v as f64;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for s in &spans {
-        for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
-            .iter()
-            .enumerate()
-        {
-            if f64::from(p) > t {
-                let a = along(s.start + o, s.row);
-                (lo, hi) = (lo.min(a), hi.max(a));
-            }
-        }
+        let row = row_of(s);
+        let Some(f) = row.iter().position(|&p| p >= above) else {
+            continue;
+        };
+        let l = row.iter().rposition(|&p| p >= above).unwrap_or(f);
+        let (a, b) = (along(s.start + f, s.row), along(s.start + l, s.row));
+        (lo, hi) = (lo.min(a.min(b)), hi.max(a.max(b)));
     }
     let (lo, hi) = (lo - band, hi + band);
-    // weighted moments [Σw, Σwu, Σwv, Σwuu, Σwuv, Σwvv] of all the pixels and of those
-    // above the threshold (the quality)
-    let (mut all, mut ridge) = ([0.0; 6], [0.0; 6]);
-    let mut pixels = 0usize;
+    let inside = |u: usize, v: usize| {
+        let a = along(u, v);
+        a >= lo && a <= hi
+    };
     for s in &spans {
-        let v = s.row as f64 - cv;
-        for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
-            .iter()
-            .enumerate()
-        {
-            let a = along(s.start + o, s.row);
-            if a < lo || a > hi {
-                continue;
-            }
-            let u = (s.start + o) as f64 - cu;
-            let wt = f64::from(p) - bg;
-            let m = [wt, wt * u, wt * v, wt * u * u, wt * u * v, wt * v * v];
-            all.iter_mut().zip(&m).for_each(|(x, y)| *x += y);
-            if f64::from(p) > t {
-                pixels += 1;
-                ridge.iter_mut().zip(&m).for_each(|(x, y)| *x += y);
-            }
+        let (mut a, mut b) = (s.start, s.end);
+        while a < b && !inside(a, s.row) {
+            a += 1;
+        }
+        while b > a && !inside(b - 1, s.row) {
+            b -= 1;
+        }
+        if a < b {
+            runs.push((s.row, a, b));
         }
     }
+}
+
+/// One pass of [`refine`]: the weighted total-least-squares line of the pixels of `runs`.
+///
+/// The moments are summed in integers (the levels are bytes, the pixel coordinates
+/// integers), which is exact, and weighted by `p − bg` once at the end: a run's sums of
+/// `p o^k` (`o` the offset in the run) are a few branch-free integer operations per
+/// pixel, moved to the first run's first pixel once per row.
+fn fit_runs(img: &GrayImage, above: u8, bg: f64, runs: &[Run], votes: f64) -> Option<ImageLine> {
+    let w = img.width;
+    // moments about a pixel of the band, for precision
+    let &(cv, cu, _) = runs.first()?;
+    // integer moments about (cu, cv) [Σ, Σu, Σv, Σuu, Σuv, Σvv] of the levels p and of
+    // the pixel counts (the weight is p − bg), of all the pixels and of those above the
+    // threshold (the quality)
+    let (mut all_p, mut all_n, mut ridge_p, mut ridge_n) =
+        ([0i64; 6], [0i64; 6], [0i64; 6], [0i64; 6]);
+    // adds a row's run starting at u0 (from cu) on row v (from cv), given Σ x o^k,
+    // k = 0, 1, 2 (o = offset in the run)
+    let add = |m: &mut [i64; 6], u0: i64, v: i64, [x0, x1, x2]: [i64; 3]| {
+        let xu = u0 * x0 + x1;
+        m[0] += x0;
+        m[1] += xu;
+        m[2] += v * x0;
+        m[3] += u0 * u0 * x0 + 2 * u0 * x1 + x2;
+        m[4] += v * xu;
+        m[5] += v * v * x0;
+    };
+    let (cu, cv) = (cu as i64, cv as i64);
+    for &(row, a, b) in runs {
+        let px = &img.data[row * w + a..row * w + b];
+        // Σ p o^k over the run and, for the pixels above the threshold, Σ o^k and
+        // Σ p o^k (masked by all-ones or zero)
+        let (mut sp, mut spo, mut spoo) = (0u64, 0u64, 0u64);
+        let (mut rn, mut ro, mut roo, mut rp, mut rpo, mut rpoo) = (0u64, 0, 0, 0, 0, 0);
+        for (o, &p) in px.iter().enumerate() {
+            let (o, p) = (o as u64, u64::from(p));
+            let m = u64::from(p >= u64::from(above)).wrapping_neg();
+            let (po, oo) = (p * o, o * o);
+            let poo = po * o;
+            sp += p;
+            spo += po;
+            spoo += poo;
+            rn += m & 1;
+            ro += m & o;
+            roo += m & oo;
+            rp += m & p;
+            rpo += m & po;
+            rpoo += m & poo;
+        }
+        let cnt = (b - a) as u64;
+        let (so, soo) = (cnt * (cnt - 1) / 2, (cnt - 1) * cnt * (2 * cnt - 1) / 6);
+        let (u0, v) = (a as i64 - cu, row as i64 - cv);
+        let i = |x: u64| x as i64;
+        add(&mut all_p, u0, v, [i(sp), i(spo), i(spoo)]);
+        add(&mut all_n, u0, v, [i(cnt), i(so), i(soo)]);
+        if rn > 0 {
+            add(&mut ridge_p, u0, v, [i(rp), i(rpo), i(rpoo)]);
+            add(&mut ridge_n, u0, v, [i(rn), i(ro), i(roo)]);
+        }
+    }
+    let (cu, cv) = (cu as f64, cv as f64);
+    // the weighted moments, weight p − bg
+    let weighted = |p: &[i64; 6], c: &[i64; 6]| {
+        let mut m = [0.0; 6];
+        for k in 0..6 {
+            m[k] = p[k] as f64 - bg * c[k] as f64;
+        }
+        m
+    };
+    let (all, ridge) = (weighted(&all_p, &all_n), weighted(&ridge_p, &ridge_n));
+    line_of_moments(&all, &ridge, ridge_n[0] as usize, [cu, cv], votes)
+}
+
+/// The weighted total-least-squares line of weighted moments `all` = `[Σw, Σwu, Σwv,
+/// Σwuu, Σwuv, Σwvv]` about the pixel `origin` (px), with `pixels` pixels above the
+/// threshold whose moments are `ridge` (the quality); `None` for fewer than 2 of them or
+/// no positive weight.
+fn line_of_moments(
+    all: &[f64; 6],
+    ridge: &[f64; 6],
+    pixels: usize,
+    [cu, cv]: [f64; 2],
+    votes: f64,
+) -> Option<ImageLine> {
     let sw = all[0];
     if pixels < 2 || sw.is_nan() || sw <= 0.0 {
         return None;
@@ -305,7 +396,7 @@ fn fit_band(
             ],
         )
     };
-    let (mu, mv, [a, b, c]) = central(&all);
+    let (mu, mv, [a, b, c]) = central(all);
     // the normal is the eigenvector of the smaller eigenvalue of the scatter matrix
     let theta = 0.5 * (2.0 * b).atan2(a - c); // principal (line) direction
     let (sd, cd) = theta.sin_cos();
@@ -315,7 +406,7 @@ fn fit_band(
     }
     let rho = normal[0] * (mu + cu) + normal[1] * (mv + cv);
     // weighted mean square distance of the pixels above the threshold from the line
-    let (ru, rv, [ra, rb, rc]) = central(&ridge);
+    let (ru, rv, [ra, rb, rc]) = central(ridge);
     let off = normal[0] * (ru + cu) + normal[1] * (rv + cv) - rho;
     let across = normal[0] * normal[0] * ra
         + 2.0 * normal[0] * normal[1] * rb
@@ -502,4 +593,172 @@ fn vote(ridge: &[(f64, f64, f64)], normals: &[[f64; 2]], offset: f64, nr: usize)
         }
     }
     acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::{render, Primitive, RenderSettings, View};
+    use vs_runtime::camera::NoiseRng;
+
+    /// The per-pixel floating-point sums [`fit_band`] replaced: the oracle its row-wise
+    /// integer sums are checked against.
+    #[allow(clippy::too_many_lines)]
+    fn fit_band_per_pixel(
+        img: &GrayImage,
+        (t, bg): (f64, f64),
+        n: [f64; 2],
+        rho: f64,
+        band: f64,
+        votes: f64,
+    ) -> Option<ImageLine> {
+        let w = img.width;
+        let spans = band_spans(w, img.height, n, rho, band);
+        // moments about a point of the band, for precision
+        let first = spans.first()?;
+        let (cu, cv) = (first.start as f64, first.row as f64);
+        // the extent along the line of the pixels above the threshold, grown by the band:
+        // beyond it the band holds background only, whose noise would weigh with the
+        // square of its distance along the line
+        let along = |u: usize, v: usize| n[1] * u as f64 - n[0] * v as f64;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for s in &spans {
+            for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
+                .iter()
+                .enumerate()
+            {
+                if f64::from(p) > t {
+                    let a = along(s.start + o, s.row);
+                    (lo, hi) = (lo.min(a), hi.max(a));
+                }
+            }
+        }
+        let (lo, hi) = (lo - band, hi + band);
+        // weighted moments [Σw, Σwu, Σwv, Σwuu, Σwuv, Σwvv] of all the pixels and of those
+        // above the threshold (the quality)
+        let (mut all, mut ridge) = ([0.0; 6], [0.0; 6]);
+        let mut pixels = 0usize;
+        for s in &spans {
+            let v = s.row as f64 - cv;
+            for (o, &p) in img.data[s.row * w + s.start..s.row * w + s.end]
+                .iter()
+                .enumerate()
+            {
+                let a = along(s.start + o, s.row);
+                if a < lo || a > hi {
+                    continue;
+                }
+                let u = (s.start + o) as f64 - cu;
+                let wt = f64::from(p) - bg;
+                let m = [wt, wt * u, wt * v, wt * u * u, wt * u * v, wt * v * v];
+                all.iter_mut().zip(&m).for_each(|(x, y)| *x += y);
+                if f64::from(p) > t {
+                    pixels += 1;
+                    ridge.iter_mut().zip(&m).for_each(|(x, y)| *x += y);
+                }
+            }
+        }
+        line_of_moments(&all, &ridge, pixels, [cu, cv], votes)
+    }
+
+    /// The row-wise integer moments give the per-pixel fit (to round-off) and the same
+    /// pixel count, on random segments and lines (steep, shallow, axis-aligned, short,
+    /// running off the image), with and without noise, at offsets and angles off the
+    /// truth, and thresholds from below zero to above every level.
+    #[test]
+    fn fit_band_matches_the_per_pixel_sums() {
+        let view = View::new(
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            [0.0; 3],
+            [800.0, 800.0, 320.0, 240.0, 0.0],
+            640,
+            480,
+        );
+        let mut rng = NoiseRng::new(7);
+        let mut checked = 0;
+        let mut compare =
+            |k: u64, got: Option<ImageLine>, want: Option<ImageLine>| match (got, want) {
+                (None, None) => {}
+                (Some(g), Some(w)) => {
+                    assert_eq!(g.pixels, w.pixels, "case {k}");
+                    let d = (g.normal[0] - w.normal[0]).abs() + (g.normal[1] - w.normal[1]).abs();
+                    assert!(
+                        d < 1e-9,
+                        "case {k}: normal {:?} against {:?}",
+                        g.normal,
+                        w.normal
+                    );
+                    assert!(
+                        (g.rho - w.rho).abs() < 1e-7,
+                        "case {k}: rho {} against {}",
+                        g.rho,
+                        w.rho
+                    );
+                    assert!((g.residual - w.residual).abs() < 1e-7, "case {k}: residual");
+                    checked += 1;
+                }
+                (g, w) => panic!("case {k}: {g:?} against {w:?}"),
+            };
+        for k in 0..200 {
+            let (cu, cv) = (100.0 + 440.0 * rng.uniform(), 80.0 + 320.0 * rng.uniform());
+            let ang = match k % 8 {
+                0 => 0.0,
+                1 => std::f64::consts::FRAC_PI_2,
+                _ => std::f64::consts::PI * rng.uniform(),
+            };
+            let half = 10.0 + 500.0 * rng.uniform();
+            let (du, dv) = (half * ang.cos(), half * ang.sin());
+            let back = |u: f64, v: f64| [(u - 320.0) / 800.0, (v - 240.0) / 800.0, 1.0];
+            let settings = RenderSettings {
+                noise_sigma: if k % 2 == 0 { 0.0 } else { 10.0 },
+                seed: k,
+                ..RenderSettings::default()
+            };
+            let img = render(
+                &view,
+                &[Primitive::Segment {
+                    a: back(cu - du, cv - dv),
+                    b: back(cu + du, cv + dv),
+                    width: 1.0 + 4.0 * rng.uniform(),
+                }],
+                &settings,
+            );
+            let off = 2.0 * rng.uniform() - 1.0;
+            let tilt = 0.02 * (rng.uniform() - 0.5);
+            let n = [-(ang + tilt).sin(), (ang + tilt).cos()];
+            let rho = n[0] * cu + n[1] * cv + off;
+            let t = match k % 5 {
+                0 => -1.0,
+                1 => 300.0,
+                2 => 124.6,
+                _ => 125.0,
+            };
+            let band = 2.0 + 4.0 * rng.uniform();
+            let got = level_above(t).and_then(|above| {
+                let mut runs = Vec::new();
+                band_runs(&img, above, n, rho, band, &mut runs);
+                fit_runs(&img, above, 20.3, &runs, 1.0)
+            });
+            let want = fit_band_per_pixel(&img, (t, 20.3), n, rho, band, 1.0);
+            compare(k, got, want);
+            // the passes, stopped where the pixels repeat, against three passes in full
+            let params = LineParams {
+                fit_band: band,
+                ..LineParams::default()
+            };
+            let got = refine(&img, (t, 20.3), n, rho, &params, 1.0);
+            let mut want = None;
+            let (mut n2, mut rho2) = (n, rho);
+            for _ in 0..params.fit_passes {
+                let Some(l) = fit_band_per_pixel(&img, (t, 20.3), n2, rho2, band, 1.0) else {
+                    want = None;
+                    break;
+                };
+                (n2, rho2) = (l.normal, l.rho);
+                want = Some(l);
+            }
+            compare(k, got, want);
+        }
+        assert!(checked > 200, "only {checked} fits compared");
+    }
 }

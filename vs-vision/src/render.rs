@@ -360,7 +360,7 @@ pub fn render_spans(
     let noise = Noise::new(settings);
     if settings.blur_sigma > 0.0 {
         let mut acc = vec![settings.background; w * h];
-        let mut ext = Vec::with_capacity(shapes.len());
+        let mut ext = vec![None; shapes.len()];
         for row in 0..h {
             row_extents(&shapes, row, &mut ext);
             compose_row(
@@ -382,11 +382,18 @@ pub fn render_spans(
         return img;
     }
     let mut acc = Vec::with_capacity(w);
-    let mut ext = Vec::with_capacity(shapes.len());
     let noiseless = settings.noise_sigma <= 0.0;
+    // each row's extents computed once (the windows of several tracks share rows)
+    let ns = shapes.len();
+    let (mut cached, mut row_ext) = (vec![false; h], vec![None; h * ns]);
     for s in spans.iter().filter(|s| s.row < h) {
         let (mut start, mut end) = (s.start.min(w), s.end.min(w));
-        row_extents(&shapes, s.row, &mut ext);
+        let ext = &mut row_ext[s.row * ns..(s.row + 1) * ns];
+        if !cached[s.row] {
+            row_extents(&shapes, s.row, ext);
+            cached[s.row] = true;
+        }
+        let ext = &*ext;
         if noiseless {
             // without noise a pixel no shape touches is the background the image was
             // filled with (the same byte): compose only where the shapes reach
@@ -407,12 +414,28 @@ pub fn render_spans(
         }
         acc.clear();
         acc.resize(end - start, settings.background);
-        compose_row(&shapes, &ext, settings, s.row, start, &mut acc);
+        compose_row(&shapes, ext, settings, s.row, start, &mut acc);
         let k0 = s.row * w + start;
         noise.levels(&acc, k0, &mut img.data[k0..k0 + acc.len()]);
     }
     img
 }
+
+/// ⌊x⌋ as an integer, for |x| ≤ 1e15 (NaN gives 0, as `as` does).
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from(t as f64 > x)
+}
+
+/// ⌈x⌉ as an integer, as [`floor_i64`].
+fn ceil_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t + i64::from((t as f64) < x)
+}
+
+/// Bound of the sample indices of [`BarRow`] (samples beyond it, `n × width` samples
+/// away, are as far as infinity).
+const SAMPLE_LIMIT: i32 = 1_000_000_000;
 
 /// Most samples per pixel side counted row by row on a bar's straight part (more are
 /// counted one by one).
@@ -424,8 +447,12 @@ const MAX_ROW_SAMPLES: usize = 16;
 /// that row with `|n̂ · (x − a)| ≤ half`; as `n i` is an integer, the bounds of one image
 /// row serve every pixel of it.
 struct BarRow {
-    lo: [i64; MAX_ROW_SAMPLES],
-    hi: [i64; MAX_ROW_SAMPLES],
+    lo: [i32; MAX_ROW_SAMPLES],
+    hi: [i32; MAX_ROW_SAMPLES],
+    /// `[max lo, min hi, min lo, max hi]` over the sample rows: a pixel whose samples
+    /// `n i … n i + n − 1` are within `[max lo, min hi]` is covered, one beyond
+    /// `[min lo, max hi]` is not.
+    bounds: [i32; 4],
     /// The straight part: pixel centres whose projection on the segment is within
     /// `[along_min, along_max]` (px from `a`).
     along: [f64; 2],
@@ -449,16 +476,17 @@ impl BarRow {
         }
         let (nx, ny) = (-dir[1], dir[0]);
         let nf = n as f64;
-        let (mut lo, mut hi) = ([0i64; MAX_ROW_SAMPLES], [-1i64; MAX_ROW_SAMPLES]);
+        let (mut lo, mut hi) = ([0i32; MAX_ROW_SAMPLES], [-1i32; MAX_ROW_SAMPLES]);
         // n̂ · (x − a) = nx x + c_r on sample row r, c_r = c_0 + r ny / n; the samples
         // x = i − ½ + (k + ½)/n with |nx x + c_r| ≤ half, as bounds on k + n i
         let c0 = ny * (j - 0.5 + 0.5 / nf - a[1]) - nx * a[0];
         let dc = ny / nf;
-        let to_k = |x: f64| ((x + 0.5) * nf - 0.5).clamp(-1e15, 1e15);
+        let limit = f64::from(SAMPLE_LIMIT);
+        let to_k = |x: f64| ((x + 0.5) * nf - 0.5).clamp(-limit, limit);
         if nx.abs() < 1e-12 {
             for r in 0..n {
                 if (c0 + r as f64 * dc).abs() <= half {
-                    (lo[r], hi[r]) = (-1_000_000_000_000_000, 1_000_000_000_000_000);
+                    (lo[r], hi[r]) = (-SAMPLE_LIMIT, SAMPLE_LIMIT);
                 }
             }
         } else {
@@ -466,13 +494,22 @@ impl BarRow {
             for r in 0..n {
                 let c = c0 + r as f64 * dc;
                 let (p, q) = ((-half - c) * inv, (half - c) * inv);
-                lo[r] = ceil(to_k(p.min(q))) as i64;
-                hi[r] = floor(to_k(p.max(q))) as i64;
+                lo[r] = ceil_i64(to_k(p.min(q))) as i32;
+                hi[r] = floor_i64(to_k(p.max(q))) as i32;
             }
         }
+        let bounds = (0..n).fold([i32::MIN, i32::MAX, i32::MAX, i32::MIN], |b, r| {
+            [
+                b[0].max(lo[r]),
+                b[1].min(hi[r]),
+                b[2].min(lo[r]),
+                b[3].max(hi[r]),
+            ]
+        });
         Some(BarRow {
             lo,
             hi,
+            bounds,
             along: [HALF_DIAGONAL, len - HALF_DIAGONAL],
             a,
             dir,
@@ -485,13 +522,20 @@ impl BarRow {
         if s < self.along[0] || s > self.along[1] {
             return None;
         }
-        let base = (n * i) as i64;
-        let last = n as i64 - 1;
-        let inside: i64 = (0..n)
-            .map(|r| {
-                let (k0, k1) = ((self.lo[r] - base).max(0), (self.hi[r] - base).min(last));
-                (k1 - k0 + 1).max(0)
-            })
+        // sample indices fit in i32 for any image narrower than SAMPLE_LIMIT / n px
+        let base = (n * i) as i32;
+        let last = n as i32 - 1;
+        let [in_lo, in_hi, out_lo, out_hi] = self.bounds;
+        if base >= in_lo && base + last <= in_hi {
+            return Some(1.0);
+        }
+        if base + last < out_lo || base > out_hi {
+            return Some(0.0);
+        }
+        let inside: i32 = self.lo[..n]
+            .iter()
+            .zip(&self.hi[..n])
+            .map(|(&lo, &hi)| ((hi - base).min(last) - (lo - base).max(0) + 1).max(0))
             .sum();
         Some(inside as f64 / (n * n) as f64)
     }
@@ -499,13 +543,10 @@ impl BarRow {
 
 /// Where row `row` meets each shape, grown by half a pixel diagonal
 /// ([`Shape::row_extent`]), into `out` (one entry per shape).
-fn row_extents(shapes: &[(Shape, f64)], row: usize, out: &mut Vec<Option<(f64, f64)>>) {
-    out.clear();
-    out.extend(
-        shapes
-            .iter()
-            .map(|(sh, _)| sh.row_extent(row as f64, HALF_DIAGONAL + 1e-9)),
-    );
+fn row_extents(shapes: &[(Shape, f64)], row: usize, out: &mut [Option<(f64, f64)>]) {
+    for (o, (sh, _)) in out.iter_mut().zip(shapes) {
+        *o = sh.row_extent(row as f64, HALF_DIAGONAL + 1e-9);
+    }
 }
 
 /// Composes the shapes over the pixels `start..start + acc.len()` of row `row` (`acc`
@@ -532,19 +573,26 @@ fn compose_row(
         if i0.is_nan() || i1.is_nan() || i0 >= i1 {
             continue;
         }
-        let bar_row = BarRow::new(sh, j, n);
+        // (the sample indices of the row within i32, far from SAMPLE_LIMIT)
+        let bar_row = (end * n < SAMPLE_LIMIT as usize / 2)
+            .then(|| BarRow::new(sh, j, n))
+            .flatten();
         for i in i0 as usize..i1 as usize {
-            // whole pixels in or out from the centre's distance; the rim supersampled
-            let d = sh.signed_distance([i as f64, j]);
-            let cov = if d >= HALF_DIAGONAL {
-                0.0
-            } else if d <= -HALF_DIAGONAL {
-                1.0
-            } else {
-                bar_row
-                    .as_ref()
-                    .and_then(|b| b.coverage(i, j, n))
-                    .unwrap_or_else(|| sh.rim_coverage(i as f64, j, n, step))
+            // on a bar's straight part the samples counted row by row (whole pixels in or
+            // out from the sample bounds); elsewhere whole pixels in or out from the
+            // centre's distance, the rim supersampled
+            let cov = match bar_row.as_ref().and_then(|b| b.coverage(i, j, n)) {
+                Some(c) => c,
+                None => {
+                    let d = sh.signed_distance([i as f64, j]);
+                    if d >= HALF_DIAGONAL {
+                        0.0
+                    } else if d <= -HALF_DIAGONAL {
+                        1.0
+                    } else {
+                        sh.rim_coverage(i as f64, j, n, step)
+                    }
+                }
             };
             if cov > 0.0 {
                 let v = &mut acc[i - start];
@@ -640,5 +688,86 @@ fn blur(img: &mut [f64], w: usize, h: usize, sigma: f64) {
             }
             img[j * w + i] = s;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every pixel's samples counted one by one with [`Shape::contains`] (the definition
+    /// of the coverage), composed as [`compose_row`] composes: the oracle of the
+    /// row-wise sample counts and the whole-pixel shortcuts.
+    fn render_by_samples(view: &View, scene: &[Primitive], settings: &RenderSettings) -> Vec<u8> {
+        let (w, h) = (view.width, view.height);
+        let n = settings.supersample.max(1);
+        let shapes: Vec<(Shape, f64)> = scene
+            .iter()
+            .filter_map(|p| shape(view, p, settings))
+            .collect();
+        let mut out = vec![0u8; w * h];
+        for j in 0..h {
+            for i in 0..w {
+                let mut v = settings.background;
+                for (sh, level) in &shapes {
+                    let cov = sh.rim_coverage(i as f64, j as f64, n, 1.0 / n as f64);
+                    if cov > 0.0 {
+                        v += (level - v) * cov;
+                    }
+                }
+                out[j * w + i] = (v.clamp(0.0, 255.0) + 0.5) as u8;
+            }
+        }
+        out
+    }
+
+    /// The renderer's bytes equal the sample-by-sample oracle's on random scenes of
+    /// bars (long, short, axis-aligned, ends in view, 0.5–6 px wide) and discs, at 1, 3, 8
+    /// and 16 samples per pixel side.
+    #[test]
+    fn rendering_counts_the_samples_of_every_pixel() {
+        let view = View::new(
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            [0.0; 3],
+            [800.0, 800.0, 60.0, 40.0, 0.0],
+            120,
+            80,
+        );
+        let back = |u: f64, v: f64| [(u - 60.0) / 800.0, (v - 40.0) / 800.0, 1.0];
+        let mut rng = NoiseRng::new(3);
+        let mut differing = 0;
+        for k in 0..48 {
+            let mut scene = Vec::new();
+            for _ in 0..3 {
+                let (cu, cv) = (120.0 * rng.uniform(), 80.0 * rng.uniform());
+                let ang = match k % 6 {
+                    0 => 0.0,
+                    1 => std::f64::consts::FRAC_PI_2,
+                    _ => std::f64::consts::PI * rng.uniform(),
+                };
+                let half = 0.3 + 60.0 * rng.uniform();
+                let (du, dv) = (half * ang.cos(), half * ang.sin());
+                scene.push(Primitive::Segment {
+                    a: back(cu - du, cv - dv),
+                    b: back(cu + du, cv + dv),
+                    width: 0.5 + 5.5 * rng.uniform(),
+                });
+            }
+            scene.push(Primitive::Dot {
+                center: back(120.0 * rng.uniform(), 80.0 * rng.uniform()),
+                radius: (1.0 + 8.0 * rng.uniform()) / 800.0,
+            });
+            let settings = RenderSettings {
+                supersample: [1, 3, 8, 16][k % 4],
+                ..RenderSettings::default()
+            };
+            let got = render(&view, &scene, &settings);
+            let want = render_by_samples(&view, &scene, &settings);
+            differing += got.data.iter().zip(&want).filter(|(a, b)| a != b).count();
+        }
+        assert_eq!(
+            differing, 0,
+            "{differing} pixels differ from the sample count"
+        );
     }
 }
