@@ -1,4 +1,4 @@
-//! Image formation and measurement for visual servoing (issue 12, in progress).
+//! Image formation and measurement for visual servoing (issue 12).
 //!
 //! The pipeline of a camera in the loop, as the paper's experiment ran it (a 100 fps
 //! camera, image lines found by the Hough transform), in stages with one module each:
