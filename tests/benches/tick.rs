@@ -430,3 +430,37 @@ mod robot {
     robot_benches!(ur5, 6);
     robot_benches!(panda, 7);
 }
+
+/// The plant alone, as `bench/peers/mujoco_bench.py` runs MuJoCo: 1000 RK4 steps of
+/// 1 ms (`vs_sim::sim::rk4_step`, the simulator's plant step) of passive motion (zero
+/// torque) from the scenario's q0 at rest, generated dynamics, the scenario's armature.
+/// No controller, camera or log: the like-for-like number beside MuJoCo's step.
+fn bench_plant<const N: usize>(b: Bencher, scn: &str, feature_name: &str) {
+    let sim = build::<N>(&scenario(scn), feature(feature_name), true);
+    let (plant, (q0, _)) = (sim.plant().clone(), sim.state());
+    let q0 = *q0;
+    b.bench_local(|| {
+        let (mut q, mut qd, tau) = (q0, SVector::<f64, N>::zeros(), SVector::zeros());
+        for _ in 0..1000 {
+            (q, qd) = vs_sim::sim::rk4_step(&plant, &q, &qd, &tau, 0.001).unwrap();
+        }
+        black_box(q)
+    });
+}
+
+mod plant {
+    use super::*;
+
+    #[divan::bench(sample_count = 50)]
+    fn arm3_rk4_1ms_1000_steps(b: Bencher) {
+        bench_plant::<3>(b, "paper_angle", "angle");
+    }
+    #[divan::bench(sample_count = 50)]
+    fn ur5_rk4_1ms_1000_steps(b: Bencher) {
+        bench_plant::<6>(b, "points3_ur5", "points3");
+    }
+    #[divan::bench(sample_count = 50)]
+    fn panda_rk4_1ms_1000_steps(b: Bencher) {
+        bench_plant::<7>(b, "points3_panda", "points3");
+    }
+}

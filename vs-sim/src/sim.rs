@@ -1008,30 +1008,16 @@ impl<const N: usize> Simulation<N> {
         self.send(arrival, None);
     }
 
-    /// One classical RK4 step of `(q, q̇)` with the held τ; `false` (state unchanged)
-    /// when the step is not finite.
+    /// One classical RK4 step of `(q, q̇)` with the held τ ([`rk4_step`]); `false`
+    /// (state unchanged) when the step is not finite.
     fn rk4(&mut self, h: f64) -> bool {
-        let (q, qd, tau) = (self.q, self.qd, self.tau);
-        let fd =
-            |q: &SVector<f64, N>, qd: &SVector<f64, N>| self.plant.forward_dynamics(q, qd, &tau);
-        let a1 = fd(&q, &qd);
-        let v1 = qd;
-        let v2 = qd + a1 * (0.5 * h);
-        let a2 = fd(&(q + v1 * (0.5 * h)), &v2);
-        let v3 = qd + a2 * (0.5 * h);
-        let a3 = fd(&(q + v2 * (0.5 * h)), &v3);
-        let v4 = qd + a3 * h;
-        let a4 = fd(&(q + v3 * h), &v4);
-        let (q1, qd1) = (
-            q + (v1 + (v2 + v3) * 2.0 + v4) * (h / 6.0),
-            qd + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0),
-        );
-        if q1.iter().chain(qd1.iter()).all(|v| v.is_finite()) {
-            (self.q, self.qd) = (q1, qd1);
-            true
-        } else {
+        match rk4_step(&self.plant, &self.q, &self.qd, &self.tau, h) {
+            Some((q1, qd1)) => {
+                (self.q, self.qd) = (q1, qd1);
+                true
+            }
             // the plant diverged (e.g. unstable gains): keep the last finite state
-            false
+            None => false,
         }
     }
 
@@ -1116,4 +1102,36 @@ impl<const N: usize> Simulation<N> {
     pub fn into_log(self) -> SimLog {
         self.log
     }
+}
+
+/// One classical RK4 step of the plant's rigid-body dynamics: the state `(q, q̇)`
+/// (rad or m, rad/s or m/s) advanced by `h` seconds under the joint torques `tau`
+/// (N·m or N) held constant over the step, four evaluations of
+/// [`Robot::forward_dynamics`]. `None` when the new state is not finite. This is the
+/// simulator's whole plant step (what `bench/peers` compares with MuJoCo's RK4).
+pub fn rk4_step<const N: usize>(
+    plant: &Robot<N>,
+    q: &SVector<f64, N>,
+    qd: &SVector<f64, N>,
+    tau: &SVector<f64, N>,
+    h: f64,
+) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+    let fd = |q: &SVector<f64, N>, qd: &SVector<f64, N>| plant.forward_dynamics(q, qd, tau);
+    let (q, qd) = (*q, *qd);
+    let a1 = fd(&q, &qd);
+    let v1 = qd;
+    let v2 = qd + a1 * (0.5 * h);
+    let a2 = fd(&(q + v1 * (0.5 * h)), &v2);
+    let v3 = qd + a2 * (0.5 * h);
+    let a3 = fd(&(q + v2 * (0.5 * h)), &v3);
+    let v4 = qd + a3 * h;
+    let a4 = fd(&(q + v3 * h), &v4);
+    let (q1, qd1) = (
+        q + (v1 + (v2 + v3) * 2.0 + v4) * (h / 6.0),
+        qd + (a1 + (a2 + a3) * 2.0 + a4) * (h / 6.0),
+    );
+    q1.iter()
+        .chain(qd1.iter())
+        .all(|v| v.is_finite())
+        .then_some((q1, qd1))
 }
