@@ -297,6 +297,9 @@ fn band_runs(img: &GrayImage, above: u8, n: [f64; 2], rho: f64, band: f64, runs:
     }
 }
 
+/// Longest piece of a run summed in `u64` by [`fit_runs`]: Σ p o² ≤ 255 n³ / 3 < 2⁶⁴.
+const MAX_PIECE: usize = 100_000;
+
 /// One pass of [`refine`]: the weighted total-least-squares line of the pixels of `runs`.
 ///
 /// The moments are summed in integers (the levels are bytes, the pixel coordinates
@@ -304,17 +307,30 @@ fn band_runs(img: &GrayImage, above: u8, n: [f64; 2], rho: f64, band: f64, runs:
 /// `p o^k` (`o` the offset in the run) are a few branch-free integer operations per
 /// pixel, moved to the first run's first pixel once per row.
 fn fit_runs(img: &GrayImage, above: u8, bg: f64, runs: &[Run], votes: f64) -> Option<ImageLine> {
+    fit_runs_in_pieces(img, above, bg, runs, votes, MAX_PIECE)
+}
+
+/// [`fit_runs`] with runs summed in pieces of at most `piece` pixels.
+fn fit_runs_in_pieces(
+    img: &GrayImage,
+    above: u8,
+    bg: f64,
+    runs: &[Run],
+    votes: f64,
+    piece: usize,
+) -> Option<ImageLine> {
     let w = img.width;
+    let piece = piece.max(1);
     // moments about a pixel of the band, for precision
     let &(cv, cu, _) = runs.first()?;
     // integer moments about (cu, cv) [Σ, Σu, Σv, Σuu, Σuv, Σvv] of the levels p and of
     // the pixel counts (the weight is p − bg), of all the pixels and of those above the
     // threshold (the quality)
     let (mut all_p, mut all_n, mut ridge_p, mut ridge_n) =
-        ([0i64; 6], [0i64; 6], [0i64; 6], [0i64; 6]);
+        ([0i128; 6], [0i128; 6], [0i128; 6], [0i128; 6]);
     // adds a row's run starting at u0 (from cu) on row v (from cv), given Σ x o^k,
-    // k = 0, 1, 2 (o = offset in the run)
-    let add = |m: &mut [i64; 6], u0: i64, v: i64, [x0, x1, x2]: [i64; 3]| {
+    // k = 0, 1, 2 (o = offset in the run); i128: exact for any image
+    let add = |m: &mut [i128; 6], u0: i128, v: i128, [x0, x1, x2]: [i128; 3]| {
         let xu = u0 * x0 + x1;
         m[0] += x0;
         m[1] += xu;
@@ -323,8 +339,14 @@ fn fit_runs(img: &GrayImage, above: u8, bg: f64, runs: &[Run], votes: f64) -> Op
         m[4] += v * xu;
         m[5] += v * v * x0;
     };
-    let (cu, cv) = (cu as i64, cv as i64);
-    for &(row, a, b) in runs {
+    let (cu, cv) = (cu as i128, cv as i128);
+    // pieces of at most `piece` pixels, whose u64 sums of p o² cannot overflow
+    let pieces = runs.iter().flat_map(|&(row, a, b)| {
+        (a..b)
+            .step_by(piece)
+            .map(move |s| (row, s, (s + piece).min(b)))
+    });
+    for (row, a, b) in pieces {
         let px = &img.data[row * w + a..row * w + b];
         // Σ p o^k over the run and, for the pixels above the threshold, Σ o^k and
         // Σ p o^k (masked by all-ones or zero)
@@ -347,8 +369,8 @@ fn fit_runs(img: &GrayImage, above: u8, bg: f64, runs: &[Run], votes: f64) -> Op
         }
         let cnt = (b - a) as u64;
         let (so, soo) = (cnt * (cnt - 1) / 2, (cnt - 1) * cnt * (2 * cnt - 1) / 6);
-        let (u0, v) = (a as i64 - cu, row as i64 - cv);
-        let i = |x: u64| x as i64;
+        let (u0, v) = (a as i128 - cu, row as i128 - cv);
+        let i = |x: u64| i128::from(x);
         add(&mut all_p, u0, v, [i(sp), i(spo), i(spoo)]);
         add(&mut all_n, u0, v, [i(cnt), i(so), i(soo)]);
         if rn > 0 {
@@ -358,7 +380,7 @@ fn fit_runs(img: &GrayImage, above: u8, bg: f64, runs: &[Run], votes: f64) -> Op
     }
     let (cu, cv) = (cu as f64, cv as f64);
     // the weighted moments, weight p − bg
-    let weighted = |p: &[i64; 6], c: &[i64; 6]| {
+    let weighted = |p: &[i128; 6], c: &[i128; 6]| {
         let mut m = [0.0; 6];
         for k in 0..6 {
             m[k] = p[k] as f64 - bg * c[k] as f64;
@@ -740,6 +762,13 @@ mod tests {
                 fit_runs(&img, above, 20.3, &runs, 1.0)
             });
             let want = fit_band_per_pixel(&img, (t, 20.3), n, rho, band, 1.0);
+            // runs cut in pieces of 3 pixels (as runs longer than MAX_PIECE are)
+            let pieces = level_above(t).and_then(|above| {
+                let mut runs = Vec::new();
+                band_runs(&img, above, n, rho, band, &mut runs);
+                fit_runs_in_pieces(&img, above, 20.3, &runs, 1.0, 3)
+            });
+            compare(k, pieces, want.clone());
             compare(k, got, want);
             // the passes, stopped where the pixels repeat, against three passes in full
             let params = LineParams {
@@ -759,6 +788,6 @@ mod tests {
             }
             compare(k, got, want);
         }
-        assert!(checked > 200, "only {checked} fits compared");
+        assert!(checked > 300, "only {checked} fits compared");
     }
 }
