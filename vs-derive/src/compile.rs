@@ -227,6 +227,104 @@ fn poly_function(
     })
 }
 
+/// Of the function from the expanded polynomials and the one from the factored rows
+/// (if any), the one with fewer operations ([`Ops::total`]; the expanded one on a tie),
+/// after checking that the factored one computes the same outputs as the polynomials
+/// at random points (to 1e-9 of the largest output); the expanded one when it does not.
+fn smaller(expanded: Function, factored: Option<Function>) -> Function {
+    let Some(mut f) = factored else {
+        return expanded;
+    };
+    if f.ops.total() >= expanded.ops.total() || !agrees(&f, &expanded) {
+        return expanded;
+    }
+    f.polys = expanded.polys;
+    f
+}
+
+/// Whether `a` and `b` give the same outputs at three pseudo-random points (every
+/// variable in [−1, 1]), to 1e-9 of the largest output.
+fn agrees(a: &Function, b: &Function) -> bool {
+    (0..3u64).all(|trial| {
+        let val = |v: Var| {
+            let mut z = (u64::from(v) + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (trial << 40);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (x, y) = (a.eval(&val), b.eval(&val));
+        let scale = y.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+        x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| (p - q).abs() <= 1e-9 * scale)
+    })
+}
+
+/// `z_hat` or `w_zeta` from the factored rows of the model ([`crate::model::Factored`]),
+/// with ξ, η, ς, γ the coefficients of θ's monomials (the base monomials in the
+/// reduced form, whose columns the reduction keeps) as the definition factors them:
+/// `ẑ_i = Σ_k η_ik θ_k + γ_i`; `W[i][k] = y_i η_ik − ξ_ik` and `ζ_i = y_i γ_i − ς_i`.
+/// `None` without factored rows, or for another kind.
+fn factored_function(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
+    let m = &analysis.model;
+    let d = &analysis.derived;
+    let f = m.factored.as_ref()?;
+    if f.rows.len() != m.rows.len() {
+        return None;
+    }
+    let mut alg = crate::model::LamAlg {
+        syms: m.syms,
+        dag: f.dag.clone(),
+    };
+    let zero = alg.dag.constant(crate::poly::Rat::ZERO);
+    let one = crate::poly::Mono::one();
+    let coef = |p: &crate::model::LamPoly, k: &crate::poly::Mono| p.get(k).copied().unwrap_or(zero);
+    // y η − ξ
+    let term = |alg: &mut crate::model::LamAlg, y: NodeId, eta: NodeId, xi: NodeId| {
+        let yeta = alg.cmul(y, eta);
+        let nxi = alg.cneg(xi);
+        alg.cadd(yeta, nxi)
+    };
+    let mut input = |s: Sym| alg.dag.input(m.syms.var(s));
+    let ys: Vec<NodeId> = (0..m.rows.len()).map(|i| input(Sym::Y(i))).collect();
+    let th: Vec<NodeId> = (0..d.theta.len()).map(|k| input(Sym::Theta(k))).collect();
+    let mut roots = Vec::new();
+    let inputs = match kind {
+        FunctionKind::ZHat => {
+            for row in &f.rows {
+                let mut acc = coef(&row.z, &one);
+                for (k, mono) in d.theta.iter().enumerate() {
+                    let t = alg.cmul(coef(&row.z, mono), th[k]);
+                    acc = alg.cadd(acc, t);
+                }
+                roots.push(acc);
+            }
+            vec![Input::R, Input::C, Input::K, Input::S, Input::Theta]
+        }
+        FunctionKind::WZeta => {
+            for (i, row) in f.rows.iter().enumerate() {
+                for k in &d.theta {
+                    let (eta, xi) = (coef(&row.z, k), coef(&row.p, k));
+                    roots.push(term(&mut alg, ys[i], eta, xi));
+                }
+            }
+            for (i, row) in f.rows.iter().enumerate() {
+                let (gamma, varsigma) = (coef(&row.z, &one), coef(&row.p, &one));
+                roots.push(term(&mut alg, ys[i], gamma, varsigma));
+            }
+            vec![Input::R, Input::C, Input::K, Input::S, Input::Y]
+        }
+        _ => return None,
+    };
+    let (dag, roots) = alg.dag.restricted(&roots);
+    Some(Function {
+        kind,
+        inputs,
+        ops: dag.ops(&roots),
+        dag,
+        roots,
+        polys: None,
+    })
+}
+
 /// Largest number of expression nodes of one simplified function. The built-in
 /// features need at most 2 945 (angle_persp's `y_c`; `limits_have_margin_on_the_builtins`
 /// in `tests/it/limits.rs`), over 300× less; a function this large would be a
@@ -265,12 +363,8 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         vec![Lambda],
         d.theta_of.clone(),
     )?);
-    functions.push(poly_function(
-        name,
-        F::ZHat,
-        vec![R, C, K, S, Theta],
-        d.z_hat.clone(),
-    )?);
+    let expanded = poly_function(name, F::ZHat, vec![R, C, K, S, Theta], d.z_hat.clone())?;
+    functions.push(smaller(expanded, factored_function(&analysis, F::ZHat)));
     functions.push(poly_function(
         name,
         F::AC,
@@ -291,7 +385,8 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     )?);
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
-    functions.push(poly_function(name, F::WZeta, vec![R, C, K, S, Y], wz)?);
+    let expanded = poly_function(name, F::WZeta, vec![R, C, K, S, Y], wz)?;
+    functions.push(smaller(expanded, factored_function(&analysis, F::WZeta)));
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
         Function {
@@ -346,4 +441,94 @@ pub fn input_of(s: Sym) -> Option<Input> {
         Sym::Theta(_) => Input::Theta,
         Sym::Xi(_) => return None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reduce::Parameterization;
+
+    /// Every built-in's `z_hat` and `w_zeta`, raw and reduced, compute their polynomials
+    /// at random points (whichever form was kept), and the factored form is kept where
+    /// it is smaller than the expanded one: for `w_zeta` angle, line and angle_persp,
+    /// whose products of shared factors the expanded polynomials lose (angle_persp: 839
+    /// operations expanded and simplified, about 250 factored), for `z_hat` angle and
+    /// angle_persp (614 against about 180).
+    #[test]
+    fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        let mut factored = Vec::new();
+        for name in [
+            "point",
+            "line",
+            "distance",
+            "angle",
+            "angle_persp",
+            "centroid",
+            "area_paper",
+            "area_det",
+            "points3",
+        ] {
+            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
+            for param in [Parameterization::Raw, Parameterization::Reduced] {
+                let c = crate::compile_str_with(&src, None, param).unwrap();
+                for kind in [FunctionKind::ZHat, FunctionKind::WZeta] {
+                    let f = c.function(kind);
+                    let polys = f
+                        .polys
+                        .as_ref()
+                        .expect("the function keeps its polynomials");
+                    for trial in 0..4u32 {
+                        let val = |v: Var| (f64::from(v * 7 + trial * 13) * 0.37).sin();
+                        let got = f.eval(&val);
+                        let want: Vec<f64> = polys.iter().map(|p| p.eval(&val)).collect();
+                        let scale = want.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                            assert!(
+                                (g - w).abs() <= 1e-9 * scale,
+                                "{name} {param:?} {kind} output {k}: {g} against {w}"
+                            );
+                        }
+                    }
+                    let expanded =
+                        poly_function(name, kind, f.inputs.clone(), polys.clone()).unwrap();
+                    let (ours, theirs) = (f.ops.total(), expanded.ops.total());
+                    assert!(ours <= theirs, "{name} {kind}: the larger form kept");
+                    if ours < theirs {
+                        factored.push((name, param, kind, ours, theirs));
+                    }
+                }
+            }
+        }
+        let kept = |n: &str, k: FunctionKind| factored.iter().any(|f| f.0 == n && f.2 == k);
+        for n in ["angle", "line", "angle_persp"] {
+            assert!(
+                kept(n, FunctionKind::WZeta),
+                "{n}: factored w_zeta not kept ({factored:?})"
+            );
+        }
+        for n in ["angle", "angle_persp"] {
+            assert!(
+                kept(n, FunctionKind::ZHat),
+                "{n}: factored z_hat not kept ({factored:?})"
+            );
+        }
+        let persp = |k: FunctionKind| {
+            factored
+                .iter()
+                .find(|f| f.0 == "angle_persp" && f.1 == Parameterization::Reduced && f.2 == k)
+                .map(|f| (f.3, f.4))
+                .unwrap()
+        };
+        let (w, w_expanded) = persp(FunctionKind::WZeta);
+        assert!(
+            w < 300 && w_expanded > 800,
+            "angle_persp w_zeta: {w} against {w_expanded}"
+        );
+        let (z, z_expanded) = persp(FunctionKind::ZHat);
+        assert!(
+            z < 250 && z_expanded > 550,
+            "angle_persp z_hat: {z} against {z_expanded}"
+        );
+    }
 }

@@ -151,6 +151,29 @@ impl Dag {
         (0..self.nodes.len()).filter(|&i| seen[i]).collect()
     }
 
+    /// The part of the DAG that `roots` need, as a DAG of its own (nodes in the same
+    /// order) and the roots' ids in it.
+    pub fn restricted(&self, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
+        let mut new_id = vec![usize::MAX; self.nodes.len()];
+        let mut out = Dag::new();
+        for id in self.reachable(roots) {
+            let map = |o: &NodeId| new_id[*o];
+            let node = match &self.nodes[id] {
+                Node::Input(v) => Node::Input(*v),
+                Node::Const(c) => Node::Const(*c),
+                Node::Add(v) => Node::Add(v.iter().map(map).collect()),
+                Node::Mul(v) => Node::Mul(v.iter().map(map).collect()),
+                Node::Neg(a) => Node::Neg(map(a)),
+                Node::Sqrt(a) => Node::Sqrt(map(a)),
+                Node::Sub(a, b) => Node::Sub(map(a), map(b)),
+                Node::Div(a, b) => Node::Div(map(a), map(b)),
+            };
+            new_id[id] = out.add(node);
+        }
+        let roots = roots.iter().map(|r| new_id[*r]).collect();
+        (out, roots)
+    }
+
     /// Operand ids of a node.
     pub fn operands(&self, id: NodeId) -> Vec<NodeId> {
         match &self.nodes[id] {

@@ -1,6 +1,7 @@
 //! The scalar algebras the interpreter runs over: exact polynomials
-//! ([`PolyAlg`], for the model) and numeric expressions ([`DagAlg`], for
-//! `observe`).
+//! ([`PolyAlg`], for the model), numeric expressions ([`DagAlg`], for
+//! `observe`) and λ-polynomials with expression coefficients ([`LamAlg`], the
+//! factored form of the model).
 use crate::error::{Error, Result};
 use crate::expr::{Dag, Node, NodeId};
 use crate::poly::{Poly, Rat};
@@ -139,5 +140,170 @@ impl Algebra for DagAlg {
     }
     fn sqrt(&mut self, a: &NodeId, _span: Span) -> Result<NodeId> {
         Ok(self.dag.add(Node::Sqrt(*a)))
+    }
+}
+
+/// A polynomial in the unknowns λ whose coefficients are numeric expressions of the
+/// known quantities (R, c, K, the measured signals) in a shared [`Dag`]: `p` and `z`
+/// as the feature's definition factors them, expanded in λ only. A missing monomial
+/// has coefficient zero.
+pub type LamPoly = std::collections::BTreeMap<crate::poly::Mono, NodeId>;
+
+/// The algebra of [`LamPoly`]: the feature evaluated without expanding the products of
+/// known quantities, so that the coefficient of `λ_a λ_b` in `(ν1ᵀa)(ν2ᵀb)` stays the
+/// product of the shared factors `(ν1ᵀA_a)(ν2ᵀB_b)`. Commutative operands are sorted
+/// and signs pulled out of products, so equal coefficients are one node.
+pub struct LamAlg {
+    /// Variable layout.
+    pub syms: Symbols,
+    /// The coefficient expressions built so far.
+    pub dag: Dag,
+}
+
+impl LamAlg {
+    fn is_const(&self, a: NodeId, c: Rat) -> bool {
+        matches!(self.dag.node(a), Node::Const(x) if *x == c)
+    }
+    /// `a + b` of two coefficients.
+    pub(crate) fn cadd(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        if self.is_const(a, Rat::ZERO) {
+            return b;
+        }
+        if self.is_const(b, Rat::ZERO) {
+            return a;
+        }
+        match (self.dag.node(a).clone(), self.dag.node(b).clone()) {
+            (Node::Const(x), Node::Const(y)) => self.dag.constant(x.add(y)),
+            (_, Node::Neg(y)) => self.dag.add(Node::Sub(a, y)),
+            (Node::Neg(x), _) => self.dag.add(Node::Sub(b, x)),
+            _ => self
+                .dag
+                .add(Node::Add(if a <= b { vec![a, b] } else { vec![b, a] })),
+        }
+    }
+    /// `−a` of a coefficient.
+    pub(crate) fn cneg(&mut self, a: NodeId) -> NodeId {
+        match self.dag.node(a).clone() {
+            Node::Const(x) => self.dag.constant(x.neg()),
+            Node::Neg(x) => x,
+            Node::Sub(x, y) => self.dag.add(Node::Sub(y, x)),
+            _ => self.dag.add(Node::Neg(a)),
+        }
+    }
+    /// `a · b` of two coefficients, the sign outside.
+    pub(crate) fn cmul(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        if self.is_const(a, Rat::ZERO) || self.is_const(b, Rat::ZERO) {
+            return self.dag.constant(Rat::ZERO);
+        }
+        if self.is_const(a, Rat::ONE) {
+            return b;
+        }
+        if self.is_const(b, Rat::ONE) {
+            return a;
+        }
+        match (self.dag.node(a).clone(), self.dag.node(b).clone()) {
+            (Node::Const(x), Node::Const(y)) => self.dag.constant(x.mul(y)),
+            (Node::Neg(x), _) => {
+                let p = self.cmul(x, b);
+                self.cneg(p)
+            }
+            (_, Node::Neg(y)) => {
+                let p = self.cmul(a, y);
+                self.cneg(p)
+            }
+            (Node::Const(x), _) if x.num() < 0 => {
+                let c = self.dag.constant(x.neg());
+                let p = self.cmul(c, b);
+                self.cneg(p)
+            }
+            (_, Node::Const(y)) if y.num() < 0 => {
+                let c = self.dag.constant(y.neg());
+                let p = self.cmul(a, c);
+                self.cneg(p)
+            }
+            _ => self
+                .dag
+                .add(Node::Mul(if a <= b { vec![a, b] } else { vec![b, a] })),
+        }
+    }
+}
+
+impl Algebra for LamAlg {
+    type S = LamPoly;
+    fn constant(&mut self, c: Rat) -> LamPoly {
+        let mut p = LamPoly::new();
+        if !c.is_zero() {
+            p.insert(crate::poly::Mono::one(), self.dag.constant(c));
+        }
+        p
+    }
+    fn sym(&mut self, s: Sym) -> LamPoly {
+        let v = self.syms.var(s);
+        let mut p = LamPoly::new();
+        if self.syms.is_lambda(v) {
+            p.insert(crate::poly::Mono::var(v), self.dag.constant(Rat::ONE));
+        } else {
+            p.insert(crate::poly::Mono::one(), self.dag.input(v));
+        }
+        p
+    }
+    fn add(&mut self, a: &LamPoly, b: &LamPoly) -> LamPoly {
+        let mut out = a.clone();
+        for (m, &cb) in b {
+            let c = match out.get(m) {
+                Some(&ca) => self.cadd(ca, cb),
+                None => cb,
+            };
+            out.insert(m.clone(), c);
+        }
+        out
+    }
+    fn mul(&mut self, a: &LamPoly, b: &LamPoly) -> LamPoly {
+        let mut out = LamPoly::new();
+        for (ma, &ca) in a {
+            for (mb, &cb) in b {
+                let t = self.cmul(ca, cb);
+                let m = ma.mul(mb);
+                let c = match out.get(&m) {
+                    Some(&c0) => self.cadd(c0, t),
+                    None => t,
+                };
+                out.insert(m, c);
+            }
+        }
+        out
+    }
+    fn neg(&mut self, a: &LamPoly) -> LamPoly {
+        a.iter().map(|(m, &c)| (m.clone(), self.cneg(c))).collect()
+    }
+    fn div(&mut self, a: &LamPoly, b: &LamPoly, span: Span) -> Result<LamPoly> {
+        // as the polynomial model: only by a nonzero number
+        let c = match (b.len(), b.get(&crate::poly::Mono::one())) {
+            (1, Some(&c)) => match self.dag.node(c) {
+                Node::Const(x) if !x.is_zero() => x.recip(),
+                _ => {
+                    return Err(Error::at(
+                        span,
+                        "division by an expression that is not a number",
+                    ))
+                }
+            },
+            _ => {
+                return Err(Error::at(
+                    span,
+                    "division by an expression that is not a number",
+                ))
+            }
+        };
+        let k = self.dag.constant(c);
+        Ok(a.iter()
+            .map(|(m, &x)| (m.clone(), self.cmul(k, x)))
+            .collect())
+    }
+    fn sqrt(&mut self, _a: &LamPoly, span: Span) -> Result<LamPoly> {
+        Err(Error::at(
+            span,
+            "a square root of the geometry is not polynomial",
+        ))
     }
 }

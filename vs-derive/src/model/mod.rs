@@ -1,6 +1,6 @@
 //! Evaluation of a feature definition: from the DSL to `p_i`, `z_i`.
 //!
-//! The same walk over the DSL runs over two algebras:
+//! The same walk over the DSL runs over three algebras:
 //! - [`PolyAlg`]: exact polynomials in λ and the known quantities (R, c, K,
 //!   K⁻¹, measured signals). Only polynomial operations are allowed, so a
 //!   square root or a division by something that is not a number is an error
@@ -8,6 +8,10 @@
 //! - [`DagAlg`]: numeric expressions of the true geometry (R, t, K, λ), used
 //!   for `observe` (what the simulator's camera measures). Everything is
 //!   allowed.
+//! - [`LamAlg`]: polynomials in λ whose coefficients are expressions of the known
+//!   quantities, products unexpanded ([`Factored`]): the structure the definition
+//!   wrote, from which `compile` builds `z_hat` and `w_zeta` when that form is
+//!   smaller than the one from the expanded polynomials.
 //!
 //! # Built-in functions
 //!
@@ -33,7 +37,7 @@ mod builtins;
 mod env;
 mod image;
 
-pub use algebra::{Algebra, DagAlg, PolyAlg};
+pub use algebra::{Algebra, DagAlg, LamAlg, LamPoly, PolyAlg};
 pub use builtins::{Arity, Builtin, Where, CONSTANTS};
 pub use env::{parse_decimal, Val};
 pub(crate) use image::inv_k;
@@ -86,7 +90,36 @@ pub struct Row<S> {
     pub span: Span,
 }
 
-/// A feature evaluated in both algebras.
+/// The rows `p_i`, `z_i` of the definition in a symbolic algebra (camera-frame
+/// quantities as symbols, each measured signal its symbol `s_k`).
+fn symbolic_rows<A: Algebra>(
+    def: &FeatureDef,
+    params: &[Param],
+    measured: &[Measured],
+    alg: &mut A,
+) -> Result<Vec<Row<A::S>>> {
+    let mut env = Env {
+        alg,
+        params,
+        names: BTreeMap::new(),
+        mode: Mode::Model,
+        frame: Frame::Symbolic,
+        image: None,
+    };
+    run_items(def, &mut env, &mut |env, i, _expr| {
+        let mm = &measured[i];
+        let vals: Vec<A::S> = (0..mm.len)
+            .map(|k| env.alg.sym(Sym::S(mm.offset + k)))
+            .collect();
+        Ok(if mm.scalar {
+            Val::Scalar(vals[0].clone())
+        } else {
+            Val::Vector(vals)
+        })
+    })
+}
+
+/// A feature evaluated in the algebras of the module docs.
 #[derive(Clone, Debug)]
 pub struct Model {
     /// The feature's name.
@@ -115,6 +148,20 @@ pub struct Model {
     /// y and the measured signals from the images of the parameters (the generated
     /// `from_image`), or why the feature is not an image quantity ([`ImageModel`]).
     pub image: std::result::Result<ImageModel, NotImage>,
+    /// The rows as the definition factors them ([`LamAlg`]: polynomials in λ whose
+    /// coefficients keep the products of known quantities), for the functions whose
+    /// factored form is smaller than the one from the expanded polynomials; `None` if
+    /// that evaluation failed (the expanded form is used then).
+    pub factored: Option<Factored>,
+}
+
+/// The rows of a [`Model`] in the algebra [`LamAlg`].
+#[derive(Clone, Debug)]
+pub struct Factored {
+    /// The coefficient expressions (over R, c, K, K⁻¹ and the measured signals).
+    pub dag: Dag,
+    /// `p_i` and `z_i` as polynomials in λ with coefficients in `dag`.
+    pub rows: Vec<Row<LamPoly>>,
 }
 
 fn split_output(e: &Expr) -> (&Expr, Option<&Expr>) {
@@ -350,28 +397,19 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
     let syms = Symbols { nl, ns, m };
 
     // pass 2: symbolic
-    let mut palg = PolyAlg { syms };
-    let rows = {
-        let mut env = Env {
-            alg: &mut palg,
-            params: &params,
-            names: BTreeMap::new(),
-            mode: Mode::Model,
-            frame: Frame::Symbolic,
-            image: None,
+    let rows = symbolic_rows(def, &params, &measured, &mut PolyAlg { syms })?;
+    // pass 3: symbolic, factored (the same items, λ expanded, the rest kept)
+    let factored = {
+        let mut lalg = LamAlg {
+            syms,
+            dag: Dag::new(),
         };
-        let meas = measured.clone();
-        run_items(def, &mut env, &mut |env, i, _expr| {
-            let mm = &meas[i];
-            let vals: Vec<Poly> = (0..mm.len)
-                .map(|k| env.alg.sym(Sym::S(mm.offset + k)))
-                .collect();
-            Ok(if mm.scalar {
-                Val::Scalar(vals[0].clone())
-            } else {
-                Val::Vector(vals)
+        symbolic_rows(def, &params, &measured, &mut lalg)
+            .ok()
+            .map(|rows| Factored {
+                dag: lalg.dag,
+                rows,
             })
-        })?
     };
     for row in &rows {
         let item_span = row.span;
@@ -441,5 +479,6 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
         observe_z,
         observe_points,
         image,
+        factored,
     })
 }
