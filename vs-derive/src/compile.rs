@@ -89,6 +89,20 @@ impl FunctionKind {
         }
     }
 
+    /// Its inputs, in signature order.
+    pub fn inputs(self) -> Vec<Input> {
+        use Input::*;
+        match self {
+            FunctionKind::Observe => vec![R, T, K, Lambda],
+            FunctionKind::ThetaOf => vec![Lambda],
+            FunctionKind::ZHat | FunctionKind::DzDxi => vec![R, C, K, S, Theta],
+            FunctionKind::AC => vec![R, C, K, S, Y, Theta],
+            FunctionKind::YC => vec![R, C, K, S, Y, Dy, B],
+            FunctionKind::WZeta => vec![R, C, K, S, Y],
+            FunctionKind::FromImage => vec![K, Image],
+        }
+    }
+
     /// The kind named `name` in the generated module, if any.
     pub fn from_name(name: &str) -> Option<FunctionKind> {
         FunctionKind::ALL
@@ -258,73 +272,6 @@ fn agrees(a: &Function, b: &Function) -> bool {
     })
 }
 
-/// `z_hat` or `w_zeta` from the factored rows of the model ([`crate::model::Factored`]),
-/// with ξ, η, ς, γ the coefficients of θ's monomials (the base monomials in the
-/// reduced form, whose columns the reduction keeps) as the definition factors them:
-/// `ẑ_i = Σ_k η_ik θ_k + γ_i`; `W[i][k] = y_i η_ik − ξ_ik` and `ζ_i = y_i γ_i − ς_i`.
-/// `None` without factored rows, or for another kind.
-fn factored_function(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
-    let m = &analysis.model;
-    let d = &analysis.derived;
-    let f = m.factored.as_ref()?;
-    if f.rows.len() != m.rows.len() {
-        return None;
-    }
-    let mut alg = crate::model::LamAlg {
-        syms: m.syms,
-        dag: f.dag.clone(),
-    };
-    let zero = alg.dag.constant(crate::poly::Rat::ZERO);
-    let one = crate::poly::Mono::one();
-    let coef = |p: &crate::model::LamPoly, k: &crate::poly::Mono| p.get(k).copied().unwrap_or(zero);
-    // y η − ξ
-    let term = |alg: &mut crate::model::LamAlg, y: NodeId, eta: NodeId, xi: NodeId| {
-        let yeta = alg.cmul(y, eta);
-        let nxi = alg.cneg(xi);
-        alg.cadd(yeta, nxi)
-    };
-    let mut input = |s: Sym| alg.dag.input(m.syms.var(s));
-    let ys: Vec<NodeId> = (0..m.rows.len()).map(|i| input(Sym::Y(i))).collect();
-    let th: Vec<NodeId> = (0..d.theta.len()).map(|k| input(Sym::Theta(k))).collect();
-    let mut roots = Vec::new();
-    let inputs = match kind {
-        FunctionKind::ZHat => {
-            for row in &f.rows {
-                let mut acc = coef(&row.z, &one);
-                for (k, mono) in d.theta.iter().enumerate() {
-                    let t = alg.cmul(coef(&row.z, mono), th[k]);
-                    acc = alg.cadd(acc, t);
-                }
-                roots.push(acc);
-            }
-            vec![Input::R, Input::C, Input::K, Input::S, Input::Theta]
-        }
-        FunctionKind::WZeta => {
-            for (i, row) in f.rows.iter().enumerate() {
-                for k in &d.theta {
-                    let (eta, xi) = (coef(&row.z, k), coef(&row.p, k));
-                    roots.push(term(&mut alg, ys[i], eta, xi));
-                }
-            }
-            for (i, row) in f.rows.iter().enumerate() {
-                let (gamma, varsigma) = (coef(&row.z, &one), coef(&row.p, &one));
-                roots.push(term(&mut alg, ys[i], gamma, varsigma));
-            }
-            vec![Input::R, Input::C, Input::K, Input::S, Input::Y]
-        }
-        _ => return None,
-    };
-    let (dag, roots) = alg.dag.restricted(&roots);
-    Some(Function {
-        kind,
-        inputs,
-        ops: dag.ops(&roots),
-        dag,
-        roots,
-        polys: None,
-    })
-}
-
 /// Largest number of expression nodes of one simplified function. The built-in
 /// features need at most 2 945 (angle_persp's `y_c`; `limits_have_margin_on_the_builtins`
 /// in `tests/it/limits.rs`), over 300× less; a function this large would be a
@@ -351,7 +298,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     obs_roots.extend(m.observe_points.iter().flatten());
     functions.push(Function {
         kind: F::Observe,
-        inputs: vec![R, T, K, Lambda],
+        inputs: F::Observe.inputs(),
         ops: m.observe.ops(&obs_roots),
         dag: m.observe.clone(),
         roots: obs_roots,
@@ -363,35 +310,32 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         vec![Lambda],
         d.theta_of.clone(),
     )?);
-    let expanded = poly_function(name, F::ZHat, vec![R, C, K, S, Theta], d.z_hat.clone())?;
-    functions.push(smaller(expanded, factored_function(&analysis, F::ZHat)));
-    functions.push(poly_function(
-        name,
-        F::AC,
-        vec![R, C, K, S, Y, Theta],
-        d.a_c.concat(),
-    )?);
-    functions.push(poly_function(
-        name,
-        F::DzDxi,
-        vec![R, C, K, S, Theta],
-        d.dz.concat(),
-    )?);
-    functions.push(poly_function(
-        name,
-        F::YC,
-        vec![R, C, K, S, Y, Dy, B],
-        d.y_c.concat(),
-    )?);
+    let expanded = poly_function(name, F::ZHat, F::ZHat.inputs(), d.z_hat.clone())?;
+    functions.push(smaller(
+        expanded,
+        crate::factored::direct(&analysis, F::ZHat),
+    ));
+    let expanded = poly_function(name, F::AC, F::AC.inputs(), d.a_c.concat())?;
+    functions.push(smaller(expanded, crate::factored::twist(&analysis, F::AC)));
+    let expanded = poly_function(name, F::DzDxi, F::DzDxi.inputs(), d.dz.concat())?;
+    functions.push(smaller(
+        expanded,
+        crate::factored::twist(&analysis, F::DzDxi),
+    ));
+    let expanded = poly_function(name, F::YC, F::YC.inputs(), d.y_c.concat())?;
+    functions.push(smaller(expanded, crate::factored::twist(&analysis, F::YC)));
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
-    let expanded = poly_function(name, F::WZeta, vec![R, C, K, S, Y], wz)?;
-    functions.push(smaller(expanded, factored_function(&analysis, F::WZeta)));
+    let expanded = poly_function(name, F::WZeta, F::WZeta.inputs(), wz)?;
+    functions.push(smaller(
+        expanded,
+        crate::factored::direct(&analysis, F::WZeta),
+    ));
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
         Function {
             kind: F::FromImage,
-            inputs: vec![K, Image],
+            inputs: F::FromImage.inputs(),
             ops: im.dag.ops(&roots),
             dag: im.dag,
             roots,
@@ -448,12 +392,13 @@ mod tests {
     use super::*;
     use crate::reduce::Parameterization;
 
-    /// Every built-in's `z_hat` and `w_zeta`, raw and reduced, compute their polynomials
-    /// at random points (whichever form was kept), and the factored form is kept where
-    /// it is smaller than the expanded one: for `w_zeta` angle, line and angle_persp,
-    /// whose products of shared factors the expanded polynomials lose (angle_persp: 839
-    /// operations expanded and simplified, about 250 factored), for `z_hat` angle and
-    /// angle_persp (614 against about 180).
+    /// Every built-in's `z_hat`, `a_c`, `dz_dxi`, `y_c` and `w_zeta`, raw and reduced,
+    /// compute their polynomials at random points (whichever form was kept), and the
+    /// factored form is kept where it is smaller than the expanded one: every one of them
+    /// for angle and angle_persp, whose products of shared factors the expanded
+    /// polynomials lose (angle_persp: `w_zeta` 839 operations expanded and simplified,
+    /// about 250 factored; `z_hat` 614 against about 180; `dz_dxi` 1257 against about
+    /// 750; `y_c` 2928 against about 1500), and `w_zeta` for line.
     #[test]
     fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
@@ -472,7 +417,13 @@ mod tests {
             let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
             for param in [Parameterization::Raw, Parameterization::Reduced] {
                 let c = crate::compile_str_with(&src, None, param).unwrap();
-                for kind in [FunctionKind::ZHat, FunctionKind::WZeta] {
+                for kind in [
+                    FunctionKind::ZHat,
+                    FunctionKind::AC,
+                    FunctionKind::DzDxi,
+                    FunctionKind::YC,
+                    FunctionKind::WZeta,
+                ] {
                     let f = c.function(kind);
                     let polys = f
                         .polys
@@ -508,10 +459,14 @@ mod tests {
             );
         }
         for n in ["angle", "angle_persp"] {
-            assert!(
-                kept(n, FunctionKind::ZHat),
-                "{n}: factored z_hat not kept ({factored:?})"
-            );
+            for k in [
+                FunctionKind::ZHat,
+                FunctionKind::AC,
+                FunctionKind::DzDxi,
+                FunctionKind::YC,
+            ] {
+                assert!(kept(n, k), "{n}: factored {k} not kept ({factored:?})");
+            }
         }
         let persp = |k: FunctionKind| {
             factored
@@ -529,6 +484,16 @@ mod tests {
         assert!(
             z < 250 && z_expanded > 550,
             "angle_persp z_hat: {z} against {z_expanded}"
+        );
+        let (dz, dz_expanded) = persp(FunctionKind::DzDxi);
+        assert!(
+            dz < 900 && dz_expanded > 1200,
+            "angle_persp dz_dxi: {dz} against {dz_expanded}"
+        );
+        let (yc, yc_expanded) = persp(FunctionKind::YC);
+        assert!(
+            yc < 1800 && yc_expanded > 2800,
+            "angle_persp y_c: {yc} against {yc_expanded}"
         );
     }
 }

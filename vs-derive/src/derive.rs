@@ -165,7 +165,7 @@ pub fn twist_partials(syms: &Symbols, p: &Poly) -> [Poly; 6] {
 }
 
 /// Coefficient of twist component `j` in the time derivative of a known quantity.
-fn rate_of(syms: &Symbols, s: Sym, j: usize) -> Poly {
+pub(crate) fn rate_of(syms: &Symbols, s: Sym, j: usize) -> Poly {
     let r = |i: usize, k: usize| Poly::var(syms.var(Sym::R(i, k)));
     let c = |i: usize| Poly::var(syms.var(Sym::C(i)));
     match s {

@@ -47,6 +47,28 @@ pub enum Node {
     Sqrt(NodeId),
 }
 
+impl Node {
+    /// The same operation on the operands `f(id)` (operands in order, left to right).
+    pub fn map_ids(&self, mut f: impl FnMut(NodeId) -> NodeId) -> Node {
+        match self {
+            Node::Input(v) => Node::Input(*v),
+            Node::Const(c) => Node::Const(*c),
+            Node::Add(v) => Node::Add(v.iter().map(|&x| f(x)).collect()),
+            Node::Mul(v) => Node::Mul(v.iter().map(|&x| f(x)).collect()),
+            Node::Neg(a) => Node::Neg(f(*a)),
+            Node::Sqrt(a) => Node::Sqrt(f(*a)),
+            Node::Sub(a, b) => {
+                let a = f(*a);
+                Node::Sub(a, f(*b))
+            }
+            Node::Div(a, b) => {
+                let a = f(*a);
+                Node::Div(a, f(*b))
+            }
+        }
+    }
+}
+
 /// Counts of floating-point operations, as reported by `vs inspect`.
 ///
 /// An n-ary sum of k operands counts k − 1 additions, a subtraction one
@@ -157,17 +179,7 @@ impl Dag {
         let mut new_id = vec![usize::MAX; self.nodes.len()];
         let mut out = Dag::new();
         for id in self.reachable(roots) {
-            let map = |o: &NodeId| new_id[*o];
-            let node = match &self.nodes[id] {
-                Node::Input(v) => Node::Input(*v),
-                Node::Const(c) => Node::Const(*c),
-                Node::Add(v) => Node::Add(v.iter().map(map).collect()),
-                Node::Mul(v) => Node::Mul(v.iter().map(map).collect()),
-                Node::Neg(a) => Node::Neg(map(a)),
-                Node::Sqrt(a) => Node::Sqrt(map(a)),
-                Node::Sub(a, b) => Node::Sub(map(a), map(b)),
-                Node::Div(a, b) => Node::Div(map(a), map(b)),
-            };
+            let node = self.nodes[id].map_ids(|o| new_id[o]);
             new_id[id] = out.add(node);
         }
         let roots = roots.iter().map(|r| new_id[*r]).collect();

@@ -11,6 +11,7 @@ pub mod derive;
 pub mod dsl;
 pub mod error;
 pub mod expr;
+mod factored;
 pub mod identify;
 pub mod limits;
 pub mod model;

@@ -1,0 +1,390 @@
+//! The generated functions derived from the factored model ([`crate::model::Factored`]):
+//! the coefficients of θ's monomials as the definition factors them, instead of the
+//! expanded polynomials (issue 14). [`crate::compile`] keeps each such function only
+//! where it is smaller than the one from the expanded polynomials and computes the same
+//! values at random points.
+//!
+//! - `z_hat`, `w_zeta`: built directly on the coefficient DAG (`ẑ = η θ + γ`,
+//!   `W = y η − ξ`, `ζ = y γ − ς`).
+//! - `a_c`, `dz_dxi`, `y_c`: two levels. Each coefficient is written as a polynomial
+//!   over *atoms*, the sums that a product in the definition multiplies (e.g.
+//!   `α_j = ν1ᵀA_j` in `η_jk = α_j β_k`), and over the known quantities outside them;
+//!   its twist derivative is taken by the chain rule (DESIGN §1's motion rules for R and
+//!   c, and an atom's derivative as a new atom, forward-mode on the DAG). The existing
+//!   simplifier (Horner + CSE) then runs on these small outer polynomials, where it
+//!   finds `Σ_j dα_j (Σ_k β_k θ_jk)`, and the atoms' expressions are put back.
+// Index loops mirror the math (rows i, twist directions j, θ entries k).
+#![allow(clippy::needless_range_loop)]
+
+use std::collections::HashMap;
+
+use crate::compile::{Function, FunctionKind};
+use crate::expr::{Dag, Node, NodeId};
+use crate::model::{LamAlg, LamPoly};
+use crate::poly::{Mono, Poly, Rat, Var};
+use crate::symbols::Sym;
+use crate::Analysis;
+
+/// The factored rows of the model, and an algebra over a copy of their DAG to build
+/// on (`None` when the model has none).
+fn factored(analysis: &Analysis) -> Option<(&crate::model::Factored, LamAlg)> {
+    let m = &analysis.model;
+    let f = m
+        .factored
+        .as_ref()
+        .filter(|f| f.rows.len() == m.rows.len())?;
+    let alg = LamAlg {
+        syms: m.syms,
+        dag: f.dag.clone(),
+    };
+    Some((f, alg))
+}
+
+/// `z_hat` or `w_zeta` from the factored rows of the model ([`crate::model::Factored`]),
+/// with ξ, η, ς, γ the coefficients of θ's monomials (the base monomials in the
+/// reduced form, whose columns the reduction keeps) as the definition factors them:
+/// `ẑ_i = Σ_k η_ik θ_k + γ_i`; `W[i][k] = y_i η_ik − ξ_ik` and `ζ_i = y_i γ_i − ς_i`.
+/// `None` without factored rows, or for another kind.
+pub(crate) fn direct(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
+    let (m, d) = (&analysis.model, &analysis.derived);
+    let (f, mut alg) = factored(analysis)?;
+    let zero = alg.dag.constant(Rat::ZERO);
+    let one = Mono::one();
+    let coef = |p: &LamPoly, k: &Mono| p.get(k).copied().unwrap_or(zero);
+    // y η − ξ
+    let term = |alg: &mut LamAlg, y: NodeId, eta: NodeId, xi: NodeId| {
+        let yeta = alg.cmul(y, eta);
+        let nxi = alg.cneg(xi);
+        alg.cadd(yeta, nxi)
+    };
+    let mut input = |s: Sym| alg.dag.input(m.syms.var(s));
+    let ys: Vec<NodeId> = (0..m.rows.len()).map(|i| input(Sym::Y(i))).collect();
+    let th: Vec<NodeId> = (0..d.theta.len()).map(|k| input(Sym::Theta(k))).collect();
+    let mut roots = Vec::new();
+    match kind {
+        FunctionKind::ZHat => {
+            for row in &f.rows {
+                let mut acc = coef(&row.z, &one);
+                for (k, mono) in d.theta.iter().enumerate() {
+                    let t = alg.cmul(coef(&row.z, mono), th[k]);
+                    acc = alg.cadd(acc, t);
+                }
+                roots.push(acc);
+            }
+        }
+        FunctionKind::WZeta => {
+            for (i, row) in f.rows.iter().enumerate() {
+                for k in &d.theta {
+                    let (eta, xi) = (coef(&row.z, k), coef(&row.p, k));
+                    roots.push(term(&mut alg, ys[i], eta, xi));
+                }
+            }
+            for (i, row) in f.rows.iter().enumerate() {
+                let (gamma, varsigma) = (coef(&row.z, &one), coef(&row.p, &one));
+                roots.push(term(&mut alg, ys[i], gamma, varsigma));
+            }
+        }
+        _ => return None,
+    }
+    Some(function(kind, &alg.dag, &roots))
+}
+
+/// The function of `kind` computing `roots` of `dag` (only the nodes they need).
+fn function(kind: FunctionKind, dag: &Dag, roots: &[NodeId]) -> Function {
+    let (dag, roots) = dag.restricted(roots);
+    Function {
+        kind,
+        inputs: kind.inputs(),
+        ops: dag.ops(&roots),
+        dag,
+        roots,
+        polys: None,
+    }
+}
+
+/// First variable id of the atoms (far above the model's variables).
+const ATOM_BASE: Var = 1 << 24;
+
+/// The two-level form of the factored model: atoms (DAG nodes standing for one
+/// variable each in the outer polynomials) and their twist derivatives.
+struct Atoms<'a> {
+    analysis: &'a Analysis,
+    alg: LamAlg,
+    /// The node of each atom variable (`ATOM_BASE + index`).
+    nodes: Vec<NodeId>,
+    index: HashMap<NodeId, Var>,
+    /// Outer polynomial of a node (memo).
+    polys: HashMap<NodeId, Poly>,
+    /// Twist derivative `d_j` of a node (memo; `None`: not differentiable here).
+    derivs: HashMap<(NodeId, usize), Option<NodeId>>,
+}
+
+impl Atoms<'_> {
+    fn atom(&mut self, n: NodeId) -> Poly {
+        let v = *self.index.entry(n).or_insert_with(|| {
+            self.nodes.push(n);
+            ATOM_BASE + (self.nodes.len() - 1) as Var
+        });
+        Poly::var(v)
+    }
+
+    /// The outer polynomial of `n`: sums, negations and products expanded, a sum that
+    /// a product multiplies an atom.
+    fn poly(&mut self, n: NodeId, top: bool) -> Option<Poly> {
+        if top {
+            if let Some(p) = self.polys.get(&n) {
+                return Some(p.clone());
+            }
+        }
+        let p = match self.alg.dag.node(n).clone() {
+            Node::Const(c) => Poly::constant(c),
+            Node::Input(v) => Poly::var(v),
+            Node::Neg(a) => self.poly(a, top)?.neg(),
+            Node::Add(v) if top => {
+                let mut acc = Poly::zero();
+                for x in v {
+                    acc.add_assign(&self.poly(x, true)?);
+                }
+                acc
+            }
+            Node::Sub(a, b) if top => &self.poly(a, true)? - &self.poly(b, true)?,
+            Node::Add(_) | Node::Sub(..) => self.atom(n),
+            Node::Mul(v) => {
+                let mut acc = Poly::constant(Rat::ONE);
+                for x in v {
+                    acc = acc.mul(&self.poly(x, false)?);
+                }
+                acc
+            }
+            Node::Div(..) | Node::Sqrt(_) => return None,
+        };
+        if top {
+            self.polys.insert(n, p.clone());
+        }
+        Some(p)
+    }
+
+    /// `d_j n` on the DAG (forward mode; R and c move by DESIGN §1, everything else is
+    /// constant).
+    fn deriv(&mut self, n: NodeId, j: usize) -> Option<NodeId> {
+        if let Some(d) = self.derivs.get(&(n, j)) {
+            return *d;
+        }
+        let zero = self.alg.dag.constant(Rat::ZERO);
+        let d = match self.alg.dag.node(n).clone() {
+            Node::Const(_) => Some(zero),
+            Node::Input(v) => {
+                let syms = self.analysis.model.syms;
+                let rate = match syms.sym(v) {
+                    s @ (Sym::R(..) | Sym::C(_)) => crate::derive::rate_of(&syms, s, j),
+                    _ => Poly::zero(),
+                };
+                Some(self.dag_of(&rate))
+            }
+            Node::Neg(a) => self.deriv(a, j).map(|x| self.alg.cneg(x)),
+            Node::Add(v) => {
+                let mut acc = zero;
+                for x in v {
+                    let dx = self.deriv(x, j)?;
+                    acc = self.alg.cadd(acc, dx);
+                }
+                Some(acc)
+            }
+            Node::Sub(a, b) => {
+                let (da, db) = (self.deriv(a, j)?, self.deriv(b, j)?);
+                let ndb = self.alg.cneg(db);
+                Some(self.alg.cadd(da, ndb))
+            }
+            Node::Mul(v) => {
+                let mut acc = zero;
+                for (i, &x) in v.iter().enumerate() {
+                    let mut t = self.deriv(x, j)?;
+                    for (k, &o) in v.iter().enumerate() {
+                        if k != i {
+                            t = self.alg.cmul(t, o);
+                        }
+                    }
+                    acc = self.alg.cadd(acc, t);
+                }
+                Some(acc)
+            }
+            Node::Div(..) | Node::Sqrt(_) => None,
+        };
+        self.derivs.insert((n, j), d);
+        d
+    }
+
+    /// A polynomial of the model's variables as a DAG node.
+    fn dag_of(&mut self, p: &Poly) -> NodeId {
+        let mut acc = self.alg.dag.constant(Rat::ZERO);
+        for (m, c) in p.terms() {
+            let mut t = self.alg.dag.constant(*c);
+            for &(v, e) in &m.0 {
+                for _ in 0..e {
+                    let x = self.alg.dag.input(v);
+                    t = self.alg.cmul(t, x);
+                }
+            }
+            acc = self.alg.cadd(acc, t);
+        }
+        acc
+    }
+
+    /// `d_j` of an outer polynomial: the chain rule over its variables (R, c by their
+    /// rates, an atom by the atom of its derivative).
+    fn deriv_poly(&mut self, p: &Poly, j: usize) -> Option<Poly> {
+        let syms = self.analysis.model.syms;
+        let mut out = Poly::zero();
+        for v in p.vars() {
+            let rate = if v >= ATOM_BASE {
+                let n = self.nodes[(v - ATOM_BASE) as usize];
+                let d = self.deriv(n, j)?;
+                self.poly(d, false)?
+            } else {
+                match syms.sym(v) {
+                    s @ (Sym::R(..) | Sym::C(_)) => crate::derive::rate_of(&syms, s, j),
+                    _ => continue,
+                }
+            };
+            if !rate.is_zero() {
+                out.add_assign(&p.diff(v).mul(&rate));
+            }
+        }
+        Some(out)
+    }
+}
+
+/// `a_c`, `dz_dxi` or `y_c` in the two-level form of the module docs; `None` without
+/// factored rows, for another kind, or where a coefficient is not differentiable here.
+pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
+    let (m, d) = (&analysis.model, &analysis.derived);
+    let (f, alg) = factored(analysis)?;
+    let syms = m.syms;
+    let mut at = Atoms {
+        analysis,
+        alg,
+        nodes: Vec::new(),
+        index: HashMap::new(),
+        polys: HashMap::new(),
+        derivs: HashMap::new(),
+    };
+    let var = |s: Sym| Poly::var(syms.var(s));
+    let one = Mono::one();
+    let pdim = d.theta.len();
+    // the outer polynomials of ξ, η (per row, per θ_k) and ς, γ, then their d_j
+    let mut rows = Vec::new();
+    for row in &f.rows {
+        let mut get = |p: &LamPoly, k: &Mono| match p.get(k) {
+            Some(&n) => at.poly(n, true),
+            None => Some(Poly::zero()),
+        };
+        let xi: Vec<Poly> = d
+            .theta
+            .iter()
+            .map(|k| get(&row.p, k))
+            .collect::<Option<_>>()?;
+        let eta: Vec<Poly> = d
+            .theta
+            .iter()
+            .map(|k| get(&row.z, k))
+            .collect::<Option<_>>()?;
+        let (vs, gam) = (get(&row.p, &one)?, get(&row.z, &one)?);
+        rows.push((xi, eta, vs, gam));
+    }
+    let mut dr = Vec::new();
+    for (xi, eta, vs, gam) in &rows {
+        let mut per_j = Vec::new();
+        for j in 0..6 {
+            let dxi: Vec<Poly> = xi
+                .iter()
+                .map(|p| at.deriv_poly(p, j))
+                .collect::<Option<_>>()?;
+            let deta: Vec<Poly> = eta
+                .iter()
+                .map(|p| at.deriv_poly(p, j))
+                .collect::<Option<_>>()?;
+            per_j.push((dxi, deta, at.deriv_poly(vs, j)?, at.deriv_poly(gam, j)?));
+        }
+        dr.push(per_j);
+    }
+    let th = |k: usize| var(Sym::Theta(k));
+    // A_c^{(k)}[i][j] = ∂ξ_ik/∂ξ_j − y_i ∂η_ik/∂ξ_j (as derive.rs)
+    let ack = |i: usize, k: usize, j: usize| {
+        let (dxi, deta, ..) = &dr[i][j];
+        &dxi[k] - &deta[k].mul(&var(Sym::Y(i)))
+    };
+    let mut polys = Vec::new();
+    match kind {
+        FunctionKind::AC | FunctionKind::DzDxi => {
+            for i in 0..m.rows.len() {
+                for j in 0..6 {
+                    let (_, deta, dvs, dgam) = &dr[i][j];
+                    let mut acc = if kind == FunctionKind::AC {
+                        dvs - &dgam.mul(&var(Sym::Y(i)))
+                    } else {
+                        dgam.clone()
+                    };
+                    for k in 0..pdim {
+                        let c = if kind == FunctionKind::AC {
+                            ack(i, k, j)
+                        } else {
+                            deta[k].clone()
+                        };
+                        acc.add_assign(&c.mul(&th(k)));
+                    }
+                    polys.push(acc);
+                }
+            }
+        }
+        FunctionKind::YC => {
+            // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
+            let half = Rat::new(1, 2);
+            for j in 0..6 {
+                for k in 0..pdim {
+                    let mut acc = Poly::zero();
+                    for i in 0..m.rows.len() {
+                        let bdy = var(Sym::B(i)).mul(&var(Sym::Dy(i)));
+                        acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
+                        let deta = &dr[i][j].1[k];
+                        acc.add_assign(&deta.mul(&bdy).mul(&var(Sym::Dy(i))).scale(half).neg());
+                    }
+                    polys.push(acc);
+                }
+            }
+        }
+        _ => return None,
+    }
+    // the outer polynomials simplified, then each atom variable replaced by its node
+    let (outer, oroots) = crate::simplify::simplify(&polys);
+    if crate::poly::take_trouble().is_some() {
+        return None;
+    }
+    let mut dag = Dag::new();
+    let mut copied: HashMap<NodeId, NodeId> = HashMap::new();
+    let mut map_outer = vec![0; outer.len()];
+    for id in outer.reachable(&oroots) {
+        map_outer[id] = match outer.node(id) {
+            Node::Input(v) if *v >= ATOM_BASE => {
+                let n = at.nodes[(v - ATOM_BASE) as usize];
+                copy_into(&at.alg.dag, n, &mut dag, &mut copied)
+            }
+            node => {
+                let node = node.map_ids(|x| map_outer[x]);
+                dag.add(node)
+            }
+        };
+    }
+    let roots: Vec<NodeId> = oroots.iter().map(|r| map_outer[*r]).collect();
+    Some(function(kind, &dag, &roots))
+}
+
+/// Copies node `n` of `from` (and what it needs) into `to`.
+fn copy_into(from: &Dag, n: NodeId, to: &mut Dag, copied: &mut HashMap<NodeId, NodeId>) -> NodeId {
+    if let Some(&c) = copied.get(&n) {
+        return c;
+    }
+    let node = from.node(n).map_ids(|x| copy_into(from, x, to, copied));
+    let id = to.add(node);
+    copied.insert(n, id);
+    id
+}
