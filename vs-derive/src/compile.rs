@@ -311,10 +311,8 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         d.theta_of.clone(),
     )?);
     let expanded = poly_function(name, F::ZHat, F::ZHat.inputs(), d.z_hat.clone())?;
-    functions.push(smaller(
-        expanded,
-        crate::factored::direct(&analysis, F::ZHat),
-    ));
+    let direct = smaller(expanded, crate::factored::direct(&analysis, F::ZHat));
+    functions.push(smaller(direct, crate::factored::twist(&analysis, F::ZHat)));
     let expanded = poly_function(name, F::AC, F::AC.inputs(), d.a_c.concat())?;
     functions.push(smaller(expanded, crate::factored::twist(&analysis, F::AC)));
     let expanded = poly_function(name, F::DzDxi, F::DzDxi.inputs(), d.dz.concat())?;
@@ -327,10 +325,8 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
     let expanded = poly_function(name, F::WZeta, F::WZeta.inputs(), wz)?;
-    functions.push(smaller(
-        expanded,
-        crate::factored::direct(&analysis, F::WZeta),
-    ));
+    let direct = smaller(expanded, crate::factored::direct(&analysis, F::WZeta));
+    functions.push(smaller(direct, crate::factored::twist(&analysis, F::WZeta)));
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
         Function {

@@ -254,8 +254,9 @@ impl Atoms<'_> {
     }
 }
 
-/// `a_c`, `dz_dxi` or `y_c` in the two-level form of the module docs; `None` without
-/// factored rows, for another kind, or where a coefficient is not differentiable here.
+/// `a_c`, `dz_dxi`, `y_c` (and `z_hat`, `w_zeta`, without derivatives) in the
+/// two-level form of the module docs; `None` without factored rows, for another kind,
+/// or where a coefficient is not differentiable here.
 pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
     let (m, d) = (&analysis.model, &analysis.derived);
     let (f, alg) = factored(analysis)?;
@@ -292,7 +293,11 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
         rows.push((xi, eta, vs, gam));
     }
     let mut dr = Vec::new();
-    for (xi, eta, vs, gam) in &rows {
+    let differentiate = matches!(
+        kind,
+        FunctionKind::AC | FunctionKind::DzDxi | FunctionKind::YC
+    );
+    for (xi, eta, vs, gam) in rows.iter().filter(|_| differentiate) {
         let mut per_j = Vec::new();
         for j in 0..6 {
             let dxi: Vec<Poly> = xi
@@ -315,6 +320,26 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
     };
     let mut polys = Vec::new();
     match kind {
+        // the outer polynomials of ẑ, W and ζ, no derivative
+        FunctionKind::ZHat => {
+            for (_, eta, _, gam) in &rows {
+                let mut acc = gam.clone();
+                for (k, e) in eta.iter().enumerate() {
+                    acc.add_assign(&e.mul(&th(k)));
+                }
+                polys.push(acc);
+            }
+        }
+        FunctionKind::WZeta => {
+            for (i, (xi, eta, ..)) in rows.iter().enumerate() {
+                for k in 0..pdim {
+                    polys.push(&eta[k].mul(&var(Sym::Y(i))) - &xi[k]);
+                }
+            }
+            for (i, (_, _, vs, gam)) in rows.iter().enumerate() {
+                polys.push(&gam.mul(&var(Sym::Y(i))) - vs);
+            }
+        }
         FunctionKind::AC | FunctionKind::DzDxi => {
             for i in 0..m.rows.len() {
                 for j in 0..6 {
