@@ -292,6 +292,10 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
         let (vs, gam) = (get(&row.p, &one)?, get(&row.z, &one)?);
         rows.push((xi, eta, vs, gam));
     }
+    if at.nodes.is_empty() {
+        // no sum under a product: the outer polynomials are the expanded ones
+        return None;
+    }
     let mut dr = Vec::new();
     let differentiate = matches!(
         kind,
