@@ -471,25 +471,15 @@ mod tests {
                 .map(|f| (f.3, f.4))
                 .unwrap()
         };
-        let (w, w_expanded) = persp(FunctionKind::WZeta);
-        assert!(
-            w < 300 && w_expanded > 800,
-            "angle_persp w_zeta: {w} against {w_expanded}"
-        );
-        let (z, z_expanded) = persp(FunctionKind::ZHat);
-        assert!(
-            z < 250 && z_expanded > 550,
-            "angle_persp z_hat: {z} against {z_expanded}"
-        );
-        let (dz, dz_expanded) = persp(FunctionKind::DzDxi);
-        assert!(
-            dz < 900 && dz_expanded > 1200,
-            "angle_persp dz_dxi: {dz} against {dz_expanded}"
-        );
-        let (yc, yc_expanded) = persp(FunctionKind::YC);
-        assert!(
-            yc < 1800 && yc_expanded > 2800,
-            "angle_persp y_c: {yc} against {yc_expanded}"
-        );
+        // (kind, ours below, the expanded form above)
+        for (k, ours, expanded) in [
+            (FunctionKind::WZeta, 300, 800),
+            (FunctionKind::ZHat, 250, 550),
+            (FunctionKind::DzDxi, 900, 1200),
+            (FunctionKind::YC, 1800, 2800),
+        ] {
+            let (o, e) = persp(k);
+            assert!(o < ours && e > expanded, "angle_persp {k}: {o} against {e}");
+        }
     }
 }

@@ -297,24 +297,22 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
         return None;
     }
     let mut dr = Vec::new();
-    let differentiate = matches!(
+    // the twist derivatives, for the functions that need them
+    if matches!(
         kind,
         FunctionKind::AC | FunctionKind::DzDxi | FunctionKind::YC
-    );
-    for (xi, eta, vs, gam) in rows.iter().filter(|_| differentiate) {
-        let mut per_j = Vec::new();
-        for j in 0..6 {
-            let dxi: Vec<Poly> = xi
-                .iter()
-                .map(|p| at.deriv_poly(p, j))
-                .collect::<Option<_>>()?;
-            let deta: Vec<Poly> = eta
-                .iter()
-                .map(|p| at.deriv_poly(p, j))
-                .collect::<Option<_>>()?;
-            per_j.push((dxi, deta, at.deriv_poly(vs, j)?, at.deriv_poly(gam, j)?));
+    ) {
+        for (xi, eta, vs, gam) in &rows {
+            let mut per_j = Vec::new();
+            for j in 0..6 {
+                let mut d = |ps: &[Poly]| -> Option<Vec<Poly>> {
+                    ps.iter().map(|p| at.deriv_poly(p, j)).collect()
+                };
+                let (dxi, deta) = (d(xi)?, d(eta)?);
+                per_j.push((dxi, deta, at.deriv_poly(vs, j)?, at.deriv_poly(gam, j)?));
+            }
+            dr.push(per_j);
         }
-        dr.push(per_j);
     }
     let th = |k: usize| var(Sym::Theta(k));
     // A_c^{(k)}[i][j] = ∂ξ_ik/∂ξ_j − y_i ∂η_ik/∂ξ_j (as derive.rs)

@@ -103,23 +103,12 @@ pub fn band_spans(width: usize, height: usize, normal: [f64; 2], rho: f64, half:
         return out;
     }
     out.reserve(last as usize - first as usize);
-    // the bounds clamped to [−1, width + 1] first: ⌈⌉ and ⌊⌋ of small numbers by an
-    // integer conversion (`as` saturates, and the clamp keeps NaN out of reach: none here)
+    // the bounds clamped to [−1, width + 1] first, for ceil_i64 and floor_i64
     let clamp = |x: f64| x.clamp(-1.0, width as f64 + 1.0);
-    let (fl, ce) = (
-        |x: f64| {
-            let t = x as i64;
-            t - i64::from(t as f64 > x)
-        },
-        |x: f64| {
-            let t = x as i64;
-            t + i64::from((t as f64) < x)
-        },
-    );
     for row in first as usize..last as usize {
         let (a, b) = (a0 + row as f64 * step, b0 + row as f64 * step);
-        let start = ce(clamp(a.min(b))).max(0);
-        let end = (fl(clamp(a.max(b))) + 1).min(width as i64);
+        let start = ceil_i64(clamp(a.min(b))).max(0);
+        let end = (floor_i64(clamp(a.max(b))) + 1).min(width as i64);
         if start < end {
             out.push(Span {
                 row,
@@ -190,6 +179,19 @@ pub(crate) fn floor(x: f64) -> f64 {
 /// ⌈x⌉, as [`floor`].
 pub(crate) fn ceil(x: f64) -> f64 {
     -floor(-x)
+}
+
+/// ⌊x⌋ as an integer by a conversion, for |x| ≤ 1e15 (no NaN check: NaN gives 0, as
+/// `as` does).
+pub(crate) fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from(t as f64 > x)
+}
+
+/// ⌈x⌉ as an integer, as [`floor_i64`].
+pub(crate) fn ceil_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t + i64::from((t as f64) < x)
 }
 
 /// The part of the segment `a`–`b` inside the rectangle `[x0, y0, x1, y1]`

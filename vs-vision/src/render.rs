@@ -25,7 +25,7 @@
 
 use vs_runtime::camera::NoiseRng;
 
-use crate::image::{ceil, floor, full_spans, GrayImage, Span};
+use crate::image::{ceil, ceil_i64, floor, floor_i64, full_spans, GrayImage, Span};
 
 /// A calibrated camera at a pose, with its image size.
 #[derive(Clone, Debug, PartialEq)]
@@ -419,18 +419,6 @@ pub fn render_spans(
         noise.levels(&acc, k0, &mut img.data[k0..k0 + acc.len()]);
     }
     img
-}
-
-/// ⌊x⌋ as an integer, for |x| ≤ 1e15 (NaN gives 0, as `as` does).
-fn floor_i64(x: f64) -> i64 {
-    let t = x as i64;
-    t - i64::from(t as f64 > x)
-}
-
-/// ⌈x⌉ as an integer, as [`floor_i64`].
-fn ceil_i64(x: f64) -> i64 {
-    let t = x as i64;
-    t + i64::from((t as f64) < x)
 }
 
 /// Bound of the sample indices of [`BarRow`] (samples beyond it, `n × width` samples

@@ -201,29 +201,26 @@ impl LamAlg {
         if self.is_const(b, Rat::ONE) {
             return a;
         }
+        let ((a, na), (b, nb)) = (self.unsigned(a), self.unsigned(b));
+        if na || nb {
+            // the product of the magnitudes, negated for one sign
+            let p = self.cmul(a, b);
+            return if na != nb { self.cneg(p) } else { p };
+        }
         match (self.dag.node(a).clone(), self.dag.node(b).clone()) {
             (Node::Const(x), Node::Const(y)) => self.dag.constant(x.mul(y)),
-            (Node::Neg(x), _) => {
-                let p = self.cmul(x, b);
-                self.cneg(p)
-            }
-            (_, Node::Neg(y)) => {
-                let p = self.cmul(a, y);
-                self.cneg(p)
-            }
-            (Node::Const(x), _) if x.num() < 0 => {
-                let c = self.dag.constant(x.neg());
-                let p = self.cmul(c, b);
-                self.cneg(p)
-            }
-            (_, Node::Const(y)) if y.num() < 0 => {
-                let c = self.dag.constant(y.neg());
-                let p = self.cmul(a, c);
-                self.cneg(p)
-            }
             _ => self
                 .dag
                 .add(Node::Mul(if a <= b { vec![a, b] } else { vec![b, a] })),
+        }
+    }
+    /// `a` as a magnitude and a sign: `−x` and a negative constant `−c` give `x`, `c`
+    /// and `true`.
+    fn unsigned(&mut self, a: NodeId) -> (NodeId, bool) {
+        match self.dag.node(a).clone() {
+            Node::Neg(x) => (x, true),
+            Node::Const(c) if c.num() < 0 => (self.dag.constant(c.neg()), true),
+            _ => (a, false),
         }
     }
 }
