@@ -241,18 +241,19 @@ fn poly_function(
     })
 }
 
-/// Of the function from the expanded polynomials and the one from the factored rows
-/// (if any), the one with fewer operations ([`Ops::total`]; the expanded one on a tie),
-/// after checking that the factored one computes the same outputs as the polynomials
-/// at random points (to 1e-9 of the largest output); the expanded one when it does not.
-fn smaller(expanded: Function, factored: Option<Function>) -> Function {
+/// Of a function kept so far (from the expanded polynomials, or a factored form that
+/// matched them) and a factored alternative (if any), the one with fewer operations
+/// ([`Ops::total`]; the kept one on a tie), after checking that the alternative
+/// computes the same outputs at random points (to 1e-9 of the largest output); the kept
+/// one when it does not. The polynomials stay those of the expanded form.
+fn smaller(kept: Function, factored: Option<Function>) -> Function {
     let Some(mut f) = factored else {
-        return expanded;
+        return kept;
     };
-    if f.ops.total() >= expanded.ops.total() || !agrees(&f, &expanded) {
-        return expanded;
+    if f.ops.total() >= kept.ops.total() || !agrees(&f, &kept) {
+        return kept;
     }
-    f.polys = expanded.polys;
+    f.polys = kept.polys;
     f
 }
 
@@ -286,7 +287,6 @@ pub const MAX_DAG_NODES: usize = 1_000_000;
 /// error names the feature and the function.
 pub fn compile(analysis: Analysis) -> Result<Compiled> {
     use FunctionKind as F;
-    use Input::*;
     let m = &analysis.model;
     let d = &analysis.derived;
     let name = m.name.as_str();
@@ -307,26 +307,22 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     functions.push(poly_function(
         name,
         F::ThetaOf,
-        vec![Lambda],
+        F::ThetaOf.inputs(),
         d.theta_of.clone(),
     )?);
-    let expanded = poly_function(name, F::ZHat, F::ZHat.inputs(), d.z_hat.clone())?;
-    let direct = smaller(expanded, crate::factored::direct(&analysis, F::ZHat));
-    functions.push(smaller(direct, crate::factored::twist(&analysis, F::ZHat)));
-    let expanded = poly_function(name, F::AC, F::AC.inputs(), d.a_c.concat())?;
-    functions.push(smaller(expanded, crate::factored::twist(&analysis, F::AC)));
-    let expanded = poly_function(name, F::DzDxi, F::DzDxi.inputs(), d.dz.concat())?;
-    functions.push(smaller(
-        expanded,
-        crate::factored::twist(&analysis, F::DzDxi),
-    ));
-    let expanded = poly_function(name, F::YC, F::YC.inputs(), d.y_c.concat())?;
-    functions.push(smaller(expanded, crate::factored::twist(&analysis, F::YC)));
+    // the smallest of the expanded form and the factored ones (crate::factored)
+    let best = |kind: FunctionKind, polys: Vec<Poly>| -> Result<Function> {
+        let expanded = poly_function(name, kind, kind.inputs(), polys)?;
+        let direct = smaller(expanded, crate::factored::direct(&analysis, kind));
+        Ok(smaller(direct, crate::factored::twist(&analysis, kind)))
+    };
+    functions.push(best(F::ZHat, d.z_hat.clone())?);
+    functions.push(best(F::AC, d.a_c.concat())?);
+    functions.push(best(F::DzDxi, d.dz.concat())?);
+    functions.push(best(F::YC, d.y_c.concat())?);
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
-    let expanded = poly_function(name, F::WZeta, F::WZeta.inputs(), wz)?;
-    let direct = smaller(expanded, crate::factored::direct(&analysis, F::WZeta));
-    functions.push(smaller(direct, crate::factored::twist(&analysis, F::WZeta)));
+    functions.push(best(F::WZeta, wz)?);
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
         Function {
