@@ -17,10 +17,13 @@ fn check(name: &str) {
     let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
     let rt = Some(vs_derive::codegen::module::RuntimePath::vs_runtime());
     let code = |c: &vs_derive::compile::Compiled| {
-        vs_derive::codegen::module::format_file(vs_derive::codegen::module::module_tokens(
-            c,
-            rt.as_ref(),
-        ))
+        let source = vs_derive::codegen::module::module_source(c, rt.as_ref());
+        // the trees built without a parser print as their tokens parsed back
+        let parsed = vs_derive::codegen::module::format_file(
+            vs_derive::codegen::module::module_tokens(c, rt.as_ref()),
+        );
+        assert!(source == parsed, "{name}: built and parsed trees differ");
+        source
     };
     insta::with_settings!({ prepend_module_to_snapshot => false }, {
         insta::assert_snapshot!(format!("snapshots__{name}_code"), code(&c));

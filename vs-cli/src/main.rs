@@ -269,9 +269,7 @@ fn main() -> ExitCode {
                 vs_derive::progress::report(vs_derive::progress::Stage::Codegen);
                 print!(
                     "{}",
-                    vs_derive::codegen::module::format_file(
-                        vs_derive::codegen::module::module_tokens(&c, Some(&rt))
-                    )
+                    vs_derive::codegen::module::module_source(&c, Some(&rt))
                 );
             })
         }

@@ -21,7 +21,7 @@
 //! let _ = Rat::ONE;
 //! ```
 use crate::poly::{Rat, Var};
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 /// Index of a node in a [`Dag`].
 pub type NodeId = usize;
@@ -110,7 +110,7 @@ impl std::ops::Add for Ops {
 #[derive(Clone, Debug, Default)]
 pub struct Dag {
     nodes: Vec<Node>,
-    index: HashMap<Node, NodeId>,
+    index: FxHashMap<Node, NodeId>,
 }
 
 impl Dag {

@@ -16,7 +16,7 @@
 // Index loops mirror the math (rows i, twist directions j, θ entries k).
 #![allow(clippy::needless_range_loop)]
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use crate::compile::{Function, FunctionKind};
 use crate::expr::{Dag, Node, NodeId};
@@ -112,11 +112,11 @@ struct Atoms<'a> {
     alg: LamAlg,
     /// The node of each atom variable (`ATOM_BASE + index`).
     nodes: Vec<NodeId>,
-    index: HashMap<NodeId, Var>,
+    index: FxHashMap<NodeId, Var>,
     /// Outer polynomial of a node (memo).
-    polys: HashMap<NodeId, Poly>,
+    polys: FxHashMap<NodeId, Poly>,
     /// Twist derivative `d_j` of a node (memo; `None`: not differentiable here).
-    derivs: HashMap<(NodeId, usize), Option<NodeId>>,
+    derivs: FxHashMap<(NodeId, usize), Option<NodeId>>,
 }
 
 impl Atoms<'_> {
@@ -265,9 +265,9 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
         analysis,
         alg,
         nodes: Vec::new(),
-        index: HashMap::new(),
-        polys: HashMap::new(),
-        derivs: HashMap::new(),
+        index: FxHashMap::default(),
+        polys: FxHashMap::default(),
+        derivs: FxHashMap::default(),
     };
     let var = |s: Sym| Poly::var(syms.var(s));
     let one = Mono::one();
@@ -387,7 +387,7 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
         return None;
     }
     let mut dag = Dag::new();
-    let mut copied: HashMap<NodeId, NodeId> = HashMap::new();
+    let mut copied: FxHashMap<NodeId, NodeId> = FxHashMap::default();
     let mut map_outer = vec![0; outer.len()];
     for id in outer.reachable(&oroots) {
         map_outer[id] = match outer.node(id) {
@@ -406,7 +406,12 @@ pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function>
 }
 
 /// Copies node `n` of `from` (and what it needs) into `to`.
-fn copy_into(from: &Dag, n: NodeId, to: &mut Dag, copied: &mut HashMap<NodeId, NodeId>) -> NodeId {
+fn copy_into(
+    from: &Dag,
+    n: NodeId,
+    to: &mut Dag,
+    copied: &mut FxHashMap<NodeId, NodeId>,
+) -> NodeId {
     if let Some(&c) = copied.get(&n) {
         return c;
     }

@@ -126,8 +126,6 @@ pub fn generate_str(
     limits::with_stack(|| {
         let c = compile_str(src, file)?;
         progress::report(progress::Stage::Codegen);
-        Ok(codegen::module::format_file(
-            codegen::module::module_tokens(&c, rt.as_ref()),
-        ))
+        Ok(codegen::module::module_source(&c, rt.as_ref()))
     })
 }

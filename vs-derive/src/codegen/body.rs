@@ -19,8 +19,8 @@
 //! Output depends only on the DAG, so it is deterministic.
 use crate::expr::{Dag, Node, NodeId};
 use crate::poly::{Rat, Var};
-use proc_macro2::{Literal, TokenStream};
-use quote::{format_ident, quote};
+use proc_macro2::{Literal, Span, TokenStream};
+use quote::ToTokens;
 
 /// Deepest nesting of inlined operations before a temporary is introduced.
 pub const MAX_DEPTH: usize = 12;
@@ -37,20 +37,23 @@ const ATOM: u8 = 3;
 /// An emitted expression and how tightly it binds.
 struct E {
     prec: u8,
-    ts: TokenStream,
+    ex: syn::Expr,
 }
 
 impl E {
-    fn atom(ts: TokenStream) -> E {
-        E { prec: ATOM, ts }
+    fn atom(ex: syn::Expr) -> E {
+        E { prec: ATOM, ex }
     }
-    /// The tokens, parenthesized unless they bind at least as tightly as `min`.
-    fn at(&self, min: u8) -> TokenStream {
-        let ts = &self.ts;
+    /// The expression, parenthesized unless it binds at least as tightly as `min`.
+    fn at(self, min: u8) -> syn::Expr {
         if self.prec < min {
-            quote! { (#ts) }
+            syn::Expr::Paren(syn::ExprParen {
+                attrs: Vec::new(),
+                paren_token: Default::default(),
+                expr: Box::new(self.ex),
+            })
         } else {
-            ts.clone()
+            self.ex
         }
     }
 }
@@ -117,7 +120,8 @@ pub struct Body {
     pub roots: Vec<Expr>,
 }
 
-/// Emit `let` statements and one expression per root (see the module docs).
+/// Emit `let` statements and one expression per root (see the module docs), as tokens;
+/// `input` renders a generator variable.
 pub fn emit(
     dag: &Dag,
     roots: &[NodeId],
@@ -133,6 +137,23 @@ pub fn emit_with(
     input: &dyn Fn(Var) -> TokenStream,
     math: Math,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let input = |v: Var| syn::Expr::Verbatim(input(v));
+    let (lets, roots) = emit_syn(dag, roots, &input, math);
+    (
+        lets.iter().map(|s| s.to_token_stream()).collect(),
+        roots.iter().map(|e| e.to_token_stream()).collect(),
+    )
+}
+
+/// [`emit_with`] as syntax trees, which a pretty-printer takes without parsing
+/// (the module emitter's path: tokens would be parsed back into these trees).
+/// `input` must return an expression that binds at least as tightly as a method call.
+pub fn emit_syn(
+    dag: &Dag,
+    roots: &[NodeId],
+    input: &dyn Fn(Var) -> syn::Expr,
+    math: Math,
+) -> (Vec<syn::Stmt>, Vec<syn::Expr>) {
     let body = lower(dag, roots);
     let r = Renderer { input, math };
     let lets = body
@@ -140,13 +161,42 @@ pub fn emit_with(
         .iter()
         .enumerate()
         .map(|(k, e)| {
-            let t = format_ident!("t{}", k);
-            let ts = r.render(e).ts;
-            quote! { let #t = #ts; }
+            syn::Stmt::Local(syn::Local {
+                attrs: Vec::new(),
+                let_token: Default::default(),
+                pat: syn::Pat::Ident(syn::PatIdent {
+                    attrs: Vec::new(),
+                    by_ref: None,
+                    mutability: None,
+                    ident: temp_ident(k),
+                    subpat: None,
+                }),
+                init: Some(syn::LocalInit {
+                    eq_token: Default::default(),
+                    expr: Box::new(r.render(e).ex),
+                    diverge: None,
+                }),
+                semi_token: Default::default(),
+            })
         })
         .collect();
-    let exprs = body.roots.iter().map(|e| r.render(e).ts).collect();
+    let exprs = body.roots.iter().map(|e| r.render(e).ex).collect();
     (lets, exprs)
+}
+
+/// The name `tK` of the K-th temporary.
+fn temp_ident(k: usize) -> syn::Ident {
+    syn::Ident::new(&format!("t{k}"), Span::call_site())
+}
+
+/// `a op b`.
+fn binary(a: syn::Expr, op: syn::BinOp, b: syn::Expr) -> syn::Expr {
+    syn::Expr::Binary(syn::ExprBinary {
+        attrs: Vec::new(),
+        left: Box::new(a),
+        op,
+        right: Box::new(b),
+    })
 }
 
 /// The expression trees that [`emit`] renders (see the module docs for the rules).
@@ -202,9 +252,9 @@ pub fn lower(dag: &Dag, roots: &[NodeId]) -> Body {
     Body { lets, roots }
 }
 
-/// Renders [`Expr`]s as tokens, parenthesizing by precedence.
+/// Renders [`Expr`]s as syntax trees, parenthesizing by precedence.
 struct Renderer<'a> {
-    input: &'a dyn Fn(Var) -> TokenStream,
+    input: &'a dyn Fn(Var) -> syn::Expr,
     math: Math,
 }
 
@@ -212,31 +262,31 @@ impl Renderer<'_> {
     fn render(&self, e: &Expr) -> E {
         match e {
             Expr::Input(v) => E::atom((self.input)(*v)),
-            Expr::Temp(k) => {
-                let t = format_ident!("t{}", *k);
-                E::atom(quote! { #t })
-            }
+            Expr::Temp(k) => E::atom(syn::Expr::Path(syn::ExprPath {
+                attrs: Vec::new(),
+                qself: None,
+                path: temp_ident(*k).into(),
+            })),
             Expr::Const(c) => E {
                 prec: if c.num() < 0 { UNARY } else { ATOM },
-                ts: literal(*c),
+                ex: literal_expr(*c),
             },
             Expr::Neg(a) => negate(self.render(a)),
-            Expr::Add(a, b) => add(&self.render(a), &self.render(b), false),
-            Expr::Sub(a, b) => add(&self.render(a), &self.render(b), true),
-            Expr::Mul(a, b) => mul(&self.render(a), &self.render(b)),
+            Expr::Add(a, b) => add(self.render(a), self.render(b), false),
+            Expr::Sub(a, b) => add(self.render(a), self.render(b), true),
+            Expr::Mul(a, b) => mul(self.render(a), self.render(b)),
             Expr::Div(a, b) => {
-                let (a, b) = (self.render(a), self.render(b));
-                let (a, b) = (a.at(PROD), b.at(UNARY));
+                let (a, b) = (self.render(a).at(PROD), self.render(b).at(UNARY));
                 E {
                     prec: PROD,
-                    ts: quote! { #a / #b },
+                    ex: binary(a, syn::BinOp::Div(Default::default()), b),
                 }
             }
             Expr::Sqrt(a) => {
-                let a = self.render(a).ts;
+                let a = self.render(a).ex;
                 E::atom(match self.math {
-                    Math::Std => quote! { f64::sqrt(#a) },
-                    Math::Libm => quote! { ::libm::sqrt(#a) },
+                    Math::Std => syn::parse_quote! { f64::sqrt(#a) },
+                    Math::Libm => syn::parse_quote! { ::libm::sqrt(#a) },
                 })
             }
         }
@@ -250,14 +300,26 @@ struct Emitter<'a> {
 
 /// A constant as an `f64` literal that round-trips (`{:?}`), with its sign.
 pub(crate) fn literal(c: Rat) -> TokenStream {
+    literal_expr(c).to_token_stream()
+}
+
+/// [`literal`] as a syntax tree.
+pub(crate) fn literal_expr(c: Rat) -> syn::Expr {
     let x = c.abs().to_f64();
     let s = format!("{x:?}");
     let lit: Literal = s.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(x));
-    let ts = quote! { #lit };
+    let e = syn::Expr::Lit(syn::ExprLit {
+        attrs: Vec::new(),
+        lit: syn::Lit::Float(lit.into()),
+    });
     if c.num() < 0 {
-        quote! { -#ts }
+        syn::Expr::Unary(syn::ExprUnary {
+            attrs: Vec::new(),
+            op: syn::UnOp::Neg(Default::default()),
+            expr: Box::new(e),
+        })
     } else {
-        ts
+        e
     }
 }
 
@@ -398,31 +460,33 @@ impl Emitter<'_> {
 }
 
 fn negate(e: E) -> E {
-    let ts = e.at(UNARY);
     E {
         prec: UNARY,
-        ts: quote! { -#ts },
+        ex: syn::Expr::Unary(syn::ExprUnary {
+            attrs: Vec::new(),
+            op: syn::UnOp::Neg(Default::default()),
+            expr: Box::new(e.at(UNARY)),
+        }),
     }
 }
 
-fn mul(a: &E, b: &E) -> E {
-    let (a, b) = (a.at(PROD), b.at(UNARY));
+fn mul(a: E, b: E) -> E {
     E {
         prec: PROD,
-        ts: quote! { #a * #b },
+        ex: binary(a.at(PROD), syn::BinOp::Mul(Default::default()), b.at(UNARY)),
     }
 }
 
 /// `a ± b` with `a` on the left.
-fn add(a: &E, b: &E, minus: bool) -> E {
-    let (a, b) = (a.at(SUM), b.at(PROD));
+fn add(a: E, b: E, minus: bool) -> E {
+    let op = if minus {
+        syn::BinOp::Sub(Default::default())
+    } else {
+        syn::BinOp::Add(Default::default())
+    };
     E {
         prec: SUM,
-        ts: if minus {
-            quote! { #a - #b }
-        } else {
-            quote! { #a + #b }
-        },
+        ex: binary(a.at(SUM), op, b.at(PROD)),
     }
 }
 
@@ -480,6 +544,7 @@ mod tests {
     use super::*;
     use crate::poly::Poly;
     use crate::simplify::simplify;
+    use quote::{format_ident, quote};
 
     fn render(polys: &[Poly]) -> (Vec<String>, Vec<String>) {
         let (d, r) = simplify(polys);

@@ -9,34 +9,79 @@ use crate::compile::{Compiled, Function, FunctionKind, Input};
 use crate::poly::Var;
 use crate::symbols::{Sym, Symbols};
 use proc_macro2::{Ident, Span, TokenStream};
-use quote::{format_ident, quote};
+use quote::{format_ident, quote, ToTokens};
 
 fn lit(n: usize) -> proc_macro2::Literal {
     proc_macro2::Literal::usize_unsuffixed(n)
 }
 
-fn render_var(syms: &Symbols, kind: FunctionKind) -> impl Fn(Var) -> TokenStream + '_ {
+fn render_var(syms: &Symbols, kind: FunctionKind) -> impl Fn(Var) -> syn::Expr + '_ {
     move |v: Var| {
-        let (name, idx): (&str, Vec<usize>) = match syms.sym(v) {
+        let (name, idx): (&str, &[usize]) = match syms.sym(v) {
             // `from_image` reads its λ slots as the images of the parameters
-            Sym::Lambda(i) if kind == FunctionKind::FromImage => ("image", vec![i / 3, i % 3]),
-            Sym::Lambda(i) => ("lambda", vec![i]),
-            Sym::R(i, j) => ("r", vec![i, j]),
-            Sym::C(i) => ("c", vec![i]),
-            Sym::T(i) => ("t", vec![i]),
-            Sym::K(i, j) => ("k", vec![i, j]),
-            Sym::Kinv(i, j) => ("ki", vec![i, j]),
-            Sym::S(i) => ("s", vec![i]),
-            Sym::Y(i) => ("y", vec![i]),
-            Sym::Dy(i) => ("dy", vec![i]),
-            Sym::B(i) => ("b", vec![i]),
-            Sym::Theta(i) => ("theta", vec![i]),
-            Sym::Xi(i) => ("xi", vec![i]),
+            Sym::Lambda(i) if kind == FunctionKind::FromImage => ("image", &[i / 3, i % 3]),
+            Sym::Lambda(i) => ("lambda", &[i]),
+            Sym::R(i, j) => ("r", &[i, j]),
+            Sym::C(i) => ("c", &[i]),
+            Sym::T(i) => ("t", &[i]),
+            Sym::K(i, j) => ("k", &[i, j]),
+            Sym::Kinv(i, j) => ("ki", &[i, j]),
+            Sym::S(i) => ("s", &[i]),
+            Sym::Y(i) => ("y", &[i]),
+            Sym::Dy(i) => ("dy", &[i]),
+            Sym::B(i) => ("b", &[i]),
+            Sym::Theta(i) => ("theta", &[i]),
+            Sym::Xi(i) => ("xi", &[i]),
         };
-        let id = Ident::new(name, Span::call_site());
-        let idx = idx.into_iter().map(lit);
-        quote! { #id #([#idx])* }
+        indexed(name, idx)
     }
+}
+
+/// `name[i][j]…` as a syntax tree.
+fn indexed(name: &str, idx: &[usize]) -> syn::Expr {
+    let path = syn::Expr::Path(syn::ExprPath {
+        attrs: Vec::new(),
+        qself: None,
+        path: Ident::new(name, Span::call_site()).into(),
+    });
+    idx.iter().fold(path, |e, &i| {
+        syn::Expr::Index(syn::ExprIndex {
+            attrs: Vec::new(),
+            expr: Box::new(e),
+            bracket_token: Default::default(),
+            index: Box::new(syn::Expr::Lit(syn::ExprLit {
+                attrs: Vec::new(),
+                lit: syn::Lit::Int(lit(i).into()),
+            })),
+        })
+    })
+}
+
+/// `[a, b, …]`.
+fn array(elems: impl IntoIterator<Item = syn::Expr>) -> syn::Expr {
+    syn::Expr::Array(syn::ExprArray {
+        attrs: Vec::new(),
+        bracket_token: Default::default(),
+        elems: elems.into_iter().collect(),
+    })
+}
+
+/// `(a, b)`.
+fn pair(a: syn::Expr, b: syn::Expr) -> syn::Expr {
+    syn::Expr::Tuple(syn::ExprTuple {
+        attrs: Vec::new(),
+        paren_token: Default::default(),
+        elems: [a, b].into_iter().collect(),
+    })
+}
+
+/// Rows of `n` expressions each, as an array of arrays (`rows` rows of `[]` when `n` is 0).
+fn matrix(roots: Vec<syn::Expr>, n: usize, rows: usize) -> syn::Expr {
+    if n == 0 {
+        return array((0..rows).map(|_| array([])));
+    }
+    let mut it = roots.into_iter();
+    array((0..rows).map(|_| array(it.by_ref().take(n))))
 }
 
 fn uses_kinv(f: &Function, syms: &Symbols) -> bool {
@@ -63,20 +108,12 @@ fn param_tokens(i: Input) -> TokenStream {
 }
 
 /// Statements computing `f`'s roots, and the root expressions.
-fn body_of(f: &Function, syms: &Symbols, math: body::Math) -> (TokenStream, Vec<TokenStream>) {
-    let (stmts, roots) = body::emit_with(&f.dag, &f.roots, &render_var(syms, f.kind), math);
-    let kinv = if uses_kinv(f, syms) {
-        quote! { let ki = inv_k(k); }
-    } else {
-        quote! {}
-    };
-    (
-        quote! {
-            #kinv
-            #(#stmts)*
-        },
-        roots,
-    )
+fn body_of(f: &Function, syms: &Symbols, math: body::Math) -> (Vec<syn::Stmt>, Vec<syn::Expr>) {
+    let (mut stmts, roots) = body::emit_syn(&f.dag, &f.roots, &render_var(syms, f.kind), math);
+    if uses_kinv(f, syms) {
+        stmts.insert(0, syn::parse_quote! { let ki = inv_k(k); });
+    }
+    (stmts, roots)
 }
 
 fn doc_attr(text: &str) -> TokenStream {
@@ -99,6 +136,21 @@ pub fn module_tokens_with(
     runtime: Option<&RuntimePath>,
     math: body::Math,
 ) -> TokenStream {
+    module_item(c, runtime, math).into_token_stream()
+}
+
+/// Formatted source of [`module_tokens`] (what `vs gen` prints and build scripts write).
+pub fn module_source(c: &Compiled, runtime: Option<&RuntimePath>) -> String {
+    format_items(vec![syn::Item::Mod(module_item(
+        c,
+        runtime,
+        body::Math::Std,
+    ))])
+}
+
+/// The module of [`module_tokens_with`] as a syntax tree. Its function bodies are
+/// built as trees ([`body::emit_syn`]), not parsed: formatting them costs no parse.
+pub fn module_item(c: &Compiled, runtime: Option<&RuntimePath>, math: body::Math) -> syn::ItemMod {
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
     let syms = &model.syms;
@@ -161,7 +213,7 @@ pub fn module_tokens_with(
         d.theta.len()
     ));
 
-    let mut fns = Vec::new();
+    let mut fns: Vec<syn::Item> = Vec::new();
     let any_kinv = c.all_functions().any(|f| uses_kinv(f, syms))
         || model.observe.nodes().iter().any(
             |n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))),
@@ -170,7 +222,7 @@ pub fn module_tokens_with(
     let pd = d.theta.len();
     for f in c.all_functions() {
         let params = f.inputs.iter().map(|&i| param_tokens(i));
-        let (body, roots) = body_of(f, syms, math);
+        let (mut stmts, mut roots) = body_of(f, syms, math);
         let ops = &f.ops;
         let opsdoc = format!(
             " Operation count: {} add, {} mul, {} div, {} sqrt.",
@@ -179,13 +231,22 @@ pub fn module_tokens_with(
         let fname = format_ident!("{}", f.name());
         let (doc, ret, value) = match f.kind {
             FunctionKind::Observe => {
-                let y = &roots[..mr];
-                let s = &roots[mr..mr + syms.ns];
-                let z = &roots[mr + syms.ns..2 * mr + syms.ns];
-                let pts: Vec<TokenStream> = roots[2 * mr + syms.ns..]
-                    .chunks(3)
-                    .map(|ch| quote! { [#(#ch),*] })
-                    .collect();
+                let pts = roots.split_off(2 * mr + syms.ns);
+                let z = roots.split_off(mr + syms.ns);
+                let s = roots.split_off(mr);
+                let mut obs: syn::ExprStruct =
+                    syn::parse_quote! { Observation { y: [], s: [], z: [], points: [] } };
+                let mut pts = pts.into_iter();
+                let n_pts = pts.len() / 3;
+                let values = [
+                    array(roots),
+                    array(s),
+                    array(z),
+                    array((0..n_pts).map(|_| array(pts.by_ref().take(3)))),
+                ];
+                for (field, v) in obs.fields.iter_mut().zip(values) {
+                    field.expr = v;
+                }
                 (
                     "What a camera at pose (r, t) sees of the true geometry `lambda`: the feature value y, \
                      the measured signals, the generalized depths z and the pixels and depth `(u, v, cz)` \
@@ -193,52 +254,37 @@ pub fn module_tokens_with(
                      in the base frame (m), `k`: intrinsics (pixels). Used by the simulator; a real system \
                      gets y and s from its tracker.",
                     quote! { Observation },
-                    quote! { Observation { y: [#(#y),*], s: [#(#s),*], z: [#(#z),*], points: [#(#pts),*] } },
+                    syn::Expr::Struct(obs),
                 )
             }
             FunctionKind::ThetaOf => (
                 "θ of a guess of λ: the monomial map, times `G` in the reduced form (θ's order is `THETA_NAMES`).",
                 quote! { [f64; THETA_DIM] },
-                quote! { [#(#roots),*] },
+                array(roots),
             ),
             FunctionKind::ZHat => (
                 "Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.",
                 quote! { [f64; M] },
-                quote! { [#(#roots),*] },
+                array(roots),
             ),
-            FunctionKind::AC | FunctionKind::DzDxi => {
-                let rows: Vec<TokenStream> =
-                    roots.chunks(6).map(|ch| quote! { [#(#ch),*] }).collect();
-                (
-                    if f.kind == FunctionKind::AC {
-                        "Depth-independent interaction matrix, camera form (m × 6): `Z ẏ = A_c ξ` with ξ = (v, ω) \
-                         the camera twist in the camera frame, linear part first (eq. 10). Affine in θ; at θ̂ it is Â_c."
-                    } else {
-                        "∂ẑ_i/∂ξ (m × 6): how the generalized depth at θ changes along the camera twist ξ = (v, ω)."
-                    },
-                    quote! { [[f64; 6]; M] },
-                    quote! { [#(#rows),*] },
-                )
-            }
-            FunctionKind::YC => {
-                let rows: Vec<TokenStream> = roots
-                    .chunks(pd.max(1))
-                    .map(|ch| quote! { [#(#ch),*] })
-                    .collect();
-                let rows = if pd == 0 {
-                    vec![quote! { [] }; 6]
+            FunctionKind::AC | FunctionKind::DzDxi => (
+                if f.kind == FunctionKind::AC {
+                    "Depth-independent interaction matrix, camera form (m × 6): `Z ẏ = A_c ξ` with ξ = (v, ω) \
+                     the camera twist in the camera frame, linear part first (eq. 10). Affine in θ; at θ̂ it is Â_c."
                 } else {
-                    rows
-                };
-                (
-                    "Regressor, camera form (6 × dim θ), eq. 16: `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ`, \
-                     so that the torque error of the estimate is `J_cᵀ Y_c (θ̂ − θ)`. `dy = y − y_d`, `b` the diagonal of B.",
-                    quote! { [[f64; THETA_DIM]; 6] },
-                    quote! { [#(#rows),*] },
-                )
-            }
+                    "∂ẑ_i/∂ξ (m × 6): how the generalized depth at θ changes along the camera twist ξ = (v, ω)."
+                },
+                quote! { [[f64; 6]; M] },
+                matrix(roots, 6, mr),
+            ),
+            FunctionKind::YC => (
+                "Regressor, camera form (6 × dim θ), eq. 16: `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ`, \
+                 so that the torque error of the estimate is `J_cᵀ Y_c (θ̂ − θ)`. `dy = y − y_d`, `b` the diagonal of B.",
+                quote! { [[f64; THETA_DIM]; 6] },
+                matrix(roots, pd, 6),
+            ),
             FunctionKind::FromImage => {
-                let (y, s) = roots.split_at(mr);
+                let s = roots.split_off(mr);
                 (
                     "y and the measured signals (laid out as in `MEASURED`) from what a camera image shows: \
                      `image[i]` is the image of parameter `i` (`PARAMS`' order), a homogeneous 3-vector in \
@@ -248,31 +294,28 @@ pub fn module_tokens_with(
                      the model's. `k`: intrinsics (pixels). The generator checked that no output depends \
                      on what the image does not show (depths, a line's direction in its plane of sight).",
                     quote! { ([f64; M], [f64; MEAS_DIM]) },
-                    quote! { ([#(#y),*], [#(#s),*]) },
+                    pair(array(roots), array(s)),
                 )
             }
             FunctionKind::WZeta => {
-                let rows: Vec<TokenStream> = roots[..mr * pd]
-                    .chunks(pd.max(1))
-                    .map(|ch| quote! { [#(#ch),*] })
-                    .collect();
-                let z = &roots[mr * pd..];
+                let z = roots.split_off(mr * pd);
                 (
                     "W (m × dim θ) and ζ (m) of an image (eq. 20–21): `e = W θ̂ + ζ = W (θ̂ − θ)`, zero at the true θ.",
                     quote! { ([[f64; THETA_DIM]; M], [f64; M]) },
-                    quote! { ([#(#rows),*], [#(#z),*]) },
+                    pair(matrix(roots, pd, mr), array(z)),
                 )
             }
         };
         let doc = doc_attr(&format!("{doc}\n\n{opsdoc}"));
-        fns.push(quote! {
+        // the signature through the parser, the (long) body as built trees
+        let mut item: syn::ItemFn = syn::parse_quote! {
             #doc
             #[inline]
-            pub fn #fname(#(#params),*) -> #ret {
-                #body
-                #value
-            }
-        });
+            pub fn #fname(#(#params),*) -> #ret {}
+        };
+        stmts.push(syn::Stmt::Expr(value, None));
+        item.block.stmts = stmts;
+        fns.push(syn::Item::Fn(item));
     }
     let kinv_fn = if any_kinv {
         quote! {
@@ -333,7 +376,7 @@ pub fn module_tokens_with(
             }
         }
     });
-    quote! {
+    let module = quote! {
         #doc
         #[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, non_snake_case)]
         pub mod #name {
@@ -413,11 +456,15 @@ pub fn module_tokens_with(
                 }
             }
 
-            #(#fns)*
-            #kinv_fn
-            #trait_impl
         }
-    }
+    };
+    let mut module: syn::ItemMod = syn::parse2(module).expect("the module skeleton parses");
+    let tail: syn::File =
+        syn::parse2(quote! { #kinv_fn #trait_impl }).expect("the module's tail parses");
+    let items = &mut module.content.as_mut().expect("an inline module").1;
+    items.extend(fns);
+    items.extend(tail.items);
+    module
 }
 
 /// Pretty-printed source of a file holding the given modules.
@@ -426,6 +473,16 @@ pub fn format_file(tokens: TokenStream) -> String {
         Ok(file) => prettyplease::unparse(&file),
         Err(_) => tokens.to_string(),
     }
+}
+
+/// Pretty-printed source of a file holding the given items (e.g. [`module_item`]s),
+/// the same text as [`format_file`] of their tokens.
+pub fn format_items(items: Vec<syn::Item>) -> String {
+    prettyplease::unparse(&syn::File {
+        shebang: None,
+        attrs: Vec::new(),
+        items,
+    })
 }
 
 /// The path of the runtime crate whose `feature::Feature` trait a generated

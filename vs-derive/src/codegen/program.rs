@@ -46,7 +46,7 @@ use super::body::{self, Expr};
 use crate::compile::{Compiled, FunctionKind, Input};
 use crate::poly::Var;
 use crate::symbols::Sym;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 use std::ops::{IndexMut, Range};
 
 /// How the instructions are dispatched (both compute the same bits; docs/program.md
@@ -216,9 +216,9 @@ const NONE: V = V::Const(u32::MAX);
 #[derive(Default)]
 struct Lowering {
     consts: Vec<f64>,
-    const_ix: HashMap<u64, u32>,
+    const_ix: FxHashMap<u64, u32>,
     ins: Vec<(Op, [V; 4])>,
-    ins_ix: HashMap<(Op, [V; 4]), u32>,
+    ins_ix: FxHashMap<(Op, [V; 4]), u32>,
 }
 
 impl Lowering {

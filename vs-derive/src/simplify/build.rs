@@ -16,47 +16,8 @@
 //!   pipeline builds a `Dag` ([`to_dag`]).
 use crate::expr::{Dag, Node, NodeId, Ops};
 use crate::poly::{Rat, Var};
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
-
-/// The Fx hash (as in rustc): fast, and deterministic (no random seed). Used
-/// only for lookups, never iterated.
-#[derive(Default, Clone, Copy)]
-pub(crate) struct FxHasher(u64);
-
-impl Hasher for FxHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        let mut chunks = bytes.chunks_exact(8);
-        for c in &mut chunks {
-            self.write_u64(u64::from_le_bytes(c.try_into().expect("8 bytes")));
-        }
-        for &b in chunks.remainder() {
-            self.write_u64(b as u64);
-        }
-    }
-    fn write_u8(&mut self, i: u8) {
-        self.write_u64(i as u64)
-    }
-    fn write_u32(&mut self, i: u32) {
-        self.write_u64(i as u64)
-    }
-    fn write_u64(&mut self, i: u64) {
-        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-    fn write_u128(&mut self, i: u128) {
-        self.write_u64(i as u64);
-        self.write_u64((i >> 64) as u64);
-    }
-    fn write_usize(&mut self, i: usize) {
-        self.write_u64(i as u64)
-    }
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-/// A `HashMap` with [`FxHasher`].
-pub(crate) type FxMap<K, V> = HashMap<K, V, BuildHasherDefault<FxHasher>>;
+use rustc_hash::{FxHashMap, FxHasher};
+use std::hash::Hasher;
 
 /// Hash-consed node store (see the module docs).
 #[derive(Clone, Debug, Default)]
@@ -68,7 +29,7 @@ pub(crate) struct Builder {
     next_serial: u64,
     /// hash of a node → the newest node with that hash; older ones with the
     /// same hash are chained through `chain` (so nodes are stored once)
-    index: FxMap<u64, NodeId>,
+    index: FxHashMap<u64, NodeId>,
     chain: Vec<NodeId>,
 }
 

@@ -13,10 +13,11 @@
 //! (ties: the smallest index), write `q = v · Q + R`, normalize and recurse on
 //! `Q` and `R` (the chain of remainders `R` is unrolled into a loop). Powers come out as repeated products (`v^4 = v²·v²`, `v²`
 //! shared).
-use super::build::{Builder, FxMap};
+use super::build::Builder;
 use super::Strategy;
 use crate::expr::NodeId;
 use crate::poly::{Mono, Poly, Rat, Var};
+use rustc_hash::FxHashMap;
 
 /// Terms of a polynomial: distinct monomials, non-zero coefficients, sorted.
 pub(crate) type Terms = Vec<(Mono, Rat)>;
@@ -100,14 +101,14 @@ struct Memo {
 /// Lowers polynomials into a [`Builder`].
 pub(crate) struct Lowerer<'b> {
     pub(crate) b: &'b mut Builder,
-    memo: FxMap<Terms, Memo>,
+    memo: FxHashMap<Terms, Memo>,
 }
 
 impl<'b> Lowerer<'b> {
     pub(crate) fn new(b: &'b mut Builder) -> Lowerer<'b> {
         Lowerer {
             b,
-            memo: FxMap::default(),
+            memo: FxHashMap::default(),
         }
     }
 

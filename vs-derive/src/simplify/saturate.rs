@@ -21,7 +21,7 @@ use crate::poly::Rat;
 use egg::{
     define_language, rewrite, CostFunction, Extractor, Id, Language, RecExpr, Rewrite, Runner,
 };
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 use std::fmt;
 use std::str::FromStr;
 
@@ -143,7 +143,7 @@ struct Pass<'a> {
     cfg: &'a EggConfig,
     rules: Vec<Rewrite<Lang, ()>>,
     /// region shape → best extracted term (`None`: no improvement found)
-    cache: HashMap<Vec<Lang>, Option<RecExpr<Lang>>>,
+    cache: FxHashMap<Vec<Lang>, Option<RecExpr<Lang>>>,
     stats: EggStats,
 }
 
@@ -202,7 +202,7 @@ pub(crate) fn rewrite(nodes: &[Node], roots: &[NodeId], cfg: &EggConfig) -> (Nod
         nodes,
         cfg,
         rules: rules(cfg.expand),
-        cache: HashMap::new(),
+        cache: FxHashMap::default(),
         stats: EggStats::default(),
     };
     let mut b = Builder::new();
