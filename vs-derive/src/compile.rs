@@ -311,10 +311,13 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         d.theta_of.clone(),
     )?);
     // the smallest of the expanded form and the factored ones (crate::factored)
-    let best = |kind: FunctionKind, polys: Vec<Poly>| -> Result<Function> {
+    let mut two_level = crate::factored::TwoLevel::new(&analysis);
+    let mut best = |kind: FunctionKind, polys: Vec<Poly>| -> Result<Function> {
         let expanded = poly_function(name, kind, kind.inputs(), polys)?;
         let direct = smaller(expanded, crate::factored::direct(&analysis, kind));
-        Ok(smaller(direct, crate::factored::twist(&analysis, kind)))
+        let budget = direct.ops.total();
+        let two = two_level.as_mut().and_then(|t| t.function(kind, budget));
+        Ok(smaller(direct, two))
     };
     functions.push(best(F::ZHat, d.z_hat.clone())?);
     functions.push(best(F::AC, d.a_c.concat())?);

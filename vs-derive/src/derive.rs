@@ -105,22 +105,21 @@ impl Derived {
 /// Readable names of θ's entries: the monomial, or for a reduced entry the
 /// combination of raw monomials it stands for, e.g. `x1.x*x2.y + x1.y*x2.x`.
 pub fn theta_names(model: &Model, d: &Derived) -> Vec<String> {
-    let raw = d.raw_theta();
+    let names = lambda_names(model);
+    let raw: Vec<String> = d
+        .raw_theta()
+        .iter()
+        .map(|m| monomial_name_in(&names, m))
+        .collect();
     d.g()
         .iter()
-        .map(|row| {
-            combination_text(
-                row.iter()
-                    .enumerate()
-                    .map(|(k, &c)| (monomial_name(model, &raw[k]), c)),
-            )
-        })
+        .map(|row| combination_text(row.iter().zip(&raw).map(|(&c, n)| (n.as_str(), c))))
         .collect()
 }
 
 /// `a + 2*b - 1/3*c` from `(term, coefficient)` pairs (zero coefficients skipped,
 /// unit magnitudes not written); `0` when there is no term.
-pub fn combination_text(terms: impl IntoIterator<Item = (String, Rat)>) -> String {
+pub fn combination_text<S: AsRef<str>>(terms: impl IntoIterator<Item = (S, Rat)>) -> String {
     let mut s = String::new();
     for (name, c) in terms {
         if c.is_zero() {
@@ -137,7 +136,7 @@ pub fn combination_text(terms: impl IntoIterator<Item = (String, Rat)>) -> Strin
         if !c.abs().is_one() {
             s.push_str(&format!("{}*", c.abs()));
         }
-        s.push_str(&name);
+        s.push_str(name.as_ref());
     }
     if s.is_empty() {
         s.push('0');
@@ -411,7 +410,11 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, De
 
 /// Readable name of a λ-monomial, e.g. `x1.x*x2.y`, `u1.z^2`.
 pub fn monomial_name(model: &Model, mono: &Mono) -> String {
-    let names = lambda_names(model);
+    monomial_name_in(&lambda_names(model), mono)
+}
+
+/// [`monomial_name`] with λ's component names given ([`lambda_names`]).
+pub(crate) fn monomial_name_in(names: &[String], mono: &Mono) -> String {
     mono.0
         .iter()
         .map(|&(v, e)| {

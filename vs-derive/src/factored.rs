@@ -230,6 +230,23 @@ impl Atoms<'_> {
         acc
     }
 
+    /// `d_j` of a row's outer polynomials, for j = 0..6.
+    fn row_derivatives(&mut self, (xi, eta, vs, gam): &RowPolys) -> Option<Vec<RowPolys>> {
+        (0..6)
+            .map(|j| {
+                let dxi = xi
+                    .iter()
+                    .map(|p| self.deriv_poly(p, j))
+                    .collect::<Option<_>>()?;
+                let deta = eta
+                    .iter()
+                    .map(|p| self.deriv_poly(p, j))
+                    .collect::<Option<_>>()?;
+                Some((dxi, deta, self.deriv_poly(vs, j)?, self.deriv_poly(gam, j)?))
+            })
+            .collect()
+    }
+
     /// `d_j` of an outer polynomial: the chain rule over its variables (R, c by their
     /// rates, an atom by the atom of its derivative).
     fn deriv_poly(&mut self, p: &Poly, j: usize) -> Option<Poly> {
@@ -254,155 +271,200 @@ impl Atoms<'_> {
     }
 }
 
-/// `a_c`, `dz_dxi`, `y_c` (and `z_hat`, `w_zeta`, without derivatives) in the
-/// two-level form of the module docs; `None` without factored rows, for another kind,
-/// or where a coefficient is not differentiable here.
-pub(crate) fn twist(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
-    let (m, d) = (&analysis.model, &analysis.derived);
-    let (f, alg) = factored(analysis)?;
-    let syms = m.syms;
-    let mut at = Atoms {
-        analysis,
-        alg,
-        nodes: Vec::new(),
-        index: FxHashMap::default(),
-        polys: FxHashMap::default(),
-        derivs: FxHashMap::default(),
-    };
-    let var = |s: Sym| Poly::var(syms.var(s));
-    let one = Mono::one();
-    let pdim = d.theta.len();
-    // the outer polynomials of ξ, η (per row, per θ_k) and ς, γ, then their d_j
-    let mut rows = Vec::new();
-    for row in &f.rows {
-        let mut get = |p: &LamPoly, k: &Mono| match p.get(k) {
-            Some(&n) => at.poly(n, true),
-            None => Some(Poly::zero()),
+/// Outer polynomials of one row's coefficients: ξ and η per θ entry, then ς and γ.
+type RowPolys = (Vec<Poly>, Vec<Poly>, Poly, Poly);
+
+/// The two-level form of the module docs, built once per feature and shared by its
+/// functions: the atoms, each row's outer polynomials and (on first need) their six
+/// twist derivatives.
+pub(crate) struct TwoLevel<'a> {
+    at: Atoms<'a>,
+    rows: Vec<RowPolys>,
+    /// `d_j` of each row's outer polynomials (`dr[i][j]`); `None` until needed,
+    /// `Some(None)` where a coefficient is not differentiable here.
+    dr: Option<Option<Vec<Vec<RowPolys>>>>,
+}
+
+impl<'a> TwoLevel<'a> {
+    /// The atoms and outer polynomials of the factored model; `None` without factored
+    /// rows, where a coefficient is not a polynomial of sums and products, or when no
+    /// sum is under a product (the outer polynomials would be the expanded ones).
+    pub(crate) fn new(analysis: &'a Analysis) -> Option<TwoLevel<'a>> {
+        let d = &analysis.derived;
+        let (f, alg) = factored(analysis)?;
+        let mut at = Atoms {
+            analysis,
+            alg,
+            nodes: Vec::new(),
+            index: FxHashMap::default(),
+            polys: FxHashMap::default(),
+            derivs: FxHashMap::default(),
         };
-        let xi: Vec<Poly> = d
-            .theta
-            .iter()
-            .map(|k| get(&row.p, k))
-            .collect::<Option<_>>()?;
-        let eta: Vec<Poly> = d
-            .theta
-            .iter()
-            .map(|k| get(&row.z, k))
-            .collect::<Option<_>>()?;
-        let (vs, gam) = (get(&row.p, &one)?, get(&row.z, &one)?);
-        rows.push((xi, eta, vs, gam));
-    }
-    if at.nodes.is_empty() {
-        // no sum under a product: the outer polynomials are the expanded ones
-        return None;
-    }
-    let mut dr = Vec::new();
-    // the twist derivatives, for the functions that need them
-    if matches!(
-        kind,
-        FunctionKind::AC | FunctionKind::DzDxi | FunctionKind::YC
-    ) {
-        for (xi, eta, vs, gam) in &rows {
-            let mut per_j = Vec::new();
-            for j in 0..6 {
-                let mut d = |ps: &[Poly]| -> Option<Vec<Poly>> {
-                    ps.iter().map(|p| at.deriv_poly(p, j)).collect()
-                };
-                let (dxi, deta) = (d(xi)?, d(eta)?);
-                per_j.push((dxi, deta, at.deriv_poly(vs, j)?, at.deriv_poly(gam, j)?));
-            }
-            dr.push(per_j);
+        let one = Mono::one();
+        let mut rows = Vec::new();
+        for row in &f.rows {
+            let mut get = |p: &LamPoly, k: &Mono| match p.get(k) {
+                Some(&n) => at.poly(n, true),
+                None => Some(Poly::zero()),
+            };
+            let xi: Vec<Poly> = d
+                .theta
+                .iter()
+                .map(|k| get(&row.p, k))
+                .collect::<Option<_>>()?;
+            let eta: Vec<Poly> = d
+                .theta
+                .iter()
+                .map(|k| get(&row.z, k))
+                .collect::<Option<_>>()?;
+            let (vs, gam) = (get(&row.p, &one)?, get(&row.z, &one)?);
+            rows.push((xi, eta, vs, gam));
         }
+        if at.nodes.is_empty() {
+            return None;
+        }
+        Some(TwoLevel { at, rows, dr: None })
     }
-    let th = |k: usize| var(Sym::Theta(k));
-    // A_c^{(k)}[i][j] = ∂ξ_ik/∂ξ_j − y_i ∂η_ik/∂ξ_j (as derive.rs)
-    let ack = |i: usize, k: usize, j: usize| {
-        let (dxi, deta, ..) = &dr[i][j];
-        &dxi[k] - &deta[k].mul(&var(Sym::Y(i)))
-    };
-    let mut polys = Vec::new();
-    match kind {
-        // the outer polynomials of ẑ, W and ζ, no derivative
-        FunctionKind::ZHat => {
-            for (_, eta, _, gam) in &rows {
-                let mut acc = gam.clone();
-                for (k, e) in eta.iter().enumerate() {
-                    acc.add_assign(&e.mul(&th(k)));
+
+    /// The rows' twist derivatives, computed on first use; `None` where a coefficient
+    /// is not differentiable here.
+    fn derivatives(&mut self) -> Option<()> {
+        if self.dr.is_none() {
+            self.dr = Some(
+                self.rows
+                    .iter()
+                    .map(|r| self.at.row_derivatives(r))
+                    .collect(),
+            );
+        }
+        self.dr.as_ref()?.as_ref().map(|_| ())
+    }
+
+    /// `a_c`, `dz_dxi`, `y_c`, `z_hat` or `w_zeta` in the two-level form; `None` for
+    /// another kind, where a coefficient is not differentiable here, or where this form
+    /// cannot have fewer than `budget` operations: when the function's outer
+    /// polynomials use no atom (they are the expanded ones), or when the atoms they
+    /// use alone cost `budget` or more (the final code computes every one of them).
+    pub(crate) fn function(&mut self, kind: FunctionKind, budget: usize) -> Option<Function> {
+        let analysis = self.at.analysis;
+        let (m, d) = (&analysis.model, &analysis.derived);
+        let syms = m.syms;
+        let var = |s: Sym| Poly::var(syms.var(s));
+        let pdim = d.theta.len();
+        let needs_d = matches!(
+            kind,
+            FunctionKind::AC | FunctionKind::DzDxi | FunctionKind::YC
+        );
+        if needs_d {
+            self.derivatives()?;
+        }
+        let (at, rows) = (&self.at, &self.rows);
+        let dr: &[Vec<RowPolys>] = match &self.dr {
+            Some(Some(dr)) if needs_d => dr,
+            _ => &[],
+        };
+        let th = |k: usize| var(Sym::Theta(k));
+        // A_c^{(k)}[i][j] = ∂ξ_ik/∂ξ_j − y_i ∂η_ik/∂ξ_j (as derive.rs)
+        let ack = |i: usize, k: usize, j: usize| {
+            let (dxi, deta, ..) = &dr[i][j];
+            &dxi[k] - &deta[k].mul(&var(Sym::Y(i)))
+        };
+        let mut polys = Vec::new();
+        match kind {
+            // the outer polynomials of ẑ, W and ζ, no derivative
+            FunctionKind::ZHat => {
+                for (_, eta, _, gam) in rows {
+                    let mut acc = gam.clone();
+                    for (k, e) in eta.iter().enumerate() {
+                        acc.add_assign(&e.mul(&th(k)));
+                    }
+                    polys.push(acc);
                 }
-                polys.push(acc);
             }
-        }
-        FunctionKind::WZeta => {
-            for (i, (xi, eta, ..)) in rows.iter().enumerate() {
-                for k in 0..pdim {
-                    polys.push(&eta[k].mul(&var(Sym::Y(i))) - &xi[k]);
-                }
-            }
-            for (i, (_, _, vs, gam)) in rows.iter().enumerate() {
-                polys.push(&gam.mul(&var(Sym::Y(i))) - vs);
-            }
-        }
-        FunctionKind::AC | FunctionKind::DzDxi => {
-            for i in 0..m.rows.len() {
-                for j in 0..6 {
-                    let (_, deta, dvs, dgam) = &dr[i][j];
-                    let mut acc = if kind == FunctionKind::AC {
-                        dvs - &dgam.mul(&var(Sym::Y(i)))
-                    } else {
-                        dgam.clone()
-                    };
+            FunctionKind::WZeta => {
+                for (i, (xi, eta, ..)) in rows.iter().enumerate() {
                     for k in 0..pdim {
-                        let c = if kind == FunctionKind::AC {
-                            ack(i, k, j)
+                        polys.push(&eta[k].mul(&var(Sym::Y(i))) - &xi[k]);
+                    }
+                }
+                for (i, (_, _, vs, gam)) in rows.iter().enumerate() {
+                    polys.push(&gam.mul(&var(Sym::Y(i))) - vs);
+                }
+            }
+            FunctionKind::AC | FunctionKind::DzDxi => {
+                for i in 0..m.rows.len() {
+                    for j in 0..6 {
+                        let (_, deta, dvs, dgam) = &dr[i][j];
+                        let mut acc = if kind == FunctionKind::AC {
+                            dvs - &dgam.mul(&var(Sym::Y(i)))
                         } else {
-                            deta[k].clone()
+                            dgam.clone()
                         };
-                        acc.add_assign(&c.mul(&th(k)));
+                        for k in 0..pdim {
+                            let c = if kind == FunctionKind::AC {
+                                ack(i, k, j)
+                            } else {
+                                deta[k].clone()
+                            };
+                            acc.add_assign(&c.mul(&th(k)));
+                        }
+                        polys.push(acc);
                     }
-                    polys.push(acc);
                 }
             }
-        }
-        FunctionKind::YC => {
-            // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
-            let half = Rat::new(1, 2);
-            for j in 0..6 {
-                for k in 0..pdim {
-                    let mut acc = Poly::zero();
-                    for i in 0..m.rows.len() {
-                        let bdy = var(Sym::B(i)).mul(&var(Sym::Dy(i)));
-                        acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
-                        let deta = &dr[i][j].1[k];
-                        acc.add_assign(&deta.mul(&bdy).mul(&var(Sym::Dy(i))).scale(half).neg());
+            FunctionKind::YC => {
+                // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
+                let half = Rat::new(1, 2);
+                for j in 0..6 {
+                    for k in 0..pdim {
+                        let mut acc = Poly::zero();
+                        for i in 0..m.rows.len() {
+                            let bdy = var(Sym::B(i)).mul(&var(Sym::Dy(i)));
+                            acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
+                            let deta = &dr[i][j].1[k];
+                            acc.add_assign(&deta.mul(&bdy).mul(&var(Sym::Dy(i))).scale(half).neg());
+                        }
+                        polys.push(acc);
                     }
-                    polys.push(acc);
                 }
             }
+            _ => return None,
         }
-        _ => return None,
+        // a lower bound first: the atoms these polynomials use, computed alone
+        let mut used: Vec<NodeId> = polys
+            .iter()
+            .flat_map(|p| p.vars())
+            .filter(|&v| v >= ATOM_BASE)
+            .map(|v| at.nodes[(v - ATOM_BASE) as usize])
+            .collect();
+        used.sort_unstable();
+        used.dedup();
+        if used.is_empty() || at.alg.dag.ops(&used).total() >= budget {
+            return None;
+        }
+        // the outer polynomials simplified, then each atom variable replaced by its node
+        let (outer, oroots) = crate::simplify::simplify(&polys);
+        if crate::poly::take_trouble().is_some() {
+            return None;
+        }
+        let mut dag = Dag::new();
+        let mut copied: FxHashMap<NodeId, NodeId> = FxHashMap::default();
+        let mut map_outer = vec![0; outer.len()];
+        for id in outer.reachable(&oroots) {
+            map_outer[id] = match outer.node(id) {
+                Node::Input(v) if *v >= ATOM_BASE => {
+                    let n = at.nodes[(v - ATOM_BASE) as usize];
+                    copy_into(&at.alg.dag, n, &mut dag, &mut copied)
+                }
+                node => {
+                    let node = node.map_ids(|x| map_outer[x]);
+                    dag.add(node)
+                }
+            };
+        }
+        let roots: Vec<NodeId> = oroots.iter().map(|r| map_outer[*r]).collect();
+        Some(function(kind, &dag, &roots))
     }
-    // the outer polynomials simplified, then each atom variable replaced by its node
-    let (outer, oroots) = crate::simplify::simplify(&polys);
-    if crate::poly::take_trouble().is_some() {
-        return None;
-    }
-    let mut dag = Dag::new();
-    let mut copied: FxHashMap<NodeId, NodeId> = FxHashMap::default();
-    let mut map_outer = vec![0; outer.len()];
-    for id in outer.reachable(&oroots) {
-        map_outer[id] = match outer.node(id) {
-            Node::Input(v) if *v >= ATOM_BASE => {
-                let n = at.nodes[(v - ATOM_BASE) as usize];
-                copy_into(&at.alg.dag, n, &mut dag, &mut copied)
-            }
-            node => {
-                let node = node.map_ids(|x| map_outer[x]);
-                dag.add(node)
-            }
-        };
-    }
-    let roots: Vec<NodeId> = oroots.iter().map(|r| map_outer[*r]).collect();
-    Some(function(kind, &dag, &roots))
 }
 
 /// Copies node `n` of `from` (and what it needs) into `to`.

@@ -161,11 +161,12 @@ pub fn module_item(c: &Compiled, runtime: Option<&RuntimePath>, math: body::Math
     let nl = lit(syms.nl);
     let ns = lit(syms.ns);
     let npts = lit(model.observe_points.len());
+    let lambda_names = crate::derive::lambda_names(model);
     let theta_names = crate::derive::theta_names(model, d);
     let raw_names: Vec<String> = d
         .raw_theta()
         .iter()
-        .map(|t| crate::derive::monomial_name(model, t))
+        .map(|t| crate::derive::monomial_name_in(&lambda_names, t))
         .collect();
     let raw_dim = lit(d.raw_dim());
     let g_entries: Vec<TokenStream> = d
@@ -193,7 +194,6 @@ pub fn module_item(c: &Compiled, runtime: Option<&RuntimePath>, math: body::Math
         ),
         None => "raw: θ = the monomials".to_string(),
     };
-    let lambda_names = crate::derive::lambda_names(model);
     let output_names: Vec<&str> = model.rows.iter().map(|r| r.name.as_str()).collect();
     let params = model.params.iter().map(|q| {
         let (n, k, o, l) = (&q.name, q.kind.name(), lit(q.offset), lit(q.kind.len()));
