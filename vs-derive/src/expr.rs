@@ -48,6 +48,17 @@ pub enum Node {
 }
 
 impl Node {
+    /// The operand ids, in order, left to right (none for an input or a constant).
+    pub fn operands(&self) -> impl Iterator<Item = NodeId> + '_ {
+        let (many, two, n): (&[NodeId], [NodeId; 2], usize) = match self {
+            Node::Input(_) | Node::Const(_) => (&[], [0, 0], 0),
+            Node::Add(v) | Node::Mul(v) => (v, [0, 0], 0),
+            Node::Neg(a) | Node::Sqrt(a) => (&[], [*a, 0], 1),
+            Node::Sub(a, b) | Node::Div(a, b) => (&[], [*a, *b], 2),
+        };
+        many.iter().copied().chain(two.into_iter().take(n))
+    }
+
     /// The same operation on the operands `f(id)` (operands in order, left to right).
     pub fn map_ids(&self, mut f: impl FnMut(NodeId) -> NodeId) -> Node {
         match self {
@@ -186,14 +197,9 @@ impl Dag {
         (out, roots)
     }
 
-    /// Operand ids of a node.
-    pub fn operands(&self, id: NodeId) -> Vec<NodeId> {
-        match &self.nodes[id] {
-            Node::Input(_) | Node::Const(_) => vec![],
-            Node::Add(v) | Node::Mul(v) => v.clone(),
-            Node::Neg(a) | Node::Sqrt(a) => vec![*a],
-            Node::Sub(a, b) | Node::Div(a, b) => vec![*a, *b],
-        }
+    /// Operand ids of node `id` ([`Node::operands`]).
+    pub fn operands(&self, id: NodeId) -> impl Iterator<Item = NodeId> + '_ {
+        self.nodes[id].operands()
     }
 
     /// Operation count of computing all `roots` once, sharing common nodes.

@@ -274,7 +274,7 @@ impl Builder {
             seen[id - since] = true;
             let n = &self.nodes[id];
             total += node_cost(&self.nodes, n);
-            for_each_operand(n, |o| {
+            n.operands().for_each(|o| {
                 if o >= since {
                     stack.push(o)
                 }
@@ -296,7 +296,7 @@ impl Builder {
         let mut nodes = Vec::with_capacity(live.len());
         for id in live {
             map[id] = nodes.len();
-            nodes.push(remap(&self.nodes[id], &map));
+            nodes.push(self.nodes[id].map_ids(|o| map[o]));
         }
         let r = roots.iter().map(|&r| map[r]).collect();
         (nodes, r)
@@ -331,33 +331,6 @@ pub(crate) fn ops_of(nodes: &[Node], roots: &[NodeId]) -> Ops {
     ops
 }
 
-/// Call `f` on every operand of `n`.
-pub(crate) fn for_each_operand(n: &Node, mut f: impl FnMut(NodeId)) {
-    match n {
-        Node::Input(_) | Node::Const(_) => {}
-        Node::Add(v) | Node::Mul(v) => v.iter().for_each(|&o| f(o)),
-        Node::Neg(a) | Node::Sqrt(a) => f(*a),
-        Node::Sub(a, b) | Node::Div(a, b) => {
-            f(*a);
-            f(*b)
-        }
-    }
-}
-
-/// `n` with its operands renamed through `map`.
-pub(crate) fn remap(n: &Node, map: &[NodeId]) -> Node {
-    match n {
-        Node::Input(v) => Node::Input(*v),
-        Node::Const(c) => Node::Const(*c),
-        Node::Add(v) => Node::Add(v.iter().map(|&o| map[o]).collect()),
-        Node::Mul(v) => Node::Mul(v.iter().map(|&o| map[o]).collect()),
-        Node::Neg(a) => Node::Neg(map[*a]),
-        Node::Sqrt(a) => Node::Sqrt(map[*a]),
-        Node::Sub(a, b) => Node::Sub(map[*a], map[*b]),
-        Node::Div(a, b) => Node::Div(map[*a], map[*b]),
-    }
-}
-
 /// Ids reachable from `roots` in a node list whose operands precede their
 /// users, ascending.
 pub(crate) fn reachable(nodes: &[Node], roots: &[NodeId]) -> Vec<NodeId> {
@@ -367,7 +340,7 @@ pub(crate) fn reachable(nodes: &[Node], roots: &[NodeId]) -> Vec<NodeId> {
     }
     for id in (0..nodes.len()).rev() {
         if seen[id] {
-            for_each_operand(&nodes[id], |o| seen[o] = true);
+            nodes[id].operands().for_each(|o| seen[o] = true);
         }
     }
     (0..nodes.len()).filter(|&i| seen[i]).collect()
@@ -378,7 +351,7 @@ pub(crate) fn reachable(nodes: &[Node], roots: &[NodeId]) -> Vec<NodeId> {
 pub(crate) fn use_counts(nodes: &[Node], roots: &[NodeId]) -> Vec<usize> {
     let mut uses = vec![0usize; nodes.len()];
     for id in reachable(nodes, roots) {
-        for_each_operand(&nodes[id], |o| uses[o] += 1);
+        nodes[id].operands().for_each(|o| uses[o] += 1);
     }
     for &r in roots {
         uses[r] += 1;
@@ -395,7 +368,7 @@ pub(crate) fn fold_neg(nodes: &[Node], roots: &[NodeId]) -> Nodes {
     let mut b = Builder::new();
     let mut map = vec![usize::MAX; nodes.len()];
     for id in reachable(nodes, roots) {
-        let n = remap(&nodes[id], &map);
+        let n = nodes[id].map_ids(|o| map[o]);
         map[id] = match n {
             Node::Add(ops) => {
                 let (mut pos, mut neg) = (Vec::new(), Vec::new());

@@ -10,7 +10,7 @@
 //! result replaces the sum only if its marginal operation count is strictly
 //! lower. Egg does the same on small regions with more freedom; this pass
 //! handles sums of any size, in time linear in their size.
-use super::build::{for_each_operand, reachable, remap, use_counts, Builder, Nodes};
+use super::build::{reachable, use_counts, Builder, Nodes};
 use crate::expr::{Node, NodeId};
 
 /// Factor shared nodes out of sums; returns the new DAG, its roots and the
@@ -85,7 +85,7 @@ pub(crate) fn factor_sums(nodes: &[Node], roots: &[NodeId]) -> (Nodes, usize) {
             }
             Node::Mul(_) => cx.copy(&mut b, &map, id),
             n => {
-                let m = remap(n, &map);
+                let m = n.map_ids(|o| map[o]);
                 match m {
                     Node::Input(v) => b.input(v),
                     Node::Const(c) => b.constant(c),
@@ -197,7 +197,7 @@ impl Cx<'_> {
     fn copy(&self, b: &mut Builder, map: &[NodeId], id: NodeId) -> NodeId {
         let n = &self.nodes[id];
         let mut ops = Vec::new();
-        for_each_operand(n, |o| ops.push(o));
+        n.operands().for_each(|o| ops.push(o));
         let ops: Vec<NodeId> = ops
             .into_iter()
             .map(|o| {

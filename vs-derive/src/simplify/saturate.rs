@@ -14,7 +14,7 @@
 //! `a + (−b) → a − b` is not an egg rule here: it is cost-neutral under
 //! [`crate::expr::Ops`] and is applied to the whole DAG afterwards by
 //! [`super::fold_neg`].
-use super::build::{for_each_operand, reachable, remap, use_counts, Builder, Nodes};
+use super::build::{reachable, use_counts, Builder, Nodes};
 use super::EggConfig;
 use crate::expr::{Node, NodeId};
 use crate::poly::Rat;
@@ -177,7 +177,7 @@ pub(crate) fn rewrite(nodes: &[Node], roots: &[NodeId], cfg: &EggConfig) -> (Nod
     // the unique user of each single-use node
     let mut parent = vec![usize::MAX; nodes.len()];
     for &id in &live {
-        for_each_operand(&nodes[id], |o| parent[o] = id);
+        nodes[id].operands().for_each(|o| parent[o] = id);
     }
     let inner = |o: NodeId| uses[o] == 1 && !is_root[o] && is_region_op(&nodes[o]);
     // size of the single-use tree below each node (saturating at a bound)
@@ -189,7 +189,7 @@ pub(crate) fn rewrite(nodes: &[Node], roots: &[NodeId], cfg: &EggConfig) -> (Nod
             continue;
         }
         let mut s = size(n);
-        for_each_operand(n, |o| {
+        n.operands().for_each(|o| {
             if inner(o) {
                 s += tree[o];
             }
@@ -216,7 +216,7 @@ pub(crate) fn rewrite(nodes: &[Node], roots: &[NodeId], cfg: &EggConfig) -> (Nod
             }
             map[id] = pass.region(&mut b, &map, id, &inner);
         } else {
-            let m = remap(n, &map);
+            let m = n.map_ids(|o| map[o]);
             map[id] = rebuild(&mut b, m);
         }
     }
@@ -308,7 +308,7 @@ impl Pass<'_> {
                 let y = local(*y);
                 Node::Sub(x, y)
             }
-            other => remap(other, map),
+            other => other.map_ids(|o| map[o]),
         };
         rebuild(b, m)
     }
@@ -337,7 +337,7 @@ impl Pass<'_> {
             }
         }
         let mut found = false;
-        for_each_operand(n, |o| {
+        n.operands().for_each(|o| {
             if !found && inner(o) {
                 found = self.has_shared_factor(o, inner);
             }
@@ -365,7 +365,7 @@ impl Pass<'_> {
             }
         }
         let mut found = false;
-        for_each_operand(n, |o| {
+        n.operands().for_each(|o| {
             if !found && inner(o) {
                 found = self.has_sum_in_product(o, inner, below_sum || is_sum);
             }
