@@ -226,7 +226,6 @@ pub fn lower(dag: &Dag, roots: &[NodeId]) -> Body {
         }
         let d = 1 + dag
             .operands(id)
-            .into_iter()
             .map(|o| if named[o] { 0 } else { depth[o] })
             .max()
             .unwrap_or(0);
