@@ -304,28 +304,54 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         roots: obs_roots,
         polys: None,
     });
-    functions.push(poly_function(
-        name,
-        F::ThetaOf,
-        F::ThetaOf.inputs(),
-        d.theta_of.clone(),
-    )?);
-    // the smallest of the expanded form and the factored ones (crate::factored)
-    let mut two_level = crate::factored::TwoLevel::new(&analysis);
-    let mut best = |kind: FunctionKind, polys: Vec<Poly>| -> Result<Function> {
-        let expanded = poly_function(name, kind, kind.inputs(), polys)?;
-        let direct = smaller(expanded, crate::factored::direct(&analysis, kind));
-        let budget = direct.ops.total();
-        let two = two_level.as_mut().and_then(|t| t.function(kind, budget));
-        Ok(smaller(direct, two))
-    };
-    functions.push(best(F::ZHat, d.z_hat.clone())?);
-    functions.push(best(F::AC, d.a_c.concat())?);
-    functions.push(best(F::DzDxi, d.dz.concat())?);
-    functions.push(best(F::YC, d.y_c.concat())?);
+    // the smallest of the expanded form and the factored ones (crate::factored),
+    // one job per function, on worker threads (the longest first)
+    let factored = crate::factored::Input::of(&analysis);
+    let two_level = factored.as_ref().and_then(crate::factored::TwoLevel::new);
     let mut wz = d.w.concat();
     wz.extend(d.zeta.iter().cloned());
-    functions.push(best(F::WZeta, wz)?);
+    let jobs = vec![
+        (F::YC, d.y_c.concat()),
+        (F::AC, d.a_c.concat()),
+        (F::DzDxi, d.dz.concat()),
+        (F::WZeta, wz),
+        (F::ZHat, d.z_hat.clone()),
+        (F::ThetaOf, d.theta_of.clone()),
+    ];
+    // (errors cross threads as message and help: these have no span)
+    type Job = std::result::Result<Function, (String, Option<String>)>;
+    let best = |(kind, polys): (FunctionKind, Vec<Poly>)| -> (Job, usize) {
+        let f = (|| {
+            let expanded = poly_function(name, kind, kind.inputs(), polys)?;
+            if kind == F::ThetaOf {
+                return Ok(expanded);
+            }
+            let direct = smaller(
+                expanded,
+                factored
+                    .as_ref()
+                    .and_then(|f| crate::factored::direct(f, kind)),
+            );
+            let budget = direct.ops.total();
+            let two = two_level.as_ref().and_then(|t| t.function(kind, budget));
+            Ok(smaller(direct, two))
+        })()
+        .map_err(|e: Error| (e.message, e.help));
+        // this thread's largest product, for the caller's (crate::poly::take_peak_terms)
+        (f, crate::poly::take_peak_terms())
+    };
+    let peak_before = crate::poly::take_peak_terms();
+    let done = crate::limits::parallel_map(jobs, best);
+    crate::poly::note_peak_terms(done.iter().map(|r| r.1).max().unwrap_or(0).max(peak_before));
+    let mut done: Vec<Option<Job>> = done.into_iter().map(|r| Some(r.0)).collect();
+    // in the module's order: θ(λ), ẑ, A_c, ∂ẑ/∂ξ, Y_c, W and ζ
+    for i in [5, 4, 1, 2, 0, 3] {
+        let f = done[i].take().expect("one result per job");
+        functions.push(f.map_err(|(message, help)| Error {
+            help,
+            ..Error::plain(message)
+        })?);
+    }
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
         Function {

@@ -25,19 +25,41 @@ use crate::poly::{Mono, Poly, Rat, Var};
 use crate::symbols::Sym;
 use crate::Analysis;
 
-/// The factored rows of the model, and an algebra over a copy of their DAG to build
-/// on (`None` when the model has none).
-fn factored(analysis: &Analysis) -> Option<(&crate::model::Factored, LamAlg)> {
-    let m = &analysis.model;
-    let f = m
-        .factored
-        .as_ref()
-        .filter(|f| f.rows.len() == m.rows.len())?;
-    let alg = LamAlg {
-        syms: m.syms,
-        dag: f.dag.clone(),
-    };
-    Some((f, alg))
+/// What the factored forms need of an [`Analysis`]: the layout, the factored rows'
+/// coefficient DAG and their `p_i`, `z_i`, and θ's monomials. It holds no source
+/// spans, so the functions can be built on worker threads.
+#[derive(Clone)]
+pub(crate) struct Input<'a> {
+    syms: crate::symbols::Symbols,
+    dag: &'a Dag,
+    /// `(p_i, z_i)` of each row.
+    rows: Vec<(&'a LamPoly, &'a LamPoly)>,
+    theta: &'a [Mono],
+}
+
+impl<'a> Input<'a> {
+    /// The factored rows of the model (`None` when the model has none).
+    pub(crate) fn of(analysis: &'a Analysis) -> Option<Input<'a>> {
+        let m = &analysis.model;
+        let f = m
+            .factored
+            .as_ref()
+            .filter(|f| f.rows.len() == m.rows.len())?;
+        Some(Input {
+            syms: m.syms,
+            dag: &f.dag,
+            rows: f.rows.iter().map(|r| (&r.p, &r.z)).collect(),
+            theta: &analysis.derived.theta,
+        })
+    }
+
+    /// An algebra over a copy of the coefficient DAG, to build on.
+    fn alg(&self) -> LamAlg {
+        LamAlg {
+            syms: self.syms,
+            dag: self.dag.clone(),
+        }
+    }
 }
 
 /// `z_hat` or `w_zeta` from the factored rows of the model ([`crate::model::Factored`]),
@@ -45,9 +67,8 @@ fn factored(analysis: &Analysis) -> Option<(&crate::model::Factored, LamAlg)> {
 /// reduced form, whose columns the reduction keeps) as the definition factors them:
 /// `ẑ_i = Σ_k η_ik θ_k + γ_i`; `W[i][k] = y_i η_ik − ξ_ik` and `ζ_i = y_i γ_i − ς_i`.
 /// `None` without factored rows, or for another kind.
-pub(crate) fn direct(analysis: &Analysis, kind: FunctionKind) -> Option<Function> {
-    let (m, d) = (&analysis.model, &analysis.derived);
-    let (f, mut alg) = factored(analysis)?;
+pub(crate) fn direct(input: &Input, kind: FunctionKind) -> Option<Function> {
+    let mut alg = input.alg();
     let zero = alg.dag.constant(Rat::ZERO);
     let one = Mono::one();
     let coef = |p: &LamPoly, k: &Mono| p.get(k).copied().unwrap_or(zero);
@@ -57,30 +78,35 @@ pub(crate) fn direct(analysis: &Analysis, kind: FunctionKind) -> Option<Function
         let nxi = alg.cneg(xi);
         alg.cadd(yeta, nxi)
     };
-    let mut input = |s: Sym| alg.dag.input(m.syms.var(s));
-    let ys: Vec<NodeId> = (0..m.rows.len()).map(|i| input(Sym::Y(i))).collect();
-    let th: Vec<NodeId> = (0..d.theta.len()).map(|k| input(Sym::Theta(k))).collect();
+    let syms = input.syms;
+    let mut input_node = |s: Sym| alg.dag.input(syms.var(s));
+    let ys: Vec<NodeId> = (0..input.rows.len())
+        .map(|i| input_node(Sym::Y(i)))
+        .collect();
+    let th: Vec<NodeId> = (0..input.theta.len())
+        .map(|k| input_node(Sym::Theta(k)))
+        .collect();
     let mut roots = Vec::new();
     match kind {
         FunctionKind::ZHat => {
-            for row in &f.rows {
-                let mut acc = coef(&row.z, &one);
-                for (k, mono) in d.theta.iter().enumerate() {
-                    let t = alg.cmul(coef(&row.z, mono), th[k]);
+            for (_, z) in &input.rows {
+                let mut acc = coef(z, &one);
+                for (k, mono) in input.theta.iter().enumerate() {
+                    let t = alg.cmul(coef(z, mono), th[k]);
                     acc = alg.cadd(acc, t);
                 }
                 roots.push(acc);
             }
         }
         FunctionKind::WZeta => {
-            for (i, row) in f.rows.iter().enumerate() {
-                for k in &d.theta {
-                    let (eta, xi) = (coef(&row.z, k), coef(&row.p, k));
+            for (i, (p, z)) in input.rows.iter().enumerate() {
+                for k in input.theta {
+                    let (eta, xi) = (coef(z, k), coef(p, k));
                     roots.push(term(&mut alg, ys[i], eta, xi));
                 }
             }
-            for (i, row) in f.rows.iter().enumerate() {
-                let (gamma, varsigma) = (coef(&row.z, &one), coef(&row.p, &one));
+            for (i, (p, z)) in input.rows.iter().enumerate() {
+                let (gamma, varsigma) = (coef(z, &one), coef(p, &one));
                 roots.push(term(&mut alg, ys[i], gamma, varsigma));
             }
         }
@@ -107,8 +133,8 @@ const ATOM_BASE: Var = 1 << 24;
 
 /// The two-level form of the factored model: atoms (DAG nodes standing for one
 /// variable each in the outer polynomials) and their twist derivatives.
-struct Atoms<'a> {
-    analysis: &'a Analysis,
+struct Atoms {
+    syms: crate::symbols::Symbols,
     alg: LamAlg,
     /// The node of each atom variable (`ATOM_BASE + index`).
     nodes: Vec<NodeId>,
@@ -119,7 +145,7 @@ struct Atoms<'a> {
     derivs: FxHashMap<(NodeId, usize), Option<NodeId>>,
 }
 
-impl Atoms<'_> {
+impl Atoms {
     fn atom(&mut self, n: NodeId) -> Poly {
         let v = *self.index.entry(n).or_insert_with(|| {
             self.nodes.push(n);
@@ -174,7 +200,7 @@ impl Atoms<'_> {
         let d = match self.alg.dag.node(n).clone() {
             Node::Const(_) => Some(zero),
             Node::Input(v) => {
-                let syms = self.analysis.model.syms;
+                let syms = self.syms;
                 let rate = match syms.sym(v) {
                     s @ (Sym::R(..) | Sym::C(_)) => crate::derive::rate_of(&syms, s, j),
                     _ => Poly::zero(),
@@ -250,7 +276,7 @@ impl Atoms<'_> {
     /// `d_j` of an outer polynomial: the chain rule over its variables (R, c by their
     /// rates, an atom by the atom of its derivative).
     fn deriv_poly(&mut self, p: &Poly, j: usize) -> Option<Poly> {
-        let syms = self.analysis.model.syms;
+        let syms = self.syms;
         let mut out = Poly::zero();
         for v in p.vars() {
             let rate = if v >= ATOM_BASE {
@@ -275,26 +301,27 @@ impl Atoms<'_> {
 type RowPolys = (Vec<Poly>, Vec<Poly>, Poly, Poly);
 
 /// The two-level form of the module docs, built once per feature and shared by its
-/// functions: the atoms, each row's outer polynomials and (on first need) their six
-/// twist derivatives.
-pub(crate) struct TwoLevel<'a> {
-    at: Atoms<'a>,
+/// functions: the atoms, each row's outer polynomials and their six twist derivatives.
+pub(crate) struct TwoLevel {
+    at: Atoms,
+    /// Number of rows of y.
+    m: usize,
+    /// Dimension of θ.
+    pdim: usize,
     rows: Vec<RowPolys>,
-    /// `d_j` of each row's outer polynomials (`dr[i][j]`); `None` until needed,
-    /// `Some(None)` where a coefficient is not differentiable here.
-    dr: Option<Option<Vec<Vec<RowPolys>>>>,
+    /// `d_j` of each row's outer polynomials (`dr[i][j]`); `None` where a coefficient
+    /// is not differentiable here.
+    dr: Option<Vec<Vec<RowPolys>>>,
 }
 
-impl<'a> TwoLevel<'a> {
+impl TwoLevel {
     /// The atoms and outer polynomials of the factored model; `None` without factored
     /// rows, where a coefficient is not a polynomial of sums and products, or when no
     /// sum is under a product (the outer polynomials would be the expanded ones).
-    pub(crate) fn new(analysis: &'a Analysis) -> Option<TwoLevel<'a>> {
-        let d = &analysis.derived;
-        let (f, alg) = factored(analysis)?;
+    pub(crate) fn new(input: &Input) -> Option<TwoLevel> {
         let mut at = Atoms {
-            analysis,
-            alg,
+            syms: input.syms,
+            alg: input.alg(),
             nodes: Vec::new(),
             index: FxHashMap::default(),
             polys: FxHashMap::default(),
@@ -302,42 +329,35 @@ impl<'a> TwoLevel<'a> {
         };
         let one = Mono::one();
         let mut rows = Vec::new();
-        for row in &f.rows {
+        for &(p, z) in &input.rows {
             let mut get = |p: &LamPoly, k: &Mono| match p.get(k) {
                 Some(&n) => at.poly(n, true),
                 None => Some(Poly::zero()),
             };
-            let xi: Vec<Poly> = d
+            let xi: Vec<Poly> = input
                 .theta
                 .iter()
-                .map(|k| get(&row.p, k))
+                .map(|k| get(p, k))
                 .collect::<Option<_>>()?;
-            let eta: Vec<Poly> = d
+            let eta: Vec<Poly> = input
                 .theta
                 .iter()
-                .map(|k| get(&row.z, k))
+                .map(|k| get(z, k))
                 .collect::<Option<_>>()?;
-            let (vs, gam) = (get(&row.p, &one)?, get(&row.z, &one)?);
+            let (vs, gam) = (get(p, &one)?, get(z, &one)?);
             rows.push((xi, eta, vs, gam));
         }
         if at.nodes.is_empty() {
             return None;
         }
-        Some(TwoLevel { at, rows, dr: None })
-    }
-
-    /// The rows' twist derivatives, computed on first use; `None` where a coefficient
-    /// is not differentiable here.
-    fn derivatives(&mut self) -> Option<()> {
-        if self.dr.is_none() {
-            self.dr = Some(
-                self.rows
-                    .iter()
-                    .map(|r| self.at.row_derivatives(r))
-                    .collect(),
-            );
-        }
-        self.dr.as_ref()?.as_ref().map(|_| ())
+        let dr = rows.iter().map(|r| at.row_derivatives(r)).collect();
+        Some(TwoLevel {
+            at,
+            m: input.rows.len(),
+            pdim: input.theta.len(),
+            rows,
+            dr,
+        })
     }
 
     /// `a_c`, `dz_dxi`, `y_c`, `z_hat` or `w_zeta` in the two-level form; `None` for
@@ -345,22 +365,18 @@ impl<'a> TwoLevel<'a> {
     /// cannot have fewer than `budget` operations: when the function's outer
     /// polynomials use no atom (they are the expanded ones), or when the atoms they
     /// use alone cost `budget` or more (the final code computes every one of them).
-    pub(crate) fn function(&mut self, kind: FunctionKind, budget: usize) -> Option<Function> {
-        let analysis = self.at.analysis;
-        let (m, d) = (&analysis.model, &analysis.derived);
-        let syms = m.syms;
+    pub(crate) fn function(&self, kind: FunctionKind, budget: usize) -> Option<Function> {
+        let syms = self.at.syms;
         let var = |s: Sym| Poly::var(syms.var(s));
-        let pdim = d.theta.len();
+        let pdim = self.pdim;
         let needs_d = matches!(
             kind,
             FunctionKind::AC | FunctionKind::DzDxi | FunctionKind::YC
         );
-        if needs_d {
-            self.derivatives()?;
-        }
         let (at, rows) = (&self.at, &self.rows);
         let dr: &[Vec<RowPolys>] = match &self.dr {
-            Some(Some(dr)) if needs_d => dr,
+            Some(dr) if needs_d => dr,
+            None if needs_d => return None,
             _ => &[],
         };
         let th = |k: usize| var(Sym::Theta(k));
@@ -392,7 +408,7 @@ impl<'a> TwoLevel<'a> {
                 }
             }
             FunctionKind::AC | FunctionKind::DzDxi => {
-                for i in 0..m.rows.len() {
+                for i in 0..self.m {
                     for j in 0..6 {
                         let (_, deta, dvs, dgam) = &dr[i][j];
                         let mut acc = if kind == FunctionKind::AC {
@@ -418,7 +434,7 @@ impl<'a> TwoLevel<'a> {
                 for j in 0..6 {
                     for k in 0..pdim {
                         let mut acc = Poly::zero();
-                        for i in 0..m.rows.len() {
+                        for i in 0..self.m {
                             let bdy = var(Sym::B(i)).mul(&var(Sym::Dy(i)));
                             acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
                             let deta = &dr[i][j].1[k];

@@ -43,6 +43,52 @@ pub fn with_stack<T>(f: impl FnOnce() -> T) -> T {
     stacker::maybe_grow(STACK_SIZE / 2, STACK_SIZE, f)
 }
 
+/// Worker threads [`parallel_map`] uses: the `VS_DERIVE_THREADS` environment variable
+/// if it is a positive integer (1: everything on the calling thread), else the
+/// machine's available parallelism.
+pub fn threads() -> usize {
+    std::env::var("VS_DERIVE_THREADS")
+        .ok()
+        .and_then(|s| s.trim().parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// `jobs.map(f)`, in the jobs' order, computed on up to [`threads`] threads (each
+/// with a [`STACK_SIZE`] stack) that take the next job as they finish one: put the
+/// longest jobs first. Each result depends on its job only, so the output is the
+/// same as the sequential map's. Falls back to the calling thread when one thread
+/// is asked for or a thread cannot be started.
+pub fn parallel_map<T: Send, R: Send>(jobs: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    use std::sync::Mutex;
+    let n = threads().min(jobs.len());
+    if n <= 1 {
+        return jobs.into_iter().map(f).collect();
+    }
+    let queue = Mutex::new(jobs.into_iter().enumerate());
+    let results = Mutex::new(Vec::new());
+    let work = || loop {
+        let next = queue.lock().map(|mut q| q.next()).ok().flatten();
+        let Some((i, job)) = next else { break };
+        let r = f(job);
+        if let Ok(mut out) = results.lock() {
+            out.push((i, r));
+        }
+    };
+    std::thread::scope(|s| {
+        for _ in 1..n {
+            // a worker that cannot start leaves its jobs to the others
+            let _ = std::thread::Builder::new()
+                .stack_size(STACK_SIZE)
+                .spawn_scoped(s, work);
+        }
+        with_stack(work);
+    });
+    let mut out = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    out.sort_by_key(|(i, _)| *i);
+    out.into_iter().map(|(_, r)| r).collect()
+}
+
 /// Run one recursive step of the interpreter with at least 1 MiB of stack,
 /// growing it by 64 MiB segments when needed.
 pub fn recursion<T>(f: impl FnOnce() -> T) -> T {

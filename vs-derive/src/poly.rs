@@ -59,6 +59,12 @@ pub fn take_peak_terms() -> usize {
     PEAK.with(|c| c.take())
 }
 
+/// Raise this thread's [`take_peak_terms`] to at least `n` (for work done on other
+/// threads on this one's behalf).
+pub fn note_peak_terms(n: usize) {
+    peak(n)
+}
+
 fn peak(n: usize) {
     PEAK.with(|c| c.set(c.get().max(n)));
 }
