@@ -16,14 +16,11 @@ fn check(name: &str) {
     let src = std::fs::read_to_string(&path).unwrap();
     let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
     let rt = Some(vs_derive::codegen::module::RuntimePath::vs_runtime());
+    // the code as `prettyplease` prints its tokens: a change in the generated code shows
+    // here, a change in its layout only (codegen::layout) does not (see `layout` below)
     let code = |c: &vs_derive::compile::Compiled| {
-        let source = vs_derive::codegen::module::module_source(c, rt.as_ref());
-        // the trees built without a parser print as their tokens parsed back
-        let parsed = vs_derive::codegen::module::format_file(
-            vs_derive::codegen::module::module_tokens(c, rt.as_ref()),
-        );
-        assert!(source == parsed, "{name}: built and parsed trees differ");
-        source
+        let tokens = vs_derive::codegen::module::module_tokens(c, rt.as_ref());
+        prettyplease::unparse(&syn::parse2(tokens).expect("the generated module parses"))
     };
     insta::with_settings!({ prepend_module_to_snapshot => false }, {
         insta::assert_snapshot!(format!("snapshots__{name}_code"), code(&c));
@@ -71,6 +68,7 @@ fn no_orphan_snapshots() {
         let base = stem
             .strip_suffix("_code")
             .or_else(|| stem.strip_suffix("_summary"))
+            .or_else(|| stem.strip_suffix("_source"))
             .unwrap_or(stem);
         let base = base.strip_suffix("_raw").unwrap_or(base);
         assert!(
@@ -78,6 +76,33 @@ fn no_orphan_snapshots() {
             "orphan snapshot {f}"
         );
     }
+}
+
+/// The text a user gets (`vs gen`, build scripts), as laid out by `codegen::layout`,
+/// for one feature; the `_code` snapshots hold the code itself, for every feature.
+#[test]
+fn layout_of_the_generated_source() {
+    let info = vs_generated::feature_info("angle").expect("a registry name");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(info.file);
+    let src = std::fs::read_to_string(&path).unwrap();
+    let c = vs_derive::compile_str(&src, Some(&path)).unwrap_or_else(|e| panic!("{e}"));
+    let rt = vs_derive::codegen::module::RuntimePath::vs_runtime();
+    let source = vs_derive::codegen::module::module_source(&c, Some(&rt));
+    // code lines stay within the margin unless a single token is longer
+    for l in source
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("///"))
+    {
+        assert!(
+            l.chars().count() <= vs_derive::codegen::layout::MARGIN || !l.trim().contains(' '),
+            "{l}"
+        );
+    }
+    insta::with_settings!({ prepend_module_to_snapshot => false }, {
+        insta::assert_snapshot!("snapshots__angle_source", source);
+    });
 }
 
 /// Generation is deterministic: two runs give byte-identical output.

@@ -17,10 +17,10 @@
 //!   field, an index such as `r[0][1]`), or wrap it in parentheses.
 //!
 //! Output depends only on the DAG, so it is deterministic.
+use super::layout::Doc;
 use crate::expr::{Dag, Node, NodeId};
 use crate::poly::{Rat, Var};
-use proc_macro2::{Literal, Span, TokenStream};
-use quote::ToTokens;
+use proc_macro2::TokenStream;
 
 /// Deepest nesting of inlined operations before a temporary is introduced.
 pub const MAX_DEPTH: usize = 12;
@@ -37,23 +37,19 @@ const ATOM: u8 = 3;
 /// An emitted expression and how tightly it binds.
 struct E {
     prec: u8,
-    ex: syn::Expr,
+    doc: Doc,
 }
 
 impl E {
-    fn atom(ex: syn::Expr) -> E {
-        E { prec: ATOM, ex }
+    fn atom(doc: Doc) -> E {
+        E { prec: ATOM, doc }
     }
     /// The expression, parenthesized unless it binds at least as tightly as `min`.
-    fn at(self, min: u8) -> syn::Expr {
+    fn at(self, min: u8) -> Doc {
         if self.prec < min {
-            syn::Expr::Paren(syn::ExprParen {
-                attrs: Vec::new(),
-                paren_token: Default::default(),
-                expr: Box::new(self.ex),
-            })
+            Doc::Wrap("(", Box::new(self.doc), ")")
         } else {
-            self.ex
+            self.doc
         }
     }
 }
@@ -137,66 +133,51 @@ pub fn emit_with(
     input: &dyn Fn(Var) -> TokenStream,
     math: Math,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
-    let input = |v: Var| syn::Expr::Verbatim(input(v));
-    let (lets, roots) = emit_syn(dag, roots, &input, math);
+    let input = |v: Var| input(v).to_string();
+    let (lets, roots) = emit_docs(dag, roots, &input, math);
+    let tokens = |s: String| s.parse::<TokenStream>().expect("emitted code is Rust");
+    let flat = |d: &Doc| {
+        let mut s = String::new();
+        d.flat(&mut s);
+        s
+    };
     (
-        lets.iter().map(|s| s.to_token_stream()).collect(),
-        roots.iter().map(|e| e.to_token_stream()).collect(),
+        lets.iter()
+            .enumerate()
+            .map(|(k, d)| tokens(format!("let t{k} = {};", flat(d))))
+            .collect(),
+        roots.iter().map(|d| tokens(flat(d))).collect(),
     )
 }
 
-/// [`emit_with`] as syntax trees, which a pretty-printer takes without parsing
-/// (the module emitter's path: tokens would be parsed back into these trees).
-/// `input` must return an expression that binds at least as tightly as a method call.
-pub fn emit_syn(
+/// [`emit_with`] as laid-out code ([`Doc`]s): the expression defining each temporary
+/// `tK`, in order, and one expression per root. `input` must return an expression
+/// that binds at least as tightly as a method call.
+pub fn emit_docs(
     dag: &Dag,
     roots: &[NodeId],
-    input: &dyn Fn(Var) -> syn::Expr,
+    input: &dyn Fn(Var) -> String,
     math: Math,
-) -> (Vec<syn::Stmt>, Vec<syn::Expr>) {
+) -> (Vec<Doc>, Vec<Doc>) {
     let body = lower(dag, roots);
     let r = Renderer { input, math };
-    let lets = body
-        .lets
-        .iter()
-        .enumerate()
-        .map(|(k, e)| {
-            syn::Stmt::Local(syn::Local {
-                attrs: Vec::new(),
-                let_token: Default::default(),
-                pat: syn::Pat::Ident(syn::PatIdent {
-                    attrs: Vec::new(),
-                    by_ref: None,
-                    mutability: None,
-                    ident: temp_ident(k),
-                    subpat: None,
-                }),
-                init: Some(syn::LocalInit {
-                    eq_token: Default::default(),
-                    expr: Box::new(r.render(e).ex),
-                    diverge: None,
-                }),
-                semi_token: Default::default(),
-            })
-        })
-        .collect();
-    let exprs = body.roots.iter().map(|e| r.render(e).ex).collect();
+    let lets = body.lets.iter().map(|e| r.render(e).doc).collect();
+    let exprs = body.roots.iter().map(|e| r.render(e).doc).collect();
     (lets, exprs)
 }
 
-/// The name `tK` of the K-th temporary.
-fn temp_ident(k: usize) -> syn::Ident {
-    syn::Ident::new(&format!("t{k}"), Span::call_site())
-}
-
-/// `a op b`.
-fn binary(a: syn::Expr, op: syn::BinOp, b: syn::Expr) -> syn::Expr {
-    syn::Expr::Binary(syn::ExprBinary {
-        attrs: Vec::new(),
-        left: Box::new(a),
-        op,
-        right: Box::new(b),
-    })
+/// `a op b`, appended to `a`'s chain when `a` is a chain of the same level.
+fn binary(a: E, level: u8, op: &'static str, b: Doc) -> Doc {
+    match (a.prec == level, a.doc) {
+        (true, Doc::Chain(first, mut rest)) => {
+            rest.push((op, b));
+            Doc::Chain(first, rest)
+        }
+        (_, doc) => {
+            let a = E { prec: a.prec, doc }.at(level);
+            Doc::Chain(Box::new(a), vec![(op, b)])
+        }
+    }
 }
 
 /// The expression trees that [`emit`] renders (see the module docs for the rules).
@@ -251,43 +232,45 @@ pub fn lower(dag: &Dag, roots: &[NodeId]) -> Body {
     Body { lets, roots }
 }
 
-/// Renders [`Expr`]s as syntax trees, parenthesizing by precedence.
+/// Renders [`Expr`]s as laid-out code, parenthesizing by precedence.
 struct Renderer<'a> {
-    input: &'a dyn Fn(Var) -> syn::Expr,
+    input: &'a dyn Fn(Var) -> String,
     math: Math,
 }
 
 impl Renderer<'_> {
     fn render(&self, e: &Expr) -> E {
         match e {
-            Expr::Input(v) => E::atom((self.input)(*v)),
-            Expr::Temp(k) => E::atom(syn::Expr::Path(syn::ExprPath {
-                attrs: Vec::new(),
-                qself: None,
-                path: temp_ident(*k).into(),
-            })),
+            Expr::Input(v) => E::atom(Doc::Text((self.input)(*v))),
+            Expr::Temp(k) => E::atom(Doc::Text(format!("t{k}"))),
             Expr::Const(c) => E {
                 prec: if c.num() < 0 { UNARY } else { ATOM },
-                ex: literal_expr(*c),
+                doc: Doc::Text(literal(*c)),
             },
-            Expr::Neg(a) => negate(self.render(a)),
-            Expr::Add(a, b) => add(self.render(a), self.render(b), false),
-            Expr::Sub(a, b) => add(self.render(a), self.render(b), true),
-            Expr::Mul(a, b) => mul(self.render(a), self.render(b)),
-            Expr::Div(a, b) => {
-                let (a, b) = (self.render(a).at(PROD), self.render(b).at(UNARY));
-                E {
-                    prec: PROD,
-                    ex: binary(a, syn::BinOp::Div(Default::default()), b),
-                }
-            }
+            Expr::Neg(a) => E {
+                prec: UNARY,
+                doc: Doc::Prefix("-".into(), Box::new(self.render(a).at(UNARY))),
+            },
+            Expr::Add(a, b) => self.binary(a, SUM, " + ", b, PROD),
+            Expr::Sub(a, b) => self.binary(a, SUM, " - ", b, PROD),
+            Expr::Mul(a, b) => self.binary(a, PROD, " * ", b, UNARY),
+            Expr::Div(a, b) => self.binary(a, PROD, " / ", b, UNARY),
             Expr::Sqrt(a) => {
-                let a = self.render(a).ex;
-                E::atom(match self.math {
-                    Math::Std => syn::parse_quote! { f64::sqrt(#a) },
-                    Math::Libm => syn::parse_quote! { ::libm::sqrt(#a) },
-                })
+                let open = match self.math {
+                    Math::Std => "f64::sqrt(",
+                    Math::Libm => "::libm::sqrt(",
+                };
+                E::atom(Doc::Wrap(open, Box::new(self.render(a).doc), ")"))
             }
+        }
+    }
+
+    /// `a op b` at precedence `level`, `b` binding at least as tightly as `right`.
+    fn binary(&self, a: &Expr, level: u8, op: &'static str, b: &Expr, right: u8) -> E {
+        let b = self.render(b).at(right);
+        E {
+            prec: level,
+            doc: binary(self.render(a), level, op, b),
         }
     }
 }
@@ -297,29 +280,19 @@ struct Emitter<'a> {
     temps: Vec<Option<usize>>,
 }
 
-/// A constant as an `f64` literal that round-trips (`{:?}`), with its sign.
-pub(crate) fn literal(c: Rat) -> TokenStream {
-    literal_expr(c).to_token_stream()
-}
-
-/// [`literal`] as a syntax tree.
-pub(crate) fn literal_expr(c: Rat) -> syn::Expr {
+/// A constant as an `f64` literal that round-trips (`{:?}`, e.g. `0.3333333333333333`),
+/// with its sign.
+pub(crate) fn literal(c: Rat) -> String {
     let x = c.abs().to_f64();
-    let s = format!("{x:?}");
-    let lit: Literal = s.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(x));
-    let e = syn::Expr::Lit(syn::ExprLit {
-        attrs: Vec::new(),
-        lit: syn::Lit::Float(lit.into()),
-    });
-    if c.num() < 0 {
-        syn::Expr::Unary(syn::ExprUnary {
-            attrs: Vec::new(),
-            op: syn::UnOp::Neg(Default::default()),
-            expr: Box::new(e),
-        })
-    } else {
-        e
+    let mut s = format!("{x:?}");
+    if !s.contains(['.', 'e', 'E']) {
+        // (`{:?}` of a finite f64 always has one; keep it a float literal regardless)
+        s.push_str(".0");
     }
+    if c.num() < 0 {
+        s.insert(0, '-');
+    }
+    s
 }
 
 impl Emitter<'_> {
@@ -455,37 +428,6 @@ impl Emitter<'_> {
             }
             out.push(o);
         }
-    }
-}
-
-fn negate(e: E) -> E {
-    E {
-        prec: UNARY,
-        ex: syn::Expr::Unary(syn::ExprUnary {
-            attrs: Vec::new(),
-            op: syn::UnOp::Neg(Default::default()),
-            expr: Box::new(e.at(UNARY)),
-        }),
-    }
-}
-
-fn mul(a: E, b: E) -> E {
-    E {
-        prec: PROD,
-        ex: binary(a.at(PROD), syn::BinOp::Mul(Default::default()), b.at(UNARY)),
-    }
-}
-
-/// `a ± b` with `a` on the left.
-fn add(a: E, b: E, minus: bool) -> E {
-    let op = if minus {
-        syn::BinOp::Sub(Default::default())
-    } else {
-        syn::BinOp::Add(Default::default())
-    };
-    E {
-        prec: SUM,
-        ex: binary(a.at(SUM), op, b.at(PROD)),
     }
 }
 

@@ -2,4 +2,5 @@
 pub mod module;
 
 pub mod body;
+pub mod layout;
 pub mod program;

@@ -4,79 +4,51 @@
 //! functions (inputs by reference, outputs by value, no heap, no panic on
 //! finite input) and, when a runtime path is given, an implementation of the
 //! runtime's `Feature` trait on the unit struct `Feature`.
+//!
+//! The module is written as formatted text ([`super::layout`]); the tokens of
+//! [`module_tokens`] (for the inline macro) are that text, lexed.
 use super::body;
+use super::layout::{Doc, Writer};
 use crate::compile::{Compiled, Function, FunctionKind, Input};
 use crate::poly::Var;
 use crate::symbols::{Sym, Symbols};
-use proc_macro2::{Ident, Span, TokenStream};
-use quote::{format_ident, quote, ToTokens};
+use proc_macro2::TokenStream;
 
-fn lit(n: usize) -> proc_macro2::Literal {
-    proc_macro2::Literal::usize_unsuffixed(n)
-}
+/// Indentation of the module's items and of the function bodies.
+const ITEM: usize = 4;
+const BODY: usize = 8;
 
-fn render_var(syms: &Symbols, kind: FunctionKind) -> impl Fn(Var) -> syn::Expr + '_ {
-    move |v: Var| {
-        let (name, idx): (&str, &[usize]) = match syms.sym(v) {
-            // `from_image` reads its λ slots as the images of the parameters
-            Sym::Lambda(i) if kind == FunctionKind::FromImage => ("image", &[i / 3, i % 3]),
-            Sym::Lambda(i) => ("lambda", &[i]),
-            Sym::R(i, j) => ("r", &[i, j]),
-            Sym::C(i) => ("c", &[i]),
-            Sym::T(i) => ("t", &[i]),
-            Sym::K(i, j) => ("k", &[i, j]),
-            Sym::Kinv(i, j) => ("ki", &[i, j]),
-            Sym::S(i) => ("s", &[i]),
-            Sym::Y(i) => ("y", &[i]),
-            Sym::Dy(i) => ("dy", &[i]),
-            Sym::B(i) => ("b", &[i]),
-            Sym::Theta(i) => ("theta", &[i]),
-            Sym::Xi(i) => ("xi", &[i]),
-        };
-        indexed(name, idx)
+fn render_var(syms: &Symbols, kind: FunctionKind) -> impl Fn(Var) -> String + '_ {
+    move |v: Var| match syms.sym(v) {
+        // `from_image` reads its λ slots as the images of the parameters
+        Sym::Lambda(i) if kind == FunctionKind::FromImage => format!("image[{}][{}]", i / 3, i % 3),
+        Sym::Lambda(i) => format!("lambda[{i}]"),
+        Sym::R(i, j) => format!("r[{i}][{j}]"),
+        Sym::C(i) => format!("c[{i}]"),
+        Sym::T(i) => format!("t[{i}]"),
+        Sym::K(i, j) => format!("k[{i}][{j}]"),
+        Sym::Kinv(i, j) => format!("ki[{i}][{j}]"),
+        Sym::S(i) => format!("s[{i}]"),
+        Sym::Y(i) => format!("y[{i}]"),
+        Sym::Dy(i) => format!("dy[{i}]"),
+        Sym::B(i) => format!("b[{i}]"),
+        Sym::Theta(i) => format!("theta[{i}]"),
+        Sym::Xi(i) => format!("xi[{i}]"),
     }
 }
 
-/// `name[i][j]…` as a syntax tree.
-fn indexed(name: &str, idx: &[usize]) -> syn::Expr {
-    let path = syn::Expr::Path(syn::ExprPath {
-        attrs: Vec::new(),
-        qself: None,
-        path: Ident::new(name, Span::call_site()).into(),
-    });
-    idx.iter().fold(path, |e, &i| {
-        syn::Expr::Index(syn::ExprIndex {
-            attrs: Vec::new(),
-            expr: Box::new(e),
-            bracket_token: Default::default(),
-            index: Box::new(syn::Expr::Lit(syn::ExprLit {
-                attrs: Vec::new(),
-                lit: syn::Lit::Int(lit(i).into()),
-            })),
-        })
-    })
-}
-
 /// `[a, b, …]`.
-fn array(elems: impl IntoIterator<Item = syn::Expr>) -> syn::Expr {
-    syn::Expr::Array(syn::ExprArray {
-        attrs: Vec::new(),
-        bracket_token: Default::default(),
-        elems: elems.into_iter().collect(),
-    })
+fn array(elems: impl IntoIterator<Item = Doc>) -> Doc {
+    Doc::List("[", elems.into_iter().collect(), "]")
 }
 
 /// `(a, b)`.
-fn pair(a: syn::Expr, b: syn::Expr) -> syn::Expr {
-    syn::Expr::Tuple(syn::ExprTuple {
-        attrs: Vec::new(),
-        paren_token: Default::default(),
-        elems: [a, b].into_iter().collect(),
-    })
+fn pair(a: Doc, b: Doc) -> Doc {
+    Doc::List("(", vec![a, b], ")")
 }
 
 /// Rows of `n` expressions each, as an array of arrays (`rows` rows of `[]` when `n` is 0).
-fn matrix(roots: Vec<syn::Expr>, n: usize, rows: usize) -> syn::Expr {
+fn matrix(roots: Vec<Doc>, n: usize, rows: usize) -> Doc {
     if n == 0 {
         return array((0..rows).map(|_| array([])));
     }
@@ -91,34 +63,46 @@ fn uses_kinv(f: &Function, syms: &Symbols) -> bool {
         .any(|n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))))
 }
 
-fn param_tokens(i: Input) -> TokenStream {
+fn param_text(i: Input) -> &'static str {
     match i {
-        Input::R => quote! { r: &[[f64; 3]; 3] },
-        Input::T => quote! { t: &[f64; 3] },
-        Input::C => quote! { c: &[f64; 3] },
-        Input::K => quote! { k: &[[f64; 3]; 3] },
-        Input::Lambda => quote! { lambda: &[f64; LAMBDA_DIM] },
-        Input::S => quote! { s: &[f64; MEAS_DIM] },
-        Input::Y => quote! { y: &[f64; M] },
-        Input::Dy => quote! { dy: &[f64; M] },
-        Input::B => quote! { b: &[f64; M] },
-        Input::Theta => quote! { theta: &[f64; THETA_DIM] },
-        Input::Image => quote! { image: &[[f64; 3]; N_PARAMS] },
+        Input::R => "r: &[[f64; 3]; 3]",
+        Input::T => "t: &[f64; 3]",
+        Input::C => "c: &[f64; 3]",
+        Input::K => "k: &[[f64; 3]; 3]",
+        Input::Lambda => "lambda: &[f64; LAMBDA_DIM]",
+        Input::S => "s: &[f64; MEAS_DIM]",
+        Input::Y => "y: &[f64; M]",
+        Input::Dy => "dy: &[f64; M]",
+        Input::B => "b: &[f64; M]",
+        Input::Theta => "theta: &[f64; THETA_DIM]",
+        Input::Image => "image: &[[f64; 3]; N_PARAMS]",
     }
 }
 
-/// Statements computing `f`'s roots, and the root expressions.
-fn body_of(f: &Function, syms: &Symbols, math: body::Math) -> (Vec<syn::Stmt>, Vec<syn::Expr>) {
-    let (mut stmts, roots) = body::emit_syn(&f.dag, &f.roots, &render_var(syms, f.kind), math);
-    if uses_kinv(f, syms) {
-        stmts.insert(0, syn::parse_quote! { let ki = inv_k(k); });
-    }
-    (stmts, roots)
+/// A string literal.
+fn string(s: &str) -> String {
+    format!("{s:?}")
 }
 
-fn doc_attr(text: &str) -> TokenStream {
-    let lines = text.lines().map(|l| format!(" {l}"));
-    quote! { #(#[doc = #lines])* }
+/// `pub const NAME: TYPE = VALUE;`, the value an array of texts.
+fn const_list(w: &mut Writer, doc: &str, head: &str, items: Vec<String>) {
+    w.doc(ITEM, doc);
+    w.stmt(ITEM, head, &array(items.into_iter().map(Doc::Text)), ";");
+}
+
+/// `fn name(params) -> ret {` at `indent`, the parameters one per line when the line
+/// would pass the margin.
+fn signature(w: &mut Writer, indent: usize, head: &str, params: &[&str], ret: &str) {
+    let one = format!("{head}({}) -> {ret} {{", params.join(", "));
+    if indent + one.chars().count() <= super::layout::MARGIN {
+        w.line(indent, &one);
+        return;
+    }
+    w.line(indent, &format!("{head}("));
+    for p in params {
+        w.line(indent + 4, &format!("{p},"));
+    }
+    w.line(indent, &format!(") -> {ret} {{"));
 }
 
 /// Rust tokens of the module for one feature.
@@ -136,56 +120,24 @@ pub fn module_tokens_with(
     runtime: Option<&RuntimePath>,
     math: body::Math,
 ) -> TokenStream {
-    module_item(c, runtime, math).into_token_stream()
+    module_source_with(c, runtime, math)
+        .parse()
+        .expect("the generated module is Rust")
 }
 
-/// Formatted source of [`module_tokens`] (what `vs gen` prints and build scripts write).
+/// Formatted source of the module (what `vs gen` prints and build scripts write).
 pub fn module_source(c: &Compiled, runtime: Option<&RuntimePath>) -> String {
-    format_items(vec![syn::Item::Mod(module_item(
-        c,
-        runtime,
-        body::Math::Std,
-    ))])
+    module_source_with(c, runtime, body::Math::Std)
 }
 
-/// The module of [`module_tokens_with`] as a syntax tree. Its function bodies are
-/// built as trees ([`body::emit_syn`]), not parsed: formatting them costs no parse.
-pub fn module_item(c: &Compiled, runtime: Option<&RuntimePath>, math: body::Math) -> syn::ItemMod {
+/// [`module_source`], taking float functions from `math`.
+pub fn module_source_with(c: &Compiled, runtime: Option<&RuntimePath>, math: body::Math) -> String {
     let model = &c.analysis.model;
     let d = &c.analysis.derived;
     let syms = &model.syms;
-    let name = format_ident!("{}", model.name);
-    let name_str = &model.name;
-    let m = lit(model.rows.len());
-    let p = lit(d.theta.len());
-    let nl = lit(syms.nl);
-    let ns = lit(syms.ns);
-    let npts = lit(model.observe_points.len());
+    let mr = model.rows.len();
+    let pd = d.theta.len();
     let lambda_names = crate::derive::lambda_names(model);
-    let theta_names = crate::derive::theta_names(model, d);
-    let raw_names: Vec<String> = d
-        .raw_theta()
-        .iter()
-        .map(|t| crate::derive::monomial_name_in(&lambda_names, t))
-        .collect();
-    let raw_dim = lit(d.raw_dim());
-    let g_entries: Vec<TokenStream> = d
-        .g()
-        .into_iter()
-        .enumerate()
-        .flat_map(|(j, row)| {
-            row.into_iter()
-                .enumerate()
-                .filter(|(_, c)| !c.is_zero())
-                .map(move |(k, c)| {
-                    let (j, k, v) = (lit(j), lit(k), body::literal(c));
-                    quote! { (#j, #k, #v) }
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    let g_nnz = lit(g_entries.len());
-    let homogeneous = d.homogeneous;
     let form = match &d.reduction {
         Some(r) => format!(
             "reduced: θ = G θ_raw, {} base parameters of {} monomials",
@@ -194,296 +146,436 @@ pub fn module_item(c: &Compiled, runtime: Option<&RuntimePath>, math: body::Math
         ),
         None => "raw: θ = the monomials".to_string(),
     };
-    let output_names: Vec<&str> = model.rows.iter().map(|r| r.name.as_str()).collect();
-    let params = model.params.iter().map(|q| {
-        let (n, k, o, l) = (&q.name, q.kind.name(), lit(q.offset), lit(q.kind.len()));
-        quote! { (#n, #k, #o, #l) }
-    });
-    let nparams = lit(model.params.len());
-    let meas = model.measured.iter().map(|q| {
-        let (n, o, l) = (&q.name, lit(q.offset), lit(q.len));
-        quote! { (#n, #o, #l) }
-    });
-    let nmeas = lit(model.measured.len());
-    let doc = doc_attr(&format!(
-        "{}\n\nGenerated by vs-derive from the feature definition `{}`: m = {}, dim θ = {} ({form}).",
-        model.doc,
-        model.name,
-        model.rows.len(),
-        d.theta.len()
-    ));
+    let mut w = Writer::new();
+    w.doc(
+        0,
+        &format!(
+            "{}\n\nGenerated by vs-derive from the feature definition `{}`: m = {}, dim θ = {} ({form}).",
+            model.doc, model.name, mr, pd
+        ),
+    );
+    w.line(
+        0,
+        "#[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, non_snake_case)]",
+    );
+    w.line(0, &format!("pub mod {} {{", model.name));
+    let consts: [(&str, String); 6] = [
+        (
+            "Feature name.",
+            format!("pub const NAME: &str = {};", string(&model.name)),
+        ),
+        (
+            "Number of rows of y.",
+            format!("pub const M: usize = {mr};"),
+        ),
+        (
+            "Dimension of θ.",
+            format!("pub const THETA_DIM: usize = {pd};"),
+        ),
+        (
+            "Number of unknown scalars λ.",
+            format!("pub const LAMBDA_DIM: usize = {};", syms.nl),
+        ),
+        (
+            "Number of measured scalars.",
+            format!("pub const MEAS_DIM: usize = {};", syms.ns),
+        ),
+        (
+            "Number of point parameters (reported by `observe` for field-of-view checks).",
+            format!(
+                "pub const N_POINTS: usize = {};",
+                model.observe_points.len()
+            ),
+        ),
+    ];
+    for (doc, line) in &consts {
+        w.doc(ITEM, doc);
+        w.line(ITEM, line);
+    }
+    const_list(
+        &mut w,
+        "θ's entries as λ-monomials, in θ's order (graded lexicographic by base\nmonomial); a reduced entry names its combination of raw monomials.",
+        "pub const THETA_NAMES: [&str; THETA_DIM] = ",
+        crate::derive::theta_names(model, d).iter().map(|n| string(n)).collect(),
+    );
+    w.doc(
+        ITEM,
+        "Number of raw monomials (= `THETA_DIM` unless reduced).",
+    );
+    w.line(
+        ITEM,
+        &format!("pub const RAW_THETA_DIM: usize = {};", d.raw_dim()),
+    );
+    const_list(
+        &mut w,
+        "The raw monomials, in their canonical order.",
+        "pub const RAW_THETA_NAMES: [&str; RAW_THETA_DIM] = ",
+        d.raw_theta()
+            .iter()
+            .map(|t| string(&crate::derive::monomial_name_in(&lambda_names, t)))
+            .collect(),
+    );
+    let g_entries: Vec<String> = d
+        .g()
+        .into_iter()
+        .enumerate()
+        .flat_map(|(j, row)| {
+            row.into_iter()
+                .enumerate()
+                .filter(|(_, c)| !c.is_zero())
+                .map(move |(k, c)| format!("({j}, {k}, {})", body::literal(c)))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    const_list(
+        &mut w,
+        "The non-zero entries `(j, k, G[j][k])` of `θ = G θ_raw` (THETA_DIM × RAW_THETA_DIM,\nexact small rationals; the identity unless reduced): the image depends on θ_raw\nonly through `G θ_raw`. See [`theta_from_raw`].",
+        &format!("pub const G_ENTRIES: [(usize, usize, f64); {}] = ", g_entries.len()),
+        g_entries,
+    );
+    w.doc(
+        ITEM,
+        "`θ = G θ_raw`: this form's parameters from the raw monomials' values.",
+    );
+    for l in [
+        "pub fn theta_from_raw(raw: &[f64; RAW_THETA_DIM]) -> [f64; THETA_DIM] {",
+        "    let mut theta = [0.0; THETA_DIM];",
+        "    for &(j, k, g) in G_ENTRIES.iter() {",
+        "        theta[j] += g * raw[k];",
+        "    }",
+        "    theta",
+        "}",
+    ] {
+        w.line(ITEM, l);
+    }
+    w.doc(ITEM, "`p` and `z` have no θ-free part: θ and sθ (s > 0) give the same image, so θ\nis identifiable at most up to scale.");
+    w.line(
+        ITEM,
+        &format!("pub const HOMOGENEOUS: bool = {};", d.homogeneous),
+    );
+    const_list(
+        &mut w,
+        "λ's components, in order.",
+        "pub const LAMBDA_NAMES: [&str; LAMBDA_DIM] = ",
+        lambda_names.iter().map(|n| string(n)).collect(),
+    );
+    const_list(
+        &mut w,
+        "Output rows, in y's order.",
+        "pub const OUTPUTS: [&str; M] = ",
+        model.rows.iter().map(|r| string(&r.name)).collect(),
+    );
+    const_list(
+        &mut w,
+        "Unknown parameters: (name, kind, offset in λ, length).",
+        &format!(
+            "pub const PARAMS: [(&str, &str, usize, usize); {}] = ",
+            model.params.len()
+        ),
+        model
+            .params
+            .iter()
+            .map(|q| {
+                format!(
+                    "({}, {}, {}, {})",
+                    string(&q.name),
+                    string(q.kind.name()),
+                    q.offset,
+                    q.kind.len()
+                )
+            })
+            .collect(),
+    );
+    const_list(
+        &mut w,
+        "Measured signals: (name, offset in s, length).",
+        &format!(
+            "pub const MEASURED: [(&str, usize, usize); {}] = ",
+            model.measured.len()
+        ),
+        model
+            .measured
+            .iter()
+            .map(|q| format!("({}, {}, {})", string(&q.name), q.offset, q.len))
+            .collect(),
+    );
+    w.doc(
+        ITEM,
+        "Number of unknown parameters (the images `from_image` takes).",
+    );
+    w.line(
+        ITEM,
+        &format!("pub const N_PARAMS: usize = {};", model.params.len()),
+    );
+    w.doc(ITEM, "`None` when y and s are image quantities (the module has `from_image`), else\nwhy not: the output, the parameter and what the image does not show of it.");
+    let not_image = match &c.from_image {
+        Ok(_) => Doc::text("None"),
+        Err(e) => Doc::Wrap("Some(", Box::new(Doc::Text(string(&e.to_string()))), ")"),
+    };
+    w.stmt(
+        ITEM,
+        "pub const NOT_IMAGE: Option<&str> = ",
+        &not_image,
+        ";",
+    );
+    w.out_str(FIXED_ITEMS);
 
-    let mut fns: Vec<syn::Item> = Vec::new();
     let any_kinv = c.all_functions().any(|f| uses_kinv(f, syms))
         || model.observe.nodes().iter().any(
             |n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))),
         );
-    let mr = model.rows.len();
-    let pd = d.theta.len();
     for f in c.all_functions() {
-        let params = f.inputs.iter().map(|&i| param_tokens(i));
-        let (mut stmts, mut roots) = body_of(f, syms, math);
-        let ops = &f.ops;
-        let opsdoc = format!(
-            " Operation count: {} add, {} mul, {} div, {} sqrt.",
-            ops.add, ops.mul, ops.div, ops.sqrt
-        );
-        let fname = format_ident!("{}", f.name());
-        let (doc, ret, value) = match f.kind {
-            FunctionKind::Observe => {
-                let pts = roots.split_off(2 * mr + syms.ns);
-                let z = roots.split_off(mr + syms.ns);
-                let s = roots.split_off(mr);
-                let mut obs: syn::ExprStruct =
-                    syn::parse_quote! { Observation { y: [], s: [], z: [], points: [] } };
-                let mut pts = pts.into_iter();
-                let n_pts = pts.len() / 3;
-                let values = [
-                    array(roots),
-                    array(s),
-                    array(z),
-                    array((0..n_pts).map(|_| array(pts.by_ref().take(3)))),
-                ];
-                for (field, v) in obs.fields.iter_mut().zip(values) {
-                    field.expr = v;
-                }
-                (
-                    "What a camera at pose (r, t) sees of the true geometry `lambda`: the feature value y, \
-                     the measured signals, the generalized depths z and the pixels and depth `(u, v, cz)` \
-                     of every point parameter. `r`: camera rotation in the base frame, `t`: camera origin \
-                     in the base frame (m), `k`: intrinsics (pixels). Used by the simulator; a real system \
-                     gets y and s from its tracker.",
-                    quote! { Observation },
-                    syn::Expr::Struct(obs),
-                )
-            }
-            FunctionKind::ThetaOf => (
-                "θ of a guess of λ: the monomial map, times `G` in the reduced form (θ's order is `THETA_NAMES`).",
-                quote! { [f64; THETA_DIM] },
-                array(roots),
-            ),
-            FunctionKind::ZHat => (
-                "Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.",
-                quote! { [f64; M] },
-                array(roots),
-            ),
-            FunctionKind::AC | FunctionKind::DzDxi => (
-                if f.kind == FunctionKind::AC {
-                    "Depth-independent interaction matrix, camera form (m × 6): `Z ẏ = A_c ξ` with ξ = (v, ω) \
-                     the camera twist in the camera frame, linear part first (eq. 10). Affine in θ; at θ̂ it is Â_c."
-                } else {
-                    "∂ẑ_i/∂ξ (m × 6): how the generalized depth at θ changes along the camera twist ξ = (v, ω)."
-                },
-                quote! { [[f64; 6]; M] },
-                matrix(roots, 6, mr),
-            ),
-            FunctionKind::YC => (
-                "Regressor, camera form (6 × dim θ), eq. 16: `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ`, \
-                 so that the torque error of the estimate is `J_cᵀ Y_c (θ̂ − θ)`. `dy = y − y_d`, `b` the diagonal of B.",
-                quote! { [[f64; THETA_DIM]; 6] },
-                matrix(roots, pd, 6),
-            ),
-            FunctionKind::FromImage => {
-                let s = roots.split_off(mr);
-                (
-                    "y and the measured signals (laid out as in `MEASURED`) from what a camera image shows: \
-                     `image[i]` is the image of parameter `i` (`PARAMS`' order), a homogeneous 3-vector in \
-                     pixels: a point's pixel `(u, v, 1)`, a line's image line `K⁻ᵀ m_c` (the line \
-                     `g · (u, v, 1) = 0`), a direction's image direction `(du, dv, 0)` (the paper's \
-                     orthographic model); each up to a positive factor, lines and directions oriented as \
-                     the model's. `k`: intrinsics (pixels). The generator checked that no output depends \
-                     on what the image does not show (depths, a line's direction in its plane of sight).",
-                    quote! { ([f64; M], [f64; MEAS_DIM]) },
-                    pair(array(roots), array(s)),
-                )
-            }
-            FunctionKind::WZeta => {
-                let z = roots.split_off(mr * pd);
-                (
-                    "W (m × dim θ) and ζ (m) of an image (eq. 20–21): `e = W θ̂ + ζ = W (θ̂ − θ)`, zero at the true θ.",
-                    quote! { ([[f64; THETA_DIM]; M], [f64; M]) },
-                    pair(matrix(roots, pd, mr), array(z)),
-                )
-            }
-        };
-        let doc = doc_attr(&format!("{doc}\n\n{opsdoc}"));
-        // the signature through the parser, the (long) body as built trees
-        let mut item: syn::ItemFn = syn::parse_quote! {
-            #doc
-            #[inline]
-            pub fn #fname(#(#params),*) -> #ret {}
-        };
-        stmts.push(syn::Stmt::Expr(value, None));
-        item.block.stmts = stmts;
-        fns.push(syn::Item::Fn(item));
+        function(&mut w, f, syms, mr, pd, math);
     }
-    let kinv_fn = if any_kinv {
-        quote! {
-            /// Inverse of an upper-triangular intrinsics matrix `k` (k[2] = [0, 0, 1]).
-            #[inline]
-            fn inv_k(k: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-                let a = 1.0 / k[0][0];
-                let d = 1.0 / k[1][1];
-                let b = -k[0][1] * a * d;
-                [
-                    [a, b, -(k[0][2] * a + k[1][2] * b)],
-                    [0.0, d, -k[1][2] * d],
-                    [0.0, 0.0, 1.0],
-                ]
-            }
-        }
-    } else {
-        quote! {}
-    };
-    let not_image = match &c.from_image {
-        Ok(_) => quote! { None },
-        Err(e) => {
-            let e = e.to_string();
-            quote! { Some(#e) }
-        }
-    };
-    let trait_impl = runtime.map(|rt| {
+    if any_kinv {
+        w.out_str(INV_K);
+    }
+    if let Some(rt) = runtime {
+        let rt = rt.text();
         let from_image = if c.from_image.is_ok() {
-            quote! {
-                let Ok(image) = <&[[f64; 3]; N_PARAMS]>::try_from(image) else {
-                    return Err(#rt::feature::ImageError::Count { expected: N_PARAMS, found: image.len() });
-                };
-                #rt::feature::finite_image(from_image(k, image))
-            }
+            format!(
+                "            let Ok(image) = <&[[f64; 3]; N_PARAMS]>::try_from(image) else {{
+                return Err({rt}::feature::ImageError::Count {{
+                    expected: N_PARAMS,
+                    found: image.len(),
+                }});
+            }};
+            {rt}::feature::finite_image(from_image(k, image))
+"
+            )
         } else {
-            quote! { Err(#rt::feature::ImageError::NotImage) }
+            format!("            Err({rt}::feature::ImageError::NotImage)\n")
         };
-        quote! {
-            impl #rt::feature::Feature<M, THETA_DIM, LAMBDA_DIM, MEAS_DIM> for Feature {
-                const NAME: &'static str = NAME;
-                const THETA_NAMES: [&'static str; THETA_DIM] = THETA_NAMES;
-                const LAMBDA_NAMES: [&'static str; LAMBDA_DIM] = LAMBDA_NAMES;
-                const PARAMS: &'static [(&'static str, &'static str, usize, usize)] = &PARAMS;
-                const HOMOGENEOUS: bool = HOMOGENEOUS;
-                fn observe(r: &[[f64; 3]; 3], t: &[f64; 3], k: &[[f64; 3]; 3], lambda: &[f64; LAMBDA_DIM]) -> #rt::feature::Observation<M, MEAS_DIM> {
-                    let o = observe(r, t, k, lambda);
-                    let (min_depth, bbox) = #rt::feature::bbox_of(&o.points);
-                    #rt::feature::Observation { y: o.y, s: o.s, z: o.z, min_depth, bbox }
-                }
-                fn theta_of(lambda: &[f64; LAMBDA_DIM]) -> [f64; THETA_DIM] { theta_of(lambda) }
-                fn z_hat(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], theta: &[f64; THETA_DIM]) -> [f64; M] { z_hat(r, c, k, s, theta) }
-                fn a_c(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], y: &[f64; M], theta: &[f64; THETA_DIM]) -> [[f64; 6]; M] { a_c(r, c, k, s, y, theta) }
-                fn dz_dxi(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], theta: &[f64; THETA_DIM]) -> [[f64; 6]; M] { dz_dxi(r, c, k, s, theta) }
-                fn y_c(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], y: &[f64; M], dy: &[f64; M], b: &[f64; M]) -> [[f64; THETA_DIM]; 6] { y_c(r, c, k, s, y, dy, b) }
-                fn w_zeta(r: &[[f64; 3]; 3], c: &[f64; 3], k: &[[f64; 3]; 3], s: &[f64; MEAS_DIM], y: &[f64; M]) -> ([[f64; THETA_DIM]; M], [f64; M]) { w_zeta(r, c, k, s, y) }
-                const NOT_IMAGE: Option<&'static str> = NOT_IMAGE;
-                fn from_image(k: &[[f64; 3]; 3], image: &[[f64; 3]]) -> Result<([f64; M], [f64; MEAS_DIM]), #rt::feature::ImageError> { #from_image }
-            }
+        w.out_str(
+            &TRAIT_IMPL
+                .replace("{rt}", &rt)
+                .replace("{from_image}", &from_image),
+        );
+    }
+    w.line(0, "}");
+    w.finish()
+}
+
+/// One generated function: doc, signature, the `let` temporaries and the value.
+fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, math: body::Math) {
+    let (lets, mut roots) = body::emit_docs(&f.dag, &f.roots, &render_var(syms, f.kind), math);
+    let (doc, ret, value) = match f.kind {
+        FunctionKind::Observe => {
+            let pts = roots.split_off(2 * mr + syms.ns);
+            let z = roots.split_off(mr + syms.ns);
+            let s = roots.split_off(mr);
+            let mut pts = pts.into_iter();
+            let n_pts = pts.len() / 3;
+            let field = |name: &'static str, v: Doc| Doc::Prefix(name.into(), Box::new(v));
+            let fields = vec![
+                field("y: ", array(roots)),
+                field("s: ", array(s)),
+                field("z: ", array(z)),
+                field("points: ", array((0..n_pts).map(|_| array(pts.by_ref().take(3))))),
+            ];
+            (
+                "What a camera at pose (r, t) sees of the true geometry `lambda`: the feature value y, \
+                 the measured signals, the generalized depths z and the pixels and depth `(u, v, cz)` \
+                 of every point parameter. `r`: camera rotation in the base frame, `t`: camera origin \
+                 in the base frame (m), `k`: intrinsics (pixels). Used by the simulator; a real system \
+                 gets y and s from its tracker.",
+                "Observation",
+                Doc::Block("Observation {", fields, "}"),
+            )
         }
-    });
-    let module = quote! {
-        #doc
-        #[allow(clippy::all, clippy::pedantic, unused_parens, unused_variables, non_snake_case)]
-        pub mod #name {
-            /// Feature name.
-            pub const NAME: &str = #name_str;
-            /// Number of rows of y.
-            pub const M: usize = #m;
-            /// Dimension of θ.
-            pub const THETA_DIM: usize = #p;
-            /// Number of unknown scalars λ.
-            pub const LAMBDA_DIM: usize = #nl;
-            /// Number of measured scalars.
-            pub const MEAS_DIM: usize = #ns;
-            /// Number of point parameters (reported by `observe` for field-of-view checks).
-            pub const N_POINTS: usize = #npts;
-            /// θ's entries as λ-monomials, in θ's order (graded lexicographic by base
-            /// monomial); a reduced entry names its combination of raw monomials.
-            pub const THETA_NAMES: [&str; THETA_DIM] = [#(#theta_names),*];
-            /// Number of raw monomials (= `THETA_DIM` unless reduced).
-            pub const RAW_THETA_DIM: usize = #raw_dim;
-            /// The raw monomials, in their canonical order.
-            pub const RAW_THETA_NAMES: [&str; RAW_THETA_DIM] = [#(#raw_names),*];
-            /// The non-zero entries `(j, k, G[j][k])` of `θ = G θ_raw` (THETA_DIM × RAW_THETA_DIM,
-            /// exact small rationals; the identity unless reduced): the image depends on θ_raw
-            /// only through `G θ_raw`. See [`theta_from_raw`].
-            pub const G_ENTRIES: [(usize, usize, f64); #g_nnz] = [#(#g_entries),*];
-
-            /// `θ = G θ_raw`: this form's parameters from the raw monomials' values.
-            pub fn theta_from_raw(raw: &[f64; RAW_THETA_DIM]) -> [f64; THETA_DIM] {
-                let mut theta = [0.0; THETA_DIM];
-                for &(j, k, g) in G_ENTRIES.iter() {
-                    theta[j] += g * raw[k];
-                }
-                theta
-            }
-            /// `p` and `z` have no θ-free part: θ and sθ (s > 0) give the same image, so θ
-            /// is identifiable at most up to scale.
-            pub const HOMOGENEOUS: bool = #homogeneous;
-            /// λ's components, in order.
-            pub const LAMBDA_NAMES: [&str; LAMBDA_DIM] = [#(#lambda_names),*];
-            /// Output rows, in y's order.
-            pub const OUTPUTS: [&str; M] = [#(#output_names),*];
-            /// Unknown parameters: (name, kind, offset in λ, length).
-            pub const PARAMS: [(&str, &str, usize, usize); #nparams] = [#(#params),*];
-            /// Measured signals: (name, offset in s, length).
-            pub const MEASURED: [(&str, usize, usize); #nmeas] = [#(#meas),*];
-            /// Number of unknown parameters (the images `from_image` takes).
-            pub const N_PARAMS: usize = #nparams;
-            /// `None` when y and s are image quantities (the module has `from_image`), else
-            /// why not: the output, the parameter and what the image does not show of it.
-            pub const NOT_IMAGE: Option<&str> = #not_image;
-
-            /// What the camera sees (see [`observe`]).
-            #[derive(Clone, Copy, Debug, PartialEq)]
-            pub struct Observation {
-                /// Feature value y.
-                pub y: [f64; M],
-                /// Measured signals, laid out as in `MEASURED`.
-                pub s: [f64; MEAS_DIM],
-                /// Generalized depths z.
-                pub z: [f64; M],
-                /// `(u, v, cz)` of each point parameter: pixels and camera depth (m).
-                pub points: [[f64; 3]; N_POINTS],
-            }
-
-            /// The feature as a type, for code generic over features.
-            #[derive(Clone, Copy, Debug, Default)]
-            pub struct Feature;
-
-            /// Index of the first generalized depth that is not strictly positive and finite
-            /// (Assumption 2 of the paper), or `Ok(())`.
-            #[inline]
-            pub fn check_depth(z: &[f64; M]) -> Result<(), usize> {
-                match z.iter().position(|v| !(*v > 0.0 && v.is_finite())) {
-                    Some(i) => Err(i),
-                    None => Ok(()),
-                }
-            }
-
+        FunctionKind::ThetaOf => (
+            "θ of a guess of λ: the monomial map, times `G` in the reduced form (θ's order is `THETA_NAMES`).",
+            "[f64; THETA_DIM]",
+            array(roots),
+        ),
+        FunctionKind::ZHat => (
+            "Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.",
+            "[f64; M]",
+            array(roots),
+        ),
+        FunctionKind::AC | FunctionKind::DzDxi => (
+            if f.kind == FunctionKind::AC {
+                "Depth-independent interaction matrix, camera form (m × 6): `Z ẏ = A_c ξ` with ξ = (v, ω) \
+                 the camera twist in the camera frame, linear part first (eq. 10). Affine in θ; at θ̂ it is Â_c."
+            } else {
+                "∂ẑ_i/∂ξ (m × 6): how the generalized depth at θ changes along the camera twist ξ = (v, ω)."
+            },
+            "[[f64; 6]; M]",
+            matrix(roots, 6, mr),
+        ),
+        FunctionKind::YC => (
+            "Regressor, camera form (6 × dim θ), eq. 16: `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ`, \
+             so that the torque error of the estimate is `J_cᵀ Y_c (θ̂ − θ)`. `dy = y − y_d`, `b` the diagonal of B.",
+            "[[f64; THETA_DIM]; 6]",
+            matrix(roots, pd, 6),
+        ),
+        FunctionKind::FromImage => {
+            let s = roots.split_off(mr);
+            (
+                "y and the measured signals (laid out as in `MEASURED`) from what a camera image shows: \
+                 `image[i]` is the image of parameter `i` (`PARAMS`' order), a homogeneous 3-vector in \
+                 pixels: a point's pixel `(u, v, 1)`, a line's image line `K⁻ᵀ m_c` (the line \
+                 `g · (u, v, 1) = 0`), a direction's image direction `(du, dv, 0)` (the paper's \
+                 orthographic model); each up to a positive factor, lines and directions oriented as \
+                 the model's. `k`: intrinsics (pixels). The generator checked that no output depends \
+                 on what the image does not show (depths, a line's direction in its plane of sight).",
+                "([f64; M], [f64; MEAS_DIM])",
+                pair(array(roots), array(s)),
+            )
+        }
+        FunctionKind::WZeta => {
+            let z = roots.split_off(mr * pd);
+            (
+                "W (m × dim θ) and ζ (m) of an image (eq. 20–21): `e = W θ̂ + ζ = W (θ̂ − θ)`, zero at the true θ.",
+                "([[f64; THETA_DIM]; M], [f64; M])",
+                pair(matrix(roots, pd, mr), array(z)),
+            )
         }
     };
-    let mut module: syn::ItemMod = syn::parse2(module).expect("the module skeleton parses");
-    let tail: syn::File =
-        syn::parse2(quote! { #kinv_fn #trait_impl }).expect("the module's tail parses");
-    let items = &mut module.content.as_mut().expect("an inline module").1;
-    items.extend(fns);
-    items.extend(tail.items);
-    module
-}
-
-/// Pretty-printed source of a file holding the given modules.
-pub fn format_file(tokens: TokenStream) -> String {
-    match syn::parse2::<syn::File>(tokens.clone()) {
-        Ok(file) => prettyplease::unparse(&file),
-        Err(_) => tokens.to_string(),
+    let ops = &f.ops;
+    w.doc(
+        ITEM,
+        &format!(
+            "{doc}\n\n Operation count: {} add, {} mul, {} div, {} sqrt.",
+            ops.add, ops.mul, ops.div, ops.sqrt
+        ),
+    );
+    w.line(ITEM, "#[inline]");
+    let params: Vec<&str> = f.inputs.iter().map(|&i| param_text(i)).collect();
+    signature(w, ITEM, &format!("pub fn {}", f.name()), &params, ret);
+    if uses_kinv(f, syms) {
+        w.line(BODY, "let ki = inv_k(k);");
     }
+    for (k, d) in lets.iter().enumerate() {
+        w.stmt(BODY, &format!("let t{k} = "), d, ";");
+    }
+    w.stmt(BODY, "", &value, "");
+    w.line(ITEM, "}");
 }
 
-/// Pretty-printed source of a file holding the given items (e.g. [`module_item`]s),
-/// the same text as [`format_file`] of their tokens.
-pub fn format_items(items: Vec<syn::Item>) -> String {
-    prettyplease::unparse(&syn::File {
-        shebang: None,
-        attrs: Vec::new(),
-        items,
-    })
-}
+/// The items that are the same in every module, after the constants.
+const FIXED_ITEMS: &str = "    /// What the camera sees (see [`observe`]).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Observation {
+        /// Feature value y.
+        pub y: [f64; M],
+        /// Measured signals, laid out as in `MEASURED`.
+        pub s: [f64; MEAS_DIM],
+        /// Generalized depths z.
+        pub z: [f64; M],
+        /// `(u, v, cz)` of each point parameter: pixels and camera depth (m).
+        pub points: [[f64; 3]; N_POINTS],
+    }
+    /// The feature as a type, for code generic over features.
+    #[derive(Clone, Copy, Debug, Default)]
+    pub struct Feature;
+    /// Index of the first generalized depth that is not strictly positive and finite
+    /// (Assumption 2 of the paper), or `Ok(())`.
+    #[inline]
+    pub fn check_depth(z: &[f64; M]) -> Result<(), usize> {
+        match z.iter().position(|v| !(*v > 0.0 && v.is_finite())) {
+            Some(i) => Err(i),
+            None => Ok(()),
+        }
+    }
+";
+
+/// `inv_k`, in the modules whose functions use K⁻¹.
+const INV_K: &str =
+    "    /// Inverse of an upper-triangular intrinsics matrix `k` (k[2] = [0, 0, 1]).
+    #[inline]
+    fn inv_k(k: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+        let a = 1.0 / k[0][0];
+        let d = 1.0 / k[1][1];
+        let b = -k[0][1] * a * d;
+        [[a, b, -(k[0][2] * a + k[1][2] * b)], [0.0, d, -k[1][2] * d], [0.0, 0.0, 1.0]]
+    }
+";
+
+/// The runtime's `Feature` trait on `Feature` (`{rt}`: the runtime crate's path,
+/// `{from_image}`: the body of `from_image`).
+const TRAIT_IMPL: &str =
+    "    impl {rt}::feature::Feature<M, THETA_DIM, LAMBDA_DIM, MEAS_DIM> for Feature {
+        const NAME: &'static str = NAME;
+        const THETA_NAMES: [&'static str; THETA_DIM] = THETA_NAMES;
+        const LAMBDA_NAMES: [&'static str; LAMBDA_DIM] = LAMBDA_NAMES;
+        const PARAMS: &'static [(&'static str, &'static str, usize, usize)] = &PARAMS;
+        const HOMOGENEOUS: bool = HOMOGENEOUS;
+        fn observe(
+            r: &[[f64; 3]; 3],
+            t: &[f64; 3],
+            k: &[[f64; 3]; 3],
+            lambda: &[f64; LAMBDA_DIM],
+        ) -> {rt}::feature::Observation<M, MEAS_DIM> {
+            let o = observe(r, t, k, lambda);
+            let (min_depth, bbox) = {rt}::feature::bbox_of(&o.points);
+            {rt}::feature::Observation {
+                y: o.y,
+                s: o.s,
+                z: o.z,
+                min_depth,
+                bbox,
+            }
+        }
+        fn theta_of(lambda: &[f64; LAMBDA_DIM]) -> [f64; THETA_DIM] {
+            theta_of(lambda)
+        }
+        fn z_hat(
+            r: &[[f64; 3]; 3],
+            c: &[f64; 3],
+            k: &[[f64; 3]; 3],
+            s: &[f64; MEAS_DIM],
+            theta: &[f64; THETA_DIM],
+        ) -> [f64; M] {
+            z_hat(r, c, k, s, theta)
+        }
+        fn a_c(
+            r: &[[f64; 3]; 3],
+            c: &[f64; 3],
+            k: &[[f64; 3]; 3],
+            s: &[f64; MEAS_DIM],
+            y: &[f64; M],
+            theta: &[f64; THETA_DIM],
+        ) -> [[f64; 6]; M] {
+            a_c(r, c, k, s, y, theta)
+        }
+        fn dz_dxi(
+            r: &[[f64; 3]; 3],
+            c: &[f64; 3],
+            k: &[[f64; 3]; 3],
+            s: &[f64; MEAS_DIM],
+            theta: &[f64; THETA_DIM],
+        ) -> [[f64; 6]; M] {
+            dz_dxi(r, c, k, s, theta)
+        }
+        fn y_c(
+            r: &[[f64; 3]; 3],
+            c: &[f64; 3],
+            k: &[[f64; 3]; 3],
+            s: &[f64; MEAS_DIM],
+            y: &[f64; M],
+            dy: &[f64; M],
+            b: &[f64; M],
+        ) -> [[f64; THETA_DIM]; 6] {
+            y_c(r, c, k, s, y, dy, b)
+        }
+        fn w_zeta(
+            r: &[[f64; 3]; 3],
+            c: &[f64; 3],
+            k: &[[f64; 3]; 3],
+            s: &[f64; MEAS_DIM],
+            y: &[f64; M],
+        ) -> ([[f64; THETA_DIM]; M], [f64; M]) {
+            w_zeta(r, c, k, s, y)
+        }
+        const NOT_IMAGE: Option<&'static str> = NOT_IMAGE;
+        fn from_image(
+            k: &[[f64; 3]; 3],
+            image: &[[f64; 3]],
+        ) -> Result<([f64; M], [f64; MEAS_DIM]), {rt}::feature::ImageError> {
+{from_image}        }
+    }
+";
 
 /// The path of the runtime crate whose `feature::Feature` trait a generated
 /// module implements (e.g. `::vs_runtime`), parsed and checked once
@@ -511,6 +603,13 @@ impl RuntimePath {
     /// The parsed path.
     pub fn path(&self) -> &syn::Path {
         &self.0
+    }
+
+    /// The path as Rust text, e.g. `::vs_runtime`.
+    pub fn text(&self) -> String {
+        use quote::ToTokens;
+        // a path's tokens need no space between them
+        self.0.to_token_stream().to_string().replace(' ', "")
     }
 }
 
