@@ -1,5 +1,6 @@
 //! Generation speed: parse + expand + derive + simplify + emit, per built-in
-//! feature and for all of them (`cargo bench -p vs-derive`).
+//! feature, for all of them one after the other (`all_builtins`) and as the build
+//! script generates them (`builder_all`) (`cargo bench -p vs-derive`).
 use std::path::PathBuf;
 
 fn sources() -> Vec<(String, String)> {
@@ -30,6 +31,20 @@ fn all_builtins(b: divan::Bencher) {
         for (_, s) in &srcs {
             divan::black_box(vs_derive::generate_str(s, None, Some("::vs_runtime")).unwrap());
         }
+    });
+}
+
+/// What vs-generated's build script does: one `Builder` over `features/`, the files on
+/// worker threads (`VS_DERIVE_THREADS=1`: one thread, for the CPU time).
+#[divan::bench(sample_count = 10)]
+fn builder_all(b: divan::Bencher) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../features");
+    b.bench(|| {
+        let builder = vs_derive::Builder::new()
+            .feature_dir(&dir)
+            .runtime_crate("::vs_runtime")
+            .quiet();
+        divan::black_box(builder.generate().unwrap().source.len())
     });
 }
 

@@ -318,8 +318,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         (F::ZHat, d.z_hat.clone()),
         (F::ThetaOf, d.theta_of.clone()),
     ];
-    // (errors cross threads as message and help: these have no span)
-    type Job = std::result::Result<Function, (String, Option<String>)>;
+    type Job = std::result::Result<Function, crate::error::Detached>;
     let best = |(kind, polys): (FunctionKind, Vec<Poly>)| -> (Job, usize) {
         let f = (|| {
             let expanded = poly_function(name, kind, kind.inputs(), polys)?;
@@ -336,7 +335,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
             let two = two_level.as_ref().and_then(|t| t.function(kind, budget));
             Ok(smaller(direct, two))
         })()
-        .map_err(|e: Error| (e.message, e.help));
+        .map_err(Error::detach);
         // this thread's largest product, for the caller's (crate::poly::take_peak_terms)
         (f, crate::poly::take_peak_terms())
     };
@@ -347,10 +346,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     // in the module's order: θ(λ), ẑ, A_c, ∂ẑ/∂ξ, Y_c, W and ζ
     for i in [5, 4, 1, 2, 0, 3] {
         let f = done[i].take().expect("one result per job");
-        functions.push(f.map_err(|(message, help)| Error {
-            help,
-            ..Error::plain(message)
-        })?);
+        functions.push(f?);
     }
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();

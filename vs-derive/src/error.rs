@@ -25,7 +25,44 @@ pub struct Error {
     pub span: Option<Span>,
 }
 
+/// An [`Error`] without its span (the inline macro's), which can cross threads
+/// ([`crate::limits::parallel_map`]).
+pub(crate) struct Detached {
+    file: Option<PathBuf>,
+    line: usize,
+    col: usize,
+    message: String,
+    help: Option<String>,
+    source_line: Option<String>,
+}
+
+impl From<Detached> for Error {
+    fn from(d: Detached) -> Error {
+        Error {
+            file: d.file,
+            line: d.line,
+            col: d.col,
+            message: d.message,
+            help: d.help,
+            source_line: d.source_line,
+            span: None,
+        }
+    }
+}
+
 impl Error {
+    /// This error without its span, to send to another thread.
+    pub(crate) fn detach(self) -> Detached {
+        Detached {
+            file: self.file,
+            line: self.line,
+            col: self.col,
+            message: self.message,
+            help: self.help,
+            source_line: self.source_line,
+        }
+    }
+
     /// An error at `span` with a message.
     pub fn at(span: Span, message: impl Into<String>) -> Error {
         let start = span.start();

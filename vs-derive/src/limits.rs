@@ -59,21 +59,31 @@ pub fn threads() -> usize {
 /// longest jobs first. Each result depends on its job only, so the output is the
 /// same as the sequential map's. Falls back to the calling thread when one thread
 /// is asked for or a thread cannot be started.
+///
+/// A `parallel_map` inside a job runs on its job's thread (the outer one already
+/// keeps every thread busy).
 pub fn parallel_map<T: Send, R: Send>(jobs: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
     use std::sync::Mutex;
+    thread_local! {
+        static IN_JOB: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
     let n = threads().min(jobs.len());
-    if n <= 1 {
+    if n <= 1 || IN_JOB.with(|j| j.get()) {
         return jobs.into_iter().map(f).collect();
     }
     let queue = Mutex::new(jobs.into_iter().enumerate());
     let results = Mutex::new(Vec::new());
-    let work = || loop {
-        let next = queue.lock().map(|mut q| q.next()).ok().flatten();
-        let Some((i, job)) = next else { break };
-        let r = f(job);
-        if let Ok(mut out) = results.lock() {
-            out.push((i, r));
+    let work = || {
+        let outer = IN_JOB.with(|j| j.replace(true));
+        loop {
+            let next = queue.lock().map(|mut q| q.next()).ok().flatten();
+            let Some((i, job)) = next else { break };
+            let r = f(job);
+            if let Ok(mut out) = results.lock() {
+                out.push((i, r));
+            }
         }
+        IN_JOB.with(|j| j.set(outer));
     };
     std::thread::scope(|s| {
         for _ in 1..n {
@@ -186,4 +196,25 @@ pub fn check_depth(def: &crate::dsl::FeatureDef) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parallel_map_keeps_the_jobs_order_and_runs_nested_maps_in_place() {
+        // uneven jobs, so that the workers finish out of order
+        let jobs: Vec<u64> = (0..40).map(|i| (i * 7919) % 23).collect();
+        let f = |n: u64| -> (u64, Vec<u64>) {
+            let inner = parallel_map((0..n).collect(), |k| k * k);
+            (
+                (0..n * 2000).fold(n, |a, k| a.wrapping_mul(31).wrapping_add(k)),
+                inner,
+            )
+        };
+        let want: Vec<(u64, Vec<u64>)> = jobs.iter().map(|&n| f(n)).collect();
+        assert_eq!(parallel_map(jobs, f), want);
+        assert!(parallel_map(Vec::<u8>::new(), |x| x).is_empty());
+    }
 }

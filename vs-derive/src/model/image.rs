@@ -87,7 +87,7 @@ fn pass(def: &FeatureDef, params: &[Param], syms: Symbols, layout: ImageLayout) 
         Item::Measured { name, .. } => Some(name.to_string()),
         _ => None,
     });
-    let rows = {
+    let (rows, _) = {
         let mut env = Env {
             alg: &mut alg,
             params,

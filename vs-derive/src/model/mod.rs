@@ -77,6 +77,9 @@ pub struct Measured {
     pub scalar: bool,
 }
 
+/// The output rows of a definition, and where each one's output is declared.
+type Rows<S> = (Vec<Row<S>>, Vec<Span>);
+
 /// One output row `y_i = p_i / z_i`.
 #[derive(Clone, Debug)]
 pub struct Row<S> {
@@ -86,8 +89,6 @@ pub struct Row<S> {
     pub p: S,
     /// Generalized depth.
     pub z: S,
-    /// Where the output is declared.
-    pub span: Span,
 }
 
 /// The rows `p_i`, `z_i` of the definition in a symbolic algebra (camera-frame
@@ -97,7 +98,7 @@ fn symbolic_rows<A: Algebra>(
     params: &[Param],
     measured: &[Measured],
     alg: &mut A,
-) -> Result<Vec<Row<A::S>>> {
+) -> Result<Rows<A::S>> {
     let mut env = Env {
         alg,
         params,
@@ -199,8 +200,10 @@ fn run_items<'e, A: Algebra>(
     def: &FeatureDef,
     env: &mut Env<'e, A>,
     measured_vals: &mut MeasuredFn<'_, 'e, A>,
-) -> Result<Vec<Row<A::S>>> {
+) -> Result<Rows<A::S>> {
     let mut rows = Vec::new();
+    // where each row's output is declared
+    let mut spans = Vec::new();
     let mut mi = 0;
     for item in &def.items {
         match item {
@@ -263,12 +266,8 @@ fn run_items<'e, A: Algebra>(
                     } else {
                         format!("{name}[{k}]")
                     };
-                    rows.push(Row {
-                        name: rname,
-                        p,
-                        z,
-                        span: name.span(),
-                    });
+                    rows.push(Row { name: rname, p, z });
+                    spans.push(name.span());
                 }
             }
         }
@@ -277,7 +276,7 @@ fn run_items<'e, A: Algebra>(
             return Err(trouble_at(item, t));
         }
     }
-    Ok(rows)
+    Ok((rows, spans))
 }
 
 /// The located error of an exact-arithmetic [`Trouble`](crate::poly::Trouble)
@@ -359,7 +358,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
     };
     let mut measured: Vec<Measured> = Vec::new();
     let mut observe_s = Vec::new();
-    let rows_num = {
+    let (rows_num, _) = {
         let mut env = Env {
             alg: &mut dalg,
             params: &params,
@@ -397,7 +396,7 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
     let syms = Symbols { nl, ns, m };
 
     // pass 2: symbolic
-    let rows = symbolic_rows(def, &params, &measured, &mut PolyAlg { syms })?;
+    let (rows, spans) = symbolic_rows(def, &params, &measured, &mut PolyAlg { syms })?;
     // pass 3: symbolic, factored (the same items, λ expanded, the rest kept)
     let factored = {
         let mut lalg = LamAlg {
@@ -406,13 +405,12 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
         };
         symbolic_rows(def, &params, &measured, &mut lalg)
             .ok()
-            .map(|rows| Factored {
+            .map(|(rows, _)| Factored {
                 dag: lalg.dag,
                 rows,
             })
     };
-    for row in &rows {
-        let item_span = row.span;
+    for (row, &item_span) in rows.iter().zip(&spans) {
         for (what, poly) in [("p", &row.p), ("z", &row.z)] {
             if poly.depends_on(|v| syms.is_lambda(v)) {
                 continue;
