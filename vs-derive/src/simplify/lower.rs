@@ -303,6 +303,10 @@ impl<'b> Lowerer<'b> {
         let start = self.b.len();
         let g = self.greedy(q.clone());
         let gc = self.b.marginal_ops(g, start);
+        if gc <= ALT_MARGIN {
+            // an alternative must save more than ALT_MARGIN of greedy's gc operations
+            return g;
+        }
         let end = self.b.len();
         let mut best: Option<(usize, u8)> = None;
         for alt in [1u8, 2] {
