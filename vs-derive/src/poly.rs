@@ -328,9 +328,12 @@ impl Mono {
 }
 
 /// A sparse polynomial `Σ c_m m` with rational coefficients.
+///
+/// Stored as its terms sorted by monomial, each monomial once, no zero coefficient
+/// (so equal polynomials are equal values, and sums merge in one pass).
 #[derive(Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug, Default)]
 pub struct Poly {
-    terms: BTreeMap<Mono, Rat>,
+    terms: Vec<(Mono, Rat)>,
 }
 
 impl Poly {
@@ -340,9 +343,7 @@ impl Poly {
     }
     /// A constant.
     pub fn constant(c: Rat) -> Poly {
-        let mut p = Poly::zero();
-        p.add_term(Mono::one(), c);
-        p
+        Poly::term(Mono::one(), c)
     }
     /// A single variable.
     pub fn var(v: Var) -> Poly {
@@ -350,9 +351,25 @@ impl Poly {
     }
     /// `c · m`.
     pub fn term(m: Mono, c: Rat) -> Poly {
-        let mut p = Poly::zero();
-        p.add_term(m, c);
-        p
+        if c.is_zero() {
+            return Poly::zero();
+        }
+        Poly {
+            terms: vec![(m, c)],
+        }
+    }
+    /// The polynomial of terms in any order, equal monomials added up.
+    fn from_terms(mut t: Vec<(Mono, Rat)>) -> Poly {
+        t.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut out: Vec<(Mono, Rat)> = Vec::with_capacity(t.len());
+        for (m, c) in t {
+            match out.last_mut() {
+                Some(last) if last.0 == m => last.1 = last.1.add(c),
+                _ => out.push((m, c)),
+            }
+        }
+        out.retain(|(_, c)| !c.is_zero());
+        Poly { terms: out }
     }
     /// Number of terms.
     pub fn len(&self) -> usize {
@@ -368,44 +385,57 @@ impl Poly {
     }
     /// The constant value, if the polynomial is constant.
     pub fn as_constant(&self) -> Option<Rat> {
-        match self.terms.len() {
-            0 => Some(Rat::ZERO),
-            1 => {
-                let (m, c) = self.terms.iter().next()?;
-                m.0.is_empty().then_some(*c)
-            }
+        match self.terms.as_slice() {
+            [] => Some(Rat::ZERO),
+            [(m, c)] => m.0.is_empty().then_some(*c),
             _ => None,
         }
     }
     /// Terms in canonical (sorted) order.
     pub fn terms(&self) -> impl Iterator<Item = (&Mono, &Rat)> {
-        self.terms.iter()
+        self.terms.iter().map(|(m, c)| (m, c))
     }
     /// Add `c · m` in place.
     pub fn add_term(&mut self, m: Mono, c: Rat) {
         if c.is_zero() {
             return;
         }
-        use std::collections::btree_map::Entry;
-        match self.terms.entry(m) {
-            Entry::Vacant(v) => {
-                v.insert(c);
-            }
-            Entry::Occupied(mut o) => {
-                let n = o.get().add(c);
+        match self.terms.binary_search_by(|(k, _)| k.cmp(&m)) {
+            Ok(i) => {
+                let n = self.terms[i].1.add(c);
                 if n.is_zero() {
-                    o.remove();
+                    self.terms.remove(i);
                 } else {
-                    *o.get_mut() = n;
+                    self.terms[i].1 = n;
                 }
             }
+            Err(i) => self.terms.insert(i, (m, c)),
         }
     }
     /// Add another polynomial in place.
     pub fn add_assign(&mut self, o: &Poly) {
-        for (m, c) in &o.terms {
-            self.add_term(m.clone(), *c);
+        if o.terms.is_empty() {
+            return;
         }
+        let a = std::mem::take(&mut self.terms);
+        let mut out = Vec::with_capacity(a.len() + o.terms.len());
+        let mut b = o.terms.iter().peekable();
+        for (m, c) in a {
+            while let Some((m2, c2)) = b.next_if(|(m2, _)| *m2 < m) {
+                out.push((m2.clone(), *c2));
+            }
+            match b.next_if(|(m2, _)| *m2 == m) {
+                Some((_, c2)) => {
+                    let n = c.add(*c2);
+                    if !n.is_zero() {
+                        out.push((m, n));
+                    }
+                }
+                None => out.push((m, c)),
+            }
+        }
+        out.extend(b.cloned());
+        self.terms = out;
         peak(self.terms.len());
         if self.terms.len() > MAX_TERMS {
             note(Trouble::TooManyTerms(self.terms.len()));
@@ -421,26 +451,29 @@ impl Poly {
             note(Trouble::TooManyTerms(bound));
             return Poly::zero();
         }
-        let mut out = Poly::zero();
+        let mut t = Vec::with_capacity(bound);
         for (m1, c1) in &self.terms {
             for (m2, c2) in &o.terms {
-                out.add_term(m1.mul(m2), c1.mul(*c2));
+                t.push((m1.mul(m2), c1.mul(*c2)));
             }
         }
-        out
+        Poly::from_terms(t)
     }
     /// Multiply by a rational constant.
     pub fn scale(&self, c: Rat) -> Poly {
         if c.is_zero() {
             return Poly::zero();
         }
-        Poly {
+        let mut p = Poly {
             terms: self
                 .terms
                 .iter()
                 .map(|(m, k)| (m.clone(), k.mul(c)))
                 .collect(),
-        }
+        };
+        // (a product is zero only where the exact arithmetic overflowed)
+        p.terms.retain(|(_, c)| !c.is_zero());
+        p
     }
     /// Negation.
     pub fn neg(&self) -> Poly {
@@ -456,22 +489,22 @@ impl Poly {
     }
     /// Partial derivative with respect to `v`.
     pub fn diff(&self, v: Var) -> Poly {
-        let mut out = Poly::zero();
+        let mut t = Vec::new();
         for (m, c) in &self.terms {
             let e = m.exp(v);
             if e > 0 {
                 let dm = m.div_var(v).expect("exponent checked");
-                out.add_term(dm, c.mul(Rat::int(e as i128)));
+                t.push((dm, c.mul(Rat::int(e as i128))));
             }
         }
-        out
+        Poly::from_terms(t)
     }
     /// Variables that occur, sorted.
     pub fn vars(&self) -> Vec<Var> {
         let mut vs: Vec<Var> = self
             .terms
-            .keys()
-            .flat_map(|m| m.0.iter().map(|&(v, _)| v))
+            .iter()
+            .flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v))
             .collect();
         vs.sort_unstable();
         vs.dedup();
@@ -479,30 +512,36 @@ impl Poly {
     }
     /// Does any term contain a variable satisfying `pred`?
     pub fn depends_on(&self, pred: impl Fn(Var) -> bool) -> bool {
-        self.terms.keys().any(|m| m.0.iter().any(|&(v, _)| pred(v)))
+        self.terms
+            .iter()
+            .any(|(m, _)| m.0.iter().any(|&(v, _)| pred(v)))
     }
     /// Group the terms by the part of their monomial made of variables
     /// satisfying `pred`: `self = Σ_k key_k · coef_k`, returned sorted by key.
     pub fn collect_by(&self, pred: impl Fn(Var) -> bool) -> BTreeMap<Mono, Poly> {
-        let mut out: BTreeMap<Mono, Poly> = BTreeMap::new();
+        let mut groups: BTreeMap<Mono, Vec<(Mono, Rat)>> = BTreeMap::new();
         for (m, c) in &self.terms {
             let (key, rest) = m.split(&pred);
-            out.entry(key).or_default().add_term(rest, *c);
+            groups.entry(key).or_default().push((rest, *c));
         }
-        out
+        groups
+            .into_iter()
+            .map(|(k, t)| (k, Poly::from_terms(t)))
+            .filter(|(_, p)| !p.is_zero())
+            .collect()
     }
     /// Coefficient of `v¹` in a polynomial that is at most linear in `v`
     /// (terms of higher degree in `v` are a caller bug and are reported as `None`).
     pub fn linear_coeff(&self, v: Var) -> Option<Poly> {
-        let mut out = Poly::zero();
+        let mut t = Vec::new();
         for (m, c) in &self.terms {
             match m.exp(v) {
                 0 => {}
-                1 => out.add_term(m.div_var(v).expect("checked"), *c),
+                1 => t.push((m.div_var(v).expect("checked"), *c)),
                 _ => return None,
             }
         }
-        Some(out)
+        Some(Poly::from_terms(t))
     }
     /// Substitute polynomials for some variables (`map(v)` returns `Some(p)` to replace `v`).
     pub fn substitute(&self, map: &dyn Fn(Var) -> Option<Poly>) -> Poly {
