@@ -342,6 +342,8 @@ SAMPLE = ["--sample-size", "64"]
 REPEAT = 3
 RUST_BENCHES = [
     ("generate", ["-p", "vs-derive", "--bench", "generate"], []),
+    # the generator's CPU time: its worker threads off (VS_DERIVE_THREADS, limits::threads)
+    ("generate_1thread", ["-p", "vs-derive", "--bench", "generate"], ["builder_all"]),
     ("generated", ["-p", "vs-tests", "--bench", "generated"], SAMPLE),
     ("controller", ["-p", "vs-tests", "--bench", "controller"], SAMPLE),
     ("sim", ["-p", "vs-tests", "--bench", "tick"], ["sim"]),
@@ -364,7 +366,8 @@ def step_rust(only=None):
     for name, args, filt in RUST_BENCHES:
         if only and name not in only:
             continue
-        res[name], _ = bench_min(["cargo", "bench", *args, "--", *filt], name)
+        env = dict(os.environ, VS_DERIVE_THREADS="1") if name.endswith("_1thread") else None
+        res[name], _ = bench_min(["cargo", "bench", *args, "--", *filt], name, env=env)
     save("rust", res)
     save("machine", {"text": machine()})
 
@@ -734,8 +737,22 @@ def report():
             L.append(f"| {f} | {fmt_ns(gen.get(f'feature::{f}'))} | "
                      + " | ".join(fmt_ns(gf.get(f"{f}::{fn}"))
                                   for fn in ["observe"] + FUNCS) + " |")
-        L.append(f"| **all nine** | **{fmt_ns(gen.get('all_builtins'))}** | | | | | |")
+        L.append(f"| all nine, one after the other (`all_builtins`) | "
+                 f"{fmt_ns(gen.get('all_builtins'))} | | | | | |")
+        g1 = rust.get("generate_1thread", {})
+        L.append(f"| **all nine, as the build script** (`builder_all`, {os.cpu_count()} threads) | "
+                 f"**{fmt_ns(gen.get('builder_all'))}** | | | | | |")
+        L.append(f"| all nine, as the build script, one thread (CPU time) | "
+                 f"{fmt_ns(g1.get('builder_all'))} | | | | | |")
         L.append("")
+        ba = gen.get("builder_all")
+        if ba is not None:
+            targets.append(("generation of the nine built-ins ≤ 100 ms (release, as the build "
+                            "script runs it)",
+                            f"{fmt_ns(ba)} ({os.cpu_count()} threads), "
+                            f"{fmt_ns(g1.get('builder_all'))} on one thread",
+                            ba <= 100e6,
+                            "see the generation notes in the README"))
 
     T = ["### Targets", "", "| target | measured | | why missed |", "|---|---|---|---|"]
     for name, val, ok, *why in targets:
