@@ -208,5 +208,9 @@ fn a_feature_that_is_not_an_image_quantity_has_no_from_image() {
         let code = vs_derive::generate_str(src, None, None).unwrap();
         assert!(!code.contains("pub fn from_image"), "{src}");
         assert!(code.contains("NOT_IMAGE: Option<&str> = Some("), "{src}");
+        // with the runtime's trait, whose `from_image` says `NotImage`: Rust that parses
+        let code = vs_derive::generate_str(src, None, Some("::vs_runtime")).unwrap();
+        syn::parse_file(&code).unwrap_or_else(|e| panic!("{src}: {e}"));
+        assert!(code.contains("ImageError::NotImage"), "{src}");
     }
 }

@@ -144,9 +144,10 @@ impl Writer {
         self.col = 0;
     }
 
-    /// `///` lines of a doc text at `indent` (a line per line of `text`).
+    /// `///` lines of a doc text at `indent` (a line per line of `text`; a carriage
+    /// return, which a doc comment may not hold, becomes a space).
     pub fn doc(&mut self, indent: usize, text: &str) {
-        for l in text.lines() {
+        for l in text.replace('\r', " ").lines() {
             if l.is_empty() {
                 self.line(indent, "///");
             } else {
@@ -256,5 +257,15 @@ mod tests {
             "{s}"
         );
         assert!(s.ends_with("            z,\n        ]\n"), "{s}");
+    }
+
+    #[test]
+    fn doc_text_becomes_doc_comment_lines() {
+        let mut w = Writer::new();
+        w.doc(4, "first\n\n second\rthird");
+        assert_eq!(
+            w.finish(),
+            "    /// first\n    ///\n    ///  second third\n"
+        );
     }
 }
