@@ -260,6 +260,15 @@ fn smaller(kept: Function, factored: Option<Function>) -> Function {
 /// Whether `a` and `b` give the same outputs at three pseudo-random points (every
 /// variable in [−1, 1]), to 1e-9 of the largest output.
 fn agrees(a: &Function, b: &Function) -> bool {
+    same_values(&|val| a.eval(val), &|val| b.eval(val))
+}
+
+/// Values of a function at the point `val`.
+type Values<'a> = &'a dyn Fn(&dyn Fn(Var) -> f64) -> Vec<f64>;
+
+/// Whether `a` and `b` give the same values at three pseudo-random points (every
+/// variable in [−1, 1]), to 1e-9 of `b`'s largest.
+fn same_values(a: Values, b: Values) -> bool {
     (0..3u64).all(|trial| {
         let val = |v: Var| {
             let mut z = (u64::from(v) + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (trial << 40);
@@ -267,9 +276,41 @@ fn agrees(a: &Function, b: &Function) -> bool {
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        let (x, y) = (a.eval(&val), b.eval(&val));
+        let (x, y) = (a(&val), b(&val));
         let scale = y.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
         x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| (p - q).abs() <= 1e-9 * scale)
+    })
+}
+
+/// `y_c` simplified in eq. 16's form ([`crate::derive::Derived::y_c_weighted`]: each
+/// row's `b_i Δy_i` weights computed once, not expanded into every term), the weights
+/// then replaced by their expressions; checked against the expanded polynomials
+/// `polys` at random points, and built from those when it does not match.
+fn regressor(
+    feature: &str,
+    syms: &crate::symbols::Symbols,
+    weighted: &[Vec<Poly>],
+    polys: Vec<Poly>,
+) -> Result<Function> {
+    let kind = FunctionKind::YC;
+    let f = poly_function(feature, kind, kind.inputs(), weighted.concat())?;
+    let (dag, roots) = f
+        .dag
+        .substituted(&f.roots, |to, v| crate::derive::weight_node(to, syms, v));
+    let f = Function {
+        ops: dag.ops(&roots),
+        dag,
+        roots,
+        polys: None,
+        ..f
+    };
+    let eval_polys = |val: &dyn Fn(Var) -> f64| polys.iter().map(|p| p.eval(val)).collect();
+    if !same_values(&|val| f.eval(val), &eval_polys) {
+        return poly_function(feature, kind, kind.inputs(), polys);
+    }
+    Ok(Function {
+        polys: Some(polys),
+        ..f
     })
 }
 
@@ -321,7 +362,11 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     type Job = std::result::Result<Function, crate::error::Detached>;
     let best = |(kind, polys): (FunctionKind, Vec<Poly>)| -> (Job, usize) {
         let f = (|| {
-            let expanded = poly_function(name, kind, kind.inputs(), polys)?;
+            let expanded = if kind == F::YC {
+                regressor(name, &m.syms, &d.y_c_weighted, polys)?
+            } else {
+                poly_function(name, kind, kind.inputs(), polys)?
+            };
             if kind == F::ThetaOf {
                 return Ok(expanded);
             }

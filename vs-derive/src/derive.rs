@@ -13,7 +13,7 @@
 //!   `Y_c` (6 × dim θ, eq. 16), `W`, `ζ` (eq. 20–21).
 use crate::identify::{Overflow, Structural};
 use crate::model::Model;
-use crate::poly::{Mono, Poly, Rat};
+use crate::poly::{Mono, Poly, Rat, Var};
 use crate::reduce::{Parameterization, Reduced, Reduction};
 use crate::symbols::{Sym, Symbols};
 
@@ -39,6 +39,10 @@ pub struct Derived {
     pub dz: Vec<Vec<Poly>>,
     /// `Y_c[j][k]`, over y, Δy and b variables.
     pub y_c: Vec<Vec<Poly>>,
+    /// `Y_c[j][k]` as eq. 16 writes it, `Σ_i w2_i ∂η_ik/∂ξ_j − w1_i ∂ξ_ik/∂ξ_j`, over
+    /// the row weights ([`weight_var`]) instead of y, Δy and b: the same values, with
+    /// each row's `b_i Δy_i` factors computed once instead of expanded into every term.
+    pub y_c_weighted: Vec<Vec<Poly>>,
     /// `W[i][k] = y_i η_ik − ξ_ik`.
     pub w: Vec<Vec<Poly>>,
     /// `ζ_i = y_i γ_i − ς_i`.
@@ -379,6 +383,20 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, De
                 .collect()
         })
         .collect();
+    let y_c_weighted: Vec<Vec<Poly>> = (0..6)
+        .map(|j| {
+            (0..pdim)
+                .map(|k| {
+                    let mut acc = Poly::zero();
+                    for i in 0..m {
+                        acc.add_assign(&dxi[i][k][j].mul(&Poly::var(weight_var(i, false))).neg());
+                        acc.add_assign(&deta[i][k][j].mul(&Poly::var(weight_var(i, true))));
+                    }
+                    acc
+                })
+                .collect()
+        })
+        .collect();
     let w: Vec<Vec<Poly>> = (0..m)
         .map(|i| {
             (0..pdim)
@@ -400,11 +418,47 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, De
         a_c,
         dz,
         y_c,
+        y_c_weighted,
         w,
         zeta,
         theta_of,
         reduction,
         homogeneous,
+    })
+}
+
+/// First variable id of the regressor's row weights, far above the model's variables
+/// (and the atoms of [`crate::factored`]); not an input of any generated function.
+pub const WEIGHT_BASE: Var = 1 << 30;
+
+/// The row weights of eq. 16, `Y_c[j][k] = Σ_i w2_i ∂η_ik/∂ξ_j − w1_i ∂ξ_ik/∂ξ_j`:
+/// `w1_i = b_i Δy_i` (`second` false) and `w2_i = b_i Δy_i (y_i − Δy_i / 2)`, from
+/// `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ` with
+/// `A_c^(k)[i][j] = ∂ξ_ik/∂ξ_j − y_i ∂η_ik/∂ξ_j`.
+pub fn weight_var(i: usize, second: bool) -> Var {
+    WEIGHT_BASE + 2 * i as Var + Var::from(second)
+}
+
+/// The expression of weight variable `v` ([`weight_var`]) in `dag`, over the inputs
+/// y, Δy and b; `None` if `v` is not a weight.
+pub fn weight_node(
+    dag: &mut crate::expr::Dag,
+    syms: &Symbols,
+    v: Var,
+) -> Option<crate::expr::NodeId> {
+    use crate::expr::Node;
+    let w = v.checked_sub(WEIGHT_BASE)?;
+    let i = (w / 2) as usize;
+    let mut input = |s: Sym| dag.add(Node::Input(syms.var(s)));
+    let (b, dy, y) = (input(Sym::B(i)), input(Sym::Dy(i)), input(Sym::Y(i)));
+    let bdy = dag.add(Node::Mul(vec![b, dy]));
+    Some(if w % 2 == 1 {
+        let half = dag.add(Node::Const(Rat::new(1, 2)));
+        let hdy = dag.add(Node::Mul(vec![half, dy]));
+        let d = dag.add(Node::Sub(y, hdy));
+        dag.add(Node::Mul(vec![bdy, d]))
+    } else {
+        bdy
     })
 }
 

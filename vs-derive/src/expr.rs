@@ -184,6 +184,32 @@ impl Dag {
         (0..self.nodes.len()).filter(|&i| seen[i]).collect()
     }
 
+    /// The part of the DAG that `roots` need, with inputs replaced: `input(to, v)`
+    /// returns the node in `to` that stands for input `v` (or `None` to keep it an
+    /// input). Returns the new DAG and the roots' ids in it.
+    pub fn substituted(
+        &self,
+        roots: &[NodeId],
+        mut input: impl FnMut(&mut Dag, Var) -> Option<NodeId>,
+    ) -> (Dag, Vec<NodeId>) {
+        let mut new_id = vec![usize::MAX; self.nodes.len()];
+        let mut out = Dag::new();
+        for id in self.reachable(roots) {
+            new_id[id] = match &self.nodes[id] {
+                Node::Input(v) => match input(&mut out, *v) {
+                    Some(n) => n,
+                    None => out.add(Node::Input(*v)),
+                },
+                node => {
+                    let node = node.map_ids(|o| new_id[o]);
+                    out.add(node)
+                }
+            };
+        }
+        let roots = roots.iter().map(|r| new_id[*r]).collect();
+        (out, roots)
+    }
+
     /// The part of the DAG that `roots` need, as a DAG of its own (nodes in the same
     /// order) and the roots' ids in it.
     pub fn restricted(&self, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {

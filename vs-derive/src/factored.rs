@@ -131,6 +131,11 @@ fn function(kind: FunctionKind, dag: &Dag, roots: &[NodeId]) -> Function {
 /// First variable id of the atoms (far above the model's variables).
 const ATOM_BASE: Var = 1 << 24;
 
+/// Is `v` an atom (not a model variable, not a weight)?
+fn is_atom(v: Var) -> bool {
+    (ATOM_BASE..crate::derive::WEIGHT_BASE).contains(&v)
+}
+
 /// The two-level form of the factored model: atoms (DAG nodes standing for one
 /// variable each in the outer polynomials) and their twist derivatives.
 struct Atoms {
@@ -279,7 +284,7 @@ impl Atoms {
         let syms = self.syms;
         let mut out = Poly::zero();
         for v in p.vars() {
-            let rate = if v >= ATOM_BASE {
+            let rate = if is_atom(v) {
                 let n = self.nodes[(v - ATOM_BASE) as usize];
                 let d = self.deriv(n, j)?;
                 self.poly(d, false)?
@@ -430,15 +435,19 @@ impl TwoLevel {
             }
             FunctionKind::YC => {
                 // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
-                let half = Rat::new(1, 2);
+                //           = Σ_i w2_i ∂η_ik/∂ξ_j − w1_i ∂ξ_ik/∂ξ_j, over the row
+                // weights (crate::derive::weight_var), as derive.rs's y_c_weighted
                 for j in 0..6 {
                     for k in 0..pdim {
                         let mut acc = Poly::zero();
                         for i in 0..self.m {
-                            let bdy = var(Sym::B(i)).mul(&var(Sym::Dy(i)));
-                            acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
-                            let deta = &dr[i][j].1[k];
-                            acc.add_assign(&deta.mul(&bdy).mul(&var(Sym::Dy(i))).scale(half).neg());
+                            let (dxi, deta, ..) = &dr[i][j];
+                            let (w1, w2) = (
+                                crate::derive::weight_var(i, false),
+                                crate::derive::weight_var(i, true),
+                            );
+                            acc.add_assign(&dxi[k].mul(&Poly::var(w1)).neg());
+                            acc.add_assign(&deta[k].mul(&Poly::var(w2)));
                         }
                         polys.push(acc);
                     }
@@ -450,7 +459,7 @@ impl TwoLevel {
         let mut used: Vec<NodeId> = polys
             .iter()
             .flat_map(|p| p.vars())
-            .filter(|&v| v >= ATOM_BASE)
+            .filter(|&v| is_atom(v))
             .map(|v| at.nodes[(v - ATOM_BASE) as usize])
             .collect();
         used.sort_unstable();
@@ -463,22 +472,15 @@ impl TwoLevel {
         if crate::poly::take_trouble().is_some() {
             return None;
         }
-        let mut dag = Dag::new();
         let mut copied: FxHashMap<NodeId, NodeId> = FxHashMap::default();
-        let mut map_outer = vec![0; outer.len()];
-        for id in outer.reachable(&oroots) {
-            map_outer[id] = match outer.node(id) {
-                Node::Input(v) if *v >= ATOM_BASE => {
-                    let n = at.nodes[(v - ATOM_BASE) as usize];
-                    copy_into(&at.alg.dag, n, &mut dag, &mut copied)
-                }
-                node => {
-                    let node = node.map_ids(|x| map_outer[x]);
-                    dag.add(node)
-                }
-            };
-        }
-        let roots: Vec<NodeId> = oroots.iter().map(|r| map_outer[*r]).collect();
+        let (dag, roots) = outer.substituted(&oroots, |to, v| {
+            if is_atom(v) {
+                let n = at.nodes[(v - ATOM_BASE) as usize];
+                Some(copy_into(&at.alg.dag, n, to, &mut copied))
+            } else {
+                crate::derive::weight_node(to, &syms, v)
+            }
+        });
         Some(function(kind, &dag, &roots))
     }
 }
