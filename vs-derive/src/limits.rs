@@ -71,6 +71,7 @@ pub fn parallel_map<T: Send, R: Send>(jobs: Vec<T>, f: impl Fn(T) -> R + Sync) -
     if n <= 1 || IN_JOB.with(|j| j.get()) {
         return jobs.into_iter().map(f).collect();
     }
+    let count = jobs.len();
     let queue = Mutex::new(jobs.into_iter().enumerate());
     let results = Mutex::new(Vec::new());
     let work = || {
@@ -95,6 +96,8 @@ pub fn parallel_map<T: Send, R: Send>(jobs: Vec<T>, f: impl Fn(T) -> R + Sync) -
         with_stack(work);
     });
     let mut out = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    // (a job that panics panics the scope above: every job has its result here)
+    assert_eq!(out.len(), count, "one result per job");
     out.sort_by_key(|(i, _)| *i);
     out.into_iter().map(|(_, r)| r).collect()
 }
