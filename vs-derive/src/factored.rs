@@ -68,6 +68,9 @@ impl<'a> Input<'a> {
 /// `ẑ_i = Σ_k η_ik θ_k + γ_i`; `W[i][k] = y_i η_ik − ξ_ik` and `ζ_i = y_i γ_i − ς_i`.
 /// `None` without factored rows, or for another kind.
 pub(crate) fn direct(input: &Input, kind: FunctionKind) -> Option<Function> {
+    if !matches!(kind, FunctionKind::ZHat | FunctionKind::WZeta) {
+        return None;
+    }
     let mut alg = input.alg();
     let zero = alg.dag.constant(Rat::ZERO);
     let one = Mono::one();
