@@ -564,8 +564,11 @@ impl Poly {
         self.terms
             .iter()
             .map(|(m, c)| {
-                m.0.iter()
-                    .fold(c.to_f64(), |acc, &(v, e)| acc * val(v).powi(e as i32))
+                m.0.iter().fold(c.to_f64(), |acc, &(v, e)| {
+                    // (powi of 1 is the value itself: skip the call)
+                    let x = val(v);
+                    acc * if e == 1 { x } else { x.powi(e as i32) }
+                })
             })
             .sum()
     }

@@ -118,13 +118,17 @@ impl Sampler {
                 _ => f64::NAN,
             }
         };
-        let obs =
-            |roots: &[crate::expr::NodeId]| model.observe.eval(roots, &|v| base_val(syms.sym(v)));
-        let (yv, sv, zv) = (
-            obs(&model.observe_y),
-            obs(&model.observe_s),
-            obs(&model.observe_z),
-        );
+        // y, s and z in one pass over the observe DAG
+        let roots: Vec<crate::expr::NodeId> =
+            [&model.observe_y, &model.observe_s, &model.observe_z]
+                .into_iter()
+                .flatten()
+                .copied()
+                .collect();
+        let mut all = model.observe.eval(&roots, &|v| base_val(syms.sym(v)));
+        let zv = all.split_off(model.observe_y.len() + model.observe_s.len());
+        let sv = all.split_off(model.observe_y.len());
+        let yv = all;
         if yv.iter().chain(&sv).any(|x| !x.is_finite())
             || zv.iter().any(|z| z.is_nan() || z.abs() <= 1e-6)
         {
