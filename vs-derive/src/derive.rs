@@ -325,8 +325,6 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, De
 
     let th = |k: usize| Poly::var(syms.var(Sym::Theta(k)));
     let y = |i: usize| Poly::var(syms.var(Sym::Y(i)));
-    let dy = |i: usize| Poly::var(syms.var(Sym::Dy(i)));
-    let b = |i: usize| Poly::var(syms.var(Sym::B(i)));
     let affine = |c: &[Poly], c0: &Poly| {
         let mut acc = c0.clone();
         for (k, ck) in c.iter().enumerate() {
@@ -366,34 +364,13 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, De
         a_c.push(arow);
         dz.push(drow);
     }
-    // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
-    let half = Rat::new(1, 2);
-    let y_c: Vec<Vec<Poly>> = (0..6)
-        .map(|j| {
-            (0..pdim)
-                .map(|k| {
-                    let mut acc = Poly::zero();
-                    for i in 0..m {
-                        let bdy = b(i).mul(&dy(i));
-                        acc.add_assign(&ack(i, k, j).mul(&bdy).neg());
-                        acc.add_assign(&deta[i][k][j].mul(&bdy).mul(&dy(i)).scale(half).neg());
-                    }
-                    acc
-                })
-                .collect()
-        })
-        .collect();
-    let y_c_weighted: Vec<Vec<Poly>> = (0..6)
-        .map(|j| {
-            (0..pdim)
-                .map(|k| {
-                    let mut acc = Poly::zero();
-                    for i in 0..m {
-                        acc.add_assign(&dxi[i][k][j].mul(&Poly::var(weight_var(i, false))).neg());
-                        acc.add_assign(&deta[i][k][j].mul(&Poly::var(weight_var(i, true))));
-                    }
-                    acc
-                })
+    // Y_c in eq. 16's form over the row weights, and expanded: the weights substituted
+    let y_c_weighted = weighted_regressor(m, pdim, |i, k, j| (&dxi[i][k][j], &deta[i][k][j]));
+    let y_c: Vec<Vec<Poly>> = y_c_weighted
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|p| p.substitute(&|v| weight(&mut crate::model::PolyAlg { syms }, v)))
                 .collect()
         })
         .collect();
@@ -439,27 +416,61 @@ pub fn weight_var(i: usize, second: bool) -> Var {
     WEIGHT_BASE + 2 * i as Var + Var::from(second)
 }
 
-/// The expression of weight variable `v` ([`weight_var`]) in `dag`, over the inputs
-/// y, Δy and b; `None` if `v` is not a weight.
+/// The value of weight variable `v` ([`weight_var`]) in `alg`, over y, Δy and b;
+/// `None` if `v` is not a weight.
+pub fn weight<A: crate::model::Algebra>(alg: &mut A, v: Var) -> Option<A::S> {
+    let w = v.checked_sub(WEIGHT_BASE)?;
+    let i = (w / 2) as usize;
+    let (b, dy) = (alg.sym(Sym::B(i)), alg.sym(Sym::Dy(i)));
+    let bdy = alg.mul(&b, &dy);
+    if w % 2 == 0 {
+        return Some(bdy);
+    }
+    let (y, half) = (alg.sym(Sym::Y(i)), alg.constant(Rat::new(1, 2)));
+    let hdy = alg.mul(&half, &dy);
+    let d = alg.sub(&y, &hdy);
+    Some(alg.mul(&bdy, &d))
+}
+
+/// [`weight`] as a node of `dag`.
 pub fn weight_node(
     dag: &mut crate::expr::Dag,
     syms: &Symbols,
     v: Var,
 ) -> Option<crate::expr::NodeId> {
-    use crate::expr::Node;
-    let w = v.checked_sub(WEIGHT_BASE)?;
-    let i = (w / 2) as usize;
-    let mut input = |s: Sym| dag.add(Node::Input(syms.var(s)));
-    let (b, dy, y) = (input(Sym::B(i)), input(Sym::Dy(i)), input(Sym::Y(i)));
-    let bdy = dag.add(Node::Mul(vec![b, dy]));
-    Some(if w % 2 == 1 {
-        let half = dag.add(Node::Const(Rat::new(1, 2)));
-        let hdy = dag.add(Node::Mul(vec![half, dy]));
-        let d = dag.add(Node::Sub(y, hdy));
-        dag.add(Node::Mul(vec![bdy, d]))
-    } else {
-        bdy
-    })
+    let mut alg = crate::model::DagAlg {
+        syms: *syms,
+        dag: std::mem::take(dag),
+    };
+    let n = weight(&mut alg, v);
+    *dag = alg.dag;
+    n
+}
+
+/// Eq. 16 over the row weights ([`weight_var`]): `Y_c[j][k] = Σ_i w2_i ∂η_ik/∂ξ_j −
+/// w1_i ∂ξ_ik/∂ξ_j` (6 rows of `pdim`), from `partials(i, k, j) = (∂ξ_ik/∂ξ_j,
+/// ∂η_ik/∂ξ_j)` of the `m` rows, in whichever polynomials they are written (the
+/// expanded ones here, the factored form's outer ones in [`crate::factored`]).
+pub(crate) fn weighted_regressor<'p>(
+    m: usize,
+    pdim: usize,
+    partials: impl Fn(usize, usize, usize) -> (&'p Poly, &'p Poly),
+) -> Vec<Vec<Poly>> {
+    (0..6)
+        .map(|j| {
+            (0..pdim)
+                .map(|k| {
+                    let mut acc = Poly::zero();
+                    for i in 0..m {
+                        let (dxi, deta) = partials(i, k, j);
+                        acc.add_assign(&dxi.mul(&Poly::var(weight_var(i, false))).neg());
+                        acc.add_assign(&deta.mul(&Poly::var(weight_var(i, true))));
+                    }
+                    acc
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Readable name of a λ-monomial, e.g. `x1.x*x2.y`, `u1.z^2`.

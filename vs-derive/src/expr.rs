@@ -213,14 +213,7 @@ impl Dag {
     /// The part of the DAG that `roots` need, as a DAG of its own (nodes in the same
     /// order) and the roots' ids in it.
     pub fn restricted(&self, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
-        let mut new_id = vec![usize::MAX; self.nodes.len()];
-        let mut out = Dag::new();
-        for id in self.reachable(roots) {
-            let node = self.nodes[id].map_ids(|o| new_id[o]);
-            new_id[id] = out.add(node);
-        }
-        let roots = roots.iter().map(|r| new_id[*r]).collect();
-        (out, roots)
+        self.substituted(roots, |_, _| None)
     }
 
     /// Operand ids of node `id` ([`Node::operands`]).

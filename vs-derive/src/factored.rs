@@ -312,8 +312,6 @@ type RowPolys = (Vec<Poly>, Vec<Poly>, Poly, Poly);
 /// functions: the atoms, each row's outer polynomials and their six twist derivatives.
 pub(crate) struct TwoLevel {
     at: Atoms,
-    /// Number of rows of y.
-    m: usize,
     /// Dimension of θ.
     pdim: usize,
     rows: Vec<RowPolys>,
@@ -361,7 +359,6 @@ impl TwoLevel {
         let dr = rows.iter().map(|r| at.row_derivatives(r)).collect();
         Some(TwoLevel {
             at,
-            m: input.rows.len(),
             pdim: input.theta.len(),
             rows,
             dr,
@@ -416,7 +413,7 @@ impl TwoLevel {
                 }
             }
             FunctionKind::AC | FunctionKind::DzDxi => {
-                for i in 0..self.m {
+                for i in 0..self.rows.len() {
                     for j in 0..6 {
                         let (_, deta, dvs, dgam) = &dr[i][j];
                         let mut acc = if kind == FunctionKind::AC {
@@ -437,24 +434,11 @@ impl TwoLevel {
                 }
             }
             FunctionKind::YC => {
-                // Y_c[j][k] = −Σ_i A_c^{(k)}[i][j] b_i Δy_i − ½ Σ_i Δy_i b_i Δy_i ∂η_ik/∂ξ_j
-                //           = Σ_i w2_i ∂η_ik/∂ξ_j − w1_i ∂ξ_ik/∂ξ_j, over the row
-                // weights (crate::derive::weight_var), as derive.rs's y_c_weighted
-                for j in 0..6 {
-                    for k in 0..pdim {
-                        let mut acc = Poly::zero();
-                        for i in 0..self.m {
-                            let (dxi, deta, ..) = &dr[i][j];
-                            let (w1, w2) = (
-                                crate::derive::weight_var(i, false),
-                                crate::derive::weight_var(i, true),
-                            );
-                            acc.add_assign(&dxi[k].mul(&Poly::var(w1)).neg());
-                            acc.add_assign(&deta[k].mul(&Poly::var(w2)));
-                        }
-                        polys.push(acc);
-                    }
-                }
+                // eq. 16 over the row weights, as derive.rs's y_c_weighted
+                let yc = crate::derive::weighted_regressor(self.rows.len(), pdim, |i, k, j| {
+                    (&dr[i][j].0[k], &dr[i][j].1[k])
+                });
+                polys.extend(yc.into_iter().flatten());
             }
             _ => return None,
         }

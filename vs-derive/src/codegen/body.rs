@@ -136,17 +136,12 @@ pub fn emit_with(
     let input = |v: Var| input(v).to_string();
     let (lets, roots) = emit_docs(dag, roots, &input, math);
     let tokens = |s: String| s.parse::<TokenStream>().expect("emitted code is Rust");
-    let flat = |d: &Doc| {
-        let mut s = String::new();
-        d.flat(&mut s);
-        s
-    };
     (
         lets.iter()
             .enumerate()
-            .map(|(k, d)| tokens(format!("let t{k} = {};", flat(d))))
+            .map(|(k, d)| tokens(format!("let t{k} = {};", d.flat_string())))
             .collect(),
-        roots.iter().map(|d| tokens(flat(d))).collect(),
+        roots.iter().map(|d| tokens(d.flat_string())).collect(),
     )
 }
 

@@ -64,7 +64,14 @@ impl Doc {
         }
     }
 
-    /// The one-line form.
+    /// The one-line form, as a string.
+    pub fn flat_string(&self) -> String {
+        let mut s = String::new();
+        self.flat(&mut s);
+        s
+    }
+
+    /// The one-line form, appended to `out`.
     pub fn flat(&self, out: &mut String) {
         match self {
             Doc::Text(s) => out.push_str(s),
@@ -160,10 +167,10 @@ impl Writer {
     /// starts on (continuation lines go 4 deeper), `trail` the width of what must
     /// follow it on its last line (a `;`, a `,`, closing brackets).
     pub fn doc_at(&mut self, d: &Doc, indent: usize, trail: usize) {
-        if self.col + d.width() + trail <= MARGIN {
-            let mut s = String::new();
-            d.flat(&mut s);
-            self.push(&s);
+        let width = d.width();
+        if self.col + width + trail <= MARGIN {
+            d.flat(&mut self.out);
+            self.col += width;
             return;
         }
         match d {
@@ -245,8 +252,7 @@ mod tests {
         let mut w = Writer::new();
         w.stmt(8, "", &list, "");
         let s = w.finish();
-        let mut flat = String::new();
-        list.flat(&mut flat);
+        let flat = list.flat_string();
         assert!(s.lines().all(|l| l.chars().count() <= MARGIN), "{s}");
         assert!(s.lines().count() > 3, "{s}");
         // the same code, only laid out: equal without whitespace

@@ -56,11 +56,24 @@ fn matrix(roots: Vec<Doc>, n: usize, rows: usize) -> Doc {
     array((0..rows).map(|_| array(it.by_ref().take(n))))
 }
 
-fn uses_kinv(f: &Function, syms: &Symbols) -> bool {
-    f.dag
-        .nodes()
+/// Does `dag` read K⁻¹ (so that the function needs `let ki = inv_k(k);`)?
+fn uses_kinv(dag: &crate::expr::Dag, syms: &Symbols) -> bool {
+    dag.nodes()
         .iter()
         .any(|n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))))
+}
+
+/// The Rust return type of a generated function.
+fn return_type(kind: FunctionKind) -> &'static str {
+    match kind {
+        FunctionKind::Observe => "Observation",
+        FunctionKind::ThetaOf => "[f64; THETA_DIM]",
+        FunctionKind::ZHat => "[f64; M]",
+        FunctionKind::AC | FunctionKind::DzDxi => "[[f64; 6]; M]",
+        FunctionKind::YC => "[[f64; THETA_DIM]; 6]",
+        FunctionKind::FromImage => "([f64; M], [f64; MEAS_DIM])",
+        FunctionKind::WZeta => "([[f64; THETA_DIM]; M], [f64; M])",
+    }
 }
 
 fn param_text(i: Input) -> &'static str {
@@ -320,10 +333,8 @@ pub fn module_source_with(c: &Compiled, runtime: Option<&RuntimePath>, math: bod
     );
     w.out_str(FIXED_ITEMS);
 
-    let any_kinv = c.all_functions().any(|f| uses_kinv(f, syms))
-        || model.observe.nodes().iter().any(
-            |n| matches!(n, crate::expr::Node::Input(v) if matches!(syms.sym(*v), Sym::Kinv(..))),
-        );
+    let any_kinv =
+        c.all_functions().any(|f| uses_kinv(&f.dag, syms)) || uses_kinv(&model.observe, syms);
     for f in c.all_functions() {
         function(&mut w, f, syms, mr, pd, math);
     }
@@ -346,8 +357,25 @@ pub fn module_source_with(c: &Compiled, runtime: Option<&RuntimePath>, math: bod
         } else {
             format!("            Err({rt}::feature::ImageError::NotImage)\n")
         };
+        w.out_str(&TRAIT_HEAD.replace("{rt}", &rt));
+        // the trait's functions call the module's, with the same parameters
+        // (all but `observe`, whose trait method adds the bounding box; `from_image`,
+        // not in ALL, checks its slice first: both in the templates)
+        for kind in FunctionKind::ALL.into_iter().skip(1) {
+            let params: Vec<&str> = kind.inputs().into_iter().map(param_text).collect();
+            signature(
+                &mut w,
+                BODY,
+                &format!("fn {}", kind.name()),
+                &params,
+                return_type(kind),
+            );
+            let args: Vec<&str> = params.iter().filter_map(|p| p.split(':').next()).collect();
+            w.line(BODY + 4, &format!("{}({})", kind.name(), args.join(", ")));
+            w.line(BODY, "}");
+        }
         w.out_str(
-            &TRAIT_IMPL
+            &TRAIT_TAIL
                 .replace("{rt}", &rt)
                 .replace("{from_image}", &from_image),
         );
@@ -359,7 +387,7 @@ pub fn module_source_with(c: &Compiled, runtime: Option<&RuntimePath>, math: bod
 /// One generated function: doc, signature, the `let` temporaries and the value.
 fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, math: body::Math) {
     let (lets, mut roots) = body::emit_docs(&f.dag, &f.roots, &render_var(syms, f.kind), math);
-    let (doc, ret, value) = match f.kind {
+    let (doc, value) = match f.kind {
         FunctionKind::Observe => {
             let pts = roots.split_off(2 * mr + syms.ns);
             let z = roots.split_off(mr + syms.ns);
@@ -379,18 +407,15 @@ fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, 
                  of every point parameter. `r`: camera rotation in the base frame, `t`: camera origin \
                  in the base frame (m), `k`: intrinsics (pixels). Used by the simulator; a real system \
                  gets y and s from its tracker.",
-                "Observation",
                 Doc::Block("Observation {", fields, "}"),
             )
         }
         FunctionKind::ThetaOf => (
             "θ of a guess of λ: the monomial map, times `G` in the reduced form (θ's order is `THETA_NAMES`).",
-            "[f64; THETA_DIM]",
             array(roots),
         ),
         FunctionKind::ZHat => (
             "Generalized depths ẑ = η θ + γ at θ (true depths at the true θ). `c = rᵀ t`.",
-            "[f64; M]",
             array(roots),
         ),
         FunctionKind::AC | FunctionKind::DzDxi => (
@@ -400,13 +425,11 @@ fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, 
             } else {
                 "∂ẑ_i/∂ξ (m × 6): how the generalized depth at θ changes along the camera twist ξ = (v, ω)."
             },
-            "[[f64; 6]; M]",
             matrix(roots, 6, mr),
         ),
         FunctionKind::YC => (
             "Regressor, camera form (6 × dim θ), eq. 16: `Y_c[:,k] = −A_c^(k)ᵀ B Δy − ½ Σ_i Δy_i (BΔy)_i ∂η_ik/∂ξ`, \
              so that the torque error of the estimate is `J_cᵀ Y_c (θ̂ − θ)`. `dy = y − y_d`, `b` the diagonal of B.",
-            "[[f64; THETA_DIM]; 6]",
             matrix(roots, pd, 6),
         ),
         FunctionKind::FromImage => {
@@ -419,7 +442,6 @@ fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, 
                  orthographic model); each up to a positive factor, lines and directions oriented as \
                  the model's. `k`: intrinsics (pixels). The generator checked that no output depends \
                  on what the image does not show (depths, a line's direction in its plane of sight).",
-                "([f64; M], [f64; MEAS_DIM])",
                 pair(array(roots), array(s)),
             )
         }
@@ -427,7 +449,6 @@ fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, 
             let z = roots.split_off(mr * pd);
             (
                 "W (m × dim θ) and ζ (m) of an image (eq. 20–21): `e = W θ̂ + ζ = W (θ̂ − θ)`, zero at the true θ.",
-                "([[f64; THETA_DIM]; M], [f64; M])",
                 pair(matrix(roots, pd, mr), array(z)),
             )
         }
@@ -442,8 +463,14 @@ fn function(w: &mut Writer, f: &Function, syms: &Symbols, mr: usize, pd: usize, 
     );
     w.line(ITEM, "#[inline]");
     let params: Vec<&str> = f.inputs.iter().map(|&i| param_text(i)).collect();
-    signature(w, ITEM, &format!("pub fn {}", f.name()), &params, ret);
-    if uses_kinv(f, syms) {
+    signature(
+        w,
+        ITEM,
+        &format!("pub fn {}", f.name()),
+        &params,
+        return_type(f.kind),
+    );
+    if uses_kinv(&f.dag, syms) {
         w.line(BODY, "let ki = inv_k(k);");
     }
     for (k, d) in lets.iter().enumerate() {
@@ -492,9 +519,9 @@ const INV_K: &str =
     }
 ";
 
-/// The runtime's `Feature` trait on `Feature` (`{rt}`: the runtime crate's path,
-/// `{from_image}`: the body of `from_image`).
-const TRAIT_IMPL: &str =
+/// The runtime's `Feature` trait on `Feature`, up to its delegating methods (`{rt}`:
+/// the runtime crate's path).
+const TRAIT_HEAD: &str =
     "    impl {rt}::feature::Feature<M, THETA_DIM, LAMBDA_DIM, MEAS_DIM> for Feature {
         const NAME: &'static str = NAME;
         const THETA_NAMES: [&'static str; THETA_DIM] = THETA_NAMES;
@@ -517,58 +544,11 @@ const TRAIT_IMPL: &str =
                 bbox,
             }
         }
-        fn theta_of(lambda: &[f64; LAMBDA_DIM]) -> [f64; THETA_DIM] {
-            theta_of(lambda)
-        }
-        fn z_hat(
-            r: &[[f64; 3]; 3],
-            c: &[f64; 3],
-            k: &[[f64; 3]; 3],
-            s: &[f64; MEAS_DIM],
-            theta: &[f64; THETA_DIM],
-        ) -> [f64; M] {
-            z_hat(r, c, k, s, theta)
-        }
-        fn a_c(
-            r: &[[f64; 3]; 3],
-            c: &[f64; 3],
-            k: &[[f64; 3]; 3],
-            s: &[f64; MEAS_DIM],
-            y: &[f64; M],
-            theta: &[f64; THETA_DIM],
-        ) -> [[f64; 6]; M] {
-            a_c(r, c, k, s, y, theta)
-        }
-        fn dz_dxi(
-            r: &[[f64; 3]; 3],
-            c: &[f64; 3],
-            k: &[[f64; 3]; 3],
-            s: &[f64; MEAS_DIM],
-            theta: &[f64; THETA_DIM],
-        ) -> [[f64; 6]; M] {
-            dz_dxi(r, c, k, s, theta)
-        }
-        fn y_c(
-            r: &[[f64; 3]; 3],
-            c: &[f64; 3],
-            k: &[[f64; 3]; 3],
-            s: &[f64; MEAS_DIM],
-            y: &[f64; M],
-            dy: &[f64; M],
-            b: &[f64; M],
-        ) -> [[f64; THETA_DIM]; 6] {
-            y_c(r, c, k, s, y, dy, b)
-        }
-        fn w_zeta(
-            r: &[[f64; 3]; 3],
-            c: &[f64; 3],
-            k: &[[f64; 3]; 3],
-            s: &[f64; MEAS_DIM],
-            y: &[f64; M],
-        ) -> ([[f64; THETA_DIM]; M], [f64; M]) {
-            w_zeta(r, c, k, s, y)
-        }
-        const NOT_IMAGE: Option<&'static str> = NOT_IMAGE;
+";
+
+/// The rest of the trait implementation, after the delegating methods
+/// (`{from_image}`: the body of `from_image`).
+const TRAIT_TAIL: &str = "        const NOT_IMAGE: Option<&'static str> = NOT_IMAGE;
         fn from_image(
             k: &[[f64; 3]; 3],
             image: &[[f64; 3]],
