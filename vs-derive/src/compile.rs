@@ -384,14 +384,18 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         // this thread's largest product, for the caller's (crate::poly::take_peak_terms)
         (f, crate::poly::take_peak_terms())
     };
+    let order: Vec<FunctionKind> = jobs.iter().map(|(k, _)| *k).collect();
     let peak_before = crate::poly::take_peak_terms();
     let done = crate::limits::parallel_map(jobs, best);
     crate::poly::note_peak_terms(done.iter().map(|r| r.1).max().unwrap_or(0).max(peak_before));
     let mut done: Vec<Option<Job>> = done.into_iter().map(|r| Some(r.0)).collect();
-    // in the module's order: θ(λ), ẑ, A_c, ∂ẑ/∂ξ, Y_c, W and ζ
-    for i in [5, 4, 1, 2, 0, 3] {
-        let f = done[i].take().expect("one result per job");
-        functions.push(f?);
+    // in the module's order (FunctionKind::ALL, after `observe`)
+    for kind in F::ALL.into_iter().skip(1) {
+        let i = order
+            .iter()
+            .position(|&k| k == kind)
+            .expect("a job per kind");
+        functions.push(done[i].take().expect("one result per job")?);
     }
     let from_image = m.image.clone().map(|im| {
         let roots: Vec<NodeId> = im.y.iter().chain(&im.s).copied().collect();
