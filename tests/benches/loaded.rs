@@ -6,6 +6,8 @@
 //!   feature's Â_c, ∂ẑ/∂ξ, ẑ, Y_c and the adaptation step), on the state and frame
 //!   after 0.5 s of the scenario's closed loop (same state for both: the runs are
 //!   bit-identical);
+//! * `terms::<feature>(compiled | loaded)`: the feature's share of that tick alone,
+//!   one `FeatureModel::tick_terms` call (Â_c, ∂ẑ/∂ξ, ẑ, Y_c) at fixed finite inputs;
 //! * `load::<feature>`: generating a built-in from its `.vs` source and building its
 //!   programs (`vs_load::LoadedFeature::from_source`), what `vs sim` does for a
 //!   `[feature] file`.
@@ -105,6 +107,61 @@ mod tick {
     #[divan::bench(args = WHICH)]
     fn points3_ur5(b: Bencher, which: &str) {
         bench_tick::<6>(b, "points3_ur5", which);
+    }
+}
+
+mod terms {
+    use super::*;
+    use vs_runtime::feature::TickTerms;
+
+    fn names() -> Vec<&'static str> {
+        vs_generated::FEATURES.iter().map(|f| f.name).collect()
+    }
+
+    #[divan::bench(args = names(), consts = [false, true])]
+    fn tick_terms<const LOADED: bool>(b: Bencher, name: &str) {
+        let f: Arc<dyn FeatureModel> = if LOADED {
+            let info = vs_generated::feature_info(name).unwrap();
+            Arc::new(vs_load::LoadedFeature::from_source(info.source, None).unwrap())
+        } else {
+            vs_generated::model(name).unwrap()
+        };
+        let i = f.info().clone();
+        let (cz, sz) = (0.6f64.cos(), 0.6f64.sin());
+        let r = [[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]];
+        let k = [[800.0, 0.5, 320.0], [0.0, 790.0, 240.0], [0.0, 0.0, 1.0]];
+        let c = [0.1, -0.2, -1.5];
+        let v = |n: usize, a: f64| (0..n).map(|j| a + 0.1 * j as f64).collect::<Vec<_>>();
+        let (s, y, dy, bb, th) = (
+            v(i.s, 0.3),
+            v(i.m, 0.2),
+            v(i.m, 0.01),
+            v(i.m, 1.0),
+            v(i.p, 0.5),
+        );
+        let (mut a_c, mut dz) = (vec![[0.0; 6]; i.m], vec![[0.0; 6]; i.m]);
+        let (mut zh, mut yc) = (vec![0.0; i.m], vec![0.0; 6 * i.p]);
+        let mut scratch = vec![0.0; f.scratch_len()];
+        b.bench_local(|| {
+            let out = TickTerms {
+                a_c: &mut a_c,
+                dz_dxi: &mut dz,
+                z_hat: &mut zh,
+                y_c: &mut yc,
+            };
+            f.tick_terms(
+                black_box(&r),
+                black_box(&c),
+                black_box(&k),
+                black_box(&s),
+                black_box(&y),
+                black_box(&dy),
+                black_box(&bb),
+                black_box(&th),
+                out,
+                &mut scratch,
+            );
+        });
     }
 }
 

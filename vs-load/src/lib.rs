@@ -50,10 +50,8 @@ pub struct LoadedFeature {
     tick: Program,
     /// Output ranges of `tick`, in that order.
     tick_ranges: [std::ops::Range<usize>; 4],
-    /// Registers: the largest frame of the programs.
+    /// Registers: the largest frame of the programs (the outputs are read from it).
     regs: usize,
-    /// Output staging for `observe` and `w_zeta` (copied out).
-    stage: usize,
 }
 
 /// The named input arrays of one call, by [`Input`].
@@ -123,18 +121,14 @@ impl<'a> Args<'a> {
     }
 }
 
-/// Runs `p` on `args` into `out`, registers from `scratch`; NaN outputs on a length
-/// mismatch (never a panic).
-fn run(p: &Program, args: &Args<'_>, out: &mut [f64], scratch: &mut [f64]) {
+/// The input slices of `p` from `args`, in its order (at most one per [`Input`]).
+fn inputs<'a>(p: &Program, args: &Args<'a>) -> ([&'a [f64]; 10], usize) {
     let mut list: [&[f64]; 10] = [NONE; 10];
     let inputs = p.inputs();
     for (slot, &i) in list.iter_mut().zip(inputs) {
         *slot = args.get(i);
     }
-    let n = inputs.len().min(10);
-    if p.eval(&list[..n], out, scratch).is_err() {
-        out.fill(f64::NAN);
-    }
+    (list, inputs.len().min(10))
 }
 
 impl LoadedFeature {
@@ -222,12 +216,6 @@ impl LoadedFeature {
         .map(|p| p.regs_len())
         .max()
         .unwrap_or(0);
-        // outputs that are not one caller slice are staged, then copied out
-        let stage = observe
-            .outputs()
-            .max(w_zeta.outputs())
-            .max(tick.outputs())
-            .max(from_image.as_ref().map_or(0, |p| p.outputs()));
         Ok(LoadedFeature {
             info,
             observe,
@@ -241,35 +229,28 @@ impl LoadedFeature {
             tick,
             tick_ranges,
             regs,
-            stage,
         })
     }
 
-    /// Runs `p` on `args` into `out`; NaN outputs when `scratch` is shorter than
-    /// [`FeatureModel::scratch_len`].
-    fn eval(&self, p: &Program, args: &Args<'_>, out: &mut [f64], scratch: &mut [f64]) {
-        if scratch.len() < self.regs + self.stage {
-            out.fill(f64::NAN);
-            return;
+    /// Runs `p` on `args` into `outs` (its outputs one after the other); NaN outputs
+    /// when `scratch` is shorter than [`FeatureModel::scratch_len`] or the lengths of
+    /// `outs` do not add up to the program's outputs.
+    fn eval(&self, p: &Program, args: &Args<'_>, outs: &mut [&mut [f64]], scratch: &mut [f64]) {
+        let (list, n) = inputs(p, args);
+        let done = match scratch.get_mut(..self.regs) {
+            Some(regs) => p.eval_into(&list[..n], outs, regs).is_ok(),
+            None => false,
+        };
+        if !done {
+            outs.iter_mut().for_each(|o| o.fill(f64::NAN));
         }
-        run(p, args, out, &mut scratch[..self.regs]);
     }
 
-    /// Runs `p` on `args` into the staging area of `scratch` and returns its outputs;
+    /// Runs `p` on `args` and returns its outputs, where it wrote them in `scratch`;
     /// `None` when `scratch` is shorter than [`FeatureModel::scratch_len`].
-    fn eval_staged<'s>(
-        &self,
-        p: &Program,
-        args: &Args<'_>,
-        scratch: &'s mut [f64],
-    ) -> Option<&'s [f64]> {
-        if scratch.len() < self.regs + self.stage {
-            return None;
-        }
-        let (regs, rest) = scratch.split_at_mut(self.regs);
-        let stage = &mut rest[..p.outputs()];
-        run(p, args, stage, regs);
-        Some(stage)
+    fn frame<'s>(&self, p: &Program, args: &Args<'_>, scratch: &'s mut [f64]) -> Option<&'s [f64]> {
+        let (list, n) = inputs(p, args);
+        p.eval_in(&list[..n], scratch.get_mut(..self.regs)?).ok()
     }
 }
 
@@ -279,7 +260,7 @@ impl FeatureModel for LoadedFeature {
     }
 
     fn scratch_len(&self) -> usize {
-        self.regs + self.stage
+        self.regs
     }
 
     fn observe(
@@ -299,7 +280,7 @@ impl FeatureModel for LoadedFeature {
             lambda,
             ..Args::new()
         };
-        let Some(stage) = self.eval_staged(&self.observe, &args, scratch) else {
+        let Some(outs) = self.frame(&self.observe, &args, scratch) else {
             out.y.fill(f64::NAN);
             return;
         };
@@ -307,9 +288,9 @@ impl FeatureModel for LoadedFeature {
             out.y.fill(f64::NAN);
             return;
         }
-        out.y.copy_from_slice(&stage[..m]);
-        out.s.copy_from_slice(&stage[m..m + s]);
-        out.z.copy_from_slice(&stage[m + s..2 * m + s]);
+        out.y.copy_from_slice(&outs[..m]);
+        out.s.copy_from_slice(&outs[m..m + s]);
+        out.z.copy_from_slice(&outs[m + s..2 * m + s]);
         // the same reduction as the generated `observe` (`bbox_of` over (u, v, depth))
         let (mut md, mut bb) = (
             f64::INFINITY,
@@ -320,7 +301,7 @@ impl FeatureModel for LoadedFeature {
                 f64::NEG_INFINITY,
             ],
         );
-        for p in stage[2 * m + s..].chunks_exact(3) {
+        for p in outs[2 * m + s..].chunks_exact(3) {
             md = md.min(p[2]);
             bb[0] = bb[0].min(p[0]);
             bb[1] = bb[1].min(p[1]);
@@ -336,7 +317,7 @@ impl FeatureModel for LoadedFeature {
             lambda,
             ..Args::new()
         };
-        self.eval(&self.theta_of, &args, theta, scratch);
+        self.eval(&self.theta_of, &args, &mut [theta], scratch);
     }
 
     fn z_hat(
@@ -350,7 +331,7 @@ impl FeatureModel for LoadedFeature {
         scratch: &mut [f64],
     ) {
         let args = Args::pose(r, c, k, s).with_theta(theta);
-        self.eval(&self.z_hat, &args, out, scratch);
+        self.eval(&self.z_hat, &args, &mut [out], scratch);
     }
 
     fn a_c(
@@ -368,7 +349,7 @@ impl FeatureModel for LoadedFeature {
             y,
             ..Args::pose(r, c, k, s).with_theta(theta)
         };
-        self.eval(&self.a_c, &args, out.as_flattened_mut(), scratch);
+        self.eval(&self.a_c, &args, &mut [out.as_flattened_mut()], scratch);
     }
 
     fn dz_dxi(
@@ -382,7 +363,7 @@ impl FeatureModel for LoadedFeature {
         scratch: &mut [f64],
     ) {
         let args = Args::pose(r, c, k, s).with_theta(theta);
-        self.eval(&self.dz_dxi, &args, out.as_flattened_mut(), scratch);
+        self.eval(&self.dz_dxi, &args, &mut [out.as_flattened_mut()], scratch);
     }
 
     fn y_c(
@@ -403,7 +384,7 @@ impl FeatureModel for LoadedFeature {
             b,
             ..Args::pose(r, c, k, s)
         };
-        self.eval(&self.y_c, &args, out, scratch);
+        self.eval(&self.y_c, &args, &mut [out], scratch);
     }
 
     fn tick_terms(
@@ -425,18 +406,20 @@ impl FeatureModel for LoadedFeature {
             b,
             ..Args::pose(r, c, k, s).with_theta(theta)
         };
-        let stage = self.eval_staged(&self.tick, &args, scratch);
-        let dst: [&mut [f64]; 4] = [
+        let mut dst: [&mut [f64]; 4] = [
             out.a_c.as_flattened_mut(),
             out.dz_dxi.as_flattened_mut(),
             out.z_hat,
             out.y_c,
         ];
-        for (d, r) in dst.into_iter().zip(&self.tick_ranges) {
-            match stage.and_then(|st| st.get(r.clone())) {
-                Some(src) if src.len() == d.len() => d.copy_from_slice(src),
-                _ => d.fill(f64::NAN),
-            }
+        if dst
+            .iter()
+            .zip(&self.tick_ranges)
+            .all(|(d, r)| d.len() == r.len())
+        {
+            self.eval(&self.tick, &args, &mut dst, scratch);
+        } else {
+            dst.iter_mut().for_each(|d| d.fill(f64::NAN));
         }
     }
 
@@ -455,13 +438,11 @@ impl FeatureModel for LoadedFeature {
             y,
             ..Args::pose(r, c, k, s)
         };
-        match self.eval_staged(&self.w_zeta, &args, scratch) {
-            Some(stage) if w.len() + zeta.len() == stage.len() => {
-                let (a, b) = stage.split_at(w.len());
-                w.copy_from_slice(a);
-                zeta.copy_from_slice(b);
-            }
-            _ => w.fill(f64::NAN),
+        if zeta.len() == self.info.m {
+            self.eval(&self.w_zeta, &args, &mut [w, zeta], scratch);
+        } else {
+            w.fill(f64::NAN);
+            zeta.fill(f64::NAN);
         }
     }
 
@@ -482,13 +463,13 @@ impl FeatureModel for LoadedFeature {
             image: image.as_flattened(),
             ..Args::new()
         };
-        let Some(stage) = self.eval_staged(p, &args, scratch) else {
+        let Some(outs) = self.frame(p, &args, scratch) else {
             return Err(ImageError::BufferLen);
         };
-        if !stage.iter().all(|x| x.is_finite()) {
+        if !outs.iter().all(|x| x.is_finite()) {
             return Err(ImageError::NonFinite);
         }
-        let (a, b) = stage.split_at(y.len());
+        let (a, b) = outs.split_at(y.len());
         y.copy_from_slice(a);
         s.copy_from_slice(b);
         Ok(())

@@ -259,6 +259,18 @@ impl Lowering {
         }
         match s.v {
             V::Const(i) => V::Const(self.const_slot(-self.consts[i as usize])),
+            // −(c·x) = (−c)·x and −(c/x) = (−c)/x exactly: no negation instruction
+            V::Ins(i) => match self.ins[i as usize] {
+                (Op::Mul, [V::Const(c), x, ..]) | (Op::Mul, [x, V::Const(c), ..]) => {
+                    let nc = V::Const(self.const_slot(-self.consts[c as usize]));
+                    self.ins(Op::Mul, [nc, x, NONE, NONE])
+                }
+                (Op::Div, [V::Const(c), x, ..]) => {
+                    let nc = V::Const(self.const_slot(-self.consts[c as usize]));
+                    self.ins(Op::Div, [nc, x, NONE, NONE])
+                }
+                _ => self.ins(Op::Neg, [s.v, NONE, NONE, NONE]),
+            },
             v => self.ins(Op::Neg, [v, NONE, NONE, NONE]),
         }
     }
@@ -439,7 +451,12 @@ pub struct Program {
     consts: Vec<f64>,
     frame: u32,
     code: Coded,
-    outputs: Vec<u32>,
+    /// Frame offset of the outputs (contiguous, in output order) and their number.
+    out_at: u32,
+    n_out: u32,
+    /// Outputs copied in after the run, `(to, from)`: those that are inputs, constants
+    /// or a value already output earlier (the other outputs are written in place).
+    copies: Vec<(u32, u32)>,
     /// Output range of each function, in `kinds` order.
     ranges: Vec<Range<usize>>,
     stats: Stats,
@@ -565,10 +582,24 @@ impl Program {
             Design::Runs => schedule_runs(&ins, &live),
             Design::Levels => schedule_levels(&ins, &live),
         };
-        // frame: inputs, constants, temporaries
+        // frame: inputs, constants, outputs, temporaries. An output computed by an
+        // instruction (the first output of that value) is written in place by it; the
+        // others (inputs, constants, repeated values) are copied in after the run.
         let const_at = n_in;
-        let temp_at = n_in + consts.len();
-        let (slot_of, frame) = allocate(&ins, &order, &outs, temp_at);
+        let out_at = n_in + consts.len();
+        let temp_at = out_at + outs.len();
+        let mut pinned: FxHashMap<u32, u32> = FxHashMap::default();
+        let mut copied: Vec<(usize, V)> = Vec::new();
+        for (k, &o) in outs.iter().enumerate() {
+            let at = (out_at + k) as u32;
+            match o {
+                V::Ins(i) if !pinned.contains_key(&i) => {
+                    pinned.insert(i, at);
+                }
+                v => copied.push((k, v)),
+            }
+        }
+        let (slot_of, frame) = allocate(&ins, &order, &outs, temp_at, &pinned);
         if frame > u32::MAX as usize {
             return Err(ProgramError::TooLarge);
         }
@@ -613,7 +644,10 @@ impl Program {
             stats.dispatches = wide.dispatches();
             Coded::Wide(wide)
         };
-        let outputs = outs.iter().map(|&v| map(v)).collect();
+        let copies = copied
+            .iter()
+            .map(|&(k, v)| ((out_at + k) as u32, map(v)))
+            .collect();
         Ok(Program {
             kinds: kinds.to_vec(),
             input_at: input_at
@@ -625,7 +659,9 @@ impl Program {
             consts,
             frame: frame as u32,
             code,
-            outputs,
+            out_at: out_at as u32,
+            n_out: outs.len() as u32,
+            copies,
             ranges,
             stats,
         })
@@ -645,7 +681,7 @@ impl Program {
     }
     /// Number of outputs (all functions' scalar outputs, row-major, one function after the other).
     pub fn outputs(&self) -> usize {
-        self.outputs.len()
+        self.n_out as usize
     }
     /// Where the outputs of `kind` are in `out`, if the program computes it.
     pub fn output_range(&self, kind: FunctionKind) -> Option<Range<usize>> {
@@ -682,23 +718,60 @@ impl Program {
         out: &mut [f64],
         regs: &mut [f64],
     ) -> Result<(), ProgramError> {
+        self.eval_into(inputs, &mut [out], regs)
+    }
+
+    /// [`Program::eval`] with the outputs split over several slices: `outs`, one after
+    /// the other, receive the outputs in order (e.g. one slice per function); their
+    /// lengths must add up to [`Program::outputs`].
+    ///
+    /// # Errors
+    /// As [`Program::eval`]; [`ProgramError::OutputLen`] (with the total length) if the
+    /// lengths do not add up; nothing is written to `outs` then.
+    pub fn eval_into(
+        &self,
+        inputs: &[&[f64]],
+        outs: &mut [&mut [f64]],
+        regs: &mut [f64],
+    ) -> Result<(), ProgramError> {
+        let total: usize = outs.iter().map(|o| o.len()).sum();
+        if total != self.n_out as usize {
+            return Err(ProgramError::OutputLen {
+                expected: self.n_out as usize,
+                got: total,
+            });
+        }
+        let mut from = self.eval_in(inputs, regs)?;
+        for o in outs.iter_mut() {
+            let (a, rest) = from.split_at(o.len());
+            copy_short(o, a);
+            from = rest;
+        }
+        Ok(())
+    }
+
+    /// [`Program::eval`] without the output copy: the outputs, [`Program::outputs`] of
+    /// them in order, are returned as the slice of `regs` where the program wrote them
+    /// (valid until `regs` is used again).
+    ///
+    /// # Errors
+    /// As [`Program::eval`] (no `out` to check).
+    pub fn eval_in<'r>(
+        &self,
+        inputs: &[&[f64]],
+        regs: &'r mut [f64],
+    ) -> Result<&'r [f64], ProgramError> {
         if inputs.len() != self.inputs.len() {
             return Err(ProgramError::InputCount {
                 expected: self.inputs.len(),
                 got: inputs.len(),
             });
         }
-        if out.len() != self.outputs.len() {
-            return Err(ProgramError::OutputLen {
-                expected: self.outputs.len(),
-                got: out.len(),
-            });
-        }
-        let need = self.regs_len();
+        let (need, got) = (self.regs_len(), regs.len());
         let Some(r) = regs.get_mut(..need) else {
             return Err(ProgramError::RegsLen {
                 expected: need,
-                got: regs.len(),
+                got,
             });
         };
         for ((x, &(_, n)), &input) in inputs.iter().zip(&self.input_at).zip(&self.inputs) {
@@ -712,31 +785,59 @@ impl Program {
         }
         for (x, &(o, n)) in inputs.iter().zip(&self.input_at) {
             let (o, n) = (o as usize, n as usize);
-            r[o..o + n].copy_from_slice(x);
+            copy_short(&mut r[o..o + n], x);
         }
         let c = self.const_at as usize;
-        r[c..c + self.consts.len()].copy_from_slice(&self.consts);
+        copy_short(&mut r[c..c + self.consts.len()], &self.consts);
         match &self.code {
             Coded::Narrow(code) => {
-                let Ok(r) = <&mut [f64; FRAME16]>::try_from(r) else {
+                let Ok(r) = <&mut [f64; FRAME16]>::try_from(&mut *r) else {
                     return Err(ProgramError::RegsLen {
                         expected: need,
                         got: need,
                     });
                 };
                 code.run(r);
-                for (o, &i) in out.iter_mut().zip(&self.outputs) {
-                    *o = r[i as u16 as usize];
+                for &(to, from) in &self.copies {
+                    r[to as u16 as usize] = r[from as u16 as usize];
                 }
             }
             Coded::Wide(code) => {
                 code.run(r);
-                for (o, &i) in out.iter_mut().zip(&self.outputs) {
-                    *o = r.get(i as usize).copied().unwrap_or(f64::NAN);
+                for &(to, from) in &self.copies {
+                    let x = r.get(from as usize).copied().unwrap_or(f64::NAN);
+                    if let Some(d) = r.get_mut(to as usize) {
+                        *d = x;
+                    }
                 }
             }
         }
-        Ok(())
+        let o = self.out_at as usize;
+        // in the frame by construction
+        r.get(o..o + self.n_out as usize)
+            .ok_or(ProgramError::RegsLen {
+                expected: need,
+                got,
+            })
+    }
+}
+
+/// `d.copy_from_slice(s)` (same length) for the short slices of a call (a few to a few
+/// hundred numbers): 4-number blocks and a remainder inline, where `copy_from_slice`
+/// calls `memmove` (its call and size dispatch were a tenth of a small tick program).
+#[inline(always)]
+fn copy_short(d: &mut [f64], s: &[f64]) {
+    let (mut dc, mut sc) = (d.chunks_exact_mut(4), s.chunks_exact(4));
+    for (a, b) in (&mut dc).zip(&mut sc) {
+        if let (Ok(a), Ok(b)) = (<&mut [f64; 4]>::try_from(a), <&[f64; 4]>::try_from(b)) {
+            *a = *b;
+        }
+    }
+    match (dc.into_remainder(), sc.remainder()) {
+        ([a0], [b0]) => *a0 = *b0,
+        ([a0, a1], [b0, b1]) => (*a0, *a1) = (*b0, *b1),
+        ([a0, a1, a2], [b0, b1, b2]) => (*a0, *a1, *a2) = (*b0, *b1, *b2),
+        _ => {}
     }
 }
 
@@ -878,10 +979,10 @@ fn schedule_runs(ins: &[(Op, [V; 4])], live: &[u32]) -> Vec<u32> {
             users[j as usize].push(i);
         }
     }
-    let mut ready: Vec<BinaryHeap<Reverse<u32>>> = vec![BinaryHeap::new(); Op::ALL.len()];
+    let mut ready: Vec<BinaryHeap<Reverse<(u32, u32)>>> = vec![BinaryHeap::new(); Op::ALL.len()];
     for &i in live {
         if pending[i as usize] == 0 {
-            ready[ins[i as usize].0 as usize].push(Reverse(i));
+            ready[ins[i as usize].0 as usize].push(Reverse((0, i)));
         }
     }
     let mut order = Vec::with_capacity(live.len());
@@ -895,14 +996,15 @@ fn schedule_runs(ins: &[(Op, [V; 4])], live: &[u32]) -> Vec<u32> {
                 break; // unreachable for a DAG
             }
         }
-        let Some(Reverse(i)) = ready[cur].pop() else {
+        let Some(Reverse((_, i))) = ready[cur].pop() else {
             break;
         };
         order.push(i);
         for &u in &users[i as usize] {
             pending[u as usize] -= 1;
             if pending[u as usize] == 0 {
-                ready[ins[u as usize].0 as usize].push(Reverse(u));
+                let at = order.len() as u32;
+                ready[ins[u as usize].0 as usize].push(Reverse((at, u)));
             }
         }
     }
@@ -925,9 +1027,16 @@ fn schedule_levels(ins: &[(Op, [V; 4])], live: &[u32]) -> Vec<u32> {
 }
 
 /// Registers for the instructions in `order`: a temporary's register is free again
-/// after its last use (outputs stay to the end). Returns each instruction's frame
-/// slot and the frame size.
-fn allocate(ins: &[(Op, [V; 4])], order: &[u32], outs: &[V], temp_at: usize) -> (Vec<u32>, usize) {
+/// after its last use (outputs stay to the end); an instruction in `pinned` (the first
+/// of an output's value) gets that slot of the output area. Returns each instruction's
+/// frame slot and the frame size.
+fn allocate(
+    ins: &[(Op, [V; 4])],
+    order: &[u32],
+    outs: &[V],
+    temp_at: usize,
+    pinned: &FxHashMap<u32, u32>,
+) -> (Vec<u32>, usize) {
     let n = ins.len();
     let mut last = vec![usize::MAX; n];
     for (t, &i) in order.iter().enumerate() {
@@ -953,6 +1062,10 @@ fn allocate(ins: &[(Op, [V; 4])], order: &[u32], outs: &[V], temp_at: usize) -> 
                     free.push(slot[j as usize]);
                 }
             }
+        }
+        if let Some(&at) = pinned.get(&i) {
+            slot[i as usize] = at; // an output, never freed
+            continue;
         }
         slot[i as usize] = match free.pop() {
             Some(s) => s,
