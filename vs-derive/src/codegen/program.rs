@@ -31,12 +31,15 @@
 //! each operation, as the separate ones do.
 //!
 //! **Machine.** One `f64` frame per call (the caller's `regs`, [`Program::regs_len`]
-//! long): the inputs are copied to its start, then the constants, then the temporaries,
-//! whose registers are reused once their value is dead, so the frame stays small (a
-//! few KiB for the largest built-in function, in L1). Every operand is a `u32` frame
-//! index, checked against the frame size when the program is built; outputs are read
-//! from the frame at the end. Instructions run in [`Design`]'s way (see there and
-//! docs/program.md for the measured comparison).
+//! long): the inputs are copied to its start, then the constants, then the outputs,
+//! then the temporaries, whose registers are reused once their value is dead, so the
+//! frame stays small (a few KiB for the largest built-in function, in L1). Every operand
+//! is a frame index, checked against the frame size when the program is built. The
+//! instruction computing an output writes it in place in the output area (an output
+//! that is an input, a constant or a repeated value is copied there after the run), so
+//! [`Program::eval_in`] returns the outputs as one slice of the frame and
+//! [`Program::eval_into`] copies them straight into the caller's slices. Instructions
+//! run in [`Design`]'s way (see there and docs/program.md for the measured comparison).
 //!
 //! **Errors, never panics.** [`Program::eval`] checks the number and lengths of the
 //! input slices, of `out` and of `regs` on entry and returns a [`ProgramError`] on a
