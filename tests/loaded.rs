@@ -143,6 +143,57 @@ fn check(name: &str) {
         &mut [],
     );
     assert!(out.iter().all(|x| x.is_nan()), "{name}: {out:?}");
+    // A tick or W buffer of the wrong length gives NaN in every buffer of the call.
+    let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let kk = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
+    let (ss, yy, th) = (vec![0.1; ns], vec![0.1; m], vec![1.0; p]);
+    let (mut a, mut d, mut z, mut yc) = (
+        vec![[0.0; 6]; m],
+        vec![[0.0; 6]; m],
+        vec![0.0; m + 1],
+        vec![0.0; 6 * p],
+    );
+    l.tick_terms(
+        &eye,
+        &[0.0, 0.0, -1.0],
+        &kk,
+        &ss,
+        &yy,
+        &yy,
+        &yy,
+        &th,
+        vs_runtime::feature::TickTerms {
+            a_c: &mut a,
+            dz_dxi: &mut d,
+            z_hat: &mut z,
+            y_c: &mut yc,
+        },
+        &mut sl,
+    );
+    assert!(
+        a.as_flattened()
+            .iter()
+            .chain(d.as_flattened())
+            .chain(&z)
+            .chain(&yc)
+            .all(|x| x.is_nan()),
+        "{name}: tick_terms with a wrong z_hat length"
+    );
+    let (mut w, mut zeta) = (vec![0.0; m * p], vec![0.0; m + 1]);
+    l.w_zeta(
+        &eye,
+        &[0.0, 0.0, -1.0],
+        &kk,
+        &ss,
+        &yy,
+        &mut w,
+        &mut zeta,
+        &mut sl,
+    );
+    assert!(
+        w.iter().chain(&zeta).all(|x| x.is_nan()),
+        "{name}: w_zeta with a wrong zeta length"
+    );
 }
 
 #[test]

@@ -295,8 +295,28 @@ fn program_rejects_wrong_slices_without_panicking() {
         Err(ProgramError::RegsLen { .. })
     ));
     assert!(out.iter().all(|&v| v == 7.0), "out untouched on error");
+    // the outputs split over slices whose lengths do not add up: an error, nothing written
+    let (mut o1, mut o2) = (vec![7.0; 1], vec![7.0; p.outputs()]);
+    assert!(matches!(
+        p.eval_into(&ok, &mut [&mut o1, &mut o2], &mut regs),
+        Err(ProgramError::OutputLen { .. })
+    ));
+    assert!(
+        o1.iter().chain(&o2).all(|&v| v == 7.0),
+        "outs untouched on error"
+    );
+    assert!(matches!(
+        p.eval_in(&ok[..4], &mut regs),
+        Err(ProgramError::InputCount { .. })
+    ));
     p.eval(&ok, &mut out, &mut regs).unwrap();
     assert!(out.iter().all(|v| v.is_finite()));
+    // eval_in (the outputs in the frame) and eval_into (split) give eval's outputs
+    assert_eq!(p.eval_in(&ok, &mut regs).unwrap(), &out[..]);
+    let (mut o1, mut o2) = (vec![0.0; 1], vec![0.0; p.outputs() - 1]);
+    p.eval_into(&ok, &mut [&mut o1, &mut o2], &mut regs)
+        .unwrap();
+    assert_eq!([o1, o2].concat(), out);
     assert_eq!(p.regs_len(), vs_derive::codegen::program::FRAME16);
     let w = Program::with_options(&c, &[FunctionKind::ZHat], Design::Runs, true).unwrap();
     assert!(w.regs_len() < 100, "{}", w.regs_len());
@@ -341,6 +361,10 @@ fn program_eval_does_not_allocate() {
         .zip(regs.iter_mut())
     {
         p.eval(x, out, r).unwrap();
+        let half = out.len() / 2;
+        let (a, b) = out.split_at_mut(half);
+        p.eval_into(x, &mut [a, b], r).unwrap();
+        std::hint::black_box(p.eval_in(x, r).unwrap());
     }
     let after = allocations();
     assert_eq!(
