@@ -376,6 +376,12 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
                     .as_ref()
                     .and_then(|f| crate::factored::direct(f, kind)),
             );
+            let direct = smaller(
+                direct,
+                factored
+                    .as_ref()
+                    .and_then(|f| crate::factored::adjoint(f, kind)),
+            );
             let budget = direct.ops.total();
             let two = two_level.as_ref().and_then(|t| t.function(kind, budget));
             Ok(smaller(direct, two))
@@ -551,5 +557,43 @@ mod tests {
             let (o, e) = persp(k);
             assert!(o < ours && e > expanded, "angle_persp {k}: {o} against {e}");
         }
+    }
+
+    /// `w_zeta` by reverse accumulation ([`crate::factored::adjoint`]): for line (θ is λ)
+    /// it exists, equals the expanded polynomials at random points and is smaller than
+    /// both the expanded form and the one from the coefficients (99 operations before:
+    /// the row adjoints `K⁻¹(y_i e_z − e_i)`, carried back through `c × ·` and `Rᵀ`, are
+    /// shared by the six entries of a row); for angle (θ products of λ) there is none.
+    #[test]
+    fn adjoint_w_zeta_of_a_linear_feature() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        let analysis = |name: &str| {
+            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
+            crate::analyze_str_with(&src, None, Parameterization::Raw).unwrap()
+        };
+        let a = analysis("line");
+        let input = crate::factored::Input::of(&a).unwrap();
+        let adj = crate::factored::adjoint(&input, FunctionKind::WZeta).unwrap();
+        assert!(crate::factored::adjoint(&input, FunctionKind::ZHat).is_none());
+        let mut wz = a.derived.w.concat();
+        wz.extend(a.derived.zeta.iter().cloned());
+        let expanded = poly_function(
+            "line",
+            FunctionKind::WZeta,
+            FunctionKind::WZeta.inputs(),
+            wz.clone(),
+        )
+        .unwrap();
+        let direct = crate::factored::direct(&input, FunctionKind::WZeta).unwrap();
+        let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
+        assert!(same_values(&|val| adj.eval(val), &eval_polys));
+        let (n, e, d) = (adj.ops.total(), expanded.ops.total(), direct.ops.total());
+        assert!(
+            n < e.min(d) && n <= 90,
+            "adjoint {n}, expanded {e}, direct {d}"
+        );
+        let a = analysis("angle");
+        let input = crate::factored::Input::of(&a).unwrap();
+        assert!(crate::factored::adjoint(&input, FunctionKind::WZeta).is_none());
     }
 }

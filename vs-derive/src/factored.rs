@@ -6,6 +6,10 @@
 //!
 //! - `z_hat`, `w_zeta`: built directly on the coefficient DAG (`ẑ = η θ + γ`,
 //!   `W = y η − ξ`, `ζ = y γ − ς`).
+//! - `w_zeta` of a feature whose θ is λ itself, also by reverse accumulation on the
+//!   definition's own expressions ([`adjoint`]: `W_i = ∂(y_i z_i − p_i)/∂λ`, each row's
+//!   adjoint carried back once through the definition's linear maps and shared by the
+//!   row's entries).
 //! - `a_c`, `dz_dxi`, `y_c`: two levels. Each coefficient is written as a polynomial
 //!   over *atoms*, the sums that a product in the definition multiplies (e.g.
 //!   `α_j = ν1ᵀA_j` in `η_jk = α_j β_k`), and over the known quantities outside them;
@@ -35,6 +39,8 @@ pub(crate) struct Input<'a> {
     /// `(p_i, z_i)` of each row.
     rows: Vec<(&'a LamPoly, &'a LamPoly)>,
     theta: &'a [Mono],
+    /// The rows with λ as inputs, nothing expanded ([`adjoint`]).
+    lambda: Option<&'a crate::model::LambdaRows>,
 }
 
 impl<'a> Input<'a> {
@@ -50,6 +56,7 @@ impl<'a> Input<'a> {
             dag: &f.dag,
             rows: f.rows.iter().map(|r| (&r.p, &r.z)).collect(),
             theta: &analysis.derived.theta,
+            lambda: m.lambda.as_ref().filter(|l| l.rows.len() == m.rows.len()),
         })
     }
 
@@ -116,6 +123,140 @@ pub(crate) fn direct(input: &Input, kind: FunctionKind) -> Option<Function> {
         _ => return None,
     }
     Some(function(kind, &alg.dag, &roots))
+}
+
+/// `w_zeta` by reverse accumulation on the definition's own expressions
+/// ([`crate::model::LambdaRows`]), for a feature whose θ is λ itself (every θ monomial
+/// one unknown to the first power): row i's `W_i = ∂(y_i z_i − p_i)/∂λ`. The adjoint of
+/// `s_i = y_i z_i − p_i` is carried back through the definition's operations once per
+/// row, so a linear map the definition applies (`K⁻ᵀ`, `Rᵀ`, a cross product) is
+/// applied to the row's adjoint once and shared by all of θ's entries; from the
+/// coefficients (`W_ik = y_i η_ik − ξ_ik`, [`direct`]) each entry is a sum of its own.
+/// `ζ_i = y_i γ_i − ς_i` as in [`direct`]. `None` for another kind, another θ, a
+/// definition with a division or a root, or a derivative that still depends on λ (a θ
+/// that is not linear in λ).
+pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
+    use crate::model::{Algebra, DagAlg};
+    if kind != FunctionKind::WZeta {
+        return None;
+    }
+    let lam = input.lambda?;
+    let syms = input.syms;
+    let vars: Vec<Var> = input
+        .theta
+        .iter()
+        .map(|m| match m.0.as_slice() {
+            [(v, 1)] if syms.is_lambda(*v) => Some(*v),
+            _ => None,
+        })
+        .collect::<Option<_>>()?;
+    let n0 = lam.dag.len();
+    let mut dep = vec![false; n0];
+    for (n, node) in lam.dag.nodes().iter().enumerate() {
+        dep[n] = match node {
+            Node::Input(v) => syms.is_lambda(*v),
+            _ => node.operands().any(|o| dep[o]),
+        };
+    }
+    let mut alg = DagAlg {
+        syms,
+        dag: lam.dag.clone(),
+    };
+    let zero = alg.constant(Rat::ZERO);
+    let minus_one = alg.constant(Rat::int(-1));
+    let mut roots = Vec::new();
+    let mut terms: Vec<Vec<NodeId>> = vec![Vec::new(); n0];
+    let mut grad: FxHashMap<Var, NodeId> = FxHashMap::default();
+    for (i, &(p, z)) in lam.rows.iter().enumerate() {
+        let y = alg.sym(Sym::Y(i));
+        terms.iter_mut().for_each(Vec::clear);
+        grad.clear();
+        terms[z].push(y);
+        terms[p].push(minus_one);
+        for n in (0..n0).rev() {
+            if terms[n].is_empty() || !dep[n] {
+                continue;
+            }
+            // the adjoint of node n: its terms summed, subtracted where negated
+            let mut t = std::mem::take(&mut terms[n]);
+            t.sort_by_key(|&x| matches!(alg.dag.node(x), Node::Neg(_)));
+            let a = t[1..].iter().fold(t[0], |acc, x| alg.add(&acc, x));
+            match lam.dag.node(n) {
+                Node::Input(v) => {
+                    grad.insert(*v, a);
+                }
+                Node::Add(xs) => {
+                    for &x in xs.iter().filter(|&&x| dep[x]) {
+                        terms[x].push(a);
+                    }
+                }
+                Node::Sub(x, w) => {
+                    if dep[*x] {
+                        terms[*x].push(a);
+                    }
+                    if dep[*w] {
+                        let na = alg.neg(&a);
+                        terms[*w].push(na);
+                    }
+                }
+                Node::Neg(x) => {
+                    let na = alg.neg(&a);
+                    terms[*x].push(na);
+                }
+                Node::Mul(xs) => {
+                    for (j, &x) in xs.iter().enumerate().filter(|&(_, &x)| dep[x]) {
+                        let mut d = a;
+                        for (l, o) in xs.iter().enumerate() {
+                            if l != j {
+                                d = signed_mul(&mut alg, d, *o);
+                            }
+                        }
+                        terms[x].push(d);
+                    }
+                }
+                Node::Div(..) | Node::Sqrt(_) | Node::Const(_) => return None,
+            }
+        }
+        roots.extend(vars.iter().map(|v| grad.get(v).copied().unwrap_or(zero)));
+    }
+    // a derivative that still has λ in it: θ is not linear in λ after all
+    let lambda_free = alg
+        .dag
+        .reachable(&roots)
+        .into_iter()
+        .all(|n| !matches!(alg.dag.node(n), Node::Input(v) if syms.is_lambda(*v)));
+    if !lambda_free {
+        return None;
+    }
+    // ζ_i = y_i γ_i − ς_i from the coefficients
+    let mut copied = FxHashMap::default();
+    let one = Mono::one();
+    for (i, (p, z)) in input.rows.iter().enumerate() {
+        let coef = |q: &LamPoly| q.get(&one).copied();
+        let gamma = coef(z).map(|n| copy_into(input.dag, n, &mut alg.dag, &mut copied));
+        let varsigma = coef(p).map(|n| copy_into(input.dag, n, &mut alg.dag, &mut copied));
+        let y = alg.sym(Sym::Y(i));
+        let yg = gamma.map_or(zero, |g| alg.mul(&y, &g));
+        roots.push(varsigma.map_or(yg, |v| alg.sub(&yg, &v)));
+    }
+    Some(function(kind, &alg.dag, &roots))
+}
+
+/// `a · b`, a factor −1 as a negation and a negated `a` as the negated product (so that
+/// the sum it enters subtracts it, instead of computing `x · (−1)` or `(−x) · b`).
+fn signed_mul(alg: &mut crate::model::DagAlg, a: NodeId, b: NodeId) -> NodeId {
+    use crate::model::Algebra;
+    let minus_one = |n: NodeId| matches!(alg.dag.node(n), Node::Const(x) if *x == Rat::int(-1));
+    if let Node::Neg(x) = *alg.dag.node(a) {
+        // −x · b = −(x · b): the sign stays outside, where a sum subtracts it
+        let p = signed_mul(alg, x, b);
+        return alg.neg(&p);
+    }
+    match (minus_one(a), minus_one(b)) {
+        (true, _) => alg.neg(&b),
+        (_, true) => alg.neg(&a),
+        _ => alg.mul(&a, &b),
+    }
 }
 
 /// The function of `kind` computing `roots` of `dag` (only the nodes they need).

@@ -154,6 +154,19 @@ pub struct Model {
     /// factored form is smaller than the one from the expanded polynomials; `None` if
     /// that evaluation failed (the expanded form is used then).
     pub factored: Option<Factored>,
+    /// The rows as expression DAGs over every variable, λ included (the definition's
+    /// own structure, nothing expanded), for derivatives by reverse accumulation
+    /// ([`crate::factored::adjoint`]); `None` if that evaluation failed.
+    pub lambda: Option<LambdaRows>,
+}
+
+/// The rows of a [`Model`] in the algebra [`DagAlg`] with λ as inputs.
+#[derive(Clone, Debug)]
+pub struct LambdaRows {
+    /// The expressions of `p_i` and `z_i`.
+    pub dag: Dag,
+    /// `(p_i, z_i)` of each row.
+    pub rows: Vec<(NodeId, NodeId)>,
 }
 
 /// The rows of a [`Model`] in the algebra [`LamAlg`].
@@ -410,6 +423,19 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
                 rows,
             })
     };
+    // pass 4: symbolic, nothing expanded (λ as inputs too)
+    let lambda = {
+        let mut alg = DagAlg {
+            syms,
+            dag: Dag::new(),
+        };
+        symbolic_rows(def, &params, &measured, &mut alg)
+            .ok()
+            .map(|(rows, _)| LambdaRows {
+                dag: alg.dag,
+                rows: rows.iter().map(|r| (r.p, r.z)).collect(),
+            })
+    };
     for (row, &item_span) in rows.iter().zip(&spans) {
         for (what, poly) in [("p", &row.p), ("z", &row.z)] {
             if poly.depends_on(|v| syms.is_lambda(v)) {
@@ -478,5 +504,6 @@ pub fn build(def: &FeatureDef) -> Result<Model> {
         observe_points,
         image,
         factored,
+        lambda,
     })
 }
