@@ -405,7 +405,7 @@ pub fn derive_with(model: &Model, param: Parameterization) -> Result<Derived, De
 }
 
 /// First variable id of the regressor's row weights, far above the model's variables
-/// (and the atoms of [`crate::factored`]); not an input of any generated function.
+/// (and the atoms of `crate::factored`); not an input of any generated function.
 pub const WEIGHT_BASE: Var = 1 << 30;
 
 /// The row weights of eq. 16, `Y_c[j][k] = Σ_i w2_i ∂η_ik/∂ξ_j − w1_i ∂ξ_ik/∂ξ_j`:

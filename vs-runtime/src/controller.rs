@@ -43,7 +43,7 @@
 //!
 //! # Scale (homogeneous features)
 //!
-//! For a feature with `ς = γ = 0` ([`Feature::HOMOGENEOUS`]: line, angle, angle_persp)
+//! For a feature with `ς = γ = 0` ([`Feature::HOMOGENEOUS`](crate::feature::Feature::HOMOGENEOUS): line, angle, angle_persp)
 //! θ and sθ give the same image for every s > 0, so θ is identifiable at most up to
 //! scale and, left alone, the estimate drifts along that direction (towards ẑ → 0 or
 //! without bound). The controller fixes the scale with the linear normalization

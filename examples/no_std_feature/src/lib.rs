@@ -1,6 +1,6 @@
 //! Generated features in a `#![no_std]` crate: what a user puts on a microcontroller.
 //!
-//! `build.rs` runs [`vs_derive::Builder`] over two built-in feature files,
+//! `build.rs` runs `vs_derive::Builder` over two built-in feature files,
 //! `features/distance.vs` (its measured direction is normalized: a square root) and
 //! `features/points3.vs`, with
 //!

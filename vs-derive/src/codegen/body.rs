@@ -75,7 +75,7 @@ pub enum Expr {
     /// A generator variable (rendered by the caller's `input` callback).
     Input(Var),
     /// A constant literal: the magnitude is `c.abs().to_f64()` printed with `{:?}`, a
-    /// negative constant is that literal negated (see [`literal`]).
+    /// negative constant is that literal negated (see `literal`).
     Const(Rat),
     /// The temporary `tK` defined by the K-th statement.
     Temp(usize),

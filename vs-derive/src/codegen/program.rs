@@ -1,7 +1,7 @@
 //! A register-machine evaluator of generated functions: a user's feature file runs at
 //! close to compiled speed with no Rust toolchain at run time.
 //!
-//! [`Program::new`] lowers one or several [`Function`]s of a [`Compiled`] feature to a
+//! [`Program::new`] lowers one or several [`Function`](crate::compile::Function)s of a [`Compiled`] feature to a
 //! compact bytecode; [`Program::eval`] runs it without allocating:
 //!
 //! ```

@@ -24,7 +24,7 @@ impl Uniform {
 
 /// Random valid inputs of a feature, deterministic from a seed: geometries,
 /// intrinsics, camera poses, and what such a camera measures (through the
-/// feature's own `observe`). Used by [`on_rotations`] and by `vs inspect
+/// feature's own `observe`). Used by `on_rotations` and by `vs inspect
 /// --identifiability`.
 ///
 /// A *view* is the value of every generator variable below θ, indexed by

@@ -156,7 +156,7 @@ pub struct Model {
     pub factored: Option<Factored>,
     /// The rows as expression DAGs over every variable, λ included (the definition's
     /// own structure, nothing expanded), for derivatives by reverse accumulation
-    /// ([`crate::factored::adjoint`]); `None` if that evaluation failed.
+    /// (`factored::adjoint`); `None` if that evaluation failed.
     pub lambda: Option<LambdaRows>,
 }
 
