@@ -297,6 +297,7 @@ fn regressor(
     let (dag, roots) = f
         .dag
         .substituted(&f.roots, |to, v| crate::derive::weight_node(to, syms, v));
+    let (dag, roots) = crate::simplify::value_numbered(&dag, &roots);
     let f = Function {
         ops: dag.ops(&roots),
         dag,

@@ -259,9 +259,10 @@ fn signed_mul(alg: &mut crate::model::DagAlg, a: NodeId, b: NodeId) -> NodeId {
     }
 }
 
-/// The function of `kind` computing `roots` of `dag` (only the nodes they need).
+/// The function of `kind` computing `roots` of `dag` (only the nodes they need, nodes of
+/// equal value merged: [`crate::simplify::value_numbered`]).
 fn function(kind: FunctionKind, dag: &Dag, roots: &[NodeId]) -> Function {
-    let (dag, roots) = dag.restricted(roots);
+    let (dag, roots) = crate::simplify::value_numbered(dag, roots);
     Function {
         kind,
         inputs: kind.inputs(),

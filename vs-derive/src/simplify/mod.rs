@@ -21,6 +21,11 @@
 //! 4. [`fold_neg`]: negated summands become subtractions (also run before
 //!    egg: `a − b − c` as `a − (b + c)` can share `b + c`).
 //!
+//! [`value_numbered`] is the last step of every generated function, whichever form it
+//! comes from (here, or a derivation on the factored definition, `crate::factored`):
+//! nodes of equal value are merged, whatever their shapes, by exact evaluation in a
+//! prime field at two pseudo-random points.
+//!
 //! All steps are deterministic: no hash-map iteration order reaches the
 //! output, and egg is limited by node and iteration counts, never by time.
 //! (Compare results by `dag.nodes()`: `Dag`'s own `Debug` also prints its
@@ -45,6 +50,7 @@
 mod build;
 mod factor;
 mod lower;
+mod numbering;
 mod saturate;
 #[cfg(test)]
 pub(crate) mod testdata;
@@ -195,6 +201,18 @@ pub fn factor(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
 /// that may already exist (`a − b − c` as `a − (b + c)`).
 pub fn fold_neg(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
     build::to_dag(build::fold_neg(dag.nodes(), roots))
+}
+
+/// Exact value numbering (evaluation in 𝔽ₚ, p = 2⁶¹ − 1, at two pseudo-random points;
+/// module `numbering`): nodes that compute the
+/// same polynomial, whatever their shapes, are computed once (`(a − b) + (b − a)` is
+/// 0, `x·(y + z)` and `x·y + x·z` one node), then [`fold_neg`]. Never increases the
+/// operation count.
+pub fn value_numbered(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
+    match numbering::numbered(dag.nodes(), roots) {
+        Some(n) => build::to_dag(build::fold_neg(&n.0, &n.1)),
+        None => dag.restricted(roots),
+    }
 }
 
 /// The full pipeline with the default [`Config`].
