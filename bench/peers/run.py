@@ -56,12 +56,17 @@ STEPS = ["dump", "ops", "sympy_factored", "kernels", "pinocchio", "rust", "repor
 # seconds per feature for step sympy_factored (a feature over it is reported "timeout")
 SF_TIMEOUT = 600
 SF_WHY = (
-    'the factored definition keeps products of sums that the expanded polynomials no '
-    'longer show: in angle and angle_persp every coefficient of z = (ν1ᵀa)(ν2ᵀb) is a'
-    " product (ν1ᵀa_i)(ν2ᵀb_j) of two shared factors, so sympy's W, ∂ẑ/∂ξ and Y_c reu"
-    'se them while our Horner + CSE over expanded polynomials recovers only part (ang'
-    'le_persp w_zeta 3.3×); `w_zeta` of line and the point features and `dz_dxi` of t'
-    'he point features are short sums or products with little to share either way')
+    "what is left above 0.7 is `w_zeta`: W is the list of θ's coefficients, one small "
+    "polynomial per entry, with little to share in any form, and sympy's cse is close to "
+    "the least this counting allows. points3 (70 against 80): each of its 24 non-zero "
+    "outputs (y_i r_2k − ξ_ik, y_i c_2 − ς_i) needs a multiplication and an addition of "
+    "its own (48) and the sums the three points share (the 8 entries of K̄R and K̄c) at "
+    "least 16 more, so about 64 is the floor, above 0.7 × 80 = 56; line (85 against 99) "
+    "gets to 70 only with R(c × w) = (Rc) × (Rw), an identity of rotations that the "
+    "generated code does not assume (it stays exact for any R, docs/generator.md), and "
+    "0.7 × 99 = 69; angle, angle_persp, centroid and area_paper's θ_b are within 0.77–1.0 "
+    "of sympy, each entry a short product of shared factors. The big functions (a_c, "
+    "dz_dxi, y_c) are at 0.19–0.50 of sympy: the total is theirs")
 BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
 
 

@@ -1,9 +1,11 @@
 //! Tape → formatted Rust.
 //!
 //! The live part of a [`Tape`] is converted to the feature pipeline's hash-consed
-//! [`Dag`] and written by its emitter ([`vs_derive::codegen::body::emit`]: `let`
+//! [`Dag`] and written by its emitter ([`vs_derive::codegen::body::emit_fused`]: `let`
 //! temporaries for shared nodes, single-use nodes inlined, long sums and products
-//! as balanced trees). The DAG's constants are exact rationals, which a URDF's
+//! as balanced trees, every sum of a product a `madd(a, b, c)`: one fused multiply-add
+//! where the target has FMA, `a * b + c` otherwise, so the default build computes the
+//! same values as before). The DAG's constants are exact rationals, which a URDF's
 //! `f64` numbers (and the products folded from them) are not, so every `f64`
 //! constant becomes an input of the DAG whose "name" is its literal, printed with
 //! `{:?}` (shortest form that round-trips exactly); a negative constant is the
@@ -198,7 +200,8 @@ pub(crate) fn function(
             }
         }
     };
-    let (lets, exprs) = body::emit(&dag, &roots, &input);
+    // sums of products as multiply-adds (one FMA each where the target has it)
+    let (lets, exprs) = body::emit_fused(&dag, &roots, &input);
     let mut trig_lets = Vec::new();
     let mut sincos = 0;
     for (i, &(s, c)) in trig.iter().enumerate() {

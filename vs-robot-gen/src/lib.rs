@@ -507,6 +507,9 @@ pub fn generate(
         }
     };
     let sin_cos = emit::sin_cos_helper();
+    let madd: TokenStream = vs_derive::codegen::body::MADD_HELPER
+        .parse()
+        .expect("the helper is Rust");
     let file = quote! {
         #(#head)*
         #![allow(clippy::all, clippy::pedantic, unused_parens, unused_variables)]
@@ -531,6 +534,8 @@ pub fn generate(
         #(#fns)*
 
         #sin_cos
+
+        #madd
 
         #model
     };

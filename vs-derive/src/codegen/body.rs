@@ -91,6 +91,54 @@ pub enum Expr {
     Div(Box<Expr>, Box<Expr>),
     /// `sqrt(a)`.
     Sqrt(Box<Expr>),
+    /// `a·b + c`, written `madd(a, b, c)`: one fused multiply-add (one rounding) where
+    /// the target has it, a product and a sum otherwise, by a helper that the module
+    /// defines ([`MADD_HELPER`]). Only in code emitted by [`emit_fused`] (the robot
+    /// dynamics); a feature's code never has it.
+    MulAdd(Box<Expr>, Box<Expr>, Box<Expr>),
+}
+
+/// The `madd` helper that code from [`emit_fused`] calls: `a.mul_add(b, c)` where the
+/// target has a fused multiply-add instruction (x86-64 built with the `fma` target
+/// feature, e.g. `-C target-cpu=native` on a CPU that has it; aarch64 always), where
+/// it is one instruction; `a * b + c` otherwise (where `mul_add` would be a libm call).
+pub const MADD_HELPER: &str =
+    "/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64\n\
+/// with the `fma` target feature, aarch64), a product and a sum otherwise.\n\
+#[inline(always)]\n\
+pub fn madd(a: f64, b: f64, c: f64) -> f64 {\n\
+    #[cfg(any(target_feature = \"fma\", target_arch = \"aarch64\"))]\n\
+    return a.mul_add(b, c);\n\
+    #[cfg(not(any(target_feature = \"fma\", target_arch = \"aarch64\")))]\n\
+    return a * b + c;\n\
+}\n";
+
+/// `e` with every sum that has a product as an operand written as a multiply-add:
+/// `x·y + c` and `c + x·y` as `madd(x, y, c)`, `x·y − c` as `madd(x, y, −c)`, `c − x·y`
+/// as `madd(−x, y, c)` (the same value in exact arithmetic; one rounding fewer).
+pub fn fuse_mul_add(e: Expr) -> Expr {
+    let b = |e: Expr| Box::new(e);
+    match e {
+        Expr::Add(l, r) => match (fuse_mul_add(*l), fuse_mul_add(*r)) {
+            (Expr::Mul(x, y), c) | (c, Expr::Mul(x, y)) => Expr::MulAdd(x, y, b(c)),
+            (l, r) => Expr::Add(b(l), b(r)),
+        },
+        Expr::Sub(l, r) => match (fuse_mul_add(*l), fuse_mul_add(*r)) {
+            (c, Expr::Mul(x, y)) => Expr::MulAdd(b(Expr::Neg(x)), y, b(c)),
+            (Expr::Mul(x, y), c) => Expr::MulAdd(x, y, b(Expr::Neg(b(c)))),
+            (l, r) => Expr::Sub(b(l), b(r)),
+        },
+        Expr::Neg(a) => Expr::Neg(b(fuse_mul_add(*a))),
+        Expr::Mul(x, y) => Expr::Mul(b(fuse_mul_add(*x)), b(fuse_mul_add(*y))),
+        Expr::Div(x, y) => Expr::Div(b(fuse_mul_add(*x)), b(fuse_mul_add(*y))),
+        Expr::Sqrt(a) => Expr::Sqrt(b(fuse_mul_add(*a))),
+        Expr::MulAdd(x, y, c) => Expr::MulAdd(
+            b(fuse_mul_add(*x)),
+            b(fuse_mul_add(*y)),
+            b(fuse_mul_add(*c)),
+        ),
+        leaf => leaf,
+    }
 }
 
 impl Expr {
@@ -142,6 +190,42 @@ pub fn emit_with(
             .map(|(k, d)| tokens(format!("let t{k} = {};", d.flat_string())))
             .collect(),
         roots.iter().map(|d| tokens(d.flat_string())).collect(),
+    )
+}
+
+/// [`emit`] with every sum of a product written as a multiply-add ([`fuse_mul_add`]):
+/// the module must define `madd` ([`MADD_HELPER`]). For the robot dynamics, whose
+/// products and sums come in pairs (rotations, inertias, the `L D Lᵀ` solve): on a
+/// target with FMA about 1.5× fewer instructions.
+pub fn emit_fused(
+    dag: &Dag,
+    roots: &[NodeId],
+    input: &dyn Fn(Var) -> TokenStream,
+) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let input = |v: Var| input(v).to_string();
+    let body = lower(dag, roots);
+    let r = Renderer {
+        input: &input,
+        math: Math::Std,
+    };
+    let tokens = |e: &Expr| {
+        r.render(&fuse_mul_add(e.clone()))
+            .doc
+            .flat_string()
+            .parse::<TokenStream>()
+            .expect("emitted code is Rust")
+    };
+    (
+        body.lets
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                let t = tokens(e);
+                let name = quote::format_ident!("t{k}");
+                quote::quote! { let #name = #t; }
+            })
+            .collect(),
+        body.roots.iter().map(tokens).collect(),
     )
 }
 
@@ -257,6 +341,11 @@ impl Renderer<'_> {
                 };
                 E::atom(Doc::Wrap(open, Box::new(self.render(a).doc), ")"))
             }
+            Expr::MulAdd(a, b, c) => E::atom(Doc::List(
+                "madd(",
+                vec![self.render(a).doc, self.render(b).doc, self.render(c).doc],
+                ")",
+            )),
         }
     }
 
@@ -571,6 +660,10 @@ mod tests {
                 x[k.base10_parse::<usize>().expect("index")]
             }
             Expr::Path(p) => temps[&p.path.get_ident().expect("ident").to_string()],
+            Expr::Call(c) if quote! { #c }.to_string().starts_with("madd (") => {
+                let a: Vec<f64> = c.args.iter().map(|a| eval_expr(a, x, temps)).collect();
+                a[0] * a[1] + a[2]
+            }
             other => panic!("unexpected {}", quote! { #other }),
         }
     }
@@ -612,6 +705,59 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The fused form ([`emit_fused`]): every `x·y ± c` a `madd`, and the same values
+    /// as the polynomials (evaluating `madd(a, b, c)` as `a·b + c`).
+    #[test]
+    fn fused_emission_computes_the_polynomials_with_madd() {
+        let mut fused = 0;
+        for (name, polys) in crate::simplify::testdata::workload().into_iter().take(6) {
+            let (d, r) = simplify(&polys);
+            let input = |v: Var| -> TokenStream {
+                let i = v as usize;
+                quote! { x[#i] }
+            };
+            let (lets, exprs) = emit_fused(&d, &r, &input);
+            let x: Vec<f64> = (0..2500)
+                .map(|i| 0.5 + ((i * 7919) % 1000) as f64 / 1000.0)
+                .collect();
+            let mut temps = std::collections::HashMap::new();
+            for (k, s) in lets.iter().enumerate() {
+                fused += s.to_string().matches("madd").count();
+                let syn::Stmt::Local(l) = syn::parse2(s.clone()).expect("a statement") else {
+                    panic!("a let")
+                };
+                let v = eval_expr(&l.init.expect("init").expr, &x, &temps);
+                temps.insert(format!("t{k}"), v);
+            }
+            for (e, p) in exprs.iter().zip(&polys) {
+                fused += e.to_string().matches("madd").count();
+                let got = eval_expr(&syn::parse2(e.clone()).expect("an expression"), &x, &temps);
+                let want = p.eval(&|v| x[v as usize]);
+                assert!(
+                    (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                    "{name}: {got} vs {want}"
+                );
+            }
+        }
+        assert!(fused > 100, "{fused} multiply-adds");
+        // the shapes: a·b + c, c − a·b, a·b − c
+        let f = |e: Expr| {
+            let r = Renderer {
+                input: &|v: Var| format!("x{v}"),
+                math: Math::Std,
+            };
+            r.render(&fuse_mul_add(e)).doc.flat_string()
+        };
+        let (a, b, c) = (Expr::Input(0), Expr::Input(1), Expr::Input(2));
+        let mul = Expr::Mul(Box::new(a), Box::new(b));
+        let add = Expr::Add(Box::new(mul.clone()), Box::new(c.clone()));
+        let sub = Expr::Sub(Box::new(c.clone()), Box::new(mul.clone()));
+        let sub2 = Expr::Sub(Box::new(mul), Box::new(c));
+        assert_eq!(f(add), "madd(x0, x1, x2)");
+        assert_eq!(f(sub), "madd(-x0, x1, x2)");
+        assert_eq!(f(sub2), "madd(x0, x1, -x2)");
     }
 
     #[test]

@@ -374,6 +374,14 @@ impl Lowering {
                 let a = self.expr(a, temps, var);
                 self.sqrt(a)
             }
+            // only in the robot dynamics' fused code (`body::emit_fused`), never in a
+            // feature's: a product and a sum, as `madd` computes without FMA
+            Expr::MulAdd(a, b, c) => {
+                let (a, b) = (self.expr(a, temps, var), self.expr(b, temps, var));
+                let p = self.mul(a, b);
+                let c = self.expr(c, temps, var);
+                self.add(p, c)
+            }
         }
     }
 }
