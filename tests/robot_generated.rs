@@ -180,6 +180,38 @@ fn panda_matches_the_generic_algorithm() {
     check_generic::<7>("panda", &panda::MODEL);
 }
 
+/// The forward dynamics' form for targets with FMA (`forward_dynamics_fused`, what
+/// `forward_dynamics` is when built with the `fma` target feature): compiled and checked
+/// in every build. Without FMA its `madd` is a product and a sum, so it differs from the
+/// plain form only by the order of its sums (chains against balanced trees): ≤ 1e-12
+/// relative at random states, armature and torques included.
+#[test]
+fn the_fused_forward_dynamics_equals_the_plain_one() {
+    type Fd<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
+    fn check<const N: usize>(name: &str, plain: Fd<N>, fused: Fd<N>) {
+        let mut rng = Rng::new(7);
+        let mut arr = |a: f64, b: f64| -> [f64; N] { std::array::from_fn(|_| rng.uniform(a, b)) };
+        for _ in 0..20 {
+            let (q, qd, tau, arm) = (
+                arr(-2.5, 2.5),
+                arr(-2.0, 2.0),
+                arr(-5.0, 5.0),
+                arr(0.0, 0.2),
+            );
+            let (a, b) = (plain(&q, &qd, &tau, &arm), fused(&q, &qd, &tau, &arm));
+            let e = rel_err(&b, &a);
+            assert!(e < 1e-12, "{name}: {e:e}");
+        }
+    }
+    check::<3>("arm3", arm3::forward_dynamics, arm3::forward_dynamics_fused);
+    check::<6>("ur5", ur5::forward_dynamics, ur5::forward_dynamics_fused);
+    check::<7>(
+        "panda",
+        panda::forward_dynamics,
+        panda::forward_dynamics_fused,
+    );
+}
+
 /// The comparison can fail: a generated model of an edited URDF (one mass 1e-6
 /// relative heavier) is seen.
 #[test]

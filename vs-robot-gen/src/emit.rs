@@ -2,10 +2,10 @@
 //!
 //! The live part of a [`Tape`] is converted to the feature pipeline's hash-consed
 //! [`Dag`] and written by its emitter ([`vs_derive::codegen::body::emit_fused`]: `let`
-//! temporaries for shared nodes, single-use nodes inlined, long sums and products
-//! as balanced trees, every sum of a product a `madd(a, b, c)`: one fused multiply-add
-//! where the target has FMA, `a * b + c` otherwise, so the default build computes the
-//! same values as before). The DAG's constants are exact rationals, which a URDF's
+//! temporaries for shared nodes, single-use nodes inlined, sums as chains, every sum
+//! or difference of a product a `madd(a, b, c)`, `msub` or `nmadd`: one fused
+//! multiply-add where the target has FMA, `a * b + c` (`a * b − c`, `c − a * b`)
+//! otherwise). The DAG's constants are exact rationals, which a URDF's
 //! `f64` numbers (and the products folded from them) are not, so every `f64`
 //! constant becomes an input of the DAG whose "name" is its literal, printed with
 //! `{:?}` (shortest form that round-trips exactly); a negative constant is the
@@ -200,8 +200,11 @@ pub(crate) fn function(
             }
         }
     };
-    // sums of products as multiply-adds (one FMA each where the target has it)
-    let (lets, exprs) = body::emit_fused(&dag, &roots, &input);
+    let (lets, exprs) = body::emit(&dag, &roots, &input);
+    // the forward dynamics (the simulator's plant, four calls per RK4 step) also in a
+    // form for targets with FMA: sums as chains of multiply-adds (body::emit_fused);
+    // the plain form stays the one for targets without (balanced sums, no helper)
+    let fused = (f.name == "forward_dynamics").then(|| body::emit_fused(&dag, &roots, &input));
     let mut trig_lets = Vec::new();
     let mut sincos = 0;
     for (i, &(s, c)) in trig.iter().enumerate() {
@@ -217,72 +220,77 @@ pub(crate) fn function(
         });
     }
     // Outputs.
-    let mut it = exprs.into_iter();
-    let mut parts_ts = Vec::new();
-    let mut types = Vec::new();
-    for p in &f.parts {
-        let mut take = |k: usize| -> Vec<TokenStream> {
-            (0..k)
-                .map(|_| it.next().expect("one expression per root"))
-                .collect()
-        };
-        match *p {
-            Part::Scalar => {
-                let e = take(1).remove(0);
-                parts_ts.push(e);
-                types.push(quote! { f64 });
-            }
-            Part::Vector(k) => {
-                let es = take(k);
-                parts_ts.push(quote! { [#(#es),*] });
-                let kk = idx(k);
-                types.push(quote! { [f64; #kk] });
-            }
-            Part::Matrix(r, c) => {
-                let rows: Vec<TokenStream> = (0..r)
-                    .map(|_| {
-                        let es = take(c);
-                        quote! { [#(#es),*] }
-                    })
-                    .collect();
-                parts_ts.push(quote! { [#(#rows),*] });
-                let (rr, cc) = (idx(r), idx(c));
-                types.push(quote! { [[f64; #cc]; #rr] });
+    let outputs = |exprs: Vec<TokenStream>| -> (TokenStream, TokenStream) {
+        let mut it = exprs.into_iter();
+        let mut parts_ts = Vec::new();
+        let mut types = Vec::new();
+        for p in &f.parts {
+            let mut take = |k: usize| -> Vec<TokenStream> {
+                (0..k)
+                    .map(|_| it.next().expect("one expression per root"))
+                    .collect()
+            };
+            match *p {
+                Part::Scalar => {
+                    let e = take(1).remove(0);
+                    parts_ts.push(e);
+                    types.push(quote! { f64 });
+                }
+                Part::Vector(k) => {
+                    let es = take(k);
+                    parts_ts.push(quote! { [#(#es),*] });
+                    let kk = idx(k);
+                    types.push(quote! { [f64; #kk] });
+                }
+                Part::Matrix(r, c) => {
+                    let rows: Vec<TokenStream> = (0..r)
+                        .map(|_| {
+                            let es = take(c);
+                            quote! { [#(#es),*] }
+                        })
+                        .collect();
+                    parts_ts.push(quote! { [#(#rows),*] });
+                    let (rr, cc) = (idx(r), idx(c));
+                    types.push(quote! { [[f64; #cc]; #rr] });
+                }
             }
         }
-    }
-    debug_assert_eq!(
-        f.parts.iter().map(|p| p.len()).sum::<usize>(),
-        f.roots.len()
-    );
-    let nn = idx(n);
-    let (ret_ty, ret) = match (runtime, f.ret, parts_ts.as_slice()) {
-        (_, Ret::Plain, [p]) => (types.remove(0), p.clone()),
-        (Some(rt), Ret::Pose, [r, t]) => (
-            quote! { #rt::robot::RowsPose },
-            quote! { #rt::robot::RowsPose { rotation: #r, translation: #t } },
-        ),
-        (Some(rt), Ret::PoseJacobian, [r, t, j]) => (
-            quote! { #rt::robot::PoseJacobian<#nn> },
-            quote! {
-                #rt::robot::PoseJacobian {
-                    pose: #rt::robot::RowsPose { rotation: #r, translation: #t },
-                    jacobian: #j,
-                }
-            },
-        ),
-        (Some(rt), Ret::KinematicsAndGravity, [r, t, j, g]) => (
-            quote! { #rt::robot::KinematicsAndGravity<#nn> },
-            quote! {
-                #rt::robot::KinematicsAndGravity {
-                    pose: #rt::robot::RowsPose { rotation: #r, translation: #t },
-                    jacobian: #j,
-                    gravity_torque: #g,
-                }
-            },
-        ),
-        _ => (quote! { (#(#types),*) }, quote! { (#(#parts_ts),*) }),
+        debug_assert_eq!(
+            f.parts.iter().map(|p| p.len()).sum::<usize>(),
+            f.roots.len()
+        );
+        let nn = idx(n);
+        let (ret_ty, ret) = match (runtime, f.ret, parts_ts.as_slice()) {
+            (_, Ret::Plain, [p]) => (types.remove(0), p.clone()),
+            (Some(rt), Ret::Pose, [r, t]) => (
+                quote! { #rt::robot::RowsPose },
+                quote! { #rt::robot::RowsPose { rotation: #r, translation: #t } },
+            ),
+            (Some(rt), Ret::PoseJacobian, [r, t, j]) => (
+                quote! { #rt::robot::PoseJacobian<#nn> },
+                quote! {
+                    #rt::robot::PoseJacobian {
+                        pose: #rt::robot::RowsPose { rotation: #r, translation: #t },
+                        jacobian: #j,
+                    }
+                },
+            ),
+            (Some(rt), Ret::KinematicsAndGravity, [r, t, j, g]) => (
+                quote! { #rt::robot::KinematicsAndGravity<#nn> },
+                quote! {
+                    #rt::robot::KinematicsAndGravity {
+                        pose: #rt::robot::RowsPose { rotation: #r, translation: #t },
+                        jacobian: #j,
+                        gravity_torque: #g,
+                    }
+                },
+            ),
+            _ => (quote! { (#(#types),*) }, quote! { (#(#parts_ts),*) }),
+        };
+        (ret_ty, ret)
     };
+    let (ret_ty, ret) = outputs(exprs);
+    let nn = idx(n);
     let mut args = vec![quote! { q: &[f64; #nn] }];
     if f.args.qd {
         args.push(quote! { qd: &[f64; #nn] });
@@ -299,12 +307,58 @@ pub(crate) fn function(
         f.doc, counts.add, counts.mul, counts.div, sincos
     );
     let docs = doc_attrs(&doc, false);
-    let ts = quote! {
-        #(#docs)*
-        pub fn #name(#(#args),*) -> #ret_ty {
-            #(#trig_lets)*
-            #(#lets)*
-            #ret
+    let ts = match fused {
+        None => quote! {
+            #(#docs)*
+            pub fn #name(#(#args),*) -> #ret_ty {
+                #(#trig_lets)*
+                #(#lets)*
+                #ret
+            }
+        },
+        Some((flets, fexprs)) => {
+            let (_, fret) = outputs(fexprs);
+            let fname = format_ident!("{}_fused", f.name);
+            let fdocs = doc_attrs(
+                &format!(
+                    "`{}` written for targets with a fused multiply-add: the same \
+                     operations,\neach sum of a product one `madd`/`msub`/`nmadd` (one \
+                     FMA instruction each on\nx86-64 with the `fma` target feature and \
+                     on aarch64, the product and the sum\notherwise), sums as chains. \
+                     `{}` is this function on such targets.\n\n{}",
+                    f.name, f.name, doc
+                ),
+                false,
+            );
+            let args_names: Vec<TokenStream> = args
+                .iter()
+                .map(|a| {
+                    let n = a.to_string();
+                    let n = format_ident!("{}", n.split(':').next().unwrap_or("").trim());
+                    quote! { #n }
+                })
+                .collect();
+            quote! {
+                #(#docs)*
+                #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+                pub fn #name(#(#args),*) -> #ret_ty {
+                    #(#trig_lets)*
+                    #(#lets)*
+                    #ret
+                }
+                #(#docs)*
+                #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+                #[inline(always)]
+                pub fn #name(#(#args),*) -> #ret_ty {
+                    #fname(#(#args_names),*)
+                }
+                #(#fdocs)*
+                pub fn #fname(#(#args),*) -> #ret_ty {
+                    #(#trig_lets)*
+                    #(#flets)*
+                    #fret
+                }
+            }
         }
     };
     (ts, counts, sincos)
@@ -330,7 +384,9 @@ pub(crate) fn doc_attrs(text: &str, inner: bool) -> Vec<TokenStream> {
 
 /// The module's `sin_cos` helper: fdlibm's kernels after a Cody–Waite reduction by
 /// π/2 in three parts, rounding by the 1.5·2⁵² trick, no libm call (about twice as
-/// fast as `f64::sin_cos` here); `f64::sin_cos` for |x| ≥ 1e6 and non-finite x.
+/// fast as `f64::sin_cos` here); `f64::sin_cos` for |x| ≥ 1e6 and non-finite x. Its
+/// products and sums are the module's `madd`/`nmadd` (the same values as before without
+/// FMA, in the same order as fdlibm's; with FMA one rounding fewer each).
 pub(crate) fn sin_cos_helper() -> TokenStream {
     quote! {
         /// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
@@ -362,18 +418,22 @@ pub(crate) fn sin_cos_helper() -> TokenStream {
                 return (x, 1.0);
             }
             // n = round(x · 2/π); its low bits are in the mantissa of `big`.
-            let big = x * INV_PIO2 + ROUND;
+            let big = madd(x, INV_PIO2, ROUND);
             let quadrant = big.to_bits() & 3;
             let n = big - ROUND;
-            let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+            let r = nmadd(n, PIO2_3, nmadd(n, PIO2_2, nmadd(n, PIO2_1, x)));
             let z = r * r;
             let w = z * z;
-            let sp = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
-            let s = r + r * z * (S1 + z * sp);
-            let cr = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+            let sp = madd(z * w, madd(z, S6, S5), madd(z, madd(z, S4, S3), S2));
+            let s = madd(r * z, madd(z, sp, S1), r);
+            let cr = madd(
+                z,
+                madd(z, madd(z, C3, C2), C1),
+                w * w * madd(z, madd(z, C6, C5), C4),
+            );
             let hz = 0.5 * z;
             let one_hz = 1.0 - hz;
-            let c = one_hz + (((1.0 - one_hz) - hz) + z * cr);
+            let c = one_hz + madd(z, cr, (1.0 - one_hz) - hz);
             // Quadrant without branches (it changes from call to call): odd quadrants
             // swap sin and cos, then the signs of sin (quadrants 2, 3) and cos (1, 2).
             let swap = (quadrant & 1).wrapping_neg();

@@ -38,7 +38,96 @@ pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
 /// rotor inertia; zeros give the bare URDF model.
 ///
 /// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+#[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
 pub fn forward_dynamics(
+    q: &[f64; 3],
+    qd: &[f64; 3],
+    tau: &[f64; 3],
+    armature: &[f64; 3],
+) -> [f64; 3] {
+    let (s1, c1) = sin_cos(q[1]);
+    let (s2, c2) = sin_cos(q[2]);
+    let t0 = 0.04105833333333333 + c2 * 0.06999999999999999;
+    let t1 = s2 * s2 * 0.04060833333333333;
+    let t2 = c2 * 0.13999999999999999;
+    let t3 = c2 * s2 * 0.04105833333333333 - s2 * c2 * 0.00045
+        + s2 * 0.06999999999999999;
+    let t4 = qd[0] * s1;
+    let t5 = qd[0] * c1;
+    let t6 = s1 * 9.81;
+    let t7 = c1 * 9.81;
+    let t8 = qd[1] * t5;
+    let t9 = qd[1] * t4;
+    let t10 = 0.10746666666666668 * t9;
+    let t11 = 0.4 * t5;
+    let t12 = qd[1] * 0.4;
+    let t13 = 0.0016 * t4;
+    let t14 = s2 * t12;
+    let t15 = c2 * t12;
+    let t16 = c2 * t4 + s2 * t5;
+    let t17 = c2 * t5 - s2 * t4;
+    let t18 = qd[1] + qd[2];
+    let t19 = c2 * t7 - s2 * t6 + qd[2] * t14;
+    let t20 = s2 * t8 + c2 * t9 + qd[2] * t16;
+    let t21 = 0.00045 * (s2 * t9 - c2 * t8 - qd[2] * t17);
+    let t22 = t11 + 0.175 * t17;
+    let t23 = t15 + 0.175 * t18;
+    let t24 = 0.00045 * t16;
+    let t25 = t16 * (0.04105833333333333 * t17 + 0.06999999999999999 * t5) - t17 * t24
+        + t14 * t23 - (t14 * t15 + 0.175 * t19);
+    let t26 = t18 * t24 - t16 * (0.04105833333333333 * t18 + 0.175 * t15) + t14 * t22
+        - (t11 * t14 + 0.04105833333333333 * t20 + 0.06999999999999999 * t9);
+    let t27 = 1.0 / (0.30852500000000005 + armature[1] + t2);
+    let t28 = t0 * t27;
+    let t29 = tau[1] - 0.10746666666666668 * t4 * t5 + t5 * t13
+        + (c1 * 3.9240000000000004 - t25
+            + 0.4
+                * (c2 * (t19 - t16 * t22 - t14 * t18)
+                    - s2 * (qd[2] * t15 - c2 * t6 - s2 * t7 - (t18 * t23 + t17 * t22))));
+    let t30 = 1.0 / (0.04105833333333333 + armature[2] - t0 * t28)
+        * (tau[2] - t25 - t28 * t29);
+    [
+        1.0
+            / (0.0054 + armature[0]
+                + c1 * (c1 * (0.30852500000000005 - t1 + t2) - s1 * t3)
+                - s1 * (c1 * t3 - s1 * (t1 + 0.00205)))
+            * (tau[0]
+                - c1
+                    * (qd[1] * t13 - t10 - t10
+                        + (c2 * t26 - s2 * t21 - 0.8 * (0.4 * t9 + 0.175 * t20)))
+                + s1 * (c2 * t21 + s2 * t26 - 0.0016 * t8)),
+        t27 * t29 - t28 * t30,
+        t30,
+    ]
+}
+/// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
+/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
+/// rotor inertia; zeros give the bare URDF model.
+///
+/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+#[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+#[inline(always)]
+pub fn forward_dynamics(
+    q: &[f64; 3],
+    qd: &[f64; 3],
+    tau: &[f64; 3],
+    armature: &[f64; 3],
+) -> [f64; 3] {
+    forward_dynamics_fused(q, qd, tau, armature)
+}
+/// `forward_dynamics` written for targets with a fused multiply-add: the same operations,
+/// each sum of a product one `madd`/`msub`/`nmadd` (one FMA instruction each on
+/// x86-64 with the `fma` target feature and on aarch64, the product and the sum
+/// otherwise), sums as chains. `forward_dynamics` is this function on such targets.
+///
+/// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
+/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
+/// rotor inertia; zeros give the bare URDF model.
+///
+/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+pub fn forward_dynamics_fused(
     q: &[f64; 3],
     qd: &[f64; 3],
     tau: &[f64; 3],
@@ -52,7 +141,7 @@ pub fn forward_dynamics(
     let t3 = madd(
         s2,
         0.06999999999999999,
-        madd(-(s2 * c2), 0.00045, c2 * s2 * 0.04105833333333333),
+        nmadd(s2 * c2, 0.00045, c2 * s2 * 0.04105833333333333),
     );
     let t4 = qd[0] * s1;
     let t5 = qd[0] * c1;
@@ -67,64 +156,90 @@ pub fn forward_dynamics(
     let t14 = s2 * t12;
     let t15 = c2 * t12;
     let t16 = madd(c2, t4, s2 * t5);
-    let t17 = madd(-s2, t4, c2 * t5);
+    let t17 = nmadd(s2, t4, c2 * t5);
     let t18 = qd[1] + qd[2];
-    let t19 = madd(qd[2], t14, madd(-s2, t6, c2 * t7));
+    let t19 = madd(qd[2], t14, nmadd(s2, t6, c2 * t7));
     let t20 = madd(qd[2], t16, madd(s2, t8, c2 * t9));
-    let t21 = 0.00045 * madd(-qd[2], t17, madd(-c2, t8, s2 * t9));
+    let t21 = 0.00045 * nmadd(qd[2], t17, nmadd(c2, t8, s2 * t9));
     let t22 = madd(0.175, t17, t11);
     let t23 = madd(0.175, t18, t15);
     let t24 = 0.00045 * t16;
-    let t25 = madd(
-        t14,
-        t23,
-        madd(-t17, t24, t16 * madd(0.04105833333333333, t17, 0.06999999999999999 * t5)),
-    ) - madd(t14, t15, 0.175 * t19);
-    let t26 = madd(
-        t14,
-        t22,
-        madd(-t16, madd(0.04105833333333333, t18, 0.175 * t15), t18 * t24),
-    ) - madd(0.06999999999999999, t9, madd(t11, t14, 0.04105833333333333 * t20));
+    let t25 = nmadd(
+        0.175,
+        t19,
+        nmadd(
+            t14,
+            t15,
+            madd(
+                t14,
+                t23,
+                nmadd(
+                    t17,
+                    t24,
+                    t16 * madd(0.04105833333333333, t17, 0.06999999999999999 * t5),
+                ),
+            ),
+        ),
+    );
+    let t26 = nmadd(
+        0.06999999999999999,
+        t9,
+        nmadd(
+            0.04105833333333333,
+            t20,
+            nmadd(
+                t11,
+                t14,
+                madd(
+                    t14,
+                    t22,
+                    nmadd(t16, madd(0.04105833333333333, t18, 0.175 * t15), t18 * t24),
+                ),
+            ),
+        ),
+    );
     let t27 = 1.0 / (0.30852500000000005 + armature[1] + t2);
     let t28 = t0 * t27;
-    let t29 = madd(t5, t13, madd(-(0.10746666666666668 * t4), t5, tau[1]))
-        + madd(
-            0.4,
-            madd(
-                -s2,
-                madd(-s2, t7, madd(-c2, t6, qd[2] * t15)) - madd(t18, t23, t17 * t22),
-                c2 * madd(-t14, t18, madd(-t16, t22, t19)),
-            ),
-            madd(c1, 3.9240000000000004, -t25),
-        );
-    let t30 = 1.0 / madd(-t0, t28, 0.04105833333333333 + armature[2])
-        * madd(-t28, t29, tau[2] - t25);
+    let t29 = madd(
+        0.4,
+        nmadd(
+            s2,
+            nmadd(t17, t22, nmadd(t18, t23, nmadd(s2, t7, nmadd(c2, t6, qd[2] * t15)))),
+            c2 * nmadd(t14, t18, nmadd(t16, t22, t19)),
+        ),
+        madd(
+            c1,
+            3.9240000000000004,
+            madd(t5, t13, nmadd(0.10746666666666668 * t4, t5, tau[1])),
+        ) - t25,
+    );
+    let t30 = 1.0 / nmadd(t0, t28, 0.04105833333333333 + armature[2])
+        * nmadd(t28, t29, tau[2] - t25);
     [
         1.0
-            / madd(
-                -s1,
-                madd(-s1, t1 + 0.00205, c1 * t3),
+            / nmadd(
+                s1,
+                nmadd(s1, t1 + 0.00205, c1 * t3),
                 madd(
                     c1,
-                    madd(-s1, t3, c1 * (0.30852500000000005 - t1 + t2)),
+                    nmadd(s1, t3, c1 * (0.30852500000000005 - t1 + t2)),
                     0.0054 + armature[0],
                 ),
             )
             * madd(
                 s1,
-                madd(-0.0016, t8, madd(c2, t21, s2 * t26)),
-                madd(
-                    -c1,
-                    madd(qd[1], t13, -t10) - t10
-                        + madd(
-                            -0.8,
-                            madd(0.4, t9, 0.175 * t20),
-                            madd(-s2, t21, c2 * t26),
-                        ),
+                nmadd(0.0016, t8, madd(c2, t21, s2 * t26)),
+                nmadd(
+                    c1,
+                    nmadd(
+                        0.8,
+                        madd(0.4, t9, 0.175 * t20),
+                        nmadd(s2, t21, madd(c2, t26, msub(qd[1], t13, t10) - t10)),
+                    ),
                     tau[0],
                 ),
             ),
-        madd(-t28, t30, t27 * t29),
+        nmadd(t28, t30, t27 * t29),
         t30,
     ]
 }
@@ -134,25 +249,15 @@ pub fn forward_dynamics(
 pub fn mass_matrix(q: &[f64; 3], armature: &[f64; 3]) -> [[f64; 3]; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = madd(c2, 0.06999999999999999, 0.04105833333333333);
+    let t0 = 0.04105833333333333 + c2 * 0.06999999999999999;
     let t1 = s2 * s2 * 0.04060833333333333;
     let t2 = c2 * 0.13999999999999999;
-    let t3 = madd(
-        s2,
-        0.06999999999999999,
-        madd(-(s2 * c2), 0.00045, c2 * s2 * 0.04105833333333333),
-    );
+    let t3 = c2 * s2 * 0.04105833333333333 - s2 * c2 * 0.00045
+        + s2 * 0.06999999999999999;
     [
         [
-            madd(
-                -s1,
-                madd(-s1, t1 + 0.00205, c1 * t3),
-                madd(
-                    c1,
-                    madd(-s1, t3, c1 * (0.30852500000000005 - t1 + t2)),
-                    0.0054 + armature[0],
-                ),
-            ),
+            0.0054 + armature[0] + c1 * (c1 * (0.30852500000000005 - t1 + t2) - s1 * t3)
+                - s1 * (c1 * t3 - s1 * (t1 + 0.00205)),
             0.0,
             0.0,
         ],
@@ -178,44 +283,31 @@ pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
     let t9 = 0.0016 * t0;
     let t10 = s2 * t8;
     let t11 = c2 * t8;
-    let t12 = madd(c2, t0, s2 * t1);
-    let t13 = madd(-s2, t0, c2 * t1);
+    let t12 = c2 * t0 + s2 * t1;
+    let t13 = c2 * t1 - s2 * t0;
     let t14 = qd[1] + qd[2];
-    let t15 = madd(qd[2], t10, madd(-s2, t2, c2 * t3));
-    let t16 = madd(qd[2], t12, madd(s2, t4, c2 * t5));
-    let t17 = 0.00045 * madd(-qd[2], t13, madd(-c2, t4, s2 * t5));
-    let t18 = madd(0.175, t13, t7);
-    let t19 = madd(0.175, t14, t11);
+    let t15 = c2 * t3 - s2 * t2 + qd[2] * t10;
+    let t16 = s2 * t4 + c2 * t5 + qd[2] * t12;
+    let t17 = 0.00045 * (s2 * t5 - c2 * t4 - qd[2] * t13);
+    let t18 = t7 + 0.175 * t13;
+    let t19 = t11 + 0.175 * t14;
     let t20 = 0.00045 * t12;
-    let t21 = madd(
-        t10,
-        t19,
-        madd(-t13, t20, t12 * madd(0.04105833333333333, t13, 0.06999999999999999 * t1)),
-    ) - madd(t10, t11, 0.175 * t15);
-    let t22 = madd(
-        t10,
-        t18,
-        madd(-t12, madd(0.04105833333333333, t14, 0.175 * t11), t14 * t20),
-    ) - madd(0.06999999999999999, t5, madd(t7, t10, 0.04105833333333333 * t16));
+    let t21 = t12 * (0.04105833333333333 * t13 + 0.06999999999999999 * t1) - t13 * t20
+        + t10 * t19 - (t10 * t11 + 0.175 * t15);
+    let t22 = t14 * t20 - t12 * (0.04105833333333333 * t14 + 0.175 * t11) + t10 * t18
+        - (t7 * t10 + 0.04105833333333333 * t16 + 0.06999999999999999 * t5);
     [
-        madd(
-            -s1,
-            madd(-0.0016, t4, madd(c2, t17, s2 * t22)),
-            c1
-                * (madd(qd[1], t9, -t6) - t6
-                    + madd(-0.8, madd(0.4, t5, 0.175 * t16), madd(-s2, t17, c2 * t22))),
-        ),
-        madd(-c1, 3.9240000000000004, madd(-t1, t9, 0.10746666666666668 * t0 * t1))
-            + madd(
-                -0.4,
-                madd(
-                    -s2,
-                    madd(-s2, t3, madd(-c2, t2, qd[2] * t11))
-                        - madd(t14, t19, t13 * t18),
-                    c2 * madd(-t10, t14, madd(-t12, t18, t15)),
-                ),
-                t21,
-            ),
+        c1
+            * (qd[1] * t9 - t6 - t6
+                + (c2 * t22 - s2 * t17 - 0.8 * (0.4 * t5 + 0.175 * t16)))
+            - s1 * (c2 * t17 + s2 * t22 - 0.0016 * t4),
+        0.10746666666666668 * t0 * t1 - t1 * t9 - c1 * 3.9240000000000004
+            + (t21
+                - 0.4
+                    * (c2 * (t15 - t12 * t18 - t10 * t14)
+                        - s2
+                            * (qd[2] * t11 - c2 * t2 - s2 * t3
+                                - (t14 * t19 + t13 * t18)))),
         t21,
     ]
 }
@@ -226,7 +318,7 @@ pub fn gravity_torque(q: &[f64; 3]) -> [f64; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
     let t0 = c1 * 3.9240000000000004;
-    let t1 = 0.175 * madd(-(s2 * s1), 9.81, c2 * c1 * 9.81);
+    let t1 = 0.175 * (c2 * c1 * 9.81 - s2 * s1 * 9.81);
     [0.0, -(t0 + t0 + t1), -t1]
 }
 /// Camera link pose in the base frame: rotation `R` by rows and translation `t` (m),
@@ -237,18 +329,18 @@ pub fn camera_pose(q: &[f64; 3]) -> ::vs_runtime::robot::RowsPose {
     let (s0, c0) = sin_cos(q[0]);
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = madd(-s2, 0.35, c2 * 0.05);
-    let t1 = madd(s2, 0.05, madd(c2, 0.35, 0.4));
-    let t2 = madd(c1, t1, s1 * t0);
-    let t3 = madd(c1, s2, s1 * c2);
-    let t4 = madd(-s1, s2, c1 * c2);
+    let t0 = c2 * 0.05 - s2 * 0.35;
+    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
+    let t2 = c1 * t1 + s1 * t0;
+    let t3 = c1 * s2 + s1 * c2;
+    let t4 = c1 * c2 - s1 * s2;
     ::vs_runtime::robot::RowsPose {
         rotation: [
             [s0, -(c0 * t3), c0 * t4],
             [-c0, -(s0 * t3), s0 * t4],
             [0.0, -t4, -t3],
         ],
-        translation: [c0 * t2, s0 * t2, madd(-s1, t1, madd(c1, t0, 0.3))],
+        translation: [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
     }
 }
 /// Camera link pose (as `camera_pose`) and its LOCAL body Jacobian `J` (rows `[vx, vy,
@@ -260,12 +352,12 @@ pub fn camera_pose_jacobian(q: &[f64; 3]) -> ::vs_runtime::robot::PoseJacobian<3
     let (s0, c0) = sin_cos(q[0]);
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = madd(-s2, 0.35, c2 * 0.05);
-    let t1 = madd(s2, 0.05, madd(c2, 0.35, 0.4));
-    let t2 = madd(c1, t1, s1 * t0);
-    let t3 = madd(c1, s2, s1 * c2);
+    let t0 = c2 * 0.05 - s2 * 0.35;
+    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
+    let t2 = c1 * t1 + s1 * t0;
+    let t3 = c1 * s2 + s1 * c2;
     let t4 = -t3;
-    let t5 = madd(-s1, s2, c1 * c2);
+    let t5 = c1 * c2 - s1 * s2;
     let t6 = -t5;
     ::vs_runtime::robot::PoseJacobian {
         pose: ::vs_runtime::robot::RowsPose {
@@ -274,12 +366,12 @@ pub fn camera_pose_jacobian(q: &[f64; 3]) -> ::vs_runtime::robot::PoseJacobian<3
                 [-c0, -(s0 * t3), s0 * t5],
                 [0.0, t6, t4],
             ],
-            translation: [c0 * t2, s0 * t2, madd(-s1, t1, madd(c1, t0, 0.3))],
+            translation: [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
         },
         jacobian: [
             [-t2, 0.0, 0.0],
-            [0.0, madd(-s2, t0, c2 * t1), 0.35],
-            [0.0, madd(c2, t0, s2 * t1), 0.05],
+            [0.0, c2 * t1 - s2 * t0, 0.35],
+            [0.0, c2 * t0 + s2 * t1, 0.05],
             [0.0, -1.0, -1.0],
             [t6, 0.0, 0.0],
             [t4, 0.0, 0.0],
@@ -295,15 +387,15 @@ pub fn kinematics_and_gravity(
     let (s0, c0) = sin_cos(q[0]);
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
-    let t0 = madd(-s2, 0.35, c2 * 0.05);
-    let t1 = madd(s2, 0.05, madd(c2, 0.35, 0.4));
-    let t2 = madd(c1, t1, s1 * t0);
-    let t3 = madd(c1, s2, s1 * c2);
+    let t0 = c2 * 0.05 - s2 * 0.35;
+    let t1 = 0.4 + c2 * 0.35 + s2 * 0.05;
+    let t2 = c1 * t1 + s1 * t0;
+    let t3 = c1 * s2 + s1 * c2;
     let t4 = -t3;
-    let t5 = madd(-s1, s2, c1 * c2);
+    let t5 = c1 * c2 - s1 * s2;
     let t6 = -t5;
     let t7 = c1 * 3.9240000000000004;
-    let t8 = 0.175 * madd(-(s2 * s1), 9.81, c2 * c1 * 9.81);
+    let t8 = 0.175 * (c2 * c1 * 9.81 - s2 * s1 * 9.81);
     ::vs_runtime::robot::KinematicsAndGravity {
         pose: ::vs_runtime::robot::RowsPose {
             rotation: [
@@ -311,12 +403,12 @@ pub fn kinematics_and_gravity(
                 [-c0, -(s0 * t3), s0 * t5],
                 [0.0, t6, t4],
             ],
-            translation: [c0 * t2, s0 * t2, madd(-s1, t1, madd(c1, t0, 0.3))],
+            translation: [c0 * t2, s0 * t2, 0.3 + c1 * t0 - s1 * t1],
         },
         jacobian: [
             [-t2, 0.0, 0.0],
-            [0.0, madd(-s2, t0, c2 * t1), 0.35],
-            [0.0, madd(c2, t0, s2 * t1), 0.05],
+            [0.0, c2 * t1 - s2 * t0, 0.35],
+            [0.0, c2 * t0 + s2 * t1, 0.05],
             [0.0, -1.0, -1.0],
             [t6, 0.0, 0.0],
             [t4, 0.0, 0.0],
@@ -337,33 +429,19 @@ pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3], armature: &[f64; 3]) -> f64 {
     let t3 = qd[1] * 0.4;
     let t4 = s2 * t3;
     let t5 = c2 * t3;
-    let t6 = madd(c2, t0, s2 * t1);
-    let t7 = madd(-s2, t0, c2 * t1);
+    let t6 = c2 * t0 + s2 * t1;
+    let t7 = c2 * t1 - s2 * t0;
     let t8 = qd[1] + qd[2];
-    madd(
-        0.5,
-        madd(
-            qd[1] * qd[1],
-            0.10746666666666668,
-            madd(qd[0] * qd[0], 0.0054, 0.0016 * t0 * t0),
-        ) + madd(0.10746666666666668 * t1, t1, t4 * t4)
-            + (madd(
-                0.00045 * t6,
-                t6,
-                madd(t2, madd(0.175, t7, t2), t5 * madd(0.175, t8, t5)),
-            )
-                + madd(
-                    t8,
-                    madd(0.04105833333333333, t8, 0.175 * t5),
-                    t7 * madd(0.04105833333333333, t7, 0.06999999999999999 * t1),
-                )),
-        0.5
-            * madd(
-                qd[2] * qd[2],
-                armature[2],
-                madd(qd[0] * qd[0], armature[0], qd[1] * qd[1] * armature[1]),
-            ),
-    )
+    0.5
+        * (qd[0] * qd[0] * 0.0054 + 0.0016 * t0 * t0
+            + qd[1] * qd[1] * 0.10746666666666668
+            + (0.10746666666666668 * t1 * t1 + t4 * t4)
+            + (t2 * (t2 + 0.175 * t7) + t5 * (t5 + 0.175 * t8) + 0.00045 * t6 * t6
+                + (t8 * (0.04105833333333333 * t8 + 0.175 * t5)
+                    + t7 * (0.04105833333333333 * t7 + 0.06999999999999999 * t1))))
+        + 0.5
+            * (qd[0] * qd[0] * armature[0] + qd[1] * qd[1] * armature[1]
+                + qd[2] * qd[2] * armature[2])
 }
 /// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
 /// kernels of fdlibm after a three-part Cody–Waite reduction by π/2 for
@@ -393,18 +471,18 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x == 0.0 {
         return (x, 1.0);
     }
-    let big = x * INV_PIO2 + ROUND;
+    let big = madd(x, INV_PIO2, ROUND);
     let quadrant = big.to_bits() & 3;
     let n = big - ROUND;
-    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    let r = nmadd(n, PIO2_3, nmadd(n, PIO2_2, nmadd(n, PIO2_1, x)));
     let z = r * r;
     let w = z * z;
-    let sp = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
-    let s = r + r * z * (S1 + z * sp);
-    let cr = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let sp = madd(z * w, madd(z, S6, S5), madd(z, madd(z, S4, S3), S2));
+    let s = madd(r * z, madd(z, sp, S1), r);
+    let cr = madd(z, madd(z, madd(z, C3, C2), C1), w * w * madd(z, madd(z, C6, C5), C4));
     let hz = 0.5 * z;
     let one_hz = 1.0 - hz;
-    let c = one_hz + (((1.0 - one_hz) - hz) + z * cr);
+    let c = one_hz + madd(z, cr, (1.0 - one_hz) - hz);
     let swap = (quadrant & 1).wrapping_neg();
     let (sb, cb) = (s.to_bits(), c.to_bits());
     let a = (sb & !swap) | (cb & swap);
@@ -414,12 +492,25 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         f64::from_bits(b ^ ((((quadrant + 1) >> 1) & 1) << 63)),
     )
 }
-/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64
-/// with the `fma` target feature, aarch64), a product and a sum otherwise.
+/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64 with
+/// the `fma` target feature, aarch64), a product and a sum otherwise.
 #[inline(always)]
 pub fn madd(a: f64, b: f64, c: f64) -> f64 {
     #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] return a.mul_add(b, c);
     #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] return a * b + c;
+}
+/// `a·b − c`, fused as `madd` is.
+#[inline(always)]
+pub fn msub(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] return a.mul_add(b, -c);
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] return a * b - c;
+}
+/// `c − a·b`, fused as `madd` is.
+#[inline(always)]
+pub fn nmadd(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+    return (-a).mul_add(b, c);
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] return c - a * b;
 }
 /// This module as a model to attach to a `Robot` of the same URDF
 /// (`Robot::attach_generated`, which checks it numerically).

@@ -91,48 +91,89 @@ pub enum Expr {
     Div(Box<Expr>, Box<Expr>),
     /// `sqrt(a)`.
     Sqrt(Box<Expr>),
-    /// `a·b + c`, written `madd(a, b, c)`: one fused multiply-add (one rounding) where
-    /// the target has it, a product and a sum otherwise, by a helper that the module
-    /// defines ([`MADD_HELPER`]). Only in code emitted by [`emit_fused`] (the robot
-    /// dynamics); a feature's code never has it.
-    MulAdd(Box<Expr>, Box<Expr>, Box<Expr>),
+    /// `a·b + c` (`madd(a, b, c)`), `a·b − c` (`msub`) or `c − a·b` (`nmadd`): one fused
+    /// multiply-add (one rounding) where the target has it, the product and the sum or
+    /// difference otherwise, by helpers that the module defines ([`MADD_HELPER`]). Only
+    /// in code emitted by [`emit_fused`] (the robot dynamics); a feature's code never
+    /// has it.
+    MulAdd(Fused, Box<Expr>, Box<Expr>, Box<Expr>),
 }
 
-/// The `madd` helper that code from [`emit_fused`] calls: `a.mul_add(b, c)` where the
+/// Which multiply-add an [`Expr::MulAdd`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fused {
+    /// `a·b + c`.
+    Add,
+    /// `a·b − c`.
+    SubC,
+    /// `c − a·b`.
+    SubAb,
+}
+
+impl Fused {
+    fn helper(self) -> &'static str {
+        match self {
+            Fused::Add => "madd(",
+            Fused::SubC => "msub(",
+            Fused::SubAb => "nmadd(",
+        }
+    }
+}
+
+/// The `madd`, `msub` and `nmadd` helpers that code from [`emit_fused`] calls: `mul_add` where the
 /// target has a fused multiply-add instruction (x86-64 built with the `fma` target
 /// feature, e.g. `-C target-cpu=native` on a CPU that has it; aarch64 always), where
 /// it is one instruction; `a * b + c` otherwise (where `mul_add` would be a libm call).
-pub const MADD_HELPER: &str =
-    "/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64\n\
-/// with the `fma` target feature, aarch64), a product and a sum otherwise.\n\
-#[inline(always)]\n\
-pub fn madd(a: f64, b: f64, c: f64) -> f64 {\n\
-    #[cfg(any(target_feature = \"fma\", target_arch = \"aarch64\"))]\n\
-    return a.mul_add(b, c);\n\
-    #[cfg(not(any(target_feature = \"fma\", target_arch = \"aarch64\")))]\n\
-    return a * b + c;\n\
-}\n";
+pub const MADD_HELPER: &str = r#"
+/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64 with
+/// the `fma` target feature, aarch64), a product and a sum otherwise.
+#[inline(always)]
+pub fn madd(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+    return a.mul_add(b, c);
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+    return a * b + c;
+}
+/// `a·b − c`, fused as `madd` is.
+#[inline(always)]
+pub fn msub(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+    return a.mul_add(b, -c);
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+    return a * b - c;
+}
+/// `c − a·b`, fused as `madd` is.
+#[inline(always)]
+pub fn nmadd(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+    return (-a).mul_add(b, c);
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+    return c - a * b;
+}
+"#;
 
-/// `e` with every sum that has a product as an operand written as a multiply-add:
-/// `x·y + c` and `c + x·y` as `madd(x, y, c)`, `x·y − c` as `madd(x, y, −c)`, `c − x·y`
-/// as `madd(−x, y, c)` (the same value in exact arithmetic; one rounding fewer).
+/// `e` with every sum or difference that has a product as an operand written as a
+/// multiply-add: `x·y + c` and `c + x·y` as `madd(x, y, c)`, `x·y − c` as
+/// `msub(x, y, c)`, `c − x·y` as `nmadd(x, y, c)` (without FMA the same operations on
+/// the same values as before, with it one rounding fewer).
 pub fn fuse_mul_add(e: Expr) -> Expr {
     let b = |e: Expr| Box::new(e);
     match e {
         Expr::Add(l, r) => match (fuse_mul_add(*l), fuse_mul_add(*r)) {
-            (Expr::Mul(x, y), c) | (c, Expr::Mul(x, y)) => Expr::MulAdd(x, y, b(c)),
+            (Expr::Mul(x, y), c) | (c, Expr::Mul(x, y)) => Expr::MulAdd(Fused::Add, x, y, b(c)),
             (l, r) => Expr::Add(b(l), b(r)),
         },
         Expr::Sub(l, r) => match (fuse_mul_add(*l), fuse_mul_add(*r)) {
-            (c, Expr::Mul(x, y)) => Expr::MulAdd(b(Expr::Neg(x)), y, b(c)),
-            (Expr::Mul(x, y), c) => Expr::MulAdd(x, y, b(Expr::Neg(b(c)))),
+            (c, Expr::Mul(x, y)) => Expr::MulAdd(Fused::SubAb, x, y, b(c)),
+            (Expr::Mul(x, y), c) => Expr::MulAdd(Fused::SubC, x, y, b(c)),
             (l, r) => Expr::Sub(b(l), b(r)),
         },
         Expr::Neg(a) => Expr::Neg(b(fuse_mul_add(*a))),
         Expr::Mul(x, y) => Expr::Mul(b(fuse_mul_add(*x)), b(fuse_mul_add(*y))),
         Expr::Div(x, y) => Expr::Div(b(fuse_mul_add(*x)), b(fuse_mul_add(*y))),
         Expr::Sqrt(a) => Expr::Sqrt(b(fuse_mul_add(*a))),
-        Expr::MulAdd(x, y, c) => Expr::MulAdd(
+        Expr::MulAdd(k, x, y, c) => Expr::MulAdd(
+            k,
             b(fuse_mul_add(*x)),
             b(fuse_mul_add(*y)),
             b(fuse_mul_add(*c)),
@@ -203,7 +244,11 @@ pub fn emit_fused(
     input: &dyn Fn(Var) -> TokenStream,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
     let input = |v: Var| input(v).to_string();
-    let body = lower(dag, roots);
+    // sums as chains, not balanced trees: `a·b + c·d + e·f` is then two multiply-adds
+    // and a product (`madd(e, f, madd(c, d, a·b))`), where a balanced tree of longer
+    // sums leaves a product unfused in each half (the code is bound by its instruction
+    // count, not by the latency of the longer chains)
+    let body = lower_with(dag, roots, usize::MAX);
     let r = Renderer {
         input: &input,
         math: Math::Std,
@@ -261,6 +306,12 @@ fn binary(a: E, level: u8, op: &'static str, b: Doc) -> Doc {
 
 /// The expression trees that [`emit`] renders (see the module docs for the rules).
 pub fn lower(dag: &Dag, roots: &[NodeId]) -> Body {
+    lower_with(dag, roots, MAX_CHAIN)
+}
+
+/// [`lower`] with sums and products of more than `max_chain` operands as balanced
+/// trees (chains up to it).
+fn lower_with(dag: &Dag, roots: &[NodeId], max_chain: usize) -> Body {
     let nodes = dag.nodes();
     let live = dag.reachable(roots);
     let mut uses = vec![0usize; nodes.len()];
@@ -297,6 +348,7 @@ pub fn lower(dag: &Dag, roots: &[NodeId]) -> Body {
     }
     let mut em = Emitter {
         nodes,
+        max_chain,
         temps: vec![None; nodes.len()],
     };
     let mut lets = Vec::new();
@@ -341,8 +393,8 @@ impl Renderer<'_> {
                 };
                 E::atom(Doc::Wrap(open, Box::new(self.render(a).doc), ")"))
             }
-            Expr::MulAdd(a, b, c) => E::atom(Doc::List(
-                "madd(",
+            Expr::MulAdd(k, a, b, c) => E::atom(Doc::List(
+                k.helper(),
                 vec![self.render(a).doc, self.render(b).doc, self.render(c).doc],
                 ")",
             )),
@@ -361,6 +413,8 @@ impl Renderer<'_> {
 
 struct Emitter<'a> {
     nodes: &'a [Node],
+    /// Longest sum or product written as a chain (longer ones are balanced trees).
+    max_chain: usize,
     temps: Vec<Option<usize>>,
 }
 
@@ -450,7 +504,7 @@ impl Emitter<'_> {
                 }
             })
             .collect();
-        let (n, e) = if terms.len() <= MAX_CHAIN {
+        let (n, e) = if terms.len() <= self.max_chain {
             chain(terms)
         } else {
             balanced(terms)
@@ -473,7 +527,7 @@ impl Emitter<'_> {
             _ => 2,
         });
         let fs: Vec<Expr> = factors.into_iter().map(|o| self.operand(o)).collect();
-        let e = if fs.len() <= MAX_CHAIN {
+        let e = if fs.len() <= self.max_chain {
             let mut it = fs.into_iter();
             let first = it.next().expect("a product has operands");
             it.fold(first, |acc, f| Expr::Mul(Box::new(acc), Box::new(f)))
@@ -660,9 +714,14 @@ mod tests {
                 x[k.base10_parse::<usize>().expect("index")]
             }
             Expr::Path(p) => temps[&p.path.get_ident().expect("ident").to_string()],
-            Expr::Call(c) if quote! { #c }.to_string().starts_with("madd (") => {
+            Expr::Call(c) => {
                 let a: Vec<f64> = c.args.iter().map(|a| eval_expr(a, x, temps)).collect();
-                a[0] * a[1] + a[2]
+                match quote! { #c }.to_string().split(' ').next() {
+                    Some("madd") => a[0] * a[1] + a[2],
+                    Some("msub") => a[0] * a[1] - a[2],
+                    Some("nmadd") => a[2] - a[0] * a[1],
+                    other => panic!("call {other:?}"),
+                }
             }
             other => panic!("unexpected {}", quote! { #other }),
         }
@@ -724,7 +783,9 @@ mod tests {
                 .collect();
             let mut temps = std::collections::HashMap::new();
             for (k, s) in lets.iter().enumerate() {
-                fused += s.to_string().matches("madd").count();
+                // (token text: `madd (`, also the end of `nmadd (`)
+                fused += s.to_string().matches("madd (").count();
+                fused += s.to_string().matches("msub (").count();
                 let syn::Stmt::Local(l) = syn::parse2(s.clone()).expect("a statement") else {
                     panic!("a let")
                 };
@@ -732,7 +793,8 @@ mod tests {
                 temps.insert(format!("t{k}"), v);
             }
             for (e, p) in exprs.iter().zip(&polys) {
-                fused += e.to_string().matches("madd").count();
+                fused += e.to_string().matches("madd (").count();
+                fused += e.to_string().matches("msub (").count();
                 let got = eval_expr(&syn::parse2(e.clone()).expect("an expression"), &x, &temps);
                 let want = p.eval(&|v| x[v as usize]);
                 assert!(
@@ -756,8 +818,8 @@ mod tests {
         let sub = Expr::Sub(Box::new(c.clone()), Box::new(mul.clone()));
         let sub2 = Expr::Sub(Box::new(mul), Box::new(c));
         assert_eq!(f(add), "madd(x0, x1, x2)");
-        assert_eq!(f(sub), "madd(-x0, x1, x2)");
-        assert_eq!(f(sub2), "madd(x0, x1, -x2)");
+        assert_eq!(f(sub), "nmadd(x0, x1, x2)");
+        assert_eq!(f(sub2), "msub(x0, x1, x2)");
     }
 
     #[test]

@@ -376,11 +376,15 @@ impl Lowering {
             }
             // only in the robot dynamics' fused code (`body::emit_fused`), never in a
             // feature's: a product and a sum, as `madd` computes without FMA
-            Expr::MulAdd(a, b, c) => {
+            Expr::MulAdd(k, a, b, c) => {
                 let (a, b) = (self.expr(a, temps, var), self.expr(b, temps, var));
                 let p = self.mul(a, b);
                 let c = self.expr(c, temps, var);
-                self.add(p, c)
+                match k {
+                    body::Fused::Add => self.add(p, c),
+                    body::Fused::SubC => self.sub(p, c),
+                    body::Fused::SubAb => self.sub(c, p),
+                }
             }
         }
     }
