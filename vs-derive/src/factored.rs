@@ -288,7 +288,11 @@ struct Atoms {
     alg: LamAlg,
     /// The node of each atom variable (`ATOM_BASE + index`).
     nodes: Vec<NodeId>,
-    index: FxHashMap<NodeId, Var>,
+    /// The atom of each node seen, and whether it is the atom's negation.
+    index: FxHashMap<NodeId, (Var, bool)>,
+    /// The atom of each value (residues of its node).
+    by_value: FxHashMap<[u64; 2], Var>,
+    residues: crate::simplify::numbering::Residues,
     /// Outer polynomial of a node (memo).
     polys: FxHashMap<NodeId, Poly>,
     /// Twist derivative `d_j` of a node (memo; `None`: not differentiable here).
@@ -296,12 +300,41 @@ struct Atoms {
 }
 
 impl Atoms {
+    /// The atom of node `n`: one variable per value (`crate::simplify::numbering`), so
+    /// that two sums of equal value are one variable, a sum equal to another's negation
+    /// is that variable negated, and a sum that is identically zero (the chain rule
+    /// through a cross product leaves some) is 0.
     fn atom(&mut self, n: NodeId) -> Poly {
-        let v = *self.index.entry(n).or_insert_with(|| {
-            self.nodes.push(n);
-            ATOM_BASE + (self.nodes.len() - 1) as Var
+        if let Some(&(v, neg)) = self.index.get(&n) {
+            let p = Poly::var(v);
+            return if neg { p.neg() } else { p };
+        }
+        let key = self.residues.of(&self.alg.dag, n);
+        if key == Some([0, 0]) {
+            return Poly::zero();
+        }
+        let found = key.and_then(|k| {
+            let negk = crate::simplify::numbering::negated(k);
+            self.by_value
+                .get(&k)
+                .map(|&v| (v, false))
+                .or_else(|| self.by_value.get(&negk).map(|&v| (v, true)))
         });
-        Poly::var(v)
+        let (v, neg) = found.unwrap_or_else(|| {
+            self.nodes.push(n);
+            let v = ATOM_BASE + (self.nodes.len() - 1) as Var;
+            if let Some(k) = key {
+                self.by_value.insert(k, v);
+            }
+            (v, false)
+        });
+        self.index.insert(n, (v, neg));
+        let p = Poly::var(v);
+        if neg {
+            p.neg()
+        } else {
+            p
+        }
     }
 
     /// The outer polynomial of `n`: sums, negations and products expanded, a sum that
@@ -472,6 +505,8 @@ impl TwoLevel {
             alg: input.alg(),
             nodes: Vec::new(),
             index: FxHashMap::default(),
+            by_value: FxHashMap::default(),
+            residues: Default::default(),
             polys: FxHashMap::default(),
             derivs: FxHashMap::default(),
         };

@@ -50,7 +50,7 @@
 mod build;
 mod factor;
 mod lower;
-mod numbering;
+pub(crate) mod numbering;
 mod saturate;
 #[cfg(test)]
 pub(crate) mod testdata;

@@ -101,6 +101,10 @@ fn input(v: Var, k: u64) -> u64 {
 type Value = Option<[u64; 2]>;
 
 fn value(node: &Node, val: &[Value]) -> Value {
+    value_with(node, &|i| val[i])
+}
+
+fn value_with(node: &Node, val: &dyn Fn(NodeId) -> Value) -> Value {
     let each = |f: &dyn Fn(usize) -> Option<u64>| -> Value { Some([f(0)?, f(1)?]) };
     match node {
         Node::Input(v) => each(&|k| Some(input(*v, k as u64))),
@@ -108,13 +112,49 @@ fn value(node: &Node, val: &[Value]) -> Value {
             let x = of_rat(*c)?;
             Some([x, x])
         }
-        Node::Add(o) => each(&|k| o.iter().try_fold(0, |s, &i| Some(add(s, val[i]?[k])))),
-        Node::Mul(o) => each(&|k| o.iter().try_fold(1, |s, &i| Some(mul(s, val[i]?[k])))),
-        Node::Neg(a) => each(&|k| Some(neg(val[*a]?[k]))),
-        Node::Sub(a, b) => each(&|k| Some(add(val[*a]?[k], neg(val[*b]?[k])))),
-        Node::Div(a, b) => each(&|k| Some(mul(val[*a]?[k], inv(val[*b]?[k])?))),
+        Node::Add(o) => each(&|k| o.iter().try_fold(0, |s, &i| Some(add(s, val(i)?[k])))),
+        Node::Mul(o) => each(&|k| o.iter().try_fold(1, |s, &i| Some(mul(s, val(i)?[k])))),
+        Node::Neg(a) => each(&|k| Some(neg(val(*a)?[k]))),
+        Node::Sub(a, b) => each(&|k| Some(add(val(*a)?[k], neg(val(*b)?[k])))),
+        Node::Div(a, b) => each(&|k| Some(mul(val(*a)?[k], inv(val(*b)?[k])?))),
         Node::Sqrt(_) => None,
     }
+}
+
+/// The residues of a growing DAG's nodes, computed once each (for keying nodes by value
+/// while the DAG is built: [`crate::factored`]'s atoms).
+#[derive(Default)]
+pub(crate) struct Residues {
+    val: Vec<Option<Value>>,
+}
+
+impl Residues {
+    /// Node `n`'s residues at the two points (`None`: no value here).
+    pub(crate) fn of(&mut self, dag: &crate::expr::Dag, n: NodeId) -> Option<[u64; 2]> {
+        if self.val.len() < dag.len() {
+            self.val.resize(dag.len(), None);
+        }
+        let mut stack = vec![n];
+        while let Some(&x) = stack.last() {
+            if self.val[x].is_some() {
+                stack.pop();
+                continue;
+            }
+            let before = stack.len();
+            stack.extend(dag.operands(x).filter(|&o| self.val[o].is_none()));
+            if stack.len() == before {
+                let v = value_with(dag.node(x), &|o| self.val[o].flatten());
+                self.val[x] = Some(v);
+                stack.pop();
+            }
+        }
+        self.val[n].flatten()
+    }
+}
+
+/// `−k`.
+pub(crate) fn negated(k: [u64; 2]) -> [u64; 2] {
+    [neg(k[0]), neg(k[1])]
 }
 
 /// The part of `nodes` that `roots` need, with every set of nodes of equal value
@@ -268,6 +308,26 @@ mod tests {
             numbered(&nodes_of(&d), &[p, q, a]).is_none(),
             "nothing to merge"
         );
+    }
+
+    /// `Residues` (keys for a growing DAG): equal values give equal keys, a negation
+    /// the negated key, a zero sum the zero key, and nodes added later are keyed too.
+    #[test]
+    fn residues_key_nodes_by_value() {
+        let mut d = Dag::new();
+        let [a, b] = [0, 1].map(|v| d.input(v));
+        let ab = d.add(Node::Sub(a, b));
+        let ba = d.add(Node::Sub(b, a));
+        let mut r = Residues::default();
+        let (kab, kba) = (r.of(&d, ab).unwrap(), r.of(&d, ba).unwrap());
+        assert_eq!(kba, negated(kab));
+        let z = d.add(Node::Add(vec![ab, ba]));
+        assert_eq!(r.of(&d, z), Some([0, 0]));
+        let na = d.add(Node::Neg(a));
+        let other = d.add(Node::Add(vec![na, b]));
+        assert_eq!(r.of(&d, other), Some(kba));
+        let s = d.add(Node::Sqrt(a));
+        assert_eq!(r.of(&d, s), None);
     }
 
     /// A square root has no value in 𝔽ₚ: two of them are never merged unless written
