@@ -271,10 +271,8 @@ type Values<'a> = &'a dyn Fn(&dyn Fn(Var) -> f64) -> Vec<f64>;
 fn same_values(a: Values, b: Values) -> bool {
     (0..3u64).all(|trial| {
         let val = |v: Var| {
-            let mut z = (u64::from(v) + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (trial << 40);
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            let z = (u64::from(v) + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (trial << 40);
+            (crate::identify::sampler::mix64(z) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
         let (x, y) = (a(&val), b(&val));
         let scale = y.iter().fold(1e-300f64, |m, v| m.max(v.abs()));

@@ -305,30 +305,32 @@ impl Atoms {
     /// is that variable negated, and a sum that is identically zero (the chain rule
     /// through a cross product leaves some) is 0.
     fn atom(&mut self, n: NodeId) -> Poly {
-        if let Some(&(v, neg)) = self.index.get(&n) {
-            let p = Poly::var(v);
-            return if neg { p.neg() } else { p };
-        }
-        let key = self.residues.of(&self.alg.dag, n);
-        if key == Some([0, 0]) {
-            return Poly::zero();
-        }
-        let found = key.and_then(|k| {
-            let negk = crate::simplify::numbering::negated(k);
-            self.by_value
-                .get(&k)
-                .map(|&v| (v, false))
-                .or_else(|| self.by_value.get(&negk).map(|&v| (v, true)))
-        });
-        let (v, neg) = found.unwrap_or_else(|| {
-            self.nodes.push(n);
-            let v = ATOM_BASE + (self.nodes.len() - 1) as Var;
-            if let Some(k) = key {
-                self.by_value.insert(k, v);
+        let (v, neg) = match self.index.get(&n) {
+            Some(&seen) => seen,
+            None => {
+                let key = self.residues.of(&self.alg.dag, n);
+                if key == Some([0, 0]) {
+                    return Poly::zero();
+                }
+                let found = key.and_then(|k| {
+                    let negk = crate::simplify::numbering::negated(k);
+                    self.by_value
+                        .get(&k)
+                        .map(|&v| (v, false))
+                        .or_else(|| self.by_value.get(&negk).map(|&v| (v, true)))
+                });
+                let atom = found.unwrap_or_else(|| {
+                    self.nodes.push(n);
+                    let v = ATOM_BASE + (self.nodes.len() - 1) as Var;
+                    if let Some(k) = key {
+                        self.by_value.insert(k, v);
+                    }
+                    (v, false)
+                });
+                self.index.insert(n, atom);
+                atom
             }
-            (v, false)
-        });
-        self.index.insert(n, (v, neg));
+        };
         let p = Poly::var(v);
         if neg {
             p.neg()

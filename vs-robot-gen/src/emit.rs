@@ -291,30 +291,37 @@ pub(crate) fn function(
     };
     let (ret_ty, ret) = outputs(exprs);
     let nn = idx(n);
-    let mut args = vec![quote! { q: &[f64; #nn] }];
-    if f.args.qd {
-        args.push(quote! { qd: &[f64; #nn] });
-    }
-    if f.args.tau {
-        args.push(quote! { tau: &[f64; #nn] });
-    }
-    if f.args.armature {
-        args.push(quote! { armature: &[f64; #nn] });
-    }
+    let arg_names: Vec<proc_macro2::Ident> = [
+        ("q", true),
+        ("qd", f.args.qd),
+        ("tau", f.args.tau),
+        ("armature", f.args.armature),
+    ]
+    .into_iter()
+    .filter(|&(_, on)| on)
+    .map(|(a, _)| format_ident!("{a}"))
+    .collect();
+    let args: Vec<TokenStream> = arg_names
+        .iter()
+        .map(|a| quote! { #a: &[f64; #nn] })
+        .collect();
     let name = format_ident!("{}", f.name);
     let doc = format!(
         "{}\n\nOperations: {} additions, {} multiplications, {} divisions, {} `sin_cos`.",
         f.doc, counts.add, counts.mul, counts.div, sincos
     );
     let docs = doc_attrs(&doc, false);
+    let plain = quote! {
+        pub fn #name(#(#args),*) -> #ret_ty {
+            #(#trig_lets)*
+            #(#lets)*
+            #ret
+        }
+    };
     let ts = match fused {
         None => quote! {
             #(#docs)*
-            pub fn #name(#(#args),*) -> #ret_ty {
-                #(#trig_lets)*
-                #(#lets)*
-                #ret
-            }
+            #plain
         },
         Some((flets, fexprs)) => {
             let (_, fret) = outputs(fexprs);
@@ -330,27 +337,15 @@ pub(crate) fn function(
                 ),
                 false,
             );
-            let args_names: Vec<TokenStream> = args
-                .iter()
-                .map(|a| {
-                    let n = a.to_string();
-                    let n = format_ident!("{}", n.split(':').next().unwrap_or("").trim());
-                    quote! { #n }
-                })
-                .collect();
             quote! {
                 #(#docs)*
                 #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
-                pub fn #name(#(#args),*) -> #ret_ty {
-                    #(#trig_lets)*
-                    #(#lets)*
-                    #ret
-                }
+                #plain
                 #(#docs)*
                 #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
                 #[inline(always)]
                 pub fn #name(#(#args),*) -> #ret_ty {
-                    #fname(#(#args_names),*)
+                    #fname(#(#arg_names),*)
                 }
                 #(#fdocs)*
                 pub fn #fname(#(#args),*) -> #ret_ty {

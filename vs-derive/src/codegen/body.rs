@@ -222,16 +222,7 @@ pub fn emit_with(
     input: &dyn Fn(Var) -> TokenStream,
     math: Math,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
-    let input = |v: Var| input(v).to_string();
-    let (lets, roots) = emit_docs(dag, roots, &input, math);
-    let tokens = |s: String| s.parse::<TokenStream>().expect("emitted code is Rust");
-    (
-        lets.iter()
-            .enumerate()
-            .map(|(k, d)| tokens(format!("let t{k} = {};", d.flat_string())))
-            .collect(),
-        roots.iter().map(|d| tokens(d.flat_string())).collect(),
-    )
+    tokens(&lower(dag, roots), input, math, false)
 }
 
 /// [`emit`] with every sum of a product written as a multiply-add ([`fuse_mul_add`]):
@@ -243,34 +234,43 @@ pub fn emit_fused(
     roots: &[NodeId],
     input: &dyn Fn(Var) -> TokenStream,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
-    let input = |v: Var| input(v).to_string();
     // sums as chains, not balanced trees: `a·b + c·d + e·f` is then two multiply-adds
     // and a product (`madd(e, f, madd(c, d, a·b))`), where a balanced tree of longer
     // sums leaves a product unfused in each half (the code is bound by its instruction
     // count, not by the latency of the longer chains)
-    let body = lower_with(dag, roots, usize::MAX);
+    tokens(&lower_with(dag, roots, usize::MAX), input, Math::Std, true)
+}
+
+/// `body` as tokens: `let tK = …;` per temporary and one expression per root, each tree
+/// written as a multiply-add where it can be ([`fuse_mul_add`]) if `fuse`.
+fn tokens(
+    body: &Body,
+    input: &dyn Fn(Var) -> TokenStream,
+    math: Math,
+    fuse: bool,
+) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let input = |v: Var| input(v).to_string();
     let r = Renderer {
         input: &input,
-        math: Math::Std,
+        math,
     };
-    let tokens = |e: &Expr| {
-        r.render(&fuse_mul_add(e.clone()))
-            .doc
-            .flat_string()
-            .parse::<TokenStream>()
-            .expect("emitted code is Rust")
+    let text = |e: &Expr| {
+        if fuse {
+            r.render(&fuse_mul_add(e.clone()))
+        } else {
+            r.render(e)
+        }
+        .doc
+        .flat_string()
     };
+    let parse = |s: String| s.parse::<TokenStream>().expect("emitted code is Rust");
     (
         body.lets
             .iter()
             .enumerate()
-            .map(|(k, e)| {
-                let t = tokens(e);
-                let name = quote::format_ident!("t{k}");
-                quote::quote! { let #name = #t; }
-            })
+            .map(|(k, e)| parse(format!("let t{k} = {};", text(e))))
             .collect(),
-        body.roots.iter().map(tokens).collect(),
+        body.roots.iter().map(|e| parse(text(e))).collect(),
     )
 }
 
@@ -727,42 +727,57 @@ mod tests {
         }
     }
 
+    /// [`emit`] or [`emit_fused`].
+    type Emitter =
+        fn(&Dag, &[NodeId], &dyn Fn(Var) -> TokenStream) -> (Vec<TokenStream>, Vec<TokenStream>);
+
+    /// `polys` simplified and written by `emitter`, then parsed and evaluated at a point:
+    /// every temporary defined once, in order, and every root equal to its polynomial.
+    /// Returns the emitted code as text.
+    fn check_emitted(name: &str, polys: &[Poly], emitter: Emitter) -> String {
+        let (d, r) = simplify(polys);
+        let input = |v: Var| -> TokenStream {
+            let i = v as usize;
+            quote! { x[#i] }
+        };
+        let (lets, exprs) = emitter(&d, &r, &input);
+        let x: Vec<f64> = (0..2500)
+            .map(|i| 0.5 + ((i * 7919) % 1000) as f64 / 1000.0)
+            .collect();
+        let mut temps = std::collections::HashMap::new();
+        for (k, s) in lets.iter().enumerate() {
+            let st: syn::Stmt =
+                syn::parse2(s.clone()).unwrap_or_else(|e| panic!("{name}: {e}: {s}"));
+            let syn::Stmt::Local(l) = st else {
+                panic!("a let")
+            };
+            let syn::Pat::Ident(id) = &l.pat else {
+                panic!("a name")
+            };
+            // every temporary is defined once, in order
+            assert_eq!(id.ident.to_string(), format!("t{k}"));
+            let v = eval_expr(&l.init.expect("init").expr, &x, &temps);
+            temps.insert(id.ident.to_string(), v);
+        }
+        for (e, p) in exprs.iter().zip(polys) {
+            let e: syn::Expr = syn::parse2(e.clone()).expect("an expression");
+            let got = eval_expr(&e, &x, &temps);
+            let want = p.eval(&|v| x[v as usize]);
+            assert!(
+                (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                "{name}: {got} vs {want}"
+            );
+        }
+        lets.iter()
+            .chain(&exprs)
+            .map(|t| t.to_string() + "\n")
+            .collect()
+    }
+
     #[test]
     fn workload_emits_valid_rust_that_computes_the_polynomials() {
         for (name, polys) in crate::simplify::testdata::workload() {
-            let (d, r) = simplify(&polys);
-            let input = |v: Var| -> TokenStream {
-                let i = v as usize;
-                quote! { x[#i] }
-            };
-            let (lets, exprs) = emit(&d, &r, &input);
-            let x: Vec<f64> = (0..2500)
-                .map(|i| 0.5 + ((i * 7919) % 1000) as f64 / 1000.0)
-                .collect();
-            let mut temps = std::collections::HashMap::new();
-            for (k, s) in lets.iter().enumerate() {
-                let st: syn::Stmt =
-                    syn::parse2(s.clone()).unwrap_or_else(|e| panic!("{name}: {e}: {s}"));
-                let syn::Stmt::Local(l) = st else {
-                    panic!("a let")
-                };
-                let syn::Pat::Ident(id) = &l.pat else {
-                    panic!("a name")
-                };
-                // every temporary is defined once, in order
-                assert_eq!(id.ident.to_string(), format!("t{k}"));
-                let v = eval_expr(&l.init.expect("init").expr, &x, &temps);
-                temps.insert(id.ident.to_string(), v);
-            }
-            for (e, p) in exprs.iter().zip(&polys) {
-                let e: syn::Expr = syn::parse2(e.clone()).expect("an expression");
-                let got = eval_expr(&e, &x, &temps);
-                let want = p.eval(&|v| x[v as usize]);
-                assert!(
-                    (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
-                    "{name}: {got} vs {want}"
-                );
-            }
+            check_emitted(&name, &polys, emit);
         }
     }
 
@@ -772,36 +787,9 @@ mod tests {
     fn fused_emission_computes_the_polynomials_with_madd() {
         let mut fused = 0;
         for (name, polys) in crate::simplify::testdata::workload().into_iter().take(6) {
-            let (d, r) = simplify(&polys);
-            let input = |v: Var| -> TokenStream {
-                let i = v as usize;
-                quote! { x[#i] }
-            };
-            let (lets, exprs) = emit_fused(&d, &r, &input);
-            let x: Vec<f64> = (0..2500)
-                .map(|i| 0.5 + ((i * 7919) % 1000) as f64 / 1000.0)
-                .collect();
-            let mut temps = std::collections::HashMap::new();
-            for (k, s) in lets.iter().enumerate() {
-                // (token text: `madd (`, also the end of `nmadd (`)
-                fused += s.to_string().matches("madd (").count();
-                fused += s.to_string().matches("msub (").count();
-                let syn::Stmt::Local(l) = syn::parse2(s.clone()).expect("a statement") else {
-                    panic!("a let")
-                };
-                let v = eval_expr(&l.init.expect("init").expr, &x, &temps);
-                temps.insert(format!("t{k}"), v);
-            }
-            for (e, p) in exprs.iter().zip(&polys) {
-                fused += e.to_string().matches("madd (").count();
-                fused += e.to_string().matches("msub (").count();
-                let got = eval_expr(&syn::parse2(e.clone()).expect("an expression"), &x, &temps);
-                let want = p.eval(&|v| x[v as usize]);
-                assert!(
-                    (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
-                    "{name}: {got} vs {want}"
-                );
-            }
+            let code = check_emitted(&name, &polys, emit_fused);
+            // (token text: `madd (`, also the end of `nmadd (`)
+            fused += code.matches("madd (").count() + code.matches("msub (").count();
         }
         assert!(fused > 100, "{fused} multiply-adds");
         // the shapes: a·b + c, c − a·b, a·b − c

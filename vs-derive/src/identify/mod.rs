@@ -55,7 +55,7 @@
 
 mod exact;
 mod numeric;
-mod sampler;
+pub(crate) mod sampler;
 #[cfg(test)]
 mod tests;
 

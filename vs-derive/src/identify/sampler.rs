@@ -29,6 +29,15 @@ impl Uniform {
 ///
 /// A *view* is the value of every generator variable below θ, indexed by
 /// [`crate::poly::Var`]: λ, R (a rotation), c = Rᵀt, t, K, K⁻¹, the measured
+/// SplitMix64's output function: a well-mixed 64-bit hash of `z`, for pseudo-random
+/// values that are a fixed function of a variable and a trial (the random points of
+/// `compile`'s checks and of `simplify::numbering`), so every run sees the same ones.
+pub(crate) fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// signals and y; Δy and b are 0.
 pub struct Sampler(Uniform);
 

@@ -20,7 +20,7 @@
 //! map to 𝔽ₚ exactly (their denominators are far below p); a division by a residue 0
 //! and a square root have no value here and are never merged (nor is anything that
 //! depends on them).
-use rustc_hash::FxHashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 use super::build::{reachable, Builder, Nodes};
 use crate::expr::{Node, NodeId};
@@ -89,12 +89,10 @@ fn of_rat(c: Rat) -> Option<u64> {
 
 /// The residue of input `v` at point `k` (splitmix64 of the variable and the point).
 fn input(v: Var, k: u64) -> u64 {
-    let mut z = (u64::from(v) + 1)
+    let z = (u64::from(v) + 1)
         .wrapping_mul(0x9E37_79B9_7F4A_7C15)
         .wrapping_add(k.wrapping_mul(0xD1B5_4A32_D192_ED03));
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    (z ^ (z >> 31)) % P
+    crate::identify::sampler::mix64(z) % P
 }
 
 /// A node's residues at the two points (`None`: no value here).
@@ -166,22 +164,18 @@ pub(crate) fn negated(k: [u64; 2]) -> [u64; 2] {
 pub(crate) fn numbered(nodes: &[Node], roots: &[NodeId]) -> Option<Nodes> {
     let live = reachable(nodes, roots);
     let mut val: Vec<Value> = vec![None; nodes.len()];
-    // a first pass that only looks: most DAGs of the expanded form have nothing to merge
-    let mut seen: FxHashMap<[u64; 2], ()> = FxHashMap::default();
+    // the values, and whether anything can merge (often nothing does: then no rebuild)
+    let mut seen: FxHashSet<[u64; 2]> = FxHashSet::default();
     let mut any = false;
     for &id in &live {
         let v = value(&nodes[id], &val);
         val[id] = v;
         let Some(k) = v else { continue };
         let constant = matches!(nodes[id], Node::Const(_));
-        if (k == [0, 0] && !constant)
-            || seen.contains_key(&k)
-            || (!constant && seen.contains_key(&[neg(k[0]), neg(k[1])]))
-        {
-            any = true;
-            break;
-        }
-        seen.insert(k, ());
+        any |= (k == [0, 0] && !constant)
+            || seen.contains(&k)
+            || (!constant && seen.contains(&negated(k)));
+        seen.insert(k);
     }
     if !any {
         return None;
@@ -193,7 +187,6 @@ pub(crate) fn numbered(nodes: &[Node], roots: &[NodeId]) -> Option<Nodes> {
     // the constants first, so that an expression equal to one becomes the constant
     for &id in &live {
         if let Node::Const(c) = nodes[id] {
-            val[id] = value(&nodes[id], &val);
             map[id] = b.constant(c);
             if let Some(k) = val[id] {
                 class.entry(k).or_insert(map[id]);
@@ -204,8 +197,7 @@ pub(crate) fn numbered(nodes: &[Node], roots: &[NodeId]) -> Option<Nodes> {
         if matches!(nodes[id], Node::Const(_)) {
             continue;
         }
-        let v = value(&nodes[id], &val);
-        val[id] = v;
+        let v = val[id];
         if let Some(k) = v {
             if k == [0, 0] {
                 map[id] = zero;
@@ -215,7 +207,7 @@ pub(crate) fn numbered(nodes: &[Node], roots: &[NodeId]) -> Option<Nodes> {
                 map[id] = r;
                 continue;
             }
-            if let Some(&r) = class.get(&[neg(k[0]), neg(k[1])]) {
+            if let Some(&r) = class.get(&negated(k)) {
                 map[id] = b.neg(r);
                 continue;
             }
@@ -236,7 +228,7 @@ pub(crate) fn numbered(nodes: &[Node], roots: &[NodeId]) -> Option<Nodes> {
             class.insert(k, new);
             // a product that came out negated: its positive part is the negated class
             if let Node::Neg(inner) = *b.node(new) {
-                class.entry([neg(k[0]), neg(k[1])]).or_insert(inner);
+                class.entry(negated(k)).or_insert(inner);
             }
         }
     }
