@@ -180,17 +180,23 @@ fn panda_matches_the_generic_algorithm() {
     check_generic::<7>("panda", &panda::MODEL);
 }
 
-/// The forward dynamics' form for targets with FMA (`forward_dynamics_fused`, what
-/// `forward_dynamics` is when built with the `fma` target feature): compiled and checked
-/// in every build. Without FMA its `madd` is a product and a sum, so it differs from the
-/// plain form only by the order of its sums (chains against balanced trees): ≤ 1e-12
-/// relative at random states, armature and torques included.
+/// The forward dynamics' two forms: the fused one (`forward_dynamics_fused`, each sum
+/// of a product one `f64::mul_add`) within 1e-12 relative of the plain one
+/// (`forward_dynamics_plain`) at random states, armature and torques included (compiled
+/// and checked in every build: where the code is not built with FMA, `mul_add` is a
+/// libm call, which rounds as the instruction does); and `forward_dynamics` bit for bit
+/// the form it chooses: the fused one where the CPU has FMA (on x86-64 a run-time check
+/// unless the build has the target feature), the plain one otherwise.
 #[test]
 fn the_fused_forward_dynamics_equals_the_plain_one() {
     type Fd<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
-    fn check<const N: usize>(name: &str, plain: Fd<N>, fused: Fd<N>) {
+    #[cfg(target_arch = "x86_64")]
+    let has_fma = std::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    let has_fma = cfg!(target_arch = "aarch64");
+    let check = |name: &str, [chosen, plain, fused]: [Fd<7>; 3]| {
         let mut rng = Rng::new(7);
-        let mut arr = |a: f64, b: f64| -> [f64; N] { std::array::from_fn(|_| rng.uniform(a, b)) };
+        let mut arr = |a: f64, b: f64| -> [f64; 7] { std::array::from_fn(|_| rng.uniform(a, b)) };
         for _ in 0..20 {
             let (q, qd, tau, arm) = (
                 arr(-2.5, 2.5),
@@ -201,15 +207,32 @@ fn the_fused_forward_dynamics_equals_the_plain_one() {
             let (a, b) = (plain(&q, &qd, &tau, &arm), fused(&q, &qd, &tau, &arm));
             let e = rel_err(&b, &a);
             assert!(e < 1e-12, "{name}: {e:e}");
+            let c = chosen(&q, &qd, &tau, &arm);
+            assert_eq!(c, if has_fma { b } else { a }, "{name}: has FMA {has_fma}");
         }
+    };
+    // each robot's functions padded to 7 joints (the extra entries are ignored)
+    macro_rules! padded {
+        ($m:ident, $n:literal, $f:ident) => {
+            |q: &[f64; 7], qd: &[f64; 7], tau: &[f64; 7], arm: &[f64; 7]| -> [f64; 7] {
+                let cut = |x: &[f64; 7]| -> [f64; $n] { std::array::from_fn(|i| x[i]) };
+                let r = $m::$f(&cut(q), &cut(qd), &cut(tau), &cut(arm));
+                std::array::from_fn(|i| if i < $n { r[i] } else { 0.0 })
+            }
+        };
     }
-    check::<3>("arm3", arm3::forward_dynamics, arm3::forward_dynamics_fused);
-    check::<6>("ur5", ur5::forward_dynamics, ur5::forward_dynamics_fused);
-    check::<7>(
-        "panda",
-        panda::forward_dynamics,
-        panda::forward_dynamics_fused,
-    );
+    macro_rules! forms {
+        ($m:ident, $n:literal) => {
+            [
+                padded!($m, $n, forward_dynamics),
+                padded!($m, $n, forward_dynamics_plain),
+                padded!($m, $n, forward_dynamics_fused),
+            ]
+        };
+    }
+    check("arm3", forms!(arm3, 3));
+    check("ur5", forms!(ur5, 6));
+    check("panda", forms!(panda, 7));
 }
 
 /// The comparison can fail: a generated model of an edited URDF (one mass 1e-6

@@ -11,7 +11,7 @@
 //! let o = point::observe(&r, &[0.0, 0.0, 0.0], &k, &[0.1, 0.0, 2.0]);
 //! assert_eq!(o.y, [360.0, 240.0]);
 //! ```
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 include!(concat!(env!("OUT_DIR"), "/features.rs"));
 

@@ -1,11 +1,15 @@
 //! Tape → formatted Rust.
 //!
 //! The live part of a [`Tape`] is converted to the feature pipeline's hash-consed
-//! [`Dag`] and written by its emitter ([`vs_derive::codegen::body::emit_fused`]: `let`
-//! temporaries for shared nodes, single-use nodes inlined, sums as chains, every sum
-//! or difference of a product a `madd(a, b, c)`, `msub` or `nmadd`: one fused
-//! multiply-add where the target has FMA, `a * b + c` (`a * b − c`, `c − a * b`)
-//! otherwise). The DAG's constants are exact rationals, which a URDF's
+//! [`Dag`] and written by its emitter ([`vs_derive::codegen::body::emit`]: `let`
+//! temporaries for shared nodes, single-use nodes inlined). The forward dynamics (the
+//! simulator's plant) is also written in a fused form
+//! ([`vs_derive::codegen::body::emit_fused`]: sums as chains, every sum or difference
+//! of a product a `madd(a, b, c)`, `msub` or `nmadd`, i.e. `f64::mul_add`), and
+//! `forward_dynamics` runs that form where the CPU has FMA: on aarch64 and in x86-64
+//! builds with the `fma` target feature by `cfg`, in other x86-64 builds by a run-time
+//! check (`is_x86_feature_detected!`) that calls a `#[target_feature(enable = "fma")]`
+//! copy, the only `unsafe` of the module. The DAG's constants are exact rationals, which a URDF's
 //! `f64` numbers (and the products folded from them) are not, so every `f64`
 //! constant becomes an input of the DAG whose "name" is its literal, printed with
 //! `{:?}` (shortest form that round-trips exactly); a negative constant is the
@@ -311,47 +315,86 @@ pub(crate) fn function(
         f.doc, counts.add, counts.mul, counts.div, sincos
     );
     let docs = doc_attrs(&doc, false);
-    let plain = quote! {
-        pub fn #name(#(#args),*) -> #ret_ty {
-            #(#trig_lets)*
-            #(#lets)*
-            #ret
-        }
-    };
     let ts = match fused {
         None => quote! {
             #(#docs)*
-            #plain
+            pub fn #name(#(#args),*) -> #ret_ty {
+                #(#trig_lets)*
+                #(#lets)*
+                #ret
+            }
         },
         Some((flets, fexprs)) => {
             let (_, fret) = outputs(fexprs);
-            let fname = format_ident!("{}_fused", f.name);
+            let (pname, fname, xname) = (
+                format_ident!("{}_plain", f.name),
+                format_ident!("{}_fused", f.name),
+                format_ident!("{}_fma", f.name),
+            );
+            let ddocs = doc_attrs(
+                &format!(
+                    "{doc}\n\nThe fused form (`{n}_fused`: the same operations, each sum of a \
+                     product one\nfused multiply-add) where the CPU has the instruction: \
+                     always on aarch64 and in\nan x86-64 build with the `fma` target \
+                     feature, chosen at run time otherwise\n(`is_x86_feature_detected!`, \
+                     a cached flag); the plain form (`{n}_plain`)\nwhere it has not. The \
+                     two agree within about 1e-13 relative, not bit for bit.",
+                    n = f.name
+                ),
+                false,
+            );
+            let pdocs = doc_attrs(
+                &format!(
+                    "`{}` in the plain form: products and sums.\n\n{doc}",
+                    f.name
+                ),
+                false,
+            );
             let fdocs = doc_attrs(
                 &format!(
-                    "`{}` written for targets with a fused multiply-add: the same \
-                     operations,\neach sum of a product one `madd`/`msub`/`nmadd` (one \
-                     FMA instruction each on\nx86-64 with the `fma` target feature and \
-                     on aarch64, the product and the sum\notherwise), sums as chains. \
-                     `{}` is this function on such targets.\n\n{}",
-                    f.name, f.name, doc
+                    "`{}` in the fused form: the same operations, each sum of a product \
+                     one `madd`/\n`msub`/`nmadd` (`f64::mul_add`), sums as chains. One \
+                     FMA instruction each only\nwhere it is compiled with the `fma` target \
+                     feature (or on aarch64): elsewhere a\nlibm call each (correct, slow).\n\n{doc}",
+                    f.name
                 ),
                 false,
             );
             quote! {
-                #(#docs)*
-                #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
-                #plain
-                #(#docs)*
-                #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
-                #[inline(always)]
+                #(#ddocs)*
+                #[allow(unsafe_code)]
                 pub fn #name(#(#args),*) -> #ret_ty {
-                    #fname(#(#arg_names),*)
+                    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+                    return #fname(#(#arg_names),*);
+                    #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+                    if ::std::is_x86_feature_detected!("fma") {
+                        // SAFETY: the CPU has FMA (checked on the line above), the one
+                        // target feature that the function is compiled with.
+                        return unsafe { #xname(#(#arg_names),*) };
+                    }
+                    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+                    return #pname(#(#arg_names),*);
+                }
+                #(#pdocs)*
+                pub fn #pname(#(#args),*) -> #ret_ty {
+                    #(#trig_lets)*
+                    #(#lets)*
+                    #ret
                 }
                 #(#fdocs)*
+                #[inline(always)]
                 pub fn #fname(#(#args),*) -> #ret_ty {
                     #(#trig_lets)*
                     #(#flets)*
                     #fret
+                }
+                /// The fused form compiled with the `fma` target feature, for x86-64
+                /// builds without it. Called only after `is_x86_feature_detected!("fma")`
+                /// returned true: that check is what makes the `unsafe` call sound.
+                #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+                #[target_feature(enable = "fma")]
+                fn #xname(#(#args),*) -> #ret_ty {
+                    #fname(#(#arg_names),*)
                 }
             }
         }
@@ -380,8 +423,8 @@ pub(crate) fn doc_attrs(text: &str, inner: bool) -> Vec<TokenStream> {
 /// The module's `sin_cos` helper: fdlibm's kernels after a Cody–Waite reduction by
 /// π/2 in three parts, rounding by the 1.5·2⁵² trick, no libm call (about twice as
 /// fast as `f64::sin_cos` here); `f64::sin_cos` for |x| ≥ 1e6 and non-finite x. Its
-/// products and sums are the module's `madd`/`nmadd` (the same values as before without
-/// FMA, in the same order as fdlibm's; with FMA one rounding fewer each).
+/// products and sums are the module's `mad`/`nmad` (the same values as before without
+/// FMA, in the same order as fdlibm's; in a build with FMA one rounding fewer each).
 pub(crate) fn sin_cos_helper() -> TokenStream {
     quote! {
         /// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
@@ -413,22 +456,22 @@ pub(crate) fn sin_cos_helper() -> TokenStream {
                 return (x, 1.0);
             }
             // n = round(x · 2/π); its low bits are in the mantissa of `big`.
-            let big = madd(x, INV_PIO2, ROUND);
+            let big = mad(x, INV_PIO2, ROUND);
             let quadrant = big.to_bits() & 3;
             let n = big - ROUND;
-            let r = nmadd(n, PIO2_3, nmadd(n, PIO2_2, nmadd(n, PIO2_1, x)));
+            let r = nmad(n, PIO2_3, nmad(n, PIO2_2, nmad(n, PIO2_1, x)));
             let z = r * r;
             let w = z * z;
-            let sp = madd(z * w, madd(z, S6, S5), madd(z, madd(z, S4, S3), S2));
-            let s = madd(r * z, madd(z, sp, S1), r);
-            let cr = madd(
+            let sp = mad(z * w, mad(z, S6, S5), mad(z, mad(z, S4, S3), S2));
+            let s = mad(r * z, mad(z, sp, S1), r);
+            let cr = mad(
                 z,
-                madd(z, madd(z, C3, C2), C1),
-                w * w * madd(z, madd(z, C6, C5), C4),
+                mad(z, mad(z, C3, C2), C1),
+                w * w * mad(z, mad(z, C6, C5), C4),
             );
             let hz = 0.5 * z;
             let one_hz = 1.0 - hz;
-            let c = one_hz + madd(z, cr, (1.0 - one_hz) - hz);
+            let c = one_hz + mad(z, cr, (1.0 - one_hz) - hz);
             // Quadrant without branches (it changes from call to call): odd quadrants
             // swap sin and cos, then the signs of sin (quadrants 2, 3) and cos (1, 2).
             let swap = (quadrant & 1).wrapping_neg();

@@ -16,11 +16,15 @@
 //! quantity with fixed-size arrays, one `sin_cos` per revolute joint (the module's
 //! own `sin_cos`, about twice as fast as `f64::sin_cos`, within about 1 ulp of it),
 //! constants printed so that they round-trip exactly, formatted by `prettyplease`.
-//! The forward dynamics (the simulator's plant, four calls per RK4 step) has a second
-//! form, `forward_dynamics_fused`, with every sum of a product a `madd`/`msub`/`nmadd`
-//! (module helpers: `mul_add` where the target has FMA, the product and the sum
-//! otherwise); it is `forward_dynamics` on x86-64 with the `fma` target feature and on
-//! aarch64, about 1.5× faster there (README, "Simulation step vs MuJoCo").
+//! The forward dynamics (the simulator's plant, four calls per RK4 step) has two forms:
+//! `forward_dynamics_plain` and `forward_dynamics_fused`, with every sum of a product a
+//! `madd`/`msub`/`nmadd` (`f64::mul_add`, one FMA instruction where the code is compiled
+//! with the instruction). `forward_dynamics` is the fused form where the CPU has FMA (by
+//! `cfg` on aarch64 and in x86-64 builds with the `fma` target feature; in other x86-64
+//! builds by a run-time check that calls a `#[target_feature(enable = "fma")]` copy),
+//! the plain one otherwise: about 1.6× faster with FMA (README, "Simulation step vs
+//! MuJoCo"). The two forms agree within about 1e-13 relative, not bit for bit, so a
+//! simulation's last digits depend on the CPU.
 //! The output depends only on the spec: two generations are byte-identical.
 //!
 //! Conventions are those of `vs_runtime::robot` (DESIGN §1): base frame = URDF root

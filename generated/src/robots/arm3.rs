@@ -38,8 +38,37 @@ pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
 /// rotor inertia; zeros give the bare URDF model.
 ///
 /// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
-#[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+///
+/// The fused form (`forward_dynamics_fused`: the same operations, each sum of a product one
+/// fused multiply-add) where the CPU has the instruction: always on aarch64 and in
+/// an x86-64 build with the `fma` target feature, chosen at run time otherwise
+/// (`is_x86_feature_detected!`, a cached flag); the plain form (`forward_dynamics_plain`)
+/// where it has not. The two agree within about 1e-13 relative, not bit for bit.
+#[allow(unsafe_code)]
 pub fn forward_dynamics(
+    q: &[f64; 3],
+    qd: &[f64; 3],
+    tau: &[f64; 3],
+    armature: &[f64; 3],
+) -> [f64; 3] {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+    return forward_dynamics_fused(q, qd, tau, armature);
+    #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+    if ::std::is_x86_feature_detected!("fma") {
+        return unsafe { forward_dynamics_fma(q, qd, tau, armature) };
+    }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+    return forward_dynamics_plain(q, qd, tau, armature);
+}
+/// `forward_dynamics` in the plain form: products and sums.
+///
+/// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
+/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
+/// rotor inertia; zeros give the bare URDF model.
+///
+/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+pub fn forward_dynamics_plain(
     q: &[f64; 3],
     qd: &[f64; 3],
     tau: &[f64; 3],
@@ -100,33 +129,18 @@ pub fn forward_dynamics(
         t30,
     ]
 }
+/// `forward_dynamics` in the fused form: the same operations, each sum of a product one `madd`/
+/// `msub`/`nmadd` (`f64::mul_add`), sums as chains. One FMA instruction each only
+/// where it is compiled with the `fma` target feature (or on aarch64): elsewhere a
+/// libm call each (correct, slow).
+///
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
 /// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
 /// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
-#[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
 #[inline(always)]
-pub fn forward_dynamics(
-    q: &[f64; 3],
-    qd: &[f64; 3],
-    tau: &[f64; 3],
-    armature: &[f64; 3],
-) -> [f64; 3] {
-    forward_dynamics_fused(q, qd, tau, armature)
-}
-/// `forward_dynamics` written for targets with a fused multiply-add: the same operations,
-/// each sum of a product one `madd`/`msub`/`nmadd` (one FMA instruction each on
-/// x86-64 with the `fma` target feature and on aarch64, the product and the sum
-/// otherwise), sums as chains. `forward_dynamics` is this function on such targets.
-///
-/// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
-/// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
-/// rotor inertia; zeros give the bare URDF model.
-///
-/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
 pub fn forward_dynamics_fused(
     q: &[f64; 3],
     qd: &[f64; 3],
@@ -242,6 +256,19 @@ pub fn forward_dynamics_fused(
         nmadd(t28, t30, t27 * t29),
         t30,
     ]
+}
+/// The fused form compiled with the `fma` target feature, for x86-64
+/// builds without it. Called only after `is_x86_feature_detected!("fma")`
+/// returned true: that check is what makes the `unsafe` call sound.
+#[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+#[target_feature(enable = "fma")]
+fn forward_dynamics_fma(
+    q: &[f64; 3],
+    qd: &[f64; 3],
+    tau: &[f64; 3],
+    armature: &[f64; 3],
+) -> [f64; 3] {
+    forward_dynamics_fused(q, qd, tau, armature)
 }
 /// Joint-space mass matrix `H(q) + diag(armature)` (kg·m², kg), rows (CRBA).
 ///
@@ -471,18 +498,18 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x == 0.0 {
         return (x, 1.0);
     }
-    let big = madd(x, INV_PIO2, ROUND);
+    let big = mad(x, INV_PIO2, ROUND);
     let quadrant = big.to_bits() & 3;
     let n = big - ROUND;
-    let r = nmadd(n, PIO2_3, nmadd(n, PIO2_2, nmadd(n, PIO2_1, x)));
+    let r = nmad(n, PIO2_3, nmad(n, PIO2_2, nmad(n, PIO2_1, x)));
     let z = r * r;
     let w = z * z;
-    let sp = madd(z * w, madd(z, S6, S5), madd(z, madd(z, S4, S3), S2));
-    let s = madd(r * z, madd(z, sp, S1), r);
-    let cr = madd(z, madd(z, madd(z, C3, C2), C1), w * w * madd(z, madd(z, C6, C5), C4));
+    let sp = mad(z * w, mad(z, S6, S5), mad(z, mad(z, S4, S3), S2));
+    let s = mad(r * z, mad(z, sp, S1), r);
+    let cr = mad(z, mad(z, mad(z, C3, C2), C1), w * w * mad(z, mad(z, C6, C5), C4));
     let hz = 0.5 * z;
     let one_hz = 1.0 - hz;
-    let c = one_hz + madd(z, cr, (1.0 - one_hz) - hz);
+    let c = one_hz + mad(z, cr, (1.0 - one_hz) - hz);
     let swap = (quadrant & 1).wrapping_neg();
     let (sb, cb) = (s.to_bits(), c.to_bits());
     let a = (sb & !swap) | (cb & swap);
@@ -492,22 +519,32 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         f64::from_bits(b ^ ((((quadrant + 1) >> 1) & 1) << 63)),
     )
 }
-/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64 with
-/// the `fma` target feature, aarch64), a product and a sum otherwise.
+/// `a·b + c` rounded once (`f64::mul_add`): one FMA instruction in code compiled with
+/// the `fma` target feature (and on aarch64), a libm call elsewhere.
 #[inline(always)]
 pub fn madd(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, c)
+}
+/// `a·b − c` rounded once, as `madd`.
+#[inline(always)]
+pub fn msub(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, -c)
+}
+/// `c − a·b` rounded once, as `madd`.
+#[inline(always)]
+pub fn nmadd(a: f64, b: f64, c: f64) -> f64 {
+    (-a).mul_add(b, c)
+}
+/// `a·b + c` for code that runs on every target: `madd` where the build has FMA
+/// (x86-64 with the `fma` target feature, aarch64), the product and the sum otherwise.
+#[inline(always)]
+pub fn mad(a: f64, b: f64, c: f64) -> f64 {
     #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] return a.mul_add(b, c);
     #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] return a * b + c;
 }
-/// `a·b − c`, fused as `madd` is.
+/// `c − a·b` for code that runs on every target, as `mad`.
 #[inline(always)]
-pub fn msub(a: f64, b: f64, c: f64) -> f64 {
-    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))] return a.mul_add(b, -c);
-    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] return a * b - c;
-}
-/// `c − a·b`, fused as `madd` is.
-#[inline(always)]
-pub fn nmadd(a: f64, b: f64, c: f64) -> f64 {
+pub fn nmad(a: f64, b: f64, c: f64) -> f64 {
     #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
     return (-a).mul_add(b, c);
     #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))] return c - a * b;

@@ -92,8 +92,8 @@ pub enum Expr {
     /// `sqrt(a)`.
     Sqrt(Box<Expr>),
     /// `a·b + c` (`madd(a, b, c)`), `a·b − c` (`msub`) or `c − a·b` (`nmadd`): one fused
-    /// multiply-add (one rounding) where the target has it, the product and the sum or
-    /// difference otherwise, by helpers that the module defines ([`MADD_HELPER`]). Only
+    /// multiply-add (one rounding, `f64::mul_add`), by helpers that the module defines
+    /// ([`MADD_HELPER`]). Only
     /// in code emitted by [`emit_fused`] (the robot dynamics); a feature's code never
     /// has it.
     MulAdd(Fused, Box<Expr>, Box<Expr>, Box<Expr>),
@@ -120,31 +120,43 @@ impl Fused {
     }
 }
 
-/// The `madd`, `msub` and `nmadd` helpers that code from [`emit_fused`] calls: `mul_add` where the
-/// target has a fused multiply-add instruction (x86-64 built with the `fma` target
-/// feature, e.g. `-C target-cpu=native` on a CPU that has it; aarch64 always), where
-/// it is one instruction; `a * b + c` otherwise (where `mul_add` would be a libm call).
+/// The helpers of a module with code from [`emit_fused`]: `madd`, `msub` and `nmadd`,
+/// always `f64::mul_add` (one rounding), for the fused forms, which run only where the
+/// code is compiled with a fused multiply-add instruction (x86-64 with the `fma` target
+/// feature, in the whole build or in one `#[target_feature(enable = "fma")]` function
+/// chosen at run time; aarch64 always), where each is one instruction (elsewhere it
+/// would be a libm call); and `mad`, `nmad` for code that runs on every target (the
+/// `sin_cos` helper): `mul_add` where the whole build has FMA, the product and the sum
+/// otherwise.
 pub const MADD_HELPER: &str = r#"
-/// `a·b + c`: one fused multiply-add where the target has the instruction (x86-64 with
-/// the `fma` target feature, aarch64), a product and a sum otherwise.
+/// `a·b + c` rounded once (`f64::mul_add`): one FMA instruction in code compiled with
+/// the `fma` target feature (and on aarch64), a libm call elsewhere.
 #[inline(always)]
 pub fn madd(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, c)
+}
+/// `a·b − c` rounded once, as `madd`.
+#[inline(always)]
+pub fn msub(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, -c)
+}
+/// `c − a·b` rounded once, as `madd`.
+#[inline(always)]
+pub fn nmadd(a: f64, b: f64, c: f64) -> f64 {
+    (-a).mul_add(b, c)
+}
+/// `a·b + c` for code that runs on every target: `madd` where the build has FMA
+/// (x86-64 with the `fma` target feature, aarch64), the product and the sum otherwise.
+#[inline(always)]
+pub fn mad(a: f64, b: f64, c: f64) -> f64 {
     #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
     return a.mul_add(b, c);
     #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
     return a * b + c;
 }
-/// `a·b − c`, fused as `madd` is.
+/// `c − a·b` for code that runs on every target, as `mad`.
 #[inline(always)]
-pub fn msub(a: f64, b: f64, c: f64) -> f64 {
-    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
-    return a.mul_add(b, -c);
-    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
-    return a * b - c;
-}
-/// `c − a·b`, fused as `madd` is.
-#[inline(always)]
-pub fn nmadd(a: f64, b: f64, c: f64) -> f64 {
+pub fn nmad(a: f64, b: f64, c: f64) -> f64 {
     #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
     return (-a).mul_add(b, c);
     #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
