@@ -612,27 +612,45 @@ fn scenarios_use_the_generated_dynamics_and_the_closed_loop_is_unchanged() {
 
 // ----- the generated modules' sin_cos -------------------------------------------------
 
+/// `sin_cos` and `sin_cos_fused` (the fused forms' kernels, `mul_add`) within about
+/// 1 ulp of `f64::sin_cos`, the same in every module, exact at 0 and tiny angles, NaN
+/// for non-finite angles.
 #[test]
 fn the_generated_sin_cos_agrees_with_std() {
-    let mut rng = Rng::new(11);
-    let mut worst = 0.0_f64;
-    for k in 0..200_000 {
-        let range = [4.0, 100.0, 2e5, 1e7][k % 4];
-        let x = rng.uniform(-range, range);
-        let (s, c) = arm3::sin_cos(x);
-        let (s0, c0) = x.sin_cos();
-        worst = worst.max((s - s0).abs()).max((c - c0).abs());
-        assert_eq!((s, c), ur5::sin_cos(x));
-        assert_eq!((s, c), panda::sin_cos(x));
-    }
-    assert!(worst <= 2.3e-16, "worst absolute difference {worst:e}");
-    for x in [0.0, -0.0, 1e-300, -1e-300, f64::MIN_POSITIVE] {
-        let (s, c) = arm3::sin_cos(x);
-        assert_eq!(s.to_bits(), x.sin().to_bits());
-        assert_eq!(c, 1.0);
-    }
-    for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-        let (s, c) = arm3::sin_cos(x);
-        assert!(s.is_nan() && c.is_nan());
+    type SinCos = fn(f64) -> (f64, f64);
+    let forms: [(&str, SinCos, SinCos, SinCos); 2] = [
+        ("sin_cos", arm3::sin_cos, ur5::sin_cos, panda::sin_cos),
+        (
+            "sin_cos_fused",
+            arm3::sin_cos_fused,
+            ur5::sin_cos_fused,
+            panda::sin_cos_fused,
+        ),
+    ];
+    for (name, sc, ur5_sc, panda_sc) in forms {
+        let mut rng = Rng::new(11);
+        let mut worst = 0.0_f64;
+        for k in 0..100_000 {
+            let range = [4.0, 100.0, 2e5, 1e7][k % 4];
+            let x = rng.uniform(-range, range);
+            let (s, c) = sc(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+            assert_eq!((s, c), ur5_sc(x), "{name}");
+            assert_eq!((s, c), panda_sc(x), "{name}");
+        }
+        assert!(
+            worst <= 2.3e-16,
+            "{name}: worst absolute difference {worst:e}"
+        );
+        for x in [0.0, -0.0, 1e-300, -1e-300, f64::MIN_POSITIVE] {
+            let (s, c) = sc(x);
+            assert_eq!(s.to_bits(), x.sin().to_bits(), "{name}");
+            assert_eq!(c, 1.0, "{name}");
+        }
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (s, c) = sc(x);
+            assert!(s.is_nan() && c.is_nan(), "{name}");
+        }
     }
 }

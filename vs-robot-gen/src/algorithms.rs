@@ -8,7 +8,7 @@
 //! * RNEA (velocities, accelerations with gravity as a base acceleration `[−g; 0]`,
 //!   forces, then joint torques tip to base): `nle = rnea(q, q̇, 0)`, `g = rnea(q, 0, 0)`;
 //! * CRBA (composite inertias tip to base, `H_ji = S_jᵀ ᵢXⱼ* (I^c_i S_i)`);
-//! * `q̈ = H⁻¹ (τ − nle)` by an unrolled `L D Lᵀ` factorization (one reciprocal per
+//! * `q̈ = H⁻¹ (τ − nle)` by an unrolled `Lᵀ D L` factorization (one reciprocal per
 //!   joint) and two triangular solves;
 //! * the camera pose in the base frame and the LOCAL camera Jacobian, accumulated from
 //!   the camera back to the base;
@@ -222,6 +222,31 @@ impl<'a> Kin<'a> {
         }
     }
 
+    /// The force `f = I a + v ×* (I v)` on body i (its frame, about its origin) at
+    /// spatial acceleration `a` and velocity `v` (`None`: at rest), written about the
+    /// centre of mass `c` with the rotational inertia `I_c` there:
+    /// `F = m (a_l + α × c) + ω × k` with `k = m (v_l + ω × c)` (the momentum), and
+    /// `n = I_c α + ω × (I_c ω) + c × F`. The same as the spatial form (Jacobi identity
+    /// and `v_l × k = −(ω × c) × k`), 96 operations with velocity against its 120.
+    fn body_force(&self, i: usize, v: Option<Sv>, a: Sv) -> Sv {
+        let b = &self.spec.bodies[i];
+        let (m, c) = (X::c(b.mass), cv(&b.com));
+        let ic: M3 = std::array::from_fn(|r| {
+            std::array::from_fn(|k| X::c(0.5 * (b.inertia[r][k] + b.inertia[k][r])))
+        });
+        let mut fl = scale(add(a.l, cross(a.a, c)), m);
+        let mut n = mv(&ic, a.a);
+        if let Some(v) = v {
+            let k = scale(add(v.l, cross(v.a, c)), m);
+            fl = add(fl, cross(v.a, k));
+            n = add(n, cross(v.a, mv(&ic, v.a)));
+        }
+        Sv {
+            l: fl,
+            a: add(n, cross(c, fl)),
+        }
+    }
+
     /// Motion subspace dot force.
     fn s_dot(&self, i: usize, f: Sv) -> X {
         dot(self.s[i].l, f.l) + dot(self.s[i].a, f.a)
@@ -258,13 +283,7 @@ impl<'a> Kin<'a> {
                     },
                 );
             }
-            let b = self.body(i);
-            let fi = apply(&b, acc);
-            f.push(if qd.is_some() {
-                sv_add(fi, cross_force(v, apply(&b, v)))
-            } else {
-                fi
-            });
+            f.push(self.body_force(i, qd.is_some().then_some(v), acc));
         }
         let mut tau = vec![X::zero(); n];
         for i in (0..n).rev() {
@@ -393,71 +412,64 @@ fn cross_motion(m: Sv, o: Sv) -> Sv {
     }
 }
 
-/// `[v; ω] ×* [f; n] = [ω × f; ω × n + v × f]`.
-fn cross_force(m: Sv, f: Sv) -> Sv {
-    Sv {
-        l: cross(m.a, f.l),
-        a: add(cross(m.a, f.a), cross(m.l, f.l)),
-    }
-}
-
-/// `H = L D Lᵀ` of a symmetric positive definite `H` (unrolled, no pivoting: `H` of
-/// a physical chain is positive definite): `L` (unit lower triangular, `l[i][k]` for
-/// `k < i`) and the reciprocals `1 / D_k`.
-pub(crate) struct Ldlt {
+/// `H = Lᵀ D L` of a symmetric positive definite `H` (unrolled, no pivoting: `H` of
+/// a physical chain is positive definite; RBDA §6.5, "LTDL"): `L` unit lower triangular
+/// (`l[k][i]` for `i < k`) and the reciprocals `1 / D_k`. The pivots are taken from the
+/// last joint to the first, the order in which the CRBA computes `H` (the tip's
+/// composite inertia first, the base's last), so the chain of dependent divisions
+/// starts while the CRBA is still running, instead of after it as for `L D Lᵀ`, which
+/// needs `H₀₀` (the last entry the CRBA computes) first.
+pub(crate) struct Ltdl {
     l: Vec<Vec<X>>,
     inv: Vec<X>,
 }
 
-/// Factorizes `h` (one reciprocal per pivot).
-pub(crate) fn ldlt(h: &[Vec<X>]) -> Ldlt {
+/// Factorizes `h` (one reciprocal per pivot), pivots from the last to the first.
+pub(crate) fn ltdl(h: &[Vec<X>]) -> Ltdl {
     let n = h.len();
     let one = X::c(1.0);
-    // ld[i][k] = L_ik D_k.
+    // a: the lower triangle of H, updated by the pivots after each row
+    let mut a = h.to_vec();
     let mut l = vec![vec![X::zero(); n]; n];
-    let mut ld = vec![vec![X::zero(); n]; n];
     let mut inv = vec![X::zero(); n];
-    for j in 0..n {
-        let mut d = h[j][j];
-        for k in 0..j {
-            d = d - l[j][k] * ld[j][k];
+    for k in (0..n).rev() {
+        inv[k] = one / a[k][k];
+        for i in 0..k {
+            l[k][i] = a[k][i] * inv[k];
         }
-        inv[j] = one / d;
-        for i in j + 1..n {
-            let mut t = h[i][j];
-            for k in 0..j {
-                t = t - l[i][k] * ld[j][k];
+        for i in 0..k {
+            for j in 0..=i {
+                a[i][j] = a[i][j] - l[k][i] * a[k][j];
             }
-            ld[i][j] = t;
-            l[i][j] = t * inv[j];
         }
     }
-    Ldlt { l, inv }
+    Ltdl { l, inv }
 }
 
-impl Ldlt {
-    /// `x = H⁻¹ b` (forward substitution, scaling by `1 / D`, back substitution).
+impl Ltdl {
+    /// `x = H⁻¹ b`: `Lᵀ z = b` from the last joint (the order in which RNEA's
+    /// backward pass gives `b = τ − nle`), `w = D⁻¹ z`, then `L x = w` from the first.
     pub fn solve(&self, b: &[X]) -> Vec<X> {
         let (l, inv) = (&self.l, &self.inv);
         let n = b.len();
-        let mut y = b.to_vec();
-        for i in 0..n {
-            for k in 0..i {
-                y[i] = y[i] - l[i][k] * y[k];
+        let mut z = b.to_vec();
+        for k in (0..n).rev() {
+            for i in 0..k {
+                z[i] = z[i] - l[k][i] * z[k];
             }
         }
-        let mut x: Vec<X> = (0..n).map(|i| y[i] * inv[i]).collect();
-        for i in (0..n).rev() {
+        let mut x: Vec<X> = (0..n).map(|i| z[i] * inv[i]).collect();
+        for i in 0..n {
             for k in i + 1..n {
-                x[i] = x[i] - l[k][i] * x[k];
+                x[k] = x[k] - l[k][i] * x[i];
             }
         }
         x
     }
 }
 
-/// `x = H⁻¹ b` by `H = L D Lᵀ` ([`ldlt`]).
+/// `x = H⁻¹ b` by `H = Lᵀ D L` ([`ltdl`]).
 #[cfg(test)]
-pub(crate) fn ldlt_solve(h: &[Vec<X>], b: &[X]) -> Vec<X> {
-    ldlt(h).solve(b)
+pub(crate) fn ltdl_solve(h: &[Vec<X>], b: &[X]) -> Vec<X> {
+    ltdl(h).solve(b)
 }

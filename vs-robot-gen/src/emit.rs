@@ -209,20 +209,21 @@ pub(crate) fn function(
     // form for targets with FMA: sums as chains of multiply-adds (body::emit_fused);
     // the plain form stays the one for targets without (balanced sums, no helper)
     let fused = (f.name == "forward_dynamics").then(|| body::emit_fused(&dag, &roots, &input));
-    let mut trig_lets = Vec::new();
-    let mut sincos = 0;
-    for (i, &(s, c)) in trig.iter().enumerate() {
-        let (si, ci, ii) = (format_ident!("s{}", i), format_ident!("c{}", i), idx(i));
-        if s || c {
-            sincos += 1;
+    // one `sin_cos` per joint angle used; the fused form calls `sin_cos_fused`
+    let trig_lets = |sc: TokenStream| -> Vec<TokenStream> {
+        let mut lets = Vec::new();
+        for (i, &(s, c)) in trig.iter().enumerate() {
+            let (si, ci, ii) = (format_ident!("s{}", i), format_ident!("c{}", i), idx(i));
+            lets.push(match (s, c) {
+                (true, true) => quote! { let (#si, #ci) = #sc(q[#ii]); },
+                (true, false) => quote! { let #si = #sc(q[#ii]).0; },
+                (false, true) => quote! { let #ci = #sc(q[#ii]).1; },
+                (false, false) => continue,
+            });
         }
-        trig_lets.push(match (s, c) {
-            (true, true) => quote! { let (#si, #ci) = sin_cos(q[#ii]); },
-            (true, false) => quote! { let #si = sin_cos(q[#ii]).0; },
-            (false, true) => quote! { let #ci = sin_cos(q[#ii]).1; },
-            (false, false) => continue,
-        });
-    }
+        lets
+    };
+    let sincos = trig.iter().filter(|&&(s, c)| s || c).count();
     // Outputs.
     let outputs = |exprs: Vec<TokenStream>| -> (TokenStream, TokenStream) {
         let mut it = exprs.into_iter();
@@ -316,15 +317,22 @@ pub(crate) fn function(
     );
     let docs = doc_attrs(&doc, false);
     let ts = match fused {
-        None => quote! {
+        None => {
+            let trig_lets = trig_lets(quote! { sin_cos });
+            quote! {
             #(#docs)*
             pub fn #name(#(#args),*) -> #ret_ty {
                 #(#trig_lets)*
                 #(#lets)*
                 #ret
             }
-        },
+            }
+        }
         Some((flets, fexprs)) => {
+            let (plets, ftrig) = (
+                trig_lets(quote! { sin_cos }),
+                trig_lets(quote! { sin_cos_fused }),
+            );
             let (_, fret) = outputs(fexprs);
             let (pname, fname, xname) = (
                 format_ident!("{}_plain", f.name),
@@ -377,14 +385,14 @@ pub(crate) fn function(
                 }
                 #(#pdocs)*
                 pub fn #pname(#(#args),*) -> #ret_ty {
-                    #(#trig_lets)*
+                    #(#plets)*
                     #(#lets)*
                     #ret
                 }
                 #(#fdocs)*
                 #[inline(always)]
                 pub fn #fname(#(#args),*) -> #ret_ty {
-                    #(#trig_lets)*
+                    #(#ftrig)*
                     #(#flets)*
                     #fret
                 }
@@ -424,7 +432,8 @@ pub(crate) fn doc_attrs(text: &str, inner: bool) -> Vec<TokenStream> {
 /// π/2 in three parts, rounding by the 1.5·2⁵² trick, no libm call (about twice as
 /// fast as `f64::sin_cos` here); `f64::sin_cos` for |x| ≥ 1e6 and non-finite x. Its
 /// products and sums are the module's `mad`/`nmad` (the same values as before without
-/// FMA, in the same order as fdlibm's; in a build with FMA one rounding fewer each).
+/// FMA, in the same order as fdlibm's; in a build with FMA one rounding fewer each),
+/// and in `sin_cos_fused` (for the fused forms) `madd`/`nmadd`.
 pub(crate) fn sin_cos_helper() -> TokenStream {
     quote! {
         /// `(sin x, cos x)` within about 1 ulp (checked against `f64::sin_cos`): the
@@ -432,6 +441,19 @@ pub(crate) fn sin_cos_helper() -> TokenStream {
         /// |x| < 1e6, without a libm call; `f64::sin_cos` otherwise.
         #[inline(always)]
         pub fn sin_cos(x: f64) -> (f64, f64) {
+            sin_cos_with::<false>(x)
+        }
+        /// `sin_cos` with its products and sums fused (`madd`, `nmadd`): for the fused
+        /// forms, which run only where the code has the FMA instruction.
+        #[inline(always)]
+        pub fn sin_cos_fused(x: f64) -> (f64, f64) {
+            sin_cos_with::<true>(x)
+        }
+        /// The kernels of `sin_cos` (`FUSED`: by `madd`/`nmadd`, else `mad`/`nmad`).
+        #[inline(always)]
+        fn sin_cos_with<const FUSED: bool>(x: f64) -> (f64, f64) {
+            let ma = |a: f64, b: f64, c: f64| if FUSED { madd(a, b, c) } else { mad(a, b, c) };
+            let nma = |a: f64, b: f64, c: f64| if FUSED { nmadd(a, b, c) } else { nmad(a, b, c) };
             const INV_PIO2: f64 = 0.6366197723675814;
             const PIO2_1: f64 = 1.5707963267341256;
             const PIO2_2: f64 = 6.077100506303966e-11;
@@ -456,22 +478,22 @@ pub(crate) fn sin_cos_helper() -> TokenStream {
                 return (x, 1.0);
             }
             // n = round(x · 2/π); its low bits are in the mantissa of `big`.
-            let big = mad(x, INV_PIO2, ROUND);
+            let big = ma(x, INV_PIO2, ROUND);
             let quadrant = big.to_bits() & 3;
             let n = big - ROUND;
-            let r = nmad(n, PIO2_3, nmad(n, PIO2_2, nmad(n, PIO2_1, x)));
+            let r = nma(n, PIO2_3, nma(n, PIO2_2, nma(n, PIO2_1, x)));
             let z = r * r;
             let w = z * z;
-            let sp = mad(z * w, mad(z, S6, S5), mad(z, mad(z, S4, S3), S2));
-            let s = mad(r * z, mad(z, sp, S1), r);
-            let cr = mad(
+            let sp = ma(z * w, ma(z, S6, S5), ma(z, ma(z, S4, S3), S2));
+            let s = ma(r * z, ma(z, sp, S1), r);
+            let cr = ma(
                 z,
-                mad(z, mad(z, C3, C2), C1),
-                w * w * mad(z, mad(z, C6, C5), C4),
+                ma(z, ma(z, C3, C2), C1),
+                w * w * ma(z, ma(z, C6, C5), C4),
             );
             let hz = 0.5 * z;
             let one_hz = 1.0 - hz;
-            let c = one_hz + mad(z, cr, (1.0 - one_hz) - hz);
+            let c = one_hz + ma(z, cr, (1.0 - one_hz) - hz);
             // Quadrant without branches (it changes from call to call): odd quadrants
             // swap sin and cos, then the signs of sin (quadrants 2, 3) and cos (1, 2).
             let swap = (quadrant & 1).wrapping_neg();

@@ -9,7 +9,7 @@
 //! extraction (fixed joints and masses merged), and [`generate_module`] goes from a
 //! URDF file to the module text in one call. A tracing scalar ([`trace`]) records the
 //! operations of textbook algorithms ([`algorithms`]: body-frame RNEA, CRBA, an
-//! unrolled `L D Lᵀ` solve, the camera pose and LOCAL Jacobian, the kinetic energy)
+//! unrolled `Lᵀ D L` solve (pivots from the tip, in the order the CRBA computes `H`), the camera pose and LOCAL Jacobian, the kinetic energy)
 //! run on the chain, folding constants (joint axes along coordinate axes, zero
 //! offsets and diagonal inertias make most terms vanish) and sharing common
 //! subexpressions; the emitter ([`emit`]) writes one allocation-free function per
@@ -84,7 +84,7 @@ use std::fmt;
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
-use algorithms::{ldlt, Inputs, Kin};
+use algorithms::{ltdl, Inputs, Kin};
 use emit::{lit, Args, Part, Ret, Traced};
 use trace::X;
 use vs_derive::expr::Ops;
@@ -296,7 +296,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
     add(
         "forward_dynamics",
         "Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or\n\
-         m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical\n\
+         m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical\n\
          chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected\n\
          rotor inertia; zeros give the bare URDF model.",
         Args {
@@ -307,12 +307,13 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         vec![Part::Vector(n)],
         Ret::Plain,
         &|i, k| {
-            // Recorded (and emitted) in this order: the factorization's chain of
-            // dependent divisions comes before the independent RNEA work, which the
-            // processor then overlaps with it.
+            // Recorded (and emitted) in this order; the factorization recorded before
+            // the RNEA was measured 1 % slower on the Panda. What shortens the chain of
+            // dependent operations is the factorization's order (`ltdl`: pivots from
+            // the tip, as the CRBA gives H): 15 % faster than `L D Lᵀ` on the Panda.
             let h = with_armature(k.crba(), &i.armature);
             let nle = k.rnea(Some(&i.qd), None);
-            let fact = ldlt(&h);
+            let fact = ltdl(&h);
             let rhs: Vec<X> = (0..n).map(|j| i.tau[j] - nle[j]).collect();
             fact.solve(&rhs)
         },

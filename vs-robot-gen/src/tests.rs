@@ -1,7 +1,7 @@
 //! Generator tests on hand-made chains with closed-form dynamics (the runtime's
 //! generic algorithm and Pinocchio are compared in `tests/robot_generated.rs`).
 
-use super::algorithms::{ldlt_solve, Inputs, Kin};
+use super::algorithms::{ltdl_solve, Inputs, Kin};
 use super::trace::{record, Leaf, X};
 use super::*;
 
@@ -99,7 +99,7 @@ fn planar_arm_matches_the_closed_form() {
             let h = k.crba();
             let nle = k.rnea(Some(&i.qd), None);
             let rhs: Vec<X> = (0..2).map(|j| i.tau[j] - nle[j]).collect();
-            ldlt_solve(&h, &rhs)
+            ltdl_solve(&h, &rhs)
         });
         assert!(
             (fd[0] - qdd[0]).abs() < 1e-10 && (fd[1] - qdd[1]).abs() < 1e-10,

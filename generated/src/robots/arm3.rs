@@ -23,9 +23,9 @@ pub const JOINT_NAMES: [&str; 3] = ["joint1", "joint2", "joint3"];
 pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// Operation counts per function: (name, additions, multiplications, divisions, `sin_cos`).
 pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
-    ("forward_dynamics", 62, 91, 3, 2),
+    ("forward_dynamics", 58, 86, 3, 2),
     ("mass_matrix", 14, 15, 0, 2),
-    ("nonlinear_effects", 42, 69, 0, 2),
+    ("nonlinear_effects", 38, 64, 0, 2),
     ("gravity_torque", 3, 6, 0, 2),
     ("camera_pose", 8, 18, 0, 3),
     ("camera_pose_jacobian", 10, 22, 0, 3),
@@ -33,11 +33,11 @@ pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
     ("kinetic_energy", 19, 39, 0, 2),
 ];
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+/// Operations: 58 additions, 86 multiplications, 3 divisions, 2 `sin_cos`.
 ///
 /// The fused form (`forward_dynamics_fused`: the same operations, each sum of a product one
 /// fused multiply-add) where the CPU has the instruction: always on aarch64 and in
@@ -63,11 +63,11 @@ pub fn forward_dynamics(
 /// `forward_dynamics` in the plain form: products and sums.
 ///
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+/// Operations: 58 additions, 86 multiplications, 3 divisions, 2 `sin_cos`.
 pub fn forward_dynamics_plain(
     q: &[f64; 3],
     qd: &[f64; 3],
@@ -87,7 +87,7 @@ pub fn forward_dynamics_plain(
     let t7 = c1 * 9.81;
     let t8 = qd[1] * t5;
     let t9 = qd[1] * t4;
-    let t10 = 0.10746666666666668 * t9;
+    let t10 = 0.027466666666666667 * t9;
     let t11 = 0.4 * t5;
     let t12 = qd[1] * 0.4;
     let t13 = 0.0016 * t4;
@@ -96,25 +96,27 @@ pub fn forward_dynamics_plain(
     let t16 = c2 * t4 + s2 * t5;
     let t17 = c2 * t5 - s2 * t4;
     let t18 = qd[1] + qd[2];
-    let t19 = c2 * t7 - s2 * t6 + qd[2] * t14;
-    let t20 = s2 * t8 + c2 * t9 + qd[2] * t16;
+    let t19 = s2 * t8 + c2 * t9 + qd[2] * t16;
+    let t20 = 0.4 * t9 + 0.175 * t19;
     let t21 = 0.00045 * (s2 * t9 - c2 * t8 - qd[2] * t17);
-    let t22 = t11 + 0.175 * t17;
-    let t23 = t15 + 0.175 * t18;
-    let t24 = 0.00045 * t16;
-    let t25 = t16 * (0.04105833333333333 * t17 + 0.06999999999999999 * t5) - t17 * t24
-        + t14 * t23 - (t14 * t15 + 0.175 * t19);
-    let t26 = t18 * t24 - t16 * (0.04105833333333333 * t18 + 0.175 * t15) + t14 * t22
-        - (t11 * t14 + 0.04105833333333333 * t20 + 0.06999999999999999 * t9);
-    let t27 = 1.0 / (0.30852500000000005 + armature[1] + t2);
-    let t28 = t0 * t27;
-    let t29 = tau[1] - 0.10746666666666668 * t4 * t5 + t5 * t13
-        + (c1 * 3.9240000000000004 - t25
-            + 0.4
-                * (c2 * (t19 - t16 * t22 - t14 * t18)
-                    - s2 * (qd[2] * t15 - c2 * t6 - s2 * t7 - (t18 * t23 + t17 * t22))));
-    let t30 = 1.0 / (0.04105833333333333 + armature[2] - t0 * t28)
-        * (tau[2] - t25 - t28 * t29);
+    let t22 = 0.010433333333333333 * t19;
+    let t23 = t11 + 0.175 * t17;
+    let t24 = c2 * t7 - s2 * t6 + qd[2] * t14 - (t16 * t23 + t14 * t18);
+    let t25 = 0.00045 * t16;
+    let t26 = 0.010433333333333333 * t16 * t17 - t17 * t25 - 0.175 * t24;
+    let t27 = t18 * t25 - t22 - t22 - 0.35 * t20;
+    let t28 = 1.0 / (armature[2] + 0.04105833333333333);
+    let t29 = t0 * t28;
+    let t30 = tau[2] - t26;
+    let t31 = 1.0 / (0.30852500000000005 + armature[1] + t2 - t0 * t29)
+        * (tau[1] - 0.027466666666666667 * t4 * t5
+            + (t5 * t13 + 0.2 * (c1 * 19.62 - t4 * t11))
+            + (0.4
+                * (c2 * t24
+                    - s2
+                        * (qd[2] * t15 - c2 * t6 - s2 * t7
+                            - (t18 * (t15 + 0.175 * t18) + t17 * t23))) - t26
+                - t29 * t30));
     [
         1.0
             / (0.0054 + armature[0]
@@ -122,11 +124,11 @@ pub fn forward_dynamics_plain(
                 - s1 * (c1 * t3 - s1 * (t1 + 0.00205)))
             * (tau[0]
                 - c1
-                    * (qd[1] * t13 - t10 - t10
-                        + (c2 * t26 - s2 * t21 - 0.8 * (0.4 * t9 + 0.175 * t20)))
-                + s1 * (c2 * t21 + s2 * t26 - 0.0016 * t8)),
-        t27 * t29 - t28 * t30,
-        t30,
+                    * (qd[1] * t13 - t10 - (t10 + 0.16000000000000003 * t9)
+                        + (c2 * t27 - s2 * t21 - 0.8 * t20))
+                + s1 * (c2 * t21 + s2 * t27 - 0.0016 * t8)),
+        t31,
+        t28 * t30 - t29 * t31,
     ]
 }
 /// `forward_dynamics` in the fused form: the same operations, each sum of a product one `madd`/
@@ -135,11 +137,11 @@ pub fn forward_dynamics_plain(
 /// libm call each (correct, slow).
 ///
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 62 additions, 91 multiplications, 3 divisions, 2 `sin_cos`.
+/// Operations: 58 additions, 86 multiplications, 3 divisions, 2 `sin_cos`.
 #[inline(always)]
 pub fn forward_dynamics_fused(
     q: &[f64; 3],
@@ -147,8 +149,8 @@ pub fn forward_dynamics_fused(
     tau: &[f64; 3],
     armature: &[f64; 3],
 ) -> [f64; 3] {
-    let (s1, c1) = sin_cos(q[1]);
-    let (s2, c2) = sin_cos(q[2]);
+    let (s1, c1) = sin_cos_fused(q[1]);
+    let (s2, c2) = sin_cos_fused(q[2]);
     let t0 = madd(c2, 0.06999999999999999, 0.04105833333333333);
     let t1 = s2 * s2 * 0.04060833333333333;
     let t2 = c2 * 0.13999999999999999;
@@ -163,7 +165,7 @@ pub fn forward_dynamics_fused(
     let t7 = c1 * 9.81;
     let t8 = qd[1] * t5;
     let t9 = qd[1] * t4;
-    let t10 = 0.10746666666666668 * t9;
+    let t10 = 0.027466666666666667 * t9;
     let t11 = 0.4 * t5;
     let t12 = qd[1] * 0.4;
     let t13 = 0.0016 * t4;
@@ -172,63 +174,44 @@ pub fn forward_dynamics_fused(
     let t16 = madd(c2, t4, s2 * t5);
     let t17 = nmadd(s2, t4, c2 * t5);
     let t18 = qd[1] + qd[2];
-    let t19 = madd(qd[2], t14, nmadd(s2, t6, c2 * t7));
-    let t20 = madd(qd[2], t16, madd(s2, t8, c2 * t9));
+    let t19 = madd(qd[2], t16, madd(s2, t8, c2 * t9));
+    let t20 = madd(0.4, t9, 0.175 * t19);
     let t21 = 0.00045 * nmadd(qd[2], t17, nmadd(c2, t8, s2 * t9));
-    let t22 = madd(0.175, t17, t11);
-    let t23 = madd(0.175, t18, t15);
-    let t24 = 0.00045 * t16;
-    let t25 = nmadd(
-        0.175,
-        t19,
-        nmadd(
-            t14,
-            t15,
+    let t22 = 0.010433333333333333 * t19;
+    let t23 = madd(0.175, t17, t11);
+    let t24 = nmadd(t14, t18, nmadd(t16, t23, madd(qd[2], t14, nmadd(s2, t6, c2 * t7))));
+    let t25 = 0.00045 * t16;
+    let t26 = nmadd(0.175, t24, nmadd(t17, t25, 0.010433333333333333 * t16 * t17));
+    let t27 = nmadd(0.35, t20, msub(t18, t25, t22) - t22);
+    let t28 = 1.0 / (armature[2] + 0.04105833333333333);
+    let t29 = t0 * t28;
+    let t30 = tau[2] - t26;
+    let t31 = 1.0 / nmadd(t0, t29, 0.30852500000000005 + armature[1] + t2)
+        * nmadd(
+            t29,
+            t30,
             madd(
-                t14,
-                t23,
+                0.4,
                 nmadd(
-                    t17,
-                    t24,
-                    t16 * madd(0.04105833333333333, t17, 0.06999999999999999 * t5),
+                    s2,
+                    nmadd(
+                        t17,
+                        t23,
+                        nmadd(
+                            t18,
+                            madd(0.175, t18, t15),
+                            nmadd(s2, t7, nmadd(c2, t6, qd[2] * t15)),
+                        ),
+                    ),
+                    c2 * t24,
                 ),
-            ),
-        ),
-    );
-    let t26 = nmadd(
-        0.06999999999999999,
-        t9,
-        nmadd(
-            0.04105833333333333,
-            t20,
-            nmadd(
-                t11,
-                t14,
                 madd(
-                    t14,
-                    t22,
-                    nmadd(t16, madd(0.04105833333333333, t18, 0.175 * t15), t18 * t24),
-                ),
+                    0.2,
+                    nmadd(t4, t11, c1 * 19.62),
+                    madd(t5, t13, nmadd(0.027466666666666667 * t4, t5, tau[1])),
+                ) - t26,
             ),
-        ),
-    );
-    let t27 = 1.0 / (0.30852500000000005 + armature[1] + t2);
-    let t28 = t0 * t27;
-    let t29 = madd(
-        0.4,
-        nmadd(
-            s2,
-            nmadd(t17, t22, nmadd(t18, t23, nmadd(s2, t7, nmadd(c2, t6, qd[2] * t15)))),
-            c2 * nmadd(t14, t18, nmadd(t16, t22, t19)),
-        ),
-        madd(
-            c1,
-            3.9240000000000004,
-            madd(t5, t13, nmadd(0.10746666666666668 * t4, t5, tau[1])),
-        ) - t25,
-    );
-    let t30 = 1.0 / nmadd(t0, t28, 0.04105833333333333 + armature[2])
-        * nmadd(t28, t29, tau[2] - t25);
+        );
     [
         1.0
             / nmadd(
@@ -242,19 +225,27 @@ pub fn forward_dynamics_fused(
             )
             * madd(
                 s1,
-                nmadd(0.0016, t8, madd(c2, t21, s2 * t26)),
+                nmadd(0.0016, t8, madd(c2, t21, s2 * t27)),
                 nmadd(
                     c1,
                     nmadd(
                         0.8,
-                        madd(0.4, t9, 0.175 * t20),
-                        nmadd(s2, t21, madd(c2, t26, msub(qd[1], t13, t10) - t10)),
+                        t20,
+                        nmadd(
+                            s2,
+                            t21,
+                            madd(
+                                c2,
+                                t27,
+                                nmadd(0.16000000000000003, t9, msub(qd[1], t13, t10) - t10),
+                            ),
+                        ),
                     ),
                     tau[0],
                 ),
             ),
-        nmadd(t28, t30, t27 * t29),
-        t30,
+        t31,
+        nmadd(t29, t31, t28 * t30),
     ]
 }
 /// The fused form compiled with the `fma` target feature, for x86-64
@@ -294,7 +285,7 @@ pub fn mass_matrix(q: &[f64; 3], armature: &[f64; 3]) -> [[f64; 3]; 3] {
 }
 /// Nonlinear effects `C(q, q̇) q̇ + g(q)` (N·m or N), RNEA with `q̈ = 0`.
 ///
-/// Operations: 42 additions, 69 multiplications, 0 divisions, 2 `sin_cos`.
+/// Operations: 38 additions, 64 multiplications, 0 divisions, 2 `sin_cos`.
 pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
@@ -304,7 +295,7 @@ pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
     let t3 = c1 * 9.81;
     let t4 = qd[1] * t1;
     let t5 = qd[1] * t0;
-    let t6 = 0.10746666666666668 * t5;
+    let t6 = 0.027466666666666667 * t5;
     let t7 = 0.4 * t1;
     let t8 = qd[1] * 0.4;
     let t9 = 0.0016 * t0;
@@ -313,29 +304,28 @@ pub fn nonlinear_effects(q: &[f64; 3], qd: &[f64; 3]) -> [f64; 3] {
     let t12 = c2 * t0 + s2 * t1;
     let t13 = c2 * t1 - s2 * t0;
     let t14 = qd[1] + qd[2];
-    let t15 = c2 * t3 - s2 * t2 + qd[2] * t10;
-    let t16 = s2 * t4 + c2 * t5 + qd[2] * t12;
+    let t15 = s2 * t4 + c2 * t5 + qd[2] * t12;
+    let t16 = 0.4 * t5 + 0.175 * t15;
     let t17 = 0.00045 * (s2 * t5 - c2 * t4 - qd[2] * t13);
-    let t18 = t7 + 0.175 * t13;
-    let t19 = t11 + 0.175 * t14;
-    let t20 = 0.00045 * t12;
-    let t21 = t12 * (0.04105833333333333 * t13 + 0.06999999999999999 * t1) - t13 * t20
-        + t10 * t19 - (t10 * t11 + 0.175 * t15);
-    let t22 = t14 * t20 - t12 * (0.04105833333333333 * t14 + 0.175 * t11) + t10 * t18
-        - (t7 * t10 + 0.04105833333333333 * t16 + 0.06999999999999999 * t5);
+    let t18 = 0.010433333333333333 * t15;
+    let t19 = t7 + 0.175 * t13;
+    let t20 = c2 * t3 - s2 * t2 + qd[2] * t10 - (t12 * t19 + t10 * t14);
+    let t21 = 0.00045 * t12;
+    let t22 = 0.010433333333333333 * t12 * t13 - t13 * t21 - 0.175 * t20;
+    let t23 = t14 * t21 - t18 - t18 - 0.35 * t16;
     [
         c1
-            * (qd[1] * t9 - t6 - t6
-                + (c2 * t22 - s2 * t17 - 0.8 * (0.4 * t5 + 0.175 * t16)))
-            - s1 * (c2 * t17 + s2 * t22 - 0.0016 * t4),
-        0.10746666666666668 * t0 * t1 - t1 * t9 - c1 * 3.9240000000000004
-            + (t21
+            * (qd[1] * t9 - t6 - (t6 + 0.16000000000000003 * t5)
+                + (c2 * t23 - s2 * t17 - 0.8 * t16))
+            - s1 * (c2 * t17 + s2 * t23 - 0.0016 * t4),
+        0.027466666666666667 * t0 * t1 - t1 * t9 - 0.2 * (c1 * 19.62 - t0 * t7)
+            + (t22
                 - 0.4
-                    * (c2 * (t15 - t12 * t18 - t10 * t14)
+                    * (c2 * t20
                         - s2
                             * (qd[2] * t11 - c2 * t2 - s2 * t3
-                                - (t14 * t19 + t13 * t18)))),
-        t21,
+                                - (t14 * (t11 + 0.175 * t14) + t13 * t19)))),
+        t22,
     ]
 }
 /// Gravity torque `g(q)` (N·m or N): the torque that holds the robot still.
@@ -475,6 +465,21 @@ pub fn kinetic_energy(q: &[f64; 3], qd: &[f64; 3], armature: &[f64; 3]) -> f64 {
 /// |x| < 1e6, without a libm call; `f64::sin_cos` otherwise.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
+    sin_cos_with::<false>(x)
+}
+/// `sin_cos` with its products and sums fused (`madd`, `nmadd`): for the fused
+/// forms, which run only where the code has the FMA instruction.
+#[inline(always)]
+pub fn sin_cos_fused(x: f64) -> (f64, f64) {
+    sin_cos_with::<true>(x)
+}
+/// The kernels of `sin_cos` (`FUSED`: by `madd`/`nmadd`, else `mad`/`nmad`).
+#[inline(always)]
+fn sin_cos_with<const FUSED: bool>(x: f64) -> (f64, f64) {
+    let ma = |a: f64, b: f64, c: f64| if FUSED { madd(a, b, c) } else { mad(a, b, c) };
+    let nma = |a: f64, b: f64, c: f64| {
+        if FUSED { nmadd(a, b, c) } else { nmad(a, b, c) }
+    };
     const INV_PIO2: f64 = 0.6366197723675814;
     const PIO2_1: f64 = 1.5707963267341256;
     const PIO2_2: f64 = 6.077100506303966e-11;
@@ -498,18 +503,18 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x == 0.0 {
         return (x, 1.0);
     }
-    let big = mad(x, INV_PIO2, ROUND);
+    let big = ma(x, INV_PIO2, ROUND);
     let quadrant = big.to_bits() & 3;
     let n = big - ROUND;
-    let r = nmad(n, PIO2_3, nmad(n, PIO2_2, nmad(n, PIO2_1, x)));
+    let r = nma(n, PIO2_3, nma(n, PIO2_2, nma(n, PIO2_1, x)));
     let z = r * r;
     let w = z * z;
-    let sp = mad(z * w, mad(z, S6, S5), mad(z, mad(z, S4, S3), S2));
-    let s = mad(r * z, mad(z, sp, S1), r);
-    let cr = mad(z, mad(z, mad(z, C3, C2), C1), w * w * mad(z, mad(z, C6, C5), C4));
+    let sp = ma(z * w, ma(z, S6, S5), ma(z, ma(z, S4, S3), S2));
+    let s = ma(r * z, ma(z, sp, S1), r);
+    let cr = ma(z, ma(z, ma(z, C3, C2), C1), w * w * ma(z, ma(z, C6, C5), C4));
     let hz = 0.5 * z;
     let one_hz = 1.0 - hz;
-    let c = one_hz + mad(z, cr, (1.0 - one_hz) - hz);
+    let c = one_hz + ma(z, cr, (1.0 - one_hz) - hz);
     let swap = (quadrant & 1).wrapping_neg();
     let (sb, cb) = (s.to_bits(), c.to_bits());
     let a = (sb & !swap) | (cb & swap);

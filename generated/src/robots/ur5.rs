@@ -30,9 +30,9 @@ pub const JOINT_NAMES: [&str; 6] = [
 pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// Operation counts per function: (name, additions, multiplications, divisions, `sin_cos`).
 pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
-    ("forward_dynamics", 411, 527, 6, 5),
+    ("forward_dynamics", 354, 460, 6, 5),
     ("mass_matrix", 91, 108, 0, 4),
-    ("nonlinear_effects", 250, 333, 0, 5),
+    ("nonlinear_effects", 199, 285, 0, 5),
     ("gravity_torque", 33, 57, 0, 5),
     ("camera_pose", 37, 72, 0, 6),
     ("camera_pose_jacobian", 48, 97, 0, 6),
@@ -40,11 +40,11 @@ pub const OPS: [(&str, usize, usize, usize, usize); 8] = [
     ("kinetic_energy", 95, 147, 0, 5),
 ];
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 411 additions, 527 multiplications, 6 divisions, 5 `sin_cos`.
+/// Operations: 354 additions, 460 multiplications, 6 divisions, 5 `sin_cos`.
 ///
 /// The fused form (`forward_dynamics_fused`: the same operations, each sum of a product one
 /// fused multiply-add) where the CPU has the instruction: always on aarch64 and in
@@ -70,11 +70,11 @@ pub fn forward_dynamics(
 /// `forward_dynamics` in the plain form: products and sums.
 ///
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 411 additions, 527 multiplications, 6 divisions, 5 `sin_cos`.
+/// Operations: 354 additions, 460 multiplications, 6 divisions, 5 `sin_cos`.
 pub fn forward_dynamics_plain(
     q: &[f64; 6],
     qd: &[f64; 6],
@@ -102,265 +102,235 @@ pub fn forward_dynamics_plain(
     let t13 = t11 + s3 * 0.003837400042173233 + 0.10915 * t10;
     let t14 = t12 - c3 * 0.003837400042173233 - 0.10915 * t9 - s4 * 0.013793413942275;
     let t15 = t8 + 0.39225 * t10;
-    let t16 = s1 * (c2 * t13 - s2 * t14)
+    let t16 = t15 + 0.425 * (s2 * t9 + c2 * t10);
+    let t17 = s1 * (c2 * t13 - s2 * t14)
         + c1 * (s2 * t13 + c2 * t14 - s4 * 0.0149450629075);
-    let t17 = s4 * s4 * 0.0015110828546732328;
-    let t18 = s4 * c4 * 0.0034781891855065663 - c4 * s4 * 0.0019671063308333335;
-    let t19 = t5 - 0.0021942;
-    let t20 = 0.0180100199004899 - t17;
-    let t21 = -(3.5853228e-5 + t8);
-    let t22 = c3 * 0.150887345 + s3 * t6;
-    let t23 = s3 * 0.150887345 - c3 * t6;
-    let t24 = c3 * t18 - s3 * t21;
-    let t25 = 0.10915 * t23;
-    let t26 = 0.39225 * t23;
-    let t27 = t24 - t25;
-    let t28 = s3 * t18 + c3 * t21 + 0.10915 * t22;
-    let t29 = t17 - t26;
-    let t30 = s2 * t22;
-    let t31 = s2 * t28;
-    let t32 = c2 * t28;
-    let t33 = s1 * (c2 * t27 - t31) + c1 * (s2 * t27 + t32);
-    let t34 = t12 + c3 * t20;
+    let t18 = s4 * s4 * 0.0015110828546732328;
+    let t19 = s4 * c4 * 0.0034781891855065663 - c4 * s4 * 0.0019671063308333335;
+    let t20 = t5 - 0.0021942;
+    let t21 = 0.0180100199004899 - t18;
+    let t22 = -(3.5853228e-5 + t8);
+    let t23 = c3 * 0.150887345 + s3 * t6;
+    let t24 = s3 * 0.150887345 - c3 * t6;
+    let t25 = c3 * t19 - s3 * t22;
+    let t26 = 0.10915 * t24;
+    let t27 = 0.39225 * t24;
+    let t28 = t25 - t26;
+    let t29 = s3 * t19 + c3 * t22 + 0.10915 * t23;
+    let t30 = t18 - t27;
+    let t31 = s2 * t23;
+    let t32 = s2 * t29;
+    let t33 = c2 * t29;
+    let t34 = t12 + c3 * t21;
     let t35 = t11 + s3 * 0.005855239185506565;
-    let t36 = 2.0 * (0.10915 * t19 - t26);
-    let t37 = s3 * t34 - c3 * t35 - 0.39225 * t22;
-    let t38 = t36 + t17 - 0.2183 * t19;
-    let t39 = t23 - 1.581128025;
-    let t40 = c3 * t34 + s3 * t35 + 0.7845 * t23 + (t36 + 0.036976862662750035);
-    let t41 = t24 - t25 + 0.39225 * t19 + 0.12703015924125;
-    let t42 = t36 + s3 * (s3 * t20 - t11) + c3 * (c3 * 0.005855239185506565 - t12)
+    let t36 = 2.0 * (0.10915 * t20 - t27);
+    let t37 = s3 * t34 - c3 * t35 - 0.39225 * t23;
+    let t38 = t36 + t18 - 0.2183 * t20;
+    let t39 = t24 - 1.581128025;
+    let t40 = c3 * t34 + s3 * t35 + 0.7845 * t24 + (t36 + 0.036976862662750035);
+    let t41 = t25 - t26 + 0.39225 * t20 + 0.12703015924125;
+    let t42 = t36 + s3 * (s3 * t21 - t11) + c3 * (c3 * 0.005855239185506565 - t12)
         + 0.601628321484625;
-    let t43 = t30 + c2 * t39;
-    let t44 = c2 * t41 - t31;
-    let t45 = c1 * (t32 + s2 * t41);
-    let t46 = s1 * t44 + t45;
-    let t47 = s2 * t37;
-    let t48 = c2 * t40 - t47;
-    let t49 = c2 * t37;
-    let t50 = t49 - s2 * t42;
-    let t51 = 0.85 * t43;
-    let t52 = s2 * t48 + c2 * t50 - 0.425 * (c2 * t22 - s2 * t39);
-    let t53 = t45 + s1 * (0.202178977 + t44 + 0.425 * (t5 + 0.344710285));
-    let t54 = qd[0] * s1;
-    let t55 = qd[0] * c1;
-    let t56 = s1 * 9.81;
-    let t57 = c1 * 9.81;
-    let t58 = qd[1] * t55;
-    let t59 = qd[1] * t54;
-    let t60 = 0.12296155921280003 * t54 + qd[1] * 0.202178977;
-    let t61 = 0.6207364008794667 * t55;
-    let t62 = 0.202178977 * t54 + qd[1] * 0.5128822416666666;
-    let t63 = qd[1] * 0.425;
-    let t64 = 0.425 * t55;
-    let t65 = s2 * t63;
-    let t66 = c2 * t63;
-    let t67 = c2 * t54 + s2 * t55;
-    let t68 = c2 * t55 - s2 * t54;
-    let t69 = qd[1] + qd[2];
-    let t70 = c2 * t56 + s2 * t57 - qd[2] * t66;
-    let t71 = c2 * t57 - s2 * t56 + qd[2] * t65;
-    let t72 = c2 * t58 - s2 * t59 + qd[2] * t68;
-    let t73 = s2 * t58 + c2 * t59 + qd[2] * t67;
-    let t74 = 0.060287499999999994 * t68 - 2.275 * t65;
-    let t75 = 2.275 * t66 + 0.55111875 * t69 + 0.060287499999999994 * t67;
-    let t76 = 0.9668749999999999 * t55 + 0.55111875 * t68;
-    let t77 = 0.005692618750000003 * t67 + 0.014604646875 * t69
-        + 0.060287499999999994 * t66;
-    let t78 = 0.16632293945312498 * t68 + 0.23422546875 * t55
-        - 0.060287499999999994 * t65;
-    let t79 = 0.014604646875 * t67 + 0.16472532070312498 * t69 + 0.55111875 * t66;
-    let t80 = 0.10915 * t68 - t65;
-    let t81 = t66 + 0.39225 * t69 + 0.10915 * t67;
-    let t82 = t64 + 0.39225 * t68;
-    let t83 = c3 * t80 - s3 * t81;
-    let t84 = s3 * t80 + c3 * t81;
-    let t85 = c3 * t67 + s3 * t68;
-    let t86 = c3 * t68 - s3 * t67;
-    let t87 = t70 - 0.10915 * t73;
-    let t88 = t71 - 0.10915 * t72;
-    let t89 = 0.425 * t59 + 0.39225 * t73;
-    let t90 = qd[3] + t69;
-    let t91 = c3 * t87 + s3 * t88 - qd[3] * t84;
-    let t92 = c3 * t88 - s3 * t87 - qd[3] * t83;
-    let t93 = c3 * t72 - s3 * t73 + qd[3] * t86;
-    let t94 = s3 * t72 + c3 * t73 + qd[3] * t85;
-    let t95 = 1.219 * t92;
-    let t96 = 3.5853228e-5 * t94;
-    let t97 = 1.219 * t84;
-    let t98 = 1.219 * t83 + 0.019918460000000002 * t90 - 0.0021942 * t86;
-    let t99 = 0.0021942 * t85 - t97;
-    let t100 = 1.219 * t82 - 0.019918460000000002 * t85;
-    let t101 = 0.0023433067797333333 * t85 - 0.019918460000000002 * t82
-        - 0.0021942 * t84;
-    let t102 = 0.0020178391433333335 * t86 - 3.5853228e-5 * t90 - 0.0021942 * t83;
-    let t103 = 0.0025196676364 * t90 - 3.5853228e-5 * t86 + 0.019918460000000002 * t83;
-    let t104 = t83 + 0.09465 * t90;
-    let t105 = t82 - 0.09465 * t85;
-    let t106 = c4 * t104 + s4 * t105;
-    let t107 = c4 * t105 - s4 * t104;
-    let t108 = c4 * t85 + s4 * t90;
-    let t109 = c4 * t90 - s4 * t85;
-    let t110 = t89 + 0.09465 * t93;
-    let t111 = qd[4] - t86;
-    let t112 = c4 * t91 - s4 * t110 + qd[4] * t107;
-    let t113 = s4 * t91 + c4 * t110 + qd[4] * t106;
-    let t114 = c4 * t93 + qd[4] * t109;
-    let t115 = s4 * t93 + qd[4] * t108;
-    let t116 = 1.219 * t106 - 0.0021942 * t109 - 0.019918460000000002 * t111;
-    let t117 = 1.219 * t107 + 0.0021942 * t108;
-    let t118 = t97 + 0.019918460000000002 * t108;
-    let t119 = 0.0021604567797333333 * t108 + 0.019918460000000002 * t84
-        + 0.0021942 * t107;
-    let t120 = 0.0018349891433333332 * t109 + 3.5853228e-5 * t111 - 0.0021942 * t106;
-    let t121 = 3.5853228e-5 * t109 + 0.0025196676364 * t111
-        - 0.019918460000000002 * t106;
-    let t122 = t106 - 0.0823 * t111;
-    let t123 = t84 + 0.0823 * t108;
-    let t124 = c5 * t122 - s5 * t123;
-    let t125 = s5 * t122 + c5 * t123;
-    let t126 = c5 * t108 - s5 * t111;
-    let t127 = s5 * t108 + c5 * t111;
-    let t128 = t112 - 0.0823 * t94;
-    let t129 = 0.0823 * t114 - t92;
-    let t130 = qd[5] + t109;
-    let t131 = c5 * t128 - s5 * t129 - qd[5] * t125;
-    let t132 = s5 * t128 + c5 * t129 + qd[5] * t124;
-    let t133 = c5 * t114 - s5 * t94 - qd[5] * t127;
-    let t134 = s5 * t114 + c5 * t94 + qd[5] * t126;
-    let t135 = 0.0001321171875 * t115;
-    let t136 = 0.1879 * t107;
-    let t137 = 0.1879 * t124 + 0.00021777610000000002 * t127;
-    let t138 = 0.00021777610000000002 * t126 - 0.1879 * t125;
-    let t139 = 0.0001321171875 * t130;
-    let t140 = 0.1879 * t131 + 0.00021777610000000002 * t134 - t127 * t136 - t130 * t138;
-    let t141 = 0.00021777610000000002 * t133 - 0.1879 * t132 + t130 * t137 - t126 * t136;
-    let t142 = 8.087716083323333e-5 * t133 - 0.00021777610000000002 * t132
-        + t130 * (8.087716083323333e-5 * t127 + 0.00021777610000000002 * t124)
-        - (t127 * t139 + t125 * t136 + t107 * t138);
-    let t143 = t130 * (8.087716083323333e-5 * t126 - 0.00021777610000000002 * t125)
-        - t126 * t139 + t107 * t137
-        - (t124 * t136 + 8.087716083323333e-5 * t134 + 0.00021777610000000002 * t131);
-    let t144 = c5 * t140 - s5 * t141;
-    let t145 = s5 * t140 + c5 * t141;
-    let t146 = 1.219 * t112 + 0.0021942 * t115 - 0.019918460000000002 * t94
-        + (t109 * t118 - t111 * t117 + t144);
-    let t147 = 0.0021942 * t114 - 1.219 * t113 + (t111 * t116 - t108 * t118)
-        + (t126 * t138 + t127 * t137 - 0.1879 * t113);
-    let t148 = 0.0021604567797333333 * t114 - 0.019918460000000002 * t92
-        - 0.0021942 * t113 + (t109 * t121 - t111 * t120)
-        + (t107 * t118 - t84 * t117 + c5 * t142 - (s5 * t143 + 0.0823 * t145));
-    let t149 = t96 - 0.0018349891433333332 * t115 + (t111 * t119 - 0.0021942 * t112)
-        + (t84 * t116 - t108 * t121 - (t106 * t118 + t135));
-    let t150 = 0.0025196676364 * t94 - 3.5853228e-5 * t115 - 0.019918460000000002 * t112
-        + (t108 * t120 - t109 * t119)
-        + (t106 * t117 - t107 * t116 - s5 * t142 - (c5 * t143 + 0.0823 * t144));
-    let t151 = c4 * t146 - s4 * t147;
-    let t152 = s4 * t146 + c4 * t147;
-    let t153 = 1.219 * t91 + 0.0021942 * t94 + t86 * t100 + (t151 - t90 * t99);
-    let t154 = t95 + 0.0021942 * t93 + t90 * t98
-        - (t85 * t100 + 0.019918460000000002 * t114)
-        + (t95 - t108 * t117 + (t109 * t116 + t145));
-    let t155 = t85 * t99 - t86 * t98 - 1.219 * t89 + (t152 - 0.019918460000000002 * t93);
-    let t156 = 0.0023433067797333333 * t93 + 0.019918460000000002 * t89 + 0.0021942 * t92
-        + (t86 * t103 - t90 * t102)
-        + (c4 * t148 - (t84 * t100 + t82 * t99) - (s4 * t149 + 0.09465 * t152));
-    let t157 = t90 * t101 - t85 * t103 + (t82 * t98 - t83 * t100)
-        - (0.0020178391433333335 * t94 + 0.0021942 * t91 + t150);
-    let t158 = t96 + 0.019918460000000002 * t91 + t85 * t102 + (t83 * t99 - t86 * t101)
-        + (t84 * t98 + s4 * t148 + (c4 * t149 + 0.09465 * t151));
-    let t159 = c3 * t153 - s3 * t154;
-    let t160 = s3 * t153 + c3 * t154;
-    let t161 = 0.005692618750000003 * t72 - 0.060287499999999994 * t71 + t68 * t79
-        + (t64 * t75 - t69 * t78)
-        + (c3 * t156 - t66 * t76 - (s3 * t157 + 0.10915 * t160));
-    let t162 = 0.060287499999999994 * t70 - 0.23422546875 * t59
-        - 0.16632293945312498 * t73 + (t69 * t77 - t67 * t79 + t64 * t74)
-        + (t65 * t76 + s3 * t156 + c3 * t157 + (0.10915 * t159 + 0.39225 * t155));
-    let t163 = 0.014604646875 * t72 - 0.55111875 * t71 + (t67 * t78 - t68 * t77)
-        + (t65 * t75 + t66 * t74 + (t158 - 0.39225 * t160));
-    let t164 = 1.0
-        / (0.01042003213 + armature[0]
-            + s1 * (c1 * t52 + s1 * (0.12296155921280003 + c2 * t48 - s2 * t50))
-            + c1
-                * (s1 * t52
-                    + c1
-                        * (s2 * (t49 + s2 * t40) + c2 * (t47 + c2 * t42) - t51
-                            + 1.5059614633794665)));
-    let t165 = t53 * t164;
-    let t166 = t46 * t164;
-    let t167 = t33 * t164;
-    let t168 = t16 * t164;
-    let t169 = t4 * t164;
-    let t170 = 1.0 / (1.9835290608910245 + armature[1] + t38 - (t51 + t53 * t165));
-    let t171 = 0.5854217567243583 + t38 - 0.425 * t43 - t53 * t166;
-    let t172 = t170 * t171;
-    let t173 = 0.016675297902483333 + t29 - 0.425 * (t30 + c2 * t23) - t53 * t167;
-    let t174 = t170 * t173;
-    let t175 = t15 + 0.425 * (s2 * t9 + c2 * t10) - t53 * t168;
-    let t176 = t170 * t175;
-    let t177 = t1 - t53 * t169;
-    let t178 = t170 * t177;
-    let t179 = 1.0
-        / (0.5854217567243583 + armature[2] + t38 - (t46 * t166 + t171 * t172));
-    let t180 = 0.016675297902483333 + t29 - t46 * t167 - t171 * t174;
-    let t181 = t179 * t180;
-    let t182 = t15 - t46 * t168 - t171 * t176;
-    let t183 = t179 * t182;
-    let t184 = t1 - t46 * t169 - t171 * t178;
-    let t185 = t179 * t184;
+    let t43 = t31 + c2 * t39;
+    let t44 = c2 * t41 - t32;
+    let t45 = c1 * (t33 + s2 * t41);
+    let t46 = s2 * t37;
+    let t47 = c2 * t40 - t46;
+    let t48 = c2 * t37;
+    let t49 = t48 - s2 * t42;
+    let t50 = 0.85 * t43;
+    let t51 = s2 * t47 + c2 * t49 - 0.425 * (c2 * t23 - s2 * t39);
+    let t52 = qd[0] * s1;
+    let t53 = qd[0] * c1;
+    let t54 = s1 * 9.81;
+    let t55 = c1 * 9.81;
+    let t56 = qd[1] * t53;
+    let t57 = qd[1] * t52;
+    let t58 = 0.13388583541666668 * t57;
+    let t59 = 0.9514304800000001 * t53;
+    let t60 = 8.393 * (qd[1] * 0.2125 + 0.11336 * t52);
+    let t61 = 1.7835125 * t53;
+    let t62 = 8.393 * (t55 - 0.11336 * t56) + qd[1] * t59 - t52 * t61;
+    let t63 = 0.0151074 * t52;
+    let t64 = qd[1] * 0.425;
+    let t65 = 0.425 * t53;
+    let t66 = s2 * t64;
+    let t67 = c2 * t64;
+    let t68 = c2 * t52 + s2 * t53;
+    let t69 = c2 * t53 - s2 * t52;
+    let t70 = 0.425 * t57;
+    let t71 = qd[1] + qd[2];
+    let t72 = c2 * t54 + s2 * t55 - qd[2] * t67;
+    let t73 = c2 * t55 - s2 * t54 + qd[2] * t66;
+    let t74 = c2 * t56 - s2 * t57 + qd[2] * t69;
+    let t75 = s2 * t56 + c2 * t57 + qd[2] * t68;
+    let t76 = 0.031216803515625 * t75;
+    let t77 = 2.275 * (0.0265 * t69 - t66);
+    let t78 = 2.275 * (t67 + 0.24225 * t71 + 0.0265 * t68);
+    let t79 = 2.275 * (t65 + 0.24225 * t69);
+    let t80 = 2.275 * (t72 - 0.0265 * t75) + t69 * t79 + t71 * t78;
+    let t81 = 2.275 * (t73 - 0.0265 * t74) + t71 * t77 - t68 * t79;
+    let t82 = 2.275 * (t70 + 0.24225 * t75) + t68 * t78 + t69 * t77;
+    let t83 = 0.004095 * t68;
+    let t84 = 0.10915 * t69 - t66;
+    let t85 = t67 + 0.39225 * t71 + 0.10915 * t68;
+    let t86 = t65 + 0.39225 * t69;
+    let t87 = c3 * t84 - s3 * t85;
+    let t88 = s3 * t84 + c3 * t85;
+    let t89 = c3 * t68 + s3 * t69;
+    let t90 = c3 * t69 - s3 * t68;
+    let t91 = t72 - 0.10915 * t75;
+    let t92 = t73 - 0.10915 * t74;
+    let t93 = t70 + 0.39225 * t75;
+    let t94 = qd[3] + t71;
+    let t95 = c3 * t91 + s3 * t92 - qd[3] * t88;
+    let t96 = c3 * t92 - s3 * t91 - qd[3] * t87;
+    let t97 = c3 * t74 - s3 * t75 + qd[3] * t90;
+    let t98 = s3 * t74 + c3 * t75 + qd[3] * t89;
+    let t99 = 1.219 * (t87 + 0.01634 * t94 - 0.0018 * t90);
+    let t100 = 1.219 * (0.0018 * t89 - t88);
+    let t101 = 1.219 * (t86 - 0.01634 * t89);
+    let t102 = 1.219 * (t95 + 0.0018 * t98) + t90 * t101 - t94 * t100;
+    let t103 = 1.219 * (t96 + 0.0018 * t97) + t94 * t99 - t89 * t101;
+    let t104 = t89 * t100 - t90 * t99 - 1.219 * (t93 + 0.01634 * t97);
+    let t105 = 0.0021942 * t94;
+    let t106 = t89 * t105;
+    let t107 = t87 + 0.09465 * t94;
+    let t108 = t86 - 0.09465 * t89;
+    let t109 = c4 * t107 + s4 * t108;
+    let t110 = c4 * t108 - s4 * t107;
+    let t111 = c4 * t89 + s4 * t94;
+    let t112 = c4 * t94 - s4 * t89;
+    let t113 = t93 + 0.09465 * t97;
+    let t114 = qd[4] - t90;
+    let t115 = c4 * t95 - s4 * t113 + qd[4] * t110;
+    let t116 = s4 * t95 + c4 * t113 + qd[4] * t109;
+    let t117 = c4 * t97 + qd[4] * t112;
+    let t118 = s4 * t97 + qd[4] * t111;
+    let t119 = 1.219 * (t109 - 0.0018 * t112 - 0.01634 * t114);
+    let t120 = 1.219 * (t110 + 0.0018 * t111);
+    let t121 = 1.219 * (t88 + 0.01634 * t111);
+    let t122 = 1.219 * (t115 + 0.0018 * t118 - 0.01634 * t98) + t112 * t121
+        - t114 * t120;
+    let t123 = 1.219 * (0.0018 * t117 - t116) + t114 * t119 - t111 * t121;
+    let t124 = 1.219 * (0.01634 * t117 - t96) + t111 * t120 - t112 * t119;
+    let t125 = 0.0021942 * t114;
+    let t126 = t109 - 0.0823 * t114;
+    let t127 = t88 + 0.0823 * t111;
+    let t128 = c5 * t126 - s5 * t127;
+    let t129 = s5 * t126 + c5 * t127;
+    let t130 = c5 * t111 - s5 * t114;
+    let t131 = s5 * t111 + c5 * t114;
+    let t132 = t115 - 0.0823 * t98;
+    let t133 = 0.0823 * t117 - t96;
+    let t134 = qd[5] + t112;
+    let t135 = c5 * t117 - s5 * t98 - qd[5] * t131;
+    let t136 = s5 * t117 + c5 * t98 + qd[5] * t130;
+    let t137 = 0.0001321171875 * t118;
+    let t138 = 0.1879 * (t128 + 0.001159 * t131);
+    let t139 = 0.1879 * (0.001159 * t130 - t129);
+    let t140 = 0.1879 * t110;
+    let t141 = 0.1879 * (c5 * t132 - s5 * t133 - qd[5] * t129 + 0.001159 * t136)
+        - t131 * t140 - t134 * t139;
+    let t142 = 0.1879 * (0.001159 * t135 - s5 * t132 - c5 * t133 - qd[5] * t128)
+        + t134 * t138 - t130 * t140;
+    let t143 = 0.0001321171875 * t134;
+    let t144 = 8.062475833333334e-5 * t135 + 8.062475833333334e-5 * t134 * t131
+        - t131 * t143 + 0.001159 * t142;
+    let t145 = 8.062475833333334e-5 * t134 * t130 - t130 * t143
+        - 8.062475833333334e-5 * t136 - 0.001159 * t141;
+    let t146 = c5 * t141 - s5 * t142;
+    let t147 = s5 * t141 + c5 * t142;
+    let t148 = t122 + t146;
+    let t149 = t123 + t130 * t139 + t131 * t138 - 0.1879 * t116;
+    let t150 = 0.0018310395833333333 * t117 + t112 * t125
+        + (0.01634 * t124 - 0.0018310395833333333 * t114 * t112)
+        + (0.0018 * t123 + c5 * t144 - (s5 * t145 + 0.0823 * t147));
+    let t151 = 0.0018310395833333333 * t114 * t111 - t111 * t125
+        - 0.0018310395833333333 * t118 - (0.0018 * t122 + t137);
+    let t152 = t106 - 0.01634 * t122 - s5 * t144 - (c5 * t145 + 0.0823 * t146);
+    let t153 = c4 * t148 - s4 * t149;
+    let t154 = s4 * t148 + c4 * t149;
+    let t155 = t102 + t153;
+    let t156 = t103 - t124 + t147;
+    let t157 = t104 + t154;
+    let t158 = t90 * t105 + 0.0018 * t103 - 0.01634 * t104
+        + (c4 * t150 - s4 * t151 - 0.09465 * t154);
+    let t159 = t106 + 0.0018 * t102 + t152;
+    let t160 = 0.01634 * t102 + s4 * t150 + c4 * t151 + 0.09465 * t153;
+    let t161 = c3 * t155 - s3 * t156;
+    let t162 = s3 * t155 + c3 * t156;
+    let t163 = 0.004095 * t74 - 0.0265 * t81 + c3 * t158 + (s3 * t159 - 0.10915 * t162);
+    let t164 = t71 * t83 - t76 - t76 + (0.0265 * t80 - 0.24225 * t82)
+        + (s3 * t158 - c3 * t159 + (0.10915 * t161 + 0.39225 * t157));
+    let t165 = 0.031216803515625 * t68 * t69 - t69 * t83 - 0.24225 * t81
+        + (t160 - 0.39225 * t162);
+    let t166 = 1.0 / (armature[5] + 0.0001321171875);
+    let t167 = t4 * t166;
+    let t168 = t1 * t166;
+    let t169 = t4 * t168;
+    let t170 = t1 * t168;
+    let t171 = 1.0 / (armature[4] + 0.003837400042173233);
+    let t172 = t17 * t171;
+    let t173 = t16 * t171;
+    let t174 = t15 * t171;
+    let t175 = t8 * t171;
+    let t176 = armature[0]
+        + s1 * (c1 * t51 + s1 * (0.12296155921280003 + c2 * t47 - s2 * t49))
+        + c1
+            * (s1 * t51
+                + c1
+                    * (s2 * (t48 + s2 * t40) + c2 * (t46 + c2 * t42) - t50
+                        + 1.5059614633794665)) - (t4 * t167 + t17 * t172);
+    let t177 = s1 * (c2 * t28 - t32) + c1 * (s2 * t28 + t33) - t169 - t17 * t175;
+    let t178 = 0.016675297902483333 + t30 - 0.425 * (t31 + c2 * t24)
+        - (t170 + t16 * t175);
+    let t179 = 0.016675297902483333 + t30 - t170 - t15 * t175;
+    let t180 = 1.0 / (0.016675297902483333 + armature[3] + t18 - (t170 + t8 * t175));
+    let t181 = t177 * t180;
+    let t182 = t178 * t180;
+    let t183 = t179 * t180;
+    let t184 = s1 * t44 + t45 - t169 - (t17 * t174 + t177 * t183);
+    let t185 = 0.5854217567243583 + t38 - 0.425 * t43
+        - (t170 + t16 * t174 + t178 * t183);
     let t186 = 1.0
-        / (0.016675297902483333 + armature[3] + t17
-            - (t33 * t167 + t173 * t174 + t180 * t181));
-    let t187 = t8 - t33 * t168 - t173 * t176 - t180 * t183;
-    let t188 = t186 * t187;
-    let t189 = t1 - t33 * t169 - t173 * t178 - t180 * t185;
-    let t190 = t186 * t189;
-    let t191 = 1.0
-        / (0.003837400042173233 + armature[4] - t16 * t168
-            - (t175 * t176 + t182 * t183 + t187 * t188));
-    let t192 = t16 * t169 + t175 * t178 + t182 * t185 + t187 * t190;
-    let t193 = t191 * t192;
-    let t194 = tau[0]
-        - s1
-            * (0.12296155921280003 * t58 - c1 * 9.333533008800002 + t55 * t62
-                + (c2 * t161 - qd[1] * t61 - s2 * t162))
+        / (0.5854217567243583 + armature[2] + t38 - (t170 + t15 * t174 + t179 * t183));
+    let t187 = t184 * t186;
+    let t188 = t185 * t186;
+    let t189 = t45 + s1 * (0.202178977 + t44 + 0.425 * (t5 + 0.344710285)) - t169
+        - (t17 * t173 + t177 * t182 + t184 * t188);
+    let t190 = 1.0
+        / (1.9835290608910245 + armature[1] + (t38 - t50)
+            - (t170 + t16 * t173 + (t178 * t182 + t185 * t188)));
+    let t191 = t189 * t190;
+    let t192 = tau[4] - t152;
+    let t193 = tau[5] + t137;
+    let t194 = t168 * t193;
+    let t195 = tau[0] - s1 * (0.0151074 * t56 - 0.11336 * t62 + c2 * t163 - s2 * t164)
         - c1
-            * (s1 * 9.333533008800002 - 0.6207364008794667 * t59
-                + (qd[1] * t60 - t54 * t62)
-                + (s2 * t161 + c2 * t162
-                    + 0.425
-                        * (t155 - 0.9668749999999999 * t59 - 0.55111875 * t73
-                            - (t67 * t75 + t68 * t74))));
-    let t195 = tau[1] - 0.202178977 * t58 + (c1 * 17.496257625000002 - t54 * t61)
-        + (t55 * t60 - t163
-            + (0.425
-                * (s2
-                    * (2.275 * t70 - 0.060287499999999994 * t73 + t68 * t76
-                        + (t69 * t75 + t159))
-                    + c2
-                        * (2.275 * t71 - 0.060287499999999994 * t72 + t69 * t74
-                            + (t160 - t67 * t76))) - t165 * t194));
-    let t196 = tau[2] - t163 - t166 * t194 - t172 * t195;
-    let t197 = tau[3] - t158 - t167 * t194 - (t174 * t195 + t181 * t196);
-    let t198 = tau[4] - t150 - t168 * t194 - (t176 * t195 + t183 * t196 + t188 * t197);
-    let t199 = 1.0
-        / (0.0001321171875 + armature[5] - (t4 * t169 + t177 * t178)
-            - (t184 * t185 + t189 * t190 + t192 * t193))
-        * (tau[5] + t135 - (t169 * t194 + t178 * t195)
-            + (t193 * t198 - (t185 * t196 + t190 * t197)));
-    let t200 = t191 * t198 + t193 * t199;
-    let t201 = t186 * t197 - t188 * t200 - t190 * t199;
-    let t202 = t179 * t196 - t181 * t201 - t183 * t200 - t185 * t199;
-    let t203 = t170 * t195 - t172 * t202 - t174 * t201 - (t176 * t200 + t178 * t199);
+            * (qd[1] * t63 - t58
+                + (0.11336 * (8.393 * (t54 - 0.11336 * t57) + t53 * t61 + qd[1] * t60)
+                    - t58)
+                + (s2 * t163 - 0.2125 * (1.7835125 * t57 + t52 * t60 + t53 * t59)
+                    + (c2 * t164 + 0.425 * (t157 - t82)))) - (t167 * t193 + t172 * t192);
+    let t196 = tau[3] - t160 - t194 - t175 * t192;
+    let t197 = tau[2] - t165 - t194 - (t174 * t192 + t183 * t196);
+    let t198 = tau[1] - 0.13388583541666668 * t52 * t53 + t53 * t63
+        + (0.2125 * t62 - t165)
+        + (0.425 * (s2 * (t80 + t161) + c2 * (t81 + t162)) - t194 - t173 * t192
+            - (t182 * t196 + t188 * t197));
+    let t199 = 1.0 / (0.01042003213 + t176 - t177 * t181 - (t184 * t187 + t189 * t191))
+        * (t195 - t181 * t196 - t187 * t197 - t191 * t198);
+    let t200 = t190 * t198 - t191 * t199;
+    let t201 = t186 * t197 - t187 * t199 - t188 * t200;
+    let t202 = t180 * t196 - t181 * t199 - t182 * t200 - t183 * t201;
     [
-        t164 * t194 - t165 * t203 - t166 * t202
-            - (t167 * t201 + t168 * t200 + t169 * t199),
-        t203,
-        t202,
-        t201,
-        t200,
         t199,
+        t200,
+        t201,
+        t202,
+        t171 * t192 - t172 * t199 - t173 * t200 - (t174 * t201 + t175 * t202),
+        t166 * t193 - t167 * t199 - t168 * t200 - (t168 * t201 + t168 * t202),
     ]
 }
 /// `forward_dynamics` in the fused form: the same operations, each sum of a product one `madd`/
@@ -369,11 +339,11 @@ pub fn forward_dynamics_plain(
 /// libm call each (correct, slow).
 ///
 /// Forward dynamics `q̈ = (H(q) + diag(armature))⁻¹ (τ − C(q, q̇) q̇ − g(q))` (rad/s² or
-/// m/s²): CRBA, RNEA and an unrolled `L D Lᵀ` solve (no pivoting; `H` of a physical
+/// m/s²): CRBA, RNEA and an unrolled `Lᵀ D L` solve (no pivoting; `H` of a physical
 /// chain is positive definite). `armature` (kg·m² or kg, ≥ 0) is each joint's reflected
 /// rotor inertia; zeros give the bare URDF model.
 ///
-/// Operations: 411 additions, 527 multiplications, 6 divisions, 5 `sin_cos`.
+/// Operations: 354 additions, 460 multiplications, 6 divisions, 5 `sin_cos`.
 #[inline(always)]
 pub fn forward_dynamics_fused(
     q: &[f64; 6],
@@ -381,11 +351,11 @@ pub fn forward_dynamics_fused(
     tau: &[f64; 6],
     armature: &[f64; 6],
 ) -> [f64; 6] {
-    let (s1, c1) = sin_cos(q[1]);
-    let (s2, c2) = sin_cos(q[2]);
-    let (s3, c3) = sin_cos(q[3]);
-    let (s4, c4) = sin_cos(q[4]);
-    let (s5, c5) = sin_cos(q[5]);
+    let (s1, c1) = sin_cos_fused(q[1]);
+    let (s2, c2) = sin_cos_fused(q[2]);
+    let (s3, c3) = sin_cos_fused(q[3]);
+    let (s4, c4) = sin_cos_fused(q[4]);
+    let (s5, c5) = sin_cos_fused(q[5]);
     let t0 = s4 * 0.0001321171875;
     let t1 = c4 * 0.0001321171875;
     let t2 = c3 * t0;
@@ -406,712 +376,450 @@ pub fn forward_dynamics_fused(
         nmadd(0.10915, t9, nmadd(c3, 0.003837400042173233, t12)),
     );
     let t15 = madd(0.39225, t10, t8);
-    let t16 = madd(
+    let t16 = madd(0.425, madd(s2, t9, c2 * t10), t15);
+    let t17 = madd(
         s1,
         nmadd(s2, t14, c2 * t13),
         c1 * nmadd(s4, 0.0149450629075, madd(s2, t13, c2 * t14)),
     );
-    let t17 = s4 * s4 * 0.0015110828546732328;
-    let t18 = nmadd(c4 * s4, 0.0019671063308333335, s4 * c4 * 0.0034781891855065663);
-    let t19 = t5 - 0.0021942;
-    let t20 = 0.0180100199004899 - t17;
-    let t21 = -(3.5853228e-5 + t8);
-    let t22 = madd(c3, 0.150887345, s3 * t6);
-    let t23 = nmadd(c3, t6, s3 * 0.150887345);
-    let t24 = nmadd(s3, t21, c3 * t18);
-    let t25 = 0.10915 * t23;
-    let t26 = 0.39225 * t23;
-    let t27 = t24 - t25;
-    let t28 = madd(0.10915, t22, madd(s3, t18, c3 * t21));
-    let t29 = t17 - t26;
-    let t30 = s2 * t22;
-    let t31 = s2 * t28;
-    let t32 = c2 * t28;
-    let t33 = madd(s1, msub(c2, t27, t31), c1 * madd(s2, t27, t32));
-    let t34 = madd(c3, t20, t12);
+    let t18 = s4 * s4 * 0.0015110828546732328;
+    let t19 = nmadd(c4 * s4, 0.0019671063308333335, s4 * c4 * 0.0034781891855065663);
+    let t20 = t5 - 0.0021942;
+    let t21 = 0.0180100199004899 - t18;
+    let t22 = -(3.5853228e-5 + t8);
+    let t23 = madd(c3, 0.150887345, s3 * t6);
+    let t24 = nmadd(c3, t6, s3 * 0.150887345);
+    let t25 = nmadd(s3, t22, c3 * t19);
+    let t26 = 0.10915 * t24;
+    let t27 = 0.39225 * t24;
+    let t28 = t25 - t26;
+    let t29 = madd(0.10915, t23, madd(s3, t19, c3 * t22));
+    let t30 = t18 - t27;
+    let t31 = s2 * t23;
+    let t32 = s2 * t29;
+    let t33 = c2 * t29;
+    let t34 = madd(c3, t21, t12);
     let t35 = madd(s3, 0.005855239185506565, t11);
-    let t36 = 2.0 * msub(0.10915, t19, t26);
-    let t37 = nmadd(0.39225, t22, nmadd(c3, t35, s3 * t34));
-    let t38 = nmadd(0.2183, t19, t36 + t17);
-    let t39 = t23 - 1.581128025;
-    let t40 = madd(0.7845, t23, madd(c3, t34, s3 * t35)) + t36 + 0.036976862662750035;
-    let t41 = madd(0.39225, t19, t24 - t25) + 0.12703015924125;
+    let t36 = 2.0 * msub(0.10915, t20, t27);
+    let t37 = nmadd(0.39225, t23, nmadd(c3, t35, s3 * t34));
+    let t38 = nmadd(0.2183, t20, t36 + t18);
+    let t39 = t24 - 1.581128025;
+    let t40 = madd(0.7845, t24, madd(c3, t34, s3 * t35)) + t36 + 0.036976862662750035;
+    let t41 = madd(0.39225, t20, t25 - t26) + 0.12703015924125;
     let t42 = madd(
         c3,
         msub(c3, 0.005855239185506565, t12),
-        madd(s3, msub(s3, t20, t11), t36),
+        madd(s3, msub(s3, t21, t11), t36),
     ) + 0.601628321484625;
-    let t43 = madd(c2, t39, t30);
-    let t44 = msub(c2, t41, t31);
-    let t45 = c1 * madd(s2, t41, t32);
-    let t46 = madd(s1, t44, t45);
-    let t47 = s2 * t37;
-    let t48 = msub(c2, t40, t47);
-    let t49 = c2 * t37;
-    let t50 = nmadd(s2, t42, t49);
-    let t51 = 0.85 * t43;
-    let t52 = nmadd(0.425, nmadd(s2, t39, c2 * t22), madd(s2, t48, c2 * t50));
-    let t53 = madd(s1, madd(0.425, t5 + 0.344710285, 0.202178977 + t44), t45);
-    let t54 = qd[0] * s1;
-    let t55 = qd[0] * c1;
-    let t56 = s1 * 9.81;
-    let t57 = c1 * 9.81;
-    let t58 = qd[1] * t55;
-    let t59 = qd[1] * t54;
-    let t60 = madd(0.12296155921280003, t54, qd[1] * 0.202178977);
-    let t61 = 0.6207364008794667 * t55;
-    let t62 = madd(0.202178977, t54, qd[1] * 0.5128822416666666);
-    let t63 = qd[1] * 0.425;
-    let t64 = 0.425 * t55;
-    let t65 = s2 * t63;
-    let t66 = c2 * t63;
-    let t67 = madd(c2, t54, s2 * t55);
-    let t68 = nmadd(s2, t54, c2 * t55);
-    let t69 = qd[1] + qd[2];
-    let t70 = nmadd(qd[2], t66, madd(c2, t56, s2 * t57));
-    let t71 = madd(qd[2], t65, nmadd(s2, t56, c2 * t57));
-    let t72 = madd(qd[2], t68, nmadd(s2, t59, c2 * t58));
-    let t73 = madd(qd[2], t67, madd(s2, t58, c2 * t59));
-    let t74 = nmadd(2.275, t65, 0.060287499999999994 * t68);
-    let t75 = madd(0.060287499999999994, t67, madd(2.275, t66, 0.55111875 * t69));
-    let t76 = madd(0.9668749999999999, t55, 0.55111875 * t68);
-    let t77 = madd(
-        0.060287499999999994,
-        t66,
-        madd(0.005692618750000003, t67, 0.014604646875 * t69),
+    let t43 = madd(c2, t39, t31);
+    let t44 = msub(c2, t41, t32);
+    let t45 = c1 * madd(s2, t41, t33);
+    let t46 = s2 * t37;
+    let t47 = msub(c2, t40, t46);
+    let t48 = c2 * t37;
+    let t49 = nmadd(s2, t42, t48);
+    let t50 = 0.85 * t43;
+    let t51 = nmadd(0.425, nmadd(s2, t39, c2 * t23), madd(s2, t47, c2 * t49));
+    let t52 = qd[0] * s1;
+    let t53 = qd[0] * c1;
+    let t54 = s1 * 9.81;
+    let t55 = c1 * 9.81;
+    let t56 = qd[1] * t53;
+    let t57 = qd[1] * t52;
+    let t58 = 0.13388583541666668 * t57;
+    let t59 = 0.9514304800000001 * t53;
+    let t60 = 8.393 * madd(qd[1], 0.2125, 0.11336 * t52);
+    let t61 = 1.7835125 * t53;
+    let t62 = nmadd(t52, t61, madd(8.393, nmadd(0.11336, t56, t55), qd[1] * t59));
+    let t63 = 0.0151074 * t52;
+    let t64 = qd[1] * 0.425;
+    let t65 = 0.425 * t53;
+    let t66 = s2 * t64;
+    let t67 = c2 * t64;
+    let t68 = madd(c2, t52, s2 * t53);
+    let t69 = nmadd(s2, t52, c2 * t53);
+    let t70 = 0.425 * t57;
+    let t71 = qd[1] + qd[2];
+    let t72 = nmadd(qd[2], t67, madd(c2, t54, s2 * t55));
+    let t73 = madd(qd[2], t66, nmadd(s2, t54, c2 * t55));
+    let t74 = madd(qd[2], t69, nmadd(s2, t57, c2 * t56));
+    let t75 = madd(qd[2], t68, madd(s2, t56, c2 * t57));
+    let t76 = 0.031216803515625 * t75;
+    let t77 = 2.275 * msub(0.0265, t69, t66);
+    let t78 = 2.275 * madd(0.0265, t68, madd(0.24225, t71, t67));
+    let t79 = 2.275 * madd(0.24225, t69, t65);
+    let t80 = madd(t71, t78, madd(2.275, nmadd(0.0265, t75, t72), t69 * t79));
+    let t81 = nmadd(t68, t79, madd(2.275, nmadd(0.0265, t74, t73), t71 * t77));
+    let t82 = madd(t69, t77, madd(2.275, madd(0.24225, t75, t70), t68 * t78));
+    let t83 = 0.004095 * t68;
+    let t84 = msub(0.10915, t69, t66);
+    let t85 = madd(0.10915, t68, madd(0.39225, t71, t67));
+    let t86 = madd(0.39225, t69, t65);
+    let t87 = nmadd(s3, t85, c3 * t84);
+    let t88 = madd(s3, t84, c3 * t85);
+    let t89 = madd(c3, t68, s3 * t69);
+    let t90 = nmadd(s3, t68, c3 * t69);
+    let t91 = nmadd(0.10915, t75, t72);
+    let t92 = nmadd(0.10915, t74, t73);
+    let t93 = madd(0.39225, t75, t70);
+    let t94 = qd[3] + t71;
+    let t95 = nmadd(qd[3], t88, madd(c3, t91, s3 * t92));
+    let t96 = nmadd(qd[3], t87, nmadd(s3, t91, c3 * t92));
+    let t97 = madd(qd[3], t90, nmadd(s3, t75, c3 * t74));
+    let t98 = madd(qd[3], t89, madd(s3, t74, c3 * t75));
+    let t99 = 1.219 * nmadd(0.0018, t90, madd(0.01634, t94, t87));
+    let t100 = 1.219 * msub(0.0018, t89, t88);
+    let t101 = 1.219 * nmadd(0.01634, t89, t86);
+    let t102 = nmadd(t94, t100, madd(1.219, madd(0.0018, t98, t95), t90 * t101));
+    let t103 = nmadd(t89, t101, madd(1.219, madd(0.0018, t97, t96), t94 * t99));
+    let t104 = nmadd(1.219, madd(0.01634, t97, t93), nmadd(t90, t99, t89 * t100));
+    let t105 = 0.0021942 * t94;
+    let t106 = t89 * t105;
+    let t107 = madd(0.09465, t94, t87);
+    let t108 = nmadd(0.09465, t89, t86);
+    let t109 = madd(c4, t107, s4 * t108);
+    let t110 = nmadd(s4, t107, c4 * t108);
+    let t111 = madd(c4, t89, s4 * t94);
+    let t112 = nmadd(s4, t89, c4 * t94);
+    let t113 = madd(0.09465, t97, t93);
+    let t114 = qd[4] - t90;
+    let t115 = madd(qd[4], t110, nmadd(s4, t113, c4 * t95));
+    let t116 = madd(qd[4], t109, madd(s4, t95, c4 * t113));
+    let t117 = madd(c4, t97, qd[4] * t112);
+    let t118 = madd(s4, t97, qd[4] * t111);
+    let t119 = 1.219 * nmadd(0.01634, t114, nmadd(0.0018, t112, t109));
+    let t120 = 1.219 * madd(0.0018, t111, t110);
+    let t121 = 1.219 * madd(0.01634, t111, t88);
+    let t122 = nmadd(
+        t114,
+        t120,
+        madd(1.219, nmadd(0.01634, t98, madd(0.0018, t118, t115)), t112 * t121),
     );
-    let t78 = nmadd(
-        0.060287499999999994,
-        t65,
-        madd(0.16632293945312498, t68, 0.23422546875 * t55),
-    );
-    let t79 = madd(
-        0.55111875,
-        t66,
-        madd(0.014604646875, t67, 0.16472532070312498 * t69),
-    );
-    let t80 = msub(0.10915, t68, t65);
-    let t81 = madd(0.10915, t67, madd(0.39225, t69, t66));
-    let t82 = madd(0.39225, t68, t64);
-    let t83 = nmadd(s3, t81, c3 * t80);
-    let t84 = madd(s3, t80, c3 * t81);
-    let t85 = madd(c3, t67, s3 * t68);
-    let t86 = nmadd(s3, t67, c3 * t68);
-    let t87 = nmadd(0.10915, t73, t70);
-    let t88 = nmadd(0.10915, t72, t71);
-    let t89 = madd(0.425, t59, 0.39225 * t73);
-    let t90 = qd[3] + t69;
-    let t91 = nmadd(qd[3], t84, madd(c3, t87, s3 * t88));
-    let t92 = nmadd(qd[3], t83, nmadd(s3, t87, c3 * t88));
-    let t93 = madd(qd[3], t86, nmadd(s3, t73, c3 * t72));
-    let t94 = madd(qd[3], t85, madd(s3, t72, c3 * t73));
-    let t95 = 1.219 * t92;
-    let t96 = 3.5853228e-5 * t94;
-    let t97 = 1.219 * t84;
-    let t98 = nmadd(0.0021942, t86, madd(1.219, t83, 0.019918460000000002 * t90));
-    let t99 = msub(0.0021942, t85, t97);
-    let t100 = nmadd(0.019918460000000002, t85, 1.219 * t82);
-    let t101 = nmadd(
-        0.0021942,
-        t84,
-        nmadd(0.019918460000000002, t82, 0.0023433067797333333 * t85),
-    );
-    let t102 = nmadd(
-        0.0021942,
-        t83,
-        nmadd(3.5853228e-5, t90, 0.0020178391433333335 * t86),
-    );
-    let t103 = madd(
-        0.019918460000000002,
-        t83,
-        nmadd(3.5853228e-5, t86, 0.0025196676364 * t90),
-    );
-    let t104 = madd(0.09465, t90, t83);
-    let t105 = nmadd(0.09465, t85, t82);
-    let t106 = madd(c4, t104, s4 * t105);
-    let t107 = nmadd(s4, t104, c4 * t105);
-    let t108 = madd(c4, t85, s4 * t90);
-    let t109 = nmadd(s4, t85, c4 * t90);
-    let t110 = madd(0.09465, t93, t89);
-    let t111 = qd[4] - t86;
-    let t112 = madd(qd[4], t107, nmadd(s4, t110, c4 * t91));
-    let t113 = madd(qd[4], t106, madd(s4, t91, c4 * t110));
-    let t114 = madd(c4, t93, qd[4] * t109);
-    let t115 = madd(s4, t93, qd[4] * t108);
-    let t116 = nmadd(0.019918460000000002, t111, nmadd(0.0021942, t109, 1.219 * t106));
-    let t117 = madd(1.219, t107, 0.0021942 * t108);
-    let t118 = madd(0.019918460000000002, t108, t97);
-    let t119 = madd(
-        0.0021942,
-        t107,
-        madd(0.0021604567797333333, t108, 0.019918460000000002 * t84),
-    );
-    let t120 = nmadd(
-        0.0021942,
-        t106,
-        madd(0.0018349891433333332, t109, 3.5853228e-5 * t111),
-    );
-    let t121 = nmadd(
-        0.019918460000000002,
-        t106,
-        madd(3.5853228e-5, t109, 0.0025196676364 * t111),
-    );
-    let t122 = nmadd(0.0823, t111, t106);
-    let t123 = madd(0.0823, t108, t84);
-    let t124 = nmadd(s5, t123, c5 * t122);
-    let t125 = madd(s5, t122, c5 * t123);
-    let t126 = nmadd(s5, t111, c5 * t108);
-    let t127 = madd(s5, t108, c5 * t111);
-    let t128 = nmadd(0.0823, t94, t112);
-    let t129 = msub(0.0823, t114, t92);
-    let t130 = qd[5] + t109;
-    let t131 = nmadd(qd[5], t125, nmadd(s5, t129, c5 * t128));
-    let t132 = madd(qd[5], t124, madd(s5, t128, c5 * t129));
-    let t133 = nmadd(qd[5], t127, nmadd(s5, t94, c5 * t114));
-    let t134 = madd(qd[5], t126, madd(s5, t114, c5 * t94));
-    let t135 = 0.0001321171875 * t115;
-    let t136 = 0.1879 * t107;
-    let t137 = madd(0.1879, t124, 0.00021777610000000002 * t127);
-    let t138 = nmadd(0.1879, t125, 0.00021777610000000002 * t126);
-    let t139 = 0.0001321171875 * t130;
-    let t140 = nmadd(
-        t130,
-        t138,
-        nmadd(t127, t136, madd(0.1879, t131, 0.00021777610000000002 * t134)),
-    );
+    let t123 = nmadd(t111, t121, madd(1.219, msub(0.0018, t117, t116), t114 * t119));
+    let t124 = nmadd(t112, t119, madd(1.219, msub(0.01634, t117, t96), t111 * t120));
+    let t125 = 0.0021942 * t114;
+    let t126 = nmadd(0.0823, t114, t109);
+    let t127 = madd(0.0823, t111, t88);
+    let t128 = nmadd(s5, t127, c5 * t126);
+    let t129 = madd(s5, t126, c5 * t127);
+    let t130 = nmadd(s5, t114, c5 * t111);
+    let t131 = madd(s5, t111, c5 * t114);
+    let t132 = nmadd(0.0823, t98, t115);
+    let t133 = msub(0.0823, t117, t96);
+    let t134 = qd[5] + t112;
+    let t135 = nmadd(qd[5], t131, nmadd(s5, t98, c5 * t117));
+    let t136 = madd(qd[5], t130, madd(s5, t117, c5 * t98));
+    let t137 = 0.0001321171875 * t118;
+    let t138 = 0.1879 * madd(0.001159, t131, t128);
+    let t139 = 0.1879 * msub(0.001159, t130, t129);
+    let t140 = 0.1879 * t110;
     let t141 = nmadd(
-        t126,
-        t136,
-        madd(t130, t137, nmadd(0.1879, t132, 0.00021777610000000002 * t133)),
+        t134,
+        t139,
+        nmadd(
+            t131,
+            t140,
+            0.1879 * madd(0.001159, t136, nmadd(qd[5], t129, nmadd(s5, t133, c5 * t132))),
+        ),
     );
     let t142 = nmadd(
-        t107,
-        t138,
-        nmadd(
-            t125,
-            t136,
-            nmadd(
-                t127,
-                t139,
-                madd(
-                    t130,
-                    madd(8.087716083323333e-5, t127, 0.00021777610000000002 * t124),
-                    nmadd(0.00021777610000000002, t132, 8.087716083323333e-5 * t133),
-                ),
-            ),
-        ),
-    );
-    let t143 = nmadd(
-        0.00021777610000000002,
-        t131,
-        nmadd(
-            8.087716083323333e-5,
-            t134,
-            nmadd(
-                t124,
-                t136,
-                madd(
-                    t107,
-                    t137,
-                    nmadd(
-                        t126,
-                        t139,
-                        t130
-                            * nmadd(
-                                0.00021777610000000002,
-                                t125,
-                                8.087716083323333e-5 * t126,
-                            ),
-                    ),
-                ),
-            ),
-        ),
-    );
-    let t144 = nmadd(s5, t141, c5 * t140);
-    let t145 = madd(s5, t140, c5 * t141);
-    let t146 = nmadd(
-        t111,
-        t117,
+        t130,
+        t140,
         madd(
-            t109,
-            t118,
-            nmadd(0.019918460000000002, t94, madd(1.219, t112, 0.0021942 * t115)),
-        ),
-    ) + t144;
-    let t147 = nmadd(
-        0.1879,
-        t113,
-        madd(
-            t127,
-            t137,
-            madd(
-                t126,
-                t138,
-                nmadd(t108, t118, madd(t111, t116, nmadd(1.219, t113, 0.0021942 * t114))),
-            ),
+            0.1879,
+            nmadd(qd[5], t128, nmadd(c5, t133, nmadd(s5, t132, 0.001159 * t135))),
+            t134 * t138,
         ),
     );
-    let t148 = nmadd(
-        0.0823,
-        t145,
+    let t143 = 0.0001321171875 * t134;
+    let t144 = madd(
+        0.001159,
+        t142,
         nmadd(
-            s5,
+            t131,
             t143,
-            madd(
-                c5,
-                t142,
-                nmadd(
-                    t84,
-                    t117,
-                    madd(
-                        t107,
-                        t118,
-                        nmadd(
-                            t111,
-                            t120,
-                            madd(
-                                t109,
-                                t121,
-                                nmadd(
-                                    0.0021942,
-                                    t113,
-                                    nmadd(
-                                        0.019918460000000002,
-                                        t92,
-                                        0.0021604567797333333 * t114,
-                                    ),
-                                ),
-                            ),
-                        ),
-                    ),
-                ),
-            ),
+            madd(8.062475833333334e-5, t135, 8.062475833333334e-5 * t134 * t131),
         ),
     );
-    let t149 = nmadd(
-        t106,
-        t118,
-        madd(
-            t84,
-            t116,
-            nmadd(
-                t108,
-                t121,
-                madd(
-                    t111,
-                    t119,
-                    nmadd(0.0021942, t112, nmadd(0.0018349891433333332, t115, t96)),
-                ),
-            ),
+    let t145 = nmadd(
+        0.001159,
+        t141,
+        nmadd(
+            8.062475833333334e-5,
+            t136,
+            nmadd(t130, t143, 8.062475833333334e-5 * t134 * t130),
         ),
-    ) - t135;
+    );
+    let t146 = nmadd(s5, t142, c5 * t141);
+    let t147 = madd(s5, t141, c5 * t142);
+    let t148 = t122 + t146;
+    let t149 = nmadd(0.1879, t116, madd(t131, t138, madd(t130, t139, t123)));
     let t150 = nmadd(
         0.0823,
-        t144,
+        t147,
         nmadd(
-            c5,
-            t143,
-            nmadd(
-                s5,
-                t142,
-                nmadd(
-                    t107,
-                    t116,
+            s5,
+            t145,
+            madd(
+                c5,
+                t144,
+                madd(
+                    0.0018,
+                    t123,
                     madd(
-                        t106,
-                        t117,
+                        0.01634,
+                        t124,
                         nmadd(
-                            t109,
-                            t119,
-                            madd(
-                                t108,
-                                t120,
-                                nmadd(
-                                    0.019918460000000002,
-                                    t112,
-                                    nmadd(3.5853228e-5, t115, 0.0025196676364 * t94),
-                                ),
-                            ),
+                            0.0018310395833333333 * t114,
+                            t112,
+                            madd(0.0018310395833333333, t117, t112 * t125),
                         ),
                     ),
                 ),
             ),
         ),
     );
-    let t151 = nmadd(s4, t147, c4 * t146);
-    let t152 = madd(s4, t146, c4 * t147);
-    let t153 = nmadd(t90, t99, madd(t86, t100, madd(1.219, t91, 0.0021942 * t94)))
-        + t151;
-    let t154 = madd(
-        t109,
-        t116,
+    let t151 = nmadd(
+        0.0018,
+        t122,
         nmadd(
-            t108,
-            t117,
-            nmadd(
-                0.019918460000000002,
-                t114,
-                nmadd(t85, t100, madd(t90, t98, madd(0.0021942, t93, t95))),
-            ) + t95,
+            0.0018310395833333333,
+            t118,
+            nmadd(t111, t125, 0.0018310395833333333 * t114 * t111),
         ),
-    ) + t145;
-    let t155 = nmadd(
-        0.019918460000000002,
-        t93,
-        nmadd(1.219, t89, nmadd(t86, t98, t85 * t99)),
-    ) + t152;
-    let t156 = nmadd(
+    ) - t137;
+    let t152 = nmadd(
+        0.0823,
+        t146,
+        nmadd(c5, t145, nmadd(s5, t144, nmadd(0.01634, t122, t106))),
+    );
+    let t153 = nmadd(s4, t149, c4 * t148);
+    let t154 = madd(s4, t148, c4 * t149);
+    let t155 = t102 + t153;
+    let t156 = t103 - t124 + t147;
+    let t157 = t104 + t154;
+    let t158 = nmadd(
         0.09465,
-        t152,
+        t154,
         nmadd(
             s4,
-            t149,
-            madd(
-                c4,
-                t148,
-                nmadd(
-                    t82,
-                    t99,
-                    nmadd(
-                        t84,
-                        t100,
-                        nmadd(
-                            t90,
-                            t102,
-                            madd(
-                                t86,
-                                t103,
-                                madd(
-                                    0.0021942,
-                                    t92,
-                                    madd(0.0023433067797333333, t93, 0.019918460000000002 * t89),
-                                ),
-                            ),
-                        ),
-                    ),
-                ),
-            ),
+            t151,
+            madd(c4, t150, nmadd(0.01634, t104, madd(t90, t105, 0.0018 * t103))),
         ),
     );
-    let t157 = nmadd(
-        0.0021942,
-        t91,
-        nmadd(
-            0.0020178391433333335,
-            t94,
-            nmadd(t83, t100, madd(t82, t98, nmadd(t85, t103, t90 * t101))),
-        ),
-    ) - t150;
-    let t158 = madd(
-        0.09465,
-        t151,
-        madd(
-            c4,
-            t149,
-            madd(
-                s4,
-                t148,
-                madd(
-                    t84,
-                    t98,
-                    madd(
-                        t83,
-                        t99,
-                        nmadd(
-                            t86,
-                            t101,
-                            madd(t85, t102, madd(0.019918460000000002, t91, t96)),
-                        ),
-                    ),
-                ),
-            ),
-        ),
-    );
-    let t159 = nmadd(s3, t154, c3 * t153);
-    let t160 = madd(s3, t153, c3 * t154);
-    let t161 = nmadd(
+    let t159 = madd(0.0018, t102, t106) + t152;
+    let t160 = madd(0.09465, t153, madd(c4, t151, madd(0.01634, t102, s4 * t150)));
+    let t161 = nmadd(s3, t156, c3 * t155);
+    let t162 = madd(s3, t155, c3 * t156);
+    let t163 = nmadd(
         0.10915,
-        t160,
-        nmadd(
-            s3,
-            t157,
-            madd(
-                c3,
-                t156,
-                nmadd(
-                    t66,
-                    t76,
-                    madd(
-                        t64,
-                        t75,
-                        nmadd(
-                            t69,
-                            t78,
-                            madd(
-                                t68,
-                                t79,
-                                nmadd(0.060287499999999994, t71, 0.005692618750000003 * t72),
-                            ),
-                        ),
-                    ),
-                ),
-            ),
-        ),
+        t162,
+        madd(s3, t159, madd(c3, t158, nmadd(0.0265, t81, 0.004095 * t74))),
     );
-    let t162 = madd(
+    let t164 = madd(
         0.39225,
-        t155,
+        t157,
         madd(
             0.10915,
-            t159,
-            madd(
+            t161,
+            nmadd(
                 c3,
-                t157,
+                t159,
                 madd(
                     s3,
-                    t156,
+                    t158,
+                    nmadd(0.24225, t82, madd(0.0265, t80, msub(t71, t83, t76) - t76)),
+                ),
+            ),
+        ),
+    );
+    let t165 = nmadd(
+        0.39225,
+        t162,
+        nmadd(0.24225, t81, nmadd(t69, t83, 0.031216803515625 * t68 * t69)) + t160,
+    );
+    let t166 = 1.0 / (armature[5] + 0.0001321171875);
+    let t167 = t4 * t166;
+    let t168 = t1 * t166;
+    let t169 = t4 * t168;
+    let t170 = t1 * t168;
+    let t171 = 1.0 / (armature[4] + 0.003837400042173233);
+    let t172 = t17 * t171;
+    let t173 = t16 * t171;
+    let t174 = t15 * t171;
+    let t175 = t8 * t171;
+    let t176 = nmadd(
+        t17,
+        t172,
+        nmadd(
+            t4,
+            t167,
+            madd(
+                c1,
+                madd(
+                    s1,
+                    t51,
+                    c1
+                        * (madd(s2, madd(s2, t40, t48), c2 * madd(c2, t42, t46)) - t50
+                            + 1.5059614633794665),
+                ),
+                madd(
+                    s1,
                     madd(
-                        t65,
-                        t76,
+                        c1,
+                        t51,
+                        s1 * nmadd(s2, t49, madd(c2, t47, 0.12296155921280003)),
+                    ),
+                    armature[0],
+                ),
+            ),
+        ),
+    );
+    let t177 = nmadd(
+        t17,
+        t175,
+        madd(s1, msub(c2, t28, t32), c1 * madd(s2, t28, t33)) - t169,
+    );
+    let t178 = nmadd(
+        t16,
+        t175,
+        nmadd(0.425, madd(c2, t24, t31), 0.016675297902483333 + t30) - t170,
+    );
+    let t179 = nmadd(t15, t175, 0.016675297902483333 + t30 - t170);
+    let t180 = 1.0 / nmadd(t8, t175, 0.016675297902483333 + armature[3] + t18 - t170);
+    let t181 = t177 * t180;
+    let t182 = t178 * t180;
+    let t183 = t179 * t180;
+    let t184 = nmadd(t177, t183, nmadd(t17, t174, madd(s1, t44, t45) - t169));
+    let t185 = nmadd(
+        t178,
+        t183,
+        nmadd(t16, t174, nmadd(0.425, t43, 0.5854217567243583 + t38) - t170),
+    );
+    let t186 = 1.0
+        / nmadd(
+            t179,
+            t183,
+            nmadd(t15, t174, 0.5854217567243583 + armature[2] + t38 - t170),
+        );
+    let t187 = t184 * t186;
+    let t188 = t185 * t186;
+    let t189 = nmadd(
+        t184,
+        t188,
+        nmadd(
+            t177,
+            t182,
+            nmadd(
+                t17,
+                t173,
+                madd(s1, madd(0.425, t5 + 0.344710285, 0.202178977 + t44), t45) - t169,
+            ),
+        ),
+    );
+    let t190 = 1.0
+        / nmadd(
+            t185,
+            t188,
+            nmadd(
+                t178,
+                t182,
+                nmadd(t16, t173, 1.9835290608910245 + armature[1] + t38 - t50 - t170),
+            ),
+        );
+    let t191 = t189 * t190;
+    let t192 = tau[4] - t152;
+    let t193 = tau[5] + t137;
+    let t194 = t168 * t193;
+    let t195 = nmadd(
+        t172,
+        t192,
+        nmadd(
+            t167,
+            t193,
+            nmadd(
+                c1,
+                madd(
+                    0.425,
+                    t157 - t82,
+                    madd(
+                        c2,
+                        t164,
                         madd(
-                            t64,
-                            t74,
+                            s2,
+                            t163,
                             nmadd(
-                                t67,
-                                t79,
+                                0.2125,
+                                madd(t53, t59, madd(1.7835125, t57, t52 * t60)),
                                 madd(
-                                    t69,
-                                    t77,
-                                    nmadd(
-                                        0.16632293945312498,
-                                        t73,
-                                        nmadd(0.23422546875, t59, 0.060287499999999994 * t70),
+                                    0.11336,
+                                    madd(
+                                        qd[1],
+                                        t60,
+                                        madd(8.393, nmadd(0.11336, t57, t54), t53 * t61),
                                     ),
+                                    msub(qd[1], t63, t58) - t58,
                                 ),
                             ),
                         ),
                     ),
                 ),
-            ),
-        ),
-    );
-    let t163 = nmadd(
-        0.39225,
-        t160,
-        madd(
-            t66,
-            t74,
-            madd(
-                t65,
-                t75,
                 nmadd(
-                    t68,
-                    t77,
-                    madd(t67, t78, nmadd(0.55111875, t71, 0.014604646875 * t72)),
-                ),
-            ),
-        ) + t158,
-    );
-    let t164 = 1.0
-        / madd(
-            c1,
-            madd(
-                s1,
-                t52,
-                c1
-                    * (madd(s2, madd(s2, t40, t49), c2 * madd(c2, t42, t47)) - t51
-                        + 1.5059614633794665),
-            ),
-            madd(
-                s1,
-                madd(c1, t52, s1 * nmadd(s2, t50, madd(c2, t48, 0.12296155921280003))),
-                0.01042003213 + armature[0],
-            ),
-        );
-    let t165 = t53 * t164;
-    let t166 = t46 * t164;
-    let t167 = t33 * t164;
-    let t168 = t16 * t164;
-    let t169 = t4 * t164;
-    let t170 = 1.0 / nmadd(t53, t165, 1.9835290608910245 + armature[1] + t38 - t51);
-    let t171 = nmadd(t53, t166, nmadd(0.425, t43, 0.5854217567243583 + t38));
-    let t172 = t170 * t171;
-    let t173 = nmadd(
-        t53,
-        t167,
-        nmadd(0.425, madd(c2, t23, t30), 0.016675297902483333 + t29),
-    );
-    let t174 = t170 * t173;
-    let t175 = nmadd(t53, t168, madd(0.425, madd(s2, t9, c2 * t10), t15));
-    let t176 = t170 * t175;
-    let t177 = nmadd(t53, t169, t1);
-    let t178 = t170 * t177;
-    let t179 = 1.0
-        / nmadd(t171, t172, nmadd(t46, t166, 0.5854217567243583 + armature[2] + t38));
-    let t180 = nmadd(t171, t174, nmadd(t46, t167, 0.016675297902483333 + t29));
-    let t181 = t179 * t180;
-    let t182 = nmadd(t171, t176, nmadd(t46, t168, t15));
-    let t183 = t179 * t182;
-    let t184 = nmadd(t171, t178, nmadd(t46, t169, t1));
-    let t185 = t179 * t184;
-    let t186 = 1.0
-        / nmadd(
-            t180,
-            t181,
-            nmadd(t173, t174, nmadd(t33, t167, 0.016675297902483333 + armature[3] + t17)),
-        );
-    let t187 = nmadd(t180, t183, nmadd(t173, t176, nmadd(t33, t168, t8)));
-    let t188 = t186 * t187;
-    let t189 = nmadd(t180, t185, nmadd(t173, t178, nmadd(t33, t169, t1)));
-    let t190 = t186 * t189;
-    let t191 = 1.0
-        / nmadd(
-            t187,
-            t188,
-            nmadd(
-                t182,
-                t183,
-                nmadd(t175, t176, nmadd(t16, t168, 0.003837400042173233 + armature[4])),
-            ),
-        );
-    let t192 = madd(t187, t190, madd(t182, t185, madd(t16, t169, t175 * t178)));
-    let t193 = t191 * t192;
-    let t194 = nmadd(
-        c1,
-        madd(
-            0.425,
-            nmadd(
-                t68,
-                t74,
-                nmadd(
-                    t67,
-                    t75,
-                    nmadd(0.55111875, t73, nmadd(0.9668749999999999, t59, t155)),
-                ),
-            ),
-            madd(
-                c2,
-                t162,
-                madd(
-                    s2,
-                    t161,
+                    s1,
                     nmadd(
-                        t54,
-                        t62,
-                        madd(
-                            qd[1],
-                            t60,
-                            nmadd(0.6207364008794667, t59, s1 * 9.333533008800002),
-                        ),
+                        s2,
+                        t164,
+                        madd(c2, t163, nmadd(0.11336, t62, 0.0151074 * t56)),
                     ),
+                    tau[0],
                 ),
             ),
-        ),
-        nmadd(
-            s1,
-            nmadd(
-                s2,
-                t162,
-                madd(
-                    c2,
-                    t161,
-                    nmadd(
-                        qd[1],
-                        t61,
-                        madd(
-                            t55,
-                            t62,
-                            nmadd(c1, 9.333533008800002, 0.12296155921280003 * t58),
-                        ),
-                    ),
-                ),
-            ),
-            tau[0],
         ),
     );
-    let t195 = nmadd(
-        t165,
-        t194,
-        madd(
-            0.425,
-            madd(
-                s2,
-                madd(
-                    t69,
-                    t75,
-                    madd(t68, t76, nmadd(0.060287499999999994, t73, 2.275 * t70)),
-                ) + t159,
-                c2
-                    * (nmadd(
-                        t67,
-                        t76,
-                        madd(t69, t74, nmadd(0.060287499999999994, t72, 2.275 * t71)),
-                    ) + t160),
-            ),
-            madd(
-                t55,
-                t60,
-                nmadd(
-                    t54,
-                    t61,
-                    madd(c1, 17.496257625000002, nmadd(0.202178977, t58, tau[1])),
-                ),
-            ) - t163,
-        ),
-    );
-    let t196 = nmadd(t172, t195, nmadd(t166, t194, tau[2] - t163));
-    let t197 = nmadd(t181, t196, nmadd(t174, t195, nmadd(t167, t194, tau[3] - t158)));
+    let t196 = nmadd(t175, t192, tau[3] - t160 - t194);
+    let t197 = nmadd(t183, t196, nmadd(t174, t192, tau[2] - t165 - t194));
     let t198 = nmadd(
         t188,
         t197,
-        nmadd(t183, t196, nmadd(t176, t195, nmadd(t168, t194, tau[4] - t150))),
-    );
-    let t199 = 1.0
-        / nmadd(
-            t192,
-            t193,
-            nmadd(
-                t189,
-                t190,
-                nmadd(
-                    t184,
-                    t185,
-                    nmadd(t177, t178, nmadd(t4, t169, 0.0001321171875 + armature[5])),
-                ),
-            ),
-        )
-        * madd(
-            t193,
-            t198,
-            nmadd(
-                t190,
-                t197,
-                nmadd(t185, t196, nmadd(t178, t195, nmadd(t169, t194, tau[5] + t135))),
-            ),
-        );
-    let t200 = madd(t191, t198, t193 * t199);
-    let t201 = nmadd(t190, t199, nmadd(t188, t200, t186 * t197));
-    let t202 = nmadd(t185, t199, nmadd(t183, t200, nmadd(t181, t201, t179 * t196)));
-    let t203 = nmadd(
-        t178,
-        t199,
-        nmadd(t176, t200, nmadd(t174, t201, nmadd(t172, t202, t170 * t195))),
-    );
-    [
         nmadd(
-            t169,
-            t199,
+            t182,
+            t196,
             nmadd(
-                t168,
-                t200,
-                nmadd(t167, t201, nmadd(t166, t202, nmadd(t165, t203, t164 * t194))),
+                t173,
+                t192,
+                madd(
+                    0.425,
+                    madd(s2, t80 + t161, c2 * (t81 + t162)),
+                    madd(
+                        0.2125,
+                        t62,
+                        madd(t53, t63, nmadd(0.13388583541666668 * t52, t53, tau[1])),
+                    ) - t165,
+                ) - t194,
             ),
         ),
-        t203,
-        t202,
-        t201,
-        t200,
+    );
+    let t199 = 1.0
+        / nmadd(t189, t191, nmadd(t184, t187, nmadd(t177, t181, 0.01042003213 + t176)))
+        * nmadd(t191, t198, nmadd(t187, t197, nmadd(t181, t196, t195)));
+    let t200 = nmadd(t191, t199, t190 * t198);
+    let t201 = nmadd(t188, t200, nmadd(t187, t199, t186 * t197));
+    let t202 = nmadd(t183, t201, nmadd(t182, t200, nmadd(t181, t199, t180 * t196)));
+    [
         t199,
+        t200,
+        t201,
+        t202,
+        nmadd(
+            t175,
+            t202,
+            nmadd(t174, t201, nmadd(t173, t200, nmadd(t172, t199, t171 * t192))),
+        ),
+        nmadd(
+            t168,
+            t202,
+            nmadd(t168, t201, nmadd(t168, t200, nmadd(t167, t199, t166 * t193))),
+        ),
     ]
 }
 /// The fused form compiled with the `fma` target feature, for x86-64
@@ -1219,7 +927,7 @@ pub fn mass_matrix(q: &[f64; 6], armature: &[f64; 6]) -> [[f64; 6]; 6] {
 }
 /// Nonlinear effects `C(q, q̇) q̇ + g(q)` (N·m or N), RNEA with `q̈ = 0`.
 ///
-/// Operations: 250 additions, 333 multiplications, 0 divisions, 5 `sin_cos`.
+/// Operations: 199 additions, 285 multiplications, 0 divisions, 5 `sin_cos`.
 pub fn nonlinear_effects(q: &[f64; 6], qd: &[f64; 6]) -> [f64; 6] {
     let (s1, c1) = sin_cos(q[1]);
     let (s2, c2) = sin_cos(q[2]);
@@ -1232,158 +940,138 @@ pub fn nonlinear_effects(q: &[f64; 6], qd: &[f64; 6]) -> [f64; 6] {
     let t3 = c1 * 9.81;
     let t4 = qd[1] * t1;
     let t5 = qd[1] * t0;
-    let t6 = 0.12296155921280003 * t0 + qd[1] * 0.202178977;
-    let t7 = 0.6207364008794667 * t1;
-    let t8 = 0.202178977 * t0 + qd[1] * 0.5128822416666666;
-    let t9 = qd[1] * 0.425;
-    let t10 = 0.425 * t1;
-    let t11 = s2 * t9;
-    let t12 = c2 * t9;
-    let t13 = c2 * t0 + s2 * t1;
-    let t14 = c2 * t1 - s2 * t0;
-    let t15 = qd[1] + qd[2];
-    let t16 = c2 * t2 + s2 * t3 - qd[2] * t12;
-    let t17 = c2 * t3 - s2 * t2 + qd[2] * t11;
-    let t18 = c2 * t4 - s2 * t5 + qd[2] * t14;
-    let t19 = s2 * t4 + c2 * t5 + qd[2] * t13;
-    let t20 = 0.060287499999999994 * t14 - 2.275 * t11;
-    let t21 = 2.275 * t12 + 0.55111875 * t15 + 0.060287499999999994 * t13;
-    let t22 = 0.9668749999999999 * t1 + 0.55111875 * t14;
-    let t23 = 0.005692618750000003 * t13 + 0.014604646875 * t15
-        + 0.060287499999999994 * t12;
-    let t24 = 0.16632293945312498 * t14 + 0.23422546875 * t1
-        - 0.060287499999999994 * t11;
-    let t25 = 0.014604646875 * t13 + 0.16472532070312498 * t15 + 0.55111875 * t12;
-    let t26 = 0.10915 * t14 - t11;
-    let t27 = t12 + 0.39225 * t15 + 0.10915 * t13;
-    let t28 = t10 + 0.39225 * t14;
-    let t29 = c3 * t26 - s3 * t27;
-    let t30 = s3 * t26 + c3 * t27;
-    let t31 = c3 * t13 + s3 * t14;
-    let t32 = c3 * t14 - s3 * t13;
-    let t33 = t16 - 0.10915 * t19;
-    let t34 = t17 - 0.10915 * t18;
-    let t35 = 0.425 * t5 + 0.39225 * t19;
-    let t36 = qd[3] + t15;
-    let t37 = c3 * t33 + s3 * t34 - qd[3] * t30;
-    let t38 = c3 * t34 - s3 * t33 - qd[3] * t29;
-    let t39 = c3 * t18 - s3 * t19 + qd[3] * t32;
-    let t40 = s3 * t18 + c3 * t19 + qd[3] * t31;
-    let t41 = 1.219 * t38;
-    let t42 = 3.5853228e-5 * t40;
-    let t43 = 1.219 * t30;
-    let t44 = 1.219 * t29 + 0.019918460000000002 * t36 - 0.0021942 * t32;
-    let t45 = 0.0021942 * t31 - t43;
-    let t46 = 1.219 * t28 - 0.019918460000000002 * t31;
-    let t47 = 0.0023433067797333333 * t31 - 0.019918460000000002 * t28 - 0.0021942 * t30;
-    let t48 = 0.0020178391433333335 * t32 - 3.5853228e-5 * t36 - 0.0021942 * t29;
-    let t49 = 0.0025196676364 * t36 - 3.5853228e-5 * t32 + 0.019918460000000002 * t29;
-    let t50 = t29 + 0.09465 * t36;
-    let t51 = t28 - 0.09465 * t31;
-    let t52 = c4 * t50 + s4 * t51;
-    let t53 = c4 * t51 - s4 * t50;
-    let t54 = c4 * t31 + s4 * t36;
-    let t55 = c4 * t36 - s4 * t31;
-    let t56 = t35 + 0.09465 * t39;
-    let t57 = qd[4] - t32;
-    let t58 = c4 * t37 - s4 * t56 + qd[4] * t53;
-    let t59 = s4 * t37 + c4 * t56 + qd[4] * t52;
-    let t60 = c4 * t39 + qd[4] * t55;
-    let t61 = s4 * t39 + qd[4] * t54;
-    let t62 = 1.219 * t52 - 0.0021942 * t55 - 0.019918460000000002 * t57;
-    let t63 = 1.219 * t53 + 0.0021942 * t54;
-    let t64 = t43 + 0.019918460000000002 * t54;
-    let t65 = 0.0021604567797333333 * t54 + 0.019918460000000002 * t30 + 0.0021942 * t53;
-    let t66 = 0.0018349891433333332 * t55 + 3.5853228e-5 * t57 - 0.0021942 * t52;
-    let t67 = 3.5853228e-5 * t55 + 0.0025196676364 * t57 - 0.019918460000000002 * t52;
-    let t68 = t52 - 0.0823 * t57;
-    let t69 = t30 + 0.0823 * t54;
-    let t70 = c5 * t68 - s5 * t69;
-    let t71 = s5 * t68 + c5 * t69;
-    let t72 = c5 * t54 - s5 * t57;
-    let t73 = s5 * t54 + c5 * t57;
-    let t74 = t58 - 0.0823 * t40;
-    let t75 = 0.0823 * t60 - t38;
-    let t76 = qd[5] + t55;
-    let t77 = c5 * t74 - s5 * t75 - qd[5] * t71;
-    let t78 = s5 * t74 + c5 * t75 + qd[5] * t70;
-    let t79 = c5 * t60 - s5 * t40 - qd[5] * t73;
-    let t80 = s5 * t60 + c5 * t40 + qd[5] * t72;
-    let t81 = 0.0001321171875 * t61;
-    let t82 = 0.1879 * t53;
-    let t83 = 0.1879 * t70 + 0.00021777610000000002 * t73;
-    let t84 = 0.00021777610000000002 * t72 - 0.1879 * t71;
-    let t85 = 0.0001321171875 * t76;
-    let t86 = 0.1879 * t77 + 0.00021777610000000002 * t80 - t73 * t82 - t76 * t84;
-    let t87 = 0.00021777610000000002 * t79 - 0.1879 * t78 + t76 * t83 - t72 * t82;
-    let t88 = 8.087716083323333e-5 * t79 - 0.00021777610000000002 * t78
-        + t76 * (8.087716083323333e-5 * t73 + 0.00021777610000000002 * t70)
-        - (t73 * t85 + t71 * t82 + t53 * t84);
-    let t89 = t76 * (8.087716083323333e-5 * t72 - 0.00021777610000000002 * t71)
-        - t72 * t85 + t53 * t83
-        - (t70 * t82 + 8.087716083323333e-5 * t80 + 0.00021777610000000002 * t77);
-    let t90 = c5 * t86 - s5 * t87;
-    let t91 = s5 * t86 + c5 * t87;
-    let t92 = 1.219 * t58 + 0.0021942 * t61 - 0.019918460000000002 * t40
-        + (t55 * t64 - t57 * t63 + t90);
-    let t93 = 0.0021942 * t60 - 1.219 * t59 + (t57 * t62 - t54 * t64)
-        + (t72 * t84 + t73 * t83 - 0.1879 * t59);
-    let t94 = 0.0021604567797333333 * t60 - 0.019918460000000002 * t38 - 0.0021942 * t59
-        + (t55 * t67 - t57 * t66)
-        + (t53 * t64 - t30 * t63 + c5 * t88 - (s5 * t89 + 0.0823 * t91));
-    let t95 = t42 - 0.0018349891433333332 * t61 + (t57 * t65 - 0.0021942 * t58)
-        + (t30 * t62 - t54 * t67 - (t52 * t64 + t81));
-    let t96 = 0.0025196676364 * t40 - 3.5853228e-5 * t61 - 0.019918460000000002 * t58
-        + (t54 * t66 - t55 * t65)
-        + (t52 * t63 - t53 * t62 - s5 * t88 - (c5 * t89 + 0.0823 * t90));
-    let t97 = c4 * t92 - s4 * t93;
-    let t98 = s4 * t92 + c4 * t93;
-    let t99 = 1.219 * t37 + 0.0021942 * t40 + t32 * t46 + (t97 - t36 * t45);
-    let t100 = t41 + 0.0021942 * t39 + t36 * t44
-        - (t31 * t46 + 0.019918460000000002 * t60)
-        + (t41 - t54 * t63 + (t55 * t62 + t91));
-    let t101 = t31 * t45 - t32 * t44 - 1.219 * t35 + (t98 - 0.019918460000000002 * t39);
-    let t102 = 0.0023433067797333333 * t39 + 0.019918460000000002 * t35 + 0.0021942 * t38
-        + (t32 * t49 - t36 * t48)
-        + (c4 * t94 - (t30 * t46 + t28 * t45) - (s4 * t95 + 0.09465 * t98));
-    let t103 = t36 * t47 - t31 * t49 + (t28 * t44 - t29 * t46)
-        - (0.0020178391433333335 * t40 + 0.0021942 * t37 + t96);
-    let t104 = t42 + 0.019918460000000002 * t37 + t31 * t48 + (t29 * t45 - t32 * t47)
-        + (t30 * t44 + s4 * t94 + (c4 * t95 + 0.09465 * t97));
-    let t105 = c3 * t99 - s3 * t100;
-    let t106 = s3 * t99 + c3 * t100;
-    let t107 = 0.005692618750000003 * t18 - 0.060287499999999994 * t17 + t14 * t25
-        + (t10 * t21 - t15 * t24)
-        + (c3 * t102 - t12 * t22 - (s3 * t103 + 0.10915 * t106));
-    let t108 = 0.060287499999999994 * t16 - 0.23422546875 * t5
-        - 0.16632293945312498 * t19 + (t15 * t23 - t13 * t25 + t10 * t20)
-        + (t11 * t22 + s3 * t102 + c3 * t103 + (0.10915 * t105 + 0.39225 * t101));
-    let t109 = 0.014604646875 * t18 - 0.55111875 * t17 + (t13 * t24 - t14 * t23)
-        + (t11 * t21 + t12 * t20 + (t104 - 0.39225 * t106));
+    let t6 = 0.13388583541666668 * t5;
+    let t7 = 0.9514304800000001 * t1;
+    let t8 = 8.393 * (qd[1] * 0.2125 + 0.11336 * t0);
+    let t9 = 1.7835125 * t1;
+    let t10 = 8.393 * (t3 - 0.11336 * t4) + qd[1] * t7 - t0 * t9;
+    let t11 = 0.0151074 * t0;
+    let t12 = qd[1] * 0.425;
+    let t13 = 0.425 * t1;
+    let t14 = s2 * t12;
+    let t15 = c2 * t12;
+    let t16 = c2 * t0 + s2 * t1;
+    let t17 = c2 * t1 - s2 * t0;
+    let t18 = 0.425 * t5;
+    let t19 = qd[1] + qd[2];
+    let t20 = c2 * t2 + s2 * t3 - qd[2] * t15;
+    let t21 = c2 * t3 - s2 * t2 + qd[2] * t14;
+    let t22 = c2 * t4 - s2 * t5 + qd[2] * t17;
+    let t23 = s2 * t4 + c2 * t5 + qd[2] * t16;
+    let t24 = 0.031216803515625 * t23;
+    let t25 = 2.275 * (0.0265 * t17 - t14);
+    let t26 = 2.275 * (t15 + 0.24225 * t19 + 0.0265 * t16);
+    let t27 = 2.275 * (t13 + 0.24225 * t17);
+    let t28 = 2.275 * (t20 - 0.0265 * t23) + t17 * t27 + t19 * t26;
+    let t29 = 2.275 * (t21 - 0.0265 * t22) + t19 * t25 - t16 * t27;
+    let t30 = 2.275 * (t18 + 0.24225 * t23) + t16 * t26 + t17 * t25;
+    let t31 = 0.004095 * t16;
+    let t32 = 0.10915 * t17 - t14;
+    let t33 = t15 + 0.39225 * t19 + 0.10915 * t16;
+    let t34 = t13 + 0.39225 * t17;
+    let t35 = c3 * t32 - s3 * t33;
+    let t36 = s3 * t32 + c3 * t33;
+    let t37 = c3 * t16 + s3 * t17;
+    let t38 = c3 * t17 - s3 * t16;
+    let t39 = t20 - 0.10915 * t23;
+    let t40 = t21 - 0.10915 * t22;
+    let t41 = t18 + 0.39225 * t23;
+    let t42 = qd[3] + t19;
+    let t43 = c3 * t39 + s3 * t40 - qd[3] * t36;
+    let t44 = c3 * t40 - s3 * t39 - qd[3] * t35;
+    let t45 = c3 * t22 - s3 * t23 + qd[3] * t38;
+    let t46 = s3 * t22 + c3 * t23 + qd[3] * t37;
+    let t47 = 1.219 * (t35 + 0.01634 * t42 - 0.0018 * t38);
+    let t48 = 1.219 * (0.0018 * t37 - t36);
+    let t49 = 1.219 * (t34 - 0.01634 * t37);
+    let t50 = 1.219 * (t43 + 0.0018 * t46) + t38 * t49 - t42 * t48;
+    let t51 = 1.219 * (t44 + 0.0018 * t45) + t42 * t47 - t37 * t49;
+    let t52 = t37 * t48 - t38 * t47 - 1.219 * (t41 + 0.01634 * t45);
+    let t53 = 0.0021942 * t42;
+    let t54 = t37 * t53;
+    let t55 = t35 + 0.09465 * t42;
+    let t56 = t34 - 0.09465 * t37;
+    let t57 = c4 * t55 + s4 * t56;
+    let t58 = c4 * t56 - s4 * t55;
+    let t59 = c4 * t37 + s4 * t42;
+    let t60 = c4 * t42 - s4 * t37;
+    let t61 = t41 + 0.09465 * t45;
+    let t62 = qd[4] - t38;
+    let t63 = c4 * t43 - s4 * t61 + qd[4] * t58;
+    let t64 = s4 * t43 + c4 * t61 + qd[4] * t57;
+    let t65 = c4 * t45 + qd[4] * t60;
+    let t66 = s4 * t45 + qd[4] * t59;
+    let t67 = 1.219 * (t57 - 0.0018 * t60 - 0.01634 * t62);
+    let t68 = 1.219 * (t58 + 0.0018 * t59);
+    let t69 = 1.219 * (t36 + 0.01634 * t59);
+    let t70 = 1.219 * (t63 + 0.0018 * t66 - 0.01634 * t46) + t60 * t69 - t62 * t68;
+    let t71 = 1.219 * (0.0018 * t65 - t64) + t62 * t67 - t59 * t69;
+    let t72 = 1.219 * (0.01634 * t65 - t44) + t59 * t68 - t60 * t67;
+    let t73 = 0.0021942 * t62;
+    let t74 = t57 - 0.0823 * t62;
+    let t75 = t36 + 0.0823 * t59;
+    let t76 = c5 * t74 - s5 * t75;
+    let t77 = s5 * t74 + c5 * t75;
+    let t78 = c5 * t59 - s5 * t62;
+    let t79 = s5 * t59 + c5 * t62;
+    let t80 = t63 - 0.0823 * t46;
+    let t81 = 0.0823 * t65 - t44;
+    let t82 = qd[5] + t60;
+    let t83 = c5 * t65 - s5 * t46 - qd[5] * t79;
+    let t84 = s5 * t65 + c5 * t46 + qd[5] * t78;
+    let t85 = 0.0001321171875 * t66;
+    let t86 = 0.1879 * (t76 + 0.001159 * t79);
+    let t87 = 0.1879 * (0.001159 * t78 - t77);
+    let t88 = 0.1879 * t58;
+    let t89 = 0.1879 * (c5 * t80 - s5 * t81 - qd[5] * t77 + 0.001159 * t84) - t79 * t88
+        - t82 * t87;
+    let t90 = 0.1879 * (0.001159 * t83 - s5 * t80 - c5 * t81 - qd[5] * t76) + t82 * t86
+        - t78 * t88;
+    let t91 = 0.0001321171875 * t82;
+    let t92 = 8.062475833333334e-5 * t83 + 8.062475833333334e-5 * t82 * t79 - t79 * t91
+        + 0.001159 * t90;
+    let t93 = 8.062475833333334e-5 * t82 * t78 - t78 * t91 - 8.062475833333334e-5 * t84
+        - 0.001159 * t89;
+    let t94 = c5 * t89 - s5 * t90;
+    let t95 = s5 * t89 + c5 * t90;
+    let t96 = t70 + t94;
+    let t97 = t71 + t78 * t87 + t79 * t86 - 0.1879 * t64;
+    let t98 = 0.0018310395833333333 * t65 + t60 * t73
+        + (0.01634 * t72 - 0.0018310395833333333 * t62 * t60)
+        + (0.0018 * t71 + c5 * t92 - (s5 * t93 + 0.0823 * t95));
+    let t99 = 0.0018310395833333333 * t62 * t59 - t59 * t73 - 0.0018310395833333333 * t66
+        - (0.0018 * t70 + t85);
+    let t100 = t54 - 0.01634 * t70 - s5 * t92 - (c5 * t93 + 0.0823 * t94);
+    let t101 = c4 * t96 - s4 * t97;
+    let t102 = s4 * t96 + c4 * t97;
+    let t103 = t50 + t101;
+    let t104 = t51 - t72 + t95;
+    let t105 = t52 + t102;
+    let t106 = t38 * t53 + 0.0018 * t51 - 0.01634 * t52
+        + (c4 * t98 - s4 * t99 - 0.09465 * t102);
+    let t107 = t54 + 0.0018 * t50 + t100;
+    let t108 = 0.01634 * t50 + s4 * t98 + c4 * t99 + 0.09465 * t101;
+    let t109 = c3 * t103 - s3 * t104;
+    let t110 = s3 * t103 + c3 * t104;
+    let t111 = 0.004095 * t22 - 0.0265 * t29 + c3 * t106 + (s3 * t107 - 0.10915 * t110);
+    let t112 = t19 * t31 - t24 - t24 + (0.0265 * t28 - 0.24225 * t30)
+        + (s3 * t106 - c3 * t107 + (0.10915 * t109 + 0.39225 * t105));
+    let t113 = 0.031216803515625 * t16 * t17 - t17 * t31 - 0.24225 * t29
+        + (t108 - 0.39225 * t110);
     [
-        s1
-            * (0.12296155921280003 * t4 - c1 * 9.333533008800002 + t1 * t8
-                + (c2 * t107 - qd[1] * t7 - s2 * t108))
+        s1 * (0.0151074 * t4 - 0.11336 * t10 + c2 * t111 - s2 * t112)
             + c1
-                * (s1 * 9.333533008800002 - 0.6207364008794667 * t5
-                    + (qd[1] * t6 - t0 * t8)
-                    + (s2 * t107 + c2 * t108
-                        + 0.425
-                            * (t101 - 0.9668749999999999 * t5 - 0.55111875 * t19
-                                - (t13 * t21 + t14 * t20)))),
-        0.202178977 * t4 - c1 * 17.496257625000002 + t0 * t7
-            + (t109 - t1 * t6
-                - 0.425
-                    * (s2
-                        * (2.275 * t16 - 0.060287499999999994 * t19 + t14 * t22
-                            + (t15 * t21 + t105))
-                        + c2
-                            * (2.275 * t17 - 0.060287499999999994 * t18 + t15 * t20
-                                + (t106 - t13 * t22)))),
-        t109,
-        t104,
-        t96,
-        -t81,
+                * (qd[1] * t11 - t6
+                    + (0.11336 * (8.393 * (t2 - 0.11336 * t5) + t1 * t9 + qd[1] * t8)
+                        - t6)
+                    + (s2 * t111 - 0.2125 * (1.7835125 * t5 + t0 * t8 + t1 * t7)
+                        + (c2 * t112 + 0.425 * (t105 - t30)))),
+        0.13388583541666668 * t0 * t1 - t1 * t11 - 0.2125 * t10
+            + (t113 - 0.425 * (s2 * (t28 + t109) + c2 * (t29 + t110))),
+        t113,
+        t108,
+        t100,
+        -t85,
     ]
 }
 /// Gravity torque `g(q)` (N·m or N): the torque that holds the robot still.
@@ -1794,6 +1482,21 @@ pub fn kinetic_energy(q: &[f64; 6], qd: &[f64; 6], armature: &[f64; 6]) -> f64 {
 /// |x| < 1e6, without a libm call; `f64::sin_cos` otherwise.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
+    sin_cos_with::<false>(x)
+}
+/// `sin_cos` with its products and sums fused (`madd`, `nmadd`): for the fused
+/// forms, which run only where the code has the FMA instruction.
+#[inline(always)]
+pub fn sin_cos_fused(x: f64) -> (f64, f64) {
+    sin_cos_with::<true>(x)
+}
+/// The kernels of `sin_cos` (`FUSED`: by `madd`/`nmadd`, else `mad`/`nmad`).
+#[inline(always)]
+fn sin_cos_with<const FUSED: bool>(x: f64) -> (f64, f64) {
+    let ma = |a: f64, b: f64, c: f64| if FUSED { madd(a, b, c) } else { mad(a, b, c) };
+    let nma = |a: f64, b: f64, c: f64| {
+        if FUSED { nmadd(a, b, c) } else { nmad(a, b, c) }
+    };
     const INV_PIO2: f64 = 0.6366197723675814;
     const PIO2_1: f64 = 1.5707963267341256;
     const PIO2_2: f64 = 6.077100506303966e-11;
@@ -1817,18 +1520,18 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x == 0.0 {
         return (x, 1.0);
     }
-    let big = mad(x, INV_PIO2, ROUND);
+    let big = ma(x, INV_PIO2, ROUND);
     let quadrant = big.to_bits() & 3;
     let n = big - ROUND;
-    let r = nmad(n, PIO2_3, nmad(n, PIO2_2, nmad(n, PIO2_1, x)));
+    let r = nma(n, PIO2_3, nma(n, PIO2_2, nma(n, PIO2_1, x)));
     let z = r * r;
     let w = z * z;
-    let sp = mad(z * w, mad(z, S6, S5), mad(z, mad(z, S4, S3), S2));
-    let s = mad(r * z, mad(z, sp, S1), r);
-    let cr = mad(z, mad(z, mad(z, C3, C2), C1), w * w * mad(z, mad(z, C6, C5), C4));
+    let sp = ma(z * w, ma(z, S6, S5), ma(z, ma(z, S4, S3), S2));
+    let s = ma(r * z, ma(z, sp, S1), r);
+    let cr = ma(z, ma(z, ma(z, C3, C2), C1), w * w * ma(z, ma(z, C6, C5), C4));
     let hz = 0.5 * z;
     let one_hz = 1.0 - hz;
-    let c = one_hz + mad(z, cr, (1.0 - one_hz) - hz);
+    let c = one_hz + ma(z, cr, (1.0 - one_hz) - hz);
     let swap = (quadrant & 1).wrapping_neg();
     let (sb, cb) = (s.to_bits(), c.to_bits());
     let a = (sb & !swap) | (cb & swap);

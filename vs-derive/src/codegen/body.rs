@@ -239,7 +239,7 @@ pub fn emit_with(
 
 /// [`emit`] with every sum of a product written as a multiply-add ([`fuse_mul_add`]):
 /// the module must define `madd` ([`MADD_HELPER`]). For the robot dynamics, whose
-/// products and sums come in pairs (rotations, inertias, the `L D Lᵀ` solve): on a
+/// products and sums come in pairs (rotations, inertias, the `Lᵀ D L` solve): on a
 /// target with FMA about 1.5× fewer instructions.
 pub fn emit_fused(
     dag: &Dag,

@@ -89,7 +89,7 @@
 //! generated from its URDF chain, as Pinocchio + CasADi code generation does:
 //! [`Robot::chain_data`] exports the extracted chain as plain data, `vs robot-gen
 //! URDF --camera FRAME --name NAME` (crate `vs-robot-gen`) traces body-frame RNEA,
-//! CRBA, an unrolled `L D Lᵀ` solve, the camera kinematics and the kinetic energy with
+//! CRBA, an unrolled `Lᵀ D L` solve, the camera kinematics and the kinetic energy with
 //! constant folding and shared subexpressions and prints a module of fixed-size,
 //! allocation-free functions (`vs_generated::robots::{arm3, ur5, panda}` are the
 //! checked-in ones, `panda` from the chain with the fingers locked; gravity is built into
