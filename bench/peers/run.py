@@ -46,13 +46,14 @@ REQUIREMENTS = [
     "cmeel-eigen==3.4.1",
     "cmeel-urdfdom-headers==3.0.0",
     "matplotlib",
+    "mujoco==4.1.0",
 ]
 # The built-in features: the registry of vs-generated (`vs list --json`), read once
 # the release binary exists (see feature_list()); every step iterates over it.
 FEATURES = []
 FUNCS = ["a_c", "dz_dxi", "y_c", "w_zeta"]
 SF_FUNCS = ["z_hat", *FUNCS]
-STEPS = ["dump", "ops", "sympy_factored", "kernels", "pinocchio", "rust", "report"]
+STEPS = ["dump", "ops", "sympy_factored", "kernels", "pinocchio", "rust", "mujoco", "report"]
 # seconds per feature for step sympy_factored (a feature over it is reported "timeout")
 SF_TIMEOUT = 600
 SF_WHY = (
@@ -375,6 +376,35 @@ def step_rust(only=None):
         res[name], _ = bench_min(["cargo", "bench", *args, "--", *filt], name, env=env)
     save("rust", res)
     save("machine", {"text": machine()})
+
+
+# MuJoCo against our plant step: rounds of (mujoco_bench.py, `plant::*`), interleaved so
+# that both see the same machine load; the best of each over the rounds.
+MUJOCO_ROUNDS = 4
+MUJOCO_ROBOTS = ["arm3", "ur5", "panda"]
+
+
+def step_mujoco():
+    """MuJoCo 4.1.0's RK4 step (bench/peers/mujoco_bench.py, its settings in its docstring)
+    and our plant step (`cargo bench -p vs-tests --bench tick -- plant`: RK4 at 1 ms of the
+    generated forward dynamics, passive from the scenario's q0 at rest, as MuJoCo runs),
+    MUJOCO_ROUNDS times interleaved."""
+    best = {}
+    mj = None
+    for k in range(MUJOCO_ROUNDS):
+        run([venv_python(), HERE / "mujoco_bench.py"], out=WORK / f"mujoco.{k}.txt")
+        mj = load("mujoco")
+        for r in mj["robots"]:
+            for form in ("fused", "unfused"):
+                key = f"mujoco_{form}::{r['robot']}"
+                best[key] = min(r[f"us_per_step_{form}"] * 1e3, best.get(key, float("inf")))
+        out = run(["cargo", "bench", "-p", "vs-tests", "--bench", "tick", "--", "plant"],
+                  out=WORK / f"bench_plant.{k}.txt")
+        for key, v in parse_divan(out).items():
+            robot = key.split("::")[-1].split("_")[0]
+            best[f"ours::{robot}"] = min(v / 1000, best.get(f"ours::{robot}", float("inf")))
+    save("mujoco_vs_plant", {"rounds": MUJOCO_ROUNDS, "ns_per_step": best,
+                             "mujoco": mj["mujoco"] if mj else None})
 
 
 # ---------------------------------------------------------------- report
@@ -726,6 +756,44 @@ def report():
                             f"{x:.0f}× ({run_name})" if x else "–", bool(x and x >= goal),
                             "the forward dynamics, four calls per RK4 step, is most of the "
                             "cost of a step"))
+
+    mv = load("mujoco_vs_plant")
+    if mv:
+        b = mv["ns_per_step"]
+        L.append("### Simulation step vs MuJoCo")
+        L.append("")
+        L.append(f"MuJoCo {mv['mujoco']} (`bench/peers/mujoco_bench.py`: its C rollout loop, "
+                 "RK4 at 1 ms, contacts and constraints off, the scenario's armature, "
+                 "damping and friction zeroed, passive from q0) against our plant step "
+                 "(`cargo bench -p vs-tests --bench tick -- plant`: `vs_sim::sim::rk4_step` "
+                 "on the generated forward dynamics, the same start), interleaved "
+                 f"{mv['rounds']} times, best of each; MuJoCo with fixed links fused "
+                 "(`fusestatic`, its fastest form of the model) and as imported. The last "
+                 "columns are our whole simulation step (`sim::*`: controller, camera and log "
+                 "included; MuJoCo's step has none of them), from the `rust` step's run.")
+        L.append("")
+        L.append("| robot | MuJoCo, fused | MuJoCo, as imported | ours, plant | "
+                 "MuJoCo (fused) / ours | ours, whole step | MuJoCo (fused) / whole step |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|")
+        worst = None
+        for robot in MUJOCO_ROBOTS:
+            mf, mu, us = (b.get(f"mujoco_fused::{robot}"), b.get(f"mujoco_unfused::{robot}"),
+                          b.get(f"ours::{robot}"))
+            whole = next((v / 1000 for k, v in sorted(sim.items())
+                          if k.startswith(f"sim::{robot}_") and "_ctrl" in k
+                          and "image" not in k and "bare" not in k
+                          and "ctrl1ms" not in k), None)
+            r = mf / us if mf and us else None
+            if r is not None and (worst is None or r < worst[0]):
+                worst = (r, robot)
+            rw = f"{mf / whole:.1f}×" if mf and whole else "–"
+            L.append(f"| {robot} | {fmt_ns(mf)} | {fmt_ns(mu)} | {fmt_ns(us)} | "
+                     f"{r:.1f}× | {fmt_ns(whole)} | {rw} |" if r else f"| {robot} | – |")
+        L.append("")
+        if worst:
+            targets.append(("plant step ≥ 10× faster than MuJoCo's RK4, every reference robot",
+                            f"worst {worst[0]:.1f}× ({worst[1]})", worst[0] >= 10.0,
+                            "the forward dynamics, four calls per RK4 step, is the step"))
 
     gen = rust.get("generate", {})
     gf = rust.get("generated", {})
