@@ -52,6 +52,17 @@ pub(crate) struct Args {
     pub armature: bool,
 }
 
+/// Which forms of a function are emitted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Form {
+    /// The plain form only (products and sums).
+    Plain,
+    /// The plain form (`NAME_plain`), the fused one (`NAME_fused`, multiply-adds) and
+    /// `NAME`, which runs the fused form where the CPU has FMA: for the simulator's
+    /// plant, four calls per RK4 step.
+    AlsoFused,
+}
+
 /// How a function with several parts returns them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Ret {
@@ -75,6 +86,7 @@ pub(crate) struct Traced {
     /// The named struct of the runtime crate the parts are returned in (a tuple
     /// without a runtime crate path).
     pub ret: Ret,
+    pub form: Form,
     pub tape: Tape,
     pub roots: Vec<X>,
 }
@@ -208,7 +220,7 @@ pub(crate) fn function(
     // the forward dynamics (the simulator's plant, four calls per RK4 step) also in a
     // form for targets with FMA: sums as chains of multiply-adds (body::emit_fused);
     // the plain form stays the one for targets without (balanced sums, no helper)
-    let fused = (f.name == "forward_dynamics").then(|| body::emit_fused(&dag, &roots, &input));
+    let fused = (f.form == Form::AlsoFused).then(|| body::emit_fused(&dag, &roots, &input));
     // one `sin_cos` per joint angle used; the fused form calls `sin_cos_fused`
     let trig_lets = |sc: TokenStream| -> Vec<TokenStream> {
         let mut lets = Vec::new();

@@ -85,7 +85,7 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use algorithms::{ltdl, Inputs, Kin};
-use emit::{lit, Args, Part, Ret, Traced};
+use emit::{lit, Args, Form, Part, Ret, Traced};
 use trace::X;
 use vs_derive::expr::Ops;
 
@@ -277,7 +277,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         armature: false,
     };
     let mut out = Vec::new();
-    let mut add = |name, doc: &str, args, parts, ret, f: &dyn Fn(&Inputs, &Kin) -> Vec<X>| {
+    let mut add = |name, doc: &str, args, parts, ret, form, f: &dyn Fn(&Inputs, &Kin) -> Vec<X>| {
         let (tape, roots) = trace::record(|| {
             let inp = Inputs::new(n);
             let kin = Kin::new(spec, &inp.q);
@@ -289,6 +289,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
             args,
             parts,
             ret,
+            form,
             tape,
             roots,
         });
@@ -306,6 +307,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         },
         vec![Part::Vector(n)],
         Ret::Plain,
+        Form::AlsoFused,
         &|i, k| {
             // Recorded (and emitted) in this order; the factorization recorded before
             // the RNEA was measured 1 % slower on the Panda. What shortens the chain of
@@ -328,6 +330,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         },
         vec![Part::Matrix(n, n)],
         Ret::Plain,
+        Form::Plain,
         &|i, k| with_armature(k.crba(), &i.armature).concat(),
     );
     add(
@@ -340,6 +343,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         },
         vec![Part::Vector(n)],
         Ret::Plain,
+        Form::Plain,
         &|i, k| k.rnea(Some(&i.qd), None),
     );
     add(
@@ -348,6 +352,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         qonly,
         vec![Part::Vector(n)],
         Ret::Plain,
+        Form::Plain,
         &|_, k| k.rnea(None, None),
     );
     let pose_parts = [Part::Matrix(3, 3), Part::Vector(3)];
@@ -368,6 +373,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         qonly,
         pose_parts.to_vec(),
         Ret::Pose,
+        Form::Plain,
         &|_, k| {
             let (r, t, _) = k.camera();
             pose_roots(&r, &t)
@@ -381,6 +387,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         qonly,
         vec![Part::Matrix(3, 3), Part::Vector(3), Part::Matrix(6, n)],
         Ret::PoseJacobian,
+        Form::Plain,
         &|_, k| {
             let (r, t, cols) = k.camera();
             let mut v = pose_roots(&r, &t);
@@ -399,6 +406,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
             Part::Vector(n),
         ],
         Ret::KinematicsAndGravity,
+        Form::Plain,
         &|_, k| {
             let (r, t, cols) = k.camera();
             let mut v = pose_roots(&r, &t);
@@ -418,6 +426,7 @@ fn trace_all(spec: &ChainSpec) -> Vec<Traced> {
         },
         vec![Part::Scalar],
         Ret::Plain,
+        Form::Plain,
         &|i, k| {
             let rotors = (0..n).fold(X::zero(), |e, j| e + i.armature[j] * i.qd[j] * i.qd[j]);
             vec![k.kinetic_energy(&i.qd) + X::c(0.5) * rotors]
