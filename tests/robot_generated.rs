@@ -654,3 +654,58 @@ fn the_generated_sin_cos_agrees_with_std() {
         }
     }
 }
+
+// ----- the same passive motion as MuJoCo ------------------------------------------------
+
+/// MuJoCo 4.1.0 (`reference/mujoco_passive.json`, from `bench/peers/mujoco_bench.py
+/// --reference`: the URDF import with fixed links fused, RK4 at 1 ms, the scenario's
+/// armature, damping and friction zeroed) and our plant step (`vs_sim::sim::rk4_step` on
+/// the robot a scenario builds, with its generated dynamics) follow the same passive
+/// motion from each scenario's q0 at rest, 300 steps: MuJoCo's speed is compared with
+/// ours on the same model (README, "Simulation step vs MuJoCo"). Independent evidence: a
+/// different code base, its own URDF import and its own algorithms.
+#[test]
+fn mujoco_simulates_the_same_passive_motion() {
+    let data: Value = serde_json::from_str(
+        &std::fs::read_to_string(root("reference/mujoco_passive.json")).unwrap(),
+    )
+    .unwrap();
+    fn follow<const N: usize>(r: &Value) -> f64 {
+        let scn = Scenario::load(root(r["scenario"].as_str().unwrap())).unwrap();
+        let feature = vs_generated::model(&scn.file.feature.name.clone().unwrap()).unwrap();
+        let sim = scn
+            .build_with_models::<N>(feature, &vs_generated::robots::models::<N>())
+            .unwrap();
+        assert!(sim.plant().generated().is_some(), "{}", sim.dynamics());
+        let plant = sim.plant().clone();
+        let vec = |v: &Value| -> SVector<f64, N> {
+            SVector::from_iterator(v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+        };
+        let (mut q, mut qd, tau) = (vec(&r["q0"]), SVector::zeros(), SVector::zeros());
+        assert_eq!(&q, sim.state().0, "{}: the scenario's q0", r["robot"]);
+        let mut step = 0;
+        let mut worst = 0.0_f64;
+        for s in r["samples"].as_array().unwrap() {
+            let k = s["step"].as_u64().unwrap() as usize;
+            while step < k {
+                (q, qd) = vs_sim::sim::rk4_step(&plant, &q, &qd, &tau, 0.001).unwrap();
+                step += 1;
+            }
+            let (eq, ev) = ((q - vec(&s["qpos"])).amax(), (qd - vec(&s["qvel"])).amax());
+            worst = worst.max(eq).max(ev);
+        }
+        worst
+    }
+    for r in data["robots"].as_array().unwrap() {
+        let worst = match r["robot"].as_str().unwrap() {
+            "arm3" => follow::<3>(r),
+            "ur5" => follow::<6>(r),
+            "panda" => follow::<7>(r),
+            other => panic!("unexpected robot {other}"),
+        };
+        eprintln!("{}: worst |Δq|, |Δq̇| {worst:e}", r["robot"]);
+        // measured 4e-15 (ur5, Panda) and 3e-14 (arm3); a model that differs (an
+        // armature left out, an inertia about the wrong point) is off by far more
+        assert!(worst < 1e-10, "{}: {worst:e}", r["robot"]);
+    }
+}

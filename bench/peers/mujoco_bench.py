@@ -17,6 +17,13 @@ thread) for 10 000 steps, best of 5 rollouts, µs per step. Two imports per robo
 (bodies welded by fixed joints fused, MuJoCo's fastest form of the same model).
 
     python3 bench/peers/mujoco_bench.py   # table on stdout, JSON in target/peers/mujoco.json
+    python3 bench/peers/mujoco_bench.py --reference   # writes reference/mujoco_passive.json
+
+`--reference` records instead MuJoCo's trajectory of the same passive motion (the fused
+import, the settings above) at a few steps, for the test
+`mujoco_simulates_the_same_passive_motion` (tests/robot_generated.rs): our plant step from
+the same start must follow it, which is what makes the speed comparison one of the same
+model.
 """
 
 import json
@@ -115,7 +122,45 @@ def time_rollout(model, data):
     return best / NSTEP * 1e6, qpos_end
 
 
+REFERENCE_STEPS = [0, 10, 100, 300]
+
+
+def reference():
+    """MuJoCo's passive motion from each scenario's q0 at rest: qpos and qvel at
+    REFERENCE_STEPS, written to reference/mujoco_passive.json."""
+    robots = []
+    for robot, urdf, scenario in ROBOTS:
+        model, data, armature = load(robot, urdf, scenario, True)
+        q0 = data.qpos.copy()
+        samples = []
+        for k in range(REFERENCE_STEPS[-1] + 1):
+            if k in REFERENCE_STEPS:
+                samples.append({"step": k, "qpos": data.qpos.tolist(), "qvel": data.qvel.tolist()})
+            mujoco.mj_step(model, data)
+        robots.append({"robot": robot, "urdf": urdf, "scenario": scenario, "armature": armature,
+                       "q0": q0.tolist(), "samples": samples})
+    out = {
+        "generator": "bench/peers/mujoco_bench.py --reference",
+        "mujoco": mujoco.__version__,
+        "integrator": "RK4", "timestep": 0.001, "gravity": [0.0, 0.0, -9.81],
+        "disabled": ["contact", "constraint"],
+        "model": "URDF import with fusestatic=true; the scenario's armature; joint damping "
+                 "and friction loss zeroed; the Panda's fingers fixed at 0.02 m",
+        "motion": "passive (zero torque) from the scenario's q0 at rest",
+        "robots": robots,
+    }
+    path = os.path.join(ROOT, "reference", "mujoco_passive.json")
+    with open(path, "w") as f:
+        json.dump(out, f, indent=1)
+        f.write("\n")
+    print(f"wrote {os.path.relpath(path, ROOT)}")
+
+
 def main():
+    if sys.argv[1:] == ["--reference"]:
+        return reference()
+    if sys.argv[1:]:
+        sys.exit(f"usage: {sys.argv[0]} [--reference]")
     results = []
     for robot, urdf, scenario in ROBOTS:
         row = {"robot": robot, "urdf": urdf, "scenario": scenario}
