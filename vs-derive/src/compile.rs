@@ -381,6 +381,12 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
                     .as_ref()
                     .and_then(|f| crate::factored::adjoint(f, kind)),
             );
+            let direct = smaller(
+                direct,
+                factored
+                    .as_ref()
+                    .and_then(|f| crate::factored::reverse(f, kind)),
+            );
             let budget = direct.ops.total();
             let two = two_level.as_ref().and_then(|t| t.function(kind, budget));
             Ok(smaller(direct, two))
@@ -463,28 +469,33 @@ mod tests {
     use super::*;
     use crate::reduce::Parameterization;
 
+    /// The built-in features (`features/*.vs`).
+    const BUILTINS: [&str; 9] = [
+        "point",
+        "line",
+        "distance",
+        "angle",
+        "angle_persp",
+        "centroid",
+        "area_paper",
+        "area_det",
+        "points3",
+    ];
+
     /// Every built-in's `z_hat`, `a_c`, `dz_dxi`, `y_c` and `w_zeta`, raw and reduced,
     /// compute their polynomials at random points (whichever form was kept), and the
     /// factored form is kept where it is smaller than the expanded one: every one of them
     /// for angle and angle_persp, whose products of shared factors the expanded
     /// polynomials lose (angle_persp: `w_zeta` 839 operations expanded and simplified,
-    /// about 250 factored; `z_hat` 614 against about 180; `dz_dxi` 1257 against about
-    /// 750; `y_c` 2928 against about 1500), and `w_zeta` for line.
+    /// about 250 factored; `z_hat` 614 against about 180; `a_c` 1296 against about 560
+    /// and `dz_dxi` 1257 against about 350, both by reverse accumulation
+    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 1300), and `w_zeta` for
+    /// line.
     #[test]
     fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
         let mut factored = Vec::new();
-        for name in [
-            "point",
-            "line",
-            "distance",
-            "angle",
-            "angle_persp",
-            "centroid",
-            "area_paper",
-            "area_det",
-            "points3",
-        ] {
+        for name in BUILTINS {
             let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
             for param in [Parameterization::Raw, Parameterization::Reduced] {
                 let c = crate::compile_str_with(&src, None, param).unwrap();
@@ -550,11 +561,49 @@ mod tests {
         for (k, ours, expanded) in [
             (FunctionKind::WZeta, 300, 800),
             (FunctionKind::ZHat, 250, 550),
-            (FunctionKind::DzDxi, 900, 1200),
+            (FunctionKind::AC, 650, 1200),
+            (FunctionKind::DzDxi, 450, 1200),
             (FunctionKind::YC, 1800, 2800),
         ] {
             let (o, e) = persp(k);
             assert!(o < ours && e > expanded, "angle_persp {k}: {o} against {e}");
+        }
+    }
+
+    /// `a_c` and `dz_dxi` by reverse accumulation on the coefficient DAG
+    /// ([`crate::factored::reverse`]): for every built-in, raw and reduced, where it
+    /// exists (kept or not), it equals the expanded polynomials at random points (R any
+    /// matrix: no identity of rotations is used); it exists for every feature here (no
+    /// coefficient that moves with the camera has a division), and for angle_persp it is
+    /// the form kept, about half the two-level form (1141 operations before).
+    #[test]
+    fn reverse_a_c_and_dz_dxi_equal_their_polynomials() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        for name in BUILTINS {
+            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
+            for param in [Parameterization::Raw, Parameterization::Reduced] {
+                let a = crate::analyze_str_with(&src, None, param).unwrap();
+                let input = crate::factored::Input::of(&a).unwrap();
+                assert!(crate::factored::reverse(&input, FunctionKind::YC).is_none());
+                for (kind, polys) in [
+                    (FunctionKind::AC, a.derived.a_c.concat()),
+                    (FunctionKind::DzDxi, a.derived.dz.concat()),
+                ] {
+                    let f = crate::factored::reverse(&input, kind)
+                        .unwrap_or_else(|| panic!("{name} {param:?} {kind}: no reverse form"));
+                    let eval_polys =
+                        |val: &dyn Fn(Var) -> f64| polys.iter().map(|p| p.eval(val)).collect();
+                    assert!(
+                        same_values(&|val| f.eval(val), &eval_polys),
+                        "{name} {param:?} {kind}"
+                    );
+                    if name == "angle_persp" {
+                        let n = f.ops.total();
+                        let most = if kind == FunctionKind::AC { 600 } else { 400 };
+                        assert!(n <= most, "{name} {param:?} {kind}: {n} operations");
+                    }
+                }
+            }
         }
     }
 

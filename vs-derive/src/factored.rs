@@ -173,50 +173,7 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         grad.clear();
         terms[z].push(y);
         terms[p].push(minus_one);
-        for n in (0..n0).rev() {
-            if terms[n].is_empty() || !dep[n] {
-                continue;
-            }
-            // the adjoint of node n: its terms summed, subtracted where negated
-            let mut t = std::mem::take(&mut terms[n]);
-            t.sort_by_key(|&x| matches!(alg.dag.node(x), Node::Neg(_)));
-            let a = t[1..].iter().fold(t[0], |acc, x| alg.add(&acc, x));
-            match lam.dag.node(n) {
-                Node::Input(v) => {
-                    grad.insert(*v, a);
-                }
-                Node::Add(xs) => {
-                    for &x in xs.iter().filter(|&&x| dep[x]) {
-                        terms[x].push(a);
-                    }
-                }
-                Node::Sub(x, w) => {
-                    if dep[*x] {
-                        terms[*x].push(a);
-                    }
-                    if dep[*w] {
-                        let na = alg.neg(&a);
-                        terms[*w].push(na);
-                    }
-                }
-                Node::Neg(x) => {
-                    let na = alg.neg(&a);
-                    terms[*x].push(na);
-                }
-                Node::Mul(xs) => {
-                    for (j, &x) in xs.iter().enumerate().filter(|&(_, &x)| dep[x]) {
-                        let mut d = a;
-                        for (l, o) in xs.iter().enumerate() {
-                            if l != j {
-                                d = signed_mul(&mut alg, d, *o);
-                            }
-                        }
-                        terms[x].push(d);
-                    }
-                }
-                Node::Div(..) | Node::Sqrt(_) | Node::Const(_) => return None,
-            }
-        }
+        accumulate(&mut alg, &lam.dag, &dep, &mut terms, &mut grad)?;
         roots.extend(vars.iter().map(|v| grad.get(v).copied().unwrap_or(zero)));
     }
     // a derivative that still has λ in it: θ is not linear in λ after all
@@ -238,6 +195,214 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         let y = alg.sym(Sym::Y(i));
         let yg = gamma.map_or(zero, |g| alg.mul(&y, &g));
         roots.push(varsigma.map_or(yg, |v| alg.sub(&yg, &v)));
+    }
+    Some(function(kind, &alg.dag, &roots))
+}
+
+/// Reverse accumulation over the first `dep.len()` nodes of `src` (which `alg.dag`
+/// starts with): `terms[n]` holds the contributions to node n's adjoint (its seeds);
+/// they are summed (negated ones last, so that the sum subtracts them) and carried back
+/// to the operands of every node that depends on the variables differentiated
+/// (`dep[n]`), and each such input's adjoint is put in `grad`. `None` on a division or
+/// a root on the way (not differentiated here).
+fn accumulate(
+    alg: &mut crate::model::DagAlg,
+    src: &Dag,
+    dep: &[bool],
+    terms: &mut [Vec<NodeId>],
+    grad: &mut FxHashMap<Var, NodeId>,
+) -> Option<()> {
+    use crate::model::Algebra;
+    for n in (0..dep.len()).rev() {
+        if terms[n].is_empty() || !dep[n] {
+            continue;
+        }
+        // the adjoint of node n: its terms summed, subtracted where negated
+        let mut t = std::mem::take(&mut terms[n]);
+        t.sort_by_key(|&x| matches!(alg.dag.node(x), Node::Neg(_)));
+        let a = t[1..].iter().fold(t[0], |acc, x| alg.add(&acc, x));
+        match src.node(n) {
+            Node::Input(v) => {
+                grad.insert(*v, a);
+            }
+            Node::Add(xs) => {
+                for &x in xs.iter().filter(|&&x| dep[x]) {
+                    terms[x].push(a);
+                }
+            }
+            Node::Sub(x, w) => {
+                if dep[*x] {
+                    terms[*x].push(a);
+                }
+                if dep[*w] {
+                    let na = alg.neg(&a);
+                    terms[*w].push(na);
+                }
+            }
+            Node::Neg(x) => {
+                let na = alg.neg(&a);
+                terms[*x].push(na);
+            }
+            Node::Mul(xs) => {
+                for (j, &x) in xs.iter().enumerate().filter(|&(_, &x)| dep[x]) {
+                    let mut d = a;
+                    for (l, o) in xs.iter().enumerate() {
+                        if l != j {
+                            d = signed_mul(alg, d, *o);
+                        }
+                    }
+                    terms[x].push(d);
+                }
+            }
+            Node::Div(..) | Node::Sqrt(_) | Node::Const(_) => return None,
+        }
+    }
+    Some(())
+}
+
+/// `a_c` or `dz_dxi` by reverse accumulation on the coefficient DAG, one pass per row.
+/// Row i of `a_c` is the twist gradient of the scalar `f_i = ς_i − y_i γ_i + Σ_k θ_k
+/// (ξ_ik − y_i η_ik)` (y and θ held), row i of `dz_dxi` that of `ẑ_i = γ_i + Σ_k θ_k
+/// η_ik`: the adjoint of `f_i` is carried back from the coefficients (seeded with θ_k,
+/// −y_i θ_k, 1, −y_i) to R and c, and the twist components are `∂f/∂v_j`, `∂f/∂ω_k`
+/// of R and c's rates (DESIGN §1, [`crate::derive::rate_of`]), the rotation part
+/// grouped as `Σ_ml e_kml (Rᵀ ∂f/∂R)_ml`. Where [`TwoLevel`] takes the six twist
+/// derivatives of every atom (forward mode) and contracts them with θ, this contracts
+/// with θ first: for angle_persp's 36 products of two lines' coordinates, a 2 × 6
+/// matrix's adjoint instead of 6 × 12 derivatives. `None` for another kind, or where a
+/// coefficient that moves with the camera has a division or a root.
+pub(crate) fn reverse(input: &Input, kind: FunctionKind) -> Option<Function> {
+    use crate::model::{Algebra, DagAlg};
+    let ac = match kind {
+        FunctionKind::AC => true,
+        FunctionKind::DzDxi => false,
+        _ => return None,
+    };
+    let syms = input.syms;
+    let src = input.dag;
+    let n0 = src.len();
+    let moves = |v: Var| matches!(syms.sym(v), Sym::R(..) | Sym::C(_));
+    let mut dep = vec![false; n0];
+    for (n, node) in src.nodes().iter().enumerate() {
+        dep[n] = match node {
+            Node::Input(v) => moves(*v),
+            _ => node.operands().any(|o| dep[o]),
+        };
+    }
+    // the rotation's rates: (R [e_k]×)_il = Σ_m e[k][m][l] R_im, read off rate_of
+    let mut e = [[[Rat::ZERO; 3]; 3]; 3];
+    for k in 0..3 {
+        for l in 0..3 {
+            for (m, c) in crate::derive::rate_of(&syms, Sym::R(0, l), 3 + k).terms() {
+                match m.0.as_slice() {
+                    [(v, 1)] => match syms.sym(*v) {
+                        Sym::R(0, mm) => e[k][mm][l] = *c,
+                        _ => return None,
+                    },
+                    _ => return None,
+                }
+            }
+        }
+    }
+    let index: FxHashMap<&Mono, usize> = input
+        .theta
+        .iter()
+        .enumerate()
+        .map(|(k, m)| (m, k))
+        .collect();
+    let mut alg = DagAlg {
+        syms,
+        dag: src.clone(),
+    };
+    let one = Mono::one();
+    let mut roots = Vec::new();
+    let mut terms: Vec<Vec<NodeId>> = vec![Vec::new(); n0];
+    let mut grad: FxHashMap<Var, NodeId> = FxHashMap::default();
+    for (i, &(p, z)) in input.rows.iter().enumerate() {
+        terms.iter_mut().for_each(Vec::clear);
+        grad.clear();
+        let y = alg.sym(Sym::Y(i));
+        let ny = alg.neg(&y);
+        // seeds: θ_k (1 for the θ-free part), times −y_i for z's in a_c
+        let parts: &[(&LamPoly, bool)] = if ac {
+            &[(p, false), (z, true)]
+        } else {
+            &[(z, false)]
+        };
+        for &(q, scaled) in parts {
+            for (m, &n) in q {
+                if !dep[n] {
+                    continue;
+                }
+                let w = if *m == one {
+                    alg.constant(Rat::ONE)
+                } else {
+                    match index.get(m) {
+                        Some(&k) => alg.sym(Sym::Theta(k)),
+                        None => continue,
+                    }
+                };
+                terms[n].push(if scaled {
+                    signed_mul(&mut alg, w, ny)
+                } else {
+                    w
+                });
+            }
+        }
+        accumulate(&mut alg, src, &dep, &mut terms, &mut grad)?;
+        let zero = alg.constant(Rat::ZERO);
+        let g = |s: Sym| grad.get(&syms.var(s)).copied().unwrap_or(zero);
+        let c: [NodeId; 3] = std::array::from_fn(|a| g(Sym::C(a)));
+        // N_ml = Σ_i R_im ∂f/∂R_il, where a rate uses it
+        let mut nml = [[None; 3]; 3];
+        for m in 0..3 {
+            for l in 0..3 {
+                if (0..3).all(|k| e[k][m][l].is_zero()) {
+                    continue;
+                }
+                let mut acc = zero;
+                for r in 0..3 {
+                    let gr = g(Sym::R(r, l));
+                    let rv = alg.sym(Sym::R(r, m));
+                    let t = signed_mul(&mut alg, rv, gr);
+                    acc = alg.add(&acc, &t);
+                }
+                nml[m][l] = Some(acc);
+            }
+        }
+        for j in 0..6 {
+            let mut acc = zero;
+            // c's rate: ċ_a = Σ (its polynomial in c), for v and ω alike
+            for a in 0..3 {
+                for (mono, coef) in crate::derive::rate_of(&syms, Sym::C(a), j).terms() {
+                    let mut t = alg.constant(*coef);
+                    for &(v, pow) in &mono.0 {
+                        for _ in 0..pow {
+                            let x = alg.dag.input(v);
+                            t = signed_mul(&mut alg, t, x);
+                        }
+                    }
+                    let t = signed_mul(&mut alg, t, c[a]);
+                    acc = alg.add(&acc, &t);
+                }
+            }
+            if j >= 3 {
+                for m in 0..3 {
+                    for l in 0..3 {
+                        let (coef, Some(x)) = (e[j - 3][m][l], nml[m][l]) else {
+                            continue;
+                        };
+                        if coef.is_zero() {
+                            continue;
+                        }
+                        let k = alg.constant(coef);
+                        let t = signed_mul(&mut alg, k, x);
+                        acc = alg.add(&acc, &t);
+                    }
+                }
+            }
+            roots.push(acc);
+        }
     }
     Some(function(kind, &alg.dag, &roots))
 }
