@@ -611,9 +611,11 @@ mod tests {
     /// it exists, equals the expanded polynomials at random points and is smaller than
     /// both the expanded form and the one from the coefficients (99 operations before:
     /// the row adjoints `K⁻¹(y_i e_z − e_i)`, carried back through `c × ·` and `Rᵀ`, are
-    /// shared by the six entries of a row); for angle (θ products of λ) there is none.
+    /// shared by the six entries of a row); for angle (θ products of two unknowns'
+    /// coordinates) the mixed second derivatives, 51 operations against 63 from the
+    /// coefficients; for centroid (θ of degree 3) there is none.
     #[test]
-    fn adjoint_w_zeta_of_a_linear_feature() {
+    fn adjoint_w_zeta_of_linear_and_bilinear_features() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
         let analysis = |name: &str| {
             let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
@@ -640,7 +642,20 @@ mod tests {
             n < e.min(d) && n <= 90,
             "adjoint {n}, expanded {e}, direct {d}"
         );
+        // angle: θ the products of two directions' coordinates, W the mixed second
+        // derivatives (the gradient along u1 differentiated along u2)
         let a = analysis("angle");
+        let input = crate::factored::Input::of(&a).unwrap();
+        let adj = crate::factored::adjoint(&input, FunctionKind::WZeta).unwrap();
+        let mut wz = a.derived.w.concat();
+        wz.extend(a.derived.zeta.iter().cloned());
+        let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
+        assert!(same_values(&|val| adj.eval(val), &eval_polys));
+        let direct = crate::factored::direct(&input, FunctionKind::WZeta).unwrap();
+        let (n, d) = (adj.ops.total(), direct.ops.total());
+        assert!(n < d && n <= 55, "angle: adjoint {n}, direct {d}");
+        // centroid: θ has monomials of degree 3, not handled
+        let a = analysis("centroid");
         let input = crate::factored::Input::of(&a).unwrap();
         assert!(crate::factored::adjoint(&input, FunctionKind::WZeta).is_none());
     }

@@ -126,15 +126,19 @@ pub(crate) fn direct(input: &Input, kind: FunctionKind) -> Option<Function> {
 }
 
 /// `w_zeta` by reverse accumulation on the definition's own expressions
-/// ([`crate::model::LambdaRows`]), for a feature whose θ is λ itself (every θ monomial
-/// one unknown to the first power): row i's `W_i = ∂(y_i z_i − p_i)/∂λ`. The adjoint of
-/// `s_i = y_i z_i − p_i` is carried back through the definition's operations once per
-/// row, so a linear map the definition applies (`K⁻ᵀ`, `Rᵀ`, a cross product) is
-/// applied to the row's adjoint once and shared by all of θ's entries; from the
-/// coefficients (`W_ik = y_i η_ik − ξ_ik`, [`direct`]) each entry is a sum of its own.
-/// `ζ_i = y_i γ_i − ς_i` as in [`direct`]. `None` for another kind, another θ, a
-/// definition with a division or a root, or a derivative that still depends on λ (a θ
-/// that is not linear in λ).
+/// ([`crate::model::LambdaRows`]), for a feature whose θ monomials have degree 1 or 2
+/// in λ: `W_ik` is the coefficient of θ_k in `s_i = y_i z_i − p_i`, the Taylor
+/// coefficient at λ = 0: `∂s_i/∂λ_a` for θ_k = λ_a, `∂²s_i/∂λ_a∂λ_b` for λ_a λ_b
+/// (half of it for λ_a²). The adjoint of `s_i` is carried back through the definition's
+/// operations once per row, so a linear map the definition applies (`K⁻ᵀ`, `Rᵀ`, a
+/// cross product) is applied to the row's adjoint once and shared by all of θ's
+/// entries; for a product λ_a λ_b the gradient `∂s_i/∂λ_a` is then differentiated
+/// along λ_b (forward mode, shared between the a's) and λ set to 0. For the angle
+/// features (θ the products of two unknowns' coordinates, `s = λ₁ᵀ Fᵀ M F λ₂` with
+/// `M = y ν₁ν₂ᵀ − 1`) this is `W_jk = (F_j)ᵀ (M F_k)`, with M applied once per k, where
+/// the coefficients ([`direct`]: `W_ik = y_i η_ik − ξ_ik`) give each entry a sum of
+/// its own. `ζ_i = y_i γ_i − ς_i` as in [`direct`]. `None` for another kind, a θ
+/// monomial of degree 3 or more, or a division or a root on the way.
 pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
     use crate::model::{Algebra, DagAlg};
     if kind != FunctionKind::WZeta {
@@ -142,12 +146,19 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
     }
     let lam = input.lambda?;
     let syms = input.syms;
-    let vars: Vec<Var> = input
+    // θ's monomials as their λ factors, with multiplicity (degree 1 or 2)
+    let factors: Vec<Vec<Var>> = input
         .theta
         .iter()
-        .map(|m| match m.0.as_slice() {
-            [(v, 1)] if syms.is_lambda(*v) => Some(*v),
-            _ => None,
+        .map(|m| {
+            let mut f = Vec::new();
+            for &(v, e) in &m.0 {
+                if !syms.is_lambda(v) {
+                    return None;
+                }
+                f.extend(std::iter::repeat_n(v, e as usize));
+            }
+            (1..=2).contains(&f.len()).then_some(f)
         })
         .collect::<Option<_>>()?;
     let n0 = lam.dag.len();
@@ -164,9 +175,11 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
     };
     let zero = alg.constant(Rat::ZERO);
     let minus_one = alg.constant(Rat::int(-1));
+    let half = alg.constant(Rat::new(1, 2));
     let mut roots = Vec::new();
     let mut terms: Vec<Vec<NodeId>> = vec![Vec::new(); n0];
     let mut grad: FxHashMap<Var, NodeId> = FxHashMap::default();
+    let mut lam_ops = LambdaOps::default();
     for (i, &(p, z)) in lam.rows.iter().enumerate() {
         let y = alg.sym(Sym::Y(i));
         terms.iter_mut().for_each(Vec::clear);
@@ -174,16 +187,23 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         terms[z].push(y);
         terms[p].push(minus_one);
         accumulate(&mut alg, &lam.dag, &dep, &mut terms, &mut grad)?;
-        roots.extend(vars.iter().map(|v| grad.get(v).copied().unwrap_or(zero)));
-    }
-    // a derivative that still has λ in it: θ is not linear in λ after all
-    let lambda_free = alg
-        .dag
-        .reachable(&roots)
-        .into_iter()
-        .all(|n| !matches!(alg.dag.node(n), Node::Input(v) if syms.is_lambda(*v)));
-    if !lambda_free {
-        return None;
+        for f in &factors {
+            let g = grad.get(&f[0]).copied().unwrap_or(zero);
+            let w = match f[..] {
+                [_] => lam_ops.at_zero(&mut alg, g),
+                [a, b] => {
+                    let d = lam_ops.d(&mut alg, g, b)?;
+                    let w = lam_ops.at_zero(&mut alg, d);
+                    if a == b {
+                        signed_mul(&mut alg, half, w)
+                    } else {
+                        w
+                    }
+                }
+                _ => unreachable!("degree 1 or 2"),
+            };
+            roots.push(w);
+        }
     }
     // ζ_i = y_i γ_i − ς_i from the coefficients
     let mut copied = FxHashMap::default();
@@ -197,6 +217,110 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         roots.push(varsigma.map_or(yg, |v| alg.sub(&yg, &v)));
     }
     Some(function(kind, &alg.dag, &roots))
+}
+
+/// Forward derivatives along a λ variable and the value at λ = 0 of nodes of a
+/// [`crate::model::DagAlg`] DAG (memoized; zeros folded by the algebra).
+#[derive(Default)]
+struct LambdaOps {
+    d: FxHashMap<(NodeId, Var), NodeId>,
+    zero: FxHashMap<NodeId, NodeId>,
+}
+
+impl LambdaOps {
+    /// `∂n/∂v`; `None` through a division or a root that depends on v.
+    fn d(&mut self, alg: &mut crate::model::DagAlg, n: NodeId, v: Var) -> Option<NodeId> {
+        use crate::model::Algebra;
+        if let Some(&x) = self.d.get(&(n, v)) {
+            return Some(x);
+        }
+        let zero = alg.constant(Rat::ZERO);
+        let out = match alg.dag.node(n).clone() {
+            Node::Const(_) => zero,
+            Node::Input(w) => alg.constant(if w == v { Rat::ONE } else { Rat::ZERO }),
+            Node::Neg(a) => {
+                let da = self.d(alg, a, v)?;
+                alg.neg(&da)
+            }
+            Node::Add(xs) => {
+                let mut acc = zero;
+                for x in xs {
+                    let dx = self.d(alg, x, v)?;
+                    acc = alg.add(&acc, &dx);
+                }
+                acc
+            }
+            Node::Sub(a, b) => {
+                let (da, db) = (self.d(alg, a, v)?, self.d(alg, b, v)?);
+                alg.sub(&da, &db)
+            }
+            Node::Mul(xs) => {
+                let mut acc = zero;
+                for (j, &x) in xs.iter().enumerate() {
+                    let mut t = self.d(alg, x, v)?;
+                    for (l, &o) in xs.iter().enumerate() {
+                        if l != j {
+                            t = signed_mul(alg, t, o);
+                        }
+                    }
+                    acc = alg.add(&acc, &t);
+                }
+                acc
+            }
+            Node::Div(..) | Node::Sqrt(_) => {
+                let free = alg
+                    .dag
+                    .reachable(&[n])
+                    .into_iter()
+                    .all(|m| !matches!(alg.dag.node(m), Node::Input(w) if *w == v));
+                if !free {
+                    return None;
+                }
+                zero
+            }
+        };
+        self.d.insert((n, v), out);
+        Some(out)
+    }
+
+    /// `n` at λ = 0 (n itself where it has no λ).
+    fn at_zero(&mut self, alg: &mut crate::model::DagAlg, n: NodeId) -> NodeId {
+        use crate::model::Algebra;
+        if let Some(&x) = self.zero.get(&n) {
+            return x;
+        }
+        let syms = alg.syms;
+        let node = alg.dag.node(n).clone();
+        let out = match node {
+            Node::Input(w) if syms.is_lambda(w) => alg.constant(Rat::ZERO),
+            Node::Const(_) | Node::Input(_) => n,
+            _ => {
+                let ops: Vec<NodeId> = node.operands().collect();
+                let at: Vec<NodeId> = ops.iter().map(|&o| self.at_zero(alg, o)).collect();
+                if at == ops {
+                    n
+                } else {
+                    match node {
+                        Node::Neg(_) => alg.neg(&at[0]),
+                        Node::Add(_) => {
+                            let z = alg.constant(Rat::ZERO);
+                            at.iter().fold(z, |acc, x| alg.add(&acc, x))
+                        }
+                        Node::Sub(..) => alg.sub(&at[0], &at[1]),
+                        Node::Mul(_) => {
+                            let one = alg.constant(Rat::ONE);
+                            at.iter().fold(one, |acc, x| alg.mul(&acc, x))
+                        }
+                        Node::Div(..) => alg.dag.add(Node::Div(at[0], at[1])),
+                        Node::Sqrt(_) => alg.dag.add(Node::Sqrt(at[0])),
+                        Node::Const(_) | Node::Input(_) => unreachable!("leaves above"),
+                    }
+                }
+            }
+        };
+        self.zero.insert(n, out);
+        out
+    }
 }
 
 /// Reverse accumulation over the first `dep.len()` nodes of `src` (which `alg.dag`
