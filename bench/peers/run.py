@@ -7,8 +7,8 @@
 Needs Rust (cargo), a C++17 compiler (g++) and Python >= 3.9 with `venv`; everything
 else comes from the package registries: a virtual environment `bench/peers/.venv` gets
 sympy (through SymForce), SymForce, Pinocchio (`pin`, whose `cmeel.prefix` has the C++
-headers and shared libraries), the Eigen and urdfdom headers and matplotlib from PyPI;
-the Rust benches use divan from crates.io.
+headers and shared libraries), the Eigen and urdfdom headers, MuJoCo and matplotlib from
+PyPI; the Rust benches use divan from crates.io.
 
 Steps (`--steps a,b,...`; results of each step go to target/peers/*.json, so a later
 step can run alone):
@@ -21,6 +21,9 @@ step can run alone):
   pinocchio  Pinocchio's C++ (header-only templates, -O3) on reference/robots/*.urdf
   rust       our divan benches: generation, generated functions, ticks, stored images,
              simulation, robot dynamics
+  mujoco     MuJoCo 4.1.0's RK4 step (peers/mujoco_bench.py) and our plant step
+             (`tick -- plant`), interleaved MUJOCO_ROUNDS times, best of each; the report's
+             "whole step" column also needs the rust step's `sim`
   report     bench/peers/results.md, bench/peers/tick_vs_images.png and the block of
              README.md between <!-- peers:begin --> and <!-- peers:end -->
 """
