@@ -70,7 +70,7 @@ SF_WHY = (
     "generated code does not assume (it stays exact for any R, docs/generator.md), and "
     "0.7 × 99 = 69; angle, angle_persp, centroid and area_paper's θ_b are within 0.77–1.0 "
     "of sympy, each entry a short product of shared factors. The big functions (a_c, "
-    "dz_dxi, y_c) are at 0.19–0.50 of sympy: the total is theirs")
+    "dz_dxi, y_c) are at 0.19–0.53 of sympy: the total is theirs")
 BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
 
 
@@ -522,6 +522,8 @@ def report():
         above_f, above_fb, n_f = [], [], 0
         tot = [0, 0, 0]
         totf = [0, 0, 0, 0]
+        # the generated parameterization: θ_b for the reduced features, raw θ otherwise
+        totg = [0, 0]
         timeouts = set()
         for r in ops["rows"]:
             o, s, f = r["ours"], r["sympy"]["total"], r["symforce"]["total"]
@@ -547,6 +549,8 @@ def report():
                 if fred is not None:
                     totf[2] += ored
                     totf[3] += fred
+                totg[0] += orw if fred is None else ored
+                totg[1] += fr if fred is None else fred
                 if orw / fr > 0.7:
                     above_f.append(f"{name} {orw / fr:.2f}")
                 totb[0] += orw
@@ -597,6 +601,9 @@ def report():
                 f"all {n_f} together {totf[0] / totf[1]:.2f}; {n_f - len(above_f)} of {n_f} "
                 "functions ≤ 0.7" + (f"; above: {', '.join(above_f)}" if above_f else "")
                 + (f"; timeout: {', '.join(sorted(timeouts))}" if timeouts else "")
+                + (f"; in the generated parameterization (θ_b for the reduced features, "
+                   f"against the same sympy derivation in θ_b): all {n_f} together "
+                   f"{totg[0] / totg[1]:.2f} ({totg[0]} against {totg[1]})" if totf[3] else "")
                 + (f"; the four reduced features in θ_b against the same sympy derivation "
                    f"in θ_b: together {totf[2] / totf[3]:.2f}"
                    + (f", above 0.7: {', '.join(above_fb)}" if above_fb else ", all ≤ 0.7")
