@@ -699,7 +699,8 @@ def report():
         L.append("")
         L.append("`cargo bench -p vs-tests --bench controller -- tick_per_feature`: one "
                  "`Controller::tick` (kinematics, J_c, g(q), Â_c, ∂ẑ/∂ξ, ẑ, Y_c, adaptation "
-                 "step) one simulated second into each feature's scenario.")
+                 "step) one simulated second into each feature's scenario, the robot's "
+                 "generated dynamics attached as `vs sim` does.")
         L.append("")
         L.append("| robot + feature | tick |")
         L.append("|---|---:|")

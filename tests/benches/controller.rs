@@ -4,7 +4,9 @@
 //!
 //! * `tick_per_feature::*`: one `Controller::tick` for each built-in feature on its
 //!   `scenarios/*_arm3.toml` (the angle on `paper_angle.toml`) and the three points on
-//!   `points3_ur5.toml`, after one simulated second of the closed-loop run;
+//!   `points3_ur5.toml`, after one simulated second of the closed-loop run, the robot's
+//!   generated dynamics attached as `vs sim` does (kinematics, Jacobian and g(q) of the
+//!   tick from `vs_generated::robots`);
 //! * `stored_images::{accumulated, plain_sum}::*(l)`: a tick with `l` stored images
 //!   (1, 10, 100, 1000; policy `first_distinct` with zero thresholds, so every offered
 //!   image is stored; the same state 5 ms into the scenario for every size, the history
@@ -64,7 +66,15 @@ fn setup<const N: usize>(
         a.min_rotation = 0.0;
         a.min_dy = 0.0;
     }
-    let mut sim = scn.build::<N>(feature).unwrap();
+    // as `vs sim` builds it: the generated dynamics of a reference robot attached
+    let mut sim = scn
+        .build_with_models::<N>(feature, &vs_generated::robots::models::<N>())
+        .unwrap();
+    assert!(
+        sim.plant().generated().is_some(),
+        "{name}: {}",
+        sim.dynamics()
+    );
     // With a history size to fill: stop before the second camera frame, so that every
     // size starts from the same state with one stored image (the rest is topped up below).
     let warm = if stored.is_some() { 0.005 } else { 1.0 };
