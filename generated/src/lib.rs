@@ -11,6 +11,9 @@
 //! let o = point::observe(&r, &[0.0, 0.0, 0.0], &k, &[0.1, 0.0, 2.0]);
 //! assert_eq!(o.y, [360.0, 240.0]);
 //! ```
+// No unsafe code but one call: the robot modules' `forward_dynamics` calls its
+// `#[target_feature(enable = "fma")]` copy after `is_x86_feature_detected!("fma")`
+// (vs-robot-gen's emitter, `#[allow(unsafe_code)]` on that function only).
 #![deny(unsafe_code)]
 
 include!(concat!(env!("OUT_DIR"), "/features.rs"));
