@@ -143,6 +143,7 @@ fn cli() -> Command {
                         .value_parser(value_parser!(PathBuf)),
                 )
                 .arg(flag("check", "Also check the traced functions against the generic algorithm at 20 random states"))
+                .arg(flag("no-unsafe", "No unsafe code in the module (for a crate with #![forbid(unsafe_code)]): the fused forward dynamics only where the build has FMA, no run-time choice"))
                 .arg(
                     option("lock", "JOINT=POSITION", "Lock a joint at a position (rad, or m for a prismatic joint), its subtree merged into the parent body: JOINT=POSITION, repeatable (e.g. the Panda's fingers)")
                         .action(ArgAction::Append),
@@ -234,11 +235,14 @@ fn main() -> ExitCode {
                 .unwrap_or_default();
             let out = path(m, "out");
             let (ops, check) = (m.get_flag("ops"), m.get_flag("check"));
+            let emit = vs_robot_gen::EmitOptions {
+                runtime_dispatch: !m.get_flag("no-unsafe"),
+            };
             string(m, "gravity")
                 .as_deref()
                 .map(robot_gen::parse_gravity)
                 .transpose()
-                .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, &lock, check))
+                .and_then(|g| robot_gen::run(&urdf, &camera, &name, g, &lock, check, &emit))
                 .and_then(|g| {
                     match &out {
                         Some(p) => std::fs::write(p, &g.code)

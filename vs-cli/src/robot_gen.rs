@@ -13,7 +13,8 @@
 //! ```
 //!
 //! `--out` writes the module to a file (after a successful generation) instead of
-//! stdout; `--ops` prints the operation counts of the generated functions (to
+//! stdout; `--no-unsafe` writes it without `unsafe` (the fused forward dynamics then only
+//! where the build has FMA: [`vs_robot_gen::EmitOptions`]); `--ops` prints the operation counts of the generated functions (to
 //! stderr); `--check` evaluates the traced functions at 20 pseudo-random states
 //! against the runtime's generic algorithm ([`vs_robot_gen::check()`]) and fails if
 //! any differs by more than [`vs_robot_gen::CHECK_TOLERANCE`] (relative to the
@@ -36,15 +37,15 @@ pub fn run(
     gravity: Option<[f64; 3]>,
     locks: &[String],
     check: bool,
+    emit: &vs_robot_gen::EmitOptions,
 ) -> Result<Generated, String> {
     let msg = |e: Error| match e {
         Error::Name(_) => format!("--name: {e}"),
         e => e.to_string(),
     };
     let options = parse_locks(locks)?;
-    let generated =
-        vs_robot_gen::generate_module_with_options(urdf, camera, name, gravity, &options)
-            .map_err(msg)?;
+    let generated = vs_robot_gen::generate_module_with(urdf, camera, name, gravity, &options, emit)
+        .map_err(msg)?;
     if check {
         let report =
             vs_robot_gen::check_with_options(urdf, camera, gravity, &options).map_err(msg)?;

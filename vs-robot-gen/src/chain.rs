@@ -7,7 +7,10 @@ use std::path::Path;
 use nalgebra::Vector3;
 use vs_runtime::robot::{ChainData, Robot, RobotError, UrdfOptions};
 
-use crate::{generate, BodySpec, ChainSpec, Error, Generated, JointKind, JointSpec, Transform};
+use crate::{
+    generate_with, BodySpec, ChainSpec, EmitOptions, Error, Generated, JointKind, JointSpec,
+    Transform,
+};
 
 /// Gravity built into a module when none is given: `(0, 0, −9.81)` m/s² in the base
 /// frame (the runtime's default).
@@ -182,7 +185,30 @@ pub fn generate_module_with_options(
     gravity: Option<[f64; 3]>,
     options: &UrdfOptions,
 ) -> Result<Generated, Error> {
-    generate_recorded(urdf, urdf, camera_frame, name, gravity, options)
+    generate_module_with(
+        urdf,
+        camera_frame,
+        name,
+        gravity,
+        options,
+        &EmitOptions::default(),
+    )
+}
+
+/// As [`generate_module_with_options`], written with `emit` ([`EmitOptions`]: without
+/// `unsafe` for `vs robot-gen --no-unsafe`, recorded in the header's command).
+///
+/// # Errors
+/// As [`generate_module`].
+pub fn generate_module_with(
+    urdf: &Path,
+    camera_frame: &str,
+    name: &str,
+    gravity: Option<[f64; 3]>,
+    options: &UrdfOptions,
+    emit: &EmitOptions,
+) -> Result<Generated, Error> {
+    generate_recorded(urdf, urdf, camera_frame, name, gravity, options, emit)
 }
 
 /// [`generate_module_with_options`] reading `urdf` but recording `shown` in the
@@ -195,6 +221,7 @@ pub(crate) fn generate_recorded(
     name: &str,
     gravity: Option<[f64; 3]>,
     options: &UrdfOptions,
+    emit: &EmitOptions,
 ) -> Result<Generated, Error> {
     if !name_ok(name) {
         return Err(Error::Name(name.to_string()));
@@ -210,9 +237,14 @@ pub(crate) fn generate_recorded(
     for (joint, position) in &options.locked_joints {
         command.push_str(&format!(" --lock {joint}={position:?}"));
     }
-    generate(&spec_of(&data), name, Some(RUNTIME), &command).map_err(|error| Error::Spec {
-        urdf: urdf.to_path_buf(),
-        error,
+    if !emit.runtime_dispatch {
+        command.push_str(" --no-unsafe");
+    }
+    generate_with(&spec_of(&data), name, Some(RUNTIME), &command, emit).map_err(|error| {
+        Error::Spec {
+            urdf: urdf.to_path_buf(),
+            error,
+        }
     })
 }
 

@@ -116,6 +116,7 @@ pub(crate) fn function(
     f: &Traced,
     n: usize,
     runtime: Option<&syn::Path>,
+    dispatch: bool,
 ) -> (TokenStream, Ops, usize) {
     let ops = f.tape.ops();
     // Live nodes.
@@ -380,21 +381,62 @@ pub(crate) fn function(
                 ),
                 false,
             );
+            // the dispatching function, and the FMA copy it calls (x86-64 only)
+            let (dispatcher, fma_copy) = if dispatch {
+                (
+                    quote! {
+                        #(#ddocs)*
+                        #[allow(unsafe_code)]
+                        pub fn #name(#(#args),*) -> #ret_ty {
+                            #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+                            return #fname(#(#arg_names),*);
+                            #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+                            if ::std::is_x86_feature_detected!("fma") {
+                                return unsafe { #xname(#(#arg_names),*) };
+                            }
+                            #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+                            return #pname(#(#arg_names),*);
+                        }
+                    },
+                    quote! {
+                        /// The fused form compiled with the `fma` target feature, for x86-64
+                        /// builds without it. Called only after `is_x86_feature_detected!("fma")`
+                        /// returned true: that check is what makes the `unsafe` call sound.
+                        #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+                        #[target_feature(enable = "fma")]
+                        fn #xname(#(#args),*) -> #ret_ty {
+                            #fname(#(#arg_names),*)
+                        }
+                    },
+                )
+            } else {
+                let sdocs = doc_attrs(
+                    &format!(
+                        "{doc}\n\nThe fused form (`{n}_fused`: the same operations, each sum of a \
+                         product one\nfused multiply-add) where the build has the instruction \
+                         (aarch64, x86-64 with the\n`fma` target feature), the plain form \
+                         (`{n}_plain`) elsewhere: no run-time choice\nand no `unsafe` \
+                         (generated with `--no-unsafe`). The two agree within about 1e-13\n\
+                         relative, not bit for bit.",
+                        n = f.name
+                    ),
+                    false,
+                );
+                (
+                    quote! {
+                        #(#sdocs)*
+                        pub fn #name(#(#args),*) -> #ret_ty {
+                            #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+                            return #fname(#(#arg_names),*);
+                            #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+                            return #pname(#(#arg_names),*);
+                        }
+                    },
+                    quote! {},
+                )
+            };
             quote! {
-                #(#ddocs)*
-                #[allow(unsafe_code)]
-                pub fn #name(#(#args),*) -> #ret_ty {
-                    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
-                    return #fname(#(#arg_names),*);
-                    #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
-                    if ::std::is_x86_feature_detected!("fma") {
-                        // SAFETY: the CPU has FMA (checked on the line above), the one
-                        // target feature that the function is compiled with.
-                        return unsafe { #xname(#(#arg_names),*) };
-                    }
-                    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
-                    return #pname(#(#arg_names),*);
-                }
+                #dispatcher
                 #(#pdocs)*
                 pub fn #pname(#(#args),*) -> #ret_ty {
                     #(#plets)*
@@ -408,14 +450,7 @@ pub(crate) fn function(
                     #(#flets)*
                     #fret
                 }
-                /// The fused form compiled with the `fma` target feature, for x86-64
-                /// builds without it. Called only after `is_x86_feature_detected!("fma")`
-                /// returned true: that check is what makes the `unsafe` call sound.
-                #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
-                #[target_feature(enable = "fma")]
-                fn #xname(#(#args),*) -> #ret_ty {
-                    #fname(#(#arg_names),*)
-                }
+                #fma_copy
             }
         }
     };

@@ -71,8 +71,8 @@ pub mod reference;
 pub mod trace;
 
 pub use chain::{
-    chain_data, chain_data_with_options, generate_module, generate_module_with_options, spec_of,
-    DEFAULT_GRAVITY, MAX_DOF,
+    chain_data, chain_data_with_options, generate_module, generate_module_with,
+    generate_module_with_options, spec_of, DEFAULT_GRAVITY, MAX_DOF,
 };
 pub use check::{check, check_with_options, CheckReport, CHECK_TOLERANCE};
 pub use error::Error;
@@ -449,6 +449,41 @@ pub fn generate(
     runtime: Option<&str>,
     command: &str,
 ) -> Result<Generated, SpecError> {
+    generate_with(spec, name, runtime, command, &EmitOptions::default())
+}
+
+/// How the module is written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EmitOptions {
+    /// `forward_dynamics` chooses its fused multiply-add form at run time on x86-64
+    /// (`is_x86_feature_detected!("fma")` and a `#[target_feature(enable = "fma")]`
+    /// copy: one `unsafe` call, allowed on that function; the default). `false`: no
+    /// `unsafe` anywhere, for a crate with `#![forbid(unsafe_code)]`: the fused form
+    /// then runs only where the build has the instruction (aarch64, or x86-64 built
+    /// with the `fma` target feature, e.g. `-C target-cpu=native`), the plain form
+    /// elsewhere (`vs robot-gen --no-unsafe`).
+    pub runtime_dispatch: bool,
+}
+
+impl Default for EmitOptions {
+    fn default() -> EmitOptions {
+        EmitOptions {
+            runtime_dispatch: true,
+        }
+    }
+}
+
+/// [`generate`] with the [`EmitOptions`] given.
+///
+/// # Errors
+/// As [`generate`].
+pub fn generate_with(
+    spec: &ChainSpec,
+    name: &str,
+    runtime: Option<&str>,
+    command: &str,
+    emit_options: &EmitOptions,
+) -> Result<Generated, SpecError> {
     validate(spec)?;
     let n = spec.joints.len();
     let runtime: Option<syn::Path> = runtime
@@ -462,7 +497,7 @@ pub fn generate(
     let mut fns = Vec::new();
     let mut ops = Vec::new();
     for t in &traced {
-        let (ts, o, sc) = emit::function(t, n, runtime.as_ref());
+        let (ts, o, sc) = emit::function(t, n, runtime.as_ref(), emit_options.runtime_dispatch);
         fns.push(ts);
         ops.push(FunctionOps {
             name: t.name,

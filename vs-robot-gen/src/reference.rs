@@ -93,6 +93,7 @@ impl ReferenceRobot {
             self.name,
             None,
             &self.options(),
+            &crate::EmitOptions::default(),
         )
         .map(|g| g.code)
     }

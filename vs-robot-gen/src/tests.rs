@@ -245,3 +245,86 @@ fn bad_specs_are_clear_errors() {
     let s = planar(9.81);
     assert!(generate(&s, "x", Some("not a path"), "t").is_err());
 }
+
+/// Without the run-time dispatch (`EmitOptions::runtime_dispatch = false`, `vs robot-gen
+/// --no-unsafe`) the module has no `unsafe` and no `target_feature` attribute, still
+/// has both forms of the forward dynamics and chooses between them by `cfg`, and
+/// parses; everything else is the same code as the default's.
+#[test]
+fn a_module_without_unsafe() {
+    let spec = planar(9.81);
+    let with = generate(&spec, "planar", Some("::vs_runtime"), "test").unwrap();
+    let opts = EmitOptions {
+        runtime_dispatch: false,
+    };
+    let without = generate_with(&spec, "planar", Some("::vs_runtime"), "test", &opts).unwrap();
+    syn::parse_file(&without.code).unwrap();
+    assert!(with.code.contains("unsafe {") && with.code.contains("target_feature(enable"));
+    for absent in [
+        "unsafe {",
+        "unsafe fn",
+        "unsafe_code",
+        "target_feature(enable",
+        "is_x86_feature_detected",
+    ] {
+        assert!(
+            !without.code.contains(absent),
+            "{absent}:\n{}",
+            without.code
+        );
+    }
+    for present in [
+        "pub fn forward_dynamics_fused(",
+        "pub fn forward_dynamics_plain(",
+        "#[cfg(any(target_feature = \"fma\", target_arch = \"aarch64\"))]",
+        "#[cfg(not(any(target_feature = \"fma\", target_arch = \"aarch64\")))]",
+    ] {
+        assert!(
+            without.code.contains(present),
+            "{present}:\n{}",
+            without.code
+        );
+    }
+    // the other functions are written the same way
+    let tail = |c: &str| c[c.find("pub fn mass_matrix(").unwrap()..].to_string();
+    assert_eq!(tail(&with.code), tail(&without.code));
+    assert_eq!(with.ops, without.ops);
+    // and compiles where unsafe code is forbidden (the default module does not)
+    let dir = std::env::temp_dir().join(format!("vs_robot_gen_no_unsafe_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let compile = |code: &str, file: &str| {
+        let path = dir.join(file);
+        std::fs::write(&path, code).unwrap();
+        let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+        std::process::Command::new(rustc)
+            .args([
+                "--crate-type",
+                "lib",
+                "--edition",
+                "2021",
+                "-F",
+                "unsafe_code",
+                "-o",
+            ])
+            .arg(dir.join(format!("{file}.rlib")))
+            .arg(&path)
+            .output()
+            .unwrap()
+    };
+    let bare = generate_with(&spec, "planar", None, "test", &opts).unwrap();
+    let ok = compile(&bare.code, "without.rs");
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let bare = generate(&spec, "planar", None, "test").unwrap();
+    let refused = compile(&bare.code, "with.rs");
+    assert!(
+        !refused.status.success()
+            && String::from_utf8_lossy(&refused.stderr).contains("unsafe_code"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -154,3 +154,36 @@ fn check_passes_on_a_general_chain() {
     assert_eq!(code, again);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--no-unsafe`: the library's module without the run-time FMA dispatch (no `unsafe`),
+/// the flag recorded in the header's regeneration command.
+#[test]
+fn no_unsafe_prints_the_module_without_unsafe() {
+    let (ok, code, err) = vs(&[
+        "robot-gen",
+        "reference/robots/arm3.urdf",
+        "--name",
+        "arm3",
+        "--no-unsafe",
+    ]);
+    assert!(ok, "{err}");
+    let lib = vs_robot_gen::generate_module_with(
+        &std::path::Path::new(ROOT).join("reference/robots/arm3.urdf"),
+        "camera",
+        "arm3",
+        None,
+        &vs_robot_gen::UrdfOptions::default(),
+        &vs_robot_gen::EmitOptions {
+            runtime_dispatch: false,
+        },
+    )
+    .unwrap();
+    assert!(
+        !code.contains("unsafe {") && !code.contains("unsafe_code"),
+        "{code}"
+    );
+    assert!(code.contains("--name arm3 --no-unsafe`"), "{code}");
+    // the same module as the library's, but for the URDF path in the header
+    let body = |c: &str| c[c.find("#![allow").unwrap()..].to_string();
+    assert_eq!(body(&code), body(&lib.code));
+}
