@@ -194,9 +194,9 @@ fn the_fused_forward_dynamics_equals_the_plain_one() {
     let has_fma = std::is_x86_feature_detected!("fma");
     #[cfg(not(target_arch = "x86_64"))]
     let has_fma = cfg!(target_arch = "aarch64");
-    let check = |name: &str, [chosen, plain, fused]: [Fd<7>; 3]| {
+    fn check<const N: usize>(name: &str, has_fma: bool, [chosen, plain, fused]: [Fd<N>; 3]) {
         let mut rng = Rng::new(7);
-        let mut arr = |a: f64, b: f64| -> [f64; 7] { std::array::from_fn(|_| rng.uniform(a, b)) };
+        let mut arr = |a: f64, b: f64| -> [f64; N] { std::array::from_fn(|_| rng.uniform(a, b)) };
         for _ in 0..20 {
             let (q, qd, tau, arm) = (
                 arr(-2.5, 2.5),
@@ -210,29 +210,34 @@ fn the_fused_forward_dynamics_equals_the_plain_one() {
             let c = chosen(&q, &qd, &tau, &arm);
             assert_eq!(c, if has_fma { b } else { a }, "{name}: has FMA {has_fma}");
         }
-    };
-    // each robot's functions padded to 7 joints (the extra entries are ignored)
-    macro_rules! padded {
-        ($m:ident, $n:literal, $f:ident) => {
-            |q: &[f64; 7], qd: &[f64; 7], tau: &[f64; 7], arm: &[f64; 7]| -> [f64; 7] {
-                let cut = |x: &[f64; 7]| -> [f64; $n] { std::array::from_fn(|i| x[i]) };
-                let r = $m::$f(&cut(q), &cut(qd), &cut(tau), &cut(arm));
-                std::array::from_fn(|i| if i < $n { r[i] } else { 0.0 })
-            }
-        };
     }
-    macro_rules! forms {
-        ($m:ident, $n:literal) => {
-            [
-                padded!($m, $n, forward_dynamics),
-                padded!($m, $n, forward_dynamics_plain),
-                padded!($m, $n, forward_dynamics_fused),
-            ]
-        };
-    }
-    check("arm3", forms!(arm3, 3));
-    check("ur5", forms!(ur5, 6));
-    check("panda", forms!(panda, 7));
+    check::<3>(
+        "arm3",
+        has_fma,
+        [
+            arm3::forward_dynamics,
+            arm3::forward_dynamics_plain,
+            arm3::forward_dynamics_fused,
+        ],
+    );
+    check::<6>(
+        "ur5",
+        has_fma,
+        [
+            ur5::forward_dynamics,
+            ur5::forward_dynamics_plain,
+            ur5::forward_dynamics_fused,
+        ],
+    );
+    check::<7>(
+        "panda",
+        has_fma,
+        [
+            panda::forward_dynamics,
+            panda::forward_dynamics_plain,
+            panda::forward_dynamics_fused,
+        ],
+    );
 }
 
 /// The comparison can fail: a generated model of an edited URDF (one mass 1e-6

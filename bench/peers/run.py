@@ -384,7 +384,13 @@ def step_rust(only=None):
 # MuJoCo against our plant step: rounds of (mujoco_bench.py, `plant::*`), interleaved so
 # that both see the same machine load; the best of each over the rounds.
 MUJOCO_ROUNDS = 4
-MUJOCO_ROBOTS = ["arm3", "ur5", "panda"]
+# each reference robot and the `sim::*` bench of its scenario (the "whole step" column:
+# one simulated second at 1 ms, controller, camera and log included)
+MUJOCO_ROBOTS = [
+    ("arm3", "sim::arm3_angle_ctrl27ms_1s"),
+    ("ur5", "sim::ur5_points3_ctrl5ms_1s"),
+    ("panda", "sim::panda_points3_ctrl5ms_1s"),
+]
 
 
 def step_mujoco():
@@ -787,13 +793,10 @@ def report():
                  "MuJoCo (fused) / ours | ours, whole step | MuJoCo (fused) / whole step |")
         L.append("|---|---:|---:|---:|---:|---:|---:|")
         worst = None
-        for robot in MUJOCO_ROBOTS:
+        for robot, sim_bench in MUJOCO_ROBOTS:
             mf, mu, us = (b.get(f"mujoco_fused::{robot}"), b.get(f"mujoco_unfused::{robot}"),
                           b.get(f"ours::{robot}"))
-            whole = next((v / 1000 for k, v in sorted(sim.items())
-                          if k.startswith(f"sim::{robot}_") and "_ctrl" in k
-                          and "image" not in k and "bare" not in k
-                          and "ctrl1ms" not in k), None)
+            whole = sim[sim_bench] / 1000 if sim_bench in sim else None
             r = mf / us if mf and us else None
             if r is not None and (worst is None or r < worst[0]):
                 worst = (r, robot)

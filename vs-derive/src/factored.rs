@@ -133,12 +133,12 @@ pub(crate) fn direct(input: &Input, kind: FunctionKind) -> Option<Function> {
 /// operations once per row, so a linear map the definition applies (`K⁻ᵀ`, `Rᵀ`, a
 /// cross product) is applied to the row's adjoint once and shared by all of θ's
 /// entries; for a product λ_a λ_b the gradient `∂s_i/∂λ_a` is then differentiated
-/// along λ_b (forward mode, shared between the a's) and λ set to 0. For the angle
-/// features (θ the products of two unknowns' coordinates, `s = λ₁ᵀ Fᵀ M F λ₂` with
-/// `M = y ν₁ν₂ᵀ − 1`) this is `W_jk = (F_j)ᵀ (M F_k)`, with M applied once per k, where
-/// the coefficients ([`direct`]: `W_ik = y_i η_ik − ξ_ik`) give each entry a sum of
-/// its own. `ζ_i = y_i γ_i − ς_i` as in [`direct`]. `None` for another kind, a θ
-/// monomial of degree 3 or more, or a division or a root on the way.
+/// along λ_b (forward mode, memoized per node and variable) and λ set to 0. Each
+/// direction λ_b goes back through the λ_a side's linear maps on its own: for angle
+/// (R's rows, no map) this beats the coefficients ([`direct`]: `W_ik = y_i η_ik −
+/// ξ_ik`), for angle_persp (K⁻ᵀ, Rᵀ and `c × ·` per direction) it does not, and the
+/// smaller form is kept. `ζ_i = y_i γ_i − ς_i` as in [`direct`]. `None` for another
+/// kind, a θ monomial of degree 3 or more, or a division or a root on the way.
 pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
     use crate::model::{Algebra, DagAlg};
     if kind != FunctionKind::WZeta {
@@ -162,13 +162,7 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         })
         .collect::<Option<_>>()?;
     let n0 = lam.dag.len();
-    let mut dep = vec![false; n0];
-    for (n, node) in lam.dag.nodes().iter().enumerate() {
-        dep[n] = match node {
-            Node::Input(v) => syms.is_lambda(*v),
-            _ => node.operands().any(|o| dep[o]),
-        };
-    }
+    let dep = depends(&lam.dag, |v| syms.is_lambda(v));
     let mut alg = DagAlg {
         syms,
         dag: lam.dag.clone(),
@@ -323,6 +317,18 @@ impl LambdaOps {
     }
 }
 
+/// Which nodes of `dag` depend on an input `on` selects (operands precede their users).
+fn depends(dag: &Dag, on: impl Fn(Var) -> bool) -> Vec<bool> {
+    let mut dep = vec![false; dag.len()];
+    for (n, node) in dag.nodes().iter().enumerate() {
+        dep[n] = match node {
+            Node::Input(v) => on(*v),
+            _ => node.operands().any(|o| dep[o]),
+        };
+    }
+    dep
+}
+
 /// Reverse accumulation over the first `dep.len()` nodes of `src` (which `alg.dag`
 /// starts with): `terms[n]` holds the contributions to node n's adjoint (its seeds);
 /// they are summed (negated ones last, so that the sum subtracts them) and carried back
@@ -405,14 +411,7 @@ pub(crate) fn reverse(input: &Input, kind: FunctionKind) -> Option<Function> {
     let syms = input.syms;
     let src = input.dag;
     let n0 = src.len();
-    let moves = |v: Var| matches!(syms.sym(v), Sym::R(..) | Sym::C(_));
-    let mut dep = vec![false; n0];
-    for (n, node) in src.nodes().iter().enumerate() {
-        dep[n] = match node {
-            Node::Input(v) => moves(*v),
-            _ => node.operands().any(|o| dep[o]),
-        };
-    }
+    let dep = depends(src, |v| matches!(syms.sym(v), Sym::R(..) | Sym::C(_)));
     // the rotation's rates: (R [e_k]×)_il = Σ_m e[k][m][l] R_im, read off rate_of
     let mut e = [[[Rat::ZERO; 3]; 3]; 3];
     for k in 0..3 {
@@ -428,6 +427,10 @@ pub(crate) fn reverse(input: &Input, kind: FunctionKind) -> Option<Function> {
             }
         }
     }
+    // c's rates: ċ_a for each twist component j (a polynomial in c), v and ω alike
+    let c_rates: [[Poly; 3]; 6] = std::array::from_fn(|j| {
+        std::array::from_fn(|a| crate::derive::rate_of(&syms, Sym::C(a), j))
+    });
     let index: FxHashMap<&Mono, usize> = input
         .theta
         .iter()
@@ -496,9 +499,8 @@ pub(crate) fn reverse(input: &Input, kind: FunctionKind) -> Option<Function> {
         }
         for j in 0..6 {
             let mut acc = zero;
-            // c's rate: ċ_a = Σ (its polynomial in c), for v and ω alike
             for a in 0..3 {
-                for (mono, coef) in crate::derive::rate_of(&syms, Sym::C(a), j).terms() {
+                for (mono, coef) in c_rates[j][a].terms() {
                     let mut t = alg.constant(*coef);
                     for &(v, pow) in &mono.0 {
                         for _ in 0..pow {

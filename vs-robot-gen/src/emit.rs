@@ -328,9 +328,9 @@ pub(crate) fn function(
         "{}\n\nOperations: {} additions, {} multiplications, {} divisions, {} `sin_cos`.",
         f.doc, counts.add, counts.mul, counts.div, sincos
     );
-    let docs = doc_attrs(&doc, false);
     let ts = match fused {
         None => {
+            let docs = doc_attrs(&doc, false);
             let trig_lets = trig_lets(quote! { sin_cos });
             quote! {
             #(#docs)*
@@ -352,18 +352,6 @@ pub(crate) fn function(
                 format_ident!("{}_fused", f.name),
                 format_ident!("{}_fma", f.name),
             );
-            let ddocs = doc_attrs(
-                &format!(
-                    "{doc}\n\nThe fused form (`{n}_fused`: the same operations, each sum of a \
-                     product one\nfused multiply-add) where the CPU has the instruction: \
-                     always on aarch64 and in\nan x86-64 build with the `fma` target \
-                     feature, chosen at run time otherwise\n(`is_x86_feature_detected!`, \
-                     a cached flag); the plain form (`{n}_plain`)\nwhere it has not. The \
-                     two agree within about 1e-13 relative, not bit for bit.",
-                    n = f.name
-                ),
-                false,
-            );
             let pdocs = doc_attrs(
                 &format!(
                     "`{}` in the plain form: products and sums.\n\n{doc}",
@@ -381,24 +369,45 @@ pub(crate) fn function(
                 ),
                 false,
             );
-            // the dispatching function, and the FMA copy it calls (x86-64 only)
-            let (dispatcher, fma_copy) = if dispatch {
+            // `forward_dynamics` runs the fused form where the build has FMA, else the
+            // plain one, and with `dispatch`, on x86-64 the fused form compiled for FMA
+            // where the CPU has it (chosen at run time: the one `unsafe` call)
+            let when = if dispatch {
+                format!(
+                    "CPU has the instruction: always on aarch64 and in\nan x86-64 build \
+                     with the `fma` target feature, chosen at run time otherwise\n\
+                     (`is_x86_feature_detected!`, a cached flag); the plain form \
+                     (`{n}_plain`)\nwhere it has not. The two agree within about 1e-13 \
+                     relative, not bit for bit.",
+                    n = f.name
+                )
+            } else {
+                format!(
+                    "build has the instruction (aarch64, x86-64 with the\n`fma` target \
+                     feature), the plain form (`{n}_plain`) elsewhere: no run-time choice\n\
+                     and no `unsafe` (generated with `--no-unsafe`). The two agree within \
+                     about 1e-13\nrelative, not bit for bit.",
+                    n = f.name
+                )
+            };
+            let ddocs = doc_attrs(
+                &format!(
+                    "{doc}\n\nThe fused form (`{n}_fused`: the same operations, each sum of a \
+                     product one\nfused multiply-add) where the {when}",
+                    n = f.name
+                ),
+                false,
+            );
+            let (allow, run_time, fma_copy) = if dispatch {
                 (
-                    quote! {
-                        #(#ddocs)*
-                        #[allow(unsafe_code)]
-                        pub fn #name(#(#args),*) -> #ret_ty {
-                            #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
-                            return #fname(#(#arg_names),*);
-                            #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
-                            if ::std::is_x86_feature_detected!("fma") {
-                                return unsafe { #xname(#(#arg_names),*) };
-                            }
-                            #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
-                            return #pname(#(#arg_names),*);
+                    Some(quote! { #[allow(unsafe_code)] }),
+                    Some(quote! {
+                        #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))]
+                        if ::std::is_x86_feature_detected!("fma") {
+                            return unsafe { #xname(#(#arg_names),*) };
                         }
-                    },
-                    quote! {
+                    }),
+                    Some(quote! {
                         /// The fused form compiled with the `fma` target feature, for x86-64
                         /// builds without it. Called only after `is_x86_feature_detected!("fma")`
                         /// returned true: that check is what makes the `unsafe` call sound.
@@ -407,33 +416,21 @@ pub(crate) fn function(
                         fn #xname(#(#args),*) -> #ret_ty {
                             #fname(#(#arg_names),*)
                         }
-                    },
+                    }),
                 )
             } else {
-                let sdocs = doc_attrs(
-                    &format!(
-                        "{doc}\n\nThe fused form (`{n}_fused`: the same operations, each sum of a \
-                         product one\nfused multiply-add) where the build has the instruction \
-                         (aarch64, x86-64 with the\n`fma` target feature), the plain form \
-                         (`{n}_plain`) elsewhere: no run-time choice\nand no `unsafe` \
-                         (generated with `--no-unsafe`). The two agree within about 1e-13\n\
-                         relative, not bit for bit.",
-                        n = f.name
-                    ),
-                    false,
-                );
-                (
-                    quote! {
-                        #(#sdocs)*
-                        pub fn #name(#(#args),*) -> #ret_ty {
-                            #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
-                            return #fname(#(#arg_names),*);
-                            #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
-                            return #pname(#(#arg_names),*);
-                        }
-                    },
-                    quote! {},
-                )
+                (None, None, None)
+            };
+            let dispatcher = quote! {
+                #(#ddocs)*
+                #allow
+                pub fn #name(#(#args),*) -> #ret_ty {
+                    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+                    return #fname(#(#arg_names),*);
+                    #run_time
+                    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+                    return #pname(#(#arg_names),*);
+                }
             };
             quote! {
                 #dispatcher

@@ -93,9 +93,8 @@ pub enum Expr {
     Sqrt(Box<Expr>),
     /// `a·b + c` (`madd(a, b, c)`), `a·b − c` (`msub`) or `c − a·b` (`nmadd`): one fused
     /// multiply-add (one rounding, `f64::mul_add`), by helpers that the module defines
-    /// ([`MADD_HELPER`]). Only
-    /// in code emitted by [`emit_fused`] (the robot dynamics); a feature's code never
-    /// has it.
+    /// ([`MADD_HELPER`]). Only in code emitted by [`emit_fused`] (the robot dynamics); a
+    /// feature's code never has it.
     MulAdd(Fused, Box<Expr>, Box<Expr>, Box<Expr>),
 }
 
