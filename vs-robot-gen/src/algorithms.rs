@@ -207,12 +207,12 @@ impl<'a> Kin<'a> {
         let c = b.com;
         let m = b.mass;
         let cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-        // I_o = I_c + m (|c|² 1 − c cᵀ), symmetrized.
+        // I_o = I_c + m (|c|² 1 − c cᵀ)
+        let ic = self.com_inertia(i);
         let i = std::array::from_fn(|a| {
             std::array::from_fn(|k| {
                 let (u, w) = (a.min(k), a.max(k));
-                let ic = 0.5 * (b.inertia[u][w] + b.inertia[w][u]);
-                X::c(ic + m * (if u == w { cc } else { 0.0 } - c[u] * c[w]))
+                X::c(ic[u][w] + m * (if u == w { cc } else { 0.0 } - c[u] * c[w]))
             })
         });
         Inertia {
@@ -220,6 +220,17 @@ impl<'a> Kin<'a> {
             h: cv(&[m * c[0], m * c[1], m * c[2]]),
             i,
         }
+    }
+
+    /// Body i's rotational inertia about its centre of mass, symmetrized (constants).
+    fn com_inertia(&self, i: usize) -> [[f64; 3]; 3] {
+        let b = &self.spec.bodies[i].inertia;
+        std::array::from_fn(|r| {
+            std::array::from_fn(|k| {
+                let (u, w) = (r.min(k), r.max(k));
+                0.5 * (b[u][w] + b[w][u])
+            })
+        })
     }
 
     /// The force `f = I a + v ×* (I v)` on body i (its frame, about its origin) at
@@ -231,9 +242,7 @@ impl<'a> Kin<'a> {
     fn body_force(&self, i: usize, v: Option<Sv>, a: Sv) -> Sv {
         let b = &self.spec.bodies[i];
         let (m, c) = (X::c(b.mass), cv(&b.com));
-        let ic: M3 = std::array::from_fn(|r| {
-            std::array::from_fn(|k| X::c(0.5 * (b.inertia[r][k] + b.inertia[k][r])))
-        });
+        let ic: M3 = self.com_inertia(i).map(|r| r.map(X::c));
         let mut fl = scale(add(a.l, cross(a.a, c)), m);
         let mut n = mv(&ic, a.a);
         if let Some(v) = v {
