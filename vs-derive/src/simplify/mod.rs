@@ -21,10 +21,11 @@
 //! 4. [`fold_neg`]: negated summands become subtractions (also run before
 //!    egg: `a − b − c` as `a − (b + c)` can share `b + c`).
 //!
-//! [`value_numbered`] is the last step of every generated function, whichever form it
-//! comes from (here, or a derivation on the factored definition, `crate::factored`):
-//! nodes of equal value are merged, whatever their shapes, by exact evaluation in a
-//! prime field at two pseudo-random points.
+//! [`value_numbered`] is the last step of the forms derived on the factored definition
+//! (`crate::factored`) and of `Y_c` in eq. 16's form (`compile::regressor`), not of the
+//! expanded forms above (where it found 5 operations in all): nodes of equal value are
+//! merged, whatever their shapes, by exact evaluation in a prime field at two
+//! pseudo-random points.
 //!
 //! All steps are deterministic: no hash-map iteration order reaches the
 //! output, and egg is limited by node and iteration counts, never by time.
