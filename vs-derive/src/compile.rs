@@ -489,7 +489,7 @@ mod tests {
     /// polynomials lose (angle_persp: `w_zeta` 839 operations expanded and simplified,
     /// about 250 factored; `z_hat` 614 against about 180; `a_c` 1296 against about 560
     /// and `dz_dxi` 1257 against about 350, both by reverse accumulation
-    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 1300), and `w_zeta` for
+    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 970), and `w_zeta` for
     /// line.
     #[test]
     fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
@@ -563,7 +563,7 @@ mod tests {
             (FunctionKind::ZHat, 250, 550),
             (FunctionKind::AC, 650, 1200),
             (FunctionKind::DzDxi, 450, 1200),
-            (FunctionKind::YC, 1800, 2800),
+            (FunctionKind::YC, 1100, 2800),
         ] {
             let (o, e) = persp(k);
             assert!(o < ours && e > expanded, "angle_persp {k}: {o} against {e}");

@@ -14,9 +14,17 @@
 //!   over *atoms*, the sums that a product in the definition multiplies (e.g.
 //!   `α_j = ν1ᵀA_j` in `η_jk = α_j β_k`), and over the known quantities outside them;
 //!   its twist derivative is taken by the chain rule (DESIGN §1's motion rules for R and
-//!   c, and an atom's derivative as a new atom, forward-mode on the DAG). The existing
-//!   simplifier (Horner + CSE) then runs on these small outer polynomials, where it
-//!   finds `Σ_j dα_j (Σ_k β_k θ_jk)`, and the atoms' expressions are put back.
+//!   c, and an atom's derivative forward-mode on the DAG). An atom's derivative enters
+//!   the outer polynomials in its *moving form*: expanded, collected by the monomials
+//!   of the quantities that do not move (intrinsics, measurements), each cofactor (a
+//!   sum of products of R and c) made monic and one atom by its value. So
+//!   `d(ν1ᵀA_a) = ν1_y k₁₁ μ_a` and `d(A_a)_y = k₁₁ μ_a` share the atom `μ_a` (here
+//!   the z component of the moment column that ω_x rotates into view) instead of being
+//!   two unrelated atoms: angle_persp `y_c` 1311 → 997. The existing simplifier
+//!   (Horner and CSE) then runs on these small outer polynomials, where it finds
+//!   `Σ_j dα_j (Σ_k β_k θ_jk)`; [`crate::simplify::distribute`] moves a factor that
+//!   Horner took out of every entry into the shared sums it multiplies (997 → 969),
+//!   and the atoms' expressions are put back.
 // Index loops mirror the math (rows i, twist directions j, θ entries k).
 #![allow(clippy::needless_range_loop)]
 
@@ -564,6 +572,10 @@ fn function(kind: FunctionKind, dag: &Dag, roots: &[NodeId]) -> Function {
     }
 }
 
+/// Largest expansion of an atom's derivative written in its moving form
+/// ([`Atoms::moving_form`]); a larger one stays one atom.
+const MOVING_FORM_TERMS: usize = 400;
+
 /// First variable id of the atoms (far above the model's variables).
 const ATOM_BASE: Var = 1 << 24;
 
@@ -716,6 +728,76 @@ impl Atoms {
         d
     }
 
+    /// Node `n` expanded into a polynomial of the model's variables, `None` past
+    /// `cap` terms or through a division or root.
+    fn expand(
+        &mut self,
+        n: NodeId,
+        cap: usize,
+        memo: &mut FxHashMap<NodeId, Poly>,
+    ) -> Option<Poly> {
+        if let Some(p) = memo.get(&n) {
+            return Some(p.clone());
+        }
+        let p = match self.alg.dag.node(n).clone() {
+            Node::Const(c) => Poly::constant(c),
+            Node::Input(v) => Poly::var(v),
+            Node::Neg(a) => self.expand(a, cap, memo)?.neg(),
+            Node::Add(v) => {
+                let mut acc = Poly::zero();
+                for x in v {
+                    acc.add_assign(&self.expand(x, cap, memo)?);
+                }
+                acc
+            }
+            Node::Sub(a, b) => &self.expand(a, cap, memo)? - &self.expand(b, cap, memo)?,
+            Node::Mul(v) => {
+                let mut acc = Poly::constant(Rat::ONE);
+                for x in v {
+                    acc = acc.mul(&self.expand(x, cap, memo)?);
+                    if acc.len() > cap {
+                        return None;
+                    }
+                }
+                acc
+            }
+            Node::Div(..) | Node::Sqrt(_) => return None,
+        };
+        if p.len() > cap {
+            return None;
+        }
+        memo.insert(n, p.clone());
+        Some(p)
+    }
+
+    /// Node `n` (a twist derivative) as an outer polynomial over the fixed quantities
+    /// and atoms of the moving ones: its expansion collected by the monomials of the
+    /// quantities that do not move (intrinsics, measurements), each cofactor (a
+    /// polynomial of R and c) made monic and an atom by its value, so that two
+    /// derivatives that are multiples of one sum of R and c share its atom.
+    fn moving_form(&mut self, n: NodeId) -> Option<Poly> {
+        let syms = self.syms;
+        let moving = |v: Var| matches!(syms.sym(v), Sym::R(..) | Sym::C(_));
+        let full = self.expand(n, MOVING_FORM_TERMS, &mut FxHashMap::default())?;
+        let mut out = Poly::zero();
+        for (fixed, mp) in full.collect_by(|v| !moving(v)) {
+            let (m0, c0) = mp.terms().next().map(|(m, c)| (m.clone(), *c))?;
+            let g = mp.terms().fold(m0, |g, (m, _)| g.gcd(m));
+            let mut monic = Poly::zero();
+            for (m, c) in mp.terms() {
+                monic.add_term(m.div(&g), c.mul(c0.recip()));
+            }
+            let a = if monic.len() == 1 {
+                monic
+            } else {
+                let node = self.dag_of(&monic);
+                self.atom(node)
+            };
+            out.add_assign(&a.mul(&Poly::term(fixed.mul(&g), c0)));
+        }
+        Some(out)
+    }
+
     /// A polynomial of the model's variables as a DAG node.
     fn dag_of(&mut self, p: &Poly) -> NodeId {
         let mut acc = self.alg.dag.constant(Rat::ZERO);
@@ -758,7 +840,10 @@ impl Atoms {
             let rate = if is_atom(v) {
                 let n = self.nodes[(v - ATOM_BASE) as usize];
                 let d = self.deriv(n, j)?;
-                self.poly(d, false)?
+                match self.moving_form(d) {
+                    Some(p) => p,
+                    None => self.poly(d, false)?,
+                }
             } else {
                 match syms.sym(v) {
                     s @ (Sym::R(..) | Sym::C(_)) => crate::derive::rate_of(&syms, s, j),
@@ -926,6 +1011,7 @@ impl TwoLevel {
         }
         // the outer polynomials simplified, then each atom variable replaced by its node
         let (outer, oroots) = crate::simplify::simplify(&polys);
+        let (outer, oroots) = crate::simplify::distribute(&outer, &oroots);
         if crate::poly::take_trouble().is_some() {
             return None;
         }

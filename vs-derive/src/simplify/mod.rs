@@ -49,6 +49,7 @@
 //! assert!((dag.eval(&roots, &at)[0] - p.eval(&at)).abs() < 1e-12);
 //! ```
 mod build;
+mod distribute;
 mod factor;
 mod lower;
 pub(crate) mod numbering;
@@ -58,6 +59,7 @@ pub(crate) mod testdata;
 #[cfg(test)]
 mod tests;
 
+pub(crate) use distribute::distribute;
 pub use saturate::EggStats;
 
 use crate::expr::{Dag, NodeId, Ops};
