@@ -598,8 +598,14 @@ struct Atoms {
     residues: crate::simplify::numbering::Residues,
     /// Outer polynomial of a node (memo).
     polys: FxHashMap<NodeId, Poly>,
+    /// Expansion of a node ([`expand`], memo; `None`: too large or not a polynomial).
+    expanded: FxHashMap<NodeId, Option<Poly>>,
     /// Twist derivative `d_j` of a node (memo; `None`: not differentiable here).
     derivs: FxHashMap<(NodeId, usize), Option<NodeId>>,
+    /// May a sum under a product that is a linear combination of atoms be written as
+    /// that combination instead of an atom of its own? Not inside a product of two
+    /// sums or more (see [`Atoms::poly`]).
+    linear: bool,
 }
 
 impl Atoms {
@@ -643,7 +649,15 @@ impl Atoms {
     }
 
     /// The outer polynomial of `n`: sums, negations and products expanded, a sum that
-    /// a product multiplies an atom.
+    /// a product multiplies an atom, except that a sum whose own outer polynomial is
+    /// linear in atoms (`2 R₁₂R₂₂ a₇ + R₂₂² a₆` in centroid, over the atoms of
+    /// `K R`'s columns) is written as that combination where it is the only sum of its
+    /// product: the chain rule then sees the R and c it multiplies directly, and the
+    /// combination's atoms are shared with the other coefficients (centroid `a_c`
+    /// 554 → 469, `y_c` 812 → 703). Two sums or more in one product stay atoms:
+    /// written out, `α_a β_b` with `α_a = ν1ᵀA_a` would multiply out into four
+    /// products per entry (angle_persp `y_c` 969 → 2057, area_paper `a_c` 755 → 1004
+    /// measured that way).
     fn poly(&mut self, n: NodeId, top: bool) -> Option<Poly> {
         if top {
             if let Some(p) = self.polys.get(&n) {
@@ -662,11 +676,39 @@ impl Atoms {
                 acc
             }
             Node::Sub(a, b) if top => &self.poly(a, true)? - &self.poly(b, true)?,
+            Node::Add(_) | Node::Sub(..) if self.linear => {
+                // a linear combination of atoms is written as one
+                let q = self.poly(n, true)?;
+                let atoms = |m: &Mono| -> u32 {
+                    m.0.iter()
+                        .filter(|(v, _)| is_atom(*v))
+                        .map(|(_, e)| e)
+                        .sum()
+                };
+                if q.terms().all(|(m, _)| atoms(m) <= 1) && q.vars().into_iter().any(is_atom) {
+                    q
+                } else {
+                    self.atom(n)
+                }
+            }
             Node::Add(_) | Node::Sub(..) => self.atom(n),
             Node::Mul(v) => {
+                // a product of two sums or more keeps them atoms (written out, they
+                // would multiply out)
+                let sum = |d: &Dag, mut x: NodeId| {
+                    while let Node::Neg(a) = d.node(x) {
+                        x = *a;
+                    }
+                    matches!(d.node(x), Node::Add(_) | Node::Sub(..))
+                };
+                let sums = v.iter().filter(|&&x| sum(&self.alg.dag, x)).count();
+                let linear = self.linear;
                 let mut acc = Poly::constant(Rat::ONE);
                 for x in v {
-                    acc = acc.mul(&self.poly(x, false)?);
+                    self.linear = linear && sums < 2;
+                    let f = self.poly(x, false);
+                    self.linear = linear;
+                    acc = acc.mul(&f?);
                 }
                 acc
             }
@@ -728,48 +770,6 @@ impl Atoms {
         d
     }
 
-    /// Node `n` expanded into a polynomial of the model's variables, `None` past
-    /// `cap` terms or through a division or root.
-    fn expand(
-        &mut self,
-        n: NodeId,
-        cap: usize,
-        memo: &mut FxHashMap<NodeId, Poly>,
-    ) -> Option<Poly> {
-        if let Some(p) = memo.get(&n) {
-            return Some(p.clone());
-        }
-        let p = match self.alg.dag.node(n).clone() {
-            Node::Const(c) => Poly::constant(c),
-            Node::Input(v) => Poly::var(v),
-            Node::Neg(a) => self.expand(a, cap, memo)?.neg(),
-            Node::Add(v) => {
-                let mut acc = Poly::zero();
-                for x in v {
-                    acc.add_assign(&self.expand(x, cap, memo)?);
-                }
-                acc
-            }
-            Node::Sub(a, b) => &self.expand(a, cap, memo)? - &self.expand(b, cap, memo)?,
-            Node::Mul(v) => {
-                let mut acc = Poly::constant(Rat::ONE);
-                for x in v {
-                    acc = acc.mul(&self.expand(x, cap, memo)?);
-                    if acc.len() > cap {
-                        return None;
-                    }
-                }
-                acc
-            }
-            Node::Div(..) | Node::Sqrt(_) => return None,
-        };
-        if p.len() > cap {
-            return None;
-        }
-        memo.insert(n, p.clone());
-        Some(p)
-    }
-
     /// Node `n` (a twist derivative) as an outer polynomial over the fixed quantities
     /// and atoms of the moving ones: its expansion collected by the monomials of the
     /// quantities that do not move (intrinsics, measurements), each cofactor (a
@@ -778,7 +778,7 @@ impl Atoms {
     fn moving_form(&mut self, n: NodeId) -> Option<Poly> {
         let syms = self.syms;
         let moving = |v: Var| matches!(syms.sym(v), Sym::R(..) | Sym::C(_));
-        let full = self.expand(n, MOVING_FORM_TERMS, &mut FxHashMap::default())?;
+        let full = expand(&self.alg.dag, n, &mut self.expanded)?;
         let mut out = Poly::zero();
         for (fixed, mp) in full.collect_by(|v| !moving(v)) {
             let (m0, c0) = mp.terms().next().map(|(m, c)| (m.clone(), *c))?;
@@ -886,7 +886,9 @@ impl TwoLevel {
             by_value: FxHashMap::default(),
             residues: Default::default(),
             polys: FxHashMap::default(),
+            expanded: FxHashMap::default(),
             derivs: FxHashMap::default(),
+            linear: true,
         };
         let one = Mono::one();
         let mut rows = Vec::new();
@@ -1011,10 +1013,17 @@ impl TwoLevel {
         }
         // the outer polynomials simplified, then each atom variable replaced by its node
         let (outer, oroots) = crate::simplify::simplify(&polys);
-        let (outer, oroots) = crate::simplify::distribute(&outer, &oroots);
         if crate::poly::take_trouble().is_some() {
             return None;
         }
+        // the outer part alone, less what distributing can save at most, against the
+        // budget (putting the atoms back only adds to it; value numbering merges the
+        // few equal nodes left, not enough to matter here)
+        if outer.ops(&oroots).total() >= budget + crate::simplify::distribute_bound(&outer, &oroots)
+        {
+            return None;
+        }
+        let (outer, oroots) = crate::simplify::distribute(&outer, &oroots);
         let mut copied: FxHashMap<NodeId, NodeId> = FxHashMap::default();
         let (dag, roots) = outer.substituted(&oroots, |to, v| {
             if is_atom(v) {
@@ -1026,6 +1035,43 @@ impl TwoLevel {
         });
         Some(function(kind, &dag, &roots))
     }
+}
+
+/// Node `n` of `dag` expanded into a polynomial of the model's variables (memoized in
+/// `memo`), `None` past [`MOVING_FORM_TERMS`] terms or through a division or root.
+fn expand(dag: &Dag, n: NodeId, memo: &mut FxHashMap<NodeId, Option<Poly>>) -> Option<Poly> {
+    if let Some(p) = memo.get(&n) {
+        return p.clone();
+    }
+    let p = (|| {
+        let p = match dag.node(n) {
+            Node::Const(c) => Poly::constant(*c),
+            Node::Input(v) => Poly::var(*v),
+            Node::Neg(a) => expand(dag, *a, memo)?.neg(),
+            Node::Add(v) => {
+                let mut acc = Poly::zero();
+                for &x in v {
+                    acc.add_assign(&expand(dag, x, memo)?);
+                }
+                acc
+            }
+            Node::Sub(a, b) => &expand(dag, *a, memo)? - &expand(dag, *b, memo)?,
+            Node::Mul(v) => {
+                let mut acc = Poly::constant(Rat::ONE);
+                for &x in v {
+                    acc = acc.mul(&expand(dag, x, memo)?);
+                    if acc.len() > MOVING_FORM_TERMS {
+                        return None;
+                    }
+                }
+                acc
+            }
+            Node::Div(..) | Node::Sqrt(_) => return None,
+        };
+        (p.len() <= MOVING_FORM_TERMS).then_some(p)
+    })();
+    memo.insert(n, p.clone());
+    p
 }
 
 /// Copies node `n` of `from` (and what it needs) into `to`.

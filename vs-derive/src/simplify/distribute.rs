@@ -7,9 +7,10 @@
 //! in many entries, `c·S_b` computed once and shared is cheaper: the multiplication by
 //! `c` then happens once per shared sum instead of once per entry. Whether it is
 //! cheaper depends on how often each `c·S` recurs across all outputs, which one
-//! polynomial's Horner cannot see; this pass decides it on the whole DAG, one input
-//! variable `c` at a time (every site of `c` rewritten, kept only if the exact
-//! operation count of all roots goes down).
+//! polynomial's Horner cannot see; this pass decides it on the whole DAG: for each
+//! input variable `c`, the sites whose products `c·S` enough other sites share (an
+//! estimate), all of them rewritten in one rebuild, kept only if the exact operation
+//! count of all roots goes down (else one variable at a time, the first that pays).
 use crate::expr::{Dag, Node, NodeId};
 use crate::poly::Var;
 
@@ -18,24 +19,62 @@ use crate::poly::Var;
 pub(crate) fn distribute(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
     let (mut dag, mut roots) = dag.restricted(roots);
     let mut best = dag.ops(&roots).total();
-    for _round in 0..2 {
-        let mut changed = false;
-        for v in candidates(&dag, &roots) {
-            let sites = chosen_sites(&dag, &roots, v);
-            if sites.is_empty() {
-                continue;
-            }
-            let (d, r) = rewrite(&dag, &roots, &sites);
-            let ops = d.ops(&r).total();
-            if ops < best {
-                (dag, roots, best, changed) = (d, r, ops, true);
-            }
+    let mut keep = |d: Dag, r: Vec<NodeId>, dag: &mut Dag, roots: &mut Vec<NodeId>| {
+        let ops = d.ops(&r).total();
+        let better = ops < best;
+        if better {
+            (*dag, *roots, best) = (d, r, ops);
         }
-        if !changed {
+        better
+    };
+    // every variable's chosen sites in one rebuild, twice (a pushed factor can make
+    // new sites); where that does not pay, one variable at a time
+    let mut all_paid = false;
+    for _round in 0..2 {
+        let mut sites: Vec<NodeId> = sites_by_var(&dag, &roots)
+            .into_values()
+            .flat_map(chosen)
+            .collect();
+        sites.sort_unstable();
+        if sites.is_empty() {
+            break;
+        }
+        let (d, r) = rewrite(&dag, &roots, &sites);
+        if !keep(d, r, &mut dag, &mut roots) {
+            break;
+        }
+        all_paid = true;
+    }
+    if !all_paid {
+        // after a rewrite the sites are found again in the new DAG, from the next
+        // variable on
+        let mut from: Var = 0;
+        'vars: loop {
+            let by_var = sites_by_var(&dag, &roots);
+            for (&v, sites) in by_var.range(from..) {
+                let sites = chosen(sites.clone());
+                if sites.is_empty() {
+                    continue;
+                }
+                let (d, r) = rewrite(&dag, &roots, &sites);
+                if keep(d, r, &mut dag, &mut roots) {
+                    from = v + 1;
+                    continue 'vars;
+                }
+            }
             break;
         }
     }
     (dag, roots)
+}
+
+/// The most that [`distribute`] can save on this DAG: each site `c·A` saves at most
+/// its one multiplication (one round; a second round is rare and small).
+pub(crate) fn distribute_bound(dag: &Dag, roots: &[NodeId]) -> usize {
+    dag.reachable(roots)
+        .into_iter()
+        .filter(|&id| site(dag, id).is_some())
+        .count()
 }
 
 /// Is `n` a sum (the `A` of a site `c·A`)?
@@ -43,16 +82,23 @@ fn is_sum(dag: &Dag, n: NodeId) -> bool {
     matches!(dag.node(n), Node::Add(_) | Node::Sub(..))
 }
 
-/// The input variables `c` of the sites `c·A` (a product of an input and a sum).
-fn candidates(dag: &Dag, roots: &[NodeId]) -> Vec<Var> {
-    let mut vars: Vec<Var> = dag
-        .reachable(roots)
-        .into_iter()
-        .filter_map(|id| site(dag, id).map(|(v, _, _)| v))
-        .collect();
-    vars.sort_unstable();
-    vars.dedup();
-    vars
+/// A site `c·A` (its node) and the nodes that `c` would multiply in it
+/// ([`target`]), deduplicated.
+type Site = (NodeId, Vec<NodeId>);
+
+/// The sites `c·A` (a product of an input `c` and a sum `A`) reachable from `roots`,
+/// by variable `c`, in id order.
+fn sites_by_var(dag: &Dag, roots: &[NodeId]) -> std::collections::BTreeMap<Var, Vec<Site>> {
+    let mut by_var: std::collections::BTreeMap<Var, Vec<Site>> = Default::default();
+    for id in dag.reachable(roots) {
+        if let Some((c, _, a)) = site(dag, id) {
+            let mut ts: Vec<NodeId> = terms(dag, a).into_iter().map(|t| target(dag, t)).collect();
+            ts.sort_unstable();
+            ts.dedup();
+            by_var.entry(c).or_default().push((id, ts));
+        }
+    }
+    by_var
 }
 
 /// `(c, c's node, A)` if node `id` is `c·A` with `c` an input and `A` a sum.
@@ -95,25 +141,11 @@ fn terms(dag: &Dag, a: NodeId) -> Vec<NodeId> {
     }
 }
 
-/// The sites of `v` worth rewriting: each saves its multiplication by `c` and shares
-/// the cost of the products `c·S` it needs with the other chosen sites that need
-/// them; a site whose share is a whole multiplication or more is dropped, until none
-/// is.
-fn chosen_sites(dag: &Dag, roots: &[NodeId], v: Var) -> Vec<NodeId> {
-    let mut sites: Vec<(NodeId, Vec<NodeId>)> = dag
-        .reachable(roots)
-        .into_iter()
-        .filter_map(|id| match site(dag, id) {
-            Some((c, _, a)) if c == v => {
-                let mut ts: Vec<NodeId> =
-                    terms(dag, a).into_iter().map(|t| target(dag, t)).collect();
-                ts.sort_unstable();
-                ts.dedup();
-                Some((id, ts))
-            }
-            _ => None,
-        })
-        .collect();
+/// The sites of one variable `c` worth rewriting: each saves its multiplication by
+/// `c` and shares the cost of the products `c·S` it needs with the other chosen sites
+/// that need them; a site whose share is a whole multiplication or more is dropped,
+/// until none is. Their node ids, in order.
+fn chosen(mut sites: Vec<Site>) -> Vec<NodeId> {
     loop {
         let mut uses: rustc_hash::FxHashMap<NodeId, usize> = Default::default();
         for (_, ts) in &sites {

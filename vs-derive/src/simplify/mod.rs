@@ -59,7 +59,7 @@ pub(crate) mod testdata;
 #[cfg(test)]
 mod tests;
 
-pub(crate) use distribute::distribute;
+pub(crate) use distribute::{distribute, distribute_bound};
 pub use saturate::EggStats;
 
 use crate::expr::{Dag, NodeId, Ops};
