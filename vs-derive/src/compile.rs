@@ -313,6 +313,45 @@ fn regressor(
     })
 }
 
+/// `y_c` in the two-level form ([`crate::factored::TwoLevel`]) without simplifying
+/// eq. 16's form, when eq. 16's polynomials have more than [`EXPANDED_TERMS_PER_OP`]
+/// times as many terms as the two-level form has operations (simplified, they have had
+/// at least a fifth as many operations as terms on every built-in, centroid's raw form
+/// the fewest with 804 for 3 453, so they would be larger) and it computes the
+/// expanded polynomials at random points. angle_persp: 4 816 terms against 826
+/// operations, where eq. 16's form took a quarter of the feature's generation time for
+/// 2 803 operations. Otherwise `Err` with the two-level form for the caller to
+/// compare with the others (`Err(None)` for another kind or without the form).
+fn two_level_first(
+    two_level: &Option<crate::factored::TwoLevel>,
+    kind: FunctionKind,
+    weighted: &[Vec<Poly>],
+    polys: &[Poly],
+) -> std::result::Result<Function, Option<Option<Function>>> {
+    let two_level = match two_level {
+        Some(t) if kind == FunctionKind::YC => t,
+        _ => return Err(None),
+    };
+    let f = two_level.function(kind, usize::MAX);
+    let terms: usize = weighted.iter().flatten().map(Poly::len).sum();
+    match f {
+        Some(f) if f.ops.total() * EXPANDED_TERMS_PER_OP < terms => {
+            let eval_polys = |val: &dyn Fn(Var) -> f64| polys.iter().map(|p| p.eval(val)).collect();
+            if same_values(&|val| f.eval(val), &eval_polys) {
+                return Ok(Function {
+                    polys: Some(polys.to_vec()),
+                    ..f
+                });
+            }
+            Err(None)
+        }
+        f => Err(Some(f)),
+    }
+}
+
+/// See [`two_level_first`].
+const EXPANDED_TERMS_PER_OP: usize = 5;
+
 /// Largest number of expression nodes of one simplified function. The built-in
 /// features need at most 2 945 (angle_persp's `y_c`; `limits_have_margin_on_the_builtins`
 /// in `tests/it/limits.rs`), over 300× less; a function this large would be a
@@ -361,6 +400,12 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     type Job = std::result::Result<Function, crate::error::Detached>;
     let best = |(kind, polys): (FunctionKind, Vec<Poly>)| -> (Job, usize) {
         let f = (|| {
+            // y_c's two-level form first: where it is far smaller, eq. 16's form is
+            // not simplified at all
+            let two_yc = match two_level_first(&two_level, kind, &d.y_c_weighted, &polys) {
+                Ok(f) => return Ok(f),
+                Err(two) => two,
+            };
             let expanded = if kind == F::YC {
                 regressor(name, &m.syms, &d.y_c_weighted, polys)?
             } else {
@@ -388,7 +433,10 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
                     .and_then(|f| crate::factored::reverse(f, kind)),
             );
             let budget = direct.ops.total();
-            let two = two_level.as_ref().and_then(|t| t.function(kind, budget));
+            let two = match two_yc {
+                Some(two) => two,
+                None => two_level.as_ref().and_then(|t| t.function(kind, budget)),
+            };
             Ok(smaller(direct, two))
         })()
         .map_err(Error::detach);

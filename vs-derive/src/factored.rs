@@ -1012,6 +1012,28 @@ impl TwoLevel {
             return None;
         }
         // the outer polynomials simplified, then each atom variable replaced by its node
+        // Horner takes the variable in the most terms first, ties by smallest index. In
+        // Y_c the atoms (twist derivatives of the definition's sums) go first, so that
+        // what is left of an entry is a cofactor over the other atoms that the entries
+        // of one column index share: renumbered below the model's variables for the
+        // simplifier (angle_persp y_c 969 → 826; a_c, w_zeta and angle's y_c are
+        // smaller in the model's order)
+        let atoms_first = kind == FunctionKind::YC;
+        let n_atoms = at.nodes.len() as Var;
+        let polys: Vec<Poly> = if atoms_first {
+            let renamed = |v: Var| {
+                if is_atom(v) {
+                    v - ATOM_BASE
+                } else if v < ATOM_BASE {
+                    v + n_atoms
+                } else {
+                    v
+                }
+            };
+            polys.iter().map(|p| p.renamed(renamed)).collect()
+        } else {
+            polys
+        };
         let (outer, oroots) = crate::simplify::simplify(&polys);
         if crate::poly::take_trouble().is_some() {
             return None;
@@ -1019,13 +1041,19 @@ impl TwoLevel {
         // the outer part alone, less what distributing can save at most, against the
         // budget (putting the atoms back only adds to it; value numbering merges the
         // few equal nodes left, not enough to matter here)
-        if outer.ops(&oroots).total() >= budget + crate::simplify::distribute_bound(&outer, &oroots)
+        if outer.ops(&oroots).total()
+            >= budget.saturating_add(crate::simplify::distribute_bound(&outer, &oroots))
         {
             return None;
         }
         let (outer, oroots) = crate::simplify::distribute(&outer, &oroots);
         let mut copied: FxHashMap<NodeId, NodeId> = FxHashMap::default();
         let (dag, roots) = outer.substituted(&oroots, |to, v| {
+            let v = match atoms_first {
+                true if v < n_atoms => v + ATOM_BASE,
+                true if v < ATOM_BASE + n_atoms => return Some(to.input(v - n_atoms)),
+                _ => v,
+            };
             if is_atom(v) {
                 let n = at.nodes[(v - ATOM_BASE) as usize];
                 Some(copy_into(&at.alg.dag, n, to, &mut copied))

@@ -371,6 +371,19 @@ impl Poly {
         out.retain(|(_, c)| !c.is_zero());
         Poly { terms: out }
     }
+    /// The polynomial with each variable `v` renamed `f(v)`; `f` must be one-to-one.
+    pub fn renamed(&self, f: impl Fn(Var) -> Var) -> Poly {
+        let terms = self
+            .terms
+            .iter()
+            .map(|(m, c)| {
+                let mut vs: Vec<(Var, u32)> = m.0.iter().map(|&(v, e)| (f(v), e)).collect();
+                vs.sort_unstable();
+                (Mono(vs), *c)
+            })
+            .collect();
+        Poly::from_terms(terms)
+    }
     /// Number of terms.
     pub fn len(&self) -> usize {
         self.terms.len()
