@@ -353,9 +353,9 @@ fn two_level_first(
 const EXPANDED_TERMS_PER_OP: usize = 5;
 
 /// Largest number of expression nodes of one simplified function. The built-in
-/// features need at most 2 945 (angle_persp's `y_c`; `limits_have_margin_on_the_builtins`
-/// in `tests/it/limits.rs`), over 300× less; a function this large would be a
-/// source file of tens of megabytes.
+/// features need at most 915 (angle_persp; `limits_have_margin_on_the_builtins` in
+/// `vs-derive/tests/it/limits.rs` prints them), over 1000× less; a function this large
+/// would be a source file of tens of megabytes.
 pub const MAX_DAG_NODES: usize = 1_000_000;
 
 /// Simplify every function of a feature.
@@ -537,7 +537,7 @@ mod tests {
     /// polynomials lose (angle_persp: `w_zeta` 839 operations expanded and simplified,
     /// about 250 factored; `z_hat` 614 against about 180; `a_c` 1296 against about 560
     /// and `dz_dxi` 1257 against about 350, both by reverse accumulation
-    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 970), and `w_zeta` for
+    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 830), and `w_zeta` for
     /// line.
     #[test]
     fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
@@ -611,7 +611,7 @@ mod tests {
             (FunctionKind::ZHat, 250, 550),
             (FunctionKind::AC, 650, 1200),
             (FunctionKind::DzDxi, 450, 1200),
-            (FunctionKind::YC, 1100, 2800),
+            (FunctionKind::YC, 950, 2800),
         ] {
             let (o, e) = persp(k);
             assert!(o < ours && e > expanded, "angle_persp {k}: {o} against {e}");

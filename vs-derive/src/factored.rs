@@ -22,9 +22,12 @@
 //!   the z component of the moment column that ω_x rotates into view) instead of being
 //!   two unrelated atoms: angle_persp `y_c` 1311 → 997. The existing simplifier
 //!   (Horner and CSE) then runs on these small outer polynomials, where it finds
-//!   `Σ_j dα_j (Σ_k β_k θ_jk)`; [`crate::simplify::distribute`] moves a factor that
-//!   Horner took out of every entry into the shared sums it multiplies (997 → 969),
-//!   and the atoms' expressions are put back.
+//!   `Σ_j dα_j (Σ_k β_k θ_jk)` (in `y_c` with the atoms taking Horner's ties before
+//!   the model's variables: 969 → 826); [`crate::simplify::distribute`] moves a
+//!   factor that Horner took out of every entry into the shared sums it multiplies
+//!   (997 → 969), and the atoms' expressions are put back. A sum that is the only sum
+//!   of its product and a linear combination of atoms is written as that combination
+//!   ([`Atoms::poly`]: centroid `y_c` 812 → 703).
 // Index loops mirror the math (rows i, twist directions j, θ entries k).
 #![allow(clippy::needless_range_loop)]
 

@@ -22,7 +22,7 @@ use std::fmt;
 /// Largest number of terms a product of two polynomials may have before the
 /// generator stops (the bound `len(a) · len(b)`, checked before multiplying;
 /// also the largest sum). The built-in features reach at most 1 684
-/// (angle_persp; `limits_have_margin_on_the_builtins` in `tests/it/limits.rs`
+/// (angle_persp; `limits_have_margin_on_the_builtins` in `vs-derive/tests/it/limits.rs`
 /// prints them all), so 200 000 leaves a margin of over 100× and stops a
 /// runaway expansion within seconds.
 pub const MAX_TERMS: usize = 200_000;
