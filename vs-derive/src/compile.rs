@@ -616,6 +616,22 @@ mod tests {
             let (o, e) = persp(k);
             assert!(o < ours && e > expanded, "angle_persp {k}: {o} against {e}");
         }
+        // centroid's a_c and y_c from the two-level form with K R's combinations written
+        // out (`factored::Atoms::poly`): 469 and 703 operations, 554 and 812 without
+        let centroid = |k: FunctionKind| {
+            factored
+                .iter()
+                .find(|f| f.0 == "centroid" && f.1 == Parameterization::Reduced && f.2 == k)
+                .map(|f| f.3)
+        };
+        assert!(
+            centroid(FunctionKind::AC).is_some_and(|o| o < 520),
+            "{factored:?}"
+        );
+        assert!(
+            centroid(FunctionKind::YC).is_some_and(|o| o < 760),
+            "{factored:?}"
+        );
     }
 
     /// `a_c` and `dz_dxi` by reverse accumulation on the coefficient DAG

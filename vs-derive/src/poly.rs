@@ -372,6 +372,15 @@ impl Poly {
         Poly { terms: out }
     }
     /// The polynomial with each variable `v` renamed `f(v)`; `f` must be one-to-one.
+    ///
+    /// ```
+    /// use vs_derive::poly::Poly;
+    /// let (x, y) = (Poly::var(0), Poly::var(1));
+    /// let p = &x.mul(&y.pow(2)) - &x; // x·y² − x
+    /// let swapped = p.renamed(|v| 1 - v); // y·x² − y
+    /// assert_eq!(swapped, &y.mul(&x.pow(2)) - &y);
+    /// assert_eq!(swapped.renamed(|v| 1 - v), p);
+    /// ```
     pub fn renamed(&self, f: impl Fn(Var) -> Var) -> Poly {
         let terms = self
             .terms
