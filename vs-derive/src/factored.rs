@@ -1014,7 +1014,6 @@ impl TwoLevel {
         if used.is_empty() || at.alg.dag.ops(&used).total() >= budget {
             return None;
         }
-        // the outer polynomials simplified, then each atom variable replaced by its node
         // Horner takes the variable in the most terms first, ties by smallest index. In
         // Y_c the atoms (twist derivatives of the definition's sums) go first, so that
         // what is left of an entry is a cofactor over the other atoms that the entries
@@ -1037,6 +1036,7 @@ impl TwoLevel {
         } else {
             polys
         };
+        // the outer polynomials simplified, then each atom variable replaced by its node
         let (outer, oroots) = crate::simplify::simplify(&polys);
         if crate::poly::take_trouble().is_some() {
             return None;
