@@ -539,6 +539,30 @@ mod tests {
     /// and `dz_dxi` 1257 against about 350, both by reverse accumulation
     /// ([`crate::factored::reverse`]); `y_c` 2928 against about 830), and `w_zeta` for
     /// line.
+    /// The premise of [`two_level_first`]: simplified, eq. 16's form of `y_c` has at
+    /// least 1 / [`EXPANDED_TERMS_PER_OP`] as many operations as terms on every
+    /// built-in, raw and reduced (so where the two-level form has fewer operations than
+    /// that, eq. 16's form cannot win). A feature that breaks it fails here.
+    #[test]
+    fn eq16_form_has_a_fifth_as_many_operations_as_terms() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        for name in BUILTINS {
+            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
+            for param in [Parameterization::Raw, Parameterization::Reduced] {
+                let a = crate::analyze_str_with(&src, None, param).unwrap();
+                let w = a.derived.y_c_weighted.concat();
+                let terms: usize = w.iter().map(Poly::len).sum();
+                let f =
+                    poly_function(name, FunctionKind::YC, FunctionKind::YC.inputs(), w).unwrap();
+                let ops = f.ops.total();
+                assert!(
+                    ops * EXPANDED_TERMS_PER_OP >= terms,
+                    "{name} {param:?}: {ops} operations for {terms} terms"
+                );
+            }
+        }
+    }
+
     #[test]
     fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
