@@ -68,7 +68,7 @@ SF_WHY = (
     "least 16 more, so about 64 is the floor, above 0.7 × 80 = 56; line (85 against 99) "
     "gets to 70 only with R(c × w) = (Rc) × (Rw), an identity of rotations that the "
     "generated code does not assume (it stays exact for any R, docs/generator.md), and "
-    "0.7 × 99 = 69; angle, angle_persp, centroid and area_paper's θ_b are within 0.77–1.0 "
+    "0.7 × 99 = 69; angle, angle_persp, centroid and area_paper's θ_b are within 0.76–1.0 "
     "of sympy, each entry a short product of shared factors. The big functions (a_c, "
     "dz_dxi, y_c) are at 0.19–0.53 of sympy: the total is theirs")
 BEGIN, END = "<!-- peers:begin -->", "<!-- peers:end -->"
