@@ -432,6 +432,12 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
                     .as_ref()
                     .and_then(|f| crate::factored::reverse(f, kind)),
             );
+            let direct = smaller(
+                direct,
+                factored
+                    .as_ref()
+                    .and_then(|f| crate::factored::bilinear(f, kind)),
+            );
             let budget = direct.ops.total();
             let two = match two_yc {
                 Some(two) => two,
@@ -746,5 +752,41 @@ mod tests {
         let a = analysis("centroid");
         let input = crate::factored::Input::of(&a).unwrap();
         assert!(crate::factored::adjoint(&input, FunctionKind::WZeta).is_none());
+    }
+
+    /// `w_zeta` Jacobian first ([`crate::factored::bilinear`]): for angle_persp (θ the
+    /// products of two lines' coordinates, raw and reduced) it equals the expanded
+    /// polynomials at random points and is smaller than the forms from the coefficients
+    /// and by reverse accumulation (233 and 288 raw θ before it; 198 with it); for line
+    /// (θ is λ) and centroid (θ of degree 3) there is none.
+    #[test]
+    fn bilinear_w_zeta_jacobian_first() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        let analysis = |name: &str, param| {
+            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
+            crate::analyze_str_with(&src, None, param).unwrap()
+        };
+        for param in [Parameterization::Raw, Parameterization::Reduced] {
+            let a = analysis("angle_persp", param);
+            let input = crate::factored::Input::of(&a).unwrap();
+            let bil = crate::factored::bilinear(&input, FunctionKind::WZeta).unwrap();
+            assert!(crate::factored::bilinear(&input, FunctionKind::ZHat).is_none());
+            let mut wz = a.derived.w.concat();
+            wz.extend(a.derived.zeta.iter().cloned());
+            let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
+            assert!(same_values(&|val| bil.eval(val), &eval_polys), "{param:?}");
+            let direct = crate::factored::direct(&input, FunctionKind::WZeta).unwrap();
+            let adj = crate::factored::adjoint(&input, FunctionKind::WZeta).unwrap();
+            let (n, d, r) = (bil.ops.total(), direct.ops.total(), adj.ops.total());
+            assert!(
+                n < d.min(r) && n <= 200,
+                "{param:?}: bilinear {n}, direct {d}, adjoint {r}"
+            );
+        }
+        for name in ["line", "centroid"] {
+            let a = analysis(name, Parameterization::Raw);
+            let input = crate::factored::Input::of(&a).unwrap();
+            assert!(crate::factored::bilinear(&input, FunctionKind::WZeta).is_none());
+        }
     }
 }

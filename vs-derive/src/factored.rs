@@ -52,6 +52,8 @@ pub(crate) struct Input<'a> {
     theta: &'a [Mono],
     /// The rows with λ as inputs, nothing expanded ([`adjoint`]).
     lambda: Option<&'a crate::model::LambdaRows>,
+    /// The declared parameter of each λ component (index into λ).
+    param_of: Vec<usize>,
 }
 
 impl<'a> Input<'a> {
@@ -68,6 +70,12 @@ impl<'a> Input<'a> {
             rows: f.rows.iter().map(|r| (&r.p, &r.z)).collect(),
             theta: &analysis.derived.theta,
             lambda: m.lambda.as_ref().filter(|l| l.rows.len() == m.rows.len()),
+            param_of: m
+                .params
+                .iter()
+                .enumerate()
+                .flat_map(|(i, p)| std::iter::repeat_n(i, p.kind.component_names().len()))
+                .collect(),
         })
     }
 
@@ -179,19 +187,13 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         dag: lam.dag.clone(),
     };
     let zero = alg.constant(Rat::ZERO);
-    let minus_one = alg.constant(Rat::int(-1));
     let half = alg.constant(Rat::new(1, 2));
     let mut roots = Vec::new();
     let mut terms: Vec<Vec<NodeId>> = vec![Vec::new(); n0];
     let mut grad: FxHashMap<Var, NodeId> = FxHashMap::default();
     let mut lam_ops = LambdaOps::default();
-    for (i, &(p, z)) in lam.rows.iter().enumerate() {
-        let y = alg.sym(Sym::Y(i));
-        terms.iter_mut().for_each(Vec::clear);
-        grad.clear();
-        terms[z].push(y);
-        terms[p].push(minus_one);
-        accumulate(&mut alg, &lam.dag, &dep, &mut terms, &mut grad)?;
+    for i in 0..lam.rows.len() {
+        row_adjoint(&mut alg, lam, i, &dep, None, &mut terms, &mut grad)?;
         for f in &factors {
             let g = grad.get(&f[0]).copied().unwrap_or(zero);
             let w = match f[..] {
@@ -210,7 +212,139 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
             roots.push(w);
         }
     }
-    // ζ_i = y_i γ_i − ς_i from the coefficients
+    push_zeta(input, &mut alg, &mut roots);
+    Some(function(kind, &alg.dag, &roots))
+}
+
+/// `w_zeta` of a feature whose θ monomials are all products `λ_a λ_b` of a component
+/// of one parameter P and one of another Q, *Jacobian first*: `W_ab = Σ_u (∂u/∂λ_a)
+/// (∂ū/∂λ_b)` at λ = 0, over a cut of the definition's DAG between P and the rest
+/// (nodes that depend on P and not on Q, used by a node that depends on Q; a cut node
+/// is dropped where the nodes below it that P reaches are in the cut already, so the
+/// cut is as low as that makes it smaller). `ū` is the adjoint of `s_i = y_i z_i − p_i`
+/// at u, carried back from s once per row and no further than the cut. For
+/// angle_persp the cut is the two components of `a = xy(K⁻ᵀ m₁)`, `∂u/∂λ_a` the
+/// columns `A_a`, and `W_ab = A_a · (y (ν2ᵀA_b) ν1 − A_b)`, a 2-vector per b and a dot
+/// product per entry, where [`direct`] computes `y α_a β_b − A_a·A_b` per entry and
+/// [`adjoint`] carries each b's vector back through K⁻ᵀ, Rᵀ and `c × ·`. Exact: s
+/// depends on P only through the cut, and a cut node does not depend on Q, so
+/// `∂²s/∂λ_a∂λ_b = Σ_u ∂u/∂λ_a ∂ū/∂λ_b`. `ζ_i = y_i γ_i − ς_i` as in [`direct`].
+/// `None` for another kind, another θ, or a division or a root on the way.
+pub(crate) fn bilinear(input: &Input, kind: FunctionKind) -> Option<Function> {
+    use crate::model::{Algebra, DagAlg};
+    if kind != FunctionKind::WZeta {
+        return None;
+    }
+    let lam = input.lambda?;
+    let syms = input.syms;
+    let param = |v: Var| match syms.sym(v) {
+        Sym::Lambda(i) => input.param_of.get(i).copied(),
+        _ => None,
+    };
+    // θ's monomials as (a, b), a of P and b of Q, the same P and Q for all
+    let pairs: Vec<(Var, Var)> = input
+        .theta
+        .iter()
+        .map(|m| match m.0[..] {
+            [(a, 1), (b, 1)] => Some((a, b)),
+            _ => None,
+        })
+        .collect::<Option<_>>()?;
+    let (pp, pq) = (param(pairs.first()?.0)?, param(pairs.first()?.1)?);
+    if pp == pq
+        || pairs
+            .iter()
+            .any(|&(a, b)| param(a) != Some(pp) || param(b) != Some(pq))
+    {
+        return None;
+    }
+    let dag = &lam.dag;
+    let dep = depends(dag, |v| syms.is_lambda(v));
+    let dep_p = depends(dag, |v| param(v) == Some(pp));
+    let dep_q = depends(dag, |v| param(v) == Some(pq));
+    let p_only = |n: NodeId| dep_p[n] && !dep_q[n];
+    let mut cut = vec![false; dag.len()];
+    for (n, node) in dag.nodes().iter().enumerate() {
+        if !p_only(n) {
+            node.operands()
+                .filter(|&o| p_only(o))
+                .for_each(|o| cut[o] = true);
+        }
+    }
+    for &(p, z) in &lam.rows {
+        for r in [p, z] {
+            if p_only(r) {
+                return None;
+            }
+        }
+    }
+    // lowered: a cut node whose P-dependent operands reach the cut on every path
+    for n in (0..dag.len()).rev() {
+        if cut[n] && reaches_only(dag, n, &cut, &dep_p) {
+            cut[n] = false;
+        }
+    }
+    let n0 = dag.len();
+    let mut alg = DagAlg {
+        syms,
+        dag: dag.clone(),
+    };
+    let zero = alg.constant(Rat::ZERO);
+    let mut roots = Vec::new();
+    let mut terms: Vec<Vec<NodeId>> = vec![Vec::new(); n0];
+    let mut grad: FxHashMap<Var, NodeId> = FxHashMap::default();
+    let mut lam_ops = LambdaOps::default();
+    let cut_nodes: Vec<NodeId> = (0..n0).filter(|&n| cut[n]).collect();
+    for i in 0..lam.rows.len() {
+        row_adjoint(&mut alg, lam, i, &dep, Some(&cut), &mut terms, &mut grad)?;
+        for &(a, b) in &pairs {
+            let mut w = zero;
+            for &u in &cut_nodes {
+                let Some(&ub) = grad.get(&(Var::MAX - u as Var)) else {
+                    continue;
+                };
+                let du = lam_ops.d(&mut alg, u, a)?;
+                let du = lam_ops.at_zero(&mut alg, du);
+                let dub = lam_ops.d(&mut alg, ub, b)?;
+                let dub = lam_ops.at_zero(&mut alg, dub);
+                let t = alg.mul(&du, &dub);
+                w = alg.add(&w, &t);
+            }
+            roots.push(w);
+        }
+    }
+    push_zeta(input, &mut alg, &mut roots);
+    Some(function(kind, &alg.dag, &roots))
+}
+
+/// The adjoint of row i's `s_i = y_i z_i − p_i` carried back over `lam`'s DAG
+/// ([`accumulate_to`], stopping at `stop`), the adjoints of the inputs (and stops) in
+/// `grad`.
+fn row_adjoint(
+    alg: &mut crate::model::DagAlg,
+    lam: &crate::model::LambdaRows,
+    i: usize,
+    dep: &[bool],
+    stop: Option<&[bool]>,
+    terms: &mut [Vec<NodeId>],
+    grad: &mut FxHashMap<Var, NodeId>,
+) -> Option<()> {
+    use crate::model::Algebra;
+    let (p, z) = lam.rows[i];
+    let y = alg.sym(Sym::Y(i));
+    let minus_one = alg.constant(Rat::int(-1));
+    terms.iter_mut().for_each(Vec::clear);
+    grad.clear();
+    terms[z].push(y);
+    terms[p].push(minus_one);
+    accumulate_to(alg, &lam.dag, dep, stop, terms, grad)
+}
+
+/// `ζ_i = y_i γ_i − ς_i` of every row, from the coefficients (copied into `alg`),
+/// appended to `roots`.
+fn push_zeta(input: &Input, alg: &mut crate::model::DagAlg, roots: &mut Vec<NodeId>) {
+    use crate::model::Algebra;
+    let zero = alg.constant(Rat::ZERO);
     let mut copied = FxHashMap::default();
     let one = Mono::one();
     for (i, (p, z)) in input.rows.iter().enumerate() {
@@ -221,7 +355,23 @@ pub(crate) fn adjoint(input: &Input, kind: FunctionKind) -> Option<Function> {
         let yg = gamma.map_or(zero, |g| alg.mul(&y, &g));
         roots.push(varsigma.map_or(yg, |v| alg.sub(&yg, &v)));
     }
-    Some(function(kind, &alg.dag, &roots))
+}
+
+/// Whether every path from node `n` down through nodes that `dep` marks meets a node
+/// `cut` marks before it reaches an input (n itself not counted).
+fn reaches_only(dag: &Dag, n: NodeId, cut: &[bool], dep: &[bool]) -> bool {
+    let mut stack: Vec<NodeId> = dag.operands(n).filter(|&o| dep[o]).collect();
+    let mut seen = FxHashMap::default();
+    while let Some(m) = stack.pop() {
+        if cut[m] || seen.insert(m, ()).is_some() {
+            continue;
+        }
+        if matches!(dag.node(m), Node::Input(_)) {
+            return false;
+        }
+        stack.extend(dag.operands(m).filter(|&o| dep[o]));
+    }
+    true
 }
 
 /// Forward derivatives along a λ variable and the value at λ = 0 of nodes of a
@@ -353,6 +503,19 @@ fn accumulate(
     terms: &mut [Vec<NodeId>],
     grad: &mut FxHashMap<Var, NodeId>,
 ) -> Option<()> {
+    accumulate_to(alg, src, dep, None, terms, grad)
+}
+
+/// [`accumulate`], stopping at the nodes `stop` marks: their adjoints are put in `grad`
+/// under `Var::MAX − n` (node n) and carried no further.
+fn accumulate_to(
+    alg: &mut crate::model::DagAlg,
+    src: &Dag,
+    dep: &[bool],
+    stop: Option<&[bool]>,
+    terms: &mut [Vec<NodeId>],
+    grad: &mut FxHashMap<Var, NodeId>,
+) -> Option<()> {
     use crate::model::Algebra;
     for n in (0..dep.len()).rev() {
         if terms[n].is_empty() || !dep[n] {
@@ -362,6 +525,10 @@ fn accumulate(
         let mut t = std::mem::take(&mut terms[n]);
         t.sort_by_key(|&x| matches!(alg.dag.node(x), Node::Neg(_)));
         let a = t[1..].iter().fold(t[0], |acc, x| alg.add(&acc, x));
+        if stop.is_some_and(|s| s[n]) {
+            grad.insert(Var::MAX - n as Var, a);
+            continue;
+        }
         match src.node(n) {
             Node::Input(v) => {
                 grad.insert(*v, a);
