@@ -6,6 +6,9 @@
 //!
 //! - `z_hat`, `w_zeta`: built directly on the coefficient DAG (`ẑ = η θ + γ`,
 //!   `W = y η − ξ`, `ζ = y γ − ς`).
+//! - `w_zeta` of a feature whose θ is the products of two parameters' components, also
+//!   Jacobian first over a cut of the definition's DAG ([`bilinear`]: `W_ab = A_a ·
+//!   X_b` for angle_persp).
 //! - `w_zeta` of a feature whose θ is λ itself, also by reverse accumulation on the
 //!   definition's own expressions ([`adjoint`]: `W_i = ∂(y_i z_i − p_i)/∂λ`, each row's
 //!   adjoint carried back once through the definition's linear maps and shared by the
