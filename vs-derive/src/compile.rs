@@ -313,40 +313,18 @@ fn regressor(
     })
 }
 
-/// `y_c` in the two-level form ([`crate::factored::TwoLevel`]) without simplifying
-/// eq. 16's form, when eq. 16's polynomials have more than [`EXPANDED_TERMS_PER_OP`]
-/// times as many terms as the two-level form has operations (simplified, they have had
-/// at least a fifth as many operations as terms on every built-in, centroid's raw form
-/// the fewest with 804 for 3 453, so they would be larger) and it computes the
-/// expanded polynomials at random points. angle_persp: 4 816 terms against 826
-/// operations, where eq. 16's form took a quarter of the feature's generation time for
-/// 2 803 operations. Otherwise `Err` with the two-level form for the caller to
-/// compare with the others (`Err(None)` for another kind or without the form).
-fn two_level_first(
-    two_level: &Option<crate::factored::TwoLevel>,
-    kind: FunctionKind,
-    weighted: &[Vec<Poly>],
-    polys: &[Poly],
-) -> std::result::Result<Function, Option<Option<Function>>> {
-    let two_level = match two_level {
-        Some(t) if kind == FunctionKind::YC => t,
-        _ => return Err(None),
-    };
-    let f = two_level.function(kind, usize::MAX);
+/// Whether `y_c`'s two-level form `f` ([`crate::factored::TwoLevel`]) can be kept
+/// without simplifying eq. 16's form at all: eq. 16's polynomials `weighted` have more
+/// than [`EXPANDED_TERMS_PER_OP`] times as many terms as `f` has operations
+/// (simplified, they have had at least a fifth as many operations as terms on every
+/// built-in, centroid's raw form the fewest with 804 for 3 453, so they would be
+/// larger) and `f` computes the expanded polynomials `polys` at random points.
+/// angle_persp: 4 816 terms against 826 operations, where eq. 16's form took a quarter
+/// of the feature's generation time for 2 803 operations.
+fn two_level_first(f: &Function, weighted: &[Vec<Poly>], polys: &[Poly]) -> bool {
     let terms: usize = weighted.iter().flatten().map(Poly::len).sum();
-    match f {
-        Some(f) if f.ops.total() * EXPANDED_TERMS_PER_OP < terms => {
-            let eval_polys = |val: &dyn Fn(Var) -> f64| polys.iter().map(|p| p.eval(val)).collect();
-            if same_values(&|val| f.eval(val), &eval_polys) {
-                return Ok(Function {
-                    polys: Some(polys.to_vec()),
-                    ..f
-                });
-            }
-            Err(None)
-        }
-        f => Err(Some(f)),
-    }
+    let eval_polys = |val: &dyn Fn(Var) -> f64| polys.iter().map(|p| p.eval(val)).collect();
+    f.ops.total() * EXPANDED_TERMS_PER_OP < terms && same_values(&|val| f.eval(val), &eval_polys)
 }
 
 /// See [`two_level_first`].
@@ -402,9 +380,19 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
         let f = (|| {
             // y_c's two-level form first: where it is far smaller, eq. 16's form is
             // not simplified at all
-            let two_yc = match two_level_first(&two_level, kind, &d.y_c_weighted, &polys) {
-                Ok(f) => return Ok(f),
-                Err(two) => two,
+            let two_yc = (kind == F::YC).then(|| {
+                two_level
+                    .as_ref()
+                    .and_then(|t| t.function(kind, usize::MAX))
+            });
+            let two_yc = match two_yc {
+                Some(Some(f)) if two_level_first(&f, &d.y_c_weighted, &polys) => {
+                    return Ok(Function {
+                        polys: Some(polys),
+                        ..f
+                    });
+                }
+                other => other,
             };
             let expanded = if kind == F::YC {
                 regressor(name, &m.syms, &d.y_c_weighted, polys)?
@@ -414,30 +402,17 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
             if kind == F::ThetaOf {
                 return Ok(expanded);
             }
-            let direct = smaller(
-                expanded,
-                factored
-                    .as_ref()
-                    .and_then(|f| crate::factored::direct(f, kind)),
-            );
-            let direct = smaller(
-                direct,
-                factored
-                    .as_ref()
-                    .and_then(|f| crate::factored::adjoint(f, kind)),
-            );
-            let direct = smaller(
-                direct,
-                factored
-                    .as_ref()
-                    .and_then(|f| crate::factored::reverse(f, kind)),
-            );
-            let direct = smaller(
-                direct,
-                factored
-                    .as_ref()
-                    .and_then(|f| crate::factored::bilinear(f, kind)),
-            );
+            // the forms built on the factored definition, each kept where smaller
+            type Form = fn(&crate::factored::Input, FunctionKind) -> Option<Function>;
+            let forms: [Form; 4] = [
+                crate::factored::direct,
+                crate::factored::adjoint,
+                crate::factored::reverse,
+                crate::factored::bilinear,
+            ];
+            let direct = forms.iter().fold(expanded, |best, form| {
+                smaller(best, factored.as_ref().and_then(|f| form(f, kind)))
+            });
             let budget = direct.ops.total();
             let two = match two_yc {
                 Some(two) => two,
@@ -536,15 +511,6 @@ mod tests {
         "points3",
     ];
 
-    /// Every built-in's `z_hat`, `a_c`, `dz_dxi`, `y_c` and `w_zeta`, raw and reduced,
-    /// compute their polynomials at random points (whichever form was kept), and the
-    /// factored form is kept where it is smaller than the expanded one: every one of them
-    /// for angle and angle_persp, whose products of shared factors the expanded
-    /// polynomials lose (angle_persp: `w_zeta` 839 operations expanded and simplified,
-    /// about 250 factored; `z_hat` 614 against about 180; `a_c` 1296 against about 560
-    /// and `dz_dxi` 1257 against about 350, both by reverse accumulation
-    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 830), and `w_zeta` for
-    /// line.
     /// The premise of [`two_level_first`]: simplified, eq. 16's form of `y_c` has at
     /// least 1 / [`EXPANDED_TERMS_PER_OP`] as many operations as terms on every
     /// built-in, raw and reduced (so where the two-level form has fewer operations than
@@ -569,6 +535,15 @@ mod tests {
         }
     }
 
+    /// Every built-in's `z_hat`, `a_c`, `dz_dxi`, `y_c` and `w_zeta`, raw and reduced,
+    /// compute their polynomials at random points (whichever form was kept), and the
+    /// factored form is kept where it is smaller than the expanded one: every one of them
+    /// for angle and angle_persp, whose products of shared factors the expanded
+    /// polynomials lose (angle_persp: `w_zeta` 839 operations expanded and simplified,
+    /// about 250 factored; `z_hat` 614 against about 180; `a_c` 1296 against about 560
+    /// and `dz_dxi` 1257 against about 350, both by reverse accumulation
+    /// ([`crate::factored::reverse`]); `y_c` 2928 against about 830), and `w_zeta` for
+    /// line.
     #[test]
     fn factored_functions_are_the_smaller_form_and_equal_their_polynomials() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");

@@ -274,12 +274,9 @@ pub(crate) fn bilinear(input: &Input, kind: FunctionKind) -> Option<Function> {
                 .for_each(|o| cut[o] = true);
         }
     }
-    for &(p, z) in &lam.rows {
-        for r in [p, z] {
-            if p_only(r) {
-                return None;
-            }
-        }
+    // a row that does not depend on Q has no such product
+    if lam.rows.iter().any(|&(p, z)| p_only(p) || p_only(z)) {
+        return None;
     }
     // lowered: a cut node whose P-dependent operands reach the cut on every path
     for n in (0..dag.len()).rev() {
