@@ -257,6 +257,22 @@ fn smaller(kept: Function, factored: Option<Function>) -> Function {
     f
 }
 
+/// `f` with the common operand pairs of its sums and products shared
+/// ([`crate::simplify::shared_pairs`]), where that saves operations.
+fn paired(f: Function) -> Function {
+    let (dag, roots) = crate::simplify::shared_pairs(&f.dag, &f.roots);
+    let ops = dag.ops(&roots);
+    if ops.total() >= f.ops.total() {
+        return f;
+    }
+    Function {
+        dag,
+        roots,
+        ops,
+        ..f
+    }
+}
+
 /// Whether `a` and `b` give the same outputs at three pseudo-random points (every
 /// variable in [−1, 1]), to 1e-9 of the largest output.
 fn agrees(a: &Function, b: &Function) -> bool {
@@ -420,6 +436,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
             };
             Ok(smaller(direct, two))
         })()
+        .map(paired)
         .map_err(Error::detach);
         // this thread's largest product, for the caller's (crate::poly::take_peak_terms)
         (f, crate::poly::take_peak_terms())

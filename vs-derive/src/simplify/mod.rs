@@ -53,6 +53,7 @@ mod distribute;
 mod factor;
 mod lower;
 pub(crate) mod numbering;
+mod pairs;
 mod saturate;
 #[cfg(test)]
 pub(crate) mod testdata;
@@ -60,6 +61,7 @@ pub(crate) mod testdata;
 mod tests;
 
 pub(crate) use distribute::{distribute, distribute_bound};
+pub(crate) use pairs::shared_pairs;
 pub use saturate::EggStats;
 
 use crate::expr::{Dag, NodeId, Ops};
