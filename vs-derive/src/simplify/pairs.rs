@@ -42,37 +42,45 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
     let uses = super::build::use_counts(&nodes, roots);
     let mut negs: BTreeMap<NodeId, NodeId> = BTreeMap::new();
     // users before operands: a node's single-use operands are still as they were
+    let single = |o: NodeId| uses.get(o) == Some(&1);
+    let mut terms: Vec<(bool, NodeId)> = Vec::new();
+    // (negated, node, whether every node between it and the user is single-use)
+    let mut stack: Vec<(bool, NodeId, bool)> = Vec::new();
     for &id in reach.iter().rev() {
-        let Some(k) = (match &nodes[id] {
-            Node::Add(_) | Node::Sub(..) => Some(Kind::Add),
-            Node::Mul(_) => Some(Kind::Mul),
-            _ => None,
-        }) else {
-            continue;
+        let k = match &nodes[id] {
+            Node::Add(_) | Node::Sub(..) => Kind::Add,
+            Node::Mul(_) => Kind::Mul,
+            _ => continue,
         };
-        let single = |o: NodeId| uses.get(o) == Some(&1);
-        let mut terms: Vec<(bool, NodeId)> = Vec::new();
-        // (negated, node, whether every node between it and `id` is single-use)
-        let mut stack: Vec<(bool, NodeId, bool)> = match &nodes[id] {
-            Node::Sub(a, b) => vec![(true, *b, true), (false, *a, true)],
-            n => {
-                let mut v: Vec<(bool, NodeId, bool)> =
-                    n.operands().map(|o| (false, o, true)).collect();
-                v.reverse();
-                v
+        terms.clear();
+        stack.clear();
+        let mut changed = false;
+        match &nodes[id] {
+            Node::Sub(a, b) => {
+                stack.extend([(true, *b, true), (false, *a, true)]);
+                changed = true;
             }
-        };
+            n => {
+                stack.extend(n.operands().map(|o| (false, o, true)));
+                stack.reverse();
+            }
+        }
         let mut product_neg = false;
         while let Some((neg, o, chain)) = stack.pop() {
             let open = chain && single(o);
             match (&nodes[o], k) {
-                (Node::Neg(x), _) => stack.push((!neg, *x, open)),
+                (Node::Neg(x), _) => {
+                    stack.push((!neg, *x, open));
+                    changed = true;
+                }
                 (Node::Add(xs), Kind::Add) | (Node::Mul(xs), Kind::Mul) if open => {
                     stack.extend(xs.iter().rev().map(|&x| (neg, x, true)));
+                    changed = true;
                 }
                 (Node::Sub(a, b), Kind::Add) if open => {
                     stack.push((!neg, *b, true));
                     stack.push((neg, *a, true));
+                    changed = true;
                 }
                 (_, Kind::Mul) => {
                     product_neg ^= neg;
@@ -81,9 +89,12 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
                 _ => terms.push((neg, o)),
             }
         }
+        if !changed {
+            continue;
+        }
         let ops: Vec<NodeId> = terms
-            .into_iter()
-            .map(|(neg, o)| {
+            .iter()
+            .map(|&(neg, o)| {
                 if !neg {
                     return o;
                 }
@@ -242,7 +253,33 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
             }
             if ready {
                 let node = nodes[id].map_ids(|o| new_id[o].expect("operands first"));
-                new_id[id] = Some(out.add(node));
+                new_id[id] = Some(match node {
+                    // negated summands as one subtraction: a + b − (c + d)
+                    Node::Add(ops) => {
+                        let (mut pos, mut neg) = (Vec::new(), Vec::new());
+                        for o in ops {
+                            match out.node(o) {
+                                Node::Neg(a) => neg.push(*a),
+                                _ => pos.push(o),
+                            }
+                        }
+                        // in id order, as the simplifier's builder writes sums
+                        pos.sort_unstable();
+                        neg.sort_unstable();
+                        match (pos.is_empty(), neg.is_empty()) {
+                            (_, true) => out.add(Node::Add(pos)),
+                            (true, false) => {
+                                let s = out.add(Node::Add(neg));
+                                out.add(Node::Neg(s))
+                            }
+                            (false, false) => {
+                                let (p, q) = (out.add(Node::Add(pos)), out.add(Node::Add(neg)));
+                                out.add(Node::Sub(p, q))
+                            }
+                        }
+                    }
+                    node => out.add(node),
+                });
             } else {
                 stack.push((id, true));
                 // operands left to right, as the original DAG had them
@@ -252,8 +289,7 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
         }
     }
     let roots: Vec<NodeId> = roots.iter().map(|&r| new_id[r].expect("built")).collect();
-    // negated operands of sums as subtractions again
-    super::build::to_dag(super::build::fold_neg(out.nodes(), &roots))
+    (out, roots)
 }
 
 /// Ids reachable from `roots` in a node list in any order, ascending.
