@@ -73,8 +73,15 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
                     stack.push((!neg, *x, open));
                     changed = true;
                 }
-                (Node::Add(xs), Kind::Add) | (Node::Mul(xs), Kind::Mul) if open => {
+                (Node::Add(xs), Kind::Add) if open => {
+                    // each summand of −(a + b) is negated
                     stack.extend(xs.iter().rev().map(|&x| (neg, x, true)));
+                    changed = true;
+                }
+                (Node::Mul(xs), Kind::Mul) if open => {
+                    // −(a·b) is one sign for the product, not one per factor
+                    product_neg ^= neg;
+                    stack.extend(xs.iter().rev().map(|&x| (false, x, true)));
                     changed = true;
                 }
                 (Node::Sub(a, b), Kind::Add) if open => {
@@ -346,17 +353,79 @@ mod tests {
             let s = d.add(Node::Add(vec![u, w]));
             roots.push(d.add(Node::Sub(s, v)));
         }
+        // y·(−(2·a_i)) for three more a_i: one sign for the product
+        for i in 0..3 {
+            let a = d.input(40 + i);
+            let m = d.add(Node::Mul(vec![two, a]));
+            let n = d.add(Node::Neg(m));
+            roots.push(d.add(Node::Mul(vec![y, n])));
+        }
         let before = d.ops(&roots).total();
-        // 5 products of 4 factors (3 each), 4 sums of 3 (2 each)
-        assert_eq!(before, 5 * 3 + 4 * 2);
+        // 5 products of 4 factors (3 each), 4 sums of 3 (2 each), 3 of 3 factors
+        assert_eq!(before, 5 * 3 + 4 * 2 + 3 * 2);
         let (e, r) = shared_pairs(&d, &roots);
-        // 2·y once, then 2 per product; u − v once, then 1 per sum
-        assert_eq!(e.ops(&r).total(), 1 + 5 * 2 + 1 + 4);
+        // 2·y once, then 2 per product and 1 per negated product; u − v once, then 1
+        // per sum
+        assert_eq!(e.ops(&r).total(), 1 + 5 * 2 + 3 + 1 + 4);
         let (x, z) = (values(&d, &roots), values(&e, &r));
         assert!(x
             .iter()
             .zip(&z)
             .all(|(p, q)| (p - q).abs() <= 1e-12 * p.abs().max(1.0)));
+    }
+
+    /// Random DAGs of sums, differences, negations and products (operands drawn from
+    /// the inputs and earlier nodes, constants among them): the values stay (to
+    /// rounding) and the count never grows.
+    #[test]
+    fn random_dags_keep_their_values_and_never_grow() {
+        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = |n: usize| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 33) as usize) % n
+        };
+        let mut saved = 0;
+        for _ in 0..200 {
+            let mut d = Dag::new();
+            let mut pool: Vec<NodeId> = (0..5).map(|v| d.input(v)).collect();
+            pool.push(d.constant(Rat::int(2)));
+            pool.push(d.constant(Rat::new(-1, 2)));
+            for _ in 0..40 {
+                let pick = |next: &mut dyn FnMut(usize) -> usize, pool: &[NodeId]| {
+                    // mostly recent nodes, so that chains form
+                    let k = pool.len();
+                    pool[k - 1 - next(k.min(10))]
+                };
+                let node = match next(5) {
+                    0 | 1 => {
+                        let n = 2 + next(3);
+                        Node::Add((0..n).map(|_| pick(&mut next, &pool)).collect())
+                    }
+                    2 => Node::Mul((0..2 + next(2)).map(|_| pick(&mut next, &pool)).collect()),
+                    3 => Node::Sub(pick(&mut next, &pool), pick(&mut next, &pool)),
+                    _ => Node::Neg(pick(&mut next, &pool)),
+                };
+                let id = d.add(node);
+                pool.push(id);
+            }
+            let roots: Vec<NodeId> = pool[pool.len() - 8..].to_vec();
+            let (e, r) = shared_pairs(&d, &roots);
+            let (before, after) = (d.ops(&roots).total(), e.ops(&r).total());
+            assert!(after <= before, "{after} > {before}");
+            saved += before - after;
+            // to rounding: against the largest value (sums of large products cancel)
+            let (x, z) = (values(&d, &roots), values(&e, &r));
+            let scale = x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            if scale.is_finite() && scale < 1e100 {
+                for (p, q) in x.iter().zip(&z) {
+                    assert!((p - q).abs() <= 1e-12 * scale, "{p} against {q}");
+                }
+            }
+        }
+        // the generator makes shared pairs often enough for this to be exercised
+        assert!(saved > 50, "{saved} operations saved in all");
     }
 
     /// A pair that only one node contains saves nothing: the DAG keeps its count, and a
