@@ -27,6 +27,10 @@
 //! merged, whatever their shapes, by exact evaluation in a prime field at two
 //! pseudo-random points.
 //!
+//! `shared_pairs` (`pairs.rs`) is the last step of every generated function, whichever
+//! form won (`crate::compile`): a pair of operands that several n-ary sums (products)
+//! contain, e.g. `2·y` in `2·y·X` and `2·y·Z`, is computed once.
+//!
 //! All steps are deterministic: no hash-map iteration order reaches the
 //! output, and egg is limited by node and iteration counts, never by time.
 //! (Compare results by `dag.nodes()`: `Dag`'s own `Debug` also prints its
