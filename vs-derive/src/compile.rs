@@ -426,15 +426,28 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
                 crate::factored::reverse,
                 crate::factored::bilinear,
             ];
+            // `w_zeta`'s forms (a few hundred operations at most) are compared with
+            // their operand pairs shared, where the pairing changes which is smaller
+            // (centroid 247 → 233); the larger functions' forms are compared as they
+            // are and only the one kept is paired (three times the pairing time for
+            // 10 operations in all)
+            let pair_first = |f: Function| if kind == F::WZeta { paired(f) } else { f };
+            let expanded = pair_first(expanded);
             let direct = forms.iter().fold(expanded, |best, form| {
-                smaller(best, factored.as_ref().and_then(|f| form(f, kind)))
+                smaller(
+                    best,
+                    factored
+                        .as_ref()
+                        .and_then(|f| form(f, kind))
+                        .map(pair_first),
+                )
             });
             let budget = direct.ops.total();
             let two = match two_yc {
                 Some(two) => two,
                 None => two_level.as_ref().and_then(|t| t.function(kind, budget)),
             };
-            Ok(smaller(direct, two))
+            Ok(smaller(direct, two.map(pair_first)))
         })()
         .map(paired)
         .map_err(Error::detach);

@@ -16,6 +16,12 @@ use crate::expr::{Dag, Node, NodeId};
 use rustc_hash::FxHashMap;
 use std::collections::BTreeMap;
 
+/// Largest sum or product whose operand pairs are counted: a node of k operands has
+/// k(k − 1)/2 pairs, and a sum of a thousand terms (an expanded form's) would have half
+/// a million. The built-ins' forms, raw and reduced, have at most 12 (after writing in
+/// the single-use operands); a longer node is left as it is, its pairs unshared.
+const MAX_OPERANDS: usize = 32;
+
 /// Which associative operation a node list belongs to.
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Debug)]
 enum Kind {
@@ -46,7 +52,13 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
     let mut terms: Vec<(bool, NodeId)> = Vec::new();
     // (negated, node, whether every node between it and the user is single-use)
     let mut stack: Vec<(bool, NodeId, bool)> = Vec::new();
+    // a node written into its user is not visited again (it is no longer reachable;
+    // visiting it would make a chain of single-use sums quadratic)
+    let mut absorbed = vec![false; nodes.len()];
     for &id in reach.iter().rev() {
+        if absorbed[id] {
+            continue;
+        }
         let k = match &nodes[id] {
             Node::Add(_) | Node::Sub(..) => Kind::Add,
             Node::Mul(_) => Kind::Mul,
@@ -77,17 +89,20 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
                     // each summand of −(a + b) is negated
                     stack.extend(xs.iter().rev().map(|&x| (neg, x, true)));
                     changed = true;
+                    absorbed[o] = true;
                 }
                 (Node::Mul(xs), Kind::Mul) if open => {
                     // −(a·b) is one sign for the product, not one per factor
                     product_neg ^= neg;
                     stack.extend(xs.iter().rev().map(|&x| (false, x, true)));
                     changed = true;
+                    absorbed[o] = true;
                 }
                 (Node::Sub(a, b), Kind::Add) if open => {
                     stack.push((!neg, *b, true));
                     stack.push((neg, *a, true));
                     changed = true;
+                    absorbed[o] = true;
                 }
                 (_, Kind::Mul) => {
                     product_neg ^= neg;
@@ -129,7 +144,7 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
         let Some(k) = kind(&nodes[id]) else { continue };
         let ops: Vec<NodeId> = nodes[id].operands().collect();
         let counted = ops.iter().filter(|&&o| !is_free(&nodes, o)).count();
-        if counted >= 3 {
+        if (3..=MAX_OPERANDS).contains(&counted) {
             long.push(id);
         } else if ops.len() == 2 {
             existing.insert((k, ops[0].min(ops[1]), ops[0].max(ops[1])), id);
