@@ -273,6 +273,52 @@ fn paired(f: Function) -> Function {
     }
 }
 
+/// Largest number of terms of `w_zeta`'s expanded polynomials that are simplified in a
+/// second variable order too ([`r_last`]); the README table's are 28 to 210 terms, but
+/// angle_persp's 1 040 (whose factored form wins by far).
+const REORDER_TERMS: usize = 300;
+
+/// Number of terms of `polys`.
+fn terms(polys: &[Poly]) -> usize {
+    polys.iter().map(Poly::len).sum()
+}
+
+/// `f`'s polynomials `polys` simplified with the rotation's entries after every other
+/// variable: greedy Horner takes out the most frequent variable first, ties by index,
+/// and R's entries come first in the model's layout. For W, whose entries are
+/// `y η − ξ` with R in every term, taking the measurements, intrinsics and camera
+/// position out first leaves the products of R's entries innermost, shared by more
+/// entries: `centroid::w_zeta` 233 → 228 (θ_b); the smaller of the two orders is kept
+/// ([`smaller`]). `None` where the simplification reports trouble.
+fn r_last(syms: &crate::symbols::Symbols, f: &Function, polys: &[Poly]) -> Option<Function> {
+    use crate::symbols::Sym;
+    let mut vars: Vec<Var> = polys.iter().flat_map(|p| p.vars()).collect();
+    vars.sort_unstable();
+    vars.dedup();
+    vars.sort_by_key(|&v| matches!(syms.sym(v), Sym::R(..)));
+    // renumbered far above the model's variables, in that order
+    const BASE: Var = 1 << 23;
+    let index: rustc_hash::FxHashMap<Var, Var> = vars
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| (v, BASE + i as Var))
+        .collect();
+    let renamed: Vec<Poly> = polys.iter().map(|p| p.renamed(|v| index[&v])).collect();
+    let (dag, roots) = crate::simplify::simplify(&renamed);
+    if crate::poly::take_trouble().is_some() {
+        return None;
+    }
+    let (dag, roots) = dag.substituted(&roots, |to, v| Some(to.input(vars[(v - BASE) as usize])));
+    Some(Function {
+        ops: dag.ops(&roots),
+        dag,
+        roots,
+        polys: None,
+        kind: f.kind,
+        inputs: f.inputs.clone(),
+    })
+}
+
 /// Whether `a` and `b` give the same outputs at three pseudo-random points (every
 /// variable in [−1, 1]), to 1e-9 of the largest output.
 fn agrees(a: &Function, b: &Function) -> bool {
@@ -433,6 +479,14 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
             // 10 operations in all)
             let pair_first = |f: Function| if kind == F::WZeta { paired(f) } else { f };
             let expanded = pair_first(expanded);
+            // `w_zeta`'s expanded polynomials also in a second Horner order, R last
+            let expanded = match (kind, &expanded.polys) {
+                (F::WZeta, Some(polys)) if terms(polys) <= REORDER_TERMS => {
+                    let alt = r_last(&m.syms, &expanded, polys);
+                    smaller(expanded, alt.map(paired))
+                }
+                _ => expanded,
+            };
             let direct = forms.iter().fold(expanded, |best, form| {
                 smaller(
                     best,
@@ -757,6 +811,25 @@ mod tests {
         let a = analysis("centroid");
         let input = crate::factored::Input::of(&a).unwrap();
         assert!(crate::factored::adjoint(&input, FunctionKind::WZeta).is_none());
+    }
+
+    /// [`r_last`]: `w_zeta`'s expanded polynomials in the second variable order compute
+    /// the same values and, for the centroid (θ_b), fewer operations than in the
+    /// model's order, both with their operand pairs shared.
+    #[test]
+    fn w_zeta_with_rotation_last_equals_its_polynomials_and_is_smaller_for_the_centroid() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        let src = std::fs::read_to_string(dir.join("centroid.vs")).unwrap();
+        let a = crate::analyze_str_with(&src, None, Parameterization::Reduced).unwrap();
+        let mut wz = a.derived.w.concat();
+        wz.extend(a.derived.zeta.iter().cloned());
+        let kind = FunctionKind::WZeta;
+        let normal = paired(poly_function("centroid", kind, kind.inputs(), wz.clone()).unwrap());
+        let alt = paired(r_last(&a.model.syms, &normal, &wz).unwrap());
+        let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
+        assert!(same_values(&|val| alt.eval(val), &eval_polys));
+        let (n, r) = (normal.ops.total(), alt.ops.total());
+        assert!(r < n, "R last {r}, model's order {n}");
     }
 
     /// `w_zeta` Jacobian first ([`crate::factored::bilinear`]): for angle_persp (θ the
