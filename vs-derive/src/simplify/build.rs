@@ -359,6 +359,22 @@ pub(crate) fn use_counts(nodes: &[Node], roots: &[NodeId]) -> Vec<usize> {
     uses
 }
 
+/// The operands of a sum split into the plain ones and those that `negated` says are a
+/// negation (given as what they negate): `a + b + (−c)` into `[a, b]` and `[c]`.
+pub(crate) fn split_negated(
+    ops: Vec<NodeId>,
+    negated: impl Fn(NodeId) -> Option<NodeId>,
+) -> (Vec<NodeId>, Vec<NodeId>) {
+    let (mut pos, mut neg) = (Vec::new(), Vec::new());
+    for o in ops {
+        match negated(o) {
+            Some(a) => neg.push(a),
+            None => pos.push(o),
+        }
+    }
+    (pos, neg)
+}
+
 /// Rewrite every `Add` that has negated operands into a `Sub` (or a negated
 /// sum), so that negations are folded into the adjacent addition:
 /// `a + b + (−c) + (−d)` becomes `(a + b) − (c + d)`. A subtraction counts
@@ -371,13 +387,10 @@ pub(crate) fn fold_neg(nodes: &[Node], roots: &[NodeId]) -> Nodes {
         let n = nodes[id].map_ids(|o| map[o]);
         map[id] = match n {
             Node::Add(ops) => {
-                let (mut pos, mut neg) = (Vec::new(), Vec::new());
-                for o in ops {
-                    match b.node(o) {
-                        Node::Neg(a) => neg.push(*a),
-                        _ => pos.push(o),
-                    }
-                }
+                let (pos, neg) = split_negated(ops, |o| match b.node(o) {
+                    Node::Neg(a) => Some(*a),
+                    _ => None,
+                });
                 if neg.is_empty() {
                     b.add(pos)
                 } else if pos.is_empty() {

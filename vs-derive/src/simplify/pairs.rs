@@ -278,13 +278,11 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
                 new_id[id] = Some(match node {
                     // negated summands as one subtraction: a + b − (c + d)
                     Node::Add(ops) => {
-                        let (mut pos, mut neg) = (Vec::new(), Vec::new());
-                        for o in ops {
-                            match out.node(o) {
-                                Node::Neg(a) => neg.push(*a),
-                                _ => pos.push(o),
-                            }
-                        }
+                        let (mut pos, mut neg) =
+                            super::build::split_negated(ops, |o| match out.node(o) {
+                                Node::Neg(a) => Some(*a),
+                                _ => None,
+                            });
                         // in id order, as the simplifier's builder writes sums
                         pos.sort_unstable();
                         neg.sort_unstable();
