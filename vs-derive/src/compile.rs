@@ -283,14 +283,14 @@ fn terms(polys: &[Poly]) -> usize {
     polys.iter().map(Poly::len).sum()
 }
 
-/// `f`'s polynomials `polys` simplified with the rotation's entries after every other
+/// The function of `kind` computing `polys`, simplified with the rotation's entries after every other
 /// variable: greedy Horner takes out the most frequent variable first, ties by index,
 /// and R's entries come first in the model's layout. For W, whose entries are
 /// `y η − ξ` with R in every term, taking the measurements, intrinsics and camera
 /// position out first leaves the products of R's entries innermost, shared by more
 /// entries: `centroid::w_zeta` 233 → 228 (θ_b); the smaller of the two orders is kept
 /// ([`smaller`]). `None` where the simplification reports trouble.
-fn r_last(syms: &crate::symbols::Symbols, f: &Function, polys: &[Poly]) -> Option<Function> {
+fn r_last(syms: &crate::symbols::Symbols, kind: FunctionKind, polys: &[Poly]) -> Option<Function> {
     use crate::symbols::Sym;
     let mut vars: Vec<Var> = polys.iter().flat_map(|p| p.vars()).collect();
     vars.sort_unstable();
@@ -314,8 +314,8 @@ fn r_last(syms: &crate::symbols::Symbols, f: &Function, polys: &[Poly]) -> Optio
         dag,
         roots,
         polys: None,
-        kind: f.kind,
-        inputs: f.inputs.clone(),
+        kind,
+        inputs: kind.inputs(),
     })
 }
 
@@ -384,9 +384,9 @@ fn regressor(
 /// angle_persp: 4 816 terms against 826 operations, where eq. 16's form took a quarter
 /// of the feature's generation time for 2 803 operations.
 fn two_level_first(f: &Function, weighted: &[Vec<Poly>], polys: &[Poly]) -> bool {
-    let terms: usize = weighted.iter().flatten().map(Poly::len).sum();
+    let n: usize = weighted.iter().map(|w| terms(w)).sum();
     let eval_polys = |val: &dyn Fn(Var) -> f64| polys.iter().map(|p| p.eval(val)).collect();
-    f.ops.total() * EXPANDED_TERMS_PER_OP < terms && same_values(&|val| f.eval(val), &eval_polys)
+    f.ops.total() * EXPANDED_TERMS_PER_OP < n && same_values(&|val| f.eval(val), &eval_polys)
 }
 
 /// See [`two_level_first`].
@@ -427,8 +427,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
     // one job per function, on worker threads (the longest first)
     let factored = crate::factored::Input::of(&analysis);
     let two_level = factored.as_ref().and_then(crate::factored::TwoLevel::new);
-    let mut wz = d.w.concat();
-    wz.extend(d.zeta.iter().cloned());
+    let wz = d.w_zeta_polys();
     let jobs = vec![
         (F::YC, d.y_c.concat()),
         (F::AC, d.a_c.concat()),
@@ -482,7 +481,7 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
             // `w_zeta`'s expanded polynomials also in a second Horner order, R last
             let expanded = match (kind, &expanded.polys) {
                 (F::WZeta, Some(polys)) if terms(polys) <= REORDER_TERMS => {
-                    let alt = r_last(&m.syms, &expanded, polys);
+                    let alt = r_last(&m.syms, kind, polys);
                     smaller(expanded, alt.map(paired))
                 }
                 _ => expanded,
@@ -503,7 +502,8 @@ pub fn compile(analysis: Analysis) -> Result<Compiled> {
             };
             Ok(smaller(direct, two.map(pair_first)))
         })()
-        .map(paired)
+        // w_zeta's candidates were paired already
+        .map(|f| if kind == F::WZeta { f } else { paired(f) })
         .map_err(Error::detach);
         // this thread's largest product, for the caller's (crate::poly::take_peak_terms)
         (f, crate::poly::take_peak_terms())
@@ -595,17 +595,22 @@ mod tests {
         "points3",
     ];
 
+    /// The analysis of built-in feature `name` (features/NAME.vs) in `param`.
+    fn builtin(name: &str, param: Parameterization) -> crate::Analysis {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
+        let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
+        crate::analyze_str_with(&src, None, param).unwrap()
+    }
+
     /// The premise of [`two_level_first`]: simplified, eq. 16's form of `y_c` has at
     /// least 1 / [`EXPANDED_TERMS_PER_OP`] as many operations as terms on every
     /// built-in, raw and reduced (so where the two-level form has fewer operations than
     /// that, eq. 16's form cannot win). A feature that breaks it fails here.
     #[test]
     fn eq16_form_has_a_fifth_as_many_operations_as_terms() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
         for name in BUILTINS {
-            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
             for param in [Parameterization::Raw, Parameterization::Reduced] {
-                let a = crate::analyze_str_with(&src, None, param).unwrap();
+                let a = builtin(name, param);
                 let w = a.derived.y_c_weighted.concat();
                 let terms: usize = w.iter().map(Poly::len).sum();
                 let f =
@@ -731,11 +736,9 @@ mod tests {
     /// the form kept, about half the two-level form (1141 operations before).
     #[test]
     fn reverse_a_c_and_dz_dxi_equal_their_polynomials() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
         for name in BUILTINS {
-            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
             for param in [Parameterization::Raw, Parameterization::Reduced] {
-                let a = crate::analyze_str_with(&src, None, param).unwrap();
+                let a = builtin(name, param);
                 let input = crate::factored::Input::of(&a).unwrap();
                 assert!(crate::factored::reverse(&input, FunctionKind::YC).is_none());
                 for (kind, polys) in [
@@ -769,17 +772,12 @@ mod tests {
     /// coefficients; for centroid (θ of degree 3) there is none.
     #[test]
     fn adjoint_w_zeta_of_linear_and_bilinear_features() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
-        let analysis = |name: &str| {
-            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
-            crate::analyze_str_with(&src, None, Parameterization::Raw).unwrap()
-        };
+        let analysis = |name: &str| builtin(name, Parameterization::Raw);
         let a = analysis("line");
         let input = crate::factored::Input::of(&a).unwrap();
         let adj = crate::factored::adjoint(&input, FunctionKind::WZeta).unwrap();
         assert!(crate::factored::adjoint(&input, FunctionKind::ZHat).is_none());
-        let mut wz = a.derived.w.concat();
-        wz.extend(a.derived.zeta.iter().cloned());
+        let wz = a.derived.w_zeta_polys();
         let expanded = poly_function(
             "line",
             FunctionKind::WZeta,
@@ -800,8 +798,7 @@ mod tests {
         let a = analysis("angle");
         let input = crate::factored::Input::of(&a).unwrap();
         let adj = crate::factored::adjoint(&input, FunctionKind::WZeta).unwrap();
-        let mut wz = a.derived.w.concat();
-        wz.extend(a.derived.zeta.iter().cloned());
+        let wz = a.derived.w_zeta_polys();
         let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
         assert!(same_values(&|val| adj.eval(val), &eval_polys));
         let direct = crate::factored::direct(&input, FunctionKind::WZeta).unwrap();
@@ -818,14 +815,11 @@ mod tests {
     /// model's order, both with their operand pairs shared.
     #[test]
     fn w_zeta_with_rotation_last_equals_its_polynomials_and_is_smaller_for_the_centroid() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
-        let src = std::fs::read_to_string(dir.join("centroid.vs")).unwrap();
-        let a = crate::analyze_str_with(&src, None, Parameterization::Reduced).unwrap();
-        let mut wz = a.derived.w.concat();
-        wz.extend(a.derived.zeta.iter().cloned());
+        let a = builtin("centroid", Parameterization::Reduced);
+        let wz = a.derived.w_zeta_polys();
         let kind = FunctionKind::WZeta;
         let normal = paired(poly_function("centroid", kind, kind.inputs(), wz.clone()).unwrap());
-        let alt = paired(r_last(&a.model.syms, &normal, &wz).unwrap());
+        let alt = paired(r_last(&a.model.syms, kind, &wz).unwrap());
         let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
         assert!(same_values(&|val| alt.eval(val), &eval_polys));
         let (n, r) = (normal.ops.total(), alt.ops.total());
@@ -839,18 +833,12 @@ mod tests {
     /// (θ is λ) and centroid (θ of degree 3) there is none.
     #[test]
     fn bilinear_w_zeta_jacobian_first() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../features");
-        let analysis = |name: &str, param| {
-            let src = std::fs::read_to_string(dir.join(format!("{name}.vs"))).unwrap();
-            crate::analyze_str_with(&src, None, param).unwrap()
-        };
         for param in [Parameterization::Raw, Parameterization::Reduced] {
-            let a = analysis("angle_persp", param);
+            let a = builtin("angle_persp", param);
             let input = crate::factored::Input::of(&a).unwrap();
             let bil = crate::factored::bilinear(&input, FunctionKind::WZeta).unwrap();
             assert!(crate::factored::bilinear(&input, FunctionKind::ZHat).is_none());
-            let mut wz = a.derived.w.concat();
-            wz.extend(a.derived.zeta.iter().cloned());
+            let wz = a.derived.w_zeta_polys();
             let eval_polys = |val: &dyn Fn(Var) -> f64| wz.iter().map(|p| p.eval(val)).collect();
             assert!(same_values(&|val| bil.eval(val), &eval_polys), "{param:?}");
             let direct = crate::factored::direct(&input, FunctionKind::WZeta).unwrap();
@@ -862,7 +850,7 @@ mod tests {
             );
         }
         for name in ["line", "centroid"] {
-            let a = analysis(name, Parameterization::Raw);
+            let a = builtin(name, Parameterization::Raw);
             let input = crate::factored::Input::of(&a).unwrap();
             assert!(crate::factored::bilinear(&input, FunctionKind::WZeta).is_none());
         }

@@ -58,6 +58,13 @@ pub struct Derived {
 }
 
 impl Derived {
+    /// The outputs of `w_zeta`: W's rows (`m × dim θ`, row by row), then ζ.
+    pub(crate) fn w_zeta_polys(&self) -> Vec<Poly> {
+        let mut wz = self.w.concat();
+        wz.extend(self.zeta.iter().cloned());
+        wz
+    }
+
     /// dim θ of the raw monomials (equal to `theta.len()` when not reduced).
     pub fn raw_dim(&self) -> usize {
         self.reduction

@@ -117,6 +117,21 @@ impl std::ops::Add for Ops {
     }
 }
 
+/// Ids of the nodes of a node list reachable from `roots`, ascending; the operands may
+/// come before or after their users (a working copy being rewritten).
+pub(crate) fn reachable_in(nodes: &[Node], roots: &[NodeId]) -> Vec<NodeId> {
+    let mut seen = vec![false; nodes.len()];
+    let mut stack: Vec<NodeId> = roots.to_vec();
+    while let Some(id) = stack.pop() {
+        if seen[id] {
+            continue;
+        }
+        seen[id] = true;
+        stack.extend(nodes[id].operands());
+    }
+    (0..nodes.len()).filter(|&i| seen[i]).collect()
+}
+
 /// A hash-consed DAG of [`Node`]s.
 #[derive(Clone, Debug, Default)]
 pub struct Dag {
@@ -172,16 +187,7 @@ impl Dag {
 
     /// Ids of the nodes reachable from `roots`, in evaluation order.
     pub fn reachable(&self, roots: &[NodeId]) -> Vec<NodeId> {
-        let mut seen = vec![false; self.nodes.len()];
-        let mut stack: Vec<NodeId> = roots.to_vec();
-        while let Some(id) = stack.pop() {
-            if seen[id] {
-                continue;
-            }
-            seen[id] = true;
-            stack.extend(self.operands(id));
-        }
-        (0..self.nodes.len()).filter(|&i| seen[i]).collect()
+        reachable_in(&self.nodes, roots)
     }
 
     /// The part of the DAG that `roots` need, with inputs replaced: `input(to, v)`

@@ -135,7 +135,7 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
             Kind::Mul => Node::Mul(ops),
         };
     }
-    let reach = reachable(&nodes, roots);
+    let reach = crate::expr::reachable_in(&nodes, roots);
     // the n-ary nodes to pair within (three counted operands or more) and the
     // existing two-operand nodes (a pair that costs nothing more)
     let mut long: Vec<NodeId> = Vec::new();
@@ -310,18 +310,6 @@ pub(crate) fn shared_pairs(dag: &Dag, roots: &[NodeId]) -> (Dag, Vec<NodeId>) {
     }
     let roots: Vec<NodeId> = roots.iter().map(|&r| new_id[r].expect("built")).collect();
     (out, roots)
-}
-
-/// Ids reachable from `roots` in a node list in any order, ascending.
-fn reachable(nodes: &[Node], roots: &[NodeId]) -> Vec<NodeId> {
-    let mut seen = vec![false; nodes.len()];
-    let mut stack = roots.to_vec();
-    while let Some(id) = stack.pop() {
-        if !std::mem::replace(&mut seen[id], true) {
-            stack.extend(nodes[id].operands());
-        }
-    }
-    (0..nodes.len()).filter(|&i| seen[i]).collect()
 }
 
 #[cfg(test)]
